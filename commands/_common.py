@@ -1,0 +1,64 @@
+"""Shared CLI plumbing: consoles, error mapping, warnings, progress bars.
+
+Commands stay thin: parse options, call one library function, format its result. Library
+exceptions become one line on stderr here (``main.run``), never in the commands themselves.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from contextlib import contextmanager
+
+import typer
+from rich.console import Console
+
+err_console = Console(stderr=True, highlight=False)
+
+
+def console_for(output: str | None = None) -> Console:
+    """Where human-readable text goes: stdout, or stderr when stdout carries data (``-o -``)."""
+    if output is not None and str(output) == "-":
+        return err_console
+    return Console(highlight=False)
+
+
+def positive(name: str, value: float | None, *, allow_zero: bool = False) -> float | None:
+    """Check a numeric option: finite and > 0 (or >= 0), else a BadParameter naming it."""
+    if value is None:
+        return None
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        need = ">= 0" if allow_zero else "> 0"
+        raise typer.BadParameter(f"must be a finite number {need}, got {value}", param_hint=name)
+    return value
+
+
+def finite(name: str, value: float | None) -> float | None:
+    if value is not None and not math.isfinite(value):
+        raise typer.BadParameter(f"must be a finite number, got {value}", param_hint=name)
+    return value
+
+
+@contextmanager
+def progress(description: str, total: float | None, *, console: Console | None = None):
+    """A rich progress bar on stderr (hidden when stderr is not a terminal). Yields an advance fn."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    con = console or err_console
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                   TimeElapsedColumn(), TimeRemainingColumn(), console=con, transient=True,
+                   disable=not con.is_terminal)
+    with bar:
+        task = bar.add_task(description, total=total)
+        yield lambda n=1: bar.advance(task, n)
+
+
+def stdout_is_data(output) -> bool:
+    return output is not None and str(output) == "-"
+
+
+def flush_stdout():
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:  # pragma: no cover
+        pass

@@ -1,0 +1,120 @@
+"""The ``shiplift`` command: groups of subcommands, one module each, and the error boundary.
+
+``main`` maps library errors to one line on stderr and exit code 2 (1 for internal failures),
+shows ShipliftWarnings in yellow, and prints tracebacks only with ``--debug``. Heavy libraries
+(torch, open3d, cv2) are imported inside the commands, so ``shiplift --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+
+import typer
+
+try:  # typer >= 0.20 vendors click as typer._click
+    from typer._click.exceptions import ClickException
+except ImportError:  # pragma: no cover
+    from click import ClickException
+
+from shiplift_cli import __version__
+
+from . import wave
+
+app = typer.Typer(
+    name="shiplift",
+    help="Autonomous load handling between ship and shore: waves, Stewart platform, arms, "
+    "vision and the whole demo. Every stage reads and writes files (MCAP, NumPy, CSV); "
+    "'-' means stdin/stdout, so stages chain in a shell.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+app.add_typer(wave.app, name="wave")
+
+_state = {"debug": False}
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"shiplift {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the version and exit."),
+):
+    _state["debug"] = debug
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    from shiplift_cli.errors import ShipliftWarning
+
+    from ._common import err_console
+
+    if issubclass(category, ShipliftWarning) or _state["debug"]:
+        err_console.print(f"[yellow]warning:[/yellow] {message}", markup=True, highlight=False,
+                          soft_wrap=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns (and, as a console script, exits with) the exit code."""
+    from shiplift_cli.errors import ShipliftError
+
+    from ._common import err_console
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    _state["debug"] = "--debug" in args
+    old_show = warnings.showwarning
+    warnings.showwarning = _show_warning
+    code = 0
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.showwarning = _show_warning
+            app(args=args, prog_name="shiplift", standalone_mode=False)
+    except typer.Exit as exc:
+        code = exc.exit_code
+    except typer.Abort:
+        err_console.print("aborted")
+        code = 130
+    except ClickException as exc:  # usage errors: bad option, missing argument
+        ctx = getattr(exc, "ctx", None)
+        where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+        err_console.print(f"[red]error:[/red] {exc.format_message()}{where}", markup=True,
+                          highlight=False, soft_wrap=True)
+        code = 2
+    except ShipliftError as exc:
+        if _state["debug"]:
+            err_console.print_exception()
+        msg = str(exc).replace("\n", " ")
+        err_console.print(f"[red]error:[/red] {msg}", markup=True, highlight=False, soft_wrap=True)
+        code = exc.exit_code
+    except BrokenPipeError:
+        code = 0
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        code = 130
+    except Exception as exc:  # internal failure
+        if _state["debug"]:
+            err_console.print_exception()
+        else:
+            err_console.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc} "
+                              "(rerun with --debug for the traceback, and please report it)",
+                              markup=True, highlight=False, soft_wrap=True)
+        code = 1
+    finally:
+        warnings.showwarning = old_show
+    return code if isinstance(code, int) else 1
+
+
+def entry() -> None:  # console script
+    sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()

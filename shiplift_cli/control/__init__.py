@@ -1,0 +1,1 @@
+"""Controllers: motion compensation (Fig. 12) and trajectory generation."""

@@ -1,0 +1,1 @@
+"""Device drivers and their simulated twins (the only place besides io that touches ports and clocks)."""

@@ -1,0 +1,31 @@
+"""File formats: NumPy ``.npz`` + ``meta`` JSON, MCAP with ROS 2 messages, CSV export.
+
+``io`` and ``hw`` are the only subpackages that touch files, ports and clocks.
+"""
+
+from ._atomic import atomic_output, is_stdio, open_input
+from ._mcap import McapContents, McapMessage, McapWriter, header, iter_mcap, open_mcap_writer
+from ._mcap import stamp, stamp_to_s
+from ._figures import save_figure
+from ._msgdefs import MSGDEFS, schema_text
+from ._series import (
+    JointSeries,
+    Trajectory,
+    base_meta,
+    load_npz,
+    output_format,
+    read_joint_series,
+    read_trajectory,
+    save_npz,
+    sniff,
+    write_joint_series,
+    write_trajectory,
+)
+
+__all__ = [
+    "atomic_output", "is_stdio", "open_input",
+    "McapContents", "McapMessage", "McapWriter", "header", "iter_mcap", "open_mcap_writer",
+    "stamp", "stamp_to_s", "MSGDEFS", "schema_text", "save_figure",
+    "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",
+    "read_trajectory", "save_npz", "sniff", "write_joint_series", "write_trajectory",
+]

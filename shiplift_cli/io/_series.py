@@ -1,0 +1,482 @@
+"""Trajectories and joint series on disk: ``.npz``, ``.mcap`` (ROS 2) and ``.csv``.
+
+* NumPy: named arrays plus a ``meta`` JSON string. Trajectory: ``t (N,)``, ``pose (N,6)``,
+  ``twist (N,6)``; joint series: ``t``, ``q (N,J)``, ``qd (N,J)``, ``names``.
+* MCAP: trajectory as ``geometry_msgs/PoseStamped`` + ``geometry_msgs/TwistStamped``
+  (frame ``n``, the body is ``t``), joint series as ``sensor_msgs/JointState``; ``meta`` is an
+  MCAP Metadata record named ``shiplift``.
+* CSV (export for spreadsheets): a ``# meta: {json}`` line, a header line, one row per sample.
+
+``pose`` rows are eta = [x, y, z, roll, pitch, yaw] [m, rad] (ZYX); ``twist`` rows are
+[v; omega]: the linear velocity of the body origin and its angular velocity, both expressed in the
+parent frame [m/s, rad/s]. omega is *not* the Euler-angle rates (see
+:func:`shiplift_cli.spatial.omega_from_euler_rates`).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..errors import FileFormatError, InputError
+from ..spatial import euler_from_quat, quat_from_euler
+from ._atomic import atomic_output, is_stdio, open_input
+from ._mcap import MCAP_MAGIC, McapContents, header, iter_mcap, open_mcap_writer, stamp_to_s
+
+FORMATS = ("npz", "mcap", "csv")
+POSE_TOPIC = "/ship/deck_pose"
+TWIST_TOPIC = "/ship/deck_twist"
+JOINT_TOPIC = "/joint_states"
+POSE_COLUMNS = ("x", "y", "z", "roll", "pitch", "yaw")
+TWIST_COLUMNS = ("vx", "vy", "vz", "wx", "wy", "wz")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A 6-DOF pose series of frame ``child_frame_id`` in frame ``frame_id``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)  Time [s].
+    pose : ndarray, shape (N, 6)  eta = [x, y, z, roll, pitch, yaw] [m, rad].
+    twist : ndarray, shape (N, 6) or None  [v; omega] in the parent frame [m/s, rad/s].
+    meta : dict  Units, frames, generator parameters, tool version.
+    """
+
+    t: np.ndarray
+    pose: np.ndarray
+    twist: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+    frame_id: str = "n"
+    child_frame_id: str = "t"
+
+    def __post_init__(self):
+        t = np.asarray(self.t, dtype=float)
+        pose = np.asarray(self.pose, dtype=float)
+        if t.ndim != 1 or pose.shape != (t.size, 6):
+            raise InputError(f"trajectory needs t (N,) and pose (N, 6); got {t.shape}, {pose.shape}")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "pose", pose)
+        if self.twist is not None:
+            tw = np.asarray(self.twist, dtype=float)
+            if tw.shape != pose.shape:
+                raise InputError(f"twist must have shape {pose.shape}, got {tw.shape}")
+            object.__setattr__(self, "twist", tw)
+
+    def __len__(self) -> int:
+        return self.t.size
+
+
+@dataclass(frozen=True)
+class JointSeries:
+    """Joint positions (and velocities) over time, with joint names.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)  Time [s].
+    q : ndarray, shape (N, J)  Positions [rad] or [m] (prismatic).
+    qd : ndarray, shape (N, J) or None  Velocities [rad/s] or [m/s].
+    names : tuple of str, length J
+    meta : dict
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray | None = None
+    names: tuple = ()
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        t = np.asarray(self.t, dtype=float)
+        q = np.asarray(self.q, dtype=float)
+        if t.ndim != 1 or q.ndim != 2 or q.shape[0] != t.size:
+            raise InputError(f"joint series needs t (N,) and q (N, J); got {t.shape}, {q.shape}")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "q", q)
+        names = tuple(str(n) for n in self.names) or tuple(f"j{i + 1}" for i in range(q.shape[1]))
+        if len(names) != q.shape[1]:
+            raise InputError(f"{len(names)} joint names for {q.shape[1]} joints")
+        object.__setattr__(self, "names", names)
+        if self.qd is not None:
+            qd = np.asarray(self.qd, dtype=float)
+            if qd.shape != q.shape:
+                raise InputError(f"qd must have shape {q.shape}, got {qd.shape}")
+            object.__setattr__(self, "qd", qd)
+
+    def __len__(self) -> int:
+        return self.t.size
+
+
+def base_meta(**kw) -> dict:
+    """The ``meta`` every shiplift file carries: tool version, units and frames, plus ``kw``."""
+    m = {"tool": f"shiplift {__version__}", "units": "SI (m, rad, s)",
+         "euler": "ZYX: R = Rz(yaw) Ry(pitch) Rx(roll)"}
+    m.update(kw)
+    return m
+
+
+# ---------------------------------------------------------------- format detection
+
+def sniff(head: bytes) -> str | None:
+    """The format of a file from its first bytes: 'mcap', 'npz', 'npy', 'csv' or None."""
+    if head.startswith(MCAP_MAGIC):
+        return "mcap"
+    if head.startswith(b"PK\x03\x04") or head.startswith(b"PK\x05\x06"):
+        return "npz"
+    if head.startswith(b"\x93NUMPY"):
+        return "npy"
+    try:
+        text = head[:256].decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    first = text.lstrip().split("\n", 1)[0]
+    if first.startswith("#") or first.startswith("t,") or first.startswith("time,"):
+        return "csv"
+    return None
+
+
+def output_format(path, fmt: str | None = None, default_stdout: str = "mcap") -> str:
+    """Format for an output path: an explicit ``fmt``, the suffix, or ``default_stdout`` for ``-``."""
+    if fmt:
+        if fmt not in FORMATS:
+            raise InputError(f"--format {fmt!r}: choose one of {', '.join(FORMATS)}")
+        return fmt
+    if is_stdio(path):
+        return default_stdout
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in FORMATS:
+        raise InputError(f"{path}: unknown output suffix .{suffix}; use .npz, .mcap or .csv")
+    return suffix
+
+
+def _open_sniffed(src):
+    f = open_input(src)
+    head = f.peek(512)[:512]
+    kind = sniff(head)
+    name = "stdin" if is_stdio(src) else str(src)
+    if kind is None:
+        if not is_stdio(src):
+            f.close()
+        if not head:
+            raise FileFormatError(f"{name}: empty input; expected an MCAP, NumPy .npz or CSV file")
+        raise FileFormatError(f"{name}: not an MCAP, NumPy .npz or CSV file (unrecognised first "
+                              "bytes); check the path or regenerate it")
+    return f, kind, name
+
+
+def _load_npz(f, name) -> tuple[dict, dict]:
+    data = f.read()
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as exc:
+        raise FileFormatError(f"{name}: damaged .npz ({type(exc).__name__}: {exc})") from exc
+    meta = {}
+    if "meta" in arrays:
+        try:
+            meta = json.loads(str(arrays.pop("meta")))
+        except ValueError:
+            warnings.warn(f"{name}: meta is not valid JSON; ignored", stacklevel=3)
+    return arrays, meta
+
+
+def save_npz(dest, arrays: dict, meta: dict) -> None:
+    """Write named arrays and a ``meta`` JSON string to ``dest`` (path or ``-``), atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
+    with atomic_output(dest) as f:
+        f.write(buf.getvalue())
+
+
+def load_npz(src) -> tuple[dict, dict]:
+    """Read named arrays and the ``meta`` dict from an ``.npz`` path or ``-``."""
+    f, kind, name = _open_sniffed(src)
+    try:
+        if kind != "npz":
+            raise FileFormatError(f"{name}: expected a NumPy .npz file, found {kind}")
+        return _load_npz(f, name)
+    finally:
+        if not is_stdio(src):
+            f.close()
+
+
+def _need(arrays: dict, keys, name):
+    missing = [k for k in keys if k not in arrays]
+    if missing:
+        raise FileFormatError(f"{name}: missing array(s) {', '.join(missing)}; "
+                              f"found {', '.join(sorted(arrays)) or 'none'}")
+
+
+# ---------------------------------------------------------------- trajectories
+
+def write_trajectory(dest, traj: Trajectory, fmt: str | None = None, *,
+                     pose_topic: str = POSE_TOPIC, twist_topic: str = TWIST_TOPIC) -> str:
+    """Write ``traj`` to ``dest`` (path or ``-``) as npz, mcap or csv; returns the format used."""
+    fmt = output_format(dest, fmt)
+    meta = dict(traj.meta, frame_id=traj.frame_id, child_frame_id=traj.child_frame_id)
+    if fmt == "npz":
+        arrays = {"t": traj.t, "pose": traj.pose}
+        if traj.twist is not None:
+            arrays["twist"] = traj.twist
+        save_npz(dest, arrays, meta)
+    elif fmt == "csv":
+        cols = ["t", *POSE_COLUMNS] + (list(TWIST_COLUMNS) if traj.twist is not None else [])
+        data = [traj.t[:, None], traj.pose] + ([traj.twist] if traj.twist is not None else [])
+        buf = io.StringIO()
+        buf.write("# meta: " + json.dumps(meta, sort_keys=True) + "\n")
+        np.savetxt(buf, np.hstack(data), delimiter=",", header=",".join(cols), comments="",
+                   fmt="%.10g")
+        with atomic_output(dest) as f:
+            f.write(buf.getvalue().encode())
+    else:
+        q = quat_from_euler(traj.pose[:, 3:])
+        with open_mcap_writer(dest) as w:
+            w.add_meta(meta)
+            for i in range(len(traj)):
+                t = traj.t[i]
+                p = traj.pose[i]
+                hdr = header(t, traj.frame_id)
+                w.write(pose_topic, "geometry_msgs/PoseStamped", {
+                    "header": hdr,
+                    "pose": {"position": {"x": p[0], "y": p[1], "z": p[2]},
+                             "orientation": dict(zip("xyzw", q[i]))}}, t)
+                if traj.twist is not None:
+                    v = traj.twist[i]
+                    w.write(twist_topic, "geometry_msgs/TwistStamped", {
+                        "header": hdr,
+                        "twist": {"linear": dict(zip("xyz", v[:3])),
+                                  "angular": dict(zip("xyz", v[3:]))}}, t)
+    return fmt
+
+
+def read_trajectory(src, *, pose_topic: str | None = None,
+                    twist_topic: str | None = None) -> Trajectory:
+    """Read a trajectory from an npz, mcap or csv file, or ``-`` (format from the first bytes).
+
+    For MCAP, ``pose_topic`` defaults to ``/ship/deck_pose`` or else the first PoseStamped topic,
+    ``twist_topic`` to the matching TwistStamped topic, if any.
+    """
+    f, kind, name = _open_sniffed(src)
+    try:
+        if kind == "npz":
+            arrays, meta = _load_npz(f, name)
+            _need(arrays, ("t", "pose"), name)
+            tw = arrays.get("twist")
+            return _traj(name, arrays["t"], arrays["pose"], tw, meta)
+        if kind == "csv":
+            return _read_traj_csv(f, name)
+        if kind == "mcap":
+            return _read_traj_mcap(f, src, name, pose_topic, twist_topic)
+        raise FileFormatError(f"{name}: a bare .npy array is not a trajectory; save t, pose "
+                              "(and twist) together in an .npz")
+    finally:
+        if not is_stdio(src):
+            f.close()
+
+
+def _traj(name, t, pose, twist, meta) -> Trajectory:
+    t = np.asarray(t, dtype=float)
+    pose = np.asarray(pose, dtype=float)
+    if t.ndim != 1 or pose.ndim != 2 or pose.shape != (t.size, 6):
+        raise FileFormatError(f"{name}: expected t (N,) and pose (N, 6), got {t.shape} and "
+                              f"{pose.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(pose))):
+        raise FileFormatError(f"{name}: contains NaN or infinite values")
+    if twist is not None and np.shape(twist) != pose.shape:
+        raise FileFormatError(f"{name}: twist has shape {np.shape(twist)}, expected {pose.shape}")
+    return Trajectory(t, pose, twist, meta, meta.get("frame_id", "n"),
+                      meta.get("child_frame_id", "t"))
+
+
+def _read_traj_csv(f, name) -> Trajectory:
+    text = f.read().decode("utf-8", errors="replace")
+    lines = text.splitlines()
+    meta = {}
+    if lines and lines[0].startswith("# meta:"):
+        try:
+            meta = json.loads(lines[0][len("# meta:"):])
+        except ValueError:
+            pass
+        lines = lines[1:]
+    lines = [ln for ln in lines if ln.strip() and not ln.startswith("#")]
+    if not lines:
+        raise FileFormatError(f"{name}: CSV has no header line")
+    cols = [c.strip() for c in lines[0].split(",")]
+    need = ["t", *POSE_COLUMNS]
+    if any(c not in cols for c in need):
+        raise FileFormatError(f"{name}: CSV needs the columns {','.join(need)}; found "
+                              f"{','.join(cols)}")
+    try:
+        data = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2)
+    except ValueError as exc:
+        raise FileFormatError(f"{name}: malformed CSV ({exc})") from exc
+    if data.shape[1] != len(cols):
+        raise FileFormatError(f"{name}: rows have {data.shape[1]} values for {len(cols)} columns")
+    ix = {c: i for i, c in enumerate(cols)}
+    pose = data[:, [ix[c] for c in POSE_COLUMNS]]
+    twist = data[:, [ix[c] for c in TWIST_COLUMNS]] if all(c in ix for c in TWIST_COLUMNS) else None
+    return _traj(name, data[:, ix["t"]], pose, twist, meta)
+
+
+def _read_traj_mcap(f, src, name, pose_topic, twist_topic) -> Trajectory:
+    contents = McapContents({}, {})
+    t_p, P, Q, t_v, V = [], [], [], [], []
+    chosen_pose, chosen_twist = pose_topic, twist_topic
+    for m in iter_mcap(src, contents=contents, stream=f):
+        if m.msgtype == "geometry_msgs/PoseStamped":
+            if chosen_pose is None:
+                chosen_pose = POSE_TOPIC if POSE_TOPIC in contents.topics else m.topic
+            if m.topic != chosen_pose:
+                continue
+            t_p.append(stamp_to_s(m.msg.header.stamp))
+            p, o = m.msg.pose.position, m.msg.pose.orientation
+            P.append((p.x, p.y, p.z))
+            Q.append((o.x, o.y, o.z, o.w))
+            frame = m.msg.header.frame_id
+        elif m.msgtype == "geometry_msgs/TwistStamped":
+            if chosen_twist is None:
+                chosen_twist = TWIST_TOPIC if TWIST_TOPIC in contents.topics else m.topic
+            if m.topic != chosen_twist:
+                continue
+            t_v.append(stamp_to_s(m.msg.header.stamp))
+            a, b = m.msg.twist.linear, m.msg.twist.angular
+            V.append((a.x, a.y, a.z, b.x, b.y, b.z))
+    if not P:
+        found = ", ".join(f"{k} ({v})" for k, v in contents.topics.items()) or "no topics"
+        want = f"topic {pose_topic}" if pose_topic else "a geometry_msgs/PoseStamped topic"
+        raise FileFormatError(f"{name}: no {want} found ({found})")
+    meta = dict(contents.meta)
+    meta.setdefault("frame_id", frame)
+    pose = np.hstack([np.array(P), euler_from_quat(np.array(Q))])
+    twist = None
+    if V:
+        V = np.array(V)
+        if len(V) == len(P) and np.allclose(t_v, t_p):
+            twist = V
+        else:  # pair by time stamp
+            twist = np.column_stack([np.interp(t_p, t_v, V[:, k]) for k in range(6)])
+    return _traj(name, np.array(t_p), pose, twist, meta)
+
+
+# ---------------------------------------------------------------- joint series
+
+def write_joint_series(dest, js: JointSeries, fmt: str | None = None, *,
+                       topic: str = JOINT_TOPIC, frame_id: str = "") -> str:
+    """Write a joint series as npz, mcap (``sensor_msgs/JointState``) or csv."""
+    fmt = output_format(dest, fmt)
+    meta = dict(js.meta)
+    if fmt == "npz":
+        arrays = {"t": js.t, "q": js.q, "names": np.array(js.names)}
+        if js.qd is not None:
+            arrays["qd"] = js.qd
+        save_npz(dest, arrays, meta)
+    elif fmt == "csv":
+        cols = ["t", *js.names] + ([f"{n}_vel" for n in js.names] if js.qd is not None else [])
+        data = [js.t[:, None], js.q] + ([js.qd] if js.qd is not None else [])
+        buf = io.StringIO()
+        buf.write("# meta: " + json.dumps(meta, sort_keys=True) + "\n")
+        np.savetxt(buf, np.hstack(data), delimiter=",", header=",".join(cols), comments="",
+                   fmt="%.10g")
+        with atomic_output(dest) as f:
+            f.write(buf.getvalue().encode())
+    else:
+        names = list(js.names)
+        with open_mcap_writer(dest) as w:
+            w.add_meta(meta)
+            for i in range(len(js)):
+                w.write(topic, "sensor_msgs/JointState", {
+                    "header": header(js.t[i], frame_id), "name": names,
+                    "position": js.q[i].tolist(),
+                    "velocity": js.qd[i].tolist() if js.qd is not None else [],
+                    "effort": []}, js.t[i])
+    return fmt
+
+
+def read_joint_series(src, *, topic: str | None = None, names=None) -> JointSeries:
+    """Read a joint series from npz, csv or mcap (JointState; ``names`` selects and orders joints)."""
+    f, kind, name = _open_sniffed(src)
+    try:
+        if kind == "npz":
+            arrays, meta = _load_npz(f, name)
+            _need(arrays, ("t", "q"), name)
+            nm = tuple(str(n) for n in arrays.get("names", ()))
+            js = JointSeries(arrays["t"], arrays["q"], arrays.get("qd"), nm, meta)
+        elif kind == "mcap":
+            js = _read_joints_mcap(f, src, name, topic)
+        elif kind == "csv":
+            js = _read_joints_csv(f, name)
+        else:
+            raise FileFormatError(f"{name}: a bare .npy is not a joint series; use .npz")
+    finally:
+        if not is_stdio(src):
+            f.close()
+    if not np.all(np.isfinite(js.q)):
+        raise FileFormatError(f"{name}: joint positions contain NaN or infinite values")
+    if names is not None:
+        names = tuple(names)
+        missing = [n for n in names if n not in js.names]
+        if missing:
+            raise FileFormatError(f"{name}: joints {', '.join(missing)} not found (has "
+                                  f"{', '.join(js.names)})")
+        ix = [js.names.index(n) for n in names]
+        js = JointSeries(js.t, js.q[:, ix], None if js.qd is None else js.qd[:, ix], names, js.meta)
+    return js
+
+
+def _read_joints_mcap(f, src, name, topic) -> JointSeries:
+    contents = McapContents({}, {})
+    T, Q, QD, names = [], [], [], None
+    chosen = topic
+    for m in iter_mcap(src, contents=contents, stream=f):
+        if m.msgtype != "sensor_msgs/JointState":
+            continue
+        if chosen is None:
+            chosen = m.topic
+        if m.topic != chosen:
+            continue
+        n = tuple(m.msg.name)
+        if names is None:
+            names = n
+        pos = dict(zip(n, m.msg.position))
+        if not all(k in pos for k in names):
+            continue  # a partial message (e.g. gripper only); skip
+        vel = dict(zip(n, m.msg.velocity)) if len(m.msg.velocity) == len(n) else None
+        T.append(stamp_to_s(m.msg.header.stamp))
+        Q.append([pos[k] for k in names])
+        QD.append([vel[k] for k in names] if vel else [np.nan] * len(names))
+    if not T:
+        found = ", ".join(f"{k} ({v})" for k, v in contents.topics.items()) or "no topics"
+        raise FileFormatError(f"{name}: no sensor_msgs/JointState messages found ({found})")
+    QD = np.array(QD)
+    return JointSeries(np.array(T), np.array(Q), None if np.isnan(QD).any() else QD, names,
+                       dict(contents.meta))
+
+
+def _read_joints_csv(f, name) -> JointSeries:
+    text = f.read().decode("utf-8", errors="replace").splitlines()
+    meta = {}
+    if text and text[0].startswith("# meta:"):
+        try:
+            meta = json.loads(text[0][len("# meta:"):])
+        except ValueError:
+            pass
+        text = text[1:]
+    cols = [c.strip() for c in text[0].split(",")]
+    if cols[0] != "t":
+        raise FileFormatError(f"{name}: CSV's first column must be t")
+    try:
+        data = np.loadtxt(io.StringIO("\n".join(text[1:])), delimiter=",", ndmin=2)
+    except ValueError as exc:
+        raise FileFormatError(f"{name}: malformed CSV ({exc})") from exc
+    jn = [c for c in cols[1:] if not c.endswith("_vel")]
+    ix = {c: i for i, c in enumerate(cols)}
+    q = data[:, [ix[c] for c in jn]]
+    qd = data[:, [ix[c + "_vel"] for c in jn]] if all(c + "_vel" in ix for c in jn) else None
+    return JointSeries(data[:, 0], q, qd, tuple(jn), meta)
+

@@ -1,0 +1,1 @@
+"""Mobile-robot navigation: costmaps, planners and controllers."""

@@ -1,0 +1,1 @@
+"""The simulated world: ship deck on the Stewart platform, shore, port."""

@@ -1,0 +1,39 @@
+"""Rigid-body helpers: ZYX Euler pose vectors, homogeneous transforms, angular-velocity maps.
+
+Conventions (ARCHITECTURE.md): ``eta = [x, y, z, roll, pitch, yaw]`` in [m] and [rad] with
+``R = Rz(yaw) Ry(pitch) Rx(roll)``; quaternions scalar-last ``[x, y, z, w]``; ``H_a_b`` is the pose
+of frame b in frame a. Rotations go through :mod:`scipy.spatial.transform`; only the small
+vectorised pieces scipy lacks (the Euler-rate map, batched 4x4 algebra) are written here.
+"""
+
+from ._transforms import (
+    H_from_eta,
+    H_inv,
+    H_from_Rp,
+    eta_from_H,
+    euler_rates_from_omega,
+    matrix_from_euler,
+    euler_from_matrix,
+    omega_from_euler_rates,
+    quat_from_euler,
+    euler_from_quat,
+    euler_rate_matrix,
+    skew,
+    wrap_angle,
+)
+
+__all__ = [
+    "H_from_eta",
+    "H_inv",
+    "H_from_Rp",
+    "eta_from_H",
+    "euler_rates_from_omega",
+    "matrix_from_euler",
+    "euler_from_matrix",
+    "omega_from_euler_rates",
+    "quat_from_euler",
+    "euler_from_quat",
+    "euler_rate_matrix",
+    "skew",
+    "wrap_angle",
+]

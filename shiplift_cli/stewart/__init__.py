@@ -1,0 +1,1 @@
+"""Stewart platform kinematics (paper III-C, eq. 1-14, Algorithm 3)."""

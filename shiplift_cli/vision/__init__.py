@@ -1,0 +1,1 @@
+"""Vision: synthetic RGB-D rendering, datasets, the brick detector and pose estimation."""

@@ -1,0 +1,60 @@
+"""Shared test helpers: run the CLI as a user would, in-process or as a subprocess."""
+
+from __future__ import annotations
+
+import io
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass
+class CliResult:
+    code: int
+    stdout: bytes
+    stderr: str
+
+    @property
+    def out(self) -> str:
+        return self.stdout.decode("utf-8", errors="replace")
+
+
+class _Std(io.TextIOWrapper):
+    pass
+
+
+def run_cli(*args, stdin: bytes = b"") -> CliResult:
+    """Run ``shiplift ARGS`` in-process through the same entry point as the console script."""
+    from rich.console import Console
+
+    from shiplift_cli.commands import _common, main as main_mod
+
+    out_b, err_b = io.BytesIO(), io.StringIO()
+    out = io.TextIOWrapper(out_b, encoding="utf-8", write_through=True)
+    inp = io.TextIOWrapper(io.BufferedReader(io.BytesIO(stdin)), encoding="utf-8")
+    old = sys.stdout, sys.stderr, sys.stdin, _common.err_console
+    sys.stdout, sys.stderr, sys.stdin = out, err_b, inp
+    _common.err_console = Console(file=err_b, width=200, highlight=False)
+    try:
+        code = main_mod.main([str(a) for a in args])
+    finally:
+        sys.stdout, sys.stderr, sys.stdin, _common.err_console = old
+    return CliResult(code, out_b.getvalue(), err_b.getvalue())
+
+
+def run_shell(cmd: str, cwd=None, timeout=300) -> subprocess.CompletedProcess:
+    """Run a shell pipeline with the venv's ``shiplift`` first on PATH."""
+    env = dict(os.environ)
+    env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
+    return subprocess.run(cmd, shell=True, cwd=cwd, env=env, capture_output=True, timeout=timeout)
+
+
+@pytest.fixture
+def cli():
+    return run_cli

@@ -1,0 +1,36 @@
+import subprocess
+import sys
+import time
+
+from conftest import run_cli
+
+
+def test_help_lists_groups():
+    r = run_cli("--help")
+    assert r.code == 0
+    assert "wave" in r.out
+
+
+def test_version():
+    r = run_cli("--version")
+    assert r.code == 0 and r.out.startswith("shiplift ")
+
+
+def test_unknown_command_exits_2():
+    r = run_cli("nope")
+    assert r.code == 2
+    assert "Traceback" not in r.stderr
+
+
+def test_help_is_fast_and_light():
+    code = ("import sys, time; t = time.perf_counter(); "
+            "from shiplift_cli.commands.main import main; main(['--help']); "
+            "heavy = [m for m in ('torch', 'open3d', 'cv2', 'onnxruntime') if m in sys.modules]; "
+            "print(repr(heavy), time.perf_counter() - t, file=sys.stderr)")
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    assert p.returncode == 0, p.stderr
+    heavy = p.stderr.strip().splitlines()[-1].split("]")[0] + "]"
+    assert heavy == "[]"
+    assert wall < 2.0  # generous for loaded CI machines; README reports the measured figure
