@@ -37,6 +37,8 @@ demo: setup
 	$(VENV)/bin/shiplift wave stats out/deck.mcap --hs 4 --tp 8 --plot out/deck_stats.png
 
 bench: setup
+	@# the anchors are optional: a benchmark says so when one is missing
+	-$(PY) -m pip install -q '.[bench]' $(QUIET)
 	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 lint: setup
