@@ -38,7 +38,7 @@ demo: setup
 
 bench: setup
 	@# the anchors are optional: a benchmark says so when one is missing
-	-$(PY) -m pip install -q '.[bench]' $(QUIET)
+	-$(PY) -m pip install -q -e '.[bench]' $(QUIET)
 	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 lint: setup
