@@ -38,6 +38,25 @@ def header(t_s: float, frame_id: str) -> dict:
     return {"stamp": stamp(t_s), "frame_id": frame_id}
 
 
+class _TellingStream:
+    """A write-only wrapper that counts bytes for ``tell()``: mcap's writer asks for offsets,
+    which a pipe (stdout) cannot give."""
+
+    def __init__(self, raw: BinaryIO):
+        self._raw, self._n = raw, 0
+
+    def write(self, b) -> int:
+        self._raw.write(b)
+        self._n += len(b)
+        return len(b)
+
+    def tell(self) -> int:
+        return self._n
+
+    def flush(self) -> None:
+        self._raw.flush()
+
+
 class McapWriter:
     """Write ROS 2 messages (given as dicts) to an MCAP file or stream.
 
@@ -49,11 +68,12 @@ class McapWriter:
         from mcap_ros2._dynamic import serialize_dynamic  # the encoder mcap_ros2.writer uses
 
         self._serialize_dynamic = serialize_dynamic
-        kwargs: dict[str, Any] = {}
+        # small chunks: a damaged file loses at most one chunk's worth of messages
+        kwargs: dict[str, Any] = {"chunk_size": 128 * 1024}
         if not indexed:
             kwargs = dict(use_chunking=False, index_types=IndexType.NONE,
                           use_summary_offsets=False, compression=CompressionType.NONE)
-        self._w = Writer(stream, **kwargs)
+        self._w = Writer(stream if indexed else _TellingStream(stream), **kwargs)
         self._w.start(profile="ros2", library="shiplift")
         self._schemas: dict[str, int] = {}
         self._encoders: dict[str, Any] = {}
@@ -136,7 +156,6 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
     Truncation or corruption ends the iteration with a ShipliftWarning that names the file and
     the byte offset of the last good record.
     """
-    from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
     from mcap_ros2._dynamic import generate_dynamic
@@ -146,7 +165,7 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
     f = stream if stream is not None else open_input(src)
     if not f.peek(8)[:8].startswith(MCAP_MAGIC):
         raise FileFormatError(f"{name}: not an MCAP file (bad magic bytes)")
-    reader = StreamReader(f, record_size_limit=1 << 31)
+    reader = StreamReader(f, validate_crcs=True, record_size_limit=1 << 31)
     schemas: dict[int, Any] = {}
     channels: dict[int, Any] = {}
     decoders: dict[int, Any] = {}
@@ -159,8 +178,7 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
                 rec = next(records)
             except StopIteration:
                 break
-            except (McapError, EOFError, ValueError, KeyError, IndexError, OSError,
-                    RuntimeError, MemoryError) as exc:
+            except Exception as exc:  # any parse failure of the library means a damaged file
                 kind = type(exc).__name__
                 if kind == "EndOfFile":
                     why = "truncated"

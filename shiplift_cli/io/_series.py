@@ -349,8 +349,8 @@ def _read_traj_mcap(f, src, name, pose_topic, twist_topic) -> Trajectory:
             V.append((a.x, a.y, a.z, b.x, b.y, b.z))
     if not P:
         found = ", ".join(f"{k} ({v})" for k, v in contents.topics.items()) or "no topics"
-        want = f"topic {pose_topic}" if pose_topic else "a geometry_msgs/PoseStamped topic"
-        raise FileFormatError(f"{name}: no {want} found ({found})")
+        want = f"topic {pose_topic}" if pose_topic else "geometry_msgs/PoseStamped topic"
+        raise FileFormatError(f"{name}: no {want} found (has {found}); is it a trajectory?")
     meta = dict(contents.meta)
     meta.setdefault("frame_id", frame)
     pose = np.hstack([np.array(P), euler_from_quat(np.array(Q))])

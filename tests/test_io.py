@@ -1,0 +1,200 @@
+"""File formats: round trips, damaged files, streaming, atomic outputs."""
+
+import io
+import json
+import os
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from shiplift_cli.errors import FileFormatError, ShipliftWarning
+from shiplift_cli.io import (
+    JointSeries,
+    Trajectory,
+    atomic_output,
+    iter_mcap,
+    open_mcap_writer,
+    read_joint_series,
+    read_trajectory,
+    sniff,
+    write_joint_series,
+    write_trajectory,
+)
+
+
+def _traj(n=50, seed=0):
+    rng = np.random.default_rng(seed)
+    pose = rng.uniform(-0.5, 0.5, (n, 6))
+    pose[:, 3:] *= 2  # angles within +-1 rad (away from gimbal lock)
+    return Trajectory(np.arange(n) * 0.01, pose, rng.normal(size=(n, 6)), {"seed": seed})
+
+
+@pytest.mark.parametrize("suffix", ["npz", "mcap", "csv"])
+def test_trajectory_round_trip(tmp_path, suffix):
+    tr = _traj()
+    p = tmp_path / f"a.{suffix}"
+    assert write_trajectory(p, tr) == suffix
+    back = read_trajectory(p)
+    tol = 1e-9 if suffix == "csv" else 1e-12
+    np.testing.assert_allclose(back.t, tr.t, atol=1e-9)
+    np.testing.assert_allclose(back.pose, tr.pose, atol=tol)
+    np.testing.assert_allclose(back.twist, tr.twist, atol=tol)
+    assert back.meta["seed"] == 0 and back.frame_id == "n"
+
+
+@given(rpy=st.lists(st.tuples(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(-3.1, 3.1)),
+                    min_size=1, max_size=20))
+@settings(max_examples=30, deadline=None)
+def test_mcap_orientation_round_trip(rpy, tmp_path_factory):
+    from shiplift_cli.spatial import matrix_from_euler
+
+    n = len(rpy)
+    pose = np.zeros((n, 6))
+    pose[:, 3:] = rpy
+    p = tmp_path_factory.mktemp("m") / "r.mcap"
+    write_trajectory(p, Trajectory(np.arange(n) * 0.1, pose))
+    back = read_trajectory(p)
+    # compare rotations, not angles (angles are not unique near gimbal lock)
+    np.testing.assert_allclose(matrix_from_euler(back.pose[:, 3:]), matrix_from_euler(pose[:, 3:]),
+                               atol=1e-9)
+
+
+@pytest.mark.parametrize("suffix", ["npz", "mcap", "csv"])
+def test_joint_series_round_trip(tmp_path, suffix):
+    rng = np.random.default_rng(1)
+    js = JointSeries(np.arange(20) * 0.01, rng.normal(size=(20, 3)), rng.normal(size=(20, 3)),
+                     ("waist", "shoulder", "elbow"), {"model": "x"})
+    p = tmp_path / f"j.{suffix}"
+    write_joint_series(p, js)
+    back = read_joint_series(p)
+    assert back.names == js.names
+    np.testing.assert_allclose(back.q, js.q, atol=1e-9)
+    np.testing.assert_allclose(back.qd, js.qd, atol=1e-9)
+    sel = read_joint_series(p, names=["elbow", "waist"])
+    np.testing.assert_allclose(sel.q, js.q[:, [2, 0]], atol=1e-9)
+
+
+def test_truncated_mcap_keeps_messages_before_damage(tmp_path):
+    tr = _traj(n=20_000)
+    p = tmp_path / "full.mcap"
+    write_trajectory(p, tr)
+    data = p.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.warns(ShipliftWarning, match=r"cut\.mcap: truncated at byte \d+"):
+        back = read_trajectory(cut)
+    assert 0 < len(back) < len(tr)
+    np.testing.assert_allclose(back.pose, tr.pose[: len(back)], atol=1e-12)
+
+
+def test_unindexed_stream_truncated_mid_record(tmp_path):
+    """stdout MCAP is unchunked, so a cut loses at most the record it lands in."""
+    tr = _traj(n=400)
+    buf = io.BytesIO()
+    with atomic_output(tmp_path / "x.bin") as f:  # exercise atomic path too
+        f.write(b"")
+    from shiplift_cli.io import McapWriter
+
+    w = McapWriter(buf, indexed=False)
+    for i in range(len(tr)):
+        w.write("/p", "geometry_msgs/PoseStamped", {"header": {"stamp": {"sec": i, "nanosec": 0},
+                                                               "frame_id": "n"},
+                                                    "pose": {"position": {"x": float(i)}}}, i)
+    w.finish()
+    data = buf.getvalue()
+    p = tmp_path / "s.mcap"
+    p.write_bytes(data[: int(len(data) * 0.7)])
+    with pytest.warns(ShipliftWarning, match="truncated"):
+        xs = [m.msg.pose.position.x for m in iter_mcap(p)]
+    assert xs == [float(i) for i in range(len(xs))] and 200 < len(xs) < 400
+
+
+def test_corrupt_bytes_inside_mcap(tmp_path):
+    tr = _traj(n=20_000)
+    p = tmp_path / "c.mcap"
+    write_trajectory(p, tr)
+    data = bytearray(p.read_bytes())
+    mid = len(data) // 2
+    data[mid: mid + 64] = os.urandom(64)
+    p.write_bytes(bytes(data))
+    with pytest.warns(ShipliftWarning, match="c.mcap"):
+        n = sum(1 for _ in iter_mcap(p))
+    assert n < 40_000
+
+
+@pytest.mark.parametrize("content", [os.urandom(4096), b"", b"hello world\n"])
+def test_not_a_known_format(tmp_path, content):
+    p = tmp_path / "junk.bin"
+    p.write_bytes(content)
+    with pytest.raises(FileFormatError, match="junk.bin"):
+        read_trajectory(p)
+
+
+def test_missing_file():
+    with pytest.raises(FileFormatError, match="no such file"):
+        read_trajectory("/nonexistent/x.mcap")
+
+
+def test_npz_missing_arrays(tmp_path):
+    p = tmp_path / "w.npz"
+    np.savez(p, t=np.arange(3))
+    with pytest.raises(FileFormatError, match="missing array"):
+        read_trajectory(p)
+
+
+def test_sniff():
+    assert sniff(b"\x89MCAP0\r\n...") == "mcap"
+    assert sniff(b"PK\x03\x04") == "npz"
+    assert sniff(b"# meta: {}\nt,x") == "csv"
+    assert sniff(b"\x00\x01\x02") is None
+
+
+def test_reader_streams_without_loading_everything(tmp_path):
+    """The first message arrives after reading a small prefix of a large file."""
+    tr = _traj(n=60_000)
+    p = tmp_path / "big.mcap"
+    write_trajectory(p, tr)
+    size = p.stat().st_size
+
+    class Counting(io.BufferedReader):
+        n = 0
+
+        def read(self, k=-1):
+            b = super().read(k)
+            Counting.n += len(b)
+            return b
+
+    f = Counting(open(p, "rb", buffering=0))
+    it = iter_mcap(p, stream=f)
+    next(it)
+    assert Counting.n < size / 4
+    f.close()
+
+
+def test_atomic_output_leaves_nothing_on_failure(tmp_path):
+    p = tmp_path / "out.mcap"
+    with pytest.raises(RuntimeError):
+        with open_mcap_writer(p) as w:
+            w.write("/a", "geometry_msgs/PoseStamped", {}, 0.0)
+            raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_mcap_schema_is_ros2msg_with_dependencies(tmp_path):
+    from mcap.reader import make_reader
+
+    p = tmp_path / "a.mcap"
+    write_trajectory(p, _traj(n=3))
+    with open(p, "rb") as f:
+        r = make_reader(f)
+        summ = r.get_summary()
+        names = {s.name: s for s in summ.schemas.values()}
+        topics = {c.topic: c.message_encoding for c in summ.channels.values()}
+        meta = list(r.iter_metadata())
+    assert set(names) == {"geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TwistStamped"}
+    s = names["geometry_msgs/msg/PoseStamped"]
+    assert s.encoding == "ros2msg" and b"MSG: std_msgs/Header" in s.data
+    assert topics == {"/ship/deck_pose": "cdr", "/ship/deck_twist": "cdr"}
+    assert json.loads(meta[0].metadata["meta"])["frame_id"] == "n"
