@@ -42,7 +42,13 @@ def finite(name: str, value: float | None) -> float | None:
 @contextmanager
 def progress(description: str, total: float | None, *, console: Console | None = None):
     """A rich progress bar on stderr (hidden when stderr is not a terminal). Yields an advance fn."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     con = console or err_console
     bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -47,8 +46,8 @@ def spectrum(
     gamma: str = GAMMA,
     normalize: str = NORM,
     points: int = typer.Option(12, "--points", min=2, help="Rows in the printed table."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the figure (png/pdf/svg)."),
-    output: Optional[Path] = typer.Option(None, "-o", "--output",
+    plot: Path | None = typer.Option(None, "--plot", help="Write the figure (png/pdf/svg)."),
+    output: Path | None = typer.Option(None, "-o", "--output",
                                           help="Write omega and both spectra (.npz or .csv)."),
 ):
     """Tabulate and plot the PM and JONSWAP spectra for one sea state (the paper's Fig. 10)."""
@@ -128,10 +127,10 @@ def generate(
     amplitudes: str = typer.Option("deterministic", "--amplitudes",
                                    help="'deterministic' A = sqrt(2 S dw) (eq. 40) or 'rayleigh' "
                                    "(random, keeps wave-group statistics)."),
-    fmt: Optional[str] = typer.Option(None, "--format",
+    fmt: str | None = typer.Option(None, "--format",
                                       help="npz, mcap or csv; default from the suffix (mcap "
                                       "for '-')."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write a 6-DOF time-series figure."),
+    plot: Path | None = typer.Option(None, "--plot", help="Write a 6-DOF time-series figure."),
 ):
     """Generate a deck-motion trajectory from a wave spectrum (eq. 40-41, raft in slow waves).
 
@@ -183,15 +182,15 @@ def generate(
 @app.command()
 def stats(
     trajectory: str = typer.Argument(..., help="Trajectory file (.npz, .mcap, .csv) or '-'."),
-    scale_xyz: Optional[float] = typer.Option(None, "--scale-xyz",
+    scale_xyz: float | None = typer.Option(None, "--scale-xyz",
                                               help="Translation scale to undo; default from the "
                                               "file's meta, else 1."),
-    hs: Optional[float] = typer.Option(None, "--hs", help="Hs for the theoretical overlay [m]; "
+    hs: float | None = typer.Option(None, "--hs", help="Hs for the theoretical overlay [m]; "
                                        "default from the file's meta."),
-    tp: Optional[float] = typer.Option(None, "--tp", help="Tp for the overlay [s]."),
-    spectrum_: Optional[str] = typer.Option(None, "--spectrum", help="pm or jonswap overlay."),
-    gamma: Optional[str] = typer.Option(None, "--gamma", help="JONSWAP gamma for the overlay."),
-    plot: Optional[Path] = typer.Option(None, "--plot",
+    tp: float | None = typer.Option(None, "--tp", help="Tp for the overlay [s]."),
+    spectrum_: str | None = typer.Option(None, "--spectrum", help="pm or jonswap overlay."),
+    gamma: str | None = typer.Option(None, "--gamma", help="JONSWAP gamma for the overlay."),
+    plot: Path | None = typer.Option(None, "--plot",
                                         help="Figure of the estimated vs theoretical spectrum."),
 ):
     """Measure a trajectory, recorded or generated: Hs (4 std of heave), Tp and spectrum (Welch),

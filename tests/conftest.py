@@ -32,8 +32,8 @@ class _Std(io.TextIOWrapper):
 def run_cli(*args, stdin: bytes = b"") -> CliResult:
     """Run ``shiplift ARGS`` in-process through the same entry point as the console script."""
     from rich.console import Console
-
-    from shiplift_cli.commands import _common, main as main_mod
+    from shiplift_cli.commands import _common
+    from shiplift_cli.commands import main as main_mod
 
     out_b, err_b = io.BytesIO(), io.StringIO()
     out = io.TextIOWrapper(out_b, encoding="utf-8", write_through=True)

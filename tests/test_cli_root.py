@@ -34,3 +34,23 @@ def test_help_is_fast_and_light():
     heavy = p.stderr.strip().splitlines()[-1].split("]")[0] + "]"
     assert heavy == "[]"
     assert wall < 2.0  # generous for loaded CI machines; README reports the measured figure
+
+
+def test_missing_extra_names_the_install_command():
+    import pytest
+
+    from shiplift_cli.errors import MissingExtraError, ShipliftError, require
+
+    with pytest.raises(MissingExtraError, match=r"pip install 'shiplift\[vision\]'") as exc:
+        require("surely_not_installed_module_xyz", "vision")
+    assert isinstance(exc.value, ShipliftError) and exc.value.exit_code == 2
+
+
+def test_debug_shows_traceback_and_plain_run_does_not(tmp_path):
+    bad = tmp_path / "junk.npz"
+    bad.write_bytes(b"PK\x03\x04garbage")
+    plain = run_cli("wave", "stats", bad)
+    assert plain.code == 2 and "Traceback" not in plain.stderr
+    assert len(plain.stderr.strip().splitlines()) == 1
+    dbg = run_cli("--debug", "wave", "stats", bad)
+    assert dbg.code == 2 and "Traceback" in dbg.stderr

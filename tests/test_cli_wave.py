@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, run_cli, run_shell
+
 from shiplift_cli.io import read_trajectory
 
 

@@ -4,9 +4,17 @@
 """
 
 from ._atomic import atomic_output, is_stdio, open_input
-from ._mcap import McapContents, McapMessage, McapWriter, header, iter_mcap, open_mcap_writer
-from ._mcap import stamp, stamp_to_s
 from ._figures import save_figure
+from ._mcap import (
+    McapContents,
+    McapMessage,
+    McapWriter,
+    header,
+    iter_mcap,
+    open_mcap_writer,
+    stamp,
+    stamp_to_s,
+)
 from ._msgdefs import MSGDEFS, schema_text
 from ._series import (
     JointSeries,

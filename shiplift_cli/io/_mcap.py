@@ -12,8 +12,9 @@ from __future__ import annotations
 import contextlib
 import json
 import warnings
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from typing import Any, BinaryIO, Iterable, Iterator
+from typing import Any, BinaryIO
 
 from ..errors import FileFormatError, ShipliftWarning
 from ._atomic import atomic_output, is_stdio, open_input

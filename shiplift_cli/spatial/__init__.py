@@ -8,16 +8,16 @@ vectorised pieces scipy lacks (the Euler-rate map, batched 4x4 algebra) are writ
 
 from ._transforms import (
     H_from_eta,
-    H_inv,
     H_from_Rp,
+    H_inv,
     eta_from_H,
-    euler_rates_from_omega,
-    matrix_from_euler,
     euler_from_matrix,
-    omega_from_euler_rates,
-    quat_from_euler,
     euler_from_quat,
     euler_rate_matrix,
+    euler_rates_from_omega,
+    matrix_from_euler,
+    omega_from_euler_rates,
+    quat_from_euler,
     skew,
     wrap_angle,
 )

@@ -14,9 +14,9 @@ from ._stats import WaveStats, wave_stats
 from ._synthesis import (
     AMPLITUDES,
     DOF_NAMES,
-    G,
     SPACING,
     DeckMotion,
+    G,
     WaveComponents,
     discretize,
     raft_rao,
