@@ -198,3 +198,28 @@ def test_mcap_schema_is_ros2msg_with_dependencies(tmp_path):
     assert s.encoding == "ros2msg" and b"MSG: std_msgs/Header" in s.data
     assert topics == {"/ship/deck_pose": "cdr", "/ship/deck_twist": "cdr"}
     assert json.loads(meta[0].metadata["meta"])["frame_id"] == "n"
+
+
+def test_tf_and_pose_messages_round_trip(tmp_path):
+    from shiplift_cli.io import iter_mcap, joint_state_msg, pose_array_msg, tf_msg
+    from shiplift_cli.spatial import H_from_eta
+
+    rng = np.random.default_rng(4)
+    Hs = H_from_eta(rng.uniform(-1, 1, (3, 6)))
+    p = tmp_path / "tf.mcap"
+    with open_mcap_writer(p) as w:
+        w.write("/tf", "tf2_msgs/TFMessage", tf_msg(1.5, [("world", "n", Hs[0]),
+                                                          ("n", "t", Hs[1])]), 1.5)
+        w.write("/bricks", "geometry_msgs/PoseArray", pose_array_msg(1.5, "map", Hs), 1.5)
+        w.write("/joint_states", "sensor_msgs/JointState",
+                joint_state_msg(1.5, ["a", "b"], [0.1, 0.2], [1.0, 2.0]), 1.5)
+    msgs = {m.topic: m.msg for m in iter_mcap(p)}
+    tr = msgs["/tf"].transforms[1]
+    assert (tr.header.frame_id, tr.child_frame_id) == ("n", "t")
+    assert tr.transform.translation.x == pytest.approx(Hs[1][0, 3])
+    q = msgs["/bricks"].poses[2].orientation
+    from scipy.spatial.transform import Rotation
+
+    np.testing.assert_allclose(Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix(),
+                               Hs[2][:3, :3], atol=1e-12)
+    assert list(msgs["/joint_states"].velocity) == [1.0, 2.0]

@@ -16,6 +16,14 @@ from ._mcap import (
     stamp_to_s,
 )
 from ._msgdefs import MSGDEFS, schema_text
+from ._ros import (
+    joint_state_msg,
+    pose_array_msg,
+    pose_msg,
+    pose_stamped_msg,
+    tf_msg,
+    transform_msg,
+)
 from ._series import (
     JointSeries,
     Trajectory,
@@ -34,6 +42,7 @@ __all__ = [
     "atomic_output", "is_stdio", "open_input",
     "McapContents", "McapMessage", "McapWriter", "header", "iter_mcap", "open_mcap_writer",
     "stamp", "stamp_to_s", "MSGDEFS", "schema_text", "save_figure",
+    "joint_state_msg", "pose_array_msg", "pose_msg", "pose_stamped_msg", "tf_msg", "transform_msg",
     "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",
     "read_trajectory", "save_npz", "sniff", "write_joint_series", "write_trajectory",
 ]

@@ -1,0 +1,57 @@
+"""Builders for the ROS 2 message dicts shiplift writes (PoseStamped, TFMessage, JointState, ...).
+
+They take SI values and 4x4 transforms and return plain dicts in the field layout of
+:mod:`shiplift_cli.io._msgdefs`, ready for :meth:`McapWriter.write`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ._mcap import header
+
+
+def _quat(R) -> dict:
+    x, y, z, w = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
+    return {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}
+
+
+def pose_msg(H) -> dict:
+    """``geometry_msgs/Pose`` from a 4x4 transform."""
+    H = np.asarray(H, dtype=float)
+    p = H[:3, 3]
+    return {"position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
+            "orientation": _quat(H[:3, :3])}
+
+
+def pose_stamped_msg(t: float, frame_id: str, H) -> dict:
+    """``geometry_msgs/PoseStamped``: pose H of a body in ``frame_id`` at time t [s]."""
+    return {"header": header(t, frame_id), "pose": pose_msg(H)}
+
+
+def pose_array_msg(t: float, frame_id: str, Hs) -> dict:
+    """``geometry_msgs/PoseArray`` from (K, 4, 4) transforms."""
+    return {"header": header(t, frame_id), "poses": [pose_msg(H) for H in np.asarray(Hs)]}
+
+
+def transform_msg(t: float, parent: str, child: str, H_parent_child) -> dict:
+    """``geometry_msgs/TransformStamped``: the pose of ``child`` in ``parent`` (H_parent_child)."""
+    H = np.asarray(H_parent_child, dtype=float)
+    p = H[:3, 3]
+    return {"header": header(t, parent), "child_frame_id": child,
+            "transform": {"translation": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
+                          "rotation": _quat(H[:3, :3])}}
+
+
+def tf_msg(t: float, frames) -> dict:
+    """``tf2_msgs/TFMessage`` from an iterable of (parent, child, H_parent_child)."""
+    return {"transforms": [transform_msg(t, p, c, H) for p, c, H in frames]}
+
+
+def joint_state_msg(t: float, names, q, qd=None, effort=None, frame_id: str = "") -> dict:
+    """``sensor_msgs/JointState`` with positions [rad or m] and optional velocities."""
+    return {"header": header(t, frame_id), "name": list(names),
+            "position": [float(v) for v in q],
+            "velocity": [] if qd is None else [float(v) for v in qd],
+            "effort": [] if effort is None else [float(v) for v in effort]}
