@@ -1,0 +1,288 @@
+"""``shiplift train | detect | evaluate``: the brick detector (paper III-B, Algorithm 1; IV-A)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ._common import console_for, err_console, progress
+
+MODEL = typer.Option(None, "--model", "-m",
+                     help="Model: .onnx or .safetensors checkpoint (default: the shipped "
+                     "bricks.onnx, or bricks.safetensors with --backend torch).")
+BACKEND = typer.Option(None, "--backend",
+                       help="onnx (onnxruntime, the default for .onnx), torch, or cv2 (cv2.dnn).")
+CONF = typer.Option(0.25, "--conf", min=0.0, max=1.0, help="Confidence threshold.")
+IOU = typer.Option(0.45, "--iou", min=0.0, max=1.0, help="NMS IoU threshold (lambda_nms).")
+THREADS = typer.Option(None, "--threads", min=1, help="Inference threads (default: all cores).")
+
+
+def _fmt(v) -> str:
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3f}"
+
+
+# ----------------------------------------------------------------------------- train
+def train(
+    data: Path = typer.Option(..., "--data", help="Dataset folder (images/{train,val}, labels/, "
+                              "data.yaml) as 'shiplift dataset generate' writes."),
+    epochs: int = typer.Option(100, "--epochs", min=1, help="Epochs."),
+    imgsz: int = typer.Option(320, "--imgsz", min=32, help="Training image size [px], a "
+                              "multiple of 32."),
+    load_size: int = typer.Option(0, "--load-size", min=0, help="Resize images to this long "
+                                  "side [px] and train on --imgsz windows of them (0: resize to "
+                                  "--imgsz, as Ultralytics)."),
+    batch: int = typer.Option(20, "--batch", min=1, help="Images per batch (the paper: 20)."),
+    device: str = typer.Option("cpu", "--device", help="cpu or cuda (AMP; several GPUs via "
+                               "torchrun)."),
+    workers: int = typer.Option(0, "--workers", min=0, help="Data-loading processes."),
+    out: Path = typer.Option(Path("runs/detector"), "--out", "-o", help="Run folder."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its "
+                                "last checkpoint."),
+    size: str = typer.Option("p", "--size", help="Model size: p (pico), t (tiny), n (nano)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed."),
+    lr0: float = typer.Option(0.002, "--lr0", min=0.0, help="Initial learning rate (AdamW)."),
+    threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: default)."),
+    mosaic: float = typer.Option(1.0, "--mosaic", min=0.0, max=1.0, help="Mosaic probability."),
+    scale: float = typer.Option(0.5, "--scale", min=0.0, max=0.9, help="Random scale range "
+                                "[1 - scale, 1 + scale]."),
+    close_mosaic: int = typer.Option(2, "--close-mosaic", min=0, help="Last epochs without "
+                                     "mosaic."),
+    time_limit: Optional[float] = typer.Option(None, "--time", min=0.0, help="Wall-time budget "
+                                               "of the run [min]: fewer epochs if needed "
+                                               "(the cosine schedule follows)."),
+    export_imgsz: int = typer.Option(640, "--export-imgsz", min=32, help="Input size of the "
+                                     "exported ONNX model [px] (Algorithm 1: 640)."),
+):
+    """Train the brick detector; writes checkpoints, results.png and best.onnx to --out."""
+    from shiplift_cli.errors import require
+
+    require("torch", "train")
+    require("pycocotools", "train")
+    from rich.table import Table
+
+    from shiplift_cli.vision.model import PRESETS
+    from shiplift_cli.vision.train import TrainConfig, train as run_train
+    from shiplift_cli.vision.yolo_data import Augment
+
+    if size not in PRESETS:
+        raise typer.BadParameter(f"choose one of {', '.join(PRESETS)}", param_hint="--size")
+    for name, v in (("--imgsz", imgsz), ("--export-imgsz", export_imgsz),
+                    ("--load-size", load_size)):
+        if v % 32:
+            raise typer.BadParameter(f"must be a multiple of 32, got {v}", param_hint=name)
+    cfg = TrainConfig(data=str(data), out=str(out), epochs=epochs, imgsz=imgsz, load_size=load_size,
+                      batch=batch,
+                      size=size, device=device, workers=workers, seed=seed, lr0=lr0,
+                      threads=threads, close_mosaic=close_mosaic, export_imgsz=export_imgsz,
+                      time_limit=time_limit or 0.0,
+                      augment=Augment(mosaic=mosaic, scale=scale))
+    con = console_for()
+    state = {}
+
+    def on_start(info):
+        con.print(f"training {info['params'] / 1e6:.2f} M parameters on {info['train_images']} "
+                  f"images (val {info['val_images']}), classes {', '.join(info['names'])}, "
+                  f"{info['device']}" + (f", from epoch {info['start_epoch'] + 1}"
+                                         if info["start_epoch"] else ""), soft_wrap=True)
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/"
+                   "{task.total}"), TextColumn("{task.fields[loss]}"), TimeElapsedColumn(),
+                   console=err_console, transient=True, disable=not err_console.is_terminal)
+
+    def on_batch(ep, i, n, losses):
+        if "task" not in state or state.get("ep") != ep:
+            if "task" in state:
+                bar.remove_task(state["task"])
+            state["task"] = bar.add_task(f"epoch {ep}/{cfg.epochs}", total=n, loss="")
+            state["ep"] = ep
+        bar.update(state["task"], completed=i,
+                   loss=f"box {losses[0]:.3f} cls {losses[1]:.3f} dfl {losses[2]:.3f}")
+
+    def on_epoch(r):
+        line = (f"epoch {r.epoch}/{r.epochs}  box {r.loss_box:.3f} cls {r.loss_cls:.3f} "
+                f"dfl {r.loss_dfl:.3f}  lr {r.lr:.2e}  {r.seconds:.0f} s, "
+                f"{r.images_per_s:.1f} img/s")
+        con.print(line, soft_wrap=True)
+        if r.metrics:
+            t = Table(show_header=True, box=None, pad_edge=False)
+            for c in ("AP@0.5", "AP@0.5:0.95", "P", "R"):
+                t.add_column(c, justify="right")
+            m = r.metrics
+            t.add_row(_fmt(m["ap50"]), _fmt(m["ap50_95"]), _fmt(m["precision"]),
+                      _fmt(m["recall"]))
+            con.print(t)
+
+    with bar:
+        res = run_train(cfg, resume=resume, time_limit=time_limit if resume else None,
+                        on_batch=on_batch, on_epoch=on_epoch, on_start=on_start)
+    con.print(f"done in {res.seconds / 60:.1f} min: {res.best} (best), {res.last} (last), "
+              f"{res.onnx} (ONNX, {export_imgsz} px), {res.run / 'results.png'}", soft_wrap=True)
+
+
+# ----------------------------------------------------------------------------- evaluate
+def evaluate(
+    data: Path = typer.Argument(..., help="Dataset folder, or a YOLO folder (images/ + labels/)."),
+    split: str = typer.Option("test", "--split", help="Split to score (train, val, test)."),
+    model: Optional[Path] = MODEL,
+    backend: Optional[str] = BACKEND,
+    conf: float = typer.Option(0.25, "--conf", min=0.0, max=1.0,
+                               help="Operating confidence of precision and recall."),
+    iou: float = IOU,
+    threads: Optional[int] = THREADS,
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the metrics as JSON."),
+):
+    """Score a detector on a dataset split: COCO AP@0.5:0.95, AP@0.5, AR@100, P and R per class."""
+    from rich.table import Table
+
+    from shiplift_cli.io import atomic_output
+    from shiplift_cli.vision.infer import load_detector
+    from shiplift_cli.vision.metrics import evaluate_split
+    from shiplift_cli.vision.yolo_data import find_split
+
+    det = load_detector(model, backend, threads=threads)
+    sp = find_split(data, split)
+    con = console_for(str(output) if output else None)
+    with progress(f"evaluating {len(sp.images)} images", len(sp.images)) as adv:
+        res, source = evaluate_split(det, sp, conf=conf, iou=iou, on_image=adv)
+    t = Table(title=f"{data} [{sp.split or 'folder'}]: {res.n_images} images, ground truth from "
+              f"{source}, model {det.path.name} ({det.backend}), P/R at conf {conf:g}")
+    for c in ("class", "boxes", "AP@0.5:0.95", "AP@0.5", "AR@100", "P", "R"):
+        t.add_column(c, justify="right" if c != "class" else "left")
+    for r in (*res.classes, res.overall):
+        t.add_row(r.name, str(r.n_gt), _fmt(r.ap50_95), _fmt(r.ap50), _fmt(r.ar100),
+                  _fmt(r.precision), _fmt(r.recall))
+    con.print(t)
+    if output is not None:
+        d = res.to_dict()
+        d.update({"data": str(data), "split": sp.split, "model": str(det.path),
+                  "backend": det.backend, "ground_truth": source})
+        with atomic_output(output) as f:
+            f.write((json.dumps(d, indent=2) + "\n").encode())
+
+
+# ----------------------------------------------------------------------------- detect
+def _annotate(frame, dets, folder: Path, used: set) -> None:
+    import cv2
+
+    from shiplift_cli.io import atomic_output
+
+    colors = {"red": (0, 0, 255), "green": (0, 200, 0), "blue": (255, 80, 0)}
+    im = frame.image.copy()
+    for d in dets:
+        c = colors.get(d.name, (0, 255, 255))
+        x1, y1, x2, y2 = (int(round(v)) for v in d.box)
+        cv2.rectangle(im, (x1, y1), (x2, y2), c, 2)
+        cv2.putText(im, f"{d.name} {d.score:.2f}", (x1, max(12, y1 - 4)),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.45, c, 1, cv2.LINE_AA)
+    name = frame.source.stem
+    if frame.topic is not None:
+        name += "_" + re.sub(r"[^A-Za-z0-9]+", "_", frame.topic).strip("_") + f"_{frame.index:06d}"
+    if name in used:  # same file name in two input folders
+        name = f"{frame.source.parent.name}_{name}"
+        k = 1
+        while name in used:
+            name, k = f"{name}_{k}", k + 1
+    used.add(name)
+    ok, buf = cv2.imencode(".jpg", im)
+    with atomic_output(folder / f"{name}.jpg") as f:
+        f.write(buf.tobytes())
+
+
+def detect(
+    inputs: List[Path] = typer.Argument(..., help="Images, folders of images, or MCAP recordings."),
+    model: Optional[Path] = MODEL,
+    backend: Optional[str] = BACKEND,
+    conf: float = CONF,
+    iou: float = IOU,
+    output: Optional[Path] = typer.Option(None, "-o", "--output",
+                                          help="JSON lines (.jsonl, '-' = stdout, the default) "
+                                          "or .mcap (vision_msgs/Detection2DArray next to each "
+                                          "image topic)."),
+    annotate: Optional[Path] = typer.Option(None, "--annotate", help="Write annotated images "
+                                            "to this folder."),
+    topic: str = typer.Option("color/image_raw", "--topic", help="MCAP image topics end with "
+                              "this (…/compressed matches too)."),
+    threads: Optional[int] = THREADS,
+):
+    """Detect bricks (Algorithm 1) in images, folders or MCAP recordings."""
+    import contextlib
+
+    from shiplift_cli.errors import InputError
+    from shiplift_cli.io import atomic_output, open_mcap_writer
+    from shiplift_cli.vision.infer import load_detector
+    from shiplift_cli.vision.sources import (Problem, detection_array_msg, detections_topic,
+                                             expand_inputs, iter_frames)
+
+    to_mcap = output is not None and output.suffix.lower() == ".mcap"
+    if output is not None and not to_mcap and str(output) != "-" and \
+            output.suffix.lower() not in (".jsonl", ".json", ".ndjson"):
+        raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
+    files = expand_inputs(inputs)
+    if not files:
+        raise InputError("no images or MCAP files found in the given folders")
+    det = load_detector(model, backend, threads=threads, conf=conf, iou=iou)
+    data_on_stdout = output is None or str(output) == "-"
+    con = err_console if data_on_stdout else console_for()
+    summary: dict = {}
+    problems = 0
+    frames_done = 0
+    used_names: set = set()
+    with contextlib.ExitStack() as stack:
+        if to_mcap:
+            writer = stack.enter_context(open_mcap_writer(output))
+            sink = None
+        else:
+            writer = None
+            sink = stack.enter_context(atomic_output("-" if data_on_stdout else output))
+        adv = stack.enter_context(progress(f"detecting in {len(files)} inputs", len(files)))
+        last_src = None
+        for item in iter_frames(files, topic):
+            src = item.source
+            if src != last_src:
+                if last_src is not None:
+                    adv()
+                last_src = src
+            s = summary.setdefault(src, {"frames": 0, "bricks": 0, "problems": 0})
+            if isinstance(item, Problem):
+                problems += 1
+                s["problems"] += 1
+                err_console.print(f"[yellow]warning:[/yellow] {src}: {item.message}",
+                                  markup=True, highlight=False, soft_wrap=True)
+                continue
+            d = det.detect(item.image)
+            frames_done += 1
+            s["frames"] += 1
+            s["bricks"] += len(d)
+            if annotate is not None:
+                _annotate(item, d, annotate, used_names)
+            if writer is not None:
+                t_s = (item.t_ns or 0) * 1e-9 if item.topic else float(frames_done - 1)
+                stamp = item.stamp or {"sec": int(t_s), "nanosec": int((t_s % 1) * 1e9)}
+                tp = detections_topic(item.topic) if item.topic else "/detections"
+                writer.write(tp, "vision_msgs/Detection2DArray",
+                             detection_array_msg(d, stamp, item.frame_id or src.stem), t_s)
+            else:
+                rec = {"source": str(src), "width": d.image_size[0], "height": d.image_size[1],
+                       "detections": [x.to_dict() for x in d]}
+                if item.topic:
+                    rec.update({"topic": item.topic, "frame": item.index, "t_ns": item.t_ns})
+                sink.write((json.dumps(rec) + "\n").encode())
+        if last_src is not None:
+            adv()
+        if frames_done == 0:
+            raise InputError(f"nothing could be processed ({problems} problem"
+                             f"{'s' if problems != 1 else ''} above)")
+    for src, s in summary.items():
+        if s["frames"] or not s["problems"]:
+            extra = f", {s['problems']} problems" if s["problems"] else ""
+            con.print(f"{src}: {s['frames']} frame{'s' if s['frames'] != 1 else ''}, "
+                      f"{s['bricks']} brick{'s' if s['bricks'] != 1 else ''}{extra}", soft_wrap=True)
+    if not data_on_stdout or to_mcap:
+        con.print(f"wrote {output}", soft_wrap=True)

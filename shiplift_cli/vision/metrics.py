@@ -1,0 +1,275 @@
+"""Detector evaluation: COCO AP through pycocotools, plus precision and recall at one confidence.
+
+AP@0.5:0.95, AP@0.5 and AR@100 are pycocotools' numbers (101-point interpolated precision,
+area "all", 100 detections per image), per class and overall (the mean over classes with ground
+truth, as COCO). Precision and recall at the operating confidence (what ``detect`` reports with
+its default ``--conf``) come from a greedy match per image and class: detections above the
+confidence, highest score first, each takes the unmatched ground-truth box it overlaps most if
+IoU >= 0.5; a detection matching a crowd (ignored) box counts neither way.
+
+Boxes: (x1, y1, x2, y2) [px].
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..errors import FileFormatError, require
+from .infer import box_iou
+
+__all__ = ["ImageTruth", "ClassMetrics", "EvalResult", "coco_evaluate", "split_truth",
+           "evaluate_split", "pr_at_conf"]
+
+
+@dataclass(frozen=True)
+class ImageTruth:
+    """Ground truth of one image: boxes (K, 4) [px], classes (K,) int, crowd (K,) bool."""
+
+    file_name: str
+    width: int
+    height: int
+    boxes: np.ndarray
+    classes: np.ndarray
+    crowd: np.ndarray
+
+
+@dataclass(frozen=True)
+class ClassMetrics:
+    name: str
+    n_gt: int
+    ap50_95: float
+    ap50: float
+    ar100: float
+    precision: float
+    recall: float
+
+    def to_dict(self) -> dict:
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v)
+                for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    """Per-class and overall metrics; ``conf`` is the operating confidence of P and R."""
+
+    classes: tuple[ClassMetrics, ...]
+    overall: ClassMetrics
+    conf: float
+    n_images: int
+    n_detections: int
+
+    def to_dict(self) -> dict:
+        return {"conf": self.conf, "n_images": self.n_images, "n_detections": self.n_detections,
+                "overall": self.overall.to_dict(), "classes": [c.to_dict() for c in self.classes]}
+
+
+def pr_at_conf(truths: Sequence[ImageTruth], preds, nc: int, conf: float, iou: float = 0.5):
+    """(tp, fp, n_gt) per class, arrays of shape (nc,), for detections with score >= conf."""
+    tp, fp, ngt = np.zeros(nc, int), np.zeros(nc, int), np.zeros(nc, int)
+    for gt, (boxes, scores, cls) in zip(truths, preds):
+        for c in range(nc):
+            g = gt.classes == c
+            gb, gc = gt.boxes[g], gt.crowd[g]
+            ngt[c] += int((~gc).sum())
+            d = (cls == c) & (scores >= conf)
+            db = boxes[d][np.argsort(-scores[d], kind="stable")]
+            if not len(db):
+                continue
+            if not len(gb):
+                fp[c] += len(db)
+                continue
+            ious = box_iou(db, gb)
+            used = np.zeros(len(gb), bool)
+            for row in ious:  # greedy by score; sequential by nature, K is small
+                cand = np.where(~used & ~gc, row, -1.0)
+                j = int(cand.argmax())
+                if cand[j] >= iou:
+                    used[j] = True
+                    tp[c] += 1
+                elif (row[gc] >= iou).any():
+                    continue  # matched an ignored (crowd) box
+                else:
+                    fp[c] += 1
+    return tp, fp, ngt
+
+
+def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
+                  conf: float = 0.25) -> EvalResult:
+    """COCO metrics of ``preds`` against ``truths``.
+
+    ``preds``: one (boxes (K, 4), scores (K,), class_ids (K,)) triple per image, in the order of
+    ``truths``, with a low confidence threshold (0.001) so the AP sees the whole PR curve.
+    """
+    require("pycocotools", "train")
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
+    names = tuple(names)
+    nc = len(names)
+    preds = [(np.asarray(b, float).reshape(-1, 4), np.asarray(s, float).reshape(-1),
+              np.asarray(c, int).reshape(-1)) for b, s, c in preds]
+    if len(preds) != len(truths):
+        raise ValueError("one prediction triple per image is needed")
+    images, anns, dets = [], [], []
+    for i, gt in enumerate(truths):
+        images.append({"id": i + 1, "file_name": gt.file_name, "width": gt.width,
+                       "height": gt.height})
+        for b, c, cr in zip(gt.boxes, gt.classes, gt.crowd):
+            w, h = float(b[2] - b[0]), float(b[3] - b[1])
+            anns.append({"id": len(anns) + 1, "image_id": i + 1, "category_id": int(c) + 1,
+                         "bbox": [float(b[0]), float(b[1]), w, h], "area": w * h,
+                         "iscrowd": int(bool(cr))})
+        boxes, scores, cls = preds[i]
+        for b, s, c in zip(boxes, scores, cls):
+            dets.append({"image_id": i + 1, "category_id": int(c) + 1, "score": float(s),
+                         "bbox": [float(b[0]), float(b[1]), float(b[2] - b[0]),
+                                  float(b[3] - b[1])]})
+    cats = [{"id": k + 1, "name": n} for k, n in enumerate(names)]
+    ap = np.full(nc, np.nan)
+    ap50 = np.full(nc, np.nan)
+    ar = np.full(nc, np.nan)
+    sink = io.StringIO()
+    with contextlib.redirect_stdout(sink):  # pycocotools prints; the library must not
+        gt_coco = COCO()
+        gt_coco.dataset = {"images": images, "annotations": anns, "categories": cats}
+        gt_coco.createIndex()
+        if dets:
+            dt_coco = gt_coco.loadRes(dets)
+            ev = COCOeval(gt_coco, dt_coco, "bbox")
+            ev.evaluate()
+            ev.accumulate()
+            prec = ev.eval["precision"]  # (T, R, K, A, M)
+            rec = ev.eval["recall"]      # (T, K, A, M)
+            for k in range(nc):
+                p = prec[:, :, k, 0, -1]
+                if (p > -1).any():
+                    ap[k] = p[p > -1].mean()
+                p50 = prec[0, :, k, 0, -1]
+                if (p50 > -1).any():
+                    ap50[k] = p50[p50 > -1].mean()
+                r = rec[:, k, 0, -1]
+                if (r > -1).any():
+                    ar[k] = r[r > -1].mean()
+    tp, fp, ngt = pr_at_conf(truths, preds, nc, conf)
+    if not dets:  # no detections at all: AP 0 for every class with ground truth
+        ap = np.where(ngt > 0, 0.0, np.nan)
+        ap50, ar = ap.copy(), ap.copy()
+    else:
+        for arr in (ap, ap50, ar):  # a class with ground truth but no detections has AP 0
+            arr[np.isnan(arr) & (ngt > 0)] = 0.0
+
+    def _ratio(a, b):
+        return float(a / b) if b > 0 else float("nan")
+
+    rows = tuple(ClassMetrics(names[k], int(ngt[k]), float(ap[k]), float(ap50[k]), float(ar[k]),
+                              _ratio(tp[k], tp[k] + fp[k]), _ratio(tp[k], ngt[k]))
+                 for k in range(nc))
+    has = ngt > 0
+
+    def _mean(a):
+        return float(np.nanmean(a[has])) if has.any() else float("nan")
+
+    overall = ClassMetrics("all", int(ngt.sum()), _mean(ap), _mean(ap50), _mean(ar),
+                           _ratio(tp.sum(), tp.sum() + fp.sum()), _ratio(tp.sum(), ngt.sum()))
+    return EvalResult(rows, overall, float(conf), len(truths), len(dets))
+
+
+# ----------------------------------------------------------------------------- datasets
+def _coco_candidates(root: Path, split: str) -> list[Path]:
+    return [root / "annotations" / f"{split}.json", root / "annotations" / f"instances_{split}.json",
+            root / f"{split}.json", root / "coco" / f"{split}.json", root / "labels" / f"{split}.json",
+            root / f"coco_{split}.json", root / "annotations" / f"coco_{split}.json"]
+
+
+def split_truth(split) -> tuple[list[ImageTruth], str]:
+    """Ground truth of a :class:`~.yolo_data.DataSplit`, and where it came from.
+
+    The split's COCO JSON (with its ``iscrowd`` flags) when the dataset has one, else the YOLO
+    label files (no crowd boxes).
+    """
+    from .yolo_data import read_yolo_labels
+
+    coco_file = next((p for p in _coco_candidates(split.root, split.split) if p.is_file()), None)
+    truths = []
+    if coco_file is not None:
+        try:
+            d = json.loads(coco_file.read_text())
+            cat_ids = sorted(c["id"] for c in d["categories"])
+            cat_index = {cid: k for k, cid in enumerate(cat_ids)}
+            by_name = {Path(im["file_name"]).name: im for im in d["images"]}
+            per_img: dict = {}
+            for a in d["annotations"]:
+                per_img.setdefault(a["image_id"], []).append(a)
+        except (ValueError, KeyError, TypeError) as exc:
+            raise FileFormatError(f"{coco_file}: not a COCO detection file ({exc})") from None
+        for p in split.images:
+            im = by_name.get(p.name)
+            if im is None:
+                raise FileFormatError(f"{coco_file}: has no entry for {p.name}")
+            a = per_img.get(im["id"], [])
+            b = np.array([x["bbox"] for x in a], float).reshape(-1, 4)
+            b[:, 2:] += b[:, :2]
+            truths.append(ImageTruth(p.name, int(im["width"]), int(im["height"]), b,
+                                     np.array([cat_index[x["category_id"]] for x in a], int),
+                                     np.array([bool(x.get("iscrowd", 0)) for x in a], bool)))
+        return truths, str(coco_file)
+    from .yolo_data import load_image
+
+    for p, lab in zip(split.images, split.labels):
+        size = _image_size(p)
+        if size is None:
+            h, w = load_image(p).shape[:2]
+        else:
+            w, h = size
+        y = read_yolo_labels(lab, w, h)
+        truths.append(ImageTruth(p.name, w, h, y[:, 1:], y[:, 0].astype(int),
+                                 np.zeros(len(y), bool)))
+    return truths, "YOLO labels"
+
+
+def _image_size(path: Path):
+    """(width, height) from a PNG or JPEG header without decoding; None if unknown."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(32)
+            if head[:8] == b"\x89PNG\r\n\x1a\n":
+                return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+            if head[:2] == b"\xff\xd8":
+                f.seek(2)
+                while True:
+                    m = f.read(4)
+                    if len(m) < 4 or m[0] != 0xFF:
+                        return None
+                    ln = int.from_bytes(m[2:4], "big")
+                    if 0xC0 <= m[1] <= 0xCF and m[1] not in (0xC4, 0xC8, 0xCC):
+                        d = f.read(5)
+                        return int.from_bytes(d[3:5], "big"), int.from_bytes(d[1:3], "big")
+                    f.seek(ln - 2, 1)
+    except OSError:
+        return None
+    return None
+
+
+def evaluate_split(detector, split, conf: float = 0.25, iou: float = 0.45,
+                   on_image: Callable[[int], None] | None = None) -> tuple[EvalResult, str]:
+    """Run ``detector`` (a :class:`~.infer.BrickDetector`) on every image of ``split`` and score
+    it; returns the metrics and where the ground truth came from."""
+    from .yolo_data import load_image
+
+    truths, source = split_truth(split)
+    preds = []
+    for p in split.images:
+        d = detector.detect(load_image(p), conf=0.001, iou=iou)
+        preds.append((d.boxes, d.scores, d.class_ids))
+        if on_image:
+            on_image(1)
+    names = split.names if len(split.names) == len(detector.names) else detector.names
+    return coco_evaluate(truths, preds, names, conf), source

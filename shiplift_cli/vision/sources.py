@@ -1,0 +1,219 @@
+"""Frames for ``shiplift detect``: image files, folders of images, MCAP recordings; and the
+``vision_msgs/Detection2DArray`` message of a result.
+
+:func:`iter_frames` yields :class:`Frame` (an image to detect on) or :class:`Problem` (one
+message about one thing that could not be read: a missing file, a recording without an image
+topic, an unsupported encoding, a corrupt frame), so a caller reports each problem once and goes
+on with the rest. A truncated or damaged recording keeps its frames before the damage and
+raises a ShipliftWarning (from :func:`shiplift_cli.io.iter_mcap`) that the CLI shows.
+
+MCAP image topics are chosen by suffix (``color/image_raw`` matches ``/camera/color/image_raw``
+and ``/camera/camera/color/image_raw``, since RealSense wrapper versions name them differently;
+``.../image_raw/compressed`` matches too). Encodings: ``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``,
+``mono8`` raw images, and CompressedImage (JPEG, PNG).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from ..errors import FileFormatError, ShipliftError, require
+from .yolo_data import IMAGE_SUFFIXES
+
+__all__ = ["Frame", "Problem", "iter_frames", "expand_inputs", "detection_array_msg",
+           "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES"]
+
+IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
+RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One image: (H, W, 3) uint8 BGR; ``topic``/``t_ns``/``header`` only for MCAP frames."""
+
+    source: Path
+    index: int
+    image: np.ndarray
+    topic: str | None = None
+    t_ns: int | None = None
+    frame_id: str = ""
+    stamp: dict | None = None
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Something that could not be read, as one line for the user."""
+
+    source: Path
+    message: str
+    fatal_for_source: bool = False  # nothing of this source can be processed
+
+
+def expand_inputs(inputs: Sequence) -> list[Path]:
+    """Image files, MCAP files, and the images and MCAPs inside folders (sorted)."""
+    out = []
+    for p in map(Path, inputs):
+        if p.is_dir():
+            out += sorted(q for q in p.iterdir()
+                          if q.is_file() and q.suffix.lower() in (*IMAGE_SUFFIXES, ".mcap"))
+        else:
+            out.append(p)
+    return out
+
+
+def image_topics(topics: dict, suffix: str) -> list[str]:
+    """Image topics (of ``topics``: name -> type) whose names end with ``suffix``."""
+    suf = suffix.strip("/")
+    out = []
+    for name, typ in sorted(topics.items()):
+        if typ not in IMAGE_TYPES:
+            continue
+        n = name.rstrip("/")
+        if n.endswith(suf) or (typ == IMAGE_TYPES[1] and n.endswith(suf + "/compressed")):
+            out.append(name)
+    return out
+
+
+def detections_topic(image_topic: str) -> str:
+    """The topic next to an image topic: ``/camera/color/image_raw`` -> ``/camera/color/detections``."""
+    parts = image_topic.rstrip("/").split("/")
+    if parts[-1] == "compressed":
+        parts = parts[:-1]
+    return "/".join(parts[:-1] + ["detections"]) if len(parts) > 1 else "/detections"
+
+
+def decode_image_msg(msg, msgtype: str) -> np.ndarray:
+    """(H, W, 3) uint8 BGR from a decoded Image or CompressedImage; ValueError with the reason."""
+    cv2 = require("cv2", "vision")
+    if msgtype == IMAGE_TYPES[1]:
+        data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+        im = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+        if im is None:
+            raise ValueError(f"compressed image ({msg.format or 'unknown format'}) does not decode")
+        return im
+    enc = str(msg.encoding).lower()
+    if enc not in RAW_ENCODINGS:
+        raise LookupError(f"unsupported encoding {msg.encoding!r} (supported: "
+                          f"{', '.join(RAW_ENCODINGS)}, or CompressedImage)")
+    ch = RAW_ENCODINGS[enc]
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    if h < 1 or w < 1 or step < w * ch or data.size < h * step:
+        raise ValueError(f"{h}x{w} {enc} image with step {step} needs {h * max(step, w * ch)} "
+                         f"bytes, has {data.size}")
+    im = data[: h * step].reshape(h, step)[:, : w * ch].reshape(h, w, ch)
+    if enc == "rgb8":
+        im = im[..., ::-1]
+    elif enc == "rgba8":
+        im = im[..., 2::-1]
+    elif enc == "bgra8":
+        im = im[..., :3]
+    elif enc == "mono8":
+        im = np.repeat(im, 3, axis=2)
+    return np.ascontiguousarray(im)
+
+
+def _mcap_topics(path: Path) -> dict | None:
+    """Topic -> canonical type from the summary of an indexed MCAP (None if it has none)."""
+    from mcap.reader import make_reader
+
+    from ..io._msgdefs import canonical
+
+    try:
+        with open(path, "rb") as f:
+            s = make_reader(f).get_summary()
+    except Exception:  # unindexed, truncated: fall back to streaming
+        return None
+    if s is None:
+        return None
+    return {ch.topic: canonical(s.schemas[ch.schema_id].name) if ch.schema_id in s.schemas
+            else "?" for ch in s.channels.values()}
+
+
+def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
+    from ..io import McapContents, iter_mcap
+
+    topics = _mcap_topics(path)
+    want = None
+    if topics is not None:
+        want = image_topics(topics, suffix)
+        if not want:
+            imgs = [t for t, ty in topics.items() if ty in IMAGE_TYPES]
+            hint = f" (image topics: {', '.join(sorted(imgs))}; pass --topic)" if imgs else ""
+            yield Problem(path, f"no image topic ending in '{suffix}'{hint}", True)
+            return
+    contents = McapContents({}, {})
+    bad_topics: set[str] = set()
+    n = 0
+    picked: dict[str, bool] = {}
+    try:
+        for m in iter_mcap(path, want, contents=contents):
+            if m.topic not in picked:
+                picked[m.topic] = m.topic in image_topics({m.topic: m.msgtype}, suffix)
+            if not picked[m.topic] or m.topic in bad_topics:
+                continue
+            hdr = m.msg.header
+            stamp = {"sec": int(hdr.stamp.sec), "nanosec": int(hdr.stamp.nanosec)}
+            try:
+                im = decode_image_msg(m.msg, m.msgtype)
+            except LookupError as exc:  # the whole topic has it: say it once
+                bad_topics.add(m.topic)
+                yield Problem(path, f"{m.topic}: {exc}; topic skipped")
+                continue
+            except (ValueError, AttributeError) as exc:
+                yield Problem(path, f"{m.topic}: corrupt frame at {m.log_time_ns} ns ({exc}); "
+                              "skipped")
+                continue
+            yield Frame(path, n, im, m.topic, m.log_time_ns, str(hdr.frame_id), stamp)
+            n += 1
+    except ShipliftError as exc:
+        yield Problem(path, str(exc), True)
+        return
+    if want is None and not any(picked.values()):
+        imgs = [t for t, ty in contents.topics.items() if ty in IMAGE_TYPES]
+        hint = f" (image topics: {', '.join(sorted(imgs))}; pass --topic)" if imgs else ""
+        yield Problem(path, f"no image topic ending in '{suffix}'{hint}", True)
+
+
+def iter_frames(inputs: Sequence, topic_suffix: str = "color/image_raw"
+                ) -> Iterator[Frame | Problem]:
+    """Frames of every input (see the module docstring), in order, with problems in between."""
+    from .yolo_data import load_image
+
+    for p in expand_inputs(inputs):
+        if not p.exists():
+            yield Problem(p, "no such file or folder", True)
+        elif p.suffix.lower() == ".mcap":
+            yield from _iter_mcap_frames(p, topic_suffix)
+        elif p.suffix.lower() in IMAGE_SUFFIXES:
+            try:
+                yield Frame(p, 0, load_image(p))
+            except FileFormatError as exc:
+                yield Problem(p, str(exc).split(": ", 1)[-1], True)
+        else:
+            yield Problem(p, f"not an image or MCAP file (suffix {p.suffix or 'none'}; images: "
+                          f"{', '.join(IMAGE_SUFFIXES)})", True)
+
+
+def detection_array_msg(dets, stamp: dict, frame_id: str) -> dict:
+    """``vision_msgs/Detection2DArray`` dict of :class:`~.infer.Detections` (centre and size in
+    pixels, class name as ``class_id``, score in [0, 1])."""
+    hdr = {"stamp": stamp, "frame_id": frame_id}
+    pose = {"pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
+                     "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+            "covariance": [0.0] * 36}
+    out = []
+    for k, d in enumerate(dets):
+        x1, y1, x2, y2 = d.box
+        out.append({"header": hdr,
+                    "results": [{"hypothesis": {"class_id": d.name, "score": float(d.score)},
+                                 "pose": pose}],
+                    "bbox": {"center": {"position": {"x": (x1 + x2) / 2, "y": (y1 + y2) / 2},
+                                        "theta": 0.0},
+                             "size_x": x2 - x1, "size_y": y2 - y1},
+                    "id": str(k)})
+    return {"header": hdr, "detections": out}

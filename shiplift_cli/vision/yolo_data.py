@@ -1,0 +1,312 @@
+"""Detection data in the Ultralytics YOLO layout, and the training augmentations (numpy + cv2).
+
+Layout (what ``shiplift dataset generate`` writes)::
+
+    DIR/data.yaml                   names (list or {id: name}), optional train/val/test paths
+    DIR/images/{train,val,test}/*.png|jpg
+    DIR/labels/{split}/<stem>.txt   one row per box: class cx cy w h, normalised to [0, 1]
+
+A plain "YOLO folder" (``images/`` + ``labels/`` without splits, or images with their ``.txt``
+side by side) is read too. Boxes here are (class, x1, y1, x2, y2) in pixels.
+
+Augmentations (training only; every draw from the ``numpy.random.Generator`` passed in, so a
+seed fixes them): mosaic of four images, random affine (scale, translation), HSV jitter,
+horizontal flip.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FileFormatError, require
+
+__all__ = [
+    "IMAGE_SUFFIXES", "DataSplit", "find_split", "read_yolo_labels", "read_names", "load_image",
+    "Augment", "load_train_sample", "seed_for", "letterbox_sample",
+]
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
+
+
+@dataclass(frozen=True)
+class DataSplit:
+    """Images of one split with their label files (``None``: no file, i.e. no boxes)."""
+
+    root: Path
+    split: str
+    images: tuple[Path, ...]
+    labels: tuple[Path | None, ...]
+    names: tuple[str, ...]
+
+
+def read_names(root: Path, default=("red", "green", "blue")) -> tuple[str, ...]:
+    """Class names from ``root/data.yaml`` (list or {id: name}); ``default`` without one."""
+    y = root / "data.yaml"
+    if not y.is_file():
+        return tuple(default)
+    import yaml
+
+    try:
+        d = yaml.safe_load(y.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise FileFormatError(f"{y}: not valid YAML ({exc})") from None
+    names = d.get("names", default)
+    if isinstance(names, dict):
+        names = [names[k] for k in sorted(names, key=int)]
+    return tuple(str(n) for n in names)
+
+
+def _images_in(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
+
+
+def find_split(root, split: str | None = "val") -> DataSplit:
+    """The images and labels of ``split`` in a dataset folder, or of a plain YOLO folder.
+
+    Tried in order: ``root/images/<split>`` with ``root/labels/<split>``; ``root/images`` with
+    ``root/labels``; images in ``root`` with ``.txt`` beside them.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise FileFormatError(f"{root}: no such dataset folder; check the path")
+    cands = []
+    if split:
+        cands.append((root / "images" / split, root / "labels" / split))
+    cands += [(root / "images", root / "labels"), (root, root)]
+    for img_dir, lab_dir in cands:
+        if img_dir.is_dir():
+            imgs = _images_in(img_dir)
+            if imgs:
+                labs = tuple((lab_dir / (p.stem + ".txt")) if (lab_dir / (p.stem + ".txt")).is_file()
+                             else None for p in imgs)
+                return DataSplit(root, split or "", tuple(imgs), labs, read_names(root))
+    where = f"images/{split}/ " if split else ""
+    raise FileFormatError(f"{root}: no images found (looked in {where}images/ and the folder "
+                          "itself); pass a dataset written by 'shiplift dataset generate' or a "
+                          "YOLO folder")
+
+
+def read_yolo_labels(path: Path | None, width: int, height: int) -> np.ndarray:
+    """(K, 5) float64 rows (class, x1, y1, x2, y2) [px] from a YOLO txt file (None: no boxes)."""
+    if path is None:
+        return np.zeros((0, 5))
+    try:
+        txt = path.read_text()
+    except OSError as exc:
+        raise FileFormatError(f"{path}: cannot be read ({exc.strerror})") from None
+    rows = [r.split() for r in txt.splitlines() if r.strip()]
+    try:
+        a = np.array([[float(v) for v in r[:5]] for r in rows], dtype=np.float64).reshape(-1, 5)
+    except ValueError:
+        raise FileFormatError(f"{path}: not a YOLO label file (rows of 'class cx cy w h')") from None
+    if any(len(r) < 5 for r in rows):
+        raise FileFormatError(f"{path}: a row has fewer than 5 numbers ('class cx cy w h')")
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 0]
+    out[:, 1] = (a[:, 1] - a[:, 3] / 2) * width
+    out[:, 2] = (a[:, 2] - a[:, 4] / 2) * height
+    out[:, 3] = (a[:, 1] + a[:, 3] / 2) * width
+    out[:, 4] = (a[:, 2] + a[:, 4] / 2) * height
+    return out
+
+
+def load_image(path: Path) -> np.ndarray:
+    """(H, W, 3) uint8 BGR; a clear FileFormatError for an unreadable or corrupt file."""
+    cv2 = require("cv2", "vision")
+    data = np.fromfile(str(path), dtype=np.uint8) if Path(path).is_file() else None
+    if data is None:
+        raise FileFormatError(f"{path}: no such image; check the path")
+    im = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    if im is None:
+        raise FileFormatError(f"{path}: not a readable image (corrupt or unsupported format)")
+    return im
+
+
+# ----------------------------------------------------------------------------- augmentation
+@dataclass(frozen=True)
+class Augment:
+    """Training augmentation strengths (Ultralytics' defaults unless noted)."""
+
+    mosaic: float = 1.0        # probability of a 4-image mosaic
+    scale: float = 0.5         # random scale in [1 - scale, 1 + scale]
+    translate: float = 0.1     # random shift, fraction of the image size
+    degrees: float = 0.0       # random rotation [deg]
+    hsv_h: float = 0.015       # hue jitter, fraction of the hue circle (kept small: hue = class)
+    hsv_s: float = 0.7
+    hsv_v: float = 0.4
+    fliplr: float = 0.5
+    flipud: float = 0.0
+
+
+def _resize_long(im: np.ndarray, size: int) -> tuple[np.ndarray, float]:
+    cv2 = require("cv2", "vision")
+    h, w = im.shape[:2]
+    r = size / max(h, w)
+    if r != 1:
+        im = cv2.resize(im, (max(1, round(w * r)), max(1, round(h * r))),
+                        interpolation=cv2.INTER_AREA if r < 1 else cv2.INTER_LINEAR)
+    return im, r
+
+
+def _load(split: DataSplit, i: int, size: int):
+    im = load_image(split.images[i])
+    h, w = im.shape[:2]
+    lab = read_yolo_labels(split.labels[i], w, h)
+    im, r = _resize_long(im, size)
+    lab[:, 1:] *= r
+    return im, lab
+
+
+def _random_crop(im, lab, size: int, rng: np.random.Generator):
+    """A random window of at most (size, size) of an image larger than that; boxes clipped."""
+    h, w = im.shape[:2]
+    if h <= size and w <= size:
+        return im, lab
+    x0 = int(rng.integers(0, max(0, w - size) + 1))
+    y0 = int(rng.integers(0, max(0, h - size) + 1))
+    im = im[y0:y0 + size, x0:x0 + size]
+    lab = lab.copy()
+    lab[:, [1, 3]] = (lab[:, [1, 3]] - x0).clip(0, im.shape[1])
+    lab[:, [2, 4]] = (lab[:, [2, 4]] - y0).clip(0, im.shape[0])
+    keep = ((lab[:, 3] - lab[:, 1]) > 2) & ((lab[:, 4] - lab[:, 2]) > 2)
+    return im, lab[keep]
+
+
+def _mosaic(split: DataSplit, idx: list[int], size: int, rng: np.random.Generator,
+            load_size: int | None = None):
+    s = size
+    canvas = np.full((2 * s, 2 * s, 3), 114, dtype=np.uint8)
+    xc, yc = (int(rng.uniform(s * 0.5, s * 1.5)) for _ in range(2))
+    labs = []
+    for k, i in enumerate(idx):
+        im, lab = _load(split, i, load_size or s)
+        im, lab = _random_crop(im, lab, s, rng)
+        h, w = im.shape[:2]
+        if k == 0:    # top left
+            x1a, y1a, x2a, y2a = max(xc - w, 0), max(yc - h, 0), xc, yc
+            x1b, y1b, x2b, y2b = w - (x2a - x1a), h - (y2a - y1a), w, h
+        elif k == 1:  # top right
+            x1a, y1a, x2a, y2a = xc, max(yc - h, 0), min(xc + w, 2 * s), yc
+            x1b, y1b, x2b, y2b = 0, h - (y2a - y1a), min(w, x2a - x1a), h
+        elif k == 2:  # bottom left
+            x1a, y1a, x2a, y2a = max(xc - w, 0), yc, xc, min(2 * s, yc + h)
+            x1b, y1b, x2b, y2b = w - (x2a - x1a), 0, w, min(y2a - y1a, h)
+        else:         # bottom right
+            x1a, y1a, x2a, y2a = xc, yc, min(xc + w, 2 * s), min(2 * s, yc + h)
+            x1b, y1b, x2b, y2b = 0, 0, min(w, x2a - x1a), min(y2a - y1a, h)
+        canvas[y1a:y2a, x1a:x2a] = im[y1b:y2b, x1b:x2b]
+        lab = lab.copy()
+        lab[:, [1, 3]] += x1a - x1b
+        lab[:, [2, 4]] += y1a - y1b
+        labs.append(lab)
+    lab = np.concatenate(labs) if labs else np.zeros((0, 5))
+    return canvas, lab
+
+
+def _affine(im, lab, out: int, aug: Augment, rng: np.random.Generator, center=None):
+    """Random scale/translate (and rotation) about ``center`` (default: the image centre) into
+    an (out, out) image."""
+    cv2 = require("cv2", "vision")
+    h, w = im.shape[:2]
+    C = np.eye(3)
+    cx, cy = (w / 2, h / 2) if center is None else center
+    C[0, 2], C[1, 2] = -cx, -cy
+    R = np.eye(3)
+    a = rng.uniform(-aug.degrees, aug.degrees)
+    sc = rng.uniform(1 - aug.scale, 1 + aug.scale)
+    R[:2] = cv2.getRotationMatrix2D((0, 0), a, sc)
+    T = np.eye(3)
+    T[0, 2] = rng.uniform(0.5 - aug.translate, 0.5 + aug.translate) * out
+    T[1, 2] = rng.uniform(0.5 - aug.translate, 0.5 + aug.translate) * out
+    M = T @ R @ C
+    im2 = cv2.warpAffine(im, M[:2], (out, out), borderValue=(114, 114, 114))
+    if len(lab):
+        n = len(lab)
+        xy = np.ones((n * 4, 3))
+        xy[:, :2] = lab[:, [1, 2, 3, 4, 1, 4, 3, 2]].reshape(n * 4, 2)
+        xy = (xy @ M.T)[:, :2].reshape(n, 8)
+        x, y = xy[:, [0, 2, 4, 6]], xy[:, [1, 3, 5, 7]]
+        new = np.stack((x.min(1), y.min(1), x.max(1), y.max(1)), 1)
+        new[:, [0, 2]] = new[:, [0, 2]].clip(0, out)
+        new[:, [1, 3]] = new[:, [1, 3]].clip(0, out)
+        w0 = (lab[:, 3] - lab[:, 1]) * sc
+        h0 = (lab[:, 4] - lab[:, 2]) * sc
+        w1, h1 = new[:, 2] - new[:, 0], new[:, 3] - new[:, 1]
+        ok = (w1 > 2) & (h1 > 2) & (w1 * h1 / (w0 * h0 + 1e-9) > 0.2)
+        lab = np.concatenate((lab[ok, :1], new[ok]), 1)
+    return im2, lab
+
+
+def _hsv(im: np.ndarray, aug: Augment, rng: np.random.Generator) -> np.ndarray:
+    cv2 = require("cv2", "vision")
+    if not (aug.hsv_h or aug.hsv_s or aug.hsv_v):
+        return im
+    r = rng.uniform(-1, 1, 3) * (aug.hsv_h, aug.hsv_s, aug.hsv_v) + 1
+    hue, sat, val = cv2.split(cv2.cvtColor(im, cv2.COLOR_BGR2HSV))
+    x = np.arange(256, dtype=np.float64)
+    lut_h = ((x * r[0]) % 180).astype(np.uint8)
+    lut_s = np.clip(x * r[1], 0, 255).astype(np.uint8)
+    lut_v = np.clip(x * r[2], 0, 255).astype(np.uint8)
+    hsv = cv2.merge((cv2.LUT(hue, lut_h), cv2.LUT(sat, lut_s), cv2.LUT(val, lut_v)))
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)
+
+
+def letterbox_sample(im, lab, size: int):
+    """Validation-style fit: long side = size, centred on a grey square; labels moved along."""
+    from .infer import letterbox
+
+    out, lb = letterbox(im, size)
+    lab = lab.copy()
+    lab[:, [1, 3]] = lab[:, [1, 3]] * lb.gain + lb.pad_x
+    lab[:, [2, 4]] = lab[:, [2, 4]] * lb.gain + lb.pad_y
+    return out, lab
+
+
+def load_train_sample(split: DataSplit, i: int, size: int, aug: Augment | None,
+                      rng: np.random.Generator, use_mosaic: bool = True,
+                      load_size: int | None = None):
+    """One training image (size, size, 3) uint8 BGR and its (K, 5) boxes [px].
+
+    Images are first resized so their long side is ``load_size`` (default ``size``, as
+    Ultralytics); with ``load_size > size`` the samples are windows of ``size`` px cut from
+    images at the scale the detector meets at run time (e.g. crops of 320 px from 640 px
+    images: training costs as 320 px, objects keep their 640 px size). ``aug=None`` gives the
+    validation view (letterbox to ``size``, no randomness).
+    """
+    if aug is None:
+        im = load_image(split.images[i])
+        h, w = im.shape[:2]
+        return letterbox_sample(im, read_yolo_labels(split.labels[i], w, h), size)
+    big = load_size is not None and load_size > size
+    if use_mosaic and aug.mosaic > 0 and rng.random() < aug.mosaic and len(split.images) >= 4:
+        idx = [i] + list(rng.integers(0, len(split.images), 3))
+        im, lab = _mosaic(split, idx, size, rng, load_size)
+        im, lab = _affine(im, lab, size, aug, rng)
+    elif big:
+        im, lab = _load(split, i, load_size)
+        h, w = im.shape[:2]
+        ctr = (rng.uniform(min(size / 2, w / 2), max(w - size / 2, w / 2)),
+               rng.uniform(min(size / 2, h / 2), max(h - size / 2, h / 2)))
+        im, lab = _affine(im, lab, size, aug, rng, center=ctr)
+    else:
+        im, lab = _load(split, i, size)
+        im, lab = letterbox_sample(im, lab, size)
+        im, lab = _affine(im, lab, size, aug, rng)
+    im = _hsv(im, aug, rng)
+    if aug.fliplr and rng.random() < aug.fliplr:
+        im = im[:, ::-1]
+        lab = lab.copy()
+        lab[:, [1, 3]] = size - lab[:, [3, 1]]
+    if aug.flipud and rng.random() < aug.flipud:
+        im = im[::-1]
+        lab = lab.copy()
+        lab[:, [2, 4]] = size - lab[:, [4, 2]]
+    return np.ascontiguousarray(im), lab
+
+
+def seed_for(seed: int, epoch: int, index: int) -> np.random.Generator:
+    """The augmentation generator of one sample: fixed by (seed, epoch, index), not by workers."""
+    return np.random.default_rng([int(seed), int(epoch), int(index)])
