@@ -6,7 +6,6 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -52,7 +51,7 @@ def train(
                                 "[1 - scale, 1 + scale]."),
     close_mosaic: int = typer.Option(2, "--close-mosaic", min=0, help="Last epochs without "
                                      "mosaic."),
-    time_limit: Optional[float] = typer.Option(None, "--time", min=0.0, help="Wall-time budget "
+    time_limit: float | None = typer.Option(None, "--time", min=0.0, help="Wall-time budget "
                                                "of the run [min]: fewer epochs if needed "
                                                "(the cosine schedule follows)."),
     export_imgsz: int = typer.Option(640, "--export-imgsz", min=32, help="Input size of the "
@@ -66,7 +65,8 @@ def train(
     from rich.table import Table
 
     from shiplift_cli.vision.model import PRESETS
-    from shiplift_cli.vision.train import TrainConfig, train as run_train
+    from shiplift_cli.vision.train import TrainConfig
+    from shiplift_cli.vision.train import train as run_train
     from shiplift_cli.vision.yolo_data import Augment
 
     if size not in PRESETS:
@@ -130,13 +130,13 @@ def train(
 def evaluate(
     data: Path = typer.Argument(..., help="Dataset folder, or a YOLO folder (images/ + labels/)."),
     split: str = typer.Option("test", "--split", help="Split to score (train, val, test)."),
-    model: Optional[Path] = MODEL,
-    backend: Optional[str] = BACKEND,
+    model: Path | None = MODEL,
+    backend: str | None = BACKEND,
     conf: float = typer.Option(0.25, "--conf", min=0.0, max=1.0,
                                help="Operating confidence of precision and recall."),
     iou: float = IOU,
-    threads: Optional[int] = THREADS,
-    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the metrics as JSON."),
+    threads: int | None = THREADS,
+    output: Path | None = typer.Option(None, "-o", "--output", help="Write the metrics as JSON."),
 ):
     """Score a detector on a dataset split: COCO AP@0.5:0.95, AP@0.5, AR@100, P and R per class."""
     from rich.table import Table
@@ -196,20 +196,20 @@ def _annotate(frame, dets, folder: Path, used: set) -> None:
 
 
 def detect(
-    inputs: List[Path] = typer.Argument(..., help="Images, folders of images, or MCAP recordings."),
-    model: Optional[Path] = MODEL,
-    backend: Optional[str] = BACKEND,
+    inputs: list[Path] = typer.Argument(..., help="Images, folders of images, or MCAP recordings."),
+    model: Path | None = MODEL,
+    backend: str | None = BACKEND,
     conf: float = CONF,
     iou: float = IOU,
-    output: Optional[Path] = typer.Option(None, "-o", "--output",
+    output: Path | None = typer.Option(None, "-o", "--output",
                                           help="JSON lines (.jsonl, '-' = stdout, the default) "
                                           "or .mcap (vision_msgs/Detection2DArray next to each "
                                           "image topic)."),
-    annotate: Optional[Path] = typer.Option(None, "--annotate", help="Write annotated images "
+    annotate: Path | None = typer.Option(None, "--annotate", help="Write annotated images "
                                             "to this folder."),
     topic: str = typer.Option("color/image_raw", "--topic", help="MCAP image topics end with "
                               "this (…/compressed matches too)."),
-    threads: Optional[int] = THREADS,
+    threads: int | None = THREADS,
 ):
     """Detect bricks (Algorithm 1) in images, folders or MCAP recordings."""
     import contextlib
@@ -217,8 +217,13 @@ def detect(
     from shiplift_cli.errors import InputError
     from shiplift_cli.io import atomic_output, open_mcap_writer
     from shiplift_cli.vision.infer import load_detector
-    from shiplift_cli.vision.sources import (Problem, detection_array_msg, detections_topic,
-                                             expand_inputs, iter_frames)
+    from shiplift_cli.vision.sources import (
+        Problem,
+        detection_array_msg,
+        detections_topic,
+        expand_inputs,
+        iter_frames,
+    )
 
     to_mcap = output is not None and output.suffix.lower() == ".mcap"
     if output is not None and not to_mcap and str(output) != "-" and \

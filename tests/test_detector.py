@@ -20,7 +20,13 @@ from _tiny_bricks import write_tiny_dataset  # noqa: E402
 from shiplift_cli.errors import FileFormatError  # noqa: E402
 from shiplift_cli.vision.infer import letterbox, load_detector, to_tensor  # noqa: E402
 from shiplift_cli.vision.model import (  # noqa: E402
-    Detector, DetectorConfig, decode_outputs, load_checkpoint, read_checkpoint, save_checkpoint)
+    Detector,
+    DetectorConfig,
+    decode_outputs,
+    load_checkpoint,
+    read_checkpoint,
+    save_checkpoint,
+)
 from shiplift_cli.vision.train import BrickData, collate, train_steps  # noqa: E402
 from shiplift_cli.vision.yolo_data import Augment, find_split  # noqa: E402
 

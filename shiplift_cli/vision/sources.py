@@ -15,9 +15,9 @@ and ``/camera/camera/color/image_raw``, since RealSense wrapper versions name th
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Sequence
 
 import numpy as np
 

@@ -28,9 +28,9 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -226,7 +226,7 @@ def train_steps(net: Detector, images: torch.Tensor, targets: torch.Tensor, step
 def validate(net: Detector, split: DataSplit, imgsz: int, conf: float, batch: int = 16,
              device="cpu") -> dict:
     """AP@0.5, AP@0.5:0.95 (pycocotools), P and R at ``conf`` of ``net`` on ``split``."""
-    from .infer import Letterbox, letterbox, postprocess
+    from .infer import letterbox, postprocess
     from .metrics import coco_evaluate, split_truth
     from .model import ExportModel
     from .yolo_data import load_image
