@@ -29,6 +29,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts carry units in brackets ([m], [s]): no markup
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 app.add_typer(wave.app, name="wave")

@@ -54,3 +54,9 @@ def test_debug_shows_traceback_and_plain_run_does_not(tmp_path):
     assert len(plain.stderr.strip().splitlines()) == 1
     dbg = run_cli("--debug", "wave", "stats", bad)
     assert dbg.code == 2 and "Traceback" in dbg.stderr
+
+
+def test_help_shows_units_in_brackets():
+    r = run_cli("wave", "generate", "--help")
+    assert r.code == 0
+    assert "Significant wave height Hs [m]" in r.out and "Sample rate [Hz]" in r.out
