@@ -29,6 +29,10 @@ def _setup(model: str, port: str | None):
     return cfg, (port or cfg.port)
 
 
+def _latency(bus):
+    return None if bus is None else bus.latency_ms
+
+
 def _limits(cfg):
     """The arm model's joint limits when the arm package provides them, else the layout's."""
     from shiplift_cli.hw.dynamixel_config import as_joint_limits
@@ -48,7 +52,7 @@ def connect(model: str = MODEL, port: str | None = PORT, baud: int | None = BAUD
     from shiplift_cli.hw.dynamixel_sim import port_or_sim
 
     cfg, port = _setup(model, port)
-    with port_or_sim(port, cfg) as (path, _bus), DynamixelArm(cfg, path, baudrate=baud) as arm:
+    with port_or_sim(port, cfg) as (path, bus), DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:
         state = arm.connect()
         models = dict(arm.models)
     con = console_for()
@@ -101,8 +105,9 @@ def play(
     elif set(cfg.names) <= set(js.names):
         js = read_joint_series(trajectory, names=cfg.names)
     check_trajectory(js, limits)  # before any port is opened
-    with port_or_sim(port, cfg, q0=None) as (path, _bus), \
-            DynamixelArm(cfg, path, limits, baudrate=baud) as arm:
+    with port_or_sim(port, cfg, q0=None) as (path, bus), \
+            DynamixelArm(cfg, path, limits, baudrate=baud,
+                                        latency_ms=_latency(bus)) as arm:
         arm.connect()
         arm.configure(mode)
         rep = play_trajectory(arm, js, approach_speed=approach_speed)
@@ -139,7 +144,7 @@ def record(
         raise typer.BadParameter(f"must be <= 1000 Hz, got {rate:g}", param_hint="--rate")
     fmt = output_format(output, None)
     cfg, port = _setup(model, port)
-    with port_or_sim(port, cfg) as (path, _bus), DynamixelArm(cfg, path, baudrate=baud) as arm:
+    with port_or_sim(port, cfg) as (path, bus), DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:
         arm.connect()
         js = record_joints(arm, duration, rate,
                            meta=base_meta(stage="arm record", model=cfg.model, port=port,

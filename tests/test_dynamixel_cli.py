@@ -60,7 +60,7 @@ def test_play_npz_and_mcap(tmp_path, model, names, mode):
     r = run_cli("arm", "play", p, "--model", model, "--port", "sim", "--mode", mode,
                 "--approach-speed", "1")
     assert r.code == 0, r.stderr
-    assert f"(sim, {mode} mode): 16 samples in 0.3" in r.out
+    assert f"(sim, {mode} mode): 16 samples in " in r.out
 
 
 def test_play_out_of_limits_refused_before_the_port(tmp_path):

@@ -97,6 +97,9 @@ class DynamixelArm:
     limits : JointLimits or ArmModel, optional  Joint limits; default from ``cfg``. Always
         tightened to the firmware tick limits.
     baudrate : int  [bit/s]; 1 Mbps for Interbotix arms.
+    latency_ms : float, optional  Allowance for the port's latency in the reply timeout
+        (timeout = bytes x 10 bits / baud + 2 latency + 2 ms); default the SDK's 16 ms. The
+        simulated bus asks for more (``SimBus.latency_ms``): its thread shares the host's CPUs.
 
     Examples
     --------
@@ -107,11 +110,12 @@ class DynamixelArm:
     """
 
     def __init__(self, cfg: DxlArmConfig, port: str, limits=None, *, baudrate: int | None = None,
-                 clock=time.time):
+                 latency_ms: float | None = None, clock=time.time):
         self.cfg = cfg
         self.port_name = str(port)
         self.limits = as_joint_limits(limits, cfg)
         self.baudrate = int(baudrate or cfg.baudrate)
+        self.latency_ms = latency_ms
         self._clock = clock
         self._sdk = None
         self._port = None
@@ -141,7 +145,9 @@ class DynamixelArm:
         """Open the port at the baud rate (no packet is sent yet)."""
         sdk = require("dynamixel_sdk", "hw")
         self._sdk = sdk
-        self._port = sdk.PortHandler(self.port_name)
+        self._port = _port_class(sdk)(self.port_name)
+        if self.latency_ms is not None:
+            self._port.latency_ms = float(self.latency_ms)
         self._ph = sdk.PacketHandler(2.0)
         try:
             ok = self._port.openPort() and self._port.setBaudRate(self.baudrate)
@@ -508,6 +514,36 @@ def _wait_readable(port, timeout: float) -> None:
     fd = getattr(ser, "fd", None)
     if fd is not None:
         select.select([fd], [], [], timeout)
+
+
+_PORT_CLASS = {}
+
+
+def _port_class(sdk):
+    """``PortHandler`` that waits in ``select`` instead of spinning while a reply is due, and
+    whose reply timeout uses its own ``latency_ms`` (the SDK's is a module constant)."""
+    if sdk in _PORT_CLASS:
+        return _PORT_CLASS[sdk]
+    from dynamixel_sdk import port_handler
+
+    class BlockingPortHandler(sdk.PortHandler):
+        latency_ms = float(port_handler.LATENCY_TIMER)
+
+        def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK name
+            self.packet_start_time = self.getCurrentTime()
+            self.packet_timeout = (self.tx_time_per_byte * packet_length
+                                   + self.latency_ms * 2.0 + 2.0)
+
+        def readPort(self, length):  # noqa: N802 - SDK name
+            ser = self.ser
+            if ser is not None and not ser.in_waiting:
+                left_ms = self.packet_timeout - self.getTimeSinceStart()
+                if left_ms > 0:
+                    select.select([ser.fd], [], [], min(left_ms, 2.0) / 1000.0)
+            return ser.read(length)
+
+    _PORT_CLASS[sdk] = BlockingPortHandler
+    return BlockingPortHandler
 
 
 _SYNC_READ_CLASS = {}

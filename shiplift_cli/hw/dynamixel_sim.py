@@ -158,6 +158,10 @@ class SimBus:
     The thread always stops on exit (it polls a stop pipe), and both pty ends are closed.
     """
 
+    #: The bus answers within microseconds, but its thread shares the host's CPUs with the
+    #: driver; a driver gives it this latency allowance [ms] so a loaded machine is no fault.
+    latency_ms = 100.0
+
     def __init__(self, servos, faults: SimFaults | None = None, *, clock=time.monotonic):
         self.servos = {s.dxl_id: s for s in servos}
         self.faults = faults or SimFaults()
@@ -175,7 +179,6 @@ class SimBus:
         self.instructions = 0
         self.torque_log: list[tuple[int, int]] = []  # (id, value) in the order written
         self.goal_violations: list[str] = []
-        self.last_error = ""
         self._t_last = clock()
 
     # ------------------------------------------------------------------ lifecycle

@@ -88,8 +88,9 @@ def check_trajectory(js: JointSeries, limits) -> np.ndarray:
     return qd
 
 
-def _approach(arm, q0, speed: float, tol: float, sleep, clock) -> float:
-    """Move to ``q0`` at ``speed`` [rad/s]; returns the largest joint distance covered."""
+def _approach(arm, q0, speed: float, tol: float, sleep, clock, *, what="start") -> float:
+    """Move to ``q0`` at ``speed`` [rad/s] and wait until every joint is within ``tol`` [rad];
+    returns the largest joint distance that was left to cover."""
     state = arm.read()
     dist = float(np.max(np.abs(q0 - state.q)))
     if dist <= tol:
@@ -105,8 +106,8 @@ def _approach(arm, q0, speed: float, tol: float, sleep, clock) -> float:
             break
         if clock() > deadline:
             k = int(np.argmax(np.abs(err)))
-            raise DeviceError(f"the arm did not reach the trajectory's start: {arm.cfg.names[k]}"
-                              f" still {err[k]:+.3f} rad away")
+            raise DeviceError(f"the arm did not reach the trajectory's {what}: "
+                              f"{arm.cfg.names[k]} still {err[k]:+.3f} rad away")
         if arm.mode == "velocity":
             arm.write_velocities(np.clip(4.0 * err, -speed, speed))
         sleep(0.01)
@@ -120,8 +121,8 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
     """Stream ``js`` to a configured ``arm`` at the trajectory's own timing.
 
     The whole trajectory is checked first (:func:`check_trajectory`); the arm then moves to
-    the first sample at ``approach_speed`` [rad/s] and streams one sync write and one sync read
-    per sample. Position mode writes Goal_Position (each checked against the previous goal's
+    the first sample at ``approach_speed`` [rad/s], streams one sync read and one sync write
+    per sample, and settles on the last sample (within ``tol`` / 2). Position mode writes Goal_Position (each checked against the previous goal's
     speed); velocity mode writes the planned velocity plus ``kp`` [1/s] times the position
     error (each checked against the speed and position limits). A fault raises; the arm's
     context manager turns torque off.
@@ -160,8 +161,8 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
     duration = clock() - start
     if arm.mode == "velocity":
         arm.write_velocities(np.zeros(len(arm.cfg.names)))
-    else:
-        sleep(min(0.2, period * 2))
+    # settle on the last sample (velocity mode steers there at the approach speed)
+    _approach(arm, q[-1], approach_speed, tol / 2, sleep, clock, what="end")
     final = arm.read()
     return PlayReport(arm.mode, n, duration, (n - 1) / duration if duration > 0 else 0.0, late,
                       max_err, float(np.max(np.abs(final.q - q[-1]))), approach)
