@@ -52,7 +52,8 @@ def connect(model: str = MODEL, port: str | None = PORT, baud: int | None = BAUD
     from shiplift_cli.hw.dynamixel_sim import port_or_sim
 
     cfg, port = _setup(model, port)
-    with port_or_sim(port, cfg) as (path, bus), DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:
+    with port_or_sim(port, cfg) as (path, bus), \
+            DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:
         state = arm.connect()
         models = dict(arm.models)
     con = console_for()
@@ -144,7 +145,8 @@ def record(
         raise typer.BadParameter(f"must be <= 1000 Hz, got {rate:g}", param_hint="--rate")
     fmt = output_format(output, None)
     cfg, port = _setup(model, port)
-    with port_or_sim(port, cfg) as (path, bus), DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:
+    with port_or_sim(port, cfg) as (path, bus), \
+            DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:
         arm.connect()
         js = record_joints(arm, duration, rate,
                            meta=base_meta(stage="arm record", model=cfg.model, port=port,

@@ -18,6 +18,10 @@ VX = load_dxl_config("vx300")
 WX_ORDER = [9, 8, 7, 6, 5, 4, 3, 2, 1]
 
 
+def _arm(cfg, bus):
+    return DynamixelArm(cfg, bus.port, latency_ms=bus.latency_ms)
+
+
 def _sine(cfg, duration=0.4, rate=50.0, amp=0.15, bias=0.05):
     t = np.arange(0, duration + 1e-9, 1 / rate)
     q = bias + amp * np.sin(2 * np.pi * t / duration)[:, None] * np.ones(len(cfg.names))
@@ -58,7 +62,7 @@ def test_sdk_port_handler_opens_the_pty_at_1_mbps():
 
 def test_connect_pings_checks_shadows_reads_positions():
     q0 = np.array([0.1, -0.2, 0.3, 0.0, -0.4, 0.5])
-    with sim_bus_for(WX, q0=q0) as bus, DynamixelArm(WX, bus.port, latency_ms=bus.latency_ms) as arm:
+    with sim_bus_for(WX, q0=q0) as bus, _arm(WX, bus) as arm:
         state = arm.connect()
         assert arm.models == {1: 1020, 2: 1020, 3: 1020, 4: 1020, 5: 1020, 6: 1020, 7: 1020,
                               8: 1060, 9: 1060}
@@ -68,7 +72,7 @@ def test_connect_pings_checks_shadows_reads_positions():
 
 
 def test_sync_read_is_one_round_trip_and_fast():
-    with sim_bus_for(VX) as bus, DynamixelArm(VX, bus.port, latency_ms=bus.latency_ms) as arm:
+    with sim_bus_for(VX) as bus, _arm(VX, bus) as arm:
         arm.connect()
         n0 = bus.instructions
         t0 = time.perf_counter()
@@ -82,7 +86,7 @@ def test_sync_read_is_one_round_trip_and_fast():
 @pytest.mark.parametrize("cfg,mode", [(VX, "position"), (WX, "velocity")])
 def test_play_tracks_a_trajectory(cfg, mode):
     js = _sine(cfg)
-    with sim_bus_for(cfg) as bus, DynamixelArm(cfg, bus.port, latency_ms=bus.latency_ms) as arm:
+    with sim_bus_for(cfg) as bus, _arm(cfg, bus) as arm:
         arm.connect()
         arm.configure(mode)
         rep = play_trajectory(arm, js, approach_speed=1.0)
@@ -97,7 +101,7 @@ def test_play_tracks_a_trajectory(cfg, mode):
 
 
 def test_record_has_interbotix_names_and_gripper():
-    with sim_bus_for(WX) as bus, DynamixelArm(WX, bus.port, latency_ms=bus.latency_ms) as arm:
+    with sim_bus_for(WX) as bus, _arm(WX, bus) as arm:
         arm.connect()
         js = record_joints(arm, 0.1, 100)
     assert js.names == WX.names + ("gripper",)
@@ -107,7 +111,7 @@ def test_record_has_interbotix_names_and_gripper():
 def test_position_goal_outside_limits_is_refused_before_the_bus():
     with sim_bus_for(VX) as bus:
         with pytest.raises(LimitError, match="shoulder goal 1.5000 rad is outside") as ei:
-            with DynamixelArm(VX, bus.port, latency_ms=bus.latency_ms) as arm:
+            with _arm(VX, bus) as arm:
                 arm.connect()
                 arm.configure("position")
                 since = len(bus.torque_log)
@@ -119,7 +123,7 @@ def test_position_goal_outside_limits_is_refused_before_the_bus():
 
 
 def test_speed_limit_between_goals():
-    with sim_bus_for(VX) as bus, DynamixelArm(VX, bus.port, latency_ms=bus.latency_ms) as arm:
+    with sim_bus_for(VX) as bus, _arm(VX, bus) as arm:
         arm.connect()
         arm.configure("position")
         arm.write_positions(np.zeros(5), dt=0.02)
@@ -132,7 +136,7 @@ def test_speed_limit_between_goals():
 
 def test_velocity_goal_checks():
     q0 = np.array([0, 0, 1.6, 0, 0, 0])  # elbow near its upper limit 1.6045
-    with sim_bus_for(WX, q0=q0) as bus, DynamixelArm(WX, bus.port, latency_ms=bus.latency_ms) as arm:
+    with sim_bus_for(WX, q0=q0) as bus, _arm(WX, bus) as arm:
         arm.connect()
         arm.configure("velocity")
         with pytest.raises(LimitError, match="beyond the limit 3.142 rad/s"):
@@ -144,7 +148,7 @@ def test_velocity_goal_checks():
 
 
 def test_gripper_pwm_and_current_modes(tmp_path):
-    with sim_bus_for(WX) as bus, DynamixelArm(WX, bus.port, latency_ms=bus.latency_ms) as arm:
+    with sim_bus_for(WX) as bus, _arm(WX, bus) as arm:
         arm.connect()
         arm.configure("position")
         arm.write_gripper(0.5)
@@ -156,7 +160,7 @@ def test_gripper_pwm_and_current_modes(tmp_path):
     p = tmp_path / "vx300.yaml"
     p.write_text(text)
     cfg = load_dxl_config(p)
-    with sim_bus_for(cfg) as bus, DynamixelArm(cfg, bus.port, latency_ms=bus.latency_ms) as arm:
+    with sim_bus_for(cfg) as bus, _arm(cfg, bus) as arm:
         arm.connect()
         arm.configure("position")
         arm.write_gripper(-0.25)
@@ -197,7 +201,7 @@ def test_each_fault_stops_with_torque_off(name):
     with sim_bus_for(WX, faults) as bus:
         since = len(bus.torque_log)
         with pytest.raises(DeviceError, match=pattern) as ei:
-            with DynamixelArm(WX, bus.port, latency_ms=bus.latency_ms) as arm:
+            with _arm(WX, bus) as arm:
                 arm.connect()
                 arm.configure("velocity")
                 for _ in range(200):
@@ -216,7 +220,7 @@ def test_fault_mid_trajectory_stops_the_stream():
     js = _sine(VX, duration=0.6)
     with sim_bus_for(VX) as bus:
         with pytest.raises(DeviceError, match="no reply"):
-            with DynamixelArm(VX, bus.port, latency_ms=bus.latency_ms) as arm:
+            with _arm(VX, bus) as arm:
                 arm.connect()
                 arm.configure("position")
                 bus.inject(silent_after=bus.replies + 20)
@@ -227,7 +231,7 @@ def test_fault_mid_trajectory_stops_the_stream():
 def test_wrong_model_and_bad_port():
     with sim_bus_for(VX) as bus:
         with pytest.raises(DeviceError, match="servo 1 \\(waist\\) is model number 1120"):
-            with DynamixelArm(WX, bus.port, latency_ms=bus.latency_ms) as arm:
+            with _arm(WX, bus) as arm:
                 arm.connect()
     with pytest.raises(DeviceError, match="cannot open Dynamixel port /nonexistent/ttyDXL"):
         with DynamixelArm(WX, "/nonexistent/ttyDXL") as arm:

@@ -122,10 +122,10 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
 
     The whole trajectory is checked first (:func:`check_trajectory`); the arm then moves to
     the first sample at ``approach_speed`` [rad/s], streams one sync read and one sync write
-    per sample, and settles on the last sample (within ``tol`` / 2). Position mode writes Goal_Position (each checked against the previous goal's
-    speed); velocity mode writes the planned velocity plus ``kp`` [1/s] times the position
-    error (each checked against the speed and position limits). A fault raises; the arm's
-    context manager turns torque off.
+    per sample, and settles on the last sample (within ``tol`` / 2). Position mode writes
+    Goal_Position (each checked against the previous goal's speed); velocity mode writes the
+    planned velocity plus ``kp`` [1/s] times the position error (each checked against the
+    speed and position limits). A fault raises; the arm's context manager turns torque off.
     """
     qd_plan = check_trajectory(js, arm.limits)
     if arm.mode not in ("position", "velocity"):
