@@ -1,0 +1,51 @@
+"""``shiplift record``: record a live camera to MCAP with the RealSense ROS 2 wrapper's topics."""
+
+from __future__ import annotations
+
+import typer
+
+from ._common import console_for, positive
+
+CAMERAS = ("realsense",)
+
+
+def record(
+    output: str = typer.Option(..., "-o", "--output",
+                               help="MCAP file; '-' streams MCAP to stdout."),
+    camera: str = typer.Option("realsense", "--camera", help="Camera driver: realsense."),
+    duration: float = typer.Option(10.0, "--duration", help="How long to record \\[s]."),
+    frames: int | None = typer.Option(None, "--frames", min=1,
+                                         help="Stop after this many frames (before --duration)."),
+    width: int = typer.Option(1280, "--width", min=1, help="Colour width \\[px]."),
+    height: int = typer.Option(720, "--height", min=1, help="Colour height \\[px]."),
+    fps: int = typer.Option(30, "--fps", min=1, help="Frame rate [Hz]."),
+    serial: str | None = typer.Option(None, "--serial",
+                                         help="Serial number of the camera to use."),
+    namespace: str = typer.Option("camera", "--namespace",
+                                  help="Topic namespace, as the wrapper's camera_namespace."),
+    name: str = typer.Option("camera", "--name",
+                             help="Camera name, as the wrapper's camera_name (topics and frames)."),
+):
+    """Record colour and depth aligned to colour, with camera_info and /tf_static, exactly as
+    realsense2_camera publishes them (rgb8, 16UC1 mm), so the file and a rosbag2 recording are
+    interchangeable."""
+    from shiplift_cli.hw.realsense import RealsenseSource
+    from shiplift_cli.hw.realsense_ros import RosTopics, write_rgbd_mcap
+    from shiplift_cli.io import base_meta, output_format
+
+    if camera not in CAMERAS:
+        raise typer.BadParameter(f"use one of {', '.join(CAMERAS)}, got {camera!r}",
+                                 param_hint="--camera")
+    positive("--duration", duration)
+    if output_format(output, None) != "mcap":
+        raise typer.BadParameter("camera recordings are MCAP: use a .mcap file or '-'",
+                                 param_hint="-o")
+    topics = RosTopics(namespace, name)
+    with RealsenseSource(width, height, fps, serial) as cam:
+        meta = base_meta(stage="record", camera=cam.static.device, serial=cam.static.serial,
+                         depth_scale_m=cam.depth_scale, width=width, height=height, fps=fps,
+                         depth_topic_units="mm (16UC1), as realsense-ros")
+        n = write_rgbd_mcap(output, cam.frames(frames, duration), cam.static, topics=topics,
+                            meta=meta)
+    console_for(output).print(f"wrote {output}: {n} frames from {cam.static.device} "
+                              f"({cam.static.serial}) on {topics.base}/...", soft_wrap=True)
