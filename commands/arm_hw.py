@@ -103,8 +103,10 @@ def play(
     default_names = tuple(f"j{i + 1}" for i in range(js.q.shape[1]))
     if js.names == default_names and len(js.names) == len(cfg.names):
         js = JointSeries(js.t, js.q, js.qd, cfg.names, js.meta)  # unnamed: joint order
-    elif set(cfg.names) <= set(js.names):
-        js = read_joint_series(trajectory, names=cfg.names)
+    elif set(cfg.names) <= set(js.names) and js.names != cfg.names:
+        ix = [js.names.index(n) for n in cfg.names]  # e.g. a recording with the gripper
+        js = JointSeries(js.t, js.q[:, ix], None if js.qd is None else js.qd[:, ix], cfg.names,
+                         js.meta)
     check_trajectory(js, limits)  # before any port is opened
     with port_or_sim(port, cfg, q0=None) as (path, bus), \
             DynamixelArm(cfg, path, limits, baudrate=baud,

@@ -104,6 +104,16 @@ def test_record_writes_joint_states(tmp_path):
     assert {m.topic for m in iter_mcap(out)} == {"/wx250s/joint_states"}
 
 
+def test_record_then_play_the_recording_from_stdin(tmp_path):
+    out = tmp_path / "joints.mcap"
+    r = run_cli("arm", "record", "-o", out, "--model", "vx300", "--port", "sim",
+                "--duration", "0.2", "--rate", "50")
+    assert r.code == 0, r.stderr
+    r = run_cli("arm", "play", "-", "--model", "vx300", "--port", "sim", stdin=out.read_bytes())
+    assert r.code == 0, r.stderr
+    assert "(sim, position mode): 10 samples" in r.out
+
+
 @pytest.mark.parametrize("args,words", [
     (("--rate", "0"), "--rate"),
     (("--duration", "-1"), "--duration"),

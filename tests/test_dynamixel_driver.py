@@ -172,6 +172,18 @@ VX_PATH = str(__import__("importlib.resources").resources.files("shiplift_cli.ca
               .joinpath("dynamixel", "vx300.yaml"))
 
 
+def test_sim_status_errors_reach_the_driver():
+    with sim_bus_for(VX) as bus, _arm(VX, bus) as arm:
+        arm.connect()
+        arm.configure("position")
+        # Operating_Mode is EEPROM: locked while torque is on (status error 7)
+        with pytest.raises(DeviceError, match=r"servo 1 \(waist\): access error \(status "
+                           r"packet to write Operating_Mode\)"):
+            arm._write(1, "Operating_Mode", 1)
+    # caught inside the block: a normal exit leaves torque on (the arm holds its pose)
+    assert all(bus.servos[i].torque for i in VX.ids)
+
+
 def test_check_trajectory_names_the_sample():
     js = _sine(VX)
     q = js.q.copy()
