@@ -58,7 +58,7 @@ def connect(model: str = MODEL, port: str | None = PORT, baud: int | None = BAUD
         models = dict(arm.models)
     con = console_for()
     tab = Table(title=f"{cfg.model} on {port}: {len(models)} servos answer")
-    for c in ("joint", "ID", "servo", "shadow", "ticks", "q [rad]", "q [deg]"):
+    for c in ("joint", "ID", "servo", "shadow", "ticks", "q \\[rad]", "q \\[deg]"):
         tab.add_column(c, justify="right")
     for k, j in enumerate(cfg.joints):
         sh = "" if j.shadow is None else f"{j.shadow} ({state.shadow_error[j.shadow]:+d} ticks)"

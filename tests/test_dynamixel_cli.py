@@ -50,7 +50,7 @@ def test_connect_shows_a_table():
     assert "wx250s on sim: 9 servos answer" in r.out
     for name in WX + ("gripper",):
         assert name in r.out
-    assert "3 (+0 ticks)" in r.out
+    assert "3 (+0 ticks)" in r.out and "q [rad]" in r.out and "q [deg]" in r.out
 
 
 @pytest.mark.parametrize("model,names,mode", [("vx300", VX, "position"),

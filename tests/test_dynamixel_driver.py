@@ -147,6 +147,29 @@ def test_velocity_goal_checks():
         arm.write_velocities([0, 0, -0.5, 0, 0, 0])  # away from the limit: fine
 
 
+def test_bus_watchdog_stops_a_stalled_velocity_stream():
+    with sim_bus_for(WX) as bus, _arm(WX, bus) as arm:
+        arm.connect()
+        arm.configure("velocity", watchdog=0.06)
+        assert arm.watchdog == pytest.approx(0.06)
+        assert all(bus.servos[j.dxl_id].get("Bus_Watchdog") == 3 for j in WX.joints)
+        arm.read()
+        arm.write_velocities(np.full(6, 0.3))
+        arm.read()  # a round trip: the sim has handled the write
+        assert bus.servos[1].get("Goal_Velocity") == 13
+        time.sleep(0.15)  # the host stalls
+        arm.read()  # the sim steps its servos on traffic: the watchdog has fired
+        assert bus.servos[1].get("Bus_Watchdog") == 255
+        assert bus.servos[1].get("Goal_Velocity") == 0
+        arm.configure("velocity", watchdog=0.06)  # clears it
+        assert bus.servos[1].get("Bus_Watchdog") == 3
+        arm.read()
+        arm._last_io -= 0.2  # pretend the host stalled again
+        with pytest.raises(DeviceError, match="silent for 2.. ms, longer than the servos' "
+                           "Bus_Watchdog \\(60 ms\\)"):
+            arm.write_velocities(np.zeros(6))
+
+
 def test_gripper_pwm_and_current_modes(tmp_path):
     with sim_bus_for(WX) as bus, _arm(WX, bus) as arm:
         arm.connect()

@@ -53,6 +53,7 @@ TORQUE_OFF_ORDER = ("gripper", "joints from the wrist to the base, each shadow b
                     "master", "broadcast")
 FEEDBACK_ADDR = ADDR["Present_Velocity"][0]  # 128: velocity (4) then position (4)
 FEEDBACK_LEN = 8
+WATCHDOG_UNIT_S = 0.020  # Bus_Watchdog counts 20 ms
 POSITION_TOL = 1e-9  # [rad] slack on the joint limits for float round-off
 
 
@@ -125,6 +126,8 @@ class DynamixelArm:
         self._last_goal: np.ndarray | None = None
         self._last_state: ArmState | None = None
         self.models: dict[int, int] = {}
+        self.watchdog = 0.0  # [s] Bus_Watchdog in force (velocity mode), 0 = off
+        self._last_io = time.monotonic()
         self.shutdown_report: list[tuple[str, int, bool]] = []
 
     # ------------------------------------------------------------------ naming
@@ -209,6 +212,7 @@ class DynamixelArm:
         fn = {1: ph.write1ByteTxRx, 2: ph.write2ByteTxRx, 4: ph.write4ByteTxRx}[size]
         result, error = fn(port, dxl_id, addr, value & ((1 << (8 * size)) - 1))
         self._result(result, error, dxl_id, f"write {name}")
+        self._last_io = time.monotonic()
 
     def _read(self, dxl_id: int, name: str) -> int:
         addr, size = ADDR[name]
@@ -266,13 +270,18 @@ class DynamixelArm:
         return self.read()
 
     def configure(self, mode: str | None = None, *, profile_velocity: float | None = None,
-                  profile_acceleration: int = 0, torque: bool = True) -> None:
+                  profile_acceleration: int = 0, watchdog: float | None = None,
+                  torque: bool = True) -> None:
         """Set the arm's Operating_Mode (``position`` or ``velocity``) and the gripper's.
 
         Torque goes off first (the mode is in EEPROM), the modes and profiles are written to the
         masters (shadows follow through Secondary_ID), then torque comes back on, with the goals
         set to the present state so nothing moves. ``profile_velocity`` [rad/s] caps the
-        servo's own speed in position mode (default: the joint speed limit).
+        servo's own speed in position mode (default: the joint speed limit). In velocity mode
+        the servos' Bus_Watchdog is set to ``watchdog`` [s] (0 = off; default 0.1 s, or four
+        latency allowances on a slow link): a servo that hears nothing for that long sets its
+        velocity goal to 0 by itself, so a stalled host cannot leave the arm running, and the
+        driver refuses to send a velocity goal after such a silence.
         """
         mode = mode or self.cfg.arm_mode
         if mode not in ("position", "velocity"):
@@ -291,6 +300,7 @@ class DynamixelArm:
                 self._write(j.dxl_id, "Profile_Acceleration", int(profile_acceleration))
                 self._write(j.dxl_id, "Goal_Position", int(state.ticks[k]))
             else:
+                self._write(j.dxl_id, "Bus_Watchdog", 0)  # clears a past watchdog stop
                 self._write(j.dxl_id, "Goal_Velocity", 0)
         g = self.cfg.gripper
         if g is not None:
@@ -301,6 +311,14 @@ class DynamixelArm:
         if torque:
             for dxl_id in (*self.cfg.ids, *(() if g is None else (g.dxl_id,))):
                 self._write(dxl_id, "Torque_Enable", 1)
+        if watchdog is None:
+            watchdog = max(0.1, 4e-3 * (self.latency_ms or 0.0))
+        self.watchdog = 0.0
+        if mode == "velocity" and watchdog > 0:
+            ticks = int(min(127, max(1, round(watchdog / WATCHDOG_UNIT_S))))
+            for j in self.cfg.joints:
+                self._write(j.dxl_id, "Bus_Watchdog", ticks)
+            self.watchdog = ticks * WATCHDOG_UNIT_S
 
     def set_profile_velocity(self, qd: float) -> None:
         """Cap the servos' own speed in position mode at ``qd`` [rad/s] (checked)."""
@@ -353,6 +371,7 @@ class DynamixelArm:
             gqd = float(rad_s_from_units(raw[g.dxl_id][0], g.sign))
         state = ArmState(self._clock(), q, qd, ticks, gq, gqd, offsets)
         self._last_state = state
+        self._last_io = time.monotonic()
         return state
 
     # ------------------------------------------------------------------ goals
@@ -424,6 +443,11 @@ class DynamixelArm:
         if self.mode != "velocity":
             raise InputError("the arm is not in velocity mode; call configure('velocity')")
         qd = self.check_velocities(qd, horizon)
+        quiet = time.monotonic() - self._last_io
+        if self.watchdog and quiet > self.watchdog:
+            raise DeviceError(f"the bus was silent for {quiet * 1e3:.0f} ms, longer than the "
+                              f"servos' Bus_Watchdog ({self.watchdog * 1e3:.0f} ms): they have "
+                              "stopped themselves")
         self._sync_write("Goal_Velocity", units_from_rad_s(qd, self._sign))
 
     def write_gripper(self, effort: float) -> None:
@@ -446,6 +470,7 @@ class DynamixelArm:
         if result != sdk.COMM_SUCCESS:
             raise DeviceError(f"sync write of {name} failed on {self.port_name}: "
                               f"{self._ph.getTxRxResult(result)}")
+        self._last_io = time.monotonic()
 
     # ------------------------------------------------------------------ stopping
     def stop_motion(self) -> None:

@@ -56,6 +56,7 @@ class SimServo:
     position: float = 2048.0
     table: bytearray = field(default_factory=lambda: bytearray(TABLE_SIZE))
     offset_ticks: float = 0.0  # added to Present_Position (a mis-calibrated shadow)
+    quiet: float = 0.0  # time since the last packet it acted on [s] (Bus_Watchdog)
 
     def __post_init__(self):
         self.set("Model_Number", MODEL_NUMBER[self.model])
@@ -96,6 +97,14 @@ class SimServo:
     def step(self, dt: float) -> None:
         """Advance the servo by ``dt`` [s]."""
         v = 0.0  # [ticks/s]
+        self.quiet += max(dt, 0.0)
+        wd = self.get("Bus_Watchdog")
+        if 0 < wd < 255 and self.quiet > wd * 0.020 and self.torque:
+            # Bus Watchdog error: the servo stops itself and flags 255 until 0 is written
+            self.set("Goal_Velocity", 0)
+            self.set("Goal_PWM", 0)
+            self.set("Goal_Current", 0)
+            self.set("Bus_Watchdog", 255)
         if self.torque and not self.get("Hardware_Error_Status") and dt > 0:
             mode = self.get("Operating_Mode")
             vlim = self.get("Velocity_Limit") * TICKS_PER_UNIT_S
@@ -255,12 +264,16 @@ class SimBus:
             if s.dxl_id in self.faults.missing:
                 continue
             if dxl_id == BROADCAST_ID or s.dxl_id == dxl_id or s.get("Secondary_ID") == dxl_id:
+                s.quiet = 0.0
                 out.append(s)
         return out
 
     def _present(self, dxl_id: int) -> SimServo | None:
         s = self.servos.get(dxl_id)
-        return None if s is None or dxl_id in self.faults.missing else s
+        if s is None or dxl_id in self.faults.missing:
+            return None
+        s.quiet = 0.0  # any packet for it counts as traffic for its Bus_Watchdog
+        return s
 
     def _reply(self, dxl_id: int, params: bytes = b"", error: int = 0) -> bytes:
         s = self.servos[dxl_id]
@@ -300,6 +313,8 @@ class SimBus:
                                             f"[{lo}, {hi}]")
                 return 6  # data limit error, not written
         a_vel = ADDR["Goal_Velocity"][0]
+        if s.get("Bus_Watchdog") == 255 and addr <= a_vel < addr + len(data):
+            return 4  # data range error: goals are refused until Bus_Watchdog is cleared
         if addr <= a_vel < addr + len(data) and addr + len(data) >= a_vel + 4:
             gv = int.from_bytes(data[a_vel - addr:a_vel - addr + 4], "little", signed=True)
             if abs(gv) > s.get("Velocity_Limit"):
