@@ -122,6 +122,18 @@ def test_position_goal_outside_limits_is_refused_before_the_bus():
         assert _torque_off_order(bus, since)[:7] == [8, 7, 6, 5, 4, 3, 2]
 
 
+def test_configure_refuses_an_arm_resting_outside_its_limits():
+    q0 = np.array([0, 0, 0, 0, 0, 0])
+    with sim_bus_for(WX, q0=q0) as bus:
+        bus.servos[7].position = 905.0  # wrist_angle below its 910-tick firmware limit
+        bus.servos[7]._publish(0.0)
+        with pytest.raises(LimitError, match="the arm rests outside its limits .*wrist_angle"):
+            with _arm(WX, bus) as arm:
+                arm.connect()
+                arm.configure("position")
+        assert bus.goal_violations == []
+
+
 def test_speed_limit_between_goals():
     with sim_bus_for(VX) as bus, _arm(VX, bus) as arm:
         arm.connect()

@@ -293,12 +293,17 @@ class DynamixelArm:
         for dxl_id in self.cfg.all_ids:
             self._write(dxl_id, "Torque_Enable", 0)
         state = self.read()
+        try:  # the hold goal is the present pose: it must be a valid goal too
+            hold = ticks_from_rad(self.check_positions(state.q), self._sign, self._offset)
+        except LimitError as exc:
+            raise LimitError(f"the arm rests outside its limits ({exc}); move it inside by hand "
+                             "with torque off") from None
         for k, j in enumerate(self.cfg.joints):
             self._write(j.dxl_id, "Operating_Mode", MODE[mode])
             if mode == "position":
                 self._write(j.dxl_id, "Profile_Velocity", int(units_from_rad_s(pv)))
                 self._write(j.dxl_id, "Profile_Acceleration", int(profile_acceleration))
-                self._write(j.dxl_id, "Goal_Position", int(state.ticks[k]))
+                self._write(j.dxl_id, "Goal_Position", int(hold[k]))
             else:
                 self._write(j.dxl_id, "Bus_Watchdog", 0)  # clears a past watchdog stop
                 self._write(j.dxl_id, "Goal_Velocity", 0)
@@ -474,8 +479,9 @@ class DynamixelArm:
 
     # ------------------------------------------------------------------ stopping
     def stop_motion(self) -> None:
-        """Zero velocity goals (velocity mode) or hold the last read (position mode);
-        unchecked on purpose only in the sense that holding still is always allowed."""
+        """Zero velocity goals (velocity mode) or hold the last read pose, clipped into the
+        limits (position mode): the one goal that skips the speed check, since it is where
+        the arm already is and the servos' Profile_Velocity bounds it."""
         if self.mode == "velocity":
             self._sync_write("Goal_Velocity", [0] * len(self.cfg.joints))
         elif self.mode == "position" and self._last_state is not None:
