@@ -44,17 +44,24 @@ def test_stuffing_example():
     assert unstuff(b"\x03\xff\xff\xfd\xfd\x01") == b"\x03\xff\xff\xfd\x01"
 
 
+# bytes drawn mostly from FF and FD, so header-like runs (FF FF FD, FF FF FD FD) are common
+BODY = st.lists(st.sampled_from([0xFF, 0xFF, 0xFD, 0xFD, 0x00, 0x55]) | st.integers(0, 255),
+                max_size=64).map(bytes)
+
+
 @settings(max_examples=300, deadline=None)
-@given(st.binary(max_size=64).map(lambda b: b.replace(b"\x00", b"\xff")))
+@given(BODY)
 def test_stuffing_round_trip(body):
     s = stuff(body)
     assert unstuff(s) == body
-    assert b"\xff\xff\xfd" not in s.replace(b"\xff\xff\xfd\xfd", b"")
+    # every FF FF FD in the stuffed body is followed by FD: no header can appear inside
+    hits = [i for i in range(len(s) - 2) if s[i:i + 3] == b"\xff\xff\xfd"]
+    assert all(s[i + 3:i + 4] == b"\xfd" for i in hits)
 
 
 @settings(max_examples=200, deadline=None)
 @given(st.integers(0, 252), st.sampled_from(sorted(v for k, v in INST.items() if k != "STATUS")),
-       st.binary(max_size=40).map(lambda b: b.replace(b"\x01", b"\xfd")))
+       BODY)
 def test_packet_round_trip_through_parser_and_sdk(dxl_id, inst, params):
     from dynamixel_sdk import PacketHandler
 
