@@ -21,7 +21,6 @@ Safety rules, all in this module:
 from __future__ import annotations
 
 import math
-import select
 import time
 from dataclasses import dataclass
 
@@ -36,6 +35,7 @@ from .dynamixel_config import (
     ticks_from_rad,
     units_from_rad_s,
 )
+from .dynamixel_port import port_class, status_sync_read, wait_readable
 from .dynamixel_protocol import (
     ADDR,
     BROADCAST_ID,
@@ -148,7 +148,7 @@ class DynamixelArm:
         """Open the port at the baud rate (no packet is sent yet)."""
         sdk = require("dynamixel_sdk", "hw")
         self._sdk = sdk
-        self._port = _port_class(sdk)(self.port_name)
+        self._port = port_class(sdk)(self.port_name)
         if self.latency_ms is not None:
             self._port.latency_ms = float(self.latency_ms)
         self._ph = sdk.PacketHandler(2.0)
@@ -346,13 +346,13 @@ class DynamixelArm:
         sdk = self._sdk
         group = getattr(self, "_group", None)
         if group is None:
-            group = self._group = _status_sync_read(sdk)(self._port, self._ph, FEEDBACK_ADDR,
+            group = self._group = status_sync_read(sdk)(self._port, self._ph, FEEDBACK_ADDR,
                                                          FEEDBACK_LEN)
             for dxl_id in self._feedback_ids():
                 group.addParam(dxl_id)
         result = group.txPacket()
         if result == sdk.COMM_SUCCESS:
-            _wait_readable(self._port, 0.05)
+            wait_readable(self._port, 0.05)
             result = group.rxPacket()
         if result != sdk.COMM_SUCCESS:
             self._result(result, 0, getattr(group, "failed_id", BROADCAST_ID), "sync read")
@@ -536,71 +536,3 @@ def describe_shutdown(report) -> str:
     elif failed:
         text += f"; not confirmed by {', '.join(failed)}"
     return text
-
-
-def _wait_readable(port, timeout: float) -> None:
-    """Block (without spinning) until the port has bytes or ``timeout`` [s] passes; the SDK's
-    own receive loop polls, so this keeps a sync read from burning a core while it waits."""
-    ser = getattr(port, "ser", None)
-    fd = getattr(ser, "fd", None)
-    if fd is not None:
-        select.select([fd], [], [], timeout)
-
-
-_PORT_CLASS = {}
-
-
-def _port_class(sdk):
-    """``PortHandler`` that waits in ``select`` instead of spinning while a reply is due, and
-    whose reply timeout uses its own ``latency_ms`` (the SDK's is a module constant)."""
-    if sdk in _PORT_CLASS:
-        return _PORT_CLASS[sdk]
-    from dynamixel_sdk import port_handler
-
-    class BlockingPortHandler(sdk.PortHandler):
-        latency_ms = float(port_handler.LATENCY_TIMER)
-
-        def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK name
-            self.packet_start_time = self.getCurrentTime()
-            self.packet_timeout = (self.tx_time_per_byte * packet_length
-                                   + self.latency_ms * 2.0 + 2.0)
-
-        def readPort(self, length):  # noqa: N802 - SDK name
-            ser = self.ser
-            if ser is not None and not ser.in_waiting:
-                left_ms = self.packet_timeout - self.getTimeSinceStart()
-                if left_ms > 0:
-                    select.select([ser.fd], [], [], min(left_ms, 2.0) / 1000.0)
-            return ser.read(length)
-
-    _PORT_CLASS[sdk] = BlockingPortHandler
-    return BlockingPortHandler
-
-
-_SYNC_READ_CLASS = {}
-
-
-def _status_sync_read(sdk):
-    """``GroupSyncRead`` that also keeps each status packet's ERROR byte (``errors``) and the ID
-    that failed (``failed_id``); the SDK's own ``rxPacket`` drops both."""
-    if sdk in _SYNC_READ_CLASS:
-        return _SYNC_READ_CLASS[sdk]
-
-    class StatusSyncRead(sdk.GroupSyncRead):
-        def rxPacket(self):  # noqa: N802 - SDK name
-            self.last_result = False
-            self.errors = {}
-            self.failed_id = BROADCAST_ID
-            result = sdk.COMM_RX_FAIL
-            for dxl_id in self.data_dict:
-                data, result, error = self.ph.readRx(self.port, dxl_id, self.data_length)
-                if result != sdk.COMM_SUCCESS:
-                    self.failed_id = dxl_id
-                    return result
-                self.data_dict[dxl_id] = data
-                self.errors[dxl_id] = error
-            self.last_result = True
-            return result
-
-    _SYNC_READ_CLASS[sdk] = StatusSyncRead
-    return StatusSyncRead
