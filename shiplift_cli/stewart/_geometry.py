@@ -1,0 +1,213 @@
+"""Stewart platform geometry: attachment points, leg length, stroke and limits, from YAML.
+
+The geometry is data (a frozen dataclass); every algorithm takes it as its first argument.
+``calib/stewart/default.yaml`` (installed as ``shiplift_cli.calib``) is a documented stand-in built
+on Actuonix L16-50 actuators, because the UiA platform's numbers are not published.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FileFormatError, InputError
+
+__all__ = ["StewartGeometry", "load_geometry", "geometry_from_dict", "DEFAULT_GEOMETRY"]
+
+DEFAULT_GEOMETRY = "stewart/default.yaml"
+
+
+@dataclass(frozen=True)
+class StewartGeometry:
+    """A 6-6 Stewart platform.
+
+    Attributes
+    ----------
+    base_points : ndarray, shape (6, 3)  A_i in the base frame {b} [m].
+    tool_points : ndarray, shape (6, 3)  B_i in the tool frame {t} [m]; leg i runs A_i -> B_i.
+    leg_min : float  L_min, the leg length at q = 0 [m] (eq. 5).
+    stroke : float  Joint range q in [0, stroke] [m].
+    speed_max : float  Actuator speed limit |q_dot| <= speed_max [m/s].
+    home_height : float  z of {t} in {b} at home; the neutral frame {n} is {b} raised by it [m].
+    cond_max : float  Largest allowed condition number of J_inv (singularity guard).
+    actuator_tau : float  First-order lag of the actuator position loop [s] (simulation).
+    feedback_noise : float  Std of the position feedback [m] (simulation).
+    name : str
+    """
+
+    base_points: np.ndarray
+    tool_points: np.ndarray
+    leg_min: float
+    stroke: float
+    speed_max: float
+    home_height: float
+    cond_max: float = 100.0
+    actuator_tau: float = 0.05
+    feedback_noise: float = 0.0
+    name: str = "stewart"
+    source: str = field(default="", compare=False)
+
+    @property
+    def home(self) -> np.ndarray:
+        """Home pose of {t} in {b}, eta = [0, 0, home_height, 0, 0, 0] [m, rad]."""
+        return np.array([0.0, 0.0, self.home_height, 0.0, 0.0, 0.0])
+
+    def eta_base_from_neutral(self, eta_n) -> np.ndarray:
+        """Pose of {t} in {b} from its pose in the neutral frame {n} (shape (..., 6)).
+
+        {n} is {b} translated by home_height along z (no rotation), so only z changes and the
+        twist [v; omega] is the same in both frames.
+        """
+        eta = np.array(eta_n, dtype=float, copy=True)
+        eta[..., 2] += self.home_height
+        return eta
+
+    def eta_neutral_from_base(self, eta_b) -> np.ndarray:
+        """Inverse of :meth:`eta_base_from_neutral`."""
+        eta = np.array(eta_b, dtype=float, copy=True)
+        eta[..., 2] -= self.home_height
+        return eta
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "base_points": self.base_points.tolist(),
+                "tool_points": self.tool_points.tolist(), "leg_min": self.leg_min,
+                "stroke": self.stroke, "speed_max": self.speed_max,
+                "home_height": self.home_height, "cond_max": self.cond_max,
+                "actuator_tau": self.actuator_tau, "feedback_noise": self.feedback_noise}
+
+
+def _ring(where: str, d: dict) -> np.ndarray:
+    for key in ("radius", "pair_angles_deg", "half_spread_deg"):
+        if key not in d:
+            raise InputError(f"{where}.{key} is missing; give radius, pair_angles_deg and "
+                             f"half_spread_deg, or {where}_points (six [x, y, z] rows)")
+    r = _number(f"{where}.radius", d["radius"], positive=True)
+    s = _number(f"{where}.half_spread_deg", d["half_spread_deg"])
+    pairs = d["pair_angles_deg"]
+    if not isinstance(pairs, (list, tuple)) or len(pairs) != 3:
+        raise InputError(f"{where}.pair_angles_deg must be a list of 3 angles [deg], got {pairs!r}")
+    ang = []
+    for k, c in enumerate(pairs):
+        c = _number(f"{where}.pair_angles_deg[{k}]", c)
+        ang += [c - s, c + s]
+    a = np.radians(ang)
+    return np.column_stack([r * np.cos(a), r * np.sin(a), np.zeros(6)])
+
+
+def _number(name: str, v, *, positive: bool = False, allow_zero: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise InputError(f"{name} must be a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise InputError(f"{name} must be finite, got {v}")
+    if positive and (v < 0 or (v == 0 and not allow_zero)):
+        raise InputError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {v:g}")
+    return v
+
+
+def _points(name: str, v) -> np.ndarray:
+    try:
+        p = np.array(v, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be six [x, y, z] rows [m], got {v!r}") from None
+    if p.shape != (6, 3) or not np.all(np.isfinite(p)):
+        raise InputError(f"{name} must be six finite [x, y, z] rows [m], got shape {p.shape}")
+    d = np.linalg.norm(p[:, None] - p[None], axis=-1) + np.eye(6)
+    if np.min(d) < 1e-6:
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        raise InputError(f"{name}: points {i + 1} and {j + 1} coincide; the six attachment "
+                         "points must be distinct")
+    return p
+
+
+def _pair_nearest(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Reorder tool points so that leg i joins A_i to its nearest B (a unique 6-6 pairing)."""
+    d = np.linalg.norm(A[:, None, :2] - B[None, :, :2], axis=-1)
+    order = np.argmin(d, axis=1)
+    if len(set(order.tolist())) != 6:
+        raise InputError("base/tool pair angles give no unique nearest pairing of joints; give "
+                         "base_points and tool_points explicitly (leg i joins row i of each)")
+    return B[order]
+
+
+def geometry_from_dict(d: dict, source: str = "") -> StewartGeometry:
+    """Build and validate a :class:`StewartGeometry` from a parsed YAML mapping.
+
+    Raises :class:`InputError` naming the bad field (six distinct points each, leg_min > 0,
+    stroke > 0, speed_max > 0, a home height every leg can reach).
+    """
+    if not isinstance(d, dict):
+        raise InputError(f"geometry must be a mapping of fields, got {type(d).__name__}")
+    if "base_points" in d:
+        A = _points("base_points", d["base_points"])
+    elif isinstance(d.get("base"), dict):
+        A = _points("base", _ring("base", d["base"]))
+    else:
+        raise InputError("geometry needs base_points (six [x, y, z] rows) or base: {radius, "
+                         "pair_angles_deg, half_spread_deg}")
+    if "tool_points" in d:
+        B = _points("tool_points", d["tool_points"])
+    elif isinstance(d.get("tool"), dict):
+        B = _pair_nearest(A, _points("tool", _ring("tool", d["tool"])))
+    else:
+        raise InputError("geometry needs tool_points (six [x, y, z] rows) or tool: {radius, "
+                         "pair_angles_deg, half_spread_deg}")
+    for key in ("leg_min", "stroke", "speed_max"):
+        if key not in d:
+            raise InputError(f"geometry field {key} is missing (in metres, m/s for speed_max)")
+    leg_min = _number("leg_min", d["leg_min"], positive=True)
+    stroke = _number("stroke", d["stroke"], positive=True)
+    speed = _number("speed_max", d["speed_max"], positive=True)
+    cond_max = _number("cond_max", d.get("cond_max", 100.0), positive=True)
+    if cond_max < 1:
+        raise InputError(f"cond_max must be >= 1 (a condition number), got {cond_max:g}")
+    tau = _number("actuator_tau", d.get("actuator_tau", 0.05), positive=True, allow_zero=True)
+    noise = _number("feedback_noise", d.get("feedback_noise", 0.0), positive=True,
+                    allow_zero=True)
+    dxy = np.linalg.norm(B[:, :2] - A[:, :2], axis=1)
+    dz = B[:, 2] - A[:, 2]
+    h = d.get("home_height", "auto")
+    if h is None or (isinstance(h, str) and h.strip().lower() == "auto"):
+        mid = leg_min + stroke / 2
+        if np.any(dxy >= mid):
+            raise InputError("home_height: auto cannot put every leg at mid-stroke (the joints "
+                             "are further apart than leg_min + stroke/2); check the radii")
+        h = float(np.mean(np.sqrt(mid**2 - dxy**2) - dz))
+    else:
+        h = _number("home_height", h, positive=True)
+    L_home = np.sqrt(dxy**2 + (h + dz) ** 2)
+    q_home = L_home - leg_min
+    bad = np.flatnonzero((q_home < 0) | (q_home > stroke))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(f"home_height {h:g} m puts leg{i + 1} at q = {q_home[i] * 1e3:.1f} mm, "
+                         f"outside [0, {stroke * 1e3:g}] mm; fix home_height or leg_min")
+    return StewartGeometry(A, B, leg_min, stroke, speed, h, cond_max, tau, noise,
+                           str(d.get("name", "stewart")), source)
+
+
+def load_geometry(path=None) -> StewartGeometry:
+    """Load a geometry YAML (``None``: the shipped L16-50 stand-in ``calib/stewart/default.yaml``)."""
+    import yaml
+
+    if path is None:
+        ref = resources.files("shiplift_cli.calib").joinpath(DEFAULT_GEOMETRY)
+        text, name = ref.read_text(encoding="utf-8"), "calib/" + DEFAULT_GEOMETRY
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise FileFormatError(f"{p}: no such geometry file; check the --geometry path")
+        text, name = p.read_text(encoding="utf-8", errors="replace"), str(p)
+    try:
+        d = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise FileFormatError(f"{name}: not valid YAML ({str(exc).splitlines()[0]})") from exc
+    try:
+        return geometry_from_dict(d, source=name)
+    except InputError as exc:
+        raise InputError(f"{name}: {exc}") from None

@@ -1,0 +1,270 @@
+"""Limits of the Stewart platform: stroke, actuator speed, J_inv conditioning, workspace.
+
+A check returns a report that says which samples and legs fail and by how much, so a command can
+name the first offending sample or clamp (``clip_legs``). The limits are inclusive: q = stroke
+and |q_dot| = speed_max pass, the next float beyond fails.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError, LimitError
+from ._geometry import StewartGeometry
+from ._kinematics import jacobian, leg_lengths, leg_rates
+
+__all__ = ["LimitReport", "check_legs", "workspace_check", "clip_legs", "ClipReport",
+           "jinv_condition", "reachable_range", "fit_scale"]
+
+
+@dataclass(frozen=True)
+class LimitReport:
+    """Per-sample, per-leg limit margins of a series (N samples).
+
+    Attributes
+    ----------
+    q : ndarray (N, 6)  Joint displacements checked [m].
+    qd : ndarray (N, 6) or None  Leg rates checked [m/s].
+    stroke_excess : ndarray (N, 6)  How far each leg is outside [0, stroke] [m] (0 inside).
+    speed_excess : ndarray (N, 6)  How far |q_dot| is above speed_max [m/s] (0 below).
+    cond : ndarray (N,) or None  Condition number of J_inv per sample.
+    cond_max : float
+    stroke, speed_max : float
+    """
+
+    q: np.ndarray
+    qd: np.ndarray | None
+    stroke_excess: np.ndarray
+    speed_excess: np.ndarray
+    cond: np.ndarray | None
+    cond_max: float
+    stroke: float
+    speed_max: float
+    t: np.ndarray | None = None
+
+    @property
+    def stroke_bad(self) -> np.ndarray:
+        """(N, 6) bool: leg outside the stroke."""
+        return self.stroke_excess > 0
+
+    @property
+    def speed_bad(self) -> np.ndarray:
+        return self.speed_excess > 0
+
+    @property
+    def cond_bad(self) -> np.ndarray:
+        """(N,) bool: J_inv too ill-conditioned (near a singularity)."""
+        if self.cond is None:
+            return np.zeros(self.q.shape[0], dtype=bool)
+        return ~(self.cond <= self.cond_max)
+
+    @property
+    def bad_samples(self) -> np.ndarray:
+        """Indices of the samples that break any limit."""
+        return np.flatnonzero(self.stroke_bad.any(1) | self.speed_bad.any(1) | self.cond_bad)
+
+    @property
+    def ok(self) -> bool:
+        return self.bad_samples.size == 0
+
+    def fraction_ok(self) -> float:
+        n = self.q.shape[0]
+        return 1.0 - self.bad_samples.size / n if n else 1.0
+
+    def _when(self, i: int) -> str:
+        return f"sample {i}" + (f" (t = {self.t[i]:.3f} s)" if self.t is not None else "")
+
+    def first_failure(self) -> str | None:
+        """One sentence naming the first offending sample, leg and margin, or None."""
+        bad = self.bad_samples
+        if bad.size == 0:
+            return None
+        i = int(bad[0])
+        n = bad.size
+        tail = f"; {n} of {self.q.shape[0]} samples break a limit"
+        if self.stroke_bad[i].any():
+            j = int(np.argmax(self.stroke_excess[i]))
+            side = "above" if self.q[i, j] > self.stroke else "below"
+            worst = float(self.stroke_excess.max())
+            return (f"{self._when(i)}: leg{j + 1} q = {self.q[i, j] * 1e3:.3f} mm is "
+                    f"{self.stroke_excess[i, j] * 1e3:.3f} mm {side} the stroke "
+                    f"[0, {self.stroke * 1e3:g}] mm{tail} (worst {worst * 1e3:.2f} mm)")
+        if self.speed_bad[i].any():
+            j = int(np.argmax(self.speed_excess[i]))
+            worst = float(self.speed_excess.max())
+            return (f"{self._when(i)}: leg{j + 1} speed |q_dot| = "
+                    f"{abs(self.qd[i, j]) * 1e3:.3f} mm/s exceeds {self.speed_max * 1e3:g} mm/s "
+                    f"by {self.speed_excess[i, j] * 1e3:.3f} mm/s{tail} "
+                    f"(worst {worst * 1e3:.2f} mm/s)")
+        return (f"{self._when(i)}: J_inv condition number {self.cond[i]:.4g} exceeds cond_max "
+                f"{self.cond_max:g} (near a singularity){tail}")
+
+    def summary(self) -> dict:
+        return {"samples": int(self.q.shape[0]), "bad_samples": int(self.bad_samples.size),
+                "fraction_ok": self.fraction_ok(),
+                "stroke_bad_samples": int(self.stroke_bad.any(1).sum()),
+                "speed_bad_samples": int(self.speed_bad.any(1).sum()),
+                "cond_bad_samples": int(self.cond_bad.sum()),
+                "max_stroke_excess": float(self.stroke_excess.max(initial=0.0)),
+                "max_speed_excess": float(self.speed_excess.max(initial=0.0)),
+                "max_cond": float(np.max(self.cond)) if self.cond is not None and
+                self.cond.size else None,
+                "q_min": float(self.q.min(initial=np.inf)),
+                "q_max": float(self.q.max(initial=-np.inf)),
+                "qd_max": float(np.abs(self.qd).max(initial=0.0)) if self.qd is not None
+                else None}
+
+    def raise_if_bad(self, what: str, fix: str) -> None:
+        msg = self.first_failure()
+        if msg is not None:
+            raise LimitError(f"{what}: {msg}; {fix}")
+
+
+def jinv_condition(geom: StewartGeometry, eta) -> np.ndarray:
+    """2-norm condition number of J_inv (eq. 8), shape (...), for poses (..., 6) in {b}."""
+    J = jacobian(geom, eta)
+    with np.errstate(all="ignore"):
+        s = np.linalg.svd(J, compute_uv=False)
+        return s[..., 0] / s[..., -1]
+
+
+def check_legs(geom: StewartGeometry, q, qd=None, cond=None, t=None) -> LimitReport:
+    """Check leg positions q (N, 6) [m], rates qd (N, 6) [m/s] and cond (N,) against the limits."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    stroke_ex = np.maximum(np.maximum(q - geom.stroke, -q), 0.0)
+    if qd is not None:
+        qd = np.atleast_2d(np.asarray(qd, dtype=float))
+        speed_ex = np.maximum(np.abs(qd) - geom.speed_max, 0.0)
+    else:
+        speed_ex = np.zeros_like(q)
+    c = None if cond is None else np.atleast_1d(np.asarray(cond, dtype=float))
+    return LimitReport(q, qd, stroke_ex, speed_ex, c, geom.cond_max, geom.stroke,
+                       geom.speed_max, None if t is None else np.asarray(t, dtype=float))
+
+
+def series_rates(q, t) -> np.ndarray:
+    """Leg rates (N, 6) [m/s] of a series by central differences (one-sided at the ends)."""
+    q = np.asarray(q, dtype=float)
+    t = np.asarray(t, dtype=float)
+    if q.shape[0] < 2:
+        return np.zeros_like(q)
+    return np.gradient(q, t, axis=0)
+
+
+def workspace_check(geom: StewartGeometry, eta_b, twist=None, t=None) -> LimitReport:
+    """Check a pose series against every limit.
+
+    Parameters
+    ----------
+    eta_b : array-like (N, 6)  Poses of {t} in {b} [m, rad] (use ``geom.eta_base_from_neutral``
+        for poses in the neutral frame {n}).
+    twist : array-like (N, 6), optional  [p_dot; omega] [m/s, rad/s]; leg rates by eq. 9. Without
+        it they come from differences of q over ``t``; with neither, speed is not checked.
+    t : array-like (N,), optional  Time [s].
+
+    Returns
+    -------
+    LimitReport  ``first_failure()`` names the first sample, leg and margin.
+    """
+    eta_b = np.atleast_2d(np.asarray(eta_b, dtype=float))
+    q = leg_lengths(geom, eta_b)
+    if twist is not None:
+        qd = leg_rates(geom, eta_b, twist)
+    elif t is not None:
+        qd = series_rates(q, t)
+    else:
+        qd = None
+    return check_legs(geom, q, qd, jinv_condition(geom, eta_b), t)
+
+
+@dataclass(frozen=True)
+class ClipReport:
+    """What :func:`clip_legs` changed: samples and the largest change per kind [m], [m/s]."""
+
+    stroke_samples: int
+    stroke_max: float
+    speed_samples: int
+    speed_max: float
+
+    def sentence(self) -> str:
+        return (f"clipped {self.stroke_samples} sample(s) to the stroke (max "
+                f"{self.stroke_max * 1e3:.3f} mm) and {self.speed_samples} sample(s) to the "
+                f"speed limit (max {self.speed_max * 1e3:.3f} mm/s)")
+
+
+def clip_legs(geom: StewartGeometry, q, qd=None):
+    """Clamp q (N, 6) to [0, stroke] and qd to +/- speed_max; returns (q, qd, ClipReport).
+
+    Where q is clamped the leg stands still, so its rate there is set to 0.
+    """
+    q = np.asarray(q, dtype=float)
+    qc = np.clip(q, 0.0, geom.stroke)
+    dq = np.abs(qc - q)
+    qdc = None
+    sp_n, sp_max = 0, 0.0
+    if qd is not None:
+        qd = np.asarray(qd, dtype=float)
+        qdc = np.clip(qd, -geom.speed_max, geom.speed_max)
+        dv = np.abs(qdc - qd)
+        sp_n, sp_max = int((dv > 0).any(1).sum()), float(dv.max(initial=0.0))
+        qdc = np.where(dq > 0, 0.0, qdc)
+    rep = ClipReport(int((dq > 0).any(1).sum()), float(dq.max(initial=0.0)), sp_n, sp_max)
+    return qc, qdc, rep
+
+
+DOF_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def reachable_range(geom: StewartGeometry, *, span=(0.1, 0.1, 0.1, 1.0, 1.0, 1.5),
+                    n: int = 4001) -> np.ndarray:
+    """Reachable range of each DOF alone around home (others at home), shape (6, 2).
+
+    Each DOF is swept over [-span, +span] ([m] for x, y, z; [rad] for angles) on ``n`` points;
+    the range is the contiguous interval around 0 where every leg is within the stroke and
+    J_inv's condition number is within cond_max. Resolution span / (n / 2).
+    """
+    out = np.zeros((6, 2))
+    for k in range(6):
+        s = np.linspace(-span[k], span[k], n)
+        eta = np.tile(geom.home, (n, 1))
+        eta[:, k] += s
+        rep = check_legs(geom, leg_lengths(geom, eta), None, jinv_condition(geom, eta))
+        good = ~(rep.stroke_bad.any(1) | rep.cond_bad)
+        c = n // 2
+        if not good[c]:
+            raise LimitError("home pose breaks a limit; check home_height in the geometry")
+        hi = c
+        while hi + 1 < n and good[hi + 1]:
+            hi += 1
+        lo = c
+        while lo - 1 >= 0 and good[lo - 1]:
+            lo -= 1
+        out[k] = s[lo], s[hi]
+    return out
+
+
+def fit_scale(geom: StewartGeometry, eta_n, twist=None, t=None, *, tol: float = 1e-4) -> float:
+    """Largest factor s in (0, 1] such that s * eta_n (and s * twist) passes every limit.
+
+    ``eta_n`` (N, 6) are poses in the neutral frame {n}; all six DOF are scaled together
+    (angles too, a small-angle approximation of "the same motion, smaller"). Bisection to ``tol``.
+    """
+    eta_n = np.atleast_2d(np.asarray(eta_n, dtype=float))
+    tw = None if twist is None else np.asarray(twist, dtype=float)
+
+    def ok(s):
+        return workspace_check(geom, geom.eta_base_from_neutral(s * eta_n),
+                               None if tw is None else s * tw, t).ok
+
+    if ok(1.0):
+        return 1.0
+    lo, hi = 0.0, 1.0
+    if not ok(tol):
+        raise InputError("even a tiny fraction of this motion breaks a limit at home")
+    lo = tol
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
