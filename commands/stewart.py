@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -63,10 +62,10 @@ def ik(
     trajectory: str = typer.Argument(..., help="Pose trajectory (.npz, .mcap, .csv) or '-'."),
     output: str = typer.Option(..., "-o", "--output", help="Leg series: .npz, .mcap "
                                "(sensor_msgs/JointState leg1..leg6) or .csv; '-' for stdout."),
-    geometry: Optional[Path] = GEOMETRY,
+    geometry: Path | None = GEOMETRY,
     frame: str = FRAME_IN,
     clip: bool = CLIP,
-    fmt: Optional[str] = typer.Option(None, "--format", help="npz, mcap or csv; default from "
+    fmt: str | None = typer.Option(None, "--format", help="npz, mcap or csv; default from "
                                       "the suffix."),
 ):
     """Turn a pose trajectory into leg positions q [m] and rates q_dot [m/s] (eq. 1-9).
@@ -102,7 +101,7 @@ def fk(
     legs: str = typer.Argument(..., help="Leg series (.npz, .mcap JointState, .csv) or '-'."),
     output: str = typer.Option(..., "-o", "--output", help="Pose trajectory: .npz, .mcap or "
                                ".csv; '-' for stdout."),
-    geometry: Optional[Path] = GEOMETRY,
+    geometry: Path | None = GEOMETRY,
     lambda0: float = typer.Option(1.0, "--lambda0", help="Initial LM damping."),
     lambda_up: float = typer.Option(1.5, "--lambda-up", help="Damping factor after a rejected "
                                     "step (> 1)."),
@@ -119,7 +118,7 @@ def fk(
     allow_unconverged: bool = typer.Option(False, "--allow-unconverged", help="Write the file "
                                            "even if some samples do not converge (npz keeps a "
                                            "'converged' array)."),
-    fmt: Optional[str] = typer.Option(None, "--format", help="npz, mcap or csv; default from "
+    fmt: str | None = typer.Option(None, "--format", help="npz, mcap or csv; default from "
                                       "the suffix."),
 ):
     """Recover platform poses from leg positions by Levenberg-Marquardt (Algorithm 3, eq. 14).
@@ -204,13 +203,13 @@ def _reorder(js, names):
 
 @app.command()
 def workspace(
-    geometry: Optional[Path] = GEOMETRY,
-    trajectory: Optional[str] = typer.Option(None, "--trajectory", help="Also check this pose "
+    geometry: Path | None = GEOMETRY,
+    trajectory: str | None = typer.Option(None, "--trajectory", help="Also check this pose "
                                              "trajectory (.npz, .mcap, .csv): which samples and "
                                              "legs fail, by how much, and the largest scale of "
                                              "it that fits."),
     frame: str = FRAME_IN,
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of the ranges "
+    plot: Path | None = typer.Option(None, "--plot", help="Write a figure of the ranges "
                                         "(png/pdf/svg)."),
 ):
     """Tabulate the reachable range of each DOF around home, and check a trajectory against it."""
@@ -280,18 +279,18 @@ def play(
                              "'stewart sim-device'), or 'sim' for the simulated platform "
                              "in-process."),
     rate: float = typer.Option(100.0, "--rate", help="Streaming rate [Hz]."),
-    record: Optional[str] = typer.Option(None, "-o", "--record", help="Record commanded and "
+    record: str | None = typer.Option(None, "-o", "--record", help="Record commanded and "
                                          "measured legs and poses to this MCAP file."),
     dry_run: bool = typer.Option(False, "--dry-run", help="Check the limits and print what "
                                  "would be sent; open no port."),
-    geometry: Optional[Path] = GEOMETRY,
+    geometry: Path | None = GEOMETRY,
     frame: str = FRAME_IN,
     clip: bool = CLIP,
     timeout_ms: float = typer.Option(50.0, "--timeout-ms", help="Wait for each reply [ms]."),
     retries: int = typer.Option(2, "--retries", min=0, max=10, help="Resends per request."),
     watchdog_ms: float = typer.Option(250.0, "--watchdog-ms", help="Send stop if the host "
                                       "stalls this long while streaming [ms]."),
-    sim_fault: Optional[str] = typer.Option(None, "--sim-fault", help="With --port sim: inject "
+    sim_fault: str | None = typer.Option(None, "--sim-fault", help="With --port sim: inject "
                                             "a persistent fault: drop, garble, latency or "
                                             "disconnect."),
     sim_fault_after: int = typer.Option(0, "--sim-fault-after", min=0, help="Request number "
@@ -399,14 +398,14 @@ def _write_recording(path, res, eta_cmd, ts, geom, port, rate):
 
 @app.command("sim-device")
 def sim_device(
-    geometry: Optional[Path] = GEOMETRY,
-    duration: Optional[float] = typer.Option(None, "--duration", help="Run this long, then exit "
+    geometry: Path | None = GEOMETRY,
+    duration: float | None = typer.Option(None, "--duration", help="Run this long, then exit "
                                              "[s]; default until Ctrl-C."),
     drop_rate: float = typer.Option(0.0, "--drop-rate", help="Probability of dropping a reply."),
     garble_rate: float = typer.Option(0.0, "--garble-rate", help="Probability of garbling a "
                                       "reply."),
     latency_ms: float = typer.Option(0.0, "--latency-ms", help="Extra delay per reply [ms]."),
-    disconnect_after: Optional[int] = typer.Option(None, "--disconnect-after", min=0,
+    disconnect_after: int | None = typer.Option(None, "--disconnect-after", min=0,
                                                    help="Hang up after this many requests."),
     seed: int = typer.Option(0, "--seed", help="Seed for noise and random faults."),
 ):

@@ -182,10 +182,8 @@ def test_sim_device_prints_its_port():
     assert "served 0 requests" in r.out
 
 
-def test_pipeline_stdin_to_legs(tmp_path):
-    """MCAP on stdin. (``wave generate -o - | ...`` itself fails in the io layer today: the mcap
-    writer calls tell() on the pipe in add_metadata; reported, not fixed here.)"""
-    p = run_shell("shiplift wave generate --duration 2 --hs 2 --tp 8 -o wave.mcap && "
-                  "cat wave.mcap | shiplift stewart ik - -o legs.mcap", cwd=tmp_path, timeout=120)
+def test_pipeline_wave_to_legs(tmp_path):
+    p = run_shell("shiplift wave generate --duration 2 --hs 2 --tp 8 -o - | "
+                  "shiplift stewart ik - -o legs.mcap", cwd=tmp_path, timeout=120)
     assert p.returncode == 0, p.stderr
     assert read_joint_series(tmp_path / "legs.mcap").q.shape == (201, 6)
