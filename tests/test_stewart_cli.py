@@ -165,14 +165,15 @@ def test_play_sim_records_mcap(tmp_path):
 
 @pytest.mark.parametrize("kind", ["drop", "garble", "latency", "disconnect"])
 def test_play_fault_exits_2_with_a_recording(tmp_path, kind):
-    traj = _traj(tmp_path, duration=0.5)
+    traj = _traj(tmp_path, duration=1.0)
     rec = tmp_path / "rec.mcap"
+    # requests: V, R, the pre-roll to the first sample (under 40 goals here), then the stream
     r = run_cli("stewart", "play", traj, "--port", "sim", "-o", rec, "--sim-fault", kind,
-                "--sim-fault-after", "10", "--timeout-ms", "30", "--retries", "1")
+                "--sim-fault-after", "60", "--timeout-ms", "30", "--retries", "1")
     _one_error_line(r)
     assert "motion stopped" in r.stderr
     msgs = list(iter_mcap(rec, topics=["/stewart/joint_states"]))
-    assert 5 <= len(msgs) < 51
+    assert 10 <= len(msgs) < 101
 
 
 def test_sim_device_prints_its_port():
@@ -187,3 +188,23 @@ def test_pipeline_wave_to_legs(tmp_path):
                   "shiplift stewart ik - -o legs.mcap", cwd=tmp_path, timeout=120)
     assert p.returncode == 0, p.stderr
     assert read_joint_series(tmp_path / "legs.mcap").q.shape == (201, 6)
+
+
+def test_play_against_a_separate_sim_device_process(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).parent / "shiplift"
+    proc = subprocess.Popen([str(exe), "stewart", "sim-device", "--duration", "20"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/"), proc.stderr.read()
+        rec = tmp_path / "rec.mcap"
+        r = run_cli("stewart", "play", _traj(tmp_path, duration=0.3), "--port", port, "-o", rec)
+        assert r.code == 0, r.stderr
+        assert "sent 31 of 31 goals" in r.out and rec.exists()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)

@@ -106,3 +106,23 @@ def test_each_fault_ends_in_a_clean_stop(kind):
 def test_open_fails_cleanly():
     with pytest.raises(DeviceError, match="cannot open"):
         StewartSerial("/dev/does-not-exist-shiplift")
+
+
+def test_preroll_reaches_the_first_sample_within_the_speed():
+    from shiplift_cli.hw.stewart_play import preroll
+
+    a, b = np.full(6, 0.02), np.array([0.03, 0.02, 0.01, 0.025, 0.02, 0.02])
+    p = preroll(a, b, 100.0, 0.016)
+    assert np.allclose(p[-1], b)
+    steps = np.abs(np.diff(np.vstack([a, p]), axis=0))
+    assert steps.max() <= 0.016 / 100 + 1e-12
+    assert preroll(a, a + 1e-4, 100.0, 0.016).shape == (0, 6)
+
+
+def test_recording_says_why_the_stream_ended():
+    q = leg_lengths(G, G.home + np.zeros((30, 6)))
+    with SimStewart(G, SimFaults.persistent("drop", after=10)) as sim:
+        with StewartSerial(sim.port, timeout=0.03, retries=1) as d:
+            res = play_series(d, G, q, rate=200.0)
+    assert "no valid reply to G after 2 tries" in res.fault
+    assert any("retry 1 of G" in e for _, e in res.events)

@@ -10,6 +10,7 @@ recording and exit 2.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -51,13 +52,28 @@ class PlayResult:
     events: list = field(default_factory=list)
 
 
+def preroll(q_from, q_to, rate: float, speed: float) -> np.ndarray:
+    """Goals (M, 6) [m] moving linearly from ``q_from`` to ``q_to`` at ``speed`` [m/s] or less,
+    sampled at ``rate`` [Hz], ending at ``q_to`` (M = 0 when already there within 0.5 mm)."""
+    q_from, q_to = np.asarray(q_from, dtype=float), np.asarray(q_to, dtype=float)
+    dist = float(np.max(np.abs(q_to - q_from)))
+    if dist <= 5e-4:
+        return np.zeros((0, 6))
+    m = max(1, math.ceil(dist / speed * rate))
+    s = np.arange(1, m + 1)[:, None] / m
+    return q_from + s * (q_to - q_from)
+
+
 def play_series(driver, geom: StewartGeometry, q_cmd, rate: float, *,
                 options: LMOptions | None = None, home_first: bool = False,
+                ramp_speed: float | None = None,
                 clock=time.monotonic, sleep=time.sleep) -> PlayResult:
     """Stream ``q_cmd`` (K, 6) [m] at ``rate`` [Hz] through ``driver`` (a StewartSerial).
 
-    Returns a :class:`PlayResult`; it does not raise on a device fault (the fault is in
-    ``result.fault`` after motion was stopped). Limits must be checked before calling.
+    Before the first sample the platform is moved from where it is to ``q_cmd[0]`` at
+    ``ramp_speed`` (default half the speed limit) with the same pacing; that pre-roll is not
+    recorded. Returns a :class:`PlayResult`; it does not raise on a device fault (the fault is
+    in ``result.fault`` after motion was stopped). Limits must be checked before calling.
     """
     q_cmd = np.asarray(q_cmd, dtype=float)
     n = q_cmd.shape[0]
@@ -80,6 +96,18 @@ def play_series(driver, geom: StewartGeometry, q_cmd, rate: float, *,
                              "--geometry")
         if home_first:
             driver.home()
+        pre = preroll(driver.read(), q_cmd[0], rate, ramp_speed or 0.5 * geom.speed_max) \
+            if n else np.zeros((0, 6))
+        n_pre = pre.shape[0]
+        if n_pre:
+            driver.events.append((clock(), f"pre-roll: {n_pre} goals to reach the first sample"))
+        t0 = clock()
+        for j in range(n_pre):
+            due = t0 + j * period
+            now = clock()
+            if now < due:
+                sleep(due - now)
+            driver.goal(pre[j])
         t0 = clock()
         for k in range(n):
             due = t0 + t_s[k]

@@ -195,6 +195,92 @@ def _lm_batch(geom: StewartGeometry, q_target: np.ndarray, eta0: np.ndarray, opt
     return eta, err, iters
 
 
+class _Single:
+    """Algorithm 3 for one sample with minimal overhead (the live loop and ``lanes=1``).
+
+    The same iteration as :func:`_lm_batch`, with the pose as Python floats and the legs as
+    (3, 6) arrays: about a third of the batched core's cost at B = 1.
+    """
+
+    def __init__(self, geom: StewartGeometry):
+        self.Bt = np.ascontiguousarray(geom.tool_points.T)  # (3, 6)
+        self.At = np.ascontiguousarray(geom.base_points.T)
+        self.leg_min = geom.leg_min
+
+    def legs(self, e):
+        cr, sr = math.cos(e[3]), math.sin(e[3])
+        cp, sp = math.cos(e[4]), math.sin(e[4])
+        cy, sy = math.cos(e[5]), math.sin(e[5])
+        R = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                      [-sp, cp * sr, cp * cr]])
+        rb = R @ self.Bt  # R p_Bi^t, (3, 6)
+        lv = rb - self.At  # eq. 1-2
+        lv[0] += e[0]
+        lv[1] += e[1]
+        lv[2] += e[2]
+        return lv, rb, (cp, sp, cy, sy)
+
+    def err(self, e, q):
+        lv, _, _ = self.legs(e)
+        r = q - (np.sqrt(np.einsum("ij,ij->j", lv, lv)) - self.leg_min)
+        return math.sqrt(r @ r)
+
+    def jac(self, e, q):
+        lv, rb, (cp, sp, cy, sy) = self.legs(e)
+        L = np.sqrt(np.einsum("ij,ij->j", lv, lv))
+        r = q - (L - self.leg_min)  # eq. 10
+        u = lv / L  # eq. 4
+        c0 = rb[1] * u[2] - rb[2] * u[1]  # (R p_B) x u, eq. 8
+        c1 = rb[2] * u[0] - rb[0] * u[2]
+        c2 = rb[0] * u[1] - rb[1] * u[0]
+        J = np.empty((6, 6))
+        J[:, :3] = u.T
+        J[:, 3] = c0 * (cy * cp) + c1 * (sy * cp) - c2 * sp  # times E(Theta)
+        J[:, 4] = c1 * cy - c0 * sy
+        J[:, 5] = c2
+        return r, J
+
+    def solve(self, q, eta0, opt: LMOptions):
+        eta = np.array(eta0, dtype=float)
+        lam = float(opt.lambda0)
+        err = self.err(eta, q)
+        it = 0
+        for _ in range(opt.k_max):
+            if err < opt.eps:
+                break
+            it += 1
+            r, J = self.jac(eta, q)
+            JtJ = J.T @ J
+            g = J.T @ r
+            d = JtJ.diagonal().copy()
+            for _i in range(opt.i_max):
+                A = JtJ.copy()
+                A[_DIAG] += lam * d  # eq. 11
+                cand = eta + np.linalg.solve(A, g)  # eq. 12-13
+                e_c = self.err(cand, q)
+                if e_c < err:
+                    eta, err = cand, e_c
+                    lam /= opt.lambda_down
+                    break
+                lam *= opt.lambda_up
+        return eta, err, it
+
+
+_DEFAULT = LMOptions()
+_SINGLE: dict = {}
+
+
+def _single_for(geom: StewartGeometry) -> _Single:
+    """The solver for ``geom``, kept between calls (geometries are frozen)."""
+    hit = _SINGLE.get(id(geom))
+    if hit is None or hit[0] is not geom:
+        if len(_SINGLE) > 16:
+            _SINGLE.clear()
+        hit = _SINGLE[id(geom)] = (geom, _Single(geom))
+    return hit[1]
+
+
 def _as_q(q) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     if q.shape[-1:] != (6,):
@@ -231,9 +317,22 @@ def fk(geom: StewartGeometry, q, eta0=None, options: LMOptions | None = None) ->
 
 
 def fk_step(geom: StewartGeometry, q, eta_prev, options: LMOptions | None = None) -> FKResult:
-    """One warm-started solve (shape (6,)): the live loop's call, starting from ``eta_prev``."""
-    return fk(geom, np.asarray(q, dtype=float).reshape(1, 6),
-              np.asarray(eta_prev, dtype=float).reshape(1, 6), options)
+    """One warm-started solve: the live loop's call.
+
+    Parameters
+    ----------
+    q : array-like, shape (6,)  Measured joint displacements [m].
+    eta_prev : array-like, shape (6,)  Start (the previous solution), pose of {t} in {b}.
+
+    Returns
+    -------
+    FKResult  with shapes (1, 6) and (1,).
+    """
+    opt = options or _DEFAULT
+    q = _as_q(np.asarray(q, dtype=float).reshape(6))
+    eta, err, it = _single_for(geom).solve(q, np.asarray(eta_prev, dtype=float).reshape(6), opt)
+    return FKResult(eta[None], np.array([err]), np.array([it]), np.array([err < opt.eps]),
+                    opt.eps)
 
 
 def fk_series(geom: StewartGeometry, q, eta0=None, options: LMOptions | None = None, *,
@@ -267,6 +366,15 @@ def fk_series(geom: StewartGeometry, q, eta0=None, options: LMOptions | None = N
     if lanes is None:
         lanes = max(1, math.ceil(n / 32))
     lanes = int(min(max(1, lanes), n))
+    if lanes == 1:  # strictly sequential: the low-overhead single-sample solver
+        one = _single_for(geom)
+        pose, res = np.empty((n, 6)), np.empty(n)
+        its = np.empty(n, dtype=np.int64)
+        guess = e0
+        for k in range(n):
+            pose[k], res[k], its[k] = one.solve(q[k], guess, opt)
+            guess = pose[k] if res[k] < opt.eps else e0
+        return FKResult(pose, res, its, res < opt.eps, opt.eps)
     m = math.ceil(n / lanes)
     pad = lanes * m - n
     qp = np.concatenate([q, np.repeat(q[-1:], pad, axis=0)]) if pad else q
