@@ -128,11 +128,24 @@ def main(quick: bool = False) -> None:
     # -- IK on a million poses
     rng = np.random.default_rng(0)
     poses = geom.home + rng.uniform(-1, 1, (1_000_000, 6)) * [0.02, 0.02, 0.02, 0.2, 0.2, 0.3]
-    t_ik = median_time(lambda: ik(geom, poses), 3)
-    t_q = median_time(lambda: leg_lengths(geom, poses), 3)
-    print(table("IK on 1,000,000 poses (target < 1 s)", ["function", "median s", "target"],
-                [["ik (q, L, u, R p_B)", f"{t_ik:.3f}", "met" if t_ik < 1 else "MISSED"],
-                 ["leg_lengths (q only)", f"{t_q:.3f}", "met" if t_q < 1 else "MISSED"]]))
+    rows = []
+    for name, fn in (("ik (q, L, u, R p_B)", lambda: ik(geom, poses)),
+                     ("leg_lengths (q only)", lambda: leg_lengths(geom, poses))):
+        ts = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+        med = statistics.median(ts)
+        rows.append([name, f"{med:.3f}", f"{min(ts):.3f}", "met" if med < 1 else "MISSED"])
+    print(table("IK on 1,000,000 poses (target < 1 s)", ["function", "median s", "best s",
+                                                         "target"], rows))
+    try:
+        import os
+
+        print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    except (AttributeError, OSError):  # pragma: no cover
+        pass
 
 
 if __name__ == "__main__":

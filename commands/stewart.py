@@ -155,7 +155,7 @@ def fk(
     js = read_joint_series(legs)
     name = "stdin" if legs == "-" else legs
     if all(n in js.names for n in LEG_NAMES):
-        js = read_joint_series(legs, names=LEG_NAMES) if legs != "-" else _reorder(js, LEG_NAMES)
+        js = _reorder(js, LEG_NAMES)
     elif js.q.shape[1] != 6:
         raise FileFormatError(f"{name}: expected joints leg1..leg6, found "
                               f"{', '.join(js.names)}")
@@ -374,6 +374,8 @@ def _write_recording(path, res, eta_cmd, ts, geom, port, rate):
     meta = base_meta(stage="stewart play", port=port, rate=rate, geometry=geom.name,
                      fault=res.fault, stopped_cleanly=res.stopped_cleanly,
                      overruns=res.overruns, events=[f"{t:.4f} {e}" for t, e in res.events],
+                     fk_unconverged_samples=[int(i) for i in
+                                             (~res.fk_converged).nonzero()[0][:1000]],
                      frames="poses of tool {t} in the neutral frame {n}")
     e_cmd = geom.eta_neutral_from_base(eta_cmd)
     e_meas = geom.eta_neutral_from_base(res.eta_meas)

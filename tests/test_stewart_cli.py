@@ -185,9 +185,13 @@ def test_sim_device_prints_its_port():
 
 def test_pipeline_wave_to_legs(tmp_path):
     p = run_shell("shiplift wave generate --duration 2 --hs 2 --tp 8 -o - | "
-                  "shiplift stewart ik - -o legs.mcap", cwd=tmp_path, timeout=120)
+                  "shiplift stewart ik - -o legs.mcap && "
+                  "shiplift wave generate --duration 2 --hs 2 --tp 8 -o - | "
+                  "shiplift stewart ik - -o - | shiplift stewart fk - -o poses.npz",
+                  cwd=tmp_path, timeout=120)
     assert p.returncode == 0, p.stderr
     assert read_joint_series(tmp_path / "legs.mcap").q.shape == (201, 6)
+    assert read_trajectory(tmp_path / "poses.npz").pose.shape == (201, 6)
 
 
 def test_play_against_a_separate_sim_device_process(tmp_path):

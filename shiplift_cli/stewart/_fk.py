@@ -158,6 +158,15 @@ def _residual_and_jacobian(geom, eta, q_target):
 _DIAG = (np.arange(6), np.arange(6))
 
 
+def _solve(A, g):
+    """A^-1 g for (..., 6, 6) and (..., 6); a singular A (a degenerate geometry) gets the
+    pseudo-inverse instead of aborting the whole batch."""
+    try:
+        return np.linalg.solve(A, g[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return (np.linalg.pinv(A) @ g[..., None])[..., 0]
+
+
 def _lm_batch(geom: StewartGeometry, q_target: np.ndarray, eta0: np.ndarray, opt: LMOptions):
     """Algorithm 3 on B independent samples: q_target, eta0 (B, 6) -> pose, err, iters."""
     eta = np.array(eta0, dtype=float, copy=True)
@@ -180,7 +189,7 @@ def _lm_batch(geom: StewartGeometry, q_target: np.ndarray, eta0: np.ndarray, opt
         for _i in range(opt.i_max):  # line 9: the damping loop
             A = JtJ.copy()
             A[:, _DIAG[0], _DIAG[1]] += lam_a[:, None] * d  # eq. 11
-            delta = np.linalg.solve(A, g[:, :, None])[:, :, 0]  # eq. 12
+            delta = _solve(A, g)  # eq. 12 (as Algorithm 3 line 11: A^-1 J^T r)
             cand = e_a + delta  # eq. 13
             err_c = _residual(geom, cand, q_a)
             acc = searching & (err_c < err_a)  # line 13
@@ -257,7 +266,7 @@ class _Single:
             for _i in range(opt.i_max):
                 A = JtJ.copy()
                 A[_DIAG] += lam * d  # eq. 11
-                cand = eta + np.linalg.solve(A, g)  # eq. 12-13
+                cand = eta + _solve(A, g)  # eq. 12-13
                 e_c = self.err(cand, q)
                 if e_c < err:
                     eta, err = cand, e_c

@@ -22,7 +22,7 @@ __all__ = ["StewartGeometry", "load_geometry", "geometry_from_dict", "DEFAULT_GE
 DEFAULT_GEOMETRY = "stewart/default.yaml"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # compared and hashed by identity (holds arrays)
 class StewartGeometry:
     """A 6-6 Stewart platform.
 
