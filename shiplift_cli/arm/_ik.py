@@ -1,0 +1,711 @@
+"""Analytic inverse kinematics (Pieper, eq. 23-37): every branch, vectorised over poses.
+
+6-DOF (Table I, spherical wrist): eight branches, shoulder ``front``/``back`` (waist q1 or
+q1 + pi), elbow ``up``/``down`` (eq. 27's sign: elbow above / below the shoulder-wrist line),
+wrist ``noflip``/``flip`` (eq. 33's sign: Interbotix wrist_angle >= 0 / < 0, the flip being
+(forearm_roll + pi, -wrist_angle, wrist_rotate + pi)).
+5-DOF (Table II): four branches (shoulder x elbow); the orientation is reachable only when the
+gripper axis lies in the vertical plane through the gripper point. ``orientation="exact"``
+rejects anything else, ``"nearest"`` solves for the closest reachable orientation (gripper axis
+projected onto that plane, then the best roll) and reports the angle it missed, ``"top"`` is
+the paper's top grasp: gripper facing down, keeping only the target's yaw.
+
+Solutions are in Interbotix joint angles, inside the joint limits, ordered by distance to a
+reference configuration (``q_ref``, default the model's home). Batch functions never raise for
+a pose that has no solution: they flag it (``success``, ``reason``); :func:`ik` raises.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError, LimitError
+from ..spatial import H_inv
+from ._kinematics import fk
+from ._model import ArmModel
+
+__all__ = ["IKResult", "IKBatchResult", "OutOfReachError", "JointLimitError",
+           "OrientationError", "ik", "ik_batch", "ik_path", "ik_top_grasp", "top_grasp_pose",
+           "branch_names", "reachable_orientation"]
+
+ORIENTATION_MODES = ("exact", "nearest", "top")
+OK, OUT_OF_REACH, JOINT_LIMIT, ORIENTATION, BAD_INPUT, NO_BRANCH = range(6)
+REASONS = ("", "out of reach", "joint limit", "orientation not reachable with 5 DOF",
+           "not a finite rigid transform", "requested branch outside the joint limits")
+_LIMIT_TOL = 1e-9    # [rad] a solution this far past a limit counts as on it (and is clipped)
+_SING = 1e-10        # wrist / waist singularity threshold
+
+
+class OutOfReachError(LimitError):
+    """The wrist centre is farther (or nearer) than the arm reaches."""
+
+
+class JointLimitError(LimitError):
+    """Every kinematic solution breaks a joint limit."""
+
+
+class OrientationError(LimitError):
+    """The 5-DOF arm cannot take this orientation at this position."""
+
+
+def branch_names(model: ArmModel) -> tuple:
+    """Names of the IK branches by index: ``front-up-...`` (6-DOF, 8), ``front-up`` (5-DOF, 4)."""
+    if model.dof == 6:
+        # wrist noflip: Interbotix wrist_angle >= 0 (eq. 33's root with that sign)
+        wl = ("noflip", "flip") if model.sign[4] > 0 else ("flip", "noflip")
+        return tuple(f"{s}-{e}-{w}" for s in ("front", "back") for e in ("up", "down")
+                     for w in wl)
+    return tuple(f"{s}-{e}" for s in ("front", "back") for e in ("up", "down"))
+
+
+@functools.lru_cache(maxsize=16)
+def _structure(model: ArmModel) -> dict:
+    """Check that the DH table has the Table I / Table II structure the closed form assumes."""
+    h = math.pi / 2
+    d, a, al = model.d, model.a, model.alpha
+    if model.dof == 6:
+        shape_ok = (np.allclose(al, [h, 0, h, -h, h, 0]) and np.allclose(a[[0, 2, 3, 4, 5]], 0)
+                    and np.allclose(d[[1, 2, 4]], 0))
+        geo = dict(d1=d[0], a2=a[1], d4=d[3], dg=d[5], c3=h)
+    else:
+        shape_ok = (np.allclose(al, [h, 0, 0, h, 0]) and np.allclose(a[[0, 3, 4]], 0)
+                    and np.allclose(d[[1, 2, 3]], 0))
+        geo = dict(d1=d[0], a2=a[1], d4=a[2], dg=d[4], c3=0.0)
+    if not shape_ok:
+        raise InputError(f"arm model {model.name}: analytic IK needs the DH structure of the "
+                         "paper's Table I (6 joints) or Table II (5 joints)")
+    return {k: float(v) for k, v in geo.items()}
+
+
+# ---------------------------------------------------------------- results
+
+@dataclass(frozen=True, eq=False)
+class IKResult:
+    """Inverse kinematics of one pose (like roboticstoolbox's ``IKSolution``).
+
+    Attributes
+    ----------
+    q : ndarray, shape (J,)  Best solution (closest to ``q_ref``) [rad], Interbotix convention;
+        NaN when ``success`` is False.
+    success : bool
+    solutions : ndarray, shape (k, J)  All solutions inside the limits, closest first.
+    branches : tuple of str, length k  Branch of each solution (``front-up-noflip``, ...).
+    reason : str  Why it failed ('' on success).
+    target : ndarray, shape (4, 4)  The requested pose H_0_g.
+    model : ArmModel
+    position_error : float  |p(q) - p_target| [m] (computed on first access).
+    orientation_error : float  Rotation angle between R(q) and the target [rad]; for the 5-DOF
+        arm in ``nearest`` mode, the part of the orientation it could not achieve.
+    iterations : int  Always 0 (closed form); kept for IKSolution compatibility.
+    """
+
+    q: np.ndarray
+    success: bool
+    solutions: np.ndarray
+    branches: tuple
+    reason: str = ""
+    target: np.ndarray = None
+    model: ArmModel = None
+    iterations: int = 0
+
+    @functools.cached_property
+    def _errors(self) -> tuple:
+        if not self.success or self.model is None or self.target is None:
+            return (math.nan, math.nan)
+        Hq = fk(self.model, self.q)
+        return (float(np.linalg.norm(Hq[:3, 3] - self.target[:3, 3])),
+                float(_rot_angle(Hq[:3, :3], self.target[:3, :3])))
+
+    @property
+    def position_error(self) -> float:
+        return self._errors[0]
+
+    @property
+    def orientation_error(self) -> float:
+        return self._errors[1]
+
+    @property
+    def residual(self) -> float:
+        """position_error + orientation_error (IKSolution's single figure)."""
+        return self._errors[0] + self._errors[1]
+
+    def __len__(self) -> int:
+        return len(self.solutions)
+
+
+@dataclass(frozen=True, eq=False)
+class IKBatchResult:
+    """Inverse kinematics of N poses, all branches. Arrays have leading shape (N,).
+
+    Attributes
+    ----------
+    q : ndarray, shape (N, J)  Best solution per pose, NaN where none.
+    success : ndarray of bool, shape (N,)
+    solutions : ndarray, shape (N, B, J)  All branches, valid ones first and ordered by distance
+        to q_ref; NaN rows for branches outside the limits or unreachable.
+    valid : ndarray of bool, shape (N, B)
+    branch : ndarray of int, shape (N, B)  Branch index of each row (see :func:`branch_names`).
+    reason_code : ndarray of int, shape (N,)  0 ok, 1 out of reach, 2 joint limit,
+        3 orientation (5-DOF), 4 bad input, 5 requested branch outside the limits.
+    reach_excess : ndarray, shape (N,)  How far the wrist centre is outside the reachable
+        shell [m] (<= 0 inside).
+    limit_joint : ndarray of int, shape (N,)  For joint-limit failures, the joint that the
+        closest kinematic solution breaks (-1 otherwise); ``limit_value`` its angle [rad].
+    orientation_error : ndarray, shape (N,)  Orientation the 5-DOF arm could not achieve [rad]
+        (0 for the 6-DOF arm).
+    names : tuple of str  Branch names.
+    """
+
+    q: np.ndarray
+    success: np.ndarray
+    solutions: np.ndarray
+    valid: np.ndarray
+    branch: np.ndarray
+    reason_code: np.ndarray
+    reach_excess: np.ndarray
+    limit_joint: np.ndarray
+    limit_value: np.ndarray
+    orientation_error: np.ndarray
+    names: tuple
+    beyond: np.ndarray = None
+    limit_branch: np.ndarray = None
+
+    @property
+    def n_solutions(self) -> np.ndarray:
+        return self.valid.sum(axis=-1)
+
+    @property
+    def reasons(self) -> list:
+        return [REASONS[c] for c in self.reason_code.tolist()]
+
+    def __len__(self) -> int:
+        return self.q.shape[0]
+
+
+def _failure(model: ArmModel, res: IKBatchResult, i: int, H=None, where: str = "") -> LimitError:
+    """The exception that explains why pose ``i`` of a batch has no solution."""
+    code = int(res.reason_code[i])
+    pre = f"{where}{model.name}: "
+    if H is not None:
+        p = np.asarray(H)[i, :3, 3]
+        pre += f"target ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m "
+    geo = _structure(model)
+    if code == OUT_OF_REACH:
+        ex = float(res.reach_excess[i])
+        lo, hi = abs(geo["a2"] - geo["d4"]), geo["a2"] + geo["d4"]
+        side = "beyond" if res.beyond is None or res.beyond[i] else "inside"
+        return OutOfReachError(
+            f"{pre}is out of reach by {ex * 1e3:.1f} mm (the wrist centre must lie "
+            f"{lo:.4f}-{hi:.4f} m from the shoulder; it is {side} that shell); move the target "
+            "closer to the shoulder or change the approach direction")
+    if code in (JOINT_LIMIT, NO_BRANCH):
+        j = int(res.limit_joint[i])
+        v = float(res.limit_value[i])
+        what = ("the requested branch" if code == NO_BRANCH else "every IK branch")
+        nb = "" if res.limit_branch is None else f" ({res.names[int(res.limit_branch[i])]})"
+        return JointLimitError(
+            f"{pre}is reachable, but {what} breaks a joint limit: the nearest to feasible{nb} "
+            "needs "
+            f"{model.joint_names[j]} = {v:.4f} rad, outside [{model.q_min[j]:.4f}, "
+            f"{model.q_max[j]:.4f}]")
+    if code == ORIENTATION:
+        e = float(res.orientation_error[i])
+        return OrientationError(
+            f"{pre}orientation is not achievable with 5 DOF: the closest reachable one is "
+            f"{math.degrees(e):.2f} deg off (the gripper axis must lie in the vertical plane "
+            "through the gripper point); use orientation 'nearest' or 'top'")
+    if code == BAD_INPUT:
+        return OutOfReachError(f"{pre}pose is not a finite rigid transform")
+    return LimitError(f"{pre}no IK solution")
+
+
+# ---------------------------------------------------------------- orientation of the 5-DOF arm
+
+def _rot_angle(Ra, Rb) -> np.ndarray:
+    """Angle [rad] of Ra^T Rb, shape (...,), accurate near 0 and pi."""
+    E = np.swapaxes(Ra, -1, -2) @ Rb
+    tr = E[..., 0, 0] + E[..., 1, 1] + E[..., 2, 2]
+    w = np.stack([E[..., 2, 1] - E[..., 1, 2], E[..., 0, 2] - E[..., 2, 0],
+                  E[..., 1, 0] - E[..., 0, 1]], axis=-1)
+    return np.arctan2(0.5 * np.linalg.norm(w, axis=-1), 0.5 * (tr - 1.0))
+
+
+def _Rz(t):
+    c, s = np.cos(t), np.sin(t)
+    R = np.zeros(np.shape(t) + (3, 3))
+    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
+    return R
+
+
+def _Ry(t):
+    c, s = np.cos(t), np.sin(t)
+    R = np.zeros(np.shape(t) + (3, 3))
+    R[..., 0, 0], R[..., 0, 2], R[..., 2, 0], R[..., 2, 2], R[..., 1, 1] = c, s, -s, c, 1.0
+    return R
+
+
+def _Rx(t):
+    c, s = np.cos(t), np.sin(t)
+    R = np.zeros(np.shape(t) + (3, 3))
+    R[..., 1, 1], R[..., 1, 2], R[..., 2, 1], R[..., 2, 2], R[..., 0, 0] = c, -s, s, c, 1.0
+    return R
+
+
+def top_grasp_pose(p, yaw=0.0) -> np.ndarray:
+    """The paper's top grasp: gripper at p (..., 3) [m] facing down, turned by yaw (...,) [rad].
+
+    R = Rz(yaw) Ry(pi/2) (the gripper x axis points along -z of the base), i.e. the pose
+    eta = [x, y, z, 0, pi/2, yaw]. Returns H_0_g, shape (..., 4, 4).
+    """
+    p = np.asarray(p, dtype=float)
+    yaw = np.asarray(yaw, dtype=float)
+    lead = np.broadcast_shapes(p.shape[:-1], yaw.shape)
+    H = np.zeros(lead + (4, 4))
+    H[..., :3, :3] = _Rz(np.broadcast_to(yaw, lead)) @ _Ry(np.full(lead, math.pi / 2))
+    H[..., :3, 3] = p
+    H[..., 3, 3] = 1.0
+    return H
+
+
+def reachable_orientation(H_0_g, mode: str = "nearest") -> tuple:
+    """The orientation a 5-DOF (Table II) arm can take at the target's position.
+
+    The gripper axis (x of {g}) must lie in the vertical plane through the base z axis and the
+    gripper point. ``nearest``: project the target's gripper axis onto that plane, then choose
+    the roll about it that best matches the target (closest rotation about x in the Frobenius
+    sense). ``top``: gripper facing down with the target's yaw (R = Rz(yaw) Ry(pi/2)).
+
+    Returns
+    -------
+    H : ndarray, shape (..., 4, 4)  The reachable target.
+    err : ndarray, shape (...,)  Rotation angle between it and the requested one [rad].
+    """
+    H = np.asarray(H_0_g, dtype=float)
+    R, p = H[..., :3, :3], H[..., :3, 3]
+    if mode == "top":
+        # the heading of the gripper's y axis (R = Rz(yaw) Ry(pi/2) has y = (-s, c, 0))
+        yaw = np.arctan2(-R[..., 0, 1], R[..., 1, 1])
+        Hr = top_grasp_pose(p, yaw)
+        return Hr, np.zeros(R.shape[:-2])
+    ax = R[..., :, 0]
+    on_axis = np.hypot(p[..., 0], p[..., 1]) < 1e-9
+    psi = np.where(on_axis, np.arctan2(ax[..., 1], ax[..., 0]), np.arctan2(p[..., 1], p[..., 0]))
+    Rp = np.swapaxes(_Rz(psi), -1, -2) @ R                 # target seen from the arm's plane
+    beta = np.arctan2(-Rp[..., 2, 0], Rp[..., 0, 0])       # pitch of the projected gripper axis
+    Rpp = np.swapaxes(_Ry(beta), -1, -2) @ Rp
+    gamma = np.arctan2(Rpp[..., 2, 1] - Rpp[..., 1, 2], Rpp[..., 1, 1] + Rpp[..., 2, 2])
+    Ra = _Rz(psi) @ _Ry(beta) @ _Rx(gamma)
+    Hr = H.copy()
+    Hr[..., :3, :3] = Ra
+    return Hr, _rot_angle(Ra, R)
+
+
+# ---------------------------------------------------------------- the closed form
+
+def _wrap(a):
+    """Angles to [-pi, pi] (round-based: several times faster than a modulo on big batches)."""
+    return a - (2 * np.pi) * np.round(a * (0.5 / np.pi))
+
+
+def _solve(model: ArmModel, H_0_g: np.ndarray, q_ref: np.ndarray):
+    """All branches in DH angles theta (N, B, J), a geometric-validity mask (N, B), reach excess."""
+    geo = _structure(model)
+    d1, a2, d4, dg, c3 = geo["d1"], geo["a2"], geo["d4"], geo["dg"], geo["c3"]
+    N = H_0_g.shape[0]
+    H = H_0_g @ H_inv(model.tool)                    # DH tool frame {J}: z along the gripper
+    R, p = H[:, :3, :3], H[:, :3, 3]
+    th_ref = model.theta_from_q(q_ref)               # (N, J)
+    pw = p - dg * R[:, :, 2]                         # eq. 23: wrist centre
+    rxy = np.hypot(pw[:, 0], pw[:, 1])
+    q1 = np.where(rxy < _SING, th_ref[:, 0], np.arctan2(pw[:, 1], pw[:, 0]))  # eq. 24
+    c1, s1 = np.cos(q1), np.sin(q1)
+    x = c1 * pw[:, 0] + s1 * pw[:, 1]                # wrist in {1}: (x, y), front branch
+    y = pw[:, 2] - d1
+    C2 = x * x + y * y
+    C = np.sqrt(C2)
+    outer, inner = C - (a2 + d4), abs(a2 - d4) - C
+    D = (C2 - a2 * a2 - d4 * d4) / (2 * a2 * d4)    # eq. 26-27 (law of cosines)
+    reach = np.abs(D) <= 1 + 1e-12
+    Dc = np.clip(D, -1.0, 1.0)
+    sb = np.sqrt(1.0 - Dc * Dc)
+    # branches k = 2 * shoulder + elbow: shoulder front (q1) / back (q1 + pi, wrist at -x in
+    # {1}); elbow up = elbow above the shoulder-wrist line: beta < 0 in front, > 0 at the back
+    xs = np.stack([x, x, -x, -x], axis=1)
+    ys = np.broadcast_to(y[:, None], xs.shape)
+    sgn = np.array([-1.0, 1.0, 1.0, -1.0])
+    beta = np.arctan2(sgn * sb[:, None], Dc[:, None])                        # eq. 27
+    th2 = np.arctan2(ys, xs) - np.arctan2(d4 * np.sin(beta), a2 + d4 * np.cos(beta))  # eq. 25, 28
+    th3 = beta + c3                                                          # eq. 29
+    th1 = q1[:, None] + np.array([0.0, 0.0, np.pi, np.pi])
+    # M = R_0_3^T R (eq. 30-31), closed form for alpha = (pi/2, 0, alpha3):
+    # R_0_3 = Rz(t1) Rx(pi/2) Rz(t2 + t3) Rx(alpha3)
+    sh = np.array([1.0, 1.0, -1.0, -1.0])[None, :, None]
+    P0 = sh * (c1[:, None, None] * R[:, None, 0, :] + s1[:, None, None] * R[:, None, 1, :])
+    P1 = np.broadcast_to(R[:, None, 2, :], P0.shape)
+    P2 = sh * (s1[:, None, None] * R[:, None, 0, :] - c1[:, None, None] * R[:, None, 1, :])
+    t23 = (th2 + th3)[..., None]
+    c23, s23 = np.cos(t23), np.sin(t23)
+    Q0, Q1, Q2 = c23 * P0 + s23 * P1, c23 * P1 - s23 * P0, P2
+    ok_arm = np.repeat(reach[:, None], 4, axis=1)                            # (N, 4)
+    if model.dof == 6:
+        # R_3_6 = Rx(pi/2)^T Q = Rz(t4) Ry(t5) Rz(t6) (Rx(-pi/2) Rz(t5) Rx(pi/2) = Ry(t5));
+        # eq. 32 with its e21 typo fixed (-s6 c4, not -s6 c3).
+        M0, M1, M2 = Q0, Q2, -Q1
+        r13, r23, r33 = M0[..., 2], M1[..., 2], M2[..., 2]
+        m11, m21, m31 = M0[..., 0], M1[..., 0], M2[..., 0]
+        s5n = np.hypot(r13, r23)
+        sing = s5n < _SING
+        theta = np.empty((N, 4, 2, 6))
+        theta[..., 0] = th1[..., None]
+        theta[..., 1] = th2[..., None]
+        theta[..., 2] = th3[..., None]
+        t4 = np.where(sing, th_ref[:, None, 3], np.arctan2(r23, r13))  # eq. 34/36
+        t5 = np.arctan2(s5n, r33)                                        # eq. 33 (+ root)
+        c4, s4 = np.cos(t4), np.sin(t4)
+        t6 = np.arctan2(c4 * m21 - s4 * m11, np.cos(t5) * (c4 * m11 + s4 * m21)
+                        - np.sin(t5) * m31)                              # eq. 35/37
+        theta[:, :, 0, 3], theta[:, :, 0, 4], theta[:, :, 0, 5] = t4, t5, t6
+        # wrist flip (eq. 33's - root): (t4 + pi, -t5, t6 + pi), the Rz Ry Rz identity
+        theta[:, :, 1, 3], theta[:, :, 1, 4], theta[:, :, 1, 5] = t4 + np.pi, -t5, t6 + np.pi
+        theta = theta.reshape(N, 8, 6)
+        ok = np.repeat(ok_arm, 2, axis=1)
+    else:
+        # R_3_5 = Q = Rz(t4) Rx(pi/2) Rz(t5): third column (s4, -c4, 0)
+        t4 = np.arctan2(Q0[..., 2], -Q1[..., 2])
+        c4, s4 = np.cos(t4), np.sin(t4)
+        t5 = np.arctan2(Q2[..., 0], c4 * Q0[..., 0] + s4 * Q1[..., 0])
+        theta = np.stack([th1, th2, th3, t4, t5], axis=-1)                  # (N, 4, 5)
+        ok = ok_arm
+    return theta, ok, np.maximum(outer, inner), outer > 0
+
+
+def _limits(model: ArmModel, q_raw: np.ndarray, q_ref: np.ndarray):
+    """Pick, per joint, the 2 pi representative inside the limits nearest q_ref.
+
+    Returns q (N, B, J) (clipped onto a limit it passes by less than 1e-9 rad) and
+    joint_ok (N, B, J).
+    """
+    qw = _wrap(q_raw)
+    lo, hi = model.q_min - _LIMIT_TOL, model.q_max + _LIMIT_TOL
+    if np.all(model.q_min >= -np.pi) and np.all(model.q_max <= np.pi):
+        # one representative per joint (the Interbotix limits): the wrapped angle
+        joint_ok = (qw >= lo) & (qw <= hi)
+        return np.clip(qw, model.q_min, model.q_max, out=qw), joint_ok
+    cand = qw[..., None] + np.array([-2 * np.pi, 0.0, 2 * np.pi])
+    inlim = (cand >= lo[:, None]) & (cand <= hi[:, None])
+    dist = np.where(inlim, np.abs(cand - q_ref[:, None, :, None]), np.inf)
+    k = np.argmin(dist, axis=-1)
+    q = np.take_along_axis(cand, k[..., None], axis=-1)[..., 0]
+    joint_ok = inlim.any(axis=-1)
+    return np.clip(q, model.q_min, model.q_max), joint_ok
+
+
+def _violation(model: ArmModel, q_raw: np.ndarray) -> np.ndarray:
+    """How far [rad] each joint angle (any 2 pi representative) is outside its limits (>= 0)."""
+    qw = _wrap(q_raw)[..., None] + np.array([-2 * np.pi, 0.0, 2 * np.pi])
+    lo, hi = model.q_min[:, None], model.q_max[:, None]
+    return np.maximum(np.min(np.maximum(lo - qw, qw - hi), axis=-1), 0.0)
+
+
+def _as_poses(H) -> np.ndarray:
+    H = np.asarray(H, dtype=float)
+    if H.shape[-2:] != (4, 4):
+        raise InputError(f"IK needs homogeneous transforms of shape (..., 4, 4), got {H.shape}")
+    return H
+
+
+def ik_batch(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: str = "exact",
+             orientation_tol: float = 1e-6) -> IKBatchResult:
+    """Analytic IK of N gripper poses at once, every branch (eq. 23-37), no loop over poses.
+
+    Parameters
+    ----------
+    model : ArmModel
+    H_0_g : array-like, shape (N, 4, 4) or (4, 4)  Target gripper poses in the base frame.
+    q_ref : array-like, shape (J,) or (N, J), optional
+        Reference configuration(s) [rad] for ordering and for choosing the 2 pi representative
+        and the free angle at a singularity; default the model's home.
+    branch : str or int, optional  Keep only this branch (see :func:`branch_names`).
+    orientation : "exact", "nearest" or "top"  Orientation handling for the 5-DOF arm (see the
+        module doc); ``top`` also works for the 6-DOF arm. Ignored otherwise.
+    orientation_tol : float  [rad] ``exact`` mode: largest unreachable orientation accepted.
+
+    Returns
+    -------
+    IKBatchResult
+    """
+    H = _as_poses(H_0_g)
+    H = H.reshape(-1, 4, 4)
+    N, J = H.shape[0], model.dof
+    names = branch_names(model)
+    if orientation not in ORIENTATION_MODES:
+        raise InputError(f"orientation must be one of {', '.join(ORIENTATION_MODES)}, "
+                         f"got {orientation!r}")
+    q_ref = model.q_home if q_ref is None else np.asarray(q_ref, dtype=float)
+    if q_ref.shape[-1:] != (J,):
+        raise InputError(f"q_ref needs {J} joint angles, got shape {q_ref.shape}")
+    q_ref = np.broadcast_to(q_ref, (N, J))
+    finite = np.isfinite(H).all(axis=(-1, -2))
+    if not finite.all():
+        H = np.where(finite[:, None, None], H, np.eye(4))
+    o_err = np.zeros(N)
+    if orientation == "top":
+        H, _ = reachable_orientation(H, "top")
+    elif J == 5:
+        Hn, o_err = reachable_orientation(H, "nearest")
+        H = Hn
+    theta, geo_ok, excess, outer = _solve(model, H, q_ref)
+    q_raw = model.q_from_theta(theta)
+    q, joint_ok = _limits(model, q_raw, q_ref)
+    valid = geo_ok & joint_ok.all(axis=-1)
+    B = len(names)
+    bidx = np.broadcast_to(np.arange(B), valid.shape)
+    b = None
+    if branch is not None:
+        b = branch if isinstance(branch, (int, np.integer)) else _branch_index(model, branch)
+        valid = valid & (bidx == b)
+    dq = q - q_ref[:, None, :]
+    dist = np.einsum("nbj,nbj->nb", dq, dq)
+    dist[~valid] = np.inf
+    order = np.argsort(dist, axis=1, kind="stable")
+    q_s = np.take_along_axis(q, order[..., None], axis=1)
+    valid_s = np.take_along_axis(valid, order, axis=1)
+    q_s[~valid_s] = np.nan
+    success = valid_s[:, 0].copy()
+    reason = np.zeros(N, dtype=int)
+    reach_any = geo_ok.any(axis=1)
+    reason[~reach_any] = OUT_OF_REACH
+    lim_fail = reach_any & ~success
+    limit_joint = np.full(N, -1)
+    limit_value = np.full(N, np.nan)
+    limit_branch = np.full(N, -1)
+    if lim_fail.any():   # which joint the closest kinematic solution breaks
+        ix = np.flatnonzero(lim_fail)
+        viol = _violation(model, q_raw[ix])                       # (n, B, J)
+        gdist = np.where(geo_ok[ix], viol.sum(axis=-1), np.inf)
+        if b is not None:
+            gdist = np.where(bidx[ix] == b, gdist, np.inf)
+        gb = np.argmin(gdist, axis=1)
+        vb = viol[np.arange(ix.size), gb]
+        lj = np.argmax(vb, axis=1)
+        limit_joint[ix] = lj
+        limit_branch[ix] = gb
+        limit_value[ix] = _wrap(q_raw[ix, gb, lj])
+        reason[ix] = JOINT_LIMIT if b is None else NO_BRANCH
+    if J == 5 and orientation == "exact":
+        bad_o = o_err > orientation_tol
+        reason[bad_o] = ORIENTATION
+        success &= ~bad_o
+    reason[~finite] = BAD_INPUT
+    success &= finite
+    best = np.where(success[:, None], q_s[:, 0], np.nan)
+    res = IKBatchResult(q=best, success=success, solutions=q_s, valid=valid_s & success[:, None],
+                        branch=np.take_along_axis(bidx, order, axis=1), reason_code=reason,
+                        reach_excess=np.where(finite, excess, np.nan), limit_joint=limit_joint,
+                        limit_value=limit_value, orientation_error=o_err, names=names,
+                        beyond=outer, limit_branch=limit_branch)
+    return res
+
+
+def _branch_index(model: ArmModel, branch) -> int:
+    names = branch_names(model)
+    b = str(branch).strip().lower()
+    if b.isdigit() and int(b) < len(names):
+        return int(b)
+    if b in names:
+        return names.index(b)
+    raise InputError(f"unknown branch {branch!r} for {model.name}: use one of "
+                     f"{', '.join(names)} or 0-{len(names) - 1}")
+
+
+def ik(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: str = "exact",
+       orientation_tol: float = 1e-6, raise_on_failure: bool = True) -> IKResult:
+    """Analytic IK of one gripper pose (eq. 23-37): all branches inside the limits, closest first.
+
+    Parameters
+    ----------
+    model : ArmModel
+    H_0_g : array-like, shape (4, 4)  Target pose of ee_gripper_link in the base frame.
+    q_ref : array-like, shape (J,), optional  Reference (e.g. current) configuration [rad];
+        default home.
+    branch, orientation, orientation_tol : see :func:`ik_batch`.
+    raise_on_failure : bool  Raise (default) or return ``success=False`` with ``reason``.
+
+    Returns
+    -------
+    IKResult
+
+    Raises
+    ------
+    OutOfReachError, JointLimitError, OrientationError
+        Subclasses of :class:`~shiplift_cli.errors.LimitError`; the message says how far out
+        of reach, which joint, or by how much the 5-DOF orientation is missed.
+
+    Notes
+    -----
+    The 6-DOF case runs a scalar transcription of :func:`ik_batch` (plain floats: a few tens
+    of microseconds); a pose without a solution, and the 5-DOF arm, go through
+    :func:`ik_batch`, which also explains failures.
+    """
+    H = _as_poses(H_0_g)
+    if H.shape != (4, 4):
+        raise InputError(f"ik takes one (4, 4) pose; use ik_batch for {H.shape}")
+    J = model.dof
+    if J == 6 and branch is None and orientation != "top":
+        fast = _ik_one(model, H, q_ref)
+        if fast is not None:
+            qs, names = fast
+            sols = np.array(qs)
+            return IKResult(sols[0].copy(), True, sols, names, "", H, model)
+    res = ik_batch(model, H[None], q_ref, branch=branch, orientation=orientation,
+                   orientation_tol=orientation_tol)
+    if not res.success[0]:
+        err = _failure(model, res, 0, H[None])
+        if raise_on_failure:
+            raise err
+        return IKResult(np.full(J, np.nan), False, np.zeros((0, J)), (), str(err), H, model)
+    k = int(res.valid[0].sum())
+    sols = res.solutions[0, :k].copy()
+    target = reachable_orientation(H, "top")[0] if orientation == "top" else H
+    return IKResult(sols[0].copy(), True, sols, tuple(res.names[b] for b in res.branch[0, :k]),
+                    "", target, model)
+
+
+@functools.lru_cache(maxsize=16)
+def _scalars(model: ArmModel) -> tuple:
+    geo = _structure(model)
+    Ti = H_inv(model.tool)
+    return (geo["d1"], geo["a2"], geo["d4"], geo["dg"], Ti[:3, :3].tolist(),
+            Ti[:3, 3].tolist(), model.sign.tolist(), model.offset.tolist(),
+            (model.q_min - _LIMIT_TOL).tolist(), (model.q_max + _LIMIT_TOL).tolist(),
+            model.q_min.tolist(), model.q_max.tolist(), branch_names(model),
+            bool(np.all(model.q_min >= -np.pi) and np.all(model.q_max <= np.pi)),
+            model.q_home.tolist())
+
+
+def _ik_one(model: ArmModel, H: np.ndarray, q_ref):
+    """Scalar 6-DOF IK (the same math as :func:`_solve`), or None when it has no answer."""
+    (d1, a2, d4, dg, TR, Tp, sign, off, lo, hi, qmin, qmax, names, simple, home) = \
+        _scalars(model)
+    if not simple:
+        return None
+    Hl = H.tolist()
+    if q_ref is None:
+        qr = home
+    else:
+        qr = np.asarray(q_ref, dtype=float).reshape(-1).tolist()
+        if len(qr) != 6:
+            raise InputError(f"q_ref needs 6 joint angles, got {len(qr)}")
+    try:
+        R0, R1, R2 = Hl[0][:3], Hl[1][:3], Hl[2][:3]
+        # DH target: H @ tool^-1
+        R = [[r[0] * TR[0][k] + r[1] * TR[1][k] + r[2] * TR[2][k] for k in range(3)]
+             for r in (R0, R1, R2)]
+        p = [Hl[i][3] + Hl[i][0] * Tp[0] + Hl[i][1] * Tp[1] + Hl[i][2] * Tp[2] for i in range(3)]
+        if not all(math.isfinite(v) for row in R for v in row) or not all(map(math.isfinite, p)):
+            return None
+    except (TypeError, IndexError):
+        return None
+    pwx, pwy, pwz = (p[0] - dg * R[0][2], p[1] - dg * R[1][2], p[2] - dg * R[2][2])  # eq. 23
+    if math.hypot(pwx, pwy) < _SING:
+        q1 = off[0] + sign[0] * qr[0]
+    else:
+        q1 = math.atan2(pwy, pwx)                                                  # eq. 24
+    c1, s1 = math.cos(q1), math.sin(q1)
+    x = c1 * pwx + s1 * pwy
+    y = pwz - d1
+    D = (x * x + y * y - a2 * a2 - d4 * d4) / (2 * a2 * d4)                        # eq. 27
+    if abs(D) > 1 + 1e-12:
+        return None
+    D = min(1.0, max(-1.0, D))
+    sb = math.sqrt(1.0 - D * D)
+    (a00, a01, a02), (b00, b01, b02), (c00, c01, c02) = R
+    out = []
+    tau = 2 * math.pi
+    sg0, sg1, sg2, sg3, sg4, sg5 = sign
+    o0, o1, o2, o3, o4, o5 = off
+    r0, r1, r2, r3, r4, r5 = qr
+    qref_th4 = o3 + sg3 * r3
+    for k, (sh, sg) in enumerate(((1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0))):
+        beta = math.atan2(sg * sb, D)                                              # eq. 27
+        th1 = q1 if sh > 0 else q1 + math.pi
+        th2 = math.atan2(y, sh * x) - math.atan2(d4 * math.sin(beta), a2 + d4 * math.cos(beta))
+        th3 = beta + math.pi / 2
+        # waist, shoulder, elbow first: prune arm branches outside the limits
+        v0 = sg0 * (th1 - o0)
+        v0 -= tau * round(v0 / tau)
+        v1 = sg1 * (th2 - o1)
+        v1 -= tau * round(v1 / tau)
+        v2 = sg2 * (th3 - o2)
+        v2 -= tau * round(v2 / tau)
+        if not (lo[0] <= v0 <= hi[0] and lo[1] <= v1 <= hi[1] and lo[2] <= v2 <= hi[2]):
+            continue
+        t23 = th2 + th3
+        c23, s23 = math.cos(t23), math.sin(t23)
+        # M = R_0_3^T R (eq. 30), only the entries eq. 33-37 need
+        p00, p02 = sh * (c1 * a00 + s1 * b00), sh * (c1 * a02 + s1 * b02)
+        m11, r13 = c23 * p00 + s23 * c00, c23 * p02 + s23 * c02
+        m21, r23 = sh * (s1 * a00 - c1 * b00), sh * (s1 * a02 - c1 * b02)
+        m31, r33 = s23 * p00 - c23 * c00, s23 * p02 - c23 * c02
+        s5n = math.hypot(r13, r23)
+        t4 = qref_th4 if s5n < _SING else math.atan2(r23, r13)                     # eq. 34/36
+        t5 = math.atan2(s5n, r33)                                                  # eq. 33
+        c4, s4 = math.cos(t4), math.sin(t4)
+        t6 = math.atan2(c4 * m21 - s4 * m11,
+                        math.cos(t5) * (c4 * m11 + s4 * m21) - math.sin(t5) * m31)  # eq. 35/37
+        # the flipped wrist is (t4 + pi, -t5, t6 + pi) (Rz Ry Rz identity)
+        for w, (u4, u5, u6) in enumerate(((t4, t5, t6), (t4 + math.pi, -t5, t6 + math.pi))):
+            v3 = sg3 * (u4 - o3)
+            v3 -= tau * round(v3 / tau)
+            v4 = sg4 * (u5 - o4)
+            v4 -= tau * round(v4 / tau)
+            v5 = sg5 * (u6 - o5)
+            v5 -= tau * round(v5 / tau)
+            if not (lo[3] <= v3 <= hi[3] and lo[4] <= v4 <= hi[4] and lo[5] <= v5 <= hi[5]):
+                continue
+            q = [min(qmax[0], max(qmin[0], v0)), min(qmax[1], max(qmin[1], v1)),
+                 min(qmax[2], max(qmin[2], v2)), min(qmax[3], max(qmin[3], v3)),
+                 min(qmax[4], max(qmin[4], v4)), min(qmax[5], max(qmin[5], v5))]
+            dist = ((q[0] - r0) ** 2 + (q[1] - r1) ** 2 + (q[2] - r2) ** 2
+                    + (q[3] - r3) ** 2 + (q[4] - r4) ** 2 + (q[5] - r5) ** 2)
+            out.append((dist, 2 * k + w, q))
+    if not out:
+        return None
+    out.sort(key=lambda t: (t[0], t[1]))
+    return [t[2] for t in out], tuple(names[t[1]] for t in out)
+
+
+def ik_path(model: ArmModel, H_0_g, q_start=None, *, branch=None, orientation: str = "exact",
+            orientation_tol: float = 1e-6, t=None) -> np.ndarray:
+    """IK of a pose sequence (N, 4, 4) that keeps the branch continuous: q (N, J) [rad].
+
+    All branches of all poses come from one :func:`ik_batch` call; then, sample by sample, the
+    solution nearest the previous one is taken (the first nearest ``q_start``, default home).
+    Raises the error of the first pose without a solution (naming its index and time ``t``).
+    """
+    H = _as_poses(H_0_g).reshape(-1, 4, 4)
+    q0 = model.q_home if q_start is None else np.asarray(q_start, dtype=float)
+    res = ik_batch(model, H, q0, branch=branch, orientation=orientation,
+                   orientation_tol=orientation_tol)
+    if not res.success.all():
+        i = int(np.argmin(res.success))
+        when = f" (t = {float(t[i]):.3f} s)" if t is not None else ""
+        raise _failure(model, res, i, H, where=f"pose {i}{when}: ")
+    N = len(res)
+    sols = np.where(res.valid[..., None], res.solutions, np.inf)
+    q = np.empty((N, model.dof))
+    prev = q0
+    for i in range(N):  # sequential by nature: each choice depends on the previous one
+        d = np.sum((sols[i] - prev) ** 2, axis=-1)
+        prev = sols[i, int(np.argmin(d))]
+        q[i] = prev
+    return q
+
+
+def ik_top_grasp(model: ArmModel, p, yaw: float = 0.0, q_ref=None, **kw) -> IKResult:
+    """IK of the paper's top grasp: gripper at p (3,) [m] facing down, turned by yaw [rad]."""
+    return ik(model, top_grasp_pose(p, yaw), q_ref, orientation="top", **kw)

@@ -1,0 +1,158 @@
+"""Analytic IK (eq. 23-37): round trips over the workspace, branches, and the errors."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shiplift_cli.arm import (
+    IKResult,
+    JointLimitError,
+    OrientationError,
+    OutOfReachError,
+    branch_names,
+    fk,
+    ik,
+    ik_batch,
+    ik_path,
+    ik_top_grasp,
+    load_arm,
+    top_grasp_pose,
+)
+from shiplift_cli.errors import LimitError
+
+
+def rot_angle(Ra, Rb):
+    E = np.swapaxes(Ra, -1, -2) @ Rb
+    w = np.stack([E[..., 2, 1] - E[..., 1, 2], E[..., 0, 2] - E[..., 2, 0],
+                  E[..., 1, 0] - E[..., 0, 1]], -1)
+    return np.arctan2(0.5 * np.linalg.norm(w, axis=-1), 0.5 * (np.trace(E, axis1=-2, axis2=-1) - 1))
+
+
+def ang_diff(a, b):
+    return np.abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+
+
+@pytest.mark.parametrize("name", ["wx250s", "vx300"])
+def test_ik_of_fk_for_10000_random_configurations(name):
+    m = load_arm(name)
+    q = np.random.default_rng(42).uniform(m.q_min, m.q_max, size=(10_000, m.dof))
+    H = fk(m, q)
+    res = ik_batch(m, H)
+    assert res.success.all()
+    assert res.solutions.shape == (10_000, len(branch_names(m)), m.dof)
+    v = res.valid
+    assert v.sum() >= 10_000
+    Hs = fk(m, np.where(v[..., None], res.solutions, 0.0))
+    pos_err = np.linalg.norm(Hs[..., :3, 3] - H[:, None, :3, 3], axis=-1)
+    rot_err = rot_angle(Hs[..., :3, :3], H[:, None, :3, :3])
+    assert pos_err[v].max() < 1e-9                         # every solution reproduces the pose
+    assert rot_err[v].max() < 1e-9
+    sol = np.where(v[..., None], res.solutions, np.inf)
+    assert np.all((sol[v] >= m.q_min - 1e-12) & (sol[v] <= m.q_max + 1e-12))
+    match = np.where(v, ang_diff(res.solutions, q[:, None]).max(axis=-1), np.inf).min(axis=1)
+    assert match.max() < 1e-8                              # one branch is the original q
+    # ordered by distance to the reference (home)
+    d = np.where(v, np.sum(res.solutions ** 2, axis=-1), 1e300)
+    assert np.all(np.diff(d, axis=1)[v[:, 1:]] >= 0)
+
+
+def test_single_pose_ik_agrees_with_the_batch():
+    m = load_arm("wx250s")
+    q = np.random.default_rng(7).uniform(m.q_min, m.q_max, size=(300, 6))
+    H = fk(m, q)
+    q_ref = np.array([0.2, -0.3, 0.1, 0.0, 0.5, 0.0])
+    rb = ik_batch(m, H, q_ref)
+    for i in range(len(q)):
+        r = ik(m, H[i], q_ref)
+        assert isinstance(r, IKResult) and r.success
+        k = int(rb.valid[i].sum())
+        np.testing.assert_allclose(r.solutions, rb.solutions[i, :k], atol=1e-12)
+        assert r.branches == tuple(rb.names[b] for b in rb.branch[i, :k])
+        assert r.position_error < 1e-9 and r.orientation_error < 1e-9
+
+
+def test_all_eight_branches_of_a_pose_and_branch_selection():
+    m = load_arm("wx250s")
+    q = np.array([0.2, 0.1, -0.3, 0.4, 0.6, -0.2])
+    H = fk(m, q)
+    assert len(set(branch_names(m))) == 8
+    r = ik(m, H, q_ref=q)
+    np.testing.assert_allclose(r.q, q, atol=1e-10)        # the nearest branch to q_ref is q
+    assert r.branches[0] == "front-up-noflip"
+    for b in r.branches:
+        rb = ik(m, H, branch=b)
+        assert rb.branches == (b,)
+        np.testing.assert_allclose(fk(m, rb.q), H, atol=1e-12)
+    flip = ik(m, H, branch="front-up-flip").q         # (q4 + pi, -q5, q6 + pi)
+    np.testing.assert_allclose(ang_diff(flip, q), [0, 0, 0, np.pi, 2 * q[4], np.pi], atol=1e-9)
+
+
+def test_just_outside_reach_says_by_how_much():
+    m = load_arm("wx250s")
+    p = m.params
+    reach = p["a2"] + p["d4"]
+    H = np.eye(4)
+    H[0, 3], H[2, 3] = reach + p["dg"] - 1e-4, p["d1"]      # gripper forward, wrist 0.1 mm in
+    assert ik(m, H, raise_on_failure=False).success
+    H[0, 3] = reach + p["dg"] + 1e-3                         # 1 mm too far
+    with pytest.raises(OutOfReachError, match=r"out of reach by 1\.0 mm") as e:
+        ik(m, H)
+    assert isinstance(e.value, LimitError) and "\n" not in str(e.value)
+    res = ik_batch(m, H[None])
+    assert not res.success[0] and res.reasons[0] == "out of reach"
+    np.testing.assert_allclose(res.reach_excess[0], 1e-3, atol=1e-12)
+
+
+@pytest.mark.parametrize("joint,side", [("elbow", "max"), ("wrist_angle", "max"),
+                                        ("shoulder", "max")])
+def test_just_past_a_joint_limit_names_the_joint(joint, side):
+    m = load_arm("wx250s")
+    j = m.joint_names.index(joint)
+    q = np.array([0.0, 0.0, 0.0, 0.3, 0.4, 0.0])
+    q[j] = m.q_max[j] - 0.01
+    r = ik(m, fk(m, q))
+    assert np.min(ang_diff(r.solutions, q).max(axis=1)) < 1e-9
+    q[j] = m.q_max[j] + 0.01
+    with pytest.raises(JointLimitError, match=joint) as e:
+        ik(m, fk(m, q))
+    assert f"{m.q_max[j]:.4f}" in str(e.value)
+    res = ik_batch(m, fk(m, q)[None])
+    assert res.reasons[0] == "joint limit" and m.joint_names[res.limit_joint[0]] == joint
+
+
+def test_5dof_exact_nearest_and_top_grasp():
+    m = load_arm("vx300")
+    q = np.array([0.4, 0.1, 0.3, -0.4, 0.7])                # q2 + q3 + q4 = 0: gripper level
+    H = fk(m, q)
+    np.testing.assert_allclose(ik(m, H).q, q, atol=1e-10)
+    delta = 0.05
+    c, s = math.cos(delta), math.sin(delta)
+    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    Ht = H.copy()
+    Ht[:3, :3] = Rz @ H[:3, :3]                             # turn the gripper out of its plane
+    with pytest.raises(OrientationError, match=r"2\.86 deg"):
+        ik(m, Ht)
+    r = ik(m, Ht, orientation="nearest")
+    assert r.position_error < 1e-12
+    assert abs(r.orientation_error - delta) < 1e-9        # what it could not achieve
+    # top grasp: facing down, any yaw, position exact
+    for yaw in (-2.0, 0.0, 0.7):
+        r = ik_top_grasp(m, [0.3, 0.1, 0.05], yaw)
+        Hq = fk(m, r.q)
+        np.testing.assert_allclose(Hq[:3, 0], [0, 0, -1], atol=1e-12)
+        np.testing.assert_allclose(Hq, top_grasp_pose([0.3, 0.1, 0.05], yaw), atol=1e-12)
+    assert len(branch_names(m)) == 4
+
+
+def test_batch_flags_bad_poses_without_raising_and_path_raises_with_index():
+    m = load_arm("wx250s")
+    H = fk(m, np.zeros((3, 6)))
+    H[1, 0, 3] = 5.0
+    H[2, 0, 0] = np.nan
+    res = ik_batch(m, H)
+    assert res.success.tolist() == [True, False, False]
+    assert res.reasons[1] == "out of reach" and res.reason_code[2] == 4
+    assert np.isnan(res.q[1]).all()
+    with pytest.raises(OutOfReachError, match=r"pose 1 \(t = 0\.010 s\)"):
+        ik_path(m, H[:2], t=np.array([0.0, 0.01]))
