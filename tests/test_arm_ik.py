@@ -156,3 +156,27 @@ def test_batch_flags_bad_poses_without_raising_and_path_raises_with_index():
     assert np.isnan(res.q[1]).all()
     with pytest.raises(OutOfReachError, match=r"pose 1 \(t = 0\.010 s\)"):
         ik_path(m, H[:2], t=np.array([0.0, 0.01]))
+
+
+@pytest.mark.parametrize("mode", ["exact", "nearest", "top"])
+def test_5dof_single_pose_agrees_with_the_batch(mode):
+    from scipy.spatial.transform import Rotation
+
+    m = load_arm("vx300")
+    rng = np.random.default_rng(5)
+    H = fk(m, rng.uniform(m.q_min, m.q_max, size=(200, 5)))
+    if mode != "exact":
+        H[:, :3, :3] = Rotation.from_rotvec(rng.normal(0, 0.2, (200, 3))).as_matrix() @ H[:, :3, :3]
+    rb = ik_batch(m, H, orientation=mode)
+    assert rb.success.mean() > 0.3
+    for i in range(len(H)):
+        r = ik(m, H[i], orientation=mode, raise_on_failure=False)
+        assert r.success == rb.success[i]
+        if r.success:
+            k = int(rb.valid[i].sum())
+            np.testing.assert_allclose(r.solutions, rb.solutions[i, :k], atol=1e-12)
+            assert r.branches == tuple(rb.names[b] for b in rb.branch[i, :k])
+            if mode == "nearest":
+                assert abs(r.orientation_error - rb.orientation_error[i]) < 1e-9
+        else:
+            assert r.reason.startswith("vx300")

@@ -555,12 +555,16 @@ def ik(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: str = "e
     if H.shape != (4, 4):
         raise InputError(f"ik takes one (4, 4) pose; use ik_batch for {H.shape}")
     J = model.dof
-    if J == 6 and branch is None and orientation != "top":
-        fast = _ik_one(model, H, q_ref)
+    if orientation not in ORIENTATION_MODES:
+        raise InputError(f"orientation must be one of {', '.join(ORIENTATION_MODES)}, "
+                         f"got {orientation!r}")
+    target = _top_H(H) if orientation == "top" else H
+    if branch is None:
+        fast = (_ik_one(model, target, q_ref) if J == 6 else
+                _ik_one5(model, target, q_ref, orientation == "exact", orientation_tol))
         if fast is not None:
             qs, names = fast
-            sols = np.array(qs)
-            return IKResult(sols[0].copy(), True, sols, names, "", H, model)
+            return IKResult(np.array(qs[0]), True, np.array(qs), names, "", target, model)
     res = ik_batch(model, H[None], q_ref, branch=branch, orientation=orientation,
                    orientation_tol=orientation_tol)
     if not res.success[0]:
@@ -570,7 +574,6 @@ def ik(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: str = "e
         return IKResult(np.full(J, np.nan), False, np.zeros((0, J)), (), str(err), H, model)
     k = int(res.valid[0].sum())
     sols = res.solutions[0, :k].copy()
-    target = reachable_orientation(H, "top")[0] if orientation == "top" else H
     return IKResult(sols[0].copy(), True, sols, tuple(res.names[b] for b in res.branch[0, :k]),
                     "", target, model)
 
@@ -585,6 +588,98 @@ def _scalars(model: ArmModel) -> tuple:
             model.q_min.tolist(), model.q_max.tolist(), branch_names(model),
             bool(np.all(model.q_min >= -np.pi) and np.all(model.q_max <= np.pi)),
             model.q_home.tolist())
+
+
+def _top_H(H: np.ndarray) -> np.ndarray:
+    """Top grasp keeping the yaw of the gripper's y axis: R = Rz(yaw) Ry(pi/2) (scalar)."""
+    yaw = math.atan2(-float(H[0, 1]), float(H[1, 1]))
+    c, s = math.cos(yaw), math.sin(yaw)
+    T = np.array([[0.0, -s, c, H[0, 3]], [0.0, c, s, H[1, 3]], [-1.0, 0.0, 0.0, H[2, 3]],
+                  [0.0, 0.0, 0.0, 1.0]])
+    return T
+
+
+def _ik_one5(model: ArmModel, H: np.ndarray, q_ref, exact: bool, tol: float):
+    """Scalar 5-DOF IK (the math of :func:`reachable_orientation` and :func:`_solve`), or None."""
+    (d1, a2, d4, dg, TR, Tp, sign, off, lo, hi, qmin, qmax, names, simple, home) = \
+        _scalars(model)
+    if not simple:
+        return None
+    Hl = H.tolist()
+    if q_ref is None:
+        qr = home
+    else:
+        qr = np.asarray(q_ref, dtype=float).reshape(-1).tolist()
+        if len(qr) != 5:
+            raise InputError(f"q_ref needs 5 joint angles, got {len(qr)}")
+    (u0, u1, u2, px), (v0, v1, v2, py), (w0, w1, w2, pz) = Hl[0], Hl[1], Hl[2]
+    if not all(math.isfinite(x) for x in (u0, u1, u2, px, v0, v1, v2, py, w0, w1, w2, pz)):
+        return None
+    # reachable orientation: the gripper axis in the vertical plane through the gripper point
+    psi = math.atan2(v0, u0) if math.hypot(px, py) < 1e-9 else math.atan2(py, px)
+    cp, sp = math.cos(psi), math.sin(psi)
+    a00, a01, a02 = cp * u0 + sp * v0, cp * u1 + sp * v1, cp * u2 + sp * v2   # Rz(-psi) R
+    a10, a11, a12 = cp * v0 - sp * u0, cp * v1 - sp * u1, cp * v2 - sp * u2
+    beta = math.atan2(-w0, a00)
+    cb, sb_ = math.cos(beta), math.sin(beta)
+    b00, b01, b02 = cb * a00 - sb_ * w0, cb * a01 - sb_ * w1, cb * a02 - sb_ * w2  # Ry(-beta)
+    b20, b21, b22 = sb_ * a00 + cb * w0, sb_ * a01 + cb * w1, sb_ * a02 + cb * w2
+    gam = math.atan2(b21 - a12, a11 + b22)
+    cg, sg_ = math.cos(gam), math.sin(gam)
+    e10, e11, e12 = cg * a10 + sg_ * b20, cg * a11 + sg_ * b21, cg * a12 + sg_ * b22  # Rx(-g)
+    e20, e21, e22 = cg * b20 - sg_ * a10, cg * b21 - sg_ * a11, cg * b22 - sg_ * a12
+    o_err = math.atan2(0.5 * math.sqrt((e21 - e12) ** 2 + (b02 - e20) ** 2 + (e10 - b01) ** 2),
+                       0.5 * (b00 + e11 + e22 - 1.0))
+    if exact and o_err > tol:
+        return None
+    # the reachable rotation Ra = Rz(psi) Ry(beta) Rx(gamma), then the DH tool frame Ra TR
+    c0 = (cp * cb, sp * cb, -sb_)
+    c1_ = (-sp * cg + cp * sb_ * sg_, cp * cg + sp * sb_ * sg_, cb * sg_)
+    c2_ = (sp * sg_ + cp * sb_ * cg, -cp * sg_ + sp * sb_ * cg, cb * cg)
+    Ra = ((c0[0], c1_[0], c2_[0]), (c0[1], c1_[1], c2_[1]), (c0[2], c1_[2], c2_[2]))
+    R = [[r[0] * TR[0][k] + r[1] * TR[1][k] + r[2] * TR[2][k] for k in range(3)] for r in Ra]
+    p = [px + c0[0] * Tp[0] + c1_[0] * Tp[1] + c2_[0] * Tp[2],
+         py + c0[1] * Tp[0] + c1_[1] * Tp[1] + c2_[1] * Tp[2],
+         pz + c0[2] * Tp[0] + c1_[2] * Tp[1] + c2_[2] * Tp[2]]
+    pwx, pwy, pwz = (p[0] - dg * R[0][2], p[1] - dg * R[1][2], p[2] - dg * R[2][2])  # eq. 23
+    q1 = off[0] + sign[0] * qr[0] if math.hypot(pwx, pwy) < _SING else math.atan2(pwy, pwx)
+    c1, s1 = math.cos(q1), math.sin(q1)
+    x = c1 * pwx + s1 * pwy
+    y = pwz - d1
+    D = (x * x + y * y - a2 * a2 - d4 * d4) / (2 * a2 * d4)                        # eq. 27
+    if abs(D) > 1 + 1e-12:
+        return None
+    D = min(1.0, max(-1.0, D))
+    sbd = math.sqrt(1.0 - D * D)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    tau = 2 * math.pi
+    out = []
+    for k, (sh, sg) in enumerate(((1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0))):
+        bt = math.atan2(sg * sbd, D)
+        th1 = q1 if sh > 0 else q1 + math.pi
+        th2 = math.atan2(y, sh * x) - math.atan2(d4 * math.sin(bt), a2 + d4 * math.cos(bt))
+        th3 = bt
+        t23 = th2 + th3
+        c23, s23 = math.cos(t23), math.sin(t23)
+        p00, p02 = sh * (c1 * r00 + s1 * r10), sh * (c1 * r02 + s1 * r12)
+        q00, q02 = c23 * p00 + s23 * r20, c23 * p02 + s23 * r22       # Q = Rz(t23)^T P
+        q10, q12 = c23 * r20 - s23 * p00, c23 * r22 - s23 * p02
+        t4 = math.atan2(q02, -q12)
+        c4, s4 = math.cos(t4), math.sin(t4)
+        t5 = math.atan2(sh * (s1 * r00 - c1 * r10), c4 * q00 + s4 * q10)
+        q = []
+        for j, th in enumerate((th1, th2, th3, t4, t5)):
+            v = sign[j] * (th - off[j])
+            v -= tau * round(v / tau)
+            if not lo[j] <= v <= hi[j]:
+                break
+            q.append(min(qmax[j], max(qmin[j], v)))
+        else:
+            out.append((sum((a - b) ** 2 for a, b in zip(q, qr, strict=True)), k, q))
+    if not out:
+        return None
+    out.sort(key=lambda t: (t[0], t[1]))
+    return [t[2] for t in out], tuple(names[t[1]] for t in out)
 
 
 def _ik_one(model: ArmModel, H: np.ndarray, q_ref):

@@ -99,8 +99,8 @@ def _finish(model, t, q, qd, meta, duration, check_speed) -> ArmTrajectory:
                 raise LimitError(
                     f"{model.name}: {model.joint_names[j]} jumps by "
                     f"{abs(q[i + 1, j] - q[i, j]):.3f} rad between t = {t[i]:.3f} and "
-                    f"{t[i + 1]:.3f} s (the path passes through or near a singularity); change the start or goal orientation, or move in "
-                    "joint space")
+                    f"{t[i + 1]:.3f} s (the path passes through or near a singularity); "
+                    "change the start or goal orientation, or move in joint space")
     Hq = fk(model, q)
     twist = np.einsum("nij,nj->ni", jacobian(model, q), qd)
     meta = dict(meta, model=model.name, duration=duration, frame_id="base_link",
