@@ -197,11 +197,12 @@ def ik(
         raise typer.BadParameter("give one target with --pose or a POSES file (not both)",
                                  param_hint="--pose / POSES")
     qr = None if q_ref is None else _parse_q(q_ref, m, "--q-ref")
-    if branch is not None:
-        try:
-            arm.ik_batch(m, np.eye(4)[None], branch=branch)
-        except Exception as exc:  # unknown branch name
-            raise typer.BadParameter(str(exc), param_hint="--branch") from None
+    names = arm.branch_names(m)
+    if branch is not None and branch not in names and not (
+            branch.isdigit() and int(branch) < len(names)):
+        raise typer.BadParameter(f"unknown branch {branch!r} for {m.name}: use one of "
+                                 f"{', '.join(sorted(names))} or 0-{len(names) - 1}",
+                                 param_hint="--branch")
     con = console_for(output)
     meta = base_meta(stage="arm ik", **m.as_dict(), orientation=orientation, branch=branch)
     if pose is not None:

@@ -125,3 +125,14 @@ def test_bad_input_exits_2_with_one_line_and_no_file(tmp_path):
                            "--to", "0.25", "0.2", "0.15", "0.2", "0.5", "0.6", "--duration",
                            "-1", "-o", out), out)
     _fails_cleanly(run_cli("arm", "jacobian", tmp_path / "missing.mcap"))
+
+
+def test_trajectory_streams_to_ik_through_a_pipe(tmp_path):
+    from conftest import run_shell
+
+    out = tmp_path / "q.npz"
+    p = run_shell("shiplift arm trajectory --from 0.3 0 0.2 0 0.3 0 --to 0.25 0.2 0.15 0.2 0.5 "
+                  f"0.6 --duration 2 --rate 25 -o - | shiplift arm ik - -o {out}", timeout=120)
+    assert p.returncode == 0, p.stderr.decode()
+    js = read_joint_series(out)
+    assert js.q.shape == (51, 6) and js.qd is not None

@@ -352,8 +352,9 @@ def _solve(model: ArmModel, H_0_g: np.ndarray, q_ref: np.ndarray):
     Q0, Q1, Q2 = c23 * P0 + s23 * P1, c23 * P1 - s23 * P0, P2
     ok_arm = np.repeat(reach[:, None], 4, axis=1)                            # (N, 4)
     if model.dof == 6:
-        # R_3_6 = Rx(pi/2)^T Q = Rz(t4) Ry(t5) Rz(t6) (Rx(-pi/2) Rz(t5) Rx(pi/2) = Ry(t5));
-        # eq. 32 with its e21 typo fixed (-s6 c4, not -s6 c3).
+        # R_3_6 = Rx(pi/2)^T Q = Rz(t4) Ry(t5) Rz(t6) (Rx(-pi/2) Rz(t5) Rx(pi/2) = Ry(t5)),
+        # t6 = q6 + pi: eq. 32 with its printed typos fixed: e21 = -s6 c4 - s4 c5 c6 (not
+        # -s6 c3), e32 = -s5 s6 (not s5 s6; eq. 35's atan2(-e32, e31) already assumes it).
         M0, M1, M2 = Q0, Q2, -Q1
         r13, r23, r33 = M0[..., 2], M1[..., 2], M2[..., 2]
         m11, m21, m31 = M0[..., 0], M1[..., 0], M2[..., 0]
@@ -599,6 +600,33 @@ def _top_H(H: np.ndarray) -> np.ndarray:
     return T
 
 
+def _qref_list(model: ArmModel, q_ref, home: list) -> list:
+    if q_ref is None:
+        return home
+    qr = np.asarray(q_ref, dtype=float).reshape(-1).tolist()
+    if len(qr) != model.dof:
+        raise InputError(f"q_ref needs {model.dof} joint angles, got {len(qr)}")
+    return qr
+
+
+def _wrist_plane(p, R, d1, a2, d4, dg, q1_ref):
+    """Wrist centre (eq. 23), waist angle (eq. 24) and the law of cosines (eq. 26-27), scalar.
+
+    Returns (q1, cos q1, sin q1, x, y, D, sqrt(1 - D^2)) with (x, y) the wrist in {1}, or None
+    when the wrist centre is out of reach.
+    """
+    pwx, pwy, pwz = (p[0] - dg * R[0][2], p[1] - dg * R[1][2], p[2] - dg * R[2][2])  # eq. 23
+    q1 = q1_ref if math.hypot(pwx, pwy) < _SING else math.atan2(pwy, pwx)          # eq. 24
+    c1, s1 = math.cos(q1), math.sin(q1)
+    x = c1 * pwx + s1 * pwy
+    y = pwz - d1
+    D = (x * x + y * y - a2 * a2 - d4 * d4) / (2 * a2 * d4)                        # eq. 27
+    if abs(D) > 1 + 1e-12:
+        return None
+    D = min(1.0, max(-1.0, D))
+    return q1, c1, s1, x, y, D, math.sqrt(1.0 - D * D)
+
+
 def _ik_one5(model: ArmModel, H: np.ndarray, q_ref, exact: bool, tol: float):
     """Scalar 5-DOF IK (the math of :func:`reachable_orientation` and :func:`_solve`), or None."""
     (d1, a2, d4, dg, TR, Tp, sign, off, lo, hi, qmin, qmax, names, simple, home) = \
@@ -606,12 +634,7 @@ def _ik_one5(model: ArmModel, H: np.ndarray, q_ref, exact: bool, tol: float):
     if not simple:
         return None
     Hl = H.tolist()
-    if q_ref is None:
-        qr = home
-    else:
-        qr = np.asarray(q_ref, dtype=float).reshape(-1).tolist()
-        if len(qr) != 5:
-            raise InputError(f"q_ref needs 5 joint angles, got {len(qr)}")
+    qr = _qref_list(model, q_ref, home)
     (u0, u1, u2, px), (v0, v1, v2, py), (w0, w1, w2, pz) = Hl[0], Hl[1], Hl[2]
     if not all(math.isfinite(x) for x in (u0, u1, u2, px, v0, v1, v2, py, w0, w1, w2, pz)):
         return None
@@ -641,16 +664,10 @@ def _ik_one5(model: ArmModel, H: np.ndarray, q_ref, exact: bool, tol: float):
     p = [px + c0[0] * Tp[0] + c1_[0] * Tp[1] + c2_[0] * Tp[2],
          py + c0[1] * Tp[0] + c1_[1] * Tp[1] + c2_[1] * Tp[2],
          pz + c0[2] * Tp[0] + c1_[2] * Tp[1] + c2_[2] * Tp[2]]
-    pwx, pwy, pwz = (p[0] - dg * R[0][2], p[1] - dg * R[1][2], p[2] - dg * R[2][2])  # eq. 23
-    q1 = off[0] + sign[0] * qr[0] if math.hypot(pwx, pwy) < _SING else math.atan2(pwy, pwx)
-    c1, s1 = math.cos(q1), math.sin(q1)
-    x = c1 * pwx + s1 * pwy
-    y = pwz - d1
-    D = (x * x + y * y - a2 * a2 - d4 * d4) / (2 * a2 * d4)                        # eq. 27
-    if abs(D) > 1 + 1e-12:
+    plane = _wrist_plane(p, R, d1, a2, d4, dg, off[0] + sign[0] * qr[0])
+    if plane is None:
         return None
-    D = min(1.0, max(-1.0, D))
-    sbd = math.sqrt(1.0 - D * D)
+    q1, c1, s1, x, y, D, sbd = plane
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
     tau = 2 * math.pi
     out = []
@@ -689,12 +706,7 @@ def _ik_one(model: ArmModel, H: np.ndarray, q_ref):
     if not simple:
         return None
     Hl = H.tolist()
-    if q_ref is None:
-        qr = home
-    else:
-        qr = np.asarray(q_ref, dtype=float).reshape(-1).tolist()
-        if len(qr) != 6:
-            raise InputError(f"q_ref needs 6 joint angles, got {len(qr)}")
+    qr = _qref_list(model, q_ref, home)
     try:
         R0, R1, R2 = Hl[0][:3], Hl[1][:3], Hl[2][:3]
         # DH target: H @ tool^-1
@@ -705,19 +717,10 @@ def _ik_one(model: ArmModel, H: np.ndarray, q_ref):
             return None
     except (TypeError, IndexError):
         return None
-    pwx, pwy, pwz = (p[0] - dg * R[0][2], p[1] - dg * R[1][2], p[2] - dg * R[2][2])  # eq. 23
-    if math.hypot(pwx, pwy) < _SING:
-        q1 = off[0] + sign[0] * qr[0]
-    else:
-        q1 = math.atan2(pwy, pwx)                                                  # eq. 24
-    c1, s1 = math.cos(q1), math.sin(q1)
-    x = c1 * pwx + s1 * pwy
-    y = pwz - d1
-    D = (x * x + y * y - a2 * a2 - d4 * d4) / (2 * a2 * d4)                        # eq. 27
-    if abs(D) > 1 + 1e-12:
+    plane = _wrist_plane(p, R, d1, a2, d4, dg, off[0] + sign[0] * qr[0])
+    if plane is None:
         return None
-    D = min(1.0, max(-1.0, D))
-    sb = math.sqrt(1.0 - D * D)
+    q1, c1, s1, x, y, D, sb = plane
     (a00, a01, a02), (b00, b01, b02), (c00, c01, c02) = R
     out = []
     tau = 2 * math.pi

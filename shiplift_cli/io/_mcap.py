@@ -38,6 +38,31 @@ def header(t_s: float, frame_id: str) -> dict:
     return {"stamp": stamp(t_s), "frame_id": frame_id}
 
 
+class _TellingStream:
+    """A write-only stream that knows its position, for pipes (mcap's Writer calls tell())."""
+
+    def __init__(self, raw: BinaryIO):
+        self._raw, self._pos = raw, 0
+
+    def write(self, data) -> int:
+        n = self._raw.write(data)
+        self._pos += len(data) if n is None else n
+        return n
+
+    def tell(self) -> int:
+        return self._pos
+
+    def flush(self) -> None:
+        self._raw.flush()
+
+
+def _seekable(stream) -> bool:
+    try:
+        return bool(stream.seekable())
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
 class McapWriter:
     """Write ROS 2 messages (given as dicts) to an MCAP file or stream.
 
@@ -53,6 +78,8 @@ class McapWriter:
         if not indexed:
             kwargs = dict(use_chunking=False, index_types=IndexType.NONE,
                           use_summary_offsets=False, compression=CompressionType.NONE)
+        if not _seekable(stream):
+            stream = _TellingStream(stream)
         self._w = Writer(stream, **kwargs)
         self._w.start(profile="ros2", library="shiplift")
         self._schemas: dict[str, int] = {}
