@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, stewart, wave
+from . import arm, compensate, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -34,6 +34,7 @@ app = typer.Typer(
 app.add_typer(wave.app, name="wave")
 app.add_typer(stewart.app, name="stewart")
 app.add_typer(arm.app, name="arm")
+app.command("compensate")(compensate.compensate)
 
 _state = {"debug": False}
 

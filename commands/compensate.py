@@ -1,0 +1,158 @@
+"""``shiplift compensate``: the WidowX on the Stewart platform holding or picking against waves."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ._common import console_for, err_console, positive, progress
+
+
+def compensate(
+    output: Optional[str] = typer.Option(None, "-o", "--output",
+                                         help="Recording (.mcap): joint states of the arm and the "
+                                         "legs, /tf of every frame, the gripper error."),
+    waves: Optional[Path] = typer.Option(None, "--waves",
+                                         help="Deck motion (npz/mcap/csv from 'wave generate'); "
+                                         "default: generate the paper's case inline."),
+    mode: str = typer.Option("full", "--mode",
+                             help="none (base motion ignored), feedback (position control), or "
+                             "full (feedback + feedforward, Fig. 12)."),
+    task: str = typer.Option("hold", "--task",
+                             help="hold: hover at the pre-grasp pose over the shore brick; "
+                             "pick-place: grasp it from the shore and place it on the deck."),
+    duration: float = typer.Option(20.0, "--duration", help="Hold time for --task hold [s]."),
+    seed: int = typer.Option(0, "--seed", help="Seed for the inline waves and sensor noise."),
+    hs: float = typer.Option(4.0, "--hs", help="Inline waves: significant wave height [m]."),
+    tp: float = typer.Option(8.0, "--tp", help="Inline waves: peak period [s]."),
+    heading_deg: float = typer.Option(25.0, "--heading-deg",
+                                      help="Inline waves: travel direction from the bow [deg]."),
+    scale_xyz: float = typer.Option(1e-2, "--scale-xyz",
+                                    help="Inline waves: factor on translations (the paper's)."),
+    scene: Optional[Path] = typer.Option(None, "--scene",
+                                         help="Scene YAML (arm mount, brick, deck slot, gains); "
+                                         "default: the shipped calib/ship.yaml."),
+    plot: Optional[Path] = typer.Option(None, "--plot",
+                                        help="Figure of the gripper error over time for all "
+                                        "three modes (runs each)."),
+):
+    """Run the motion-compensation loop of Fig. 12 on the simulated ship and score it.
+
+    The platform follows the deck motion through its IK, actuator model and Algorithm 3 FK;
+    the arm runs in velocity mode at 100 Hz. The table reports the gripper's error against its
+    target in the world (shore) frame.
+    """
+    import numpy as np
+    from rich.table import Table
+
+    from shiplift_cli.control.compensation import MODES, TASKS, load_rig, simulate
+
+    if mode not in MODES:
+        raise typer.BadParameter(f"choose one of {', '.join(MODES)}", param_hint="--mode")
+    if task not in TASKS:
+        raise typer.BadParameter(f"choose one of {', '.join(TASKS)}", param_hint="--task")
+    positive("--duration", duration)
+    positive("--hs", hs)
+    positive("--tp", tp)
+    positive("--scale-xyz", scale_xyz)
+    if output is not None and not str(output).endswith(".mcap"):
+        raise typer.BadParameter("the recording is an .mcap file", param_hint="-o")
+    rig = load_rig(scene)
+    traj = _waves(waves, hs, tp, heading_deg, scale_xyz, seed, duration + 20.0)
+    modes = list(MODES) if plot is not None else [mode]
+    runs = {}
+    with progress("compensating", len(modes)) as advance:
+        for m in modes:
+            runs[m] = simulate(rig, traj, m, task, duration, seed)
+            advance()
+    run = runs[mode]
+    con = console_for(output)
+    tab = Table(title=f"{task}, {run.summary['scored']} scored, gripper vs target in the world")
+    for c in ("mode", "RMS pos \\[mm]", "max pos \\[mm]", "RMS rot \\[deg]", "max rot \\[deg]",
+              "grasp", "peak joint speed \\[rad/s]"):
+        tab.add_column(c, justify="right")
+    for m, r in runs.items():
+        s = r.summary
+        g = s.get("grasp")
+        grasp = "-" if g is None else ("yes" if s.get("success") else "no")
+        tab.add_row(m, f"{s.get('rms_pos_mm', math.nan):.2f}", f"{s.get('max_pos_mm', math.nan):.2f}",
+                    f"{s.get('rms_rot_deg', math.nan):.3f}", f"{s.get('max_rot_deg', math.nan):.3f}",
+                    grasp, f"{max(s.get('peak_joint_speed', {0: 0}).values()):.2f}")
+    con.print(tab)
+    con.print(f"platform legs at a stroke end in {run.summary.get('legs_at_stroke_end_pct', 0):.1f} "
+              "% of the cycles")
+    for t, text in run.events:
+        if "segment" not in text:
+            con.print(f"  t = {t:6.2f} s  {text}")
+    if run.summary["stopped"]:
+        from shiplift_cli.errors import LimitError
+
+        raise LimitError(run.summary["stopped"])
+    if output is not None:
+        write_run(output, run, rig)
+        con.print(f"wrote {output} ({run.t.size} cycles; open it in Foxglove, 3D panel, "
+                  "display frame 'world')")
+    if plot is not None:
+        from shiplift_cli.control.plots import error_figure
+        from shiplift_cli.io import save_figure
+
+        save_figure(error_figure(runs), plot)
+        con.print(f"wrote {plot}")
+    if task == "pick-place" and not run.summary.get("success"):
+        err_console.print(f"[yellow]pick and place did not succeed with --mode {mode}[/yellow]")
+    del np
+
+
+def _waves(path, hs, tp, heading_deg, scale_xyz, seed, duration):
+    import numpy as np
+
+    from shiplift_cli.io import Trajectory, read_trajectory
+    from shiplift_cli.waves import SeaState, discretize, synthesize
+
+    if path is not None:
+        return read_trajectory(path)
+    sea = SeaState("jonswap", hs, tp)
+    comp = discretize(sea, 200, rng=np.random.default_rng(seed))
+    rate = 100.0
+    m = synthesize(comp, int(duration * rate) + 1, rate, heading=math.radians(heading_deg),
+                   scale_xyz=scale_xyz)
+    return Trajectory(m.t, m.pose, m.twist, {"hs": hs, "tp": tp})
+
+
+def write_run(output, run, rig) -> None:
+    """The run as ROS 2 messages: arm and leg JointStates, /tf, gripper error, target pose."""
+    import numpy as np
+
+    from shiplift_cli.io import joint_state_msg, open_mcap_writer, pose_stamped_msg, tf_msg
+    from shiplift_cli.io._mcap import header
+    from shiplift_cli.spatial import H_inv
+    from shiplift_cli.stewart import LEG_NAMES
+
+    arm_name = rig.arm.name
+    eye = np.eye(4)
+    with open_mcap_writer(output) as w:
+        w.add_meta({"stage": "compensate", "mode": run.mode, "task": run.task,
+                    "summary": {k: v for k, v in run.summary.items() if k != "peak_joint_speed"},
+                    "frames": "world = {n} (neutral platform tool), n -> t (platform tool), "
+                              f"t -> {arm_name}/base_link, base_link -> ee_gripper_link"})
+        w.write("/tf_static", "tf2_msgs/TFMessage",
+                tf_msg(0.0, [("world", "n", eye), ("t", f"{arm_name}/base_link", rig.H_t_0)]), 0.0)
+        for i, t in enumerate(run.t):
+            H_0_g = H_inv(run.H_n_t[i] @ rig.H_t_0) @ run.H_n_g[i]
+            w.write("/tf", "tf2_msgs/TFMessage", tf_msg(t, [
+                ("n", "t", run.H_n_t[i]),
+                (f"{arm_name}/base_link", f"{arm_name}/ee_gripper_link", H_0_g),
+                ("world", "brick", run.H_n_brick[i]),
+                ("world", "gripper_target", run.H_n_gd[i])]), t)
+            w.write(f"/{arm_name}/joint_states", "sensor_msgs/JointState",
+                    joint_state_msg(t, run.joint_names, run.q[i], run.qd[i]), t)
+            w.write("/stewart/joint_states", "sensor_msgs/JointState",
+                    joint_state_msg(t, LEG_NAMES, run.legs[i]), t)
+            e = run.H_n_g[i][:3, 3] - run.H_n_gd[i][:3, 3]
+            w.write("/gripper/error", "geometry_msgs/Vector3Stamped",
+                    {"header": header(t, "world"), "vector": dict(zip("xyz", e.tolist()))}, t)
+            w.write("/gripper/target", "geometry_msgs/PoseStamped",
+                    pose_stamped_msg(t, "world", run.H_n_gd[i]), t)

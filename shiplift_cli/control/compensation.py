@@ -1,0 +1,521 @@
+"""Motion compensation on the simulated ship: the Fig. 12 loop, run at 100 Hz (paper III-E2/3).
+
+Each cycle:
+
+1. The Stewart platform follows the deck motion: goal legs from IK (eq. 1-5) of the wave pose,
+   the actuator model (lag, speed, stroke) moves them; the true tool pose is their exact FK, the
+   measured one is Algorithm 3 (LM, the paper's eps) on noisy feedback, and the tool twist comes
+   from eq. 14 with differentiated (low-passed) feedback.
+2. The desired gripper pose, in {n} for work relative to the shore or in {t} for work on the
+   ship, comes from a cubic per axis plus SLERP (III-E3). It is mapped into the arm base {0}
+   through the measured platform pose (``feedback``, ``full``) or through the home pose
+   (``none``), and IK gives q_d.
+3. q_dot = J^+ nu_d^0 + K_p (q_d - q), minus J^+ nu_t^0, the base motion at the gripper
+   (``full`` and only while the gripper works relative to the shore; Fig. 15 c-d).
+4. The servos (velocity mode: delay, lag, speed limit, 4096-tick encoders) integrate it.
+
+Everything is simulated; ground truth is used only to score. The loop is sequential by nature,
+so it is a Python loop over cycles of small vectorised steps; the per-cycle math uses the arm's
+closed-form IK and the platform's batched LM.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FileFormatError, InputError, LimitError
+from ..sim.servo import ServoModel, quantise, servo_init, servo_step
+from ..spatial import H_from_eta, H_from_Rp, H_inv, euler_from_matrix, matrix_from_euler
+from .feedforward import base_twist_at_gripper
+
+MODES = ("none", "feedback", "full")
+TASKS = ("hold", "pick-place")
+
+
+@dataclass(frozen=True, eq=False)
+class ShipRig:
+    """The arm on the platform and the scene around it (``calib/ship.yaml``)."""
+
+    arm: object                 # shiplift_cli.arm.ArmModel
+    geom: object                # shiplift_cli.stewart.StewartGeometry
+    H_t_0: np.ndarray           # arm base on the tool plate
+    H_n_brick: np.ndarray       # brick on the shore
+    H_t_slot: np.ndarray        # deck slot for the brick
+    H_brick_g: np.ndarray       # grasp pose of the gripper in the brick frame
+    brick_size: np.ndarray
+    pre_grasp_back: float
+    lift: float
+    grasp_tol_m: float
+    grasp_tol_rad: float
+    gripper_time: float
+    rate: float
+    kp: float
+    twist_filter: float
+    servo: ServoModel
+    fk_eps: float = 1e-4
+    q_start: np.ndarray | None = None
+    source: str = ""
+
+    @property
+    def H_n_b(self) -> np.ndarray:
+        """The platform base in {n}: {n} is {b} raised by the home height."""
+        return H_inv(H_from_eta(self.geom.home))
+
+
+def _H(d: dict, where: str) -> np.ndarray:
+    try:
+        xyz = np.asarray(d.get("xyz", [0, 0, 0]), dtype=float)
+        rpy = np.radians(np.asarray(d.get("rpy_deg", [0, 0, 0]), dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise FileFormatError(f"{where}: xyz and rpy_deg must be three numbers each") from exc
+    if xyz.shape != (3,) or rpy.shape != (3,):
+        raise FileFormatError(f"{where}: xyz and rpy_deg must be three numbers each")
+    return H_from_Rp(matrix_from_euler(rpy), xyz)
+
+
+def load_rig(path=None) -> ShipRig:
+    """Load the ship scene from a YAML file (default: the shipped ``calib/ship.yaml``)."""
+    import yaml
+
+    from ..arm import load_arm
+    from ..stewart import load_geometry
+
+    if path is None:
+        text = resources.files("shiplift_cli.calib").joinpath("ship.yaml").read_text()
+        src = "calib/ship.yaml"
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise FileFormatError(f"{p}: no such scene file")
+        text, src = p.read_text(), str(p)
+    try:
+        d = yaml.safe_load(text)
+        g, c, s = d["grasp"], d["control"], d["servo"]
+        stewart = d.get("stewart", "default")
+        rig = ShipRig(
+            arm=load_arm(d.get("arm", "wx250s")),
+            geom=load_geometry(None if stewart == "default" else stewart),
+            H_t_0=_H(d["mount"], f"{src}: mount"),
+            H_n_brick=_H(d["brick"], f"{src}: brick"),
+            H_t_slot=_H(d["deck_slot"], f"{src}: deck_slot"),
+            H_brick_g=_H(g, f"{src}: grasp"),
+            brick_size=np.asarray(d["brick"].get("size", [0.0638, 0.0318, 0.0192]), float),
+            pre_grasp_back=float(g["pre_grasp_back"]), lift=float(g["lift"]),
+            grasp_tol_m=float(g["tolerance_m"]), grasp_tol_rad=math.radians(g["tolerance_deg"]),
+            gripper_time=float(d.get("gripper_time", 0.5)), rate=float(c["rate"]),
+            kp=float(c["kp"]), twist_filter=float(c.get("twist_filter", 0.0)),
+            servo=ServoModel(tau=float(s["tau"]), qd_max=float(s["speed_limit"]),
+                             ticks_per_rev=int(s["ticks_per_rev"]),
+                             delay_cycles=int(s["delay_cycles"])),
+            fk_eps=float(c.get("fk_eps", 1e-4)),
+            q_start=(np.asarray(d["start_q"], dtype=float) if "start_q" in d else None),
+            source=src)
+    except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
+        raise FileFormatError(f"{src}: malformed scene ({type(exc).__name__}: {exc}); compare "
+                              "with the shipped calib/ship.yaml") from exc
+    if not (rig.rate > 0 and rig.kp >= 0 and 0 <= rig.twist_filter < 1):
+        raise FileFormatError(f"{src}: control needs rate > 0, kp >= 0, 0 <= twist_filter < 1")
+    return rig
+
+
+# ---------------------------------------------------------------- the task: segments
+
+@dataclass(frozen=True)
+class Segment:
+    """One straight motion of the gripper, cubic + SLERP, in frame ``frame`` ('n' or 't')."""
+
+    name: str
+    frame: str
+    H_from: np.ndarray | None   # None: start where the gripper is
+    H_to: np.ndarray
+    duration: float
+    action: str = ""            # 'close' or 'open' at the end, taking gripper_time
+
+
+def segments_for(task: str, rig: ShipRig, duration: float) -> list[Segment]:
+    """The motion plan of a task. ``hold``: hover at the pre-grasp pose for ``duration``."""
+    H_grasp = rig.H_n_brick @ rig.H_brick_g
+    back = np.eye(4)
+    back[0, 3] = -rig.pre_grasp_back
+    H_pre = rig.H_n_brick @ back @ rig.H_brick_g
+    if task == "hold":
+        return [Segment("approach", "n", None, H_pre, 3.0),
+                Segment("hold", "n", H_pre, H_pre, float(duration))]
+    if task != "pick-place":
+        raise InputError(f"task must be one of {', '.join(TASKS)}, got {task!r}")
+    up = np.eye(4)
+    up[2, 3] = rig.lift
+    H_lift = up @ H_grasp
+    H_place = rig.H_t_slot @ rig.H_brick_g
+    H_above = up @ H_place  # lift is along z of {t} here
+    H_home_t = None  # back to where the arm started, in the ship frame
+    return [Segment("approach", "n", None, H_pre, 3.0),
+            Segment("insert", "n", H_pre, H_grasp, 2.0, "close"),
+            Segment("lift", "n", H_grasp, H_lift, 1.5),
+            Segment("carry", "t", None, H_above, 3.0),
+            Segment("lower", "t", H_above, H_place, 1.5, "open"),
+            Segment("retreat", "t", H_place, H_above, 1.5),
+            Segment("return", "t", None, H_home_t, 3.0)]
+
+
+def _scaling(tau: float, T: float) -> tuple[float, float]:
+    """Cubic time scaling s = 3 r^2 - 2 r^3 and its rate, r = tau/T clipped to [0, 1] (III-E3)."""
+    if T <= 0:
+        return 1.0, 0.0
+    r = min(max(tau / T, 0.0), 1.0)
+    return 3 * r * r - 2 * r**3, (6 * r - 6 * r * r) / T
+
+
+def _rodrigues(w) -> np.ndarray:
+    """Rotation matrix of a rotation vector w [rad] (exp of skew(w))."""
+    th = math.sqrt(float(w @ w))
+    if th < 1e-12:
+        return np.eye(3)
+    k = w / th
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * (K @ K)
+
+
+def _reference(H0, H1, rotvec, s, sd):
+    """Pose and twist [v; omega] (in the segment frame) at scaling s, s_dot.
+
+    SLERP between R0 and R1 is R0 exp(s [r]) with r the rotation vector of R0^T R1.
+    """
+    p = H0[:3, 3] + s * (H1[:3, 3] - H0[:3, 3])
+    R = H0[:3, :3] @ _rodrigues(s * rotvec)  # SLERP
+    v = sd * (H1[:3, 3] - H0[:3, 3])
+    w = sd * (H0[:3, :3] @ rotvec)
+    return H_from_Rp(R, p), np.r_[v, w]
+
+
+def _rot_angle(Ra, Rb) -> float:
+    c = (np.trace(Ra.T @ Rb) - 1) / 2
+    return math.acos(max(-1.0, min(1.0, c)))
+
+
+# ---------------------------------------------------------------- the run
+
+@dataclass(frozen=True, eq=False)
+class CompensationRun:
+    """Everything one simulated run produced, sampled every cycle (N samples).
+
+    t (N,) [s]; q, qd (N, J) arm joints (true) [rad, rad/s]; q_cmd (N, J) commanded velocity;
+    legs (N, 6) true actuator positions [m]; H_n_t (N, 4, 4) true tool pose; H_n_t_meas;
+    H_n_g (N, 4, 4) true gripper; H_n_gd (N, 4, 4) desired gripper (world); H_n_brick (N, 4, 4);
+    pos_err (N,) [m], rot_err (N,) [rad] of gripper vs desired; phase (N,) segment index;
+    compensating (N,) bool; events list of (t, text); summary dict.
+    """
+
+    mode: str
+    task: str
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_cmd: np.ndarray
+    legs: np.ndarray
+    H_n_t: np.ndarray
+    H_n_t_meas: np.ndarray
+    H_n_g: np.ndarray
+    H_n_gd: np.ndarray
+    H_n_brick: np.ndarray
+    pos_err: np.ndarray
+    rot_err: np.ndarray
+    phase: np.ndarray
+    compensating: np.ndarray
+    segment_names: tuple
+    events: list = field(default_factory=list)
+    summary: dict = field(default_factory=dict)
+    joint_names: tuple = ()
+
+
+def _deck_poses(waves, t) -> np.ndarray:
+    """Deck poses eta (N, 6) of {t} in {n} at the loop times, interpolated (held at the end)."""
+    if waves is None:
+        return np.zeros((t.size, 6))
+    t_w = np.asarray(waves.t, dtype=float) - float(waves.t[0])
+    pose = np.asarray(waves.pose, dtype=float)
+    return np.column_stack([np.interp(t, t_w, pose[:, k]) for k in range(6)])
+
+
+def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
+             duration: float = 20.0, seed: int = 0, *, q0=None,
+             progress=None) -> CompensationRun:
+    """Run the Fig. 12 loop on the simulated ship.
+
+    Parameters
+    ----------
+    rig : ShipRig  From :func:`load_rig`.
+    waves : Trajectory  Deck pose of {t} in {n} over time (``shiplift wave generate``); None
+        holds the platform still.
+    mode : 'none' | 'feedback' | 'full'
+    task : 'hold' (hover over the brick for ``duration`` s) or 'pick-place'
+    duration : float  Hold time [s] (``hold``); pick-place runs its own plan.
+    seed : int  Feedback noise.
+    q0 : (J,), optional  Arm start configuration (default: the rig's ``start_q``).
+    progress : callable(fraction), optional
+
+    The loop only sees what the real system would (noisy leg feedback through Algorithm 3,
+    quantised joint encoders); the truth is computed for scoring, after the loop where it
+    does not matter when.
+    """
+    from ..arm import fk, ik, jacobian, pinv
+    from ..stewart import (
+        ActuatorModel,
+        LMOptions,
+        actuator_step,
+        fk_step,
+        leg_lengths,
+        twist_from_leg_rates,
+    )
+
+    if mode not in MODES:
+        raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"duration must be > 0 s, got {duration}")
+    rng = np.random.default_rng(seed)
+    arm, geom = rig.arm, rig.geom
+    lm = LMOptions(eps=rig.fk_eps)  # Algorithm 3, the paper's defaults but for eps
+    dt = 1.0 / rig.rate
+    act = ActuatorModel.from_geometry(geom)
+    noise = float(getattr(geom, "feedback_noise", 0.0))
+    H_n_b, H_b_n = rig.H_n_b, H_inv(rig.H_n_b)
+    H_0_t = H_inv(rig.H_t_0)
+    H_n_0_home = H_n_b @ H_from_eta(geom.home) @ rig.H_t_0
+
+    segs = segments_for(task, rig, duration)
+    total = sum(s.duration + (rig.gripper_time if s.action else 0.0) for s in segs)
+    n = int(math.floor(total * rig.rate)) + 1
+    t_all = np.arange(n) * dt
+    # the platform's goals do not depend on feedback: all of them at once (eq. 1-5)
+    H_b_t_goal = H_b_n @ H_from_eta(_deck_poses(waves, t_all))
+    eta_b_goal = np.concatenate([H_b_t_goal[:, :3, 3], euler_from_matrix(H_b_t_goal[:, :3, :3])],
+                                axis=-1)
+    legs_goal = leg_lengths(geom, eta_b_goal)
+
+    legs = np.clip(legs_goal[0], 0.0, geom.stroke)
+    eta_meas = _exact_fk(geom, legs, eta_b_goal[0])
+    legs_meas_prev = legs.copy()
+    twist_f = np.zeros(6)
+    q_start = np.asarray(q0 if q0 is not None else (
+        rig.q_start if rig.q_start is not None else arm.q_home), dtype=float)
+    servo = servo_init(q_start, rig.servo)
+    q_d_prev = q_start.copy()
+
+    rec_legs = np.empty((n, 6))
+    rec_q = np.empty((n, arm.dof))
+    rec_v = np.empty((n, arm.dof))
+    rec_u = np.empty((n, arm.dof))
+    rec_eta_meas = np.empty((n, 6))
+    rec_Hfgd = np.empty((n, 4, 4))
+    rec_ph = np.empty(n, dtype=int)
+    rec_comp = np.zeros(n, dtype=bool)
+    events: list = []
+    grasp = {"attempted": False, "success": False, "error_m": math.nan, "error_deg": math.nan}
+    place = {"done": False, "error_m": math.nan}
+    attach: dict = {}   # sample index -> H_g_brick when grasped; detach index -> H_t_brick
+
+    def truth_gripper(i_legs, q_true, eta_guess):
+        eta = _exact_fk(geom, i_legs, eta_guess)
+        H_n_t = H_n_b @ H_from_eta(eta)
+        return H_n_t, H_n_t @ rig.H_t_0 @ fk(arm, q_true)
+
+    seg_i, seg_t0 = 0, 0.0
+    seg = segs[0]
+    H_seg0 = seg_goal = rotvec = None
+    holding, H_g_brick = False, None
+    stop_reason = ""
+    k = 0
+    while k < n:
+        t = k * dt
+        # ---- platform: actuators toward the goal legs; Algorithm 3 on noisy feedback; eq. 14
+        if k:
+            legs = actuator_step(legs, legs_goal[k], dt, act)
+        legs_meas = legs + rng.normal(0.0, noise, 6) if noise else legs
+        r_meas = fk_step(geom, legs_meas, eta_meas, lm)
+        if r_meas.converged[0]:
+            eta_meas = r_meas.pose[0]
+        qd_legs = (legs_meas - legs_meas_prev) / dt if k else np.zeros(6)
+        legs_meas_prev = legs_meas
+        tw = twist_from_leg_rates(geom, eta_meas, qd_legs)
+        twist_f = rig.twist_filter * twist_f + (1 - rig.twist_filter) * tw
+        H_n_t_meas = H_n_b @ H_from_eta(eta_meas)
+
+        # ---- which segment, and its reference
+        tau = t - seg_t0
+        seg_len = seg.duration + (rig.gripper_time if seg.action else 0.0)
+        if tau >= seg_len - 1e-9 and seg_i + 1 < len(segs):
+            seg_i += 1
+            seg_t0, tau = t, 0.0
+            seg = segs[seg_i]
+            H_seg0 = None
+        q_meas = quantise(servo.q, rig.servo.ticks_per_rev)
+        H_0_g_meas = fk(arm, q_meas)
+        if H_seg0 is None:  # start of a segment: fix its start and goal in its frame
+            if seg.H_from is not None:
+                H_seg0 = seg.H_from
+            elif seg.frame == "n":
+                H_seg0 = H_n_t_meas @ rig.H_t_0 @ H_0_g_meas
+            else:
+                H_seg0 = rig.H_t_0 @ H_0_g_meas
+            seg_goal = seg.H_to if seg.H_to is not None else rig.H_t_0 @ fk(arm, q_start)
+            rotvec = _rotvec(H_seg0[:3, :3].T @ seg_goal[:3, :3])
+            events.append((t, f"segment {seg.name} ({'shore' if seg.frame == 'n' else 'ship'})"))
+        s, sd = _scaling(tau, seg.duration)
+        H_f_gd, nu_f = _reference(H_seg0, seg_goal, rotvec, s, sd)
+
+        # ---- desired pose in the arm base, IK, the Fig. 12 law
+        shore = seg.frame == "n"
+        if shore:
+            H_0_n = H_inv(H_n_0_home if mode == "none" else H_n_t_meas @ rig.H_t_0)
+            H_0_gd = H_0_n @ H_f_gd
+            R_0_f = H_0_n[:3, :3]
+        else:
+            H_0_gd = H_0_t @ H_f_gd
+            R_0_f = H_0_t[:3, :3]
+        try:
+            q_d = ik(arm, H_0_gd, q_d_prev).q
+        except LimitError as exc:
+            stop_reason = f"t = {t:.2f} s, segment {seg.name}: {exc}; arm stopped"
+            events.append((t, stop_reason))
+            break
+        if k and np.any(np.abs(q_d - q_d_prev) > 10 * arm.qd_max * dt):
+            j = int(np.argmax(np.abs(q_d - q_d_prev)))
+            stop_reason = (f"t = {t:.2f} s, segment {seg.name}: the IK solution jumps "
+                           f"{abs(q_d[j] - q_d_prev[j]):.2f} rad on {arm.joint_names[j]} (branch "
+                           "change); arm stopped")
+            events.append((t, stop_reason))
+            break
+        q_d_prev = q_d
+        Jp = pinv(jacobian(arm, q_meas))
+        nu_d0 = np.concatenate([R_0_f @ nu_f[:3], R_0_f @ nu_f[3:]])
+        u = Jp @ nu_d0 + rig.kp * (q_d - q_meas)
+        comp = shore and mode == "full"
+        if comp:  # subtract J^+ nu_t^0 (Fig. 12)
+            u = u - Jp @ base_twist_at_gripper(H_n_t_meas, twist_f, rig.H_t_0, H_0_g_meas)
+        over = np.max(np.abs(u) / arm.qd_max)
+        if over > 1:
+            u = u / over  # saturate, keeping the direction
+        servo = servo_step(servo, u, dt, rig.servo)
+
+        rec_legs[k], rec_q[k], rec_v[k], rec_u[k] = legs, servo.q, servo.v, u
+        rec_eta_meas[k], rec_Hfgd[k], rec_ph[k], rec_comp[k] = eta_meas, H_f_gd, seg_i, comp
+
+        # ---- gripper actions at the end of the motion part of a segment (truth decides)
+        if seg.action == "close" and tau >= seg.duration and not grasp["attempted"]:
+            _, H_n_g = truth_gripper(legs, servo.q, eta_b_goal[k])
+            H_err = H_inv(rig.H_n_brick @ rig.H_brick_g) @ H_n_g
+            e_m = float(np.linalg.norm(H_err[:3, 3]))
+            e_r = _rot_angle(np.eye(3), H_err[:3, :3])
+            ok = bool(e_m <= rig.grasp_tol_m and e_r <= rig.grasp_tol_rad)
+            grasp.update(attempted=True, error_m=e_m, error_deg=math.degrees(e_r), success=ok)
+            if ok:
+                holding, H_g_brick = True, H_inv(H_n_g) @ rig.H_n_brick
+                attach[k] = ("grasp", H_g_brick)
+            events.append((t, f"gripper closes {e_m * 1e3:.1f} mm / {math.degrees(e_r):.1f} deg "
+                              f"from the grasp pose: {'grasped' if ok else 'missed'}"))
+        if seg.action == "open" and tau >= seg.duration and not place["done"]:
+            place["done"] = True
+            if holding:
+                H_n_t, H_n_g = truth_gripper(legs, servo.q, eta_b_goal[k])
+                H_t_brick = H_inv(H_n_t) @ H_n_g @ H_g_brick
+                e = float(np.linalg.norm(H_t_brick[:3, 3] - rig.H_t_slot[:3, 3]))
+                place["error_m"] = e
+                holding = False
+                attach[k] = ("place", H_t_brick)
+                events.append((t, f"gripper opens: brick on the deck {e * 1e3:.1f} mm from "
+                                  "the slot"))
+            else:
+                events.append((t, "gripper opens with nothing in it"))
+        k += 1
+        if progress is not None and k % 100 == 0:
+            progress(k / n)
+
+    m = k
+    t_arr = t_all[:m]
+    legs_a, q_a = rec_legs[:m], rec_q[:m]
+    # ---- truth, all at once: exact FK of the true legs, FK of the true joints
+    eta_true = _exact_fk(geom, legs_a, eta_b_goal[:m])
+    H_n_t = H_n_b @ H_from_eta(eta_true)
+    H_n_t_meas = H_n_b @ H_from_eta(rec_eta_meas[:m])
+    H_n_g = H_n_t @ rig.H_t_0 @ fk(arm, q_a)
+    ship = np.array([segs[i].frame == "t" for i in rec_ph[:m]], dtype=bool)
+    H_n_gd = rec_Hfgd[:m].copy()
+    H_n_gd[ship] = H_n_t[ship] @ rec_Hfgd[:m][ship]
+    pe = np.linalg.norm(H_n_g[:, :3, 3] - H_n_gd[:, :3, 3], axis=1)
+    c = (np.einsum("nij,nij->n", H_n_g[:, :3, :3], H_n_gd[:, :3, :3]) - 1) / 2
+    re = np.arccos(np.clip(c, -1, 1))
+    # the brick: on the shore, then in the gripper, then on the deck
+    H_n_brick = np.broadcast_to(rig.H_n_brick, (m, 4, 4)).copy()
+    marks = sorted(attach.items())
+    for i, (kind, H) in marks:
+        if kind == "grasp":
+            H_n_brick[i:] = H_n_g[i:] @ H
+        else:
+            H_n_brick[i:] = H_n_t[i:] @ H
+    summary = _summarise(rig, segs, t_arr, rec_ph[:m], rec_comp[:m], pe, re, rec_v[:m],
+                         legs_a, grasp, place, task, stop_reason, mode)
+    return CompensationRun(mode, task, t_arr, q_a, rec_v[:m], rec_u[:m], legs_a, H_n_t,
+                           H_n_t_meas, H_n_g, H_n_gd, H_n_brick, pe, re, rec_ph[:m],
+                           rec_comp[:m], tuple(s.name for s in segs), events, summary,
+                           arm.joint_names)
+
+
+def _rotvec(R) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_rotvec()
+
+
+def _exact_fk(geom, q, eta, tol: float = 1e-10, max_iter: int = 8) -> np.ndarray:
+    """Newton's method on q(eta) = q from a close guess: the plant's true pose (scoring only).
+
+    The measured pose goes through Algorithm 3 like on the real platform; the truth only needs
+    to be exact, and from the previous cycle's pose two Newton steps reach 1e-10 m.
+    """
+    from ..stewart import leg_lengths, pose_jacobian
+
+    eta = np.array(eta, dtype=float)
+    for _ in range(max_iter):
+        r = q - leg_lengths(geom, eta)
+        if float(np.max(np.abs(r))) < tol:
+            break
+        eta = eta + np.linalg.solve(pose_jacobian(geom, eta), r[..., None])[..., 0]
+    return eta
+
+
+def euler_pose_in_b(H_b_n, eta_n) -> np.ndarray:
+    """Pose eta of {t} in {b} from its pose in {n} (H_b_t = H_b_n H_n_t)."""
+    H = H_b_n @ H_from_eta(eta_n)
+    return np.r_[H[:3, 3], euler_from_matrix(H[:3, :3])]
+
+
+def _summarise(rig, segs, t, ph, comp, pe, re, qd, legs, grasp, place, task, stop_reason,
+               mode) -> dict:
+    names = [s.name for s in segs]
+    sel = (ph == names.index("hold")) if task == "hold" else comp
+    if task == "pick-place" and mode != "full":  # score the same phases in every mode
+        sel = np.array([segs[i].frame == "n" for i in ph], dtype=bool)
+    out = {"mode": mode, "task": task, "samples": int(t.size),
+           "duration_s": float(t[-1]) if t.size else 0.0, "stopped": stop_reason,
+           "scored": "hold phase" if task == "hold" else "shore-relative phases"}
+    if t.size and np.any(sel):
+        out.update(rms_pos_mm=float(np.sqrt(np.mean(pe[sel] ** 2)) * 1e3),
+                   max_pos_mm=float(np.max(pe[sel]) * 1e3),
+                   rms_rot_deg=float(np.degrees(np.sqrt(np.mean(re[sel] ** 2)))),
+                   max_rot_deg=float(np.degrees(np.max(re[sel]))))
+    if t.size:
+        out["peak_joint_speed"] = {n: float(v) for n, v in
+                                   zip(rig.arm.joint_names, np.max(np.abs(qd), axis=0))}
+        out["legs_at_stroke_end_pct"] = float(100 * np.mean(
+            np.any((legs <= 1e-9) | (legs >= rig.geom.stroke - 1e-9), axis=1)))
+    if task == "pick-place":
+        out["grasp"] = grasp
+        out["place"] = place
+        out["success"] = bool(grasp["success"] and place["done"] and not stop_reason
+                              and math.isfinite(place["error_m"]) and place["error_m"] < 0.01)
+    return out
