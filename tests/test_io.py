@@ -223,3 +223,18 @@ def test_tf_and_pose_messages_round_trip(tmp_path):
     np.testing.assert_allclose(Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix(),
                                Hs[2][:3, :3], atol=1e-12)
     assert list(msgs["/joint_states"].velocity) == [1.0, 2.0]
+
+
+def test_outputs_get_normal_permissions(tmp_path):
+    import stat
+
+    p = tmp_path / "a.npz"
+    write_trajectory(p, _traj(n=3))
+    mode = stat.S_IMODE(p.stat().st_mode)
+    assert mode == 0o666 & ~_current_umask()
+
+
+def _current_umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m
