@@ -450,6 +450,23 @@ def ik_batch(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: st
     if q_ref.shape[-1:] != (J,):
         raise InputError(f"q_ref needs {J} joint angles, got shape {q_ref.shape}")
     q_ref = np.broadcast_to(q_ref, (N, J))
+    b = None
+    if branch is not None:
+        b = branch if isinstance(branch, (int, np.integer)) else _branch_index(model, branch)
+    # chunks keep the (n, 8, 6) work arrays in cache: several times faster on big batches
+    parts = [_batch_chunk(model, H[i:i + _CHUNK], q_ref[i:i + _CHUNK], b, orientation,
+                          orientation_tol) for i in range(0, max(N, 1), _CHUNK)]
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return IKBatchResult(names=names, **cat)
+
+
+_CHUNK = 4096
+
+
+def _batch_chunk(model, H, q_ref, b, orientation, orientation_tol) -> dict:
+    """:func:`ik_batch` on one chunk of poses; returns the IKBatchResult arrays."""
+    N, J = H.shape[0], model.dof
+    names = branch_names(model)
     finite = np.isfinite(H).all(axis=(-1, -2))
     if not finite.all():
         H = np.where(finite[:, None, None], H, np.eye(4))
@@ -465,9 +482,7 @@ def ik_batch(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: st
     valid = geo_ok & joint_ok.all(axis=-1)
     B = len(names)
     bidx = np.broadcast_to(np.arange(B), valid.shape)
-    b = None
-    if branch is not None:
-        b = branch if isinstance(branch, (int, np.integer)) else _branch_index(model, branch)
+    if b is not None:
         valid = valid & (bidx == b)
     dq = q - q_ref[:, None, :]
     dist = np.einsum("nbj,nbj->nb", dq, dq)
@@ -504,12 +519,11 @@ def ik_batch(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: st
     reason[~finite] = BAD_INPUT
     success &= finite
     best = np.where(success[:, None], q_s[:, 0], np.nan)
-    res = IKBatchResult(q=best, success=success, solutions=q_s, valid=valid_s & success[:, None],
-                        branch=np.take_along_axis(bidx, order, axis=1), reason_code=reason,
-                        reach_excess=np.where(finite, excess, np.nan), limit_joint=limit_joint,
-                        limit_value=limit_value, orientation_error=o_err, names=names,
-                        beyond=outer, limit_branch=limit_branch)
-    return res
+    return dict(q=best, success=success, solutions=q_s, valid=valid_s & success[:, None],
+                branch=np.take_along_axis(bidx, order, axis=1), reason_code=reason,
+                reach_excess=np.where(finite, excess, np.nan), limit_joint=limit_joint,
+                limit_value=limit_value, orientation_error=o_err, beyond=outer,
+                limit_branch=limit_branch)
 
 
 def _branch_index(model: ArmModel, branch) -> int:
