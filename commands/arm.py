@@ -23,6 +23,9 @@ POSE6 = tuple[float, float, float, float, float, float]
 ORIENT = typer.Option("exact", "--orientation",
                       help="exact (default), nearest (5DOF: closest reachable orientation, the "
                       "error is reported) or top (gripper facing down, keeping the yaw).")
+OTOL = typer.Option(1e-5, "--orientation-tol", min=0.0,
+                    help="With --orientation exact (5DOF): the unreachable part of the orientation "
+                    "accepted [rad].")
 QREF = typer.Option(None, "--q-ref", help="Reference (current) joint angles [rad] that orders "
                     "the branches; default home (all zero).")
 
@@ -174,9 +177,10 @@ def ik(
                                       help="List every solution inside the limits."),
     q_ref: str | None = QREF,
     orientation: str = ORIENT,
+    orientation_tol: float = OTOL,
     output: str | None = typer.Option(None, "-o", "--output",
-                                         help="Write the joint angles as a joint series: .npz, "
-                                         ".mcap (sensor_msgs/JointState) or .csv."),
+                                      help="Write the joint angles as a joint series: .npz, "
+                                      ".mcap (sensor_msgs/JointState) or .csv."),
 ):
     """Analytic inverse kinematics (Pieper, eq. 23-37), every branch inside the joint limits.
 
@@ -206,7 +210,8 @@ def ik(
     con = console_for(output)
     meta = base_meta(stage="arm ik", **m.as_dict(), orientation=orientation, branch=branch)
     if pose is not None:
-        res = arm.ik(m, _pose(pose, "--pose"), qr, branch=branch, orientation=orientation)
+        res = arm.ik(m, _pose(pose, "--pose"), qr, branch=branch, orientation=orientation,
+                     orientation_tol=orientation_tol)
         rows = list(zip(res.branches, res.solutions, strict=False)) if all_branches else \
             [(res.branches[0], res.q)]
         _say(con, f"{m.name}: {len(res)} solution(s) inside the limits; position error "
@@ -225,7 +230,8 @@ def ik(
 
     traj = read_trajectory(poses)
     H = H_from_eta(traj.pose)
-    q = arm.ik_path(m, H, qr, branch=branch, orientation=orientation, t=traj.t)
+    q = arm.ik_path(m, H, qr, branch=branch, orientation=orientation,
+                    orientation_tol=orientation_tol, t=traj.t)
     qd = None
     if traj.twist is not None:
         qd = arm.joint_velocities(m, q, traj.twist)
@@ -335,6 +341,7 @@ def trajectory(
     space: str = typer.Option("task", "--space", help="task: cubic per axis + SLERP (III-E3); "
                               "joint: cubic per joint between the IK solutions of the ends."),
     orientation: str = ORIENT,
+    orientation_tol: float = OTOL,
     q_ref: str | None = QREF,
 ):
     """Point-to-point gripper motion, at rest at both ends, as task and joint series.
@@ -366,10 +373,11 @@ def trajectory(
     qr = None if q_ref is None else _parse_q(q_ref, m, "--q-ref")
     H0, H1 = _pose(from_, "--from"), _pose(to, "--to")
     if space == "task":
-        tr = arm.task_trajectory(m, H0, H1, duration, rate, q_ref=qr, orientation=orientation)
+        tr = arm.task_trajectory(m, H0, H1, duration, rate, q_ref=qr, orientation=orientation,
+                                 orientation_tol=orientation_tol)
     else:
-        q0 = arm.ik(m, H0, qr, orientation=orientation).q
-        q1 = arm.ik(m, H1, q0, orientation=orientation).q
+        q0 = arm.ik(m, H0, qr, orientation=orientation, orientation_tol=orientation_tol).q
+        q1 = arm.ik(m, H1, q0, orientation=orientation, orientation_tol=orientation_tol).q
         tr = arm.joint_trajectory(m, q0, q1, duration, rate)
     meta = base_meta(stage="arm trajectory", **{**m.as_dict(), **tr.meta}, space=space,
                      start=list(from_), goal=list(to))

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, LimitError
+from ..errors import InputError, LimitError, ShipliftError
 from ..spatial import H_inv
 from ._kinematics import fk
 from ._model import ArmModel
@@ -158,6 +158,9 @@ class IKBatchResult:
     orientation_error : ndarray, shape (N,)  Orientation the 5-DOF arm could not achieve [rad]
         (0 for the 6-DOF arm).
     names : tuple of str  Branch names.
+    beyond : ndarray of bool, shape (N,)  Out of reach beyond the outer shell (not inside the
+        inner one).
+    limit_branch : ndarray of int, shape (N,)  Branch of ``limit_joint``'s solution (-1).
     """
 
     q: np.ndarray
@@ -186,7 +189,8 @@ class IKBatchResult:
         return self.q.shape[0]
 
 
-def _failure(model: ArmModel, res: IKBatchResult, i: int, H=None, where: str = "") -> LimitError:
+def _failure(model: ArmModel, res: IKBatchResult, i: int, H=None,
+             where: str = "") -> ShipliftError:
     """The exception that explains why pose ``i`` of a batch has no solution."""
     code = int(res.reason_code[i])
     pre = f"{where}{model.name}: "
@@ -216,10 +220,10 @@ def _failure(model: ArmModel, res: IKBatchResult, i: int, H=None, where: str = "
         e = float(res.orientation_error[i])
         return OrientationError(
             f"{pre}orientation is not achievable with 5 DOF: the closest reachable one is "
-            f"{math.degrees(e):.2f} deg off (the gripper axis must lie in the vertical plane "
-            "through the gripper point); use orientation 'nearest' or 'top'")
+            f"{math.degrees(e):.3g} deg ({e:.2e} rad) off (the gripper axis must lie in the "
+            "vertical plane through the gripper point); use orientation 'nearest' or 'top'")
     if code == BAD_INPUT:
-        return OutOfReachError(f"{pre}pose is not a finite rigid transform")
+        return InputError(f"{pre}pose is not a finite rigid transform (NaN or infinite values)")
     return LimitError(f"{pre}no IK solution")
 
 
@@ -420,7 +424,7 @@ def _as_poses(H) -> np.ndarray:
 
 
 def ik_batch(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: str = "exact",
-             orientation_tol: float = 1e-6) -> IKBatchResult:
+             orientation_tol: float = 1e-5) -> IKBatchResult:
     """Analytic IK of N gripper poses at once, every branch (eq. 23-37), no loop over poses.
 
     Parameters
@@ -433,7 +437,8 @@ def ik_batch(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: st
     branch : str or int, optional  Keep only this branch (see :func:`branch_names`).
     orientation : "exact", "nearest" or "top"  Orientation handling for the 5-DOF arm (see the
         module doc); ``top`` also works for the 6-DOF arm. Ignored otherwise.
-    orientation_tol : float  [rad] ``exact`` mode: largest unreachable orientation accepted.
+    orientation_tol : float  [rad] ``exact`` mode: the largest unreachable part of the
+        orientation accepted (the default 1e-5 rad absorbs rounded inputs such as 1.5708).
 
     Returns
     -------
@@ -538,7 +543,7 @@ def _branch_index(model: ArmModel, branch) -> int:
 
 
 def ik(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: str = "exact",
-       orientation_tol: float = 1e-6, raise_on_failure: bool = True) -> IKResult:
+       orientation_tol: float = 1e-5, raise_on_failure: bool = True) -> IKResult:
     """Analytic IK of one gripper pose (eq. 23-37): all branches inside the limits, closest first.
 
     Parameters
@@ -792,7 +797,7 @@ def _ik_one(model: ArmModel, H: np.ndarray, q_ref):
 
 
 def ik_path(model: ArmModel, H_0_g, q_start=None, *, branch=None, orientation: str = "exact",
-            orientation_tol: float = 1e-6, t=None) -> np.ndarray:
+            orientation_tol: float = 1e-5, t=None) -> np.ndarray:
     """IK of a pose sequence (N, 4, 4) that keeps the branch continuous: q (N, J) [rad].
 
     All branches of all poses come from one :func:`ik_batch` call; then, sample by sample, the

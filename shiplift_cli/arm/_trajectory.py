@@ -109,8 +109,8 @@ def _finish(model, t, q, qd, meta, duration, check_speed) -> ArmTrajectory:
 
 
 def task_trajectory(model: ArmModel, H_from, H_to, duration: float, rate: float = 100.0, *,
-                    q_ref=None, orientation: str = "exact", check_speed: bool = True
-                    ) -> ArmTrajectory:
+                    q_ref=None, orientation: str = "exact", orientation_tol: float = 1e-5,
+                    check_speed: bool = True) -> ArmTrajectory:
     """Straight-line Cartesian motion: cubic per position axis + SLERP with the cubic scaling.
 
     Parameters
@@ -120,7 +120,8 @@ def task_trajectory(model: ArmModel, H_from, H_to, duration: float, rate: float 
     rate : float  [Hz]
     q_ref : array-like, shape (J,), optional  Configuration the start branch is chosen near
         (e.g. the arm's current one); default home.
-    orientation : ``exact``, ``nearest`` or ``top``  As in :func:`~shiplift_cli.arm.ik_batch`.
+    orientation, orientation_tol : As in :func:`~shiplift_cli.arm.ik_batch` (``exact``,
+        ``nearest`` or ``top``; [rad]).
         For the 5-DOF arm ``top`` uses :func:`top_grasp_trajectory` (the cubic on q5).
     check_speed : bool  Raise :class:`LimitError` if a joint would exceed ``qd_max``.
 
@@ -150,7 +151,7 @@ def task_trajectory(model: ArmModel, H_from, H_to, duration: float, rate: float 
     H = np.zeros((t.size, 4, 4))
     H[:, :3, :3], H[:, :3, 3], H[:, 3, 3] = R, p, 1.0
     q_start = model.q_home if q_ref is None else np.asarray(q_ref, dtype=float)
-    q = ik_path(model, H, q_start, orientation=orientation, t=t)
+    q = ik_path(model, H, q_start, orientation=orientation, orientation_tol=orientation_tol, t=t)
     if model.dof == 6:
         # at a wrist singularity (sin theta5 = 0, e.g. Interbotix home) only q4 +/- q6 is fixed;
         # take q4 from the neighbouring sample so the path does not jump there
