@@ -136,3 +136,12 @@ def test_trajectory_streams_to_ik_through_a_pipe(tmp_path):
     assert p.returncode == 0, p.stderr.decode()
     js = read_joint_series(out)
     assert js.q.shape == (51, 6) and js.qd is not None
+
+
+def test_arm_group_is_registered():
+    r = run_cli("--help")
+    assert r.code == 0 and "arm" in r.out
+    r = run_cli("arm", "--help")
+    assert r.code == 0
+    for sub in ("fk", "ik", "jacobian", "trajectory"):
+        assert sub in r.out

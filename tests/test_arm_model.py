@@ -69,3 +69,7 @@ def test_bad_yaml_is_a_file_format_error(tmp_path, text, msg):
 def test_unknown_model_name():
     with pytest.raises(FileFormatError, match="unknown arm model"):
         load_arm("px100")
+
+
+def test_shipped_models_are_shared_objects():
+    assert load_arm("wx250s") is load_arm("WX250S")

@@ -9,6 +9,7 @@ H_0_g(q) = H_DH(S q) @ tool with tool = Ry(-pi/2).
 from __future__ import annotations
 
 import ast
+import functools
 import math
 import operator
 from dataclasses import dataclass, field
@@ -217,27 +218,38 @@ def load_arm(name_or_path) -> ArmModel:
     FileFormatError
         Unknown name, missing or malformed file.
     """
-    import yaml
-
     if isinstance(name_or_path, ArmModel):
         return name_or_path
     key = str(name_or_path)
     if key.lower() in _BUILTIN:
-        res = resources.files("shiplift_cli.calib").joinpath("arms", f"{key.lower()}.yaml")
-        text = res.read_text(encoding="utf-8")
-        source = f"shiplift_cli.calib/arms/{key.lower()}.yaml"
-    else:
-        p = Path(key)
-        if not p.suffix and not p.exists():
-            raise FileFormatError(f"unknown arm model {key!r}: use one of {', '.join(_BUILTIN)} "
-                                  "or a path to a YAML model file")
-        if not p.is_file():
-            raise FileFormatError(f"{p}: no such arm model file; check the path")
-        try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise FileFormatError(f"{p}: cannot be read ({exc})") from None
-        source = str(p)
+        return _load_builtin(key.lower())   # one shared (immutable) object per shipped model
+    return _load_yaml(key)
+
+
+@functools.cache
+def _load_builtin(name: str) -> ArmModel:
+    text = resources.files("shiplift_cli.calib").joinpath("arms", f"{name}.yaml").read_text(
+        encoding="utf-8")
+    return _parse(text, f"shiplift_cli.calib/arms/{name}.yaml")
+
+
+def _load_yaml(key: str) -> ArmModel:
+    p = Path(key)
+    if not p.suffix and not p.exists():
+        raise FileFormatError(f"unknown arm model {key!r}: use one of {', '.join(_BUILTIN)} "
+                              "or a path to a YAML model file")
+    if not p.is_file():
+        raise FileFormatError(f"{p}: no such arm model file; check the path")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FileFormatError(f"{p}: cannot be read ({exc})") from None
+    return _parse(text, str(p))
+
+
+def _parse(text: str, source: str) -> ArmModel:
+    import yaml
+
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
