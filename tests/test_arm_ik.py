@@ -180,3 +180,20 @@ def test_5dof_single_pose_agrees_with_the_batch(mode):
                 assert abs(r.orientation_error - rb.orientation_error[i]) < 1e-9
         else:
             assert r.reason.startswith("vx300")
+
+
+def test_limits_wider_than_a_turn_pick_the_representative_nearest_q_ref(tmp_path):
+    from importlib import resources
+
+    text = resources.files("shiplift_cli.calib").joinpath("arms", "wx250s.yaml").read_text()
+    text = text.replace("q_min: [-3.14158,", "q_min: [-4.0,").replace("q_max: [3.14158,",
+                                                                      "q_max: [4.0,")
+    p = tmp_path / "wide.yaml"
+    p.write_text(text)
+    m = load_arm(p)
+    q = np.array([3.5, 0.1, 0.2, 0.3, 0.4, 0.5])
+    H = fk(m, q)
+    np.testing.assert_allclose(ik(m, H, q_ref=q).q, q, atol=1e-9)           # not 3.5 - 2 pi
+    q2 = q.copy()
+    q2[0] -= 2 * np.pi
+    np.testing.assert_allclose(ik(m, H, q_ref=q2).q, q2, atol=1e-9)
