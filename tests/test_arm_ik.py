@@ -197,3 +197,24 @@ def test_limits_wider_than_a_turn_pick_the_representative_nearest_q_ref(tmp_path
     q2 = q.copy()
     q2[0] -= 2 * np.pi
     np.testing.assert_allclose(ik(m, H, q_ref=q2).q, q2, atol=1e-9)
+
+
+def test_branch_names_mean_what_they_say():
+    m = load_arm("wx250s")
+    H = fk(m, np.random.default_rng(9).uniform(m.q_min, m.q_max, size=(500, 6)))
+    res = ik_batch(m, H)
+    from shiplift_cli.arm import fk_frames
+
+    for b, name in enumerate(res.names):
+        sel = (res.branch == b) & res.valid
+        S = res.solutions[sel]
+        F = fk_frames(m, S)
+        d = F[:, 4, :3, 3] - F[:, 1, :3, 3]                 # shoulder -> wrist centre
+        e = F[:, 2, :3, 3] - F[:, 1, :3, 3]                 # shoulder -> elbow
+        dh = np.hypot(d[:, 0], d[:, 1])
+        eh = (e[:, 0] * d[:, 0] + e[:, 1] * d[:, 1]) / dh
+        above = dh * e[:, 2] - d[:, 2] * eh > 0             # elbow above the shoulder-wrist line
+        assert np.all(above == ("-up-" in name)), name
+        assert np.all((S[:, 4] >= 0) == name.endswith("noflip")), name
+        front = np.cos(S[:, 0]) * d[:, 0] + np.sin(S[:, 0]) * d[:, 1] > 0
+        assert np.all(front == name.startswith("front")), name
