@@ -341,26 +341,32 @@ def _solve(model: ArmModel, H_0_g: np.ndarray, q_ref: np.ndarray):
     xs = np.stack([x, x, -x, -x], axis=1)
     ys = np.broadcast_to(y[:, None], xs.shape)
     sgn = np.array([-1.0, 1.0, 1.0, -1.0])
-    beta = np.arctan2(sgn * sb[:, None], Dc[:, None])                        # eq. 27
-    th2 = np.arctan2(ys, xs) - np.arctan2(d4 * np.sin(beta), a2 + d4 * np.cos(beta))  # eq. 25, 28
+    sbeta = sgn * sb[:, None]                        # sin and cos of beta (|(sb, Dc)| = 1)
+    beta = np.arctan2(sbeta, Dc[:, None])                                    # eq. 27
+    th2 = np.arctan2(ys, xs) - np.arctan2(d4 * sbeta, a2 + d4 * Dc[:, None])  # eq. 25, 28
     th3 = beta + c3                                                          # eq. 29
     th1 = q1[:, None] + np.array([0.0, 0.0, np.pi, np.pi])
     # M = R_0_3^T R (eq. 30-31), closed form for alpha = (pi/2, 0, alpha3):
     # R_0_3 = Rz(t1) Rx(pi/2) Rz(t2 + t3) Rx(alpha3)
-    sh = np.array([1.0, 1.0, -1.0, -1.0])[None, :, None]
-    P0 = sh * (c1[:, None, None] * R[:, None, 0, :] + s1[:, None, None] * R[:, None, 1, :])
-    P1 = np.broadcast_to(R[:, None, 2, :], P0.shape)
-    P2 = sh * (s1[:, None, None] * R[:, None, 0, :] - c1[:, None, None] * R[:, None, 1, :])
-    t23 = (th2 + th3)[..., None]
+    # only columns 0 and 2 of it are needed (index 0 and 1 below); P = (Rz(t1) Rx(pi/2))^T R
+    # for the front shoulder, the back one is P0, P2 times -1
+    sh = np.array([1.0, 1.0, -1.0, -1.0])
+    Rc = R[:, :, [0, 2]]
+    P0 = (c1[:, None] * Rc[:, 0] + s1[:, None] * Rc[:, 1])[:, None, :]        # (N, 1, 2)
+    P1 = Rc[:, None, 2]
+    P2 = (s1[:, None] * Rc[:, 0] - c1[:, None] * Rc[:, 1])[:, None, :]
+    t23 = th2 + th3
     c23, s23 = np.cos(t23), np.sin(t23)
-    Q0, Q1, Q2 = c23 * P0 + s23 * P1, c23 * P1 - s23 * P0, P2
+    Q0 = (c23 * sh)[..., None] * P0 + s23[..., None] * P1                     # Rz(t23)^T P
+    Q1 = c23[..., None] * P1 - (s23 * sh)[..., None] * P0
+    Q2 = sh[None, :, None] * P2
     ok_arm = np.repeat(reach[:, None], 4, axis=1)                            # (N, 4)
     if model.dof == 6:
         # R_3_6 = Rx(pi/2)^T Q = Rz(t4) Ry(t5) Rz(t6) (Rx(-pi/2) Rz(t5) Rx(pi/2) = Ry(t5)),
         # t6 = q6 + pi: eq. 32 with its printed typos fixed: e21 = -s6 c4 - s4 c5 c6 (not
         # -s6 c3), e32 = -s5 s6 (not s5 s6; eq. 35's atan2(-e32, e31) already assumes it).
         M0, M1, M2 = Q0, Q2, -Q1
-        r13, r23, r33 = M0[..., 2], M1[..., 2], M2[..., 2]
+        r13, r23, r33 = M0[..., 1], M1[..., 1], M2[..., 1]
         m11, m21, m31 = M0[..., 0], M1[..., 0], M2[..., 0]
         s5n = np.hypot(r13, r23)
         sing = s5n < _SING
@@ -371,8 +377,8 @@ def _solve(model: ArmModel, H_0_g: np.ndarray, q_ref: np.ndarray):
         t4 = np.where(sing, th_ref[:, None, 3], np.arctan2(r23, r13))  # eq. 34/36
         t5 = np.arctan2(s5n, r33)                                        # eq. 33 (+ root)
         c4, s4 = np.cos(t4), np.sin(t4)
-        t6 = np.arctan2(c4 * m21 - s4 * m11, np.cos(t5) * (c4 * m11 + s4 * m21)
-                        - np.sin(t5) * m31)                              # eq. 35/37
+        # cos t5 = r33, sin t5 = |(r13, r23)| (a unit column)
+        t6 = np.arctan2(c4 * m21 - s4 * m11, r33 * (c4 * m11 + s4 * m21) - s5n * m31)  # 35/37
         theta[:, :, 0, 3], theta[:, :, 0, 4], theta[:, :, 0, 5] = t4, t5, t6
         # wrist flip (eq. 33's - root): (t4 + pi, -t5, t6 + pi), the Rz Ry Rz identity
         theta[:, :, 1, 3], theta[:, :, 1, 4], theta[:, :, 1, 5] = t4 + np.pi, -t5, t6 + np.pi
@@ -380,7 +386,7 @@ def _solve(model: ArmModel, H_0_g: np.ndarray, q_ref: np.ndarray):
         ok = np.repeat(ok_arm, 2, axis=1)
     else:
         # R_3_5 = Q = Rz(t4) Rx(pi/2) Rz(t5): third column (s4, -c4, 0)
-        t4 = np.arctan2(Q0[..., 2], -Q1[..., 2])
+        t4 = np.arctan2(Q0[..., 1], -Q1[..., 1])
         c4, s4 = np.cos(t4), np.sin(t4)
         t5 = np.arctan2(Q2[..., 0], c4 * Q0[..., 0] + s4 * Q1[..., 0])
         theta = np.stack([th1, th2, th3, t4, t5], axis=-1)                  # (N, 4, 5)
@@ -493,8 +499,9 @@ def _batch_chunk(model, H, q_ref, b, orientation, orientation_tol) -> dict:
     dist = np.einsum("nbj,nbj->nb", dq, dq)
     dist[~valid] = np.inf
     order = np.argsort(dist, axis=1, kind="stable")
-    q_s = np.take_along_axis(q, order[..., None], axis=1)
-    valid_s = np.take_along_axis(valid, order, axis=1)
+    rows = (order + B * np.arange(N)[:, None]).ravel()      # whole-row gathers: fast
+    q_s = np.take(q.reshape(N * B, J), rows, axis=0).reshape(N, B, J)
+    valid_s = valid.reshape(-1)[rows].reshape(N, B)
     q_s[~valid_s] = np.nan
     success = valid_s[:, 0].copy()
     reason = np.zeros(N, dtype=int)
@@ -525,7 +532,7 @@ def _batch_chunk(model, H, q_ref, b, orientation, orientation_tol) -> dict:
     success &= finite
     best = np.where(success[:, None], q_s[:, 0], np.nan)
     return dict(q=best, success=success, solutions=q_s, valid=valid_s & success[:, None],
-                branch=np.take_along_axis(bidx, order, axis=1), reason_code=reason,
+                branch=order, reason_code=reason,
                 reach_excess=np.where(finite, excess, np.nan), limit_joint=limit_joint,
                 limit_value=limit_value, orientation_error=o_err, beyond=outer,
                 limit_branch=limit_branch)
