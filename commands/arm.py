@@ -102,6 +102,7 @@ def _warn_limits(model, q):
 
 
 def _fmt_pose(eta) -> str:
+    eta = [0.0 if abs(v) < 5e-10 else float(v) for v in eta]   # no "-0.000000"
     return (f"x {eta[0]:+.6f}  y {eta[1]:+.6f}  z {eta[2]:+.6f} m   roll {eta[3]:+.6f}  "
             f"pitch {eta[4]:+.6f}  yaw {eta[5]:+.6f} rad")
 
