@@ -73,3 +73,13 @@ def test_unknown_model_name():
 
 def test_shipped_models_are_shared_objects():
     assert load_arm("wx250s") is load_arm("WX250S")
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import shiplift_cli.arm as arm_pkg
+    from shiplift_cli.arm import _kinematics
+
+    for mod in (arm_pkg, _kinematics):
+        assert doctest.testmod(mod).failed == 0
