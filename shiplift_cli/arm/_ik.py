@@ -591,18 +591,18 @@ def ik(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: str = "e
                 _ik_one5(model, target, q_ref, orientation == "exact", orientation_tol))
         if fast is not None:
             qs, names = fast
-            return IKResult(np.array(qs[0]), True, np.array(qs), names, "", target, model)
+            return IKResult(np.array(qs[0]), True, np.array(qs), names, "", target.copy(), model)
     res = ik_batch(model, H[None], q_ref, branch=branch, orientation=orientation,
                    orientation_tol=orientation_tol)
     if not res.success[0]:
         err = _failure(model, res, 0, H[None])
         if raise_on_failure:
             raise err
-        return IKResult(np.full(J, np.nan), False, np.zeros((0, J)), (), str(err), H, model)
+        return IKResult(np.full(J, np.nan), False, np.zeros((0, J)), (), str(err), H.copy(), model)
     k = int(res.valid[0].sum())
     sols = res.solutions[0, :k].copy()
     return IKResult(sols[0].copy(), True, sols, tuple(res.names[b] for b in res.branch[0, :k]),
-                    "", target, model)
+                    "", target.copy(), model)
 
 
 @functools.lru_cache(maxsize=16)
