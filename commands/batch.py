@@ -1,0 +1,118 @@
+"""``shiplift batch``: one task over many recordings, resumable, on a process pool or a cluster."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ._common import console_for, err_console
+
+app = typer.Typer(help="Run detection and pose estimation over many recordings (MCAP files or "
+                  "image folders): one output per input plus manifest.jsonl, resumable, on "
+                  "--workers local processes or a --dask cluster.", no_args_is_help=True)
+
+INPUTS = typer.Argument(..., help="MCAP recordings, or folders: searched for .mcap files, and a "
+                        "folder holding images is one input.", show_default=False)
+OUT = typer.Option(..., "--out", "-o", help="Output folder: one file per input and "
+                   "manifest.jsonl.", show_default=False)
+WORKERS = typer.Option(1, "--workers", "-j", min=1, help="Local worker processes (1 = in this "
+                       "process); with --dask local, the cluster's size.")
+THREADS = typer.Option(None, "--threads", min=1, help="Intra-op threads per worker; default "
+                       "cores // workers.")
+DASK = typer.Option(None, "--dask", help="Run on a dask cluster: its scheduler address "
+                    "(tcp://HOST:8786), or 'local' for a LocalCluster here. Needs the "
+                    "'cluster' extra.")
+TOPIC = typer.Option(None, "--topic", help="Image topic suffix, e.g. color/image_raw; default: "
+                     "every image topic except depth and infrared.")
+FORCE = typer.Option(False, "--force", help="Redo every input, even finished ones.")
+RETRY = typer.Option(False, "--retry-failed", help="Also redo inputs that failed before "
+                     "(unchanged bad inputs are skipped by default).")
+REPORT = typer.Option(None, "--report", help="Write a figure (png/pdf/svg) of each input's "
+                      "counts over time.")
+MODEL = typer.Option(None, "--model", help="Detector model (.onnx, or .safetensors with "
+                     "--backend torch); default the shipped one.")
+BACKEND = typer.Option(None, "--backend", help="Detector backend: onnx, torch or cv2.")
+CONF = typer.Option(0.25, "--conf", min=0.0, max=1.0, help="Detection confidence threshold.")
+METHOD = typer.Option("robust", "--method", help="Pose method: robust or paper (Algorithm 2).")
+DEPTH_TOPIC = typer.Option("aligned_depth_to_color/image_raw", "--depth-topic",
+                           help="Aligned depth topic suffix.")
+DEPTH_SCALE = typer.Option(0.001, "--depth-scale", help="Metres per depth unit (RealSense "
+                           "16UC1: 0.001).")
+
+
+def _run(task: str, inputs: list[Path], out: Path, options: dict, workers: int,
+         threads: int | None, dask: str | None, force: bool, retry_failed: bool,
+         report: Path | None) -> None:
+    from shiplift_cli.batch import get_task, run_batch
+    from shiplift_cli.errors import ShipliftError
+
+    from ._batch_view import BatchView, summary_table
+
+    spec = get_task(task)
+    if report is not None and report.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise typer.BadParameter("use a .png, .pdf or .svg file", param_hint="--report")
+    options = {k: v for k, v in options.items() if v is not None}
+    with BatchView(err_console, spec) as view:
+        summary = run_batch(spec, inputs, out, options=options, workers=workers, threads=threads,
+                            dask=dask, resume=not force, retry_failed=retry_failed,
+                            on_event=view.on_event)
+    con = console_for()
+    con.print(summary_table(summary, spec))
+    if report is not None:
+        from shiplift_cli.batch._report import report_figure
+        from shiplift_cli.io import save_figure
+
+        save_figure(report_figure(summary, spec.counts if spec.counts != "-" else "mean level"),
+                    report)
+        con.print(f"wrote {report}")
+    if summary.rows and not any(summary.status_of(r) in ("ok", "skipped") for r in summary.rows):
+        raise ShipliftError(f"no input could be processed; reasons in {summary.manifest}")
+
+
+@app.command()
+def detect(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
+           threads: int | None = THREADS, dask: str | None = DASK, topic: str | None = TOPIC,
+           model: Path | None = MODEL, backend: str | None = BACKEND, conf: float = CONF,
+           force: bool = FORCE, retry_failed: bool = RETRY, report: Path | None = REPORT):
+    """Detect bricks in every colour frame of many recordings (JSON lines per input)."""
+    _run("detect", inputs, out, {"topic": topic, "model": str(model) if model else None,
+                                 "backend": backend, "conf": conf},
+         workers, threads, dask, force, retry_failed, report)
+
+
+@app.command("estimate-pose")
+def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
+                  threads: int | None = THREADS, dask: str | None = DASK,
+                  topic: str | None = TOPIC, method: str = METHOD,
+                  depth_topic: str = DEPTH_TOPIC, depth_scale: float = DEPTH_SCALE,
+                  force: bool = FORCE, retry_failed: bool = RETRY,
+                  report: Path | None = REPORT):
+    """Estimate brick poses from RGB-D recordings with recorded detections (from detect)."""
+    _run("estimate-pose", inputs, out, {"topic": topic, "method": method,
+                                        "depth_topic": depth_topic, "depth_scale": depth_scale},
+         workers, threads, dask, force, retry_failed, report)
+
+
+@app.command()
+def pipeline(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
+             threads: int | None = THREADS, dask: str | None = DASK, topic: str | None = TOPIC,
+             model: Path | None = MODEL, backend: str | None = BACKEND, conf: float = CONF,
+             method: str = METHOD, depth_topic: str = DEPTH_TOPIC,
+             depth_scale: float = DEPTH_SCALE, force: bool = FORCE,
+             retry_failed: bool = RETRY, report: Path | None = REPORT):
+    """Detect bricks and estimate their poses in every RGB-D frame of many recordings."""
+    _run("pipeline", inputs, out, {"topic": topic, "model": str(model) if model else None,
+                                   "backend": backend, "conf": conf, "method": method,
+                                   "depth_topic": depth_topic, "depth_scale": depth_scale},
+         workers, threads, dask, force, retry_failed, report)
+
+
+@app.command("frame-stats")
+def frame_stats(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
+                threads: int | None = THREADS, dask: str | None = DASK,
+                topic: str | None = TOPIC, force: bool = FORCE, retry_failed: bool = RETRY,
+                report: Path | None = REPORT):
+    """Per-frame size and channel statistics of every image stream (a health check, no model)."""
+    _run("frame-stats", inputs, out, {"topic": topic}, workers, threads, dask, force,
+         retry_failed, report)

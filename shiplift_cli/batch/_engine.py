@@ -1,0 +1,368 @@
+"""The batch engine: plan, skip finished work, run a task over inputs, keep the manifest.
+
+Three executors run the same per-input function, :func:`process_input`:
+
+* ``workers=1``: in this process (no pool; the task's ``setup`` runs once);
+* ``workers=N``: a local process pool (spawn), the task's ``setup`` in the pool initializer, so
+  one model session per worker process, with ``threads`` intra-op threads each (default
+  ``cores // N``, so workers x threads <= cores);
+* ``dask=ADDRESS`` (or a ``distributed.Client``): an existing dask cluster, see ``_dask.py``.
+
+Progress is reported through ``on_event`` (:class:`BatchEvent`); the library never prints.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ..errors import InputError, ShipliftError
+from ..io import atomic_output
+from ._frames import DAMAGE_WARNING, expected_frames
+from ._inputs import InputItem, discover_inputs
+from ._manifest import (
+    MANIFEST_NAME,
+    ManifestRow,
+    append_row,
+    input_stat,
+    is_complete,
+    read_manifest,
+    write_manifest,
+)
+from ._tasks import TaskOutcome, TaskSpec, check_available, get_task, options_digest, resolve
+
+__all__ = ["BatchEvent", "BatchSummary", "run_batch", "process_input", "plan_threads",
+           "available_cores", "SetupFailed"]
+
+_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@dataclass(frozen=True)
+class BatchEvent:
+    """A progress event.
+
+    kind : "plan" (files and expected frames to run, files skipped), "frames" (``frames`` more
+    frames of ``item`` done), "done" (``row`` is the finished input's row).
+    """
+
+    kind: str
+    item: InputItem | None = None
+    frames: int = 0
+    row: ManifestRow | None = None
+    files: int = 0
+    skipped: int = 0
+    expected_frames: int | None = None
+
+
+@dataclass(frozen=True)
+class BatchSummary:
+    """The outcome of :func:`run_batch`.
+
+    rows : one per input, in input order (a skipped input shows its earlier row);
+    skipped : inputs whose finished work was reused; engine : "serial", "processes" or "dask";
+    seconds : wall time [s] of this run.
+    """
+
+    task: str
+    out_dir: str
+    manifest: str
+    rows: tuple[ManifestRow, ...]
+    skipped: frozenset[str]
+    engine: str
+    workers: int
+    threads: int
+    seconds: float
+    ran: tuple[str, ...] = field(default=())
+
+    def status_of(self, row: ManifestRow) -> str:
+        return "skipped" if row.input in self.skipped else row.status
+
+    @property
+    def frames_run(self) -> int:
+        """Frames processed in this run (skipped inputs not counted)."""
+        return sum(r.frames for r in self.rows if r.input not in self.skipped)
+
+    @property
+    def fps(self) -> float:
+        return self.frames_run / self.seconds if self.seconds > 0 else 0.0
+
+    def count(self, status: str) -> int:
+        return sum(1 for r in self.rows if self.status_of(r) == status)
+
+
+class SetupFailed(ShipliftError):
+    """The task's ``setup`` failed in a worker (no model, bad model file, ...)."""
+
+
+def available_cores() -> int:
+    """CPU cores this process may use (affinity-aware)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
+def plan_threads(workers: int, threads: int | None = None, cores: int | None = None) -> int:
+    """Intra-op threads per worker: ``threads`` if given, else ``cores // workers`` (>= 1)."""
+    if threads is not None:
+        if threads < 1:
+            raise InputError(f"threads per worker must be >= 1, got {threads}")
+        return int(threads)
+    return max(1, (cores or available_cores()) // max(1, workers))
+
+
+def _describe(exc: BaseException) -> str:
+    """A ShipliftError's own message; other exceptions with their type."""
+    return str(exc) if isinstance(exc, ShipliftError) else f"{type(exc).__name__}: {exc}"
+
+
+def _worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def process_input(spec: TaskSpec, state, item: InputItem, out_dir, config: str,
+                  progress: Callable[[int], None] | None = None) -> ManifestRow:
+    """Run ``spec`` on one input and return its manifest row; never raises for a bad input.
+
+    The output ``<out_dir>/<item.name><spec.suffix>`` is written atomically: it exists only if
+    the task finished. A ShipliftError becomes status "failed" with its message as the reason;
+    any other exception status "error" (retried on the next run).
+    """
+    t0 = time.perf_counter()
+    out_name = item.name + spec.suffix
+    out_path = Path(out_dir) / out_name
+    base = ManifestRow(input=item.path, output="", task=spec.name, status="error",
+                       config=config, worker=_worker_name())
+    try:
+        size, mtime = input_stat(item)
+    except OSError as exc:
+        return replace(base, status="failed", reason=f"cannot be read ({exc.strerror})")
+    base = replace(base, input_bytes=size, input_mtime_ns=mtime)
+    run = resolve(spec.process)
+    done = [0]
+
+    def frames_done(n: int = 1) -> None:
+        done[0] += n
+        if progress is not None:
+            progress(n)
+
+    try:
+        with atomic_output(out_path) as f:
+            outcome: TaskOutcome = run(state, item, f, frames_done)
+            if outcome.frames and outcome.failures >= outcome.frames:
+                first = outcome.notes[0] if outcome.notes else "every frame failed"
+                raise ShipliftError(f"no frame could be processed ({first})")
+    except ShipliftError as exc:
+        return replace(base, status="failed", reason=str(exc).replace("\n", " "),
+                       frames=done[0], seconds=round(time.perf_counter() - t0, 4))
+    except Exception as exc:  # noqa: BLE001 - one input's internal failure must not stop the batch
+        return replace(base, reason=f"internal error: {type(exc).__name__}: {exc}",
+                       frames=done[0], seconds=round(time.perf_counter() - t0, 4))
+    return replace(base, output=out_name, status="ok", frames=outcome.frames,
+                   detections=outcome.detections, failures=outcome.failures,
+                   notes=tuple(outcome.notes[:5]), timeline=tuple(outcome.timeline),
+                   output_bytes=out_path.stat().st_size,
+                   seconds=round(time.perf_counter() - t0, 4))
+
+
+# ----------------------------------------------------------------------------- local pool
+_WORKER: dict = {}
+
+
+def _init_worker(spec: TaskSpec, options: dict, threads: int, queue) -> None:
+    """Process-pool initializer: thread limits, then the task's setup, once per process."""
+    for var in _THREAD_ENV:
+        os.environ[var] = str(threads)
+    warnings.filterwarnings("ignore", message=DAMAGE_WARNING)
+    _WORKER.clear()
+    _WORKER.update(spec=spec, queue=queue)
+    try:
+        _WORKER["state"] = resolve(spec.setup)(dict(options), threads)
+    except Exception as exc:  # noqa: BLE001 - reported by the first task instead of a broken pool
+        _WORKER["error"] = exc
+
+
+def _pool_run(item: InputItem, out_dir: str, config: str) -> ManifestRow:
+    """The function the pool runs: one input, frames reported through the queue."""
+    err = _WORKER.get("error")
+    if err is not None:
+        raise SetupFailed(f"{_WORKER['spec'].name} setup failed: {_describe(err)}")
+    queue = _WORKER["queue"]
+    pending = [0, time.monotonic()]
+
+    def progress(n: int) -> None:
+        pending[0] += n
+        now = time.monotonic()
+        if now - pending[1] > 0.1:
+            queue.put((item.path, pending[0]))
+            pending[0], pending[1] = 0, now
+
+    row = process_input(_WORKER["spec"], _WORKER["state"], item, out_dir, config, progress)
+    if pending[0]:
+        queue.put((item.path, pending[0]))
+    return row
+
+
+def _run_pool(spec, options, todo, out_dir, config, workers, threads, emit, done_cb):
+    import multiprocessing as mp
+    import queue as queue_mod
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("spawn")  # no fork of a process with threads (rich, onnxruntime)
+    q = ctx.Queue()
+    by_path = {it.path: it for it in todo}
+
+    def drain() -> None:
+        while True:
+            try:
+                path, n = q.get_nowait()
+            except queue_mod.Empty:
+                return
+            emit(BatchEvent("frames", item=by_path.get(path), frames=n))
+
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                               initargs=(spec, dict(options), threads, q))
+    try:
+        futs = {pool.submit(_pool_run, it, str(out_dir), config): it for it in todo}
+        pending = set(futs)
+        while pending:
+            finished, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+            drain()
+            for fut in sorted(finished, key=lambda f: futs[f].path):
+                it = futs[fut]
+                try:
+                    row = fut.result()
+                except SetupFailed:
+                    for p in pending:
+                        p.cancel()
+                    raise
+                except BrokenProcessPool:
+                    row = ManifestRow(input=it.path, output="", task=spec.name, status="error",
+                                      reason="a worker process died (out of memory?) while this "
+                                      "input was pending; run again to retry", config=config)
+                done_cb(row)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        drain()
+        q.close()
+        q.join_thread()
+
+
+def _run_serial(spec, options, todo, out_dir, config, threads, emit, done_cb):
+    for var in _THREAD_ENV:
+        os.environ.setdefault(var, str(threads))
+    try:
+        state = resolve(spec.setup)(dict(options), threads)
+    except Exception as exc:  # noqa: BLE001 - the same message as from a pool worker
+        raise SetupFailed(f"{spec.name} setup failed: {_describe(exc)}") from exc
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=DAMAGE_WARNING)
+        for it in todo:
+            row = process_input(spec, state, it, out_dir, config,
+                                lambda n, it=it: emit(BatchEvent("frames", item=it, frames=n)))
+            done_cb(row)
+
+
+# ----------------------------------------------------------------------------- the batch
+def run_batch(task: str | TaskSpec, inputs: Iterable | Sequence[InputItem], out_dir, *,
+              options: Mapping | None = None, workers: int = 1, threads: int | None = None,
+              dask=None, resume: bool = True, retry_failed: bool = False,
+              on_event: Callable[[BatchEvent], None] | None = None) -> BatchSummary:
+    """Run ``task`` over ``inputs``, one output per input in ``out_dir`` plus the manifest.
+
+    Parameters
+    ----------
+    task : str or TaskSpec
+        A registered task name (``detect``, ``estimate-pose``, ``pipeline``, ``frame-stats``)
+        or a spec.
+    inputs : paths or InputItems
+        MCAP files and folders (see :func:`discover_inputs`).
+    out_dir : path
+        Created if needed; holds ``manifest.jsonl`` and the outputs.
+    options : mapping
+        Task options (JSON-serialisable), e.g. ``{"topic": "color/image_raw"}``; part of the
+        config digest, so changing one redoes finished work.
+    workers : int
+        1 runs in this process, N > 1 a local process pool; with ``dask``, LocalCluster size
+        for ``dask="local"``.
+    threads : int, optional
+        Intra-op threads per worker; default cores // workers.
+    dask : str or distributed.Client, optional
+        Scheduler address (``tcp://host:8786``), ``"local"`` for a LocalCluster, or a client.
+    resume : bool
+        Skip inputs whose work is finished (see :func:`is_complete`); False redoes everything.
+    retry_failed : bool
+        Also redo inputs that failed on the same input before.
+    on_event : callable, optional
+        Receives :class:`BatchEvent` s in the calling thread.
+
+    Raises
+    ------
+    InputError, MissingExtraError, SetupFailed
+        Bad inputs or options, task code that is not installed, or a task setup that fails
+        (e.g. no model): the batch does not start, or stops before any input is processed.
+    """
+    spec = get_task(task)
+    options = dict(options or {})
+    if workers < 1:
+        raise InputError(f"workers must be >= 1, got {workers}")
+    check_available(spec)
+    inputs = list(inputs)
+    items = (tuple(inputs) if inputs and all(isinstance(i, InputItem) for i in inputs)
+             else discover_inputs(inputs))
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder; pass a folder to --out")
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = out / MANIFEST_NAME
+    config = options_digest(spec, options)
+    old = read_manifest(manifest)
+    skipped = frozenset(it.path for it in items
+                        if resume and is_complete(old.get(it.path), it, config, out,
+                                                  retry_failed=retry_failed))
+    todo = [it for it in items if it.path not in skipped]
+    emit = on_event or (lambda ev: None)
+    exp = [expected_frames(it, options.get("topic")) for it in todo]
+    emit(BatchEvent("plan", files=len(todo), skipped=len(skipped),
+                    expected_frames=None if any(e is None for e in exp) else sum(exp)))
+    new: dict[str, ManifestRow] = {}
+    by_path = {it.path: it for it in todo}
+
+    def done(row: ManifestRow) -> None:
+        new[row.input] = row
+        append_row(manifest, row)
+        emit(BatchEvent("done", item=by_path[row.input], row=row))
+
+    t0 = time.perf_counter()
+    engine, nworkers = "serial", 1
+    threads_used = plan_threads(1, threads)
+    try:
+        if dask is not None:
+            from ._dask import run_on_dask
+
+            engine = "dask"
+            nworkers, threads_used = run_on_dask(spec, options, todo, out, config, dask,
+                                                 workers, threads, emit, done)
+        elif todo and workers > 1 and len(todo) > 1:
+            engine = "processes"
+            nworkers = min(workers, len(todo))
+            threads_used = plan_threads(nworkers, threads)
+            _run_pool(spec, options, todo, out, config, nworkers, threads_used, emit, done)
+        elif todo:
+            _run_serial(spec, options, todo, out, config, threads_used, emit, done)
+    finally:
+        rows = {**old, **new}
+        listed = [rows[it.path] for it in items if it.path in rows]
+        others = [r for p, r in sorted(rows.items()) if p not in {it.path for it in items}]
+        if new or not manifest.exists():
+            write_manifest(manifest, listed + others)
+    return BatchSummary(task=spec.name, out_dir=str(out), manifest=str(manifest),
+                        rows=tuple(rows[it.path] for it in items if it.path in rows),
+                        skipped=skipped, engine=engine, workers=nworkers, threads=threads_used,
+                        seconds=time.perf_counter() - t0, ran=tuple(new))

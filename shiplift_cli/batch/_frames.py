@@ -1,0 +1,224 @@
+"""Frames of one input: the image messages of an MCAP recording, or the files of an image folder.
+
+Images come out as OpenCV-style arrays: (H, W, 3) uint8 in BGR order for colour, (H, W) for
+``mono8`` / ``mono16`` / ``16UC1``. ``sensor_msgs/msg/Image`` in rgb8, bgr8, rgba8, bgra8, mono8,
+mono16 and 16UC1 is converted with numpy alone; ``CompressedImage`` and image files need OpenCV
+(the ``vision`` extra). A frame that cannot be decoded is yielded with ``error`` set (the rest of
+the recording goes on); a recording with no image topic or a damaged file raises
+:class:`~shiplift_cli.errors.FileFormatError`, whose message becomes the manifest's reason.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import FileFormatError, require
+from ._inputs import InputItem, list_images
+
+__all__ = ["Frame", "image_topics", "iter_frames", "expected_frames", "image_from_msg",
+           "DAMAGE_WARNING"]
+
+IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
+# iter_mcap's warning on a damaged file; the batch reports it as the input's reason instead
+DAMAGE_WARNING = r".*: (truncated|corrupt).* at byte \d+"
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One image of an input.
+
+    index : position in the input (0, 1, ...); t_s : log time [s] (image folders: the index);
+    topic : MCAP topic or file name; image : the pixels, or None when ``error`` says why not.
+    """
+
+    index: int
+    t_s: float
+    topic: str
+    image: np.ndarray | None
+    encoding: str = ""
+    error: str | None = None
+
+
+def image_topics(topics: dict, suffix: str | None = None) -> list[str]:
+    """The image topics to process, sorted.
+
+    With ``suffix`` (e.g. ``"color/image_raw"``, since RealSense wrapper versions name the
+    namespace differently), the ``Image``/``CompressedImage`` topics ending with it; without, all
+    of them except depth and infrared streams.
+    """
+    imgs = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
+    if suffix:
+        return [t for t in imgs if t.endswith(suffix)]
+    return [t for t in imgs if "depth" not in t and "infra" not in t]
+
+
+def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
+    """Pixels of a decoded ``sensor_msgs/Image`` or ``CompressedImage``; ValueError if unusable."""
+    if msgtype.endswith("CompressedImage"):
+        cv2 = require("cv2", "vision")
+        im = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_UNCHANGED)
+        if im is None:
+            raise ValueError(f"compressed image ({msg.format}) could not be decoded")
+        return im, str(msg.format)
+    enc = str(msg.encoding).lower()
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    chans = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "8uc1": 1, "8uc3": 3,
+             "mono16": 2, "16uc1": 2}
+    if enc not in chans:
+        raise ValueError(f"unsupported encoding {msg.encoding!r}")
+    bpp = chans[enc]
+    data = np.frombuffer(bytes(msg.data), np.uint8)
+    if h < 1 or w < 1 or step < w * bpp or data.size < h * step:
+        raise ValueError(f"{w}x{h} {enc} image with step {step} has {data.size} bytes")
+    rows = data[: h * step].reshape(h, step)[:, : w * bpp]
+    if bpp == 2:
+        im = rows.copy().view(">u2" if msg.is_bigendian else "<u2").reshape(h, w).astype(np.uint16)
+    elif bpp == 1:
+        im = rows.reshape(h, w)
+    else:
+        im = rows.reshape(h, w, bpp)
+        if enc.startswith("rgb"):
+            im = im[..., 2::-1]
+        elif bpp == 4:
+            im = im[..., :3]
+    return np.ascontiguousarray(im), enc
+
+
+def _summary_topics(path: str):
+    """(topics, image message counts) from an indexed file's summary, or None."""
+    from mcap.reader import make_reader
+
+    from ..io._msgdefs import canonical
+
+    try:
+        with open(path, "rb") as f:
+            f.seek(-8, os.SEEK_END)
+            if f.read(8) != _MCAP_MAGIC:
+                return None  # truncated or unindexed stream: no footer to trust
+            f.seek(0)
+            summary = make_reader(f).get_summary()
+    except Exception:  # noqa: BLE001 - any reader failure: fall back to a stream scan
+        return None
+    if summary is None or not summary.channels:
+        return None
+    topics = {}
+    for ch in summary.channels.values():
+        sch = summary.schemas.get(ch.schema_id)
+        topics[ch.topic] = canonical(sch.name) if sch else "?"
+    counts = {}
+    if summary.statistics is not None:
+        for cid, n in summary.statistics.channel_message_counts.items():
+            ch = summary.channels.get(cid)
+            if ch is not None:
+                counts[ch.topic] = counts.get(ch.topic, 0) + int(n)
+    return topics, counts
+
+
+def _damage_reason(path: str, at: int) -> str:
+    size = os.path.getsize(path)
+    with open(path, "rb") as f:
+        f.seek(max(0, size - 8))
+        complete = f.read(8) == _MCAP_MAGIC
+    what = "corrupt" if complete else "truncated"
+    return f"{what} at byte {at} of {size}"
+
+
+def _scan(path: str) -> dict:
+    """Topics of a file without a usable summary: one pass that decodes nothing."""
+    from ..io import McapContents, iter_mcap
+
+    contents = McapContents({}, {})
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=DAMAGE_WARNING)
+        for _ in iter_mcap(path, topics=(), contents=contents):
+            pass
+    if contents.damaged_at is not None:
+        raise FileFormatError(_damage_reason(path, contents.damaged_at))
+    return contents.topics
+
+
+def _no_images(topics: dict, suffix: str | None) -> FileFormatError:
+    imgs = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
+    if imgs:
+        return FileFormatError(f"no image topic ending with {suffix!r} (image topics: "
+                               f"{', '.join(imgs)}); pass --topic")
+    shown = ", ".join(sorted(topics)[:6]) or "none"
+    return FileFormatError(f"no image topics (sensor_msgs/Image or CompressedImage); topics: {shown}")
+
+
+def expected_frames(item: InputItem, suffix: str | None = None) -> int | None:
+    """How many frames ``item`` holds, when that is cheap to know (an indexed MCAP's statistics,
+    an image folder's file count); None otherwise. Never raises."""
+    try:
+        if item.kind == "images":
+            return len(list_images(item.path))
+        found = _summary_topics(item.path)
+        if found is None:
+            return None
+        topics, counts = found
+        return sum(counts.get(t, 0) for t in image_topics(topics, suffix))
+    except Exception:  # noqa: BLE001 - planning only: unknown is fine
+        return None
+
+
+def _iter_folder(item: InputItem) -> Iterator[Frame]:
+    cv2 = require("cv2", "vision")
+    for i, p in enumerate(list_images(item.path)):
+        im = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        if im is None:
+            yield Frame(i, float(i), p.name, None, error=f"{p.name}: not a readable image")
+            continue
+        if im.ndim == 3 and im.shape[2] == 4:
+            im = im[..., :3]
+        yield Frame(i, float(i), p.name, np.ascontiguousarray(im), p.suffix.lower().lstrip("."))
+
+
+def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[Frame]:
+    """Stream the frames of one input in file order.
+
+    Parameters
+    ----------
+    item : InputItem
+        An MCAP recording or an image folder.
+    suffix : str, optional
+        Image topic suffix (MCAP only); see :func:`image_topics`.
+
+    Raises
+    ------
+    FileFormatError
+        Not an MCAP, no image topic, or damaged (truncated or corrupt): raised once the frames
+        before the damage have been yielded, so a task that writes atomically leaves no output.
+    """
+    if item.kind == "images":
+        yield from _iter_folder(item)
+        return
+    from ..io import McapContents, iter_mcap
+
+    found = _summary_topics(item.path)
+    topics = found[0] if found is not None else _scan(item.path)
+    chosen = image_topics(topics, suffix)
+    if not chosen:
+        raise _no_images(topics, suffix)
+    contents = McapContents({}, {})
+    i = 0
+    # iter_mcap warns about damage too; the batch engine filters that warning (DAMAGE_WARNING)
+    # once per worker, since the reason below goes into the manifest
+    for m in iter_mcap(item.path, topics=chosen, contents=contents):
+        t = m.log_time_ns * 1e-9
+        try:
+            im, enc = image_from_msg(m.msg, m.msgtype)
+        except ValueError as exc:
+            yield Frame(i, t, m.topic, None, error=f"{m.topic} frame {i}: {exc}")
+        else:
+            yield Frame(i, t, m.topic, im, enc)
+        i += 1
+    if contents.damaged_at is not None:
+        raise FileFormatError(f"{_damage_reason(item.path, contents.damaged_at)} "
+                              f"({i} frames before it not used)")

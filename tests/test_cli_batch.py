@@ -1,0 +1,80 @@
+"""``shiplift batch``: exit codes, manifest, summary, report, bad options (one line, exit 2)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from conftest import run_cli
+from test_batch import make_recording, recordings  # noqa: F401 - the fixture
+
+
+def test_cli_frame_stats_batch(tmp_path, recordings):  # noqa: F811
+    out = tmp_path / "out"
+    r = run_cli("batch", "frame-stats", recordings, "--out", out, "--workers", "2",
+                "--report", tmp_path / "report.png")
+    assert r.code == 0, r.stderr
+    rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
+    assert [x["status"] for x in rows] == ["failed", "ok", "ok", "ok", "failed"]
+    assert "truncated" in rows[0]["reason"] and "no image topics" in rows[4]["reason"]
+    assert "5 inputs: 3 ok, 0 skipped, 2 failed" in r.out.replace("\n", " ")
+    assert "cut.mcap" in r.stderr and "failed" in r.stderr  # reported as they happen
+    assert (tmp_path / "report.png").stat().st_size > 1000
+    r2 = run_cli("batch", "frame-stats", recordings, "-o", out)
+    assert r2.code == 0 and "5 input(s) already done" in r2.stderr
+    assert "0 ok, 5 skipped" in r2.out.replace("\n", " ")
+
+
+def test_cli_all_inputs_bad_exit_2(tmp_path, recordings):  # noqa: F811
+    r = run_cli("batch", "frame-stats", recordings / "cut.mcap", recordings / "noimg.mcap",
+                "--out", tmp_path / "out")
+    assert r.code == 2
+    assert "no input could be processed" in r.stderr
+
+
+@pytest.mark.parametrize("args, msg", [
+    ((), "Missing argument"),
+    (("nope.mcap",), "no such file"),
+    (("{rec}", "--workers", "0"), "--workers"),
+    (("{rec}", "--threads", "0"), "--threads"),
+    (("{rec}", "--report", "r.txt"), "--report"),
+])
+def test_cli_bad_input_one_line(tmp_path, recordings, args, msg):  # noqa: F811
+    args = [a.format(rec=recordings) for a in args]
+    r = run_cli("batch", "frame-stats", *args, "--out", tmp_path / "out")
+    assert r.code == 2
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and msg in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_cli_detect_without_detector_says_what_is_missing(tmp_path, recordings):  # noqa: F811
+    import importlib.util
+
+    if importlib.util.find_spec("shiplift_cli.vision.infer") is not None:
+        pytest.skip("the detector is installed")
+    r = run_cli("batch", "detect", recordings, "--out", tmp_path / "out")
+    assert r.code == 2 and "shiplift_cli.vision.infer" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_cli_dask_in_process_cluster(tmp_path, recordings):  # noqa: F811
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        r = run_cli("batch", "frame-stats", recordings, "--out", tmp_path / "out", "--dask",
+                    cluster.scheduler_address)
+    assert r.code == 0, r.stderr
+    assert "dask, 2 workers" in r.out.replace("\n", " ")
+    rows = [json.loads(x) for x in (tmp_path / "out" / "manifest.jsonl").read_text().splitlines()]
+    assert [x["status"] for x in rows] == ["failed", "ok", "ok", "ok", "failed"]
+
+
+def test_cli_dask_unreachable(tmp_path, recordings, monkeypatch):  # noqa: F811
+    pytest.importorskip("distributed")
+    from shiplift_cli.batch import _dask
+
+    monkeypatch.setattr(_dask, "CONNECT_TIMEOUT_S", 1.0)
+    r = run_cli("batch", "frame-stats", recordings, "--out", tmp_path / "out", "--dask",
+                "tcp://127.0.0.1:1")
+    assert r.code == 2 and "cannot reach the dask scheduler" in r.stderr
