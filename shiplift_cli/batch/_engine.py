@@ -154,7 +154,7 @@ def process_input(spec: TaskSpec, state, item: InputItem, out_dir, config: str,
     try:
         with atomic_output(out_path) as f:
             outcome: TaskOutcome = run(state, item, f, frames_done)
-            if outcome.frames and outcome.failures >= outcome.frames:
+            if outcome.unusable:
                 first = outcome.notes[0] if outcome.notes else "every frame failed"
                 raise ShipliftError(f"no frame could be processed ({first})")
     except ShipliftError as exc:

@@ -1,11 +1,12 @@
 """Frames of one input: the image messages of an MCAP recording, or the files of an image folder.
 
 Images come out as OpenCV-style arrays: (H, W, 3) uint8 in BGR order for colour, (H, W) for
-``mono8`` / ``mono16`` / ``16UC1``. ``sensor_msgs/msg/Image`` in rgb8, bgr8, rgba8, bgra8, mono8,
-mono16 and 16UC1 is converted with numpy alone; ``CompressedImage`` and image files need OpenCV
-(the ``vision`` extra). A frame that cannot be decoded is yielded with ``error`` set (the rest of
-the recording goes on); a recording with no image topic or a damaged file raises
-:class:`~shiplift_cli.errors.FileFormatError`, whose message becomes the manifest's reason.
+``mono8`` / ``mono16`` / ``16UC1`` / ``32FC1`` (depth [m], float32). ``sensor_msgs/msg/Image``
+in rgb8, bgr8, rgba8, bgra8 and those is converted with numpy alone; ``CompressedImage`` and
+image files need OpenCV (the ``vision`` extra). A frame that cannot be decoded is yielded
+with ``error`` set (the rest of the recording goes on); a recording with no image topic or a
+damaged file raises :class:`~shiplift_cli.errors.FileFormatError`, whose message becomes the
+manifest's reason.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from ..errors import FileFormatError, require
 from ._inputs import InputItem, list_images
 
 __all__ = ["Frame", "image_topics", "iter_frames", "expected_frames", "image_from_msg",
-           "DAMAGE_WARNING"]
+           "mcap_topics", "damage_reason", "DAMAGE_WARNING", "IMAGE_TYPES"]
 
 IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
 # iter_mcap's warning on a damaged file; the batch reports it as the input's reason instead
@@ -70,7 +71,7 @@ def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
     enc = str(msg.encoding).lower()
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     chans = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "8uc1": 1, "8uc3": 3,
-             "mono16": 2, "16uc1": 2}
+             "mono16": 2, "16uc1": 2, "32fc1": 4}
     if enc not in chans:
         raise ValueError(f"unsupported encoding {msg.encoding!r}")
     bpp = chans[enc]
@@ -80,6 +81,8 @@ def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
     rows = data[: h * step].reshape(h, step)[:, : w * bpp]
     if bpp == 2:
         im = rows.copy().view(">u2" if msg.is_bigendian else "<u2").reshape(h, w).astype(np.uint16)
+    elif enc == "32fc1":  # depth in metres
+        im = rows.copy().view(">f4" if msg.is_bigendian else "<f4").reshape(h, w).astype(np.float32)
     elif bpp == 1:
         im = rows.reshape(h, w)
     else:
@@ -89,6 +92,13 @@ def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
         elif bpp == 4:
             im = im[..., :3]
     return np.ascontiguousarray(im), enc
+
+
+def mcap_topics(path: str) -> dict:
+    """Topic -> canonical message type of a recording: from its summary when it has one, else
+    from one pass that decodes nothing. Raises FileFormatError on a damaged file."""
+    found = _summary_topics(path)
+    return found[0] if found is not None else _scan(path)
 
 
 def _summary_topics(path: str):
@@ -121,7 +131,7 @@ def _summary_topics(path: str):
     return topics, counts
 
 
-def _damage_reason(path: str, at: int) -> str:
+def damage_reason(path: str, at: int) -> str:
     size = os.path.getsize(path)
     with open(path, "rb") as f:
         f.seek(max(0, size - 8))
@@ -140,7 +150,7 @@ def _scan(path: str) -> dict:
         for _ in iter_mcap(path, topics=(), contents=contents):
             pass
     if contents.damaged_at is not None:
-        raise FileFormatError(_damage_reason(path, contents.damaged_at))
+        raise FileFormatError(damage_reason(path, contents.damaged_at))
     return contents.topics
 
 
@@ -201,8 +211,7 @@ def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[Frame]:
         return
     from ..io import McapContents, iter_mcap
 
-    found = _summary_topics(item.path)
-    topics = found[0] if found is not None else _scan(item.path)
+    topics = mcap_topics(item.path)
     chosen = image_topics(topics, suffix)
     if not chosen:
         raise _no_images(topics, suffix)
@@ -220,5 +229,5 @@ def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[Frame]:
             yield Frame(i, t, m.topic, im, enc)
         i += 1
     if contents.damaged_at is not None:
-        raise FileFormatError(f"{_damage_reason(item.path, contents.damaged_at)} "
+        raise FileFormatError(f"{damage_reason(item.path, contents.damaged_at)} "
                               f"({i} frames before it not used)")

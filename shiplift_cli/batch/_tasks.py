@@ -41,7 +41,9 @@ class TaskOutcome:
 
     frames : frames read; detections : objects found (detections, poses, ...; 0 when the task
     finds none by nature); failures : frames or objects that could not be processed;
-    notes : the first few failure reasons; timeline : (t [s], count) pairs for the report.
+    notes : the first few failure reasons; timeline : (t [s], count) pairs for the report;
+    bad_frames : frames that could not be used at all (default: ``failures``); when every frame
+    is bad the input counts as failed and its output is discarded.
     """
 
     frames: int
@@ -49,6 +51,13 @@ class TaskOutcome:
     failures: int = 0
     notes: tuple[str, ...] = ()
     timeline: tuple[tuple[float, float], ...] = ()
+    bad_frames: int | None = None
+
+    @property
+    def unusable(self) -> bool:
+        """True when there were frames and none of them could be used."""
+        bad = self.failures if self.bad_frames is None else self.bad_frames
+        return self.frames > 0 and bad >= self.frames
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,169 @@
+"""Batch adapters of the real per-frame work: ``detect``, ``estimate-pose`` and ``pipeline``.
+
+ADAPTERS, WRITTEN AGAINST CODE THAT IS NOT ON THIS BRANCH YET. They call, by import inside the
+functions (so this module imports without them):
+
+* ``shiplift_cli.vision.infer.load_detector(model, backend, threads=, conf=)`` -> a detector whose
+  ``detect(image_bgr)`` returns ``Detections`` (iterating gives ``Detection`` with ``to_dict()``),
+  as in the detector issue's branch (issue 6);
+* ``shiplift_cli.vision.pose.estimate_poses(rgb, depth, K, boxes, method=, seed=)`` -> one
+  ``PoseEstimate`` (``ok`` True: ``H_c_b``, ``colour``, ``confidence``, ``inlier_ratio``,
+  ``residual``) or ``PoseFailure`` (``ok`` False: ``reason``, ``detail``) per box, as in the pose
+  issue's branch (issue 7).
+
+The registry (``shiplift_cli.batch.BUILTIN_TASKS``) checks that those modules exist before a batch
+starts, and ``tests/test_batch_adapters.py`` runs these adapters on stand-ins with the same
+signatures, and on the real modules once they are installed.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ._frames import iter_frames
+from ._tasks import TaskOutcome, timeline_bins
+
+__all__ = ["detect_setup", "detect_process", "pose_setup", "pose_process", "pipeline_setup",
+           "pipeline_process", "pose_record"]
+
+_MAX_NOTES = 5
+
+
+def _line(out, rec: dict) -> None:
+    out.write((json.dumps(rec) + "\n").encode())
+
+
+class _Tally:
+    """Counts and notes of one input, and its timeline."""
+
+    def __init__(self):
+        self.frames = self.found = self.failures = self.bad_frames = 0
+        self.notes: list[str] = []
+        self.t: list[float] = []
+        self.v: list[float] = []
+
+    def fail(self, why: str, *, frame: bool = True) -> None:
+        """Count a failure: of a whole frame, or (``frame=False``) of one object in it."""
+        self.failures += 1
+        self.bad_frames += int(frame)
+        if len(self.notes) < _MAX_NOTES:
+            self.notes.append(why)
+
+    def outcome(self) -> TaskOutcome:
+        return TaskOutcome(self.frames, self.found, self.failures, tuple(self.notes),
+                           timeline_bins(self.t, self.v), bad_frames=self.bad_frames)
+
+
+# ----------------------------------------------------------------------------- detect
+def detect_setup(options: dict, threads: int) -> dict:
+    """Load the detector once per worker: onnxruntime with ``threads`` intra-op threads."""
+    from shiplift_cli.vision.infer import load_detector
+
+    det = load_detector(options.get("model"), options.get("backend"), threads=threads,
+                        conf=float(options.get("conf", 0.25)))
+    return {"detector": det, "topic": options.get("topic")}
+
+
+def detect_process(state: dict, item, out, progress) -> TaskOutcome:
+    """One JSON line per frame: ``{"frame", "t", "topic", "detections": [Detection.to_dict()]}``."""
+    tally = _Tally()
+    detector = state["detector"]
+    for fr in iter_frames(item, state["topic"]):
+        tally.frames += 1
+        rec = {"frame": fr.index, "t": round(fr.t_s, 6), "topic": fr.topic}
+        if fr.error is not None:
+            tally.fail(fr.error)
+            rec["error"] = fr.error
+        else:
+            dets = detector.detect(fr.image)
+            rec["detections"] = [d.to_dict() for d in dets]
+            tally.found += len(rec["detections"])
+            tally.t.append(fr.t_s)
+            tally.v.append(len(rec["detections"]))
+        _line(out, rec)
+        progress(1)
+    return tally.outcome()
+
+
+# ----------------------------------------------------------------------------- pose
+def pose_record(res) -> dict:
+    """JSON of a ``PoseEstimate`` or ``PoseFailure`` (position [m], quaternion [x, y, z, w])."""
+    if not getattr(res, "ok", False):
+        return {"box": [round(float(v), 2) for v in res.box], "reason": res.reason,
+                "detail": getattr(res, "detail", "")}
+    from scipy.spatial.transform import Rotation
+
+    H = np.asarray(res.H_c_b, float)
+    q = Rotation.from_matrix(H[:3, :3]).as_quat()
+    return {"box": [round(float(v), 2) for v in res.box], "colour": res.colour,
+            "confidence": round(float(res.confidence), 4),
+            "inlier_ratio": round(float(res.inlier_ratio), 4),
+            "residual_m": round(float(res.residual), 6),
+            "position_m": [round(float(v), 5) for v in H[:3, 3]],
+            "quaternion_xyzw": [round(float(v), 6) for v in q]}
+
+
+def pose_setup(options: dict, threads: int) -> dict:
+    """Import the pose estimator once per worker; its options are the state."""
+    from shiplift_cli.vision import pose
+
+    return {"estimate_poses": pose.estimate_poses, "method": options.get("method", "robust"),
+            "topic": options.get("topic"),
+            "depth_topic": options.get("depth_topic", "aligned_depth_to_color/image_raw"),
+            "depth_scale": float(options.get("depth_scale", 0.001)), "detector": None}
+
+
+def _poses_of_frames(state: dict, item, out, progress, recorded: bool) -> TaskOutcome:
+    from ._rgbd import iter_rgbd
+
+    tally = _Tally()
+    estimate = state["estimate_poses"]
+    for fr in iter_rgbd(item, color=state["topic"], depth=state["depth_topic"],
+                        detections=recorded, depth_scale=state["depth_scale"]):
+        tally.frames += 1
+        rec = {"frame": fr.index, "t": round(fr.t_s, 6), "topic": fr.topic}
+        if fr.error is not None:
+            tally.fail(fr.error)
+            rec["error"] = fr.error
+            _line(out, rec)
+            progress(1)
+            continue
+        if recorded:
+            boxes = fr.boxes
+        else:
+            dets = state["detector"].detect(fr.color_bgr)
+            rec["detections"] = [d.to_dict() for d in dets]
+            boxes = np.asarray([d.box for d in dets], float).reshape(-1, 4)
+        results = estimate(fr.color_bgr[..., ::-1], fr.depth_m, fr.K, list(boxes),
+                           method=state["method"], seed=fr.index) if len(boxes) else []
+        rec["poses"] = [pose_record(r) for r in results]
+        good = sum(1 for r in results if getattr(r, "ok", False))
+        for r in results:
+            if not getattr(r, "ok", False):
+                tally.fail(f"frame {fr.index}: {r.reason}", frame=False)
+        tally.found += good
+        tally.t.append(fr.t_s)
+        tally.v.append(good)
+        _line(out, rec)
+        progress(1)
+    return tally.outcome()
+
+
+def pose_process(state: dict, item, out, progress) -> TaskOutcome:
+    """Poses from recorded detections: one JSON line per colour frame with ``poses``."""
+    return _poses_of_frames(state, item, out, progress, recorded=True)
+
+
+# ----------------------------------------------------------------------------- pipeline
+def pipeline_setup(options: dict, threads: int) -> dict:
+    """Detector and pose estimator, once per worker."""
+    state = pose_setup(options, threads)
+    state["detector"] = detect_setup(options, threads)["detector"]
+    return state
+
+
+def pipeline_process(state: dict, item, out, progress) -> TaskOutcome:
+    """Detection then pose on every RGB-D frame: lines with ``detections`` and ``poses``."""
+    return _poses_of_frames(state, item, out, progress, recorded=False)

@@ -1,0 +1,222 @@
+"""RGB-D frames of a RealSense-style recording: colour, aligned depth, intrinsics, detections.
+
+Pose estimation needs, per colour frame, the aligned depth image taken with it, the colour
+camera's K and (for ``estimate-pose``) the boxes that ``shiplift detect`` recorded for it. The
+streams are matched by ``header.stamp`` in one pass over the file: a colour frame is paired with
+the depth frame nearest in time within ``tol_s`` and with the ``Detection2DArray`` of the same
+stamp (nearest within ``tol_s``), using the latest ``CameraInfo``. Only a few frames are buffered,
+so recordings of any length stream. A colour frame without a partner is yielded with ``error``
+set (a per-frame failure); a recording without one of the needed topics raises
+:class:`~shiplift_cli.errors.FileFormatError`.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import FileFormatError
+from ._frames import IMAGE_TYPES, damage_reason, image_from_msg, image_topics, mcap_topics
+from ._inputs import InputItem
+
+__all__ = ["RgbdFrame", "iter_rgbd", "pick_rgbd_topics", "boxes_from_detections"]
+
+DETECTION_TYPE = "vision_msgs/Detection2DArray"
+INFO_TYPE = "sensor_msgs/CameraInfo"
+
+
+@dataclass(frozen=True)
+class RgbdFrame:
+    """One colour frame with what pose estimation needs.
+
+    color_bgr : (H, W, 3) uint8; depth_m : (H, W) float32 z-depth [m] (0 = no return);
+    K : (3, 3) intrinsics [px]; boxes : (N, 4) x0 y0 x1 y1 [px] recorded detections (None when
+    not asked for); classes, scores : per box; error : why the frame cannot be used.
+    """
+
+    index: int
+    t_s: float
+    topic: str
+    color_bgr: np.ndarray | None
+    depth_m: np.ndarray | None
+    K: np.ndarray | None
+    boxes: np.ndarray | None = None
+    classes: tuple[str, ...] = ()
+    scores: tuple[float, ...] = ()
+    error: str | None = None
+
+
+def _namespace(topic: str) -> str:
+    return topic.rsplit("/", 2)[0] if topic.count("/") >= 2 else ""
+
+
+def _best(cands: list[str], ns: str) -> str | None:
+    """The candidate sharing the colour topic's namespace, else the first (sorted)."""
+    if not cands:
+        return None
+    same = [c for c in cands if c.startswith(ns + "/")] if ns else []
+    return sorted(same or cands)[0]
+
+
+def pick_rgbd_topics(topics: dict, color: str | None, depth: str, detections: bool):
+    """(colour, depth, camera_info, detections or None) topics, or FileFormatError naming what
+    is missing."""
+    imgs = image_topics(topics, color)
+    if not imgs:
+        raise FileFormatError("no colour image topic" + (f" ending with {color!r}" if color else "")
+                              + f"; topics: {', '.join(sorted(topics)[:6]) or 'none'}")
+    col = _best([t for t in imgs if t.endswith("color/image_raw")], "") or imgs[0]
+    ns = _namespace(col)  # /camera/camera/color/image_raw -> /camera/camera
+    deps = [t for t, ty in topics.items() if ty in IMAGE_TYPES and t.endswith(depth)]
+    dep = _best(deps, ns)
+    if dep is None:
+        raise FileFormatError(f"no aligned depth topic ending with {depth!r}; pass --depth-topic")
+    infos = [t for t, ty in topics.items() if ty == INFO_TYPE]
+    info = _best([t for t in infos if t.startswith(col.rsplit("/", 1)[0] + "/")], "") or \
+        _best([t for t in infos if "color" in t], ns) or _best(infos, ns)
+    if info is None:
+        raise FileFormatError("no sensor_msgs/CameraInfo topic for the colour camera's K")
+    det = None
+    if detections:
+        det = _best([t for t, ty in topics.items() if ty == DETECTION_TYPE], ns)
+        if det is None:
+            raise FileFormatError("no vision_msgs/Detection2DArray topic: record detections "
+                                  "first (shiplift detect) or run 'shiplift batch pipeline'")
+    return col, dep, info, det
+
+
+def boxes_from_detections(msg) -> tuple[np.ndarray, tuple[str, ...], tuple[float, ...]]:
+    """(N, 4) x0 y0 x1 y1 boxes, class ids and scores of a decoded ``Detection2DArray``."""
+    boxes, classes, scores = [], [], []
+    for d in msg.detections:
+        cx, cy = d.bbox.center.position.x, d.bbox.center.position.y
+        w, h = d.bbox.size_x, d.bbox.size_y
+        boxes.append((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
+        hyp = d.results[0].hypothesis if d.results else None
+        classes.append(str(hyp.class_id) if hyp else "")
+        scores.append(float(hyp.score) if hyp else 0.0)
+    return np.asarray(boxes, float).reshape(-1, 4), tuple(classes), tuple(scores)
+
+
+def _ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _nearest(buf, t: int, tol: int):
+    best = None
+    for s, v in buf:
+        if abs(s - t) <= tol and (best is None or abs(s - t) < abs(best[0] - t)):
+            best = (s, v)
+    return best
+
+
+def iter_rgbd(item: InputItem, *, color: str | None = None,
+              depth: str = "aligned_depth_to_color/image_raw", detections: bool = False,
+              depth_scale: float = 0.001, tol_s: float = 0.02,
+              max_pending: int = 64) -> Iterator[RgbdFrame]:
+    """Stream the RGB-D frames of an MCAP recording (see the module docstring).
+
+    Parameters
+    ----------
+    color, depth : str
+        Topic suffixes of the colour image (default: ``color/image_raw`` or the first image
+        topic) and of the aligned depth.
+    detections : bool
+        Also pair each frame with the boxes of a recorded ``Detection2DArray`` topic.
+    depth_scale : float
+        Metres per unit of an integer depth image (RealSense 16UC1: 0.001) [m]; 32FC1 is
+        already in metres.
+    tol_s : float
+        Largest stamp difference for a pair [s].
+    """
+    if item.kind != "mcap":
+        raise FileFormatError("RGB-D input must be an MCAP recording (colour, aligned depth, "
+                              "camera_info), not an image folder")
+    from ..io import McapContents, iter_mcap
+
+    topics = mcap_topics(item.path)
+    col, dep, info, det = pick_rgbd_topics(topics, color, depth, detections)
+    tol = int(round(tol_s * 1e9))
+    pending: deque = deque()  # (stamp_ns, log_time_ns, msg, K at arrival)
+    depths: deque = deque()   # (stamp_ns, msg)
+    dets: deque = deque()     # (stamp_ns, msg)
+    seen = {"depth": -1, "det": -1}
+    K = None
+    index = [0]
+
+    def emit(entry) -> RgbdFrame:
+        stamp, log_ns, cmsg, k = entry
+        k = K if k is None else k  # a camera_info that came after the frame, same stamp
+        i = index[0]
+        index[0] += 1
+        t = log_ns * 1e-9
+        try:
+            bgr, _ = image_from_msg(cmsg, topics[col])
+        except ValueError as exc:
+            return RgbdFrame(i, t, col, None, None, k, error=f"{col} frame {i}: {exc}")
+        if bgr.ndim != 3:
+            return RgbdFrame(i, t, col, None, None, k, error=f"{col} frame {i}: not a colour image")
+        if k is None:
+            return RgbdFrame(i, t, col, None, None, None, error=f"frame {i}: no camera_info yet")
+        pair = _nearest(depths, stamp, tol)
+        if pair is None:
+            return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: no depth frame within "
+                             f"{tol_s * 1e3:.0f} ms")
+        try:
+            dimg, _ = image_from_msg(pair[1], topics[dep])
+        except ValueError as exc:
+            return RgbdFrame(i, t, col, None, None, k, error=f"{dep} frame {i}: {exc}")
+        if dimg.shape[:2] != bgr.shape[:2]:
+            return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: depth {dimg.shape[:2]} "
+                             f"is not aligned to colour {bgr.shape[:2]}")
+        dm = dimg.astype(np.float32) if dimg.dtype == np.float32 else \
+            dimg.astype(np.float32) * np.float32(depth_scale)
+        if det is None:
+            return RgbdFrame(i, t, col, bgr, dm, k)
+        dpair = _nearest(dets, stamp, tol)
+        if dpair is None:
+            return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: no recorded detections")
+        boxes, classes, scores = boxes_from_detections(dpair[1])
+        return RgbdFrame(i, t, col, bgr, dm, k, boxes, classes, scores)
+
+    def ready(final: bool) -> Iterator[RgbdFrame]:
+        while pending:
+            s = pending[0][0]
+            waiting = seen["depth"] < s + tol or (det is not None and seen["det"] < s + tol)
+            if waiting and not final and len(pending) <= max_pending:
+                return
+            yield emit(pending.popleft())
+            head = pending[0][0] if pending else s
+            while len(depths) > 1 and depths[0][0] < head - tol:
+                depths.popleft()
+            while len(dets) > 1 and dets[0][0] < head - tol:
+                dets.popleft()
+
+    contents = McapContents({}, {})
+    want = [t for t in (col, dep, info, det) if t]
+    for m in iter_mcap(item.path, topics=want, contents=contents):
+        if m.topic == info:
+            K = np.asarray(m.msg.k, float).reshape(3, 3)
+            continue
+        stamp = _ns(m.msg.header.stamp)
+        if m.topic == col:
+            pending.append((stamp, m.log_time_ns, m.msg, K))
+        elif m.topic == dep:
+            depths.append((stamp, m.msg))
+            seen["depth"] = max(seen["depth"], stamp)
+        elif m.topic == det:
+            dets.append((stamp, m.msg))
+            seen["det"] = max(seen["det"], stamp)
+        if not pending:  # nothing waits: keep only the newest partners
+            while len(depths) > 4:
+                depths.popleft()
+            while len(dets) > 4:
+                dets.popleft()
+        yield from ready(False)
+    if contents.damaged_at is not None:
+        raise FileFormatError(f"{damage_reason(item.path, contents.damaged_at)} "
+                              f"({index[0]} frames before it not used)")
+    yield from ready(True)

@@ -1,0 +1,233 @@
+"""The real tasks' adapters (detect, estimate-pose, pipeline) and the RGB-D pairing.
+
+The detector (issue 6) and the pose estimator (issue 7) are not on this branch yet: the adapters
+are run here on stand-ins with their signatures (``load_detector``, ``Detections`` of
+``Detection.to_dict()``; ``estimate_poses`` -> ``PoseEstimate`` / ``PoseFailure``), injected as
+``shiplift_cli.vision.infer`` / ``.pose``; the last test runs the real ones once installed.
+"""
+
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import json
+import sys
+import types
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_batch import TOPIC, _frame, make_recording
+
+from shiplift_cli.batch import discover_inputs, run_batch
+from shiplift_cli.batch._rgbd import iter_rgbd
+from shiplift_cli.io import header, open_mcap_writer
+
+NS = "/camera/camera"
+K = [300.0, 0, 16, 0, 300.0, 12, 0, 0, 1]
+
+
+def make_rgbd(path: Path, n: int, *, detections: bool = True, skip_depth=(), depth_dt=0.005,
+              info_late: bool = True) -> Path:
+    """Colour rgb8, aligned depth 16UC1 [mm] (stamped ``depth_dt`` later), camera_info and, with
+    ``detections``, a Detection2DArray per frame (one box in the middle)."""
+    with open_mcap_writer(path) as w:
+        for i in range(n):
+            t = 50.0 + i / 15
+            im = _frame(3, i)
+            hdr = header(t, "camera_color_optical_frame")
+            w.write(f"{NS}/color/image_raw", "sensor_msgs/Image",
+                    {"header": hdr, "height": 24, "width": 32, "encoding": "rgb8",
+                     "is_bigendian": 0, "step": 96, "data": im.tobytes()}, t)
+            if i == 0 or not info_late:
+                w.write(f"{NS}/color/camera_info", "sensor_msgs/CameraInfo",
+                        {"header": hdr, "height": 24, "width": 32, "distortion_model": "plumb_bob",
+                         "d": [0.0] * 5, "k": K, "r": [1.0, 0, 0, 0, 1, 0, 0, 0, 1],
+                         "p": K[:3] + [0.0] + K[3:6] + [0.0] + K[6:] + [0.0], "binning_x": 0,
+                         "binning_y": 0, "roi": {"x_offset": 0, "y_offset": 0, "height": 0,
+                                                 "width": 0, "do_rectify": False}}, t)
+            if i not in skip_depth:
+                d = np.full((24, 32), 500 + 10 * i, np.uint16)
+                w.write(f"{NS}/aligned_depth_to_color/image_raw", "sensor_msgs/Image",
+                        {"header": header(t + depth_dt, "camera_color_optical_frame"),
+                         "height": 24, "width": 32, "encoding": "16UC1", "is_bigendian": 0,
+                         "step": 64, "data": d.tobytes()}, t + depth_dt)
+            if detections:
+                w.write(f"{NS}/color/detections", "vision_msgs/Detection2DArray",
+                        {"header": hdr, "detections": [
+                            {"header": hdr, "id": "0",
+                             "results": [{"hypothesis": {"class_id": "red", "score": 0.9},
+                                          "pose": {"pose": {"position": {"x": 0.0, "y": 0.0,
+                                                                          "z": 0.0},
+                                                            "orientation": {"x": 0.0, "y": 0.0,
+                                                                            "z": 0.0, "w": 1.0}},
+                                                   "covariance": [0.0] * 36}}],
+                             "bbox": {"center": {"position": {"x": 16.0, "y": 12.0},
+                                                 "theta": 0.0},
+                                      "size_x": 10.0 + i, "size_y": 6.0}}]}, t + 0.01)
+    return path
+
+
+# ----------------------------------------------------------------------------- stand-ins
+@dataclass(frozen=True)
+class _Det:
+    box: tuple
+    score: float
+    class_id: int
+    name: str
+
+    def to_dict(self):
+        return {"box": [round(v, 2) for v in self.box], "score": self.score,
+                "class_id": self.class_id, "name": self.name}
+
+
+class _Detector:
+    def __init__(self, threads):
+        self.threads = threads
+
+    def detect(self, image):
+        assert image.ndim == 3 and image.dtype == np.uint8  # BGR, as OpenCV reads
+        return [_Det((4.0, 4.0, 14.0, 12.0), 0.8, 0, "red")] * (1 + int(image.mean() > 127))
+
+
+@dataclass(frozen=True)
+class _Est:
+    H_c_b: np.ndarray
+    colour: str
+    confidence: float
+    inlier_ratio: float
+    residual: float
+    box: tuple
+    ok: bool = field(default=True)
+
+
+@dataclass(frozen=True)
+class _Fail:
+    reason: str
+    detail: str
+    box: tuple
+    ok: bool = field(default=False)
+
+
+CALLS: list = []
+
+
+def _estimate_poses(rgb, depth, K, boxes, *, method="robust", seed=0):
+    CALLS.append((rgb.shape, depth.dtype, float(depth[0, 0]), K[0, 0], method))
+    out = []
+    for b in boxes:
+        if b[0] <= 4.0:
+            out.append(_Fail("box_at_border", "the box touches the border", tuple(b)))
+        else:
+            H = np.eye(4)
+            H[:3, 3] = [0.01, 0.02, float(depth[0, 0])]
+            out.append(_Est(H, "red", 0.9, 0.95, 0.001, tuple(b)))
+    return out
+
+
+def _module(name, **attrs):
+    m = types.ModuleType(name)
+    m.__spec__ = importlib.machinery.ModuleSpec(name, None)
+    m.__dict__.update(attrs)
+    return m
+
+
+@pytest.fixture
+def stand_ins(monkeypatch):
+    pytest.importorskip("cv2")
+    pytest.importorskip("onnxruntime")
+    CALLS.clear()
+    infer = _module("shiplift_cli.vision.infer",
+                    load_detector=lambda model=None, backend=None, *, threads=None, conf=0.25:
+                    _Detector(threads))
+    pose = _module("shiplift_cli.vision.pose", estimate_poses=_estimate_poses)
+    monkeypatch.setitem(sys.modules, "shiplift_cli.vision.infer", infer)
+    monkeypatch.setitem(sys.modules, "shiplift_cli.vision.pose", pose)
+    import shiplift_cli.vision as vision
+
+    monkeypatch.setattr(vision, "infer", infer, raising=False)
+    monkeypatch.setattr(vision, "pose", pose, raising=False)
+
+
+def _lines(p: Path) -> list[dict]:
+    return [json.loads(x) for x in p.read_text().splitlines()]
+
+
+# ----------------------------------------------------------------------------- RGB-D pairing
+def test_iter_rgbd_pairs_by_stamp(tmp_path):
+    (item,) = discover_inputs([make_rgbd(tmp_path / "a.mcap", 5, skip_depth=(2,))])
+    frames = list(iter_rgbd(item, detections=True))
+    assert [f.index for f in frames] == [0, 1, 2, 3, 4]
+    assert "no depth frame within 20 ms" in frames[2].error
+    ok = [f for f in frames if f.error is None]
+    assert len(ok) == 4
+    f3 = frames[3]
+    assert f3.depth_m.dtype == np.float32 and f3.depth_m[0, 0] == pytest.approx(0.53)
+    assert np.allclose(f3.K, np.reshape(K, (3, 3)))
+    assert np.allclose(f3.boxes, [[16 - 6.5, 9, 16 + 6.5, 15]]) and f3.classes == ("red",)
+    assert np.array_equal(f3.color_bgr, _frame(3, 3)[..., ::-1])
+    # depth outside the tolerance is no partner
+    (item,) = discover_inputs([make_rgbd(tmp_path / "b.mcap", 2, depth_dt=0.03)])
+    assert all("no depth" in f.error for f in iter_rgbd(item))
+
+
+def test_iter_rgbd_missing_topics(tmp_path):
+    from shiplift_cli.errors import FileFormatError
+
+    (item,) = discover_inputs([make_rgbd(tmp_path / "a.mcap", 2, detections=False)])
+    assert all(f.error is None for f in iter_rgbd(item))
+    with pytest.raises(FileFormatError, match="Detection2DArray"):
+        list(iter_rgbd(item, detections=True))
+    with pytest.raises(FileFormatError, match="aligned depth"):
+        list(iter_rgbd(item, depth="nope/image_raw"))
+    (plain,) = discover_inputs([make_recording(tmp_path / "plain.mcap", 2)])
+    with pytest.raises(FileFormatError, match="aligned depth"):
+        list(iter_rgbd(plain))
+
+
+# ----------------------------------------------------------------------------- adapters
+def test_detect_adapter(tmp_path, stand_ins):
+    make_recording(tmp_path / "r0.mcap", 4, seed=0)
+    make_recording(tmp_path / "r1.mcap", 3, seed=5)
+    s = run_batch("detect", [tmp_path], tmp_path / "out", options={"topic": "color/image_raw"})
+    assert [r.status for r in s.rows] == ["ok", "ok"]
+    lines = _lines(tmp_path / "out" / "r0.detections.jsonl")
+    assert len(lines) == 4 and lines[0]["topic"] == TOPIC
+    assert lines[0]["detections"][0] == {"box": [4.0, 4.0, 14.0, 12.0], "score": 0.8,
+                                         "class_id": 0, "name": "red"}
+    assert s.rows[0].detections == sum(len(x["detections"]) for x in lines)
+
+
+def test_estimate_pose_and_pipeline_adapters(tmp_path, stand_ins):
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    make_rgbd(rec / "a.mcap", 4, skip_depth=(1,))
+    make_rgbd(rec / "nodet.mcap", 2, detections=False)
+    s = run_batch("estimate-pose", [rec], tmp_path / "pose", options={"method": "paper"})
+    by = {Path(r.input).name: r for r in s.rows}
+    assert by["a.mcap"].status == "ok" and by["a.mcap"].frames == 4
+    assert by["a.mcap"].detections == 3 and by["a.mcap"].failures == 1  # frame 1: no depth
+    assert by["nodet.mcap"].status == "failed" and "Detection2DArray" in by["nodet.mcap"].reason
+    lines = _lines(tmp_path / "pose" / "a.poses.jsonl")
+    assert "no depth" in lines[1]["error"]
+    p = lines[0]["poses"][0]
+    assert p["position_m"] == [0.01, 0.02, pytest.approx(0.5)] and p["colour"] == "red"
+    assert p["quaternion_xyzw"] == [0.0, 0.0, 0.0, 1.0]
+    assert CALLS[0][0] == (24, 32, 3) and CALLS[0][3] == 300.0 and CALLS[0][4] == "paper"
+    # pipeline: the detector's boxes (one at the border: a per-box failure, input still ok)
+    s = run_batch("pipeline", [rec], tmp_path / "pipe")
+    by = {Path(r.input).name: r for r in s.rows}
+    assert by["nodet.mcap"].status == "ok" and by["nodet.mcap"].frames == 2
+    lines = _lines(tmp_path / "pipe" / "nodet.pipeline.jsonl")
+    assert lines[0]["detections"] and lines[0]["poses"][0]["reason"] == "box_at_border"
+    assert by["nodet.mcap"].failures == sum(len(x["poses"]) for x in lines)
+    assert by["a.mcap"].status == "ok"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("shiplift_cli.vision.infer") is None,
+                    reason="the detector (issue 6) is not on this branch yet")
+def test_detect_real_detector(tmp_path):  # pragma: no cover - runs once the detector lands
+    make_recording(tmp_path / "r0.mcap", 3)
+    s = run_batch("detect", [tmp_path], tmp_path / "out", workers=1)
+    assert s.rows[0].status == "ok" and s.rows[0].frames == 3
