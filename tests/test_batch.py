@@ -270,3 +270,26 @@ def test_dask_local_cluster_same_outputs_model_shipped_once_per_worker(tmp_path,
         left = client.run(lambda dask_worker: [k for k in dask_worker.plugins
                                                if k.startswith("shiplift-batch")])
         assert all(v == [] for v in left.values())  # plugins unregistered, models freed
+
+
+def test_channel_mean_std_exact():
+    from shiplift_cli.batch._framestats import channel_mean_std
+
+    rng = np.random.default_rng(1)
+    for im in (rng.integers(0, 256, (7, 9, 3), dtype=np.uint8),
+               rng.integers(0, 65536, (5, 4), dtype=np.uint16),
+               rng.random((3, 4)).astype(np.float32)):
+        m, s = channel_mean_std(im)
+        px = im.reshape(-1, im.shape[2] if im.ndim == 3 else 1).astype(np.float64)
+        np.testing.assert_allclose(m, px.mean(0), rtol=1e-12)
+        np.testing.assert_allclose(s, px.std(0), rtol=1e-9)
+
+
+def test_not_mcap_and_empty_files_are_failed_rows(tmp_path, recordings):
+    (recordings / "junk.mcap").write_bytes(b"not an mcap file at all")
+    (recordings / "empty.mcap").write_bytes(b"")
+    s = run_batch("frame-stats", [recordings], tmp_path / "out")
+    by = {Path(r.input).name: r for r in s.rows}
+    assert by["junk.mcap"].status == "failed" and "not an MCAP" in by["junk.mcap"].reason
+    assert by["empty.mcap"].status == "failed" and "not an MCAP" in by["empty.mcap"].reason
+    assert s.count("ok") == 3

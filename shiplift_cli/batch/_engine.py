@@ -13,6 +13,7 @@ Progress is reported through ``on_event`` (:class:`BatchEvent`); the library nev
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import time
@@ -174,12 +175,36 @@ def process_input(spec: TaskSpec, state, item: InputItem, out_dir, config: str,
 _WORKER: dict = {}
 
 
+@contextlib.contextmanager
+def _thread_env(threads: int):
+    """Thread-count variables for the worker processes spawned inside (they read them when
+    their numerical libraries load, before any initializer could set them)."""
+    old = {v: os.environ.get(v) for v in _THREAD_ENV}
+    os.environ.update({v: str(threads) for v in _THREAD_ENV})
+    try:
+        yield
+    finally:
+        for v, val in old.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
+
+
+def _limit_threads(threads: int) -> None:
+    """Limit BLAS/OpenMP pools already loaded in this process (threadpoolctl, if installed)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - optional
+        return
+    _WORKER["limits"] = threadpool_limits(threads)
+
+
 def _init_worker(spec: TaskSpec, options: dict, threads: int, queue) -> None:
     """Process-pool initializer: thread limits, then the task's setup, once per process."""
-    for var in _THREAD_ENV:
-        os.environ[var] = str(threads)
-    warnings.filterwarnings("ignore", message=DAMAGE_WARNING)
     _WORKER.clear()
+    _limit_threads(threads)
+    warnings.filterwarnings("ignore", message=DAMAGE_WARNING)
     _WORKER.update(spec=spec, queue=queue)
     try:
         _WORKER["state"] = resolve(spec.setup)(dict(options), threads)
@@ -229,7 +254,8 @@ def _run_pool(spec, options, todo, out_dir, config, workers, threads, emit, done
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                                initargs=(spec, dict(options), threads, q))
     try:
-        futs = {pool.submit(_pool_run, it, str(out_dir), config): it for it in todo}
+        with _thread_env(threads):  # the processes start at the first submit
+            futs = {pool.submit(_pool_run, it, str(out_dir), config): it for it in todo}
         pending = set(futs)
         while pending:
             finished, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
@@ -255,8 +281,6 @@ def _run_pool(spec, options, todo, out_dir, config, workers, threads, emit, done
 
 
 def _run_serial(spec, options, todo, out_dir, config, threads, emit, done_cb):
-    for var in _THREAD_ENV:
-        os.environ.setdefault(var, str(threads))
     try:
         state = resolve(spec.setup)(dict(options), threads)
     except Exception as exc:  # noqa: BLE001 - the same message as from a pool worker
