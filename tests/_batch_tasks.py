@@ -51,3 +51,14 @@ COUNT = TaskSpec("toy-count", "count frames (tests)", count_setup, count_process
 COUNT_BY_PATH = TaskSpec("toy-count-path", "count frames (tests, import paths)",
                          "_batch_tasks:count_setup", "_batch_tasks:count_process",
                          suffix=".count.txt", counts="bright")
+
+
+def crash_process(state: dict, item, out, progress) -> TaskOutcome:
+    """Like count_process, but the worker process dies hard on ``crash_hard_on``."""
+    if state.get("crash_hard_on") and state["crash_hard_on"] in item.name:
+        os._exit(3)
+    return count_process(state, item, out, progress)
+
+
+CRASH = TaskSpec("toy-crash", "dies on one input (tests)", "_batch_tasks:count_setup",
+                 "_batch_tasks:crash_process", suffix=".count.txt")

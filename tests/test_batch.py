@@ -187,6 +187,11 @@ def test_outputs_identical_with_1_and_2_workers_model_once_per_worker(tmp_path, 
     assert len(list(logs[2].iterdir())) == 2
     cores = len(os.sched_getaffinity(0))
     assert all(int(p.read_text()) * 2 <= max(cores, 2) for p in logs[2].iterdir())
+    # the built-in task too
+    run_batch("frame-stats", [recordings], tmp_path / "f1", workers=1)
+    run_batch("frame-stats", [recordings], tmp_path / "f2", workers=2)
+    assert _outputs(tmp_path / "f1") == _outputs(tmp_path / "f2")
+    assert len(_outputs(tmp_path / "f1")) == 6  # good0..good5
 
 
 def test_setup_failure_stops_before_any_input(tmp_path, recordings):
@@ -293,3 +298,15 @@ def test_not_mcap_and_empty_files_are_failed_rows(tmp_path, recordings):
     assert by["junk.mcap"].status == "failed" and "not an MCAP" in by["junk.mcap"].reason
     assert by["empty.mcap"].status == "failed" and "not an MCAP" in by["empty.mcap"].reason
     assert s.count("ok") == 3
+
+
+def test_a_dying_worker_costs_only_its_input(tmp_path, recordings):
+    from _batch_tasks import CRASH
+
+    s = run_batch(CRASH, [recordings], tmp_path / "out", workers=2,
+                  options={"crash_hard_on": "good1"})
+    by = {Path(r.input).name: r for r in s.rows}
+    assert by["good1.mcap"].status == "error" and "died" in by["good1.mcap"].reason
+    assert [by[f"good{k}.mcap"].status for k in (0, 2)] == ["ok", "ok"]
+    assert by["cut.mcap"].status == "failed" and by["noimg.mcap"].status == "failed"
+    assert len(_rows(tmp_path / "out")) == 5

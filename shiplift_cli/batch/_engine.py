@@ -213,71 +213,119 @@ def _init_worker(spec: TaskSpec, options: dict, threads: int, queue) -> None:
 
 
 def _pool_run(item: InputItem, out_dir: str, config: str) -> ManifestRow:
-    """The function the pool runs: one input, frames reported through the queue."""
+    """The function the pool runs: one input, its start and frames reported through the queue."""
     err = _WORKER.get("error")
     if err is not None:
         raise SetupFailed(f"{_WORKER['spec'].name} setup failed: {_describe(err)}")
     queue = _WORKER["queue"]
+    queue.put(("start", item.path, 0))  # synchronous: known to the parent even if we crash
     pending = [0, time.monotonic()]
 
     def progress(n: int) -> None:
         pending[0] += n
         now = time.monotonic()
         if now - pending[1] > 0.1:
-            queue.put((item.path, pending[0]))
+            queue.put(("frames", item.path, pending[0]))
             pending[0], pending[1] = 0, now
 
     row = process_input(_WORKER["spec"], _WORKER["state"], item, out_dir, config, progress)
     if pending[0]:
-        queue.put((item.path, pending[0]))
+        queue.put(("frames", item.path, pending[0]))
     return row
 
 
+MAX_POOL_RESTARTS = 5
+_DIED = ("the worker process died while processing this input (out of memory, or a crash in "
+         "native code); run again to retry")
+
+
 def _run_pool(spec, options, todo, out_dir, config, workers, threads, emit, done_cb):
+    """Run ``todo`` on a spawn process pool.
+
+    A worker that dies takes the pool down with the inputs in flight on the other workers. The
+    pool is started again for the inputs not started yet, and the inputs that were in flight are
+    run again one at a time, so that only the one that kills its worker gets status "error"
+    (at most MAX_POOL_RESTARTS restarts; what is left then gets "error" too).
+    """
     import multiprocessing as mp
-    import queue as queue_mod
+    from collections import deque
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     ctx = mp.get_context("spawn")  # no fork of a process with threads (rich, onnxruntime)
-    q = ctx.Queue()
+    q = ctx.SimpleQueue()  # put() writes through at once: a crash loses no "start"
     by_path = {it.path: it for it in todo}
+    started: set[str] = set()
+    finished: set[str] = set()
 
     def drain() -> None:
-        while True:
-            try:
-                path, n = q.get_nowait()
-            except queue_mod.Empty:
-                return
-            emit(BatchEvent("frames", item=by_path.get(path), frames=n))
+        while not q.empty():
+            kind, path, n = q.get()
+            if kind == "start":
+                started.add(path)
+            else:
+                emit(BatchEvent("frames", item=by_path.get(path), frames=n))
 
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                               initargs=(spec, dict(options), threads, q))
-    try:
-        with _thread_env(threads):  # the processes start at the first submit
-            futs = {pool.submit(_pool_run, it, str(out_dir), config): it for it in todo}
-        pending = set(futs)
-        while pending:
-            finished, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+    def error_row(it: InputItem, why: str) -> ManifestRow:
+        return ManifestRow(input=it.path, output="", task=spec.name, status="error", reason=why,
+                           config=config)
+
+    def one_round(items: list[InputItem], nw: int) -> bool:
+        """Run ``items`` on a fresh pool of ``nw``; True if a worker died."""
+        broken = False
+        started.clear()
+        pool = ProcessPoolExecutor(max_workers=nw, mp_context=ctx, initializer=_init_worker,
+                                   initargs=(spec, dict(options), threads, q))
+        try:
+            with _thread_env(threads):  # the processes start at the first submit
+                futs = {pool.submit(_pool_run, it, str(out_dir), config): it for it in items}
+            pending = set(futs)
+            while pending:
+                done, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+                drain()
+                for fut in sorted(done, key=lambda f: futs[f].path):
+                    try:
+                        row = fut.result()
+                    except SetupFailed:
+                        for p in pending:
+                            p.cancel()
+                        raise
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    finished.add(row.input)
+                    done_cb(row)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
             drain()
-            for fut in sorted(finished, key=lambda f: futs[f].path):
-                it = futs[fut]
-                try:
-                    row = fut.result()
-                except SetupFailed:
-                    for p in pending:
-                        p.cancel()
-                    raise
-                except BrokenProcessPool:
-                    row = ManifestRow(input=it.path, output="", task=spec.name, status="error",
-                                      reason="a worker process died (out of memory?) while this "
-                                      "input was pending; run again to retry", config=config)
-                done_cb(row)
+        return broken
+
+    rounds = deque([(list(todo), min(workers, len(todo)))])
+    restarts = 0
+    try:
+        while rounds:
+            items, nw = rounds.popleft()
+            if not one_round(items, nw):
+                continue
+            restarts += 1
+            unfinished = [it for it in items if it.path not in finished]
+            suspects = [it for it in unfinished if it.path in started]
+            rest = [it for it in unfinished if it.path not in started]
+            if nw == 1 or len(suspects) == 1:
+                for it in suspects:
+                    done_cb(error_row(it, _DIED))
+            elif suspects:
+                rounds.append((suspects, 1))  # one at a time, to find the one that kills
+            if rest:
+                rounds.appendleft((rest, min(nw, len(rest))))
+            if restarts >= MAX_POOL_RESTARTS:
+                for items_left, _ in rounds:
+                    for it in items_left:
+                        done_cb(error_row(it, "not run: worker processes kept dying; run "
+                                          "again to retry"))
+                break
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        drain()
         q.close()
-        q.join_thread()
 
 
 def _run_serial(spec, options, todo, out_dir, config, threads, emit, done_cb):
