@@ -231,3 +231,62 @@ def test_detect_real_detector(tmp_path):  # pragma: no cover - runs once the det
     make_recording(tmp_path / "r0.mcap", 3)
     s = run_batch("detect", [tmp_path], tmp_path / "out", workers=1)
     assert s.rows[0].status == "ok" and s.rows[0].frames == 3
+
+
+def write_rgbd_scenes(path: Path, scenes, K) -> list:
+    """An RGB-D MCAP from rendered scenes (``rgb``, ``depth`` [m], ``bricks`` with ``box``,
+    ``colour``, ``H_c_b``): colour, 16UC1 depth [mm], camera_info and the true boxes as
+    detections. Returns [(frame, colour, true position [m])] in box order."""
+    truth = []
+    K = np.asarray(K, float)
+    with open_mcap_writer(path) as w:
+        for i, sc in enumerate(scenes):
+            t = 10 + i / 15
+            hdr = header(t, "camera_color_optical_frame")
+            h, wd = sc["depth"].shape
+            w.write(f"{NS}/color/camera_info", "sensor_msgs/CameraInfo",
+                    {"header": hdr, "height": h, "width": wd, "distortion_model": "plumb_bob",
+                     "d": [0.0] * 5, "k": K.ravel().tolist(), "r": np.eye(3).ravel().tolist(),
+                     "p": np.hstack([K, np.zeros((3, 1))]).ravel().tolist(), "binning_x": 0,
+                     "binning_y": 0, "roi": {"x_offset": 0, "y_offset": 0, "height": 0,
+                                             "width": 0, "do_rectify": False}}, t)
+            w.write(f"{NS}/color/image_raw", "sensor_msgs/Image",
+                    {"header": hdr, "height": h, "width": wd, "encoding": "rgb8",
+                     "is_bigendian": 0, "step": wd * 3, "data": sc["rgb"].tobytes()}, t)
+            d = np.round(sc["depth"] * 1000).astype(np.uint16)
+            w.write(f"{NS}/aligned_depth_to_color/image_raw", "sensor_msgs/Image",
+                    {"header": hdr, "height": h, "width": wd, "encoding": "16UC1",
+                     "is_bigendian": 0, "step": wd * 2, "data": d.tobytes()}, t)
+            dets = []
+            for b in sc["bricks"]:
+                x0, y0, x1, y1 = b["box"]
+                dets.append({"header": hdr, "id": "", "results": [
+                    {"hypothesis": {"class_id": b["colour"], "score": 1.0},
+                     "pose": {"pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
+                                       "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                              "covariance": [0.0] * 36}}],
+                    "bbox": {"center": {"position": {"x": (x0 + x1) / 2, "y": (y0 + y1) / 2},
+                                        "theta": 0.0}, "size_x": x1 - x0, "size_y": y1 - y0}})
+                truth.append((i, b["colour"], np.asarray(b["H_c_b"])[:3, 3]))
+            w.write(f"{NS}/color/detections", "vision_msgs/Detection2DArray",
+                    {"header": hdr, "detections": dets}, t)
+    return truth
+
+
+@pytest.mark.skipif(importlib.util.find_spec("shiplift_cli.vision.pose") is None
+                    or importlib.util.find_spec("shiplift_cli.vision.brick") is None,
+                    reason="the pose estimator (issue 7) is not on this branch yet")
+def test_estimate_pose_real_estimator(tmp_path):  # pragma: no cover - runs once pose lands
+    from shiplift_cli.vision.brick import synthetic_scene
+
+    K = [[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]]
+    rng = np.random.default_rng(0)
+    scenes = [synthetic_scene(rng, K, 320, 240, n_bricks=2) for _ in range(3)]
+    truth = write_rgbd_scenes(tmp_path / "scene.mcap", scenes, K)
+    s = run_batch("estimate-pose", [tmp_path / "scene.mcap"], tmp_path / "out")
+    (row,) = s.rows
+    assert row.status == "ok" and row.frames == 3 and row.detections == len(truth)
+    poses = [p for ln in _lines(tmp_path / "out" / "scene.poses.jsonl") for p in ln["poses"]]
+    for (_, colour, pos), p in zip(truth, poses):
+        assert p["colour"] == colour
+        assert np.linalg.norm(np.asarray(p["position_m"]) - pos) < 0.01
