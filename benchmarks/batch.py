@@ -61,8 +61,9 @@ def make_recordings(folder: Path, files: int, frames: int) -> None:
 
 # ----------------------------------------------------------------------------- stand-in task
 def load_setup(options: dict, threads: int) -> dict:
-    """Calibrate once per worker: how many filter passes take about ``load_ms``."""
-    return {"passes": _passes_for(float(options.get("load_ms", 30.0)))}
+    """The number of filter passes per frame, calibrated once by the benchmark's main process
+    (so that every run does the same work)."""
+    return {"passes": int(options["passes"])}
 
 
 def _passes_for(ms: float) -> int:
@@ -147,8 +148,9 @@ def main() -> None:
         n, dt = read_only(rec)
         rows = [["read only (iter_frames, 1 process)", "1", f"{n / dt:,.1f}", f"{n / dt:,.1f}",
                  "-", f"{mb / dt:,.0f}", "-"]]
-        tasks = [("frame-stats", "frame-stats", {}), ("detector-load (stand-in)", LOAD,
-                                                      {"load_ms": args.load_ms})]
+        passes = _passes_for(args.load_ms)
+        tasks = [("frame-stats", "frame-stats", {}),
+                 (f"detector-load stand-in ({passes} passes)", LOAD, {"passes": passes})]
         notes = []
         if importlib.util.find_spec("shiplift_cli.vision.infer") is not None:
             tasks.append(("detect (shipped model)", "detect", {}))

@@ -70,7 +70,8 @@ def _rows(out: Path) -> list[dict]:
 
 
 def _outputs(out: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.name != MANIFEST_NAME}
+    return {p.name: p.read_bytes() for p in sorted(out.iterdir())
+            if p.name != MANIFEST_NAME and not p.name.startswith(".")}
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -128,7 +129,7 @@ def test_batch_processes_good_reports_bad_and_resumes(tmp_path, recordings):
     assert "/robot/pose" in by["noimg.mcap"].reason
     # outputs only for the good ones, no temporary files left behind
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        [MANIFEST_NAME] + [f"good{k}.frames.jsonl" for k in range(3)])
+        [MANIFEST_NAME, ".manifest.lock"] + [f"good{k}.frames.jsonl" for k in range(3)])
     lines = (out / "good1.frames.jsonl").read_text().splitlines()
     rec = json.loads(lines[2])
     im = _frame(1, 2)
@@ -310,3 +311,17 @@ def test_a_dying_worker_costs_only_its_input(tmp_path, recordings):
     assert [by[f"good{k}.mcap"].status for k in (0, 2)] == ["ok", "ok"]
     assert by["cut.mcap"].status == "failed" and by["noimg.mcap"].status == "failed"
     assert len(_rows(tmp_path / "out")) == 5
+
+
+def test_tasks_share_an_output_folder_and_one_batch_at_a_time(tmp_path, recordings):
+    from shiplift_cli.batch._manifest import manifest_lock
+
+    out = tmp_path / "out"
+    run_batch("frame-stats", [recordings], out)
+    s = run_batch(COUNT, [recordings], out)
+    assert len(s.ran) == 5 and len(s.rows) == 5  # another task: its own rows
+    assert run_batch("frame-stats", [recordings], out).ran == ()  # the first task's rows kept
+    assert len(_rows(out)) == 10
+    with manifest_lock(out):
+        with pytest.raises(InputError, match="another shiplift batch"):
+            run_batch("frame-stats", [recordings], out)

@@ -32,6 +32,7 @@ from ._manifest import (
     append_row,
     input_stat,
     is_complete,
+    manifest_lock,
     read_manifest,
     write_manifest,
 )
@@ -66,7 +67,8 @@ class BatchSummary:
 
     rows : one per input, in input order (a skipped input shows its earlier row);
     skipped : inputs whose finished work was reused; engine : "serial", "processes" or "dask";
-    seconds : wall time [s] of this run.
+    seconds : wall time [s] of this run; ran : the inputs processed in this run, in input
+    order.
     """
 
     task: str
@@ -394,47 +396,53 @@ def run_batch(task: str | TaskSpec, inputs: Iterable | Sequence[InputItem], out_
     out.mkdir(parents=True, exist_ok=True)
     manifest = out / MANIFEST_NAME
     config = options_digest(spec, options)
-    old = read_manifest(manifest)
-    skipped = frozenset(it.path for it in items
-                        if resume and is_complete(old.get(it.path), it, config, out,
-                                                  retry_failed=retry_failed))
-    todo = [it for it in items if it.path not in skipped]
-    emit = on_event or (lambda ev: None)
-    exp = [expected_frames(it, options.get("topic")) for it in todo]
-    emit(BatchEvent("plan", files=len(todo), skipped=len(skipped),
-                    expected_frames=None if any(e is None for e in exp) else sum(exp)))
-    new: dict[str, ManifestRow] = {}
-    by_path = {it.path: it for it in todo}
+    with manifest_lock(out):
+        old = read_manifest(manifest)
+        skipped = frozenset(it.path for it in items
+                            if resume and is_complete(old.get((spec.name, it.path)), it, config,
+                                                      out, retry_failed=retry_failed))
+        todo = [it for it in items if it.path not in skipped]
+        emit = on_event or (lambda ev: None)
+        exp = [expected_frames(it, options.get("topic")) for it in todo]
+        emit(BatchEvent("plan", files=len(todo), skipped=len(skipped),
+                        expected_frames=None if any(e is None for e in exp) else sum(exp)))
+        new: dict[str, ManifestRow] = {}
+        by_path = {it.path: it for it in todo}
 
-    def done(row: ManifestRow) -> None:
-        new[row.input] = row
-        append_row(manifest, row)
-        emit(BatchEvent("done", item=by_path[row.input], row=row))
+        def done(row: ManifestRow) -> None:
+            new[row.input] = row
+            append_row(manifest, row)
+            emit(BatchEvent("done", item=by_path[row.input], row=row))
 
-    t0 = time.perf_counter()
-    engine, nworkers = "serial", 1
-    threads_used = plan_threads(1, threads)
-    try:
-        if dask is not None:
-            from ._dask import run_on_dask
+        t0 = time.perf_counter()
+        engine, nworkers = "serial", 1
+        threads_used = plan_threads(1, threads)
+        try:
+            if dask is not None:
+                from ._dask import run_on_dask
 
-            engine = "dask"
-            nworkers, threads_used = run_on_dask(spec, options, todo, out, config, dask,
-                                                 workers, threads, emit, done)
-        elif todo and workers > 1 and len(todo) > 1:
-            engine = "processes"
-            nworkers = min(workers, len(todo))
-            threads_used = plan_threads(nworkers, threads)
-            _run_pool(spec, options, todo, out, config, nworkers, threads_used, emit, done)
-        elif todo:
-            _run_serial(spec, options, todo, out, config, threads_used, emit, done)
-    finally:
-        rows = {**old, **new}
-        listed = [rows[it.path] for it in items if it.path in rows]
-        others = [r for p, r in sorted(rows.items()) if p not in {it.path for it in items}]
-        if new or not manifest.exists():
-            write_manifest(manifest, listed + others)
+                engine = "dask"
+                nworkers, threads_used = run_on_dask(spec, options, todo, out, config, dask,
+                                                     workers, threads, emit, done)
+            elif todo and workers > 1 and len(todo) > 1:
+                engine = "processes"
+                nworkers = min(workers, len(todo))
+                threads_used = plan_threads(nworkers, threads)
+                _run_pool(spec, options, todo, out, config, nworkers, threads_used, emit, done)
+            elif todo:
+                _run_serial(spec, options, todo, out, config, threads_used, emit, done)
+        finally:
+            # compact: one row per (task, input), this batch's inputs first in input order
+            rows = {**old, **{(spec.name, p): r for p, r in new.items()}}
+            mine = [(spec.name, it.path) for it in items]
+            mine_set = set(mine)
+            listed = [rows[k] for k in mine if k in rows]
+            others = [r for k, r in sorted(rows.items()) if k not in mine_set]
+            if new or not manifest.exists():
+                write_manifest(manifest, listed + others)
+    mine_rows = tuple(rows[(spec.name, it.path)] for it in items if (spec.name, it.path) in rows)
     return BatchSummary(task=spec.name, out_dir=str(out), manifest=str(manifest),
-                        rows=tuple(rows[it.path] for it in items if it.path in rows),
+                        rows=mine_rows,
                         skipped=skipped, engine=engine, workers=nworkers, threads=threads_used,
-                        seconds=time.perf_counter() - t0, ran=tuple(new))
+                        seconds=time.perf_counter() - t0,
+                        ran=tuple(it.path for it in items if it.path in new))

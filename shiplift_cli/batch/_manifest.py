@@ -8,17 +8,19 @@ by a crash) and keeps the last row per input.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
+from ..errors import InputError
 from ..io import atomic_output
 from ._inputs import InputItem, list_images
 
 __all__ = ["ManifestRow", "MANIFEST_NAME", "read_manifest", "append_row", "write_manifest",
-           "input_stat", "is_complete", "STATUSES"]
+           "input_stat", "is_complete", "manifest_lock", "STATUSES"]
 
 MANIFEST_NAME = "manifest.jsonl"
 # ok: output written; failed: the input is bad (kept on resume unless retried);
@@ -70,9 +72,10 @@ class ManifestRow:
         return cls(**kw)
 
 
-def read_manifest(path) -> dict[str, ManifestRow]:
-    """Rows by input path (the last one wins); a missing file is an empty manifest."""
-    rows: dict[str, ManifestRow] = {}
+def read_manifest(path) -> dict[tuple[str, str], ManifestRow]:
+    """Rows by (task, input path), the last one winning (several tasks may share an output
+    folder); a missing file is an empty manifest."""
+    rows: dict[tuple[str, str], ManifestRow] = {}
     p = Path(path)
     if not p.is_file():
         return rows
@@ -85,8 +88,29 @@ def read_manifest(path) -> dict[str, ManifestRow]:
                 row = ManifestRow.from_dict(json.loads(line))
             except (ValueError, TypeError):
                 continue  # a line cut by a crash: that input is simply redone
-            rows[row.input] = row
+            rows[(row.task, row.input)] = row
     return rows
+
+
+@contextlib.contextmanager
+def manifest_lock(out_dir) -> Iterator[None]:
+    """Hold ``<out_dir>/.manifest.lock`` for the run: two batches writing one folder at once
+    would overwrite each other's rows. Raises InputError when another batch holds it."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: no advisory locks, run one at a time
+        yield
+        return
+    with open(Path(out_dir) / ".manifest.lock", "a+") as f:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise InputError(f"{out_dir}: another shiplift batch is writing to this folder; wait "
+                             "for it or pass another --out") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
 
 def append_row(path, row: ManifestRow) -> None:
