@@ -86,11 +86,20 @@ def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = W
                   threads: int | None = THREADS, dask: str | None = DASK,
                   topic: str | None = TOPIC, method: str = METHOD,
                   depth_topic: str = DEPTH_TOPIC, depth_scale: float = DEPTH_SCALE,
+                  detections: Path | None = typer.Option(
+                      None, "--detections", help="Output folder of a 'shiplift batch detect' "
+                      "run to take the boxes from; default: a Detection2DArray topic in each "
+                      "recording."),
                   force: bool = FORCE, retry_failed: bool = RETRY,
                   report: Path | None = REPORT):
-    """Estimate brick poses from RGB-D recordings with recorded detections (from detect)."""
+    """Estimate brick poses from RGB-D recordings and their detections (recorded, or from a
+    batch detect run)."""
+    if detections is not None and not detections.is_dir():
+        raise typer.BadParameter(f"{detections}: not a folder", param_hint="--detections")
     _run("estimate-pose", inputs, out, {"topic": topic, "method": method,
-                                        "depth_topic": depth_topic, "depth_scale": depth_scale},
+                                        "depth_topic": depth_topic, "depth_scale": depth_scale,
+                                        "detections_dir": str(detections.resolve())
+                                        if detections else None},
          workers, threads, dask, force, retry_failed, report)
 
 

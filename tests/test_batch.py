@@ -325,3 +325,21 @@ def test_tasks_share_an_output_folder_and_one_batch_at_a_time(tmp_path, recordin
     with manifest_lock(out):
         with pytest.raises(InputError, match="another shiplift batch"):
             run_batch("frame-stats", [recordings], out)
+
+
+def test_topic_suffix_matches_whole_segments():
+    from shiplift_cli.batch import image_topics
+
+    topics = {"/camera/camera/color/image_raw": "sensor_msgs/Image",
+              "/camera/camera/aligned_depth_to_color/image_raw": "sensor_msgs/Image",
+              "/camera/camera/depth/image_rect_raw": "sensor_msgs/Image",
+              "/camera/camera/infra1/image_rect_raw": "sensor_msgs/Image",
+              "/camera/camera/color/image_raw/compressed": "sensor_msgs/CompressedImage",
+              "/tf": "tf2_msgs/TFMessage"}
+    assert image_topics(topics, "color/image_raw") == ["/camera/camera/color/image_raw"]
+    assert image_topics(topics, "/camera/camera/color/image_raw") == [
+        "/camera/camera/color/image_raw"]
+    assert image_topics(topics) == ["/camera/camera/color/image_raw",
+                                    "/camera/camera/color/image_raw/compressed"]
+    assert image_topics(topics, "image_rect_raw") == ["/camera/camera/depth/image_rect_raw",
+                                                      "/camera/camera/infra1/image_rect_raw"]

@@ -290,3 +290,22 @@ def test_estimate_pose_real_estimator(tmp_path):  # pragma: no cover - runs once
     for (_, colour, pos), p in zip(truth, poses):
         assert p["colour"] == colour
         assert np.linalg.norm(np.asarray(p["position_m"]) - pos) < 0.01
+
+
+def test_estimate_pose_from_a_detect_batch(tmp_path, stand_ins):
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    make_rgbd(rec / "nodet.mcap", 3, detections=False)
+    d = run_batch("detect", [rec], tmp_path / "det", options={"topic": "color/image_raw"})
+    assert [r.status for r in d.rows] == ["ok"], d.rows[0].reason
+    s = run_batch("estimate-pose", [rec], tmp_path / "pose",
+                  options={"detections_dir": str(tmp_path / "det")})
+    (row,) = s.rows
+    assert row.status == "ok" and row.frames == 3 and row.failures > 0, row.reason  # border box
+    assert len(CALLS) == 3
+    # no detect output for an input: that input fails with the reason
+    make_rgbd(rec / "later.mcap", 2, detections=False)
+    s = run_batch("estimate-pose", [rec], tmp_path / "pose",
+                  options={"detections_dir": str(tmp_path / "det")})
+    by = {Path(r.input).name: r for r in s.rows}
+    assert by["later.mcap"].status == "failed" and "batch detect" in by["later.mcap"].reason

@@ -26,7 +26,7 @@ from ._frames import iter_frames
 from ._tasks import TaskOutcome, timeline_bins
 
 __all__ = ["detect_setup", "detect_process", "pose_setup", "pose_process", "pipeline_setup",
-           "pipeline_process", "pose_record"]
+           "pipeline_process", "pose_record", "detections_from_batch"]
 
 _MAX_NOTES = 5
 
@@ -112,7 +112,31 @@ def pose_setup(options: dict, threads: int) -> dict:
     return {"estimate_poses": pose.estimate_poses, "method": options.get("method", "robust"),
             "topic": options.get("topic"),
             "depth_topic": options.get("depth_topic", "aligned_depth_to_color/image_raw"),
-            "depth_scale": float(options.get("depth_scale", 0.001)), "detector": None}
+            "depth_scale": float(options.get("depth_scale", 0.001)), "detector": None,
+            "detections_dir": options.get("detections_dir")}
+
+
+def detections_from_batch(folder, item) -> dict:
+    """Boxes that an earlier ``shiplift batch detect`` wrote for ``item``, by (topic, t [s]):
+    the output file is found through that folder's manifest. Raises FileFormatError when the
+    folder has no finished detect row for this input."""
+    from pathlib import Path
+
+    from ..errors import FileFormatError
+    from ._manifest import MANIFEST_NAME, read_manifest
+
+    row = read_manifest(Path(folder) / MANIFEST_NAME).get(("detect", item.path))
+    if row is None or row.status != "ok" or not (Path(folder) / row.output).is_file():
+        raise FileFormatError(f"no finished 'shiplift batch detect' output for this input in "
+                              f"{folder}; run the detect batch first")
+    boxes = {}
+    with open(Path(folder) / row.output, encoding="utf-8") as f:
+        for line in f:
+            rec = json.loads(line)
+            if "detections" in rec:
+                boxes[(rec["topic"], round(float(rec["t"]), 6))] = np.asarray(
+                    [d["box"] for d in rec["detections"]], float).reshape(-1, 4)
+    return boxes
 
 
 def _poses_of_frames(state: dict, item, out, progress, recorded: bool) -> TaskOutcome:
@@ -120,8 +144,12 @@ def _poses_of_frames(state: dict, item, out, progress, recorded: bool) -> TaskOu
 
     tally = _Tally()
     estimate = state["estimate_poses"]
+    sidecar = None
+    if recorded and state.get("detections_dir"):
+        sidecar = detections_from_batch(state["detections_dir"], item)
     for fr in iter_rgbd(item, color=state["topic"], depth=state["depth_topic"],
-                        detections=recorded, depth_scale=state["depth_scale"]):
+                        detections=recorded and sidecar is None,
+                        depth_scale=state["depth_scale"]):
         tally.frames += 1
         rec = {"frame": fr.index, "t": round(fr.t_s, 6), "topic": fr.topic}
         if fr.error is not None:
@@ -130,7 +158,15 @@ def _poses_of_frames(state: dict, item, out, progress, recorded: bool) -> TaskOu
             _line(out, rec)
             progress(1)
             continue
-        if recorded:
+        if sidecar is not None:
+            boxes = sidecar.get((fr.topic, round(fr.t_s, 6)))
+            if boxes is None:
+                tally.fail(f"frame {fr.index}: not in the detect batch's output")
+                rec["error"] = "no detections for this frame in the detect batch's output"
+                _line(out, rec)
+                progress(1)
+                continue
+        elif recorded:
             boxes = fr.boxes
         else:
             dets = state["detector"].detect(fr.color_bgr)

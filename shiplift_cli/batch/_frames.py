@@ -23,7 +23,7 @@ from ..errors import FileFormatError, require
 from ._inputs import InputItem, list_images
 
 __all__ = ["Frame", "image_topics", "iter_frames", "expected_frames", "image_from_msg",
-           "mcap_topics", "damage_reason", "DAMAGE_WARNING", "IMAGE_TYPES"]
+           "mcap_topics", "damage_reason", "topic_matches", "DAMAGE_WARNING", "IMAGE_TYPES"]
 
 IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
 # iter_mcap's warning on a damaged file; the batch reports it as the input's reason instead
@@ -47,6 +47,14 @@ class Frame:
     error: str | None = None
 
 
+def topic_matches(topic: str, suffix: str) -> bool:
+    """Whether ``topic`` ends with the whole path segments of ``suffix``:
+    ``/camera/camera/color/image_raw`` matches ``color/image_raw``, while
+    ``/camera/camera/aligned_depth_to_color/image_raw`` does not."""
+    suffix = suffix.strip("/")
+    return topic.strip("/") == suffix or topic.endswith("/" + suffix)
+
+
 def image_topics(topics: dict, suffix: str | None = None) -> list[str]:
     """The image topics to process, sorted.
 
@@ -56,7 +64,7 @@ def image_topics(topics: dict, suffix: str | None = None) -> list[str]:
     """
     imgs = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
     if suffix:
-        return [t for t in imgs if t.endswith(suffix)]
+        return [t for t in imgs if topic_matches(t, suffix)]
     return [t for t in imgs if "depth" not in t and "infra" not in t]
 
 

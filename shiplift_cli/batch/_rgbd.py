@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import FileFormatError
-from ._frames import IMAGE_TYPES, damage_reason, image_from_msg, image_topics, mcap_topics
+from ._frames import IMAGE_TYPES, damage_reason, image_from_msg, image_topics, mcap_topics, topic_matches
 from ._inputs import InputItem
 
 __all__ = ["RgbdFrame", "iter_rgbd", "pick_rgbd_topics", "boxes_from_detections"]
@@ -68,9 +68,9 @@ def pick_rgbd_topics(topics: dict, color: str | None, depth: str, detections: bo
     if not imgs:
         raise FileFormatError("no colour image topic" + (f" ending with {color!r}" if color else "")
                               + f"; topics: {', '.join(sorted(topics)[:6]) or 'none'}")
-    col = _best([t for t in imgs if t.endswith("color/image_raw")], "") or imgs[0]
+    col = _best([t for t in imgs if topic_matches(t, "color/image_raw")], "") or imgs[0]
     ns = _namespace(col)  # /camera/camera/color/image_raw -> /camera/camera
-    deps = [t for t, ty in topics.items() if ty in IMAGE_TYPES and t.endswith(depth)]
+    deps = [t for t, ty in topics.items() if ty in IMAGE_TYPES and topic_matches(t, depth)]
     dep = _best(deps, ns)
     if dep is None:
         raise FileFormatError(f"no aligned depth topic ending with {depth!r}; pass --depth-topic")
