@@ -10,7 +10,6 @@ from rich.progress import (
     ProgressColumn,
     TextColumn,
     TimeElapsedColumn,
-    TimeRemainingColumn,
 )
 from rich.table import Table
 from rich.text import Text
@@ -18,13 +17,32 @@ from rich.text import Text
 MAX_ROWS = 40
 
 
+def _mean_rate(task) -> float | None:
+    """Items per second since the bar started (rich's windowed speed jumps when a worker
+    reports a burst of frames at once)."""
+    if not task.elapsed or not task.completed:
+        return None
+    return task.completed / task.elapsed
+
+
 class _Rate(ProgressColumn):
     """Items per second of a task ("12.3 frames/s")."""
 
     def render(self, task) -> Text:
         unit = task.fields.get("unit", "")
-        speed = task.finished_speed or task.speed
-        return Text(f"{speed:,.1f} {unit}/s" if speed else f"- {unit}/s", style="cyan")
+        rate = _mean_rate(task)
+        return Text(f"{rate:,.1f} {unit}/s" if rate else f"- {unit}/s", style="cyan")
+
+
+class _Eta(ProgressColumn):
+    """Time left at the mean rate so far."""
+
+    def render(self, task) -> Text:
+        rate = _mean_rate(task)
+        if task.total is None or not rate or task.completed >= task.total:
+            return Text("eta -:--", style="dim")
+        left = int((task.total - task.completed) / rate)
+        return Text(f"eta {left // 3600}:{left // 60 % 60:02d}:{left % 60:02d}", style="dim")
 
 
 class _Count(ProgressColumn):
@@ -40,7 +58,7 @@ class BatchView:
     def __init__(self, console: Console, spec):
         self.console, self.spec = console, spec
         self.progress = Progress(TextColumn("{task.description:>7}"), BarColumn(), _Count(),
-                                 _Rate(), TimeElapsedColumn(), TimeRemainingColumn(),
+                                 _Rate(), TimeElapsedColumn(), _Eta(),
                                  console=console, transient=True,
                                  disable=not console.is_terminal)
         self._files = self._frames = None

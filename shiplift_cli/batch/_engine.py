@@ -48,7 +48,8 @@ _THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 class BatchEvent:
     """A progress event.
 
-    kind : "plan" (files and expected frames to run, files skipped), "frames" (``frames`` more
+    kind : "plan" (files to run, files skipped, and the frames expected where an input's
+    index tells; a lower bound when some do not, None when none do), "frames" (``frames`` more
     frames of ``item`` done), "done" (``row`` is the finished input's row).
     """
 
@@ -405,7 +406,8 @@ def run_batch(task: str | TaskSpec, inputs: Iterable | Sequence[InputItem], out_
         emit = on_event or (lambda ev: None)
         exp = [expected_frames(it, options.get("topic")) for it in todo]
         emit(BatchEvent("plan", files=len(todo), skipped=len(skipped),
-                        expected_frames=None if any(e is None for e in exp) else sum(exp)))
+                        expected_frames=sum(e for e in exp if e is not None)
+                        if any(e is not None for e in exp) else None))
         new: dict[str, ManifestRow] = {}
         by_path = {it.path: it for it in todo}
 
