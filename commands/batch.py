@@ -125,3 +125,42 @@ def frame_stats(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WOR
     """Per-frame size and channel statistics of every image stream (a health check, no model)."""
     _run("frame-stats", inputs, out, {"topic": topic}, workers, threads, dask, force,
          retry_failed, report)
+
+
+def _parse_options(pairs: list[str]) -> dict:
+    import json
+
+    opts = {}
+    for p in pairs:
+        key, sep, val = p.partition("=")
+        if not sep or not key.strip():
+            raise typer.BadParameter(f"expected KEY=VALUE, got {p!r}", param_hint="--option")
+        try:
+            opts[key.strip()] = json.loads(val)
+        except ValueError:
+            opts[key.strip()] = val
+    return opts
+
+
+@app.command("run")
+def run_task(task: str = typer.Argument(..., help="A task name (detect, estimate-pose, pipeline, "
+                                        "frame-stats) or 'package.module:SPEC', a TaskSpec of "
+                                        "your own.", show_default=False),
+             inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
+             threads: int | None = THREADS, dask: str | None = DASK,
+             option: list[str] = typer.Option([], "--option", "-O", help="Task option KEY=VALUE "
+                                              "(VALUE as JSON when it parses), repeatable."),
+             force: bool = FORCE, retry_failed: bool = RETRY, report: Path | None = REPORT):
+    """Run any registered task, or your own TaskSpec given by import path, over many inputs."""
+    from shiplift_cli.batch import TaskSpec, register_task
+    from shiplift_cli.batch._tasks import resolve
+    from shiplift_cli.errors import InputError
+
+    if ":" in task:
+        spec = resolve(task)
+        if not isinstance(spec, TaskSpec):
+            raise InputError(f"{task} is not a shiplift.batch TaskSpec")
+        register_task(spec, replace=True)
+        task = spec.name
+    _run(task, inputs, out, _parse_options(option), workers, threads, dask, force, retry_failed,
+         report)

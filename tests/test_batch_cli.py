@@ -78,3 +78,22 @@ def test_cli_dask_unreachable(tmp_path, recordings, monkeypatch):  # noqa: F811
     r = run_cli("batch", "frame-stats", recordings, "--out", tmp_path / "out", "--dask",
                 "tcp://127.0.0.1:1")
     assert r.code == 2 and "cannot reach the dask scheduler" in r.stderr
+
+
+def test_cli_run_any_task_by_import_path(tmp_path, recordings):  # noqa: F811
+    out = tmp_path / "out"
+    r = run_cli("batch", "run", "_batch_tasks:COUNT_BY_PATH", recordings, "--out", out,
+                "-O", "fail_on=good2", "-O", "scale=2")
+    assert r.code == 0, r.stderr
+    rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
+    by = {x["input"].rsplit("/", 1)[-1]: x for x in rows}
+    assert by["good2.mcap"]["status"] == "failed" and "refused" in by["good2.mcap"]["reason"]
+    assert by["good0.mcap"]["status"] == "ok"
+    first = (out / "good0.count.txt").read_text().split()
+    assert float(first[2]) % 2 == 0  # scale=2 parsed as a number
+    r = run_cli("batch", "run", "frame-stats", recordings, "--out", out, "-O", "oops")
+    assert r.code == 2 and "KEY=VALUE" in r.stderr
+    r = run_cli("batch", "run", "nope", recordings, "--out", out)
+    assert r.code == 2 and "unknown batch task" in r.stderr
+    r = run_cli("batch", "run", "json:dumps", recordings, "--out", out)
+    assert r.code == 2 and "not a shiplift.batch TaskSpec" in r.stderr
