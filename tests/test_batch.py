@@ -293,11 +293,15 @@ def test_channel_mean_std_exact():
 
 def test_not_mcap_and_empty_files_are_failed_rows(tmp_path, recordings):
     (recordings / "junk.mcap").write_bytes(b"not an mcap file at all")
+    data = bytearray((recordings / "good0.mcap").read_bytes())
+    data[len(data) // 3] ^= 0xFF  # one flipped byte inside the chunk: its CRC fails
+    (recordings / "flipped.mcap").write_bytes(bytes(data))
     (recordings / "empty.mcap").write_bytes(b"")
     s = run_batch("frame-stats", [recordings], tmp_path / "out")
     by = {Path(r.input).name: r for r in s.rows}
     assert by["junk.mcap"].status == "failed" and "not an MCAP" in by["junk.mcap"].reason
     assert by["empty.mcap"].status == "failed" and "not an MCAP" in by["empty.mcap"].reason
+    assert by["flipped.mcap"].status == "failed" and "corrupt at byte" in by["flipped.mcap"].reason
     assert s.count("ok") == 3
 
 
