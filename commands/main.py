@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, compensate, record, stewart, wave
+from . import arm, arm_hw, batch, compensate, record, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -38,6 +38,7 @@ arm_hw.register(arm.app)  # connect, play, record on a real or simulated Dynamix
 app.add_typer(arm.app, name="arm")
 app.command("compensate")(compensate.compensate)
 app.command("record")(record.record)
+app.add_typer(batch.app, name="batch")
 
 
 
