@@ -109,7 +109,9 @@ def main(argv: list[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
-            app(args=args, prog_name="shiplift", standalone_mode=False)
+            rv = app(args=args, prog_name="shiplift", standalone_mode=False)
+            if isinstance(rv, int):  # click returns typer.Exit's code when not standalone
+                code = rv
     except typer.Exit as exc:
         code = exc.exit_code
     except typer.Abort:

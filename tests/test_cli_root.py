@@ -60,3 +60,20 @@ def test_help_shows_units_in_brackets():
     r = run_cli("wave", "generate", "--help")
     assert r.code == 0
     assert "Significant wave height Hs [m]" in r.out and "Sample rate [Hz]" in r.out
+
+
+def test_typer_exit_codes_reach_the_shell():
+    """A command's typer.Exit(n) is the process's exit code (click returns it, not raises)."""
+    import typer
+
+    from shiplift_cli.commands import main as main_mod
+
+    @main_mod.app.command("_exit_probe", hidden=True)
+    def _probe(code: int = 3):
+        raise typer.Exit(code)
+
+    try:
+        assert run_cli("_exit_probe", "--code", 3).code == 3
+        assert run_cli("_exit_probe", "--code", 0).code == 0
+    finally:
+        main_mod.app.registered_commands.pop()
