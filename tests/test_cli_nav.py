@@ -1,0 +1,113 @@
+"""``shiplift nav``: map, plan and drive from the command line (exit codes, files, one-line errors)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from _navmaps import room, two_rooms
+from conftest import run_cli
+
+from shiplift_cli.nav import save_map
+
+
+@pytest.fixture
+def maps(tmp_path):
+    save_map(two_rooms(), tmp_path / "door.yaml")
+    save_map(two_rooms(door=False), tmp_path / "wall.yaml")
+    save_map(room(w=3.0, h=2.0), tmp_path / "small.yaml")
+    return tmp_path
+
+
+def _one_line_error(r):
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    assert r.code == 2 and len(lines) == 1 and lines[0].startswith("error:"), r.stderr
+    return lines[0]
+
+
+def test_plan_npz(maps):
+    out = maps / "path.npz"
+    r = run_cli("nav", "plan", maps / "door.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0,
+                "--goal-yaw-deg", 90, "-o", out)
+    assert r.code == 0, r.stderr
+    assert "planned in" in r.out and out.exists()
+    with np.load(out) as z:
+        xy, yaw, meta = z["xy"], z["yaw"], json.loads(str(z["meta"]))
+    assert xy.shape[1] == 2 and len(yaw) == len(xy)
+    np.testing.assert_allclose(xy[[0, -1]], [[0.8, 1.0], [3.2, 2.0]])
+    assert yaw[-1] == pytest.approx(np.pi / 2)
+    assert meta["stage"] == "nav plan" and meta["frame_id"] == "map" and meta["length_m"] > 2.6
+
+
+def test_plan_png_and_mcap(maps):
+    for name in ("path.png", "path.mcap"):
+        r = run_cli("nav", "plan", maps / "door.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0,
+                    "-o", maps / name)
+        assert r.code == 0, r.stderr
+        assert (maps / name).stat().st_size > 1000
+    assert (maps / "path.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plan_on_the_shipped_port(tmp_path):
+    r = run_cli("nav", "plan", "port", "--start", 7.0, 4.8, "--goal", 1.0, 4.3, "-o", tmp_path / "p.npz")
+    assert r.code == 0, r.stderr
+
+
+def test_no_path_exit_2_no_file(maps):
+    out = maps / "path.npz"
+    r = run_cli("nav", "plan", maps / "wall.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0, "-o", out)
+    assert "no collision-free path" in _one_line_error(r)
+    assert not out.exists() and not list(maps.glob(".path.npz*"))
+
+
+@pytest.mark.parametrize("args, says", [
+    (("--start", 0.8, 1.0, "--goal", 30.0, 2.0), "outside the map"),
+    (("--start", 0.8, 1.0, "--goal", 2.0, 0.05), "inside an obstacle"),
+    (("--start", 0.8, 1.0, "--goal", 3.2, 2.0, "--robot-radius", -1), "--robot-radius"),
+    (("--start", 0.8, 1.0, "--goal", 3.2, 2.0, "--cost-penalty", "nan"), "--cost-penalty"),
+    (("--start", 0.8, "--goal", 3.2, 2.0), "--start"),
+])
+def test_bad_input_exit_2(maps, args, says):
+    out = maps / "p.npz"
+    r = run_cli("nav", "plan", maps / "door.yaml", *args, "-o", out)
+    assert says in _one_line_error(r)
+    assert not out.exists()
+
+
+def test_bad_output_suffix_and_missing_map(maps):
+    r = run_cli("nav", "plan", maps / "door.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0,
+                "-o", maps / "p.txt")
+    assert "-o" in _one_line_error(r) and not (maps / "p.txt").exists()
+    r = run_cli("nav", "plan", maps / "nope.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0,
+                "-o", maps / "p.npz")
+    assert "no such file" in _one_line_error(r)
+    (maps / "junk.yaml").write_text("resolution: 0.05\n")
+    r = run_cli("nav", "plan", maps / "junk.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0,
+                "-o", maps / "p.npz")
+    assert "image" in _one_line_error(r)
+
+
+def test_map_lists_areas_and_converts(tmp_path):
+    r = run_cli("nav", "map", "port", "-o", tmp_path / "port_copy.yaml")
+    assert r.code == 0, r.stderr
+    for name in ("pickup", "corridor", "shore", "drop", "dock"):
+        assert name in r.out
+    assert (tmp_path / "port_copy.pgm").exists()
+    r = run_cli("nav", "map", tmp_path / "port_copy.yaml", "-o", tmp_path / "port.png")
+    assert r.code == 0 and (tmp_path / "port.png").exists()
+
+
+def test_drive_npz(maps):
+    out = maps / "drive.npz"
+    r = run_cli("nav", "drive", maps / "small.yaml", "--start", 0.5, 1.0, "--goal", 2.5, 1.0,
+                "--obstacle", "1.5,1.0,0.15", "--seed", 1, "-o", out)
+    assert r.code == 0, r.stderr
+    assert "arrived" in r.out
+    with np.load(out) as z:
+        assert z["pose"].shape[1] == 3 and len(z["t"]) == len(z["pose"])
+        meta = json.loads(str(z["meta"]))
+    assert meta["success"] and meta["obstacles"] == [[1.5, 1.0, 0.15]]
+    r = run_cli("nav", "drive", maps / "small.yaml", "--start", 0.5, 1.0, "--goal", 2.5, 1.0,
+                "--obstacle", "1.5,1.0", "-o", out)
+    assert "--obstacle" in _one_line_error(r)
