@@ -198,7 +198,8 @@ def drive(
     seed: int = typer.Option(0, "--seed", help="Seed for slip, encoder, localisation and laser "
                              "noise."),
     output: Path = typer.Option(..., "-o", "--output", help="drive.npz (t, pose, est, odom, "
-                                "twist, meta with events) or a figure .png/.pdf/.svg."),
+                                "twist, meta with events), drive.mcap (/map, /tf, /tf_static, "
+                                "/plan, /cmd_vel for Foxglove) or a figure .png/.pdf/.svg."),
     max_time: float = typer.Option(300.0, "--max-time", help="Give up after this long [s]."),
     robot: Path | None = ROBOT,
 ):
@@ -211,7 +212,7 @@ def drive(
     from shiplift_cli.io import base_meta
     from shiplift_cli.nav import Circle, DriveParams, RobotState, World, drive_to, load_map, load_uiabot
 
-    suf = _check_output(output, (".npz",) + PLOT_SUFFIXES)
+    suf = _check_output(output, (".npz", ".mcap") + PLOT_SUFFIXES)
     positive("--max-time", max_time)
     s = _pose(start, start_yaw_deg or 0.0, "--start")
     g = _pose(goal, goal_yaw_deg, "--goal")
@@ -252,6 +253,19 @@ def drive(
 
         save_npz(output, {"t": res.t, "pose": res.pose, "est": res.est, "odom": res.odom,
                           "twist": res.twist}, meta)
+    elif suf == ".mcap":
+        from shiplift_cli.io import open_mcap_writer
+        from shiplift_cli.nav import drive_messages, static_tf
+
+        with open_mcap_writer(output) as w:
+            w.add_meta(meta)
+            w.write("/map", "nav_msgs/OccupancyGrid", m.to_msg(0.0), 0.0)
+            w.write("/tf_static", "tf2_msgs/TFMessage", static_tf(bot, 0.0), 0.0)
+            for item in drive_messages(res):
+                w.write(*item)
+            w.write("/global_costmap/costmap", "nav_msgs/OccupancyGrid",
+                    res.costmap.to_msg(float(res.t[-1]) if res.t.size else 0.0),
+                    float(res.t[-1]) if res.t.size else 0.0)
     else:
         from shiplift_cli.io import save_figure
         from shiplift_cli.nav._plots import map_figure

@@ -111,3 +111,28 @@ def test_drive_npz(maps):
     r = run_cli("nav", "drive", maps / "small.yaml", "--start", 0.5, 1.0, "--goal", 2.5, 1.0,
                 "--obstacle", "1.5,1.0", "-o", out)
     assert "--obstacle" in _one_line_error(r)
+
+
+def test_drive_mcap_has_the_nav_topics(maps):
+    from shiplift_cli.io import McapContents, iter_mcap
+
+    out = maps / "drive.mcap"
+    r = run_cli("nav", "drive", maps / "small.yaml", "--start", 0.5, 1.0, "--goal", 2.5, 1.0,
+                "-o", out)
+    assert r.code == 0, r.stderr
+    contents = McapContents({}, {})
+    msgs = list(iter_mcap(out, contents=contents))
+    assert contents.topics == {"/map": "nav_msgs/OccupancyGrid", "/tf_static": "tf2_msgs/TFMessage",
+                               "/plan": "nav_msgs/Path", "/tf": "tf2_msgs/TFMessage",
+                               "/cmd_vel": "geometry_msgs/TwistStamped",
+                               "/sim/base_pose": "geometry_msgs/PoseStamped",
+                               "/global_costmap/costmap": "nav_msgs/OccupancyGrid"}
+    tf = [m.msg for m in msgs if m.topic == "/tf"]
+    assert [x.child_frame_id for x in tf[0].transforms] == ["odom", "base_link"]
+    static = next(m.msg for m in msgs if m.topic == "/tf_static")
+    assert {x.child_frame_id for x in static.transforms} >= {"vx300/base_link", "camera_link",
+                                                              "camera_color_optical_frame", "deck_slot_0"}
+    # odom starts at the start pose: odom -> base_link is the 2 m driven, map -> odom the start
+    map_odom, odom_base = (x.transform.translation for x in tf[-1].transforms)
+    assert abs(odom_base.x - 2.0) < 0.15 and abs(odom_base.y) < 0.15
+    assert abs(map_odom.x - 0.5) < 0.15 and abs(map_odom.y - 1.0) < 0.15

@@ -6,7 +6,8 @@
 * global planner: optimal 8-connected search + cost-bounded smoothing (:func:`plan`);
 * local controller: Regulated Pure Pursuit (:func:`rpp_command`);
 * robot: :class:`UiAbot` from ``calib/uiabot.yaml``, differential-drive kinematics;
-* simulation: laser, obstacle layer, replanning and recovery (:func:`drive_to`).
+* simulation: laser, obstacle layer, replanning and recovery (:func:`drive_to`);
+* recording: ROS 2 message dicts of a drive and the robot's fixed frames (:func:`drive_messages`).
 """
 
 from ._costmap import (
@@ -37,6 +38,7 @@ from ._map import (
 )
 from ._planner import NoPathError, Path, path_cost, plan, plan_astar, traversal_cost
 from ._port import PORT_AREAS, PORT_OBSTACLE_SPOTS, build_port_map, port_map_path
+from ._record import ARM_FRAME, CAMERA_FRAME, OPTICAL_FRAME, drive_messages, static_tf, transform_msg
 from ._robot import (
     LaserSpec,
     UiAbot,
@@ -57,6 +59,7 @@ __all__ = [
     "load_map", "occupancy_from_image", "read_pgm", "save_map", "write_pgm",
     "NoPathError", "Path", "path_cost", "plan", "plan_astar", "traversal_cost",
     "PORT_AREAS", "PORT_OBSTACLE_SPOTS", "build_port_map", "port_map_path",
+    "ARM_FRAME", "CAMERA_FRAME", "OPTICAL_FRAME", "drive_messages", "static_tf", "transform_msg",
     "LaserSpec", "UiAbot", "integrate_pose", "limit_twist", "load_uiabot",
     "twist_from_wheel_speeds", "wheel_speeds_from_twist",
     "RPPCommand", "RPPParams", "arc_collides", "rpp_command",

@@ -2,9 +2,10 @@
 
 The search is scikit-image's ``MCP_Geometric`` (Dijkstra in Cython, 8-connected, edge cost =
 length x mean traversal cost of its two cells), chosen over a hand-written heapq A* after
-measuring both on 400 x 400 grids (``benchmarks/nav.py``: pure-Python A* needs 0.1-0.3 s on
-cluttered maps, MCP ~20-40 ms). :func:`plan_astar` is that A* with the same edge costs, kept as
-the second implementation that the tests and the benchmark check the optimum against.
+measuring both on 400 x 400 grids (``benchmarks/nav.py``, CPU-time medians: the whole
+:func:`plan` ~30 ms, the pure-Python A* 180-370 ms; a scipy csgraph Dijkstra needs ~30 ms more
+to build its graph than it saves in the search). :func:`plan_astar` is that A* with the same
+edge costs, kept as the second implementation that tests and benchmark check the optimum against.
 
 Traversal cost per cell, as Smac Planner 2D weighs the costmap (``cost_penalty``) [1]:
 ``1 + cost_penalty * cost / 252`` for cost < 253 (INSCRIBED and LETHAL are walls, as for NavFn

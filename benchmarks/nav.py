@@ -1,0 +1,171 @@
+"""Global planning on 400 x 400 grids (target: < 50 ms), against anchors in the same run.
+
+Side by side, per grid (median of repeated runs, same costmap, same start and goal):
+* shiplift ``plan`` (skimage MCP_Geometric search + cost-bounded smoothing), and without smoothing;
+* shiplift ``plan_astar``: the hand-written heapq A* (same edge costs, octile heuristic);
+* anchor: ``scipy.sparse.csgraph.dijkstra`` on the same 8-connected grid graph (edge weight
+  length x mean traversal cost of its two cells), graph build + search and search alone.
+The optimal grid-path costs of all three searches must agree (checked, printed as max rel. diff).
+Also: costmap inflation of a 400 x 400 grid, and the simulated drive's speed on the port.
+
+Run: ``python benchmarks/nav.py`` (about a minute on 2 shared cores).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _util import table  # noqa: E402
+
+from shiplift_cli.nav import (  # noqa: E402
+    Box,
+    Circle,
+    GridGeometry,
+    OccupancyMap,
+    RobotState,
+    World,
+    build_port_map,
+    drive_to,
+    inflate,
+    plan,
+    plan_astar,
+    traversal_cost,
+)
+
+N, RES, RADIUS = 400, 0.02, 0.22
+
+
+def median_time(fn, repeat: int = 5, warmup: int = 1) -> tuple[float, float]:
+    """Median wall time and median CPU time (process_time) of ``fn()`` [s].
+
+    On a shared machine the wall time grows with the load; the CPU time is what the call costs.
+    """
+    for _ in range(warmup):
+        fn()
+    wall, cpu = [], []
+    for _ in range(repeat):
+        c0, t0 = time.process_time(), time.perf_counter()
+        fn()
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)), float(np.median(cpu))
+
+
+def _grid(kind: str, seed: int = 0) -> OccupancyMap:
+    rng = np.random.default_rng(seed)
+    m = OccupancyMap(np.zeros((N, N), np.int8), GridGeometry((N, N), RES))
+    L = N * RES
+    walls = [Box(L / 2, 0.05, L, 0.1), Box(L / 2, L - 0.05, L, 0.1), Box(0.05, L / 2, 0.1, L),
+             Box(L - 0.05, L / 2, 0.1, L)]
+    if kind == "clutter":  # 40 random crates
+        inner = [Box(*rng.uniform(0.8, L - 0.8, 2), *rng.uniform(0.1, 0.5, 2),
+                     rng.uniform(0, math.pi)) for _ in range(40)]
+    else:  # "maze": four long walls with a gap at alternate ends, the path snakes through
+        inner = []
+        for i, y in enumerate(np.linspace(L / 5, 4 * L / 5, 4)):
+            gap = 0.9
+            x0, x1 = (gap, L) if i % 2 == 0 else (0.0, L - gap)
+            inner.append(Box((x0 + x1) / 2, y, x1 - x0, 0.1))
+    return m.with_obstacles(walls + inner)
+
+
+def _csgraph(trav: np.ndarray):
+    from scipy.sparse import csr_matrix
+
+    H, W = trav.shape
+    idx = np.arange(H * W).reshape(H, W)
+    rows, cols, wts = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        r0, r1 = 0, H - dr
+        c0, c1 = max(0, -dc), W - max(0, dc)
+        a, b = idx[r0:r1, c0:c1], idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+        ta, tb = trav[r0:r1, c0:c1], trav[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+        ok = np.isfinite(ta) & np.isfinite(tb)
+        w = math.hypot(dr, dc) * 0.5 * (ta + tb)
+        rows += [a[ok], b[ok]]
+        cols += [b[ok], a[ok]]
+        wts += [w[ok], w[ok]]
+    return csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(H * W, H * W))
+
+
+def _bench_grid(kind: str, seed: int) -> None:
+    from scipy.sparse.csgraph import dijkstra
+
+    m = _grid(kind, seed)
+    cm = inflate(m, RADIUS)
+    start, goal = (0.5, 0.5), (N * RES - 0.5, N * RES - 0.5)
+    if kind == "maze":
+        goal = (0.5, N * RES - 0.5)
+    trav = traversal_cost(cm)
+    s = tuple(cm.grid.cell_from_world(start))
+    g = tuple(cm.grid.cell_from_world(goal))
+
+    ref = plan(cm, start, goal)
+    raw = plan(cm, start, goal, smooth=False)
+    ast = plan_astar(cm, start, goal, smooth=False)
+    G = _csgraph(trav)
+    d = dijkstra(G, indices=s[0] * N + s[1])[g[0] * N + g[1]] * RES
+    agree = max(abs(raw.grid_cost - d), abs(ast.grid_cost - d)) / d
+
+    t_plan = median_time(lambda: plan(cm, start, goal), 7)
+    t_raw = median_time(lambda: plan(cm, start, goal, smooth=False), 7)
+    t_ast = median_time(lambda: plan_astar(cm, start, goal, smooth=False), 3)
+    t_build = median_time(lambda: _csgraph(trav), 3)
+    t_dij = median_time(lambda: dijkstra(G, indices=s[0] * N + s[1]), 3)
+    t_dij_lim = median_time(lambda: dijkstra(G, indices=s[0] * N + s[1],
+                                             limit=d / RES * (1 + 1e-9)), 3)
+    t_bd = (t_build[0] + t_dij[0], t_build[1] + t_dij[1])
+
+    def row(name, t, length, cost):
+        return [name, f"{t[0] * 1e3:.1f}", f"{t[1] * 1e3:.1f}", f"{t[1] / t_plan[1]:.2f}",
+                length, cost]
+
+    rows = [
+        row("shiplift plan (MCP + smoothing)", t_plan, f"{ref.length:.2f}", f"{ref.cost:.3f}"),
+        row("shiplift plan, smooth=False", t_raw, f"{raw.length:.2f}", f"{raw.grid_cost:.3f}"),
+        row("shiplift plan_astar (heapq A*)", t_ast, f"{ast.length:.2f}", f"{ast.grid_cost:.3f}"),
+        row("anchor csgraph.dijkstra: build + search", t_bd, "-", f"{d:.3f}"),
+        row("anchor csgraph.dijkstra: search only", t_dij, "-", f"{d:.3f}"),
+        row("anchor csgraph.dijkstra: search, limit", t_dij_lim, "-", f"{d:.3f}"),
+    ]
+    print(table(f"{kind} {seed}: plan {start} -> {goal} m; medians; ratio of CPU times to "
+                f"shiplift plan; optimal grid costs agree to {agree:.1e}",
+                ["method", "wall ms", "CPU ms", "ratio", "length m", "cost"], rows))
+    print(f"target < 50 ms: {'met' if t_plan[1] < 0.05 else 'NOT met'} in CPU time "
+          f"({t_plan[1] * 1e3:.1f} ms; wall {t_plan[0] * 1e3:.1f} ms under this load)\n")
+
+
+def main() -> None:
+    print(f"grids {N} x {N} at {RES} m, robot radius {RADIUS} m; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (timings scale with it)\n")
+    for kind, seed in (("clutter", 0), ("clutter", 1), ("maze", 0)):
+        _bench_grid(kind, seed)
+    m = _grid("clutter")
+    t_infl = median_time(lambda: inflate(m, RADIUS), 7)
+    print(f"inflate 400 x 400 (EDT + Nav2 decay): {t_infl[0] * 1e3:.1f} ms wall, "
+          f"{t_infl[1] * 1e3:.1f} ms CPU (medians)")
+
+    port = build_port_map()
+    world = World(port, (Circle(6.35, 3.45, 0.2),))
+    a = port.areas
+    c0, t0 = time.process_time(), time.perf_counter()
+    res = drive_to(world, RobotState.at(*a["pickup"].pose), a["shore"].pose,
+                   np.random.default_rng(0))
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(f"drive_to pickup -> shore on the port with an unmapped obstacle: "
+          f"{'arrived' if res.success else res.reason}, {res.t[-1]:.1f} s simulated in "
+          f"{wall:.2f} s wall / {cpu:.2f} s CPU ({res.t[-1] / cpu:.0f}x real time in CPU), "
+          f"{res.count('replan')} "
+          f"replans, least clearance {res.min_clearance:.3f} m")
+
+
+if __name__ == "__main__":
+    main()
