@@ -6,9 +6,10 @@ Side by side, per grid (median of repeated runs, same costmap, same start and go
 * anchor: ``scipy.sparse.csgraph.dijkstra`` on the same 8-connected grid graph (edge weight
   length x mean traversal cost of its two cells), graph build + search and search alone.
 The optimal grid-path costs of all three searches must agree (checked, printed as max rel. diff).
-Also: costmap inflation of a 400 x 400 grid, and the simulated drive's speed on the port.
+Also: costmap inflation of a 400 x 400 grid, and the demo's two drives (home -> pick-up ->
+shore) on the port over 20 seeds with an unmapped drum: success, replans, recoveries, errors.
 
-Run: ``python benchmarks/nav.py`` (about a minute on 2 shared cores).
+Run: ``python benchmarks/nav.py`` (about a minute of CPU; longer on a loaded machine).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _util import table  # noqa: E402
 
 from shiplift_cli.nav import (  # noqa: E402
+    PORT_OBSTACLE_SPOTS,
     Box,
     Circle,
     GridGeometry,
@@ -154,18 +156,38 @@ def main() -> None:
           f"{t_infl[1] * 1e3:.1f} ms CPU (medians)")
 
     port = build_port_map()
-    world = World(port, (Circle(6.35, 3.45, 0.2),))
     a = port.areas
-    c0, t0 = time.process_time(), time.perf_counter()
-    res = drive_to(world, RobotState.at(*a["pickup"].pose), a["shore"].pose,
-                   np.random.default_rng(0))
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(f"drive_to pickup -> shore on the port with an unmapped obstacle: "
-          f"{'arrived' if res.success else res.reason}, {res.t[-1]:.1f} s simulated in "
-          f"{wall:.2f} s wall / {cpu:.2f} s CPU ({res.t[-1] / cpu:.0f}x real time in CPU), "
-          f"{res.count('replan')} "
-          f"replans, least clearance {res.min_clearance:.3f} m")
-
+    # the demo's two legs, home -> pick-up -> shore, over 20 seeds, one unmapped drum per run at
+    # one of the port's obstacle spots (yard, corridor, shore), jittered, radius 0.10-0.25 m
+    rows, cpu_total, sim_total = [], 0.0, 0.0
+    ok_runs = 0
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        spot_name, spot = list(PORT_OBSTACLE_SPOTS.items())[seed % 3]
+        drum = Circle(*(np.array(spot) + rng.normal(0, 0.1, 2)), rng.uniform(0.10, 0.25))
+        world = World(port, (drum,))
+        state, legs, ok = RobotState.at(*a["home"].pose), [], True
+        for goal in ("pickup", "shore"):
+            c0 = time.process_time()
+            res = drive_to(world, state, a[goal].pose, rng)
+            cpu_total += time.process_time() - c0
+            sim_total += res.t[-1] - state.t
+            err = float(np.hypot(*(res.state.pose[:2] - np.array(a[goal].pose[:2]))))
+            legs.append(f"{goal}: {'ok' if res.success else 'FAIL'} {res.t[-1] - state.t:.0f} s "
+                        f"{res.count('replan')}r/{res.count('recovery')}R {err * 100:.0f} cm "
+                        f"clr {res.min_clearance:.2f}")
+            if not res.success:
+                legs[-1] += f" ({res.reason})"
+                ok = False
+                break
+            state = res.state
+        ok_runs += ok
+        rows.append([str(seed), f"{spot_name} r={drum.r:.2f}", *legs, *([""] * (2 - len(legs)))])
+    print()
+    print(table(f"demo legs over 20 seeds: {ok_runs}/20 reached both goals; r replans, R "
+                f"recoveries, true position error, least centre clearance [m] (footprint "
+                f"{RADIUS} m); {sim_total:.0f} s simulated in {cpu_total:.1f} s CPU",
+                ["seed", "drum", "home -> pickup", "pickup -> shore"], rows))
 
 if __name__ == "__main__":
     main()

@@ -136,3 +136,13 @@ def test_drive_mcap_has_the_nav_topics(maps):
     map_odom, odom_base = (x.transform.translation for x in tf[-1].transforms)
     assert abs(odom_base.x - 2.0) < 0.15 and abs(odom_base.y) < 0.15
     assert abs(map_odom.x - 0.5) < 0.15 and abs(map_odom.y - 1.0) < 0.15
+
+
+def test_example_script(tmp_path):
+    from conftest import ROOT, run_shell
+
+    p = run_shell(f"bash {ROOT / 'examples' / 'nav_port.sh'} {tmp_path}")
+    assert p.returncode == 0, p.stderr.decode()
+    for name in ("port.png", "plan.npz", "drive.mcap", "drive.png"):
+        assert (tmp_path / name).stat().st_size > 1000, name
+    assert b"replan" in p.stdout

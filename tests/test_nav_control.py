@@ -52,8 +52,9 @@ def test_tracks_a_curve_within_tolerance():
     path = np.vstack([a1, a2[1:]])
     trace, modes = _track(path, (0.0, 0.0, 0.0), goal_yaw=0.0)
     assert modes[-1] == "arrived"
-    np.testing.assert_allclose(trace[-1, :2], path[-1], atol=0.05)
-    assert abs(trace[-1, 2]) < 0.08
+    tol = RPPParams()
+    assert np.hypot(*(trace[-1, :2] - path[-1])) <= tol.xy_goal_tolerance
+    assert abs(trace[-1, 2]) <= tol.yaw_goal_tolerance
     err = _cross_track(trace, path)
     assert err.max() < 0.04, err.max()  # pure pursuit cuts the inside of the arc a little
     assert np.sqrt((err ** 2).mean()) < 0.02
@@ -65,7 +66,7 @@ def test_turns_in_place_when_the_path_is_behind():
     assert cmd.mode == "rotate" and cmd.v == 0.0 and abs(cmd.w) > 0
     trace, modes = _track(path, (0.0, 0.0, 0.0))
     assert modes[-1] == "arrived" and "rotate" in modes
-    np.testing.assert_allclose(trace[-1, :2], [-2.0, 0.0], atol=0.05)
+    assert np.hypot(*(trace[-1, :2] - [-2.0, 0.0])) <= RPPParams().xy_goal_tolerance
 
 
 def test_speed_regulation():

@@ -139,6 +139,12 @@ def test_port_areas_make_sense():
     cm = inflate(m, bot.footprint_radius)
     for name in ("home", "pickup", "corridor", "shore"):
         assert cm.cost_at(m.areas[name].pose[:2]) < 253, name
+    from shiplift_cli.nav import PORT_OBSTACLE_SPOTS, plan
+
+    route = np.vstack([plan(cm, m.areas[a].pose, m.areas[b].pose).xy
+                       for a, b in (("home", "pickup"), ("pickup", "shore"))])
+    for name, spot in PORT_OBSTACLE_SPOTS.items():  # free, and on the demo's route
+        assert cm.cost_at(spot) < 253 and np.hypot(*(route - spot).T).min() < 0.3, name
     # bricks within the ViperX's reach (~0.75 m) of the arm base at the pick-up pose
     x, y, yaw = m.areas["pickup"].pose
     arm = np.array([x, y]) + bot.H_base_arm[0, 3] * np.array([math.cos(yaw), math.sin(yaw)])

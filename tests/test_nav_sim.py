@@ -113,3 +113,22 @@ def test_unreachable_goal_on_the_map_raises():
     world = World(two_rooms(door=False, res=0.04))
     with pytest.raises(NoPathError, match="no collision-free path"):
         drive_to(world, RobotState.at(0.8, 1.5), (3.2, 1.5), np.random.default_rng(0), robot=BOT)
+
+
+def test_a_gap_too_tight_to_pass_is_marked_and_the_robot_goes_the_long_way():
+    """On the port: an unmapped drum leaves the corridor a gap the planner accepts but the robot
+    cannot hold; after two blocks the recovery marks the gap and the robot takes the container
+    yard to the shore."""
+    from shiplift_cli.nav import load_map
+
+    m = load_map("port")
+    world = World(m, (Circle(4.09, 4.53, 0.224),))
+    a = m.areas
+    res = drive_to(world, RobotState.at(*a["pickup"].pose), a["shore"].pose,
+                   np.random.default_rng(10), robot=BOT)
+    assert res.success, res.reason
+    assert res.count("blocked") >= 1 and res.count("recovery") >= 1 and res.keepout.any()
+    assert any("impassable" in e.detail for e in res.events if e.kind == "recovery")
+    south = res.pose[res.pose[:, 0] < 4.5]
+    assert south[:, 1].min() < 2.1  # through the container yard, south of the containers
+    assert res.min_clearance > BOT.footprint_radius - 0.06

@@ -14,7 +14,7 @@ areas:
     rect: [0.1, 3.45, 2.75, 5.9]
     note: pick-up area (room); robot pose facing the bricks
   bricks:
-    rect: [0.7, 4.7, 1.3, 5.05]
+    rect: [0.75, 4.65, 1.25, 4.95]
     note: floor zone in front of the pick-up pose where the scenario puts bricks
   corridor:
     pose: [4.2, 4.6, 0.0]

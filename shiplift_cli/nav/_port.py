@@ -54,7 +54,7 @@ PORT_AREAS = {
     "home": Area("home", (7.0, 4.8, math.pi), None, "start and parking pose in the north-east yard"),
     "pickup": Area("pickup", (1.0, 4.3, math.pi / 2), (0.1, 3.45, 2.75, 5.9),
                    "pick-up area (room); robot pose facing the bricks"),
-    "bricks": Area("bricks", None, (0.7, 4.7, 1.3, 5.05),
+    "bricks": Area("bricks", None, (0.75, 4.65, 1.25, 4.95),
                    "floor zone in front of the pick-up pose where the scenario puts bricks"),
     "corridor": Area("corridor", (4.2, 4.6, 0.0), (2.85, 3.9, 5.6, 5.3),
                      "corridor with pallets at (3.75, 4.05) and (4.75, 5.15)"),
@@ -67,7 +67,7 @@ PORT_AREAS = {
 }
 
 # Where a scenario can put an obstacle that is not on the map (Fig. 16 i-j), centres [m]
-PORT_OBSTACLE_SPOTS = {"yard": (6.35, 3.45), "corridor": (4.2, 4.6), "shore": (5.9, 2.1)}
+PORT_OBSTACLE_SPOTS = {"yard": (6.35, 3.45), "corridor": (4.2, 4.6), "shore": (6.8, 2.75)}
 
 
 def build_port_map(resolution: float = 0.02) -> OccupancyMap:

@@ -25,7 +25,7 @@ import numpy as np
 from ._costmap import Costmap
 from ._robot import integrate_pose
 
-__all__ = ["RPPParams", "RPPCommand", "rpp_command", "arc_collides"]
+__all__ = ["RPPParams", "RPPCommand", "rpp_command", "arc_collides", "arc_collision"]
 
 
 @dataclass(frozen=True)
@@ -46,8 +46,8 @@ class RPPParams:
     rotate_to_heading_angular_vel: float = 1.2
     max_angular_accel: float = 2.5
     max_allowed_time_to_collision: float = 1.0
-    xy_goal_tolerance: float = 0.05
-    yaw_goal_tolerance: float = 0.08
+    xy_goal_tolerance: float = 0.08
+    yaw_goal_tolerance: float = 0.10
 
 
 @dataclass(frozen=True)
@@ -152,8 +152,9 @@ def rpp_command(path_xy, pose, v_now: float, params: RPPParams = RPPParams(), *,
     return RPPCommand(float(v), float(v * kappa), "track", carrot, kappa, i, remaining)
 
 
-def arc_collides(costmap: Costmap, pose, v: float, w: float, horizon_s: float) -> bool:
-    """Whether driving (v, w) from ``pose`` for ``horizon_s`` brings the round robot onto an obstacle.
+def arc_collision(costmap: Costmap, pose, v: float, w: float, horizon_s: float) -> np.ndarray | None:
+    """The first point (2,) [m] where driving (v, w) from ``pose`` for ``horizon_s`` brings the
+    round robot onto an obstacle, or None.
 
     Collision means a pose along the arc whose centre is within the inscribed radius of a lethal
     cell (cost 253/254). From a start already inside that band, only getting closer counts, so
@@ -167,4 +168,10 @@ def arc_collides(costmap: Costmap, pose, v: float, w: float, horizon_s: float) -
     thr = costmap.inscribed_radius
     if d[0] <= thr:
         thr = d[0] - 0.5 * res
-    return bool((d[1:] <= thr).any())
+    hit = np.nonzero(d[1:] <= thr)[0]
+    return poses[1 + hit[0], :2].copy() if hit.size else None
+
+
+def arc_collides(costmap: Costmap, pose, v: float, w: float, horizon_s: float) -> bool:
+    """Whether :func:`arc_collision` finds a collision on the arc."""
+    return arc_collision(costmap, pose, v, w, horizon_s) is not None

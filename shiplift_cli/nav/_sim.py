@@ -6,8 +6,9 @@ One loop of Nav2's navigate-to-pose behaviour at the controller rate (20 Hz by d
    does not explain (using the *estimated* pose) and the costmap is re-inflated;
 2. if a new mark lies on the path ahead, the global planner replans (Fig. 16 i-j);
 3. Regulated Pure Pursuit computes (v, w) from the estimated pose; a forward arc into an
-   inscribed cell stops the robot and triggers a replan, and a second block in a row, a failed
-   plan or no progress triggers the recovery: clear the obstacle layer, back up, replan;
+   inscribed cell stops the robot and triggers a replan; a failed plan or no progress triggers
+   the recovery (clear the obstacle layer, back up, replan), and a second block in a row marks
+   that gap impassable, backs up and replans another way;
 4. the drive applies acceleration and wheel limits and moves the true pose with per-wheel slip;
    odometry integrates the encoders (drifting); localisation (AMCL's stand-in) reports the true
    pose plus an AR(1) error.
@@ -35,7 +36,7 @@ from ._robot import (
     twist_from_wheel_speeds,
     wheel_speeds_from_twist,
 )
-from ._rpp import RPPParams, arc_collides, rpp_command
+from ._rpp import RPPParams, arc_collides, arc_collision, rpp_command
 from ._sensor import mark_and_clear, scan
 
 __all__ = ["World", "RobotState", "DriveParams", "NavEvent", "DriveResult", "drive_to"]
@@ -133,7 +134,8 @@ class DriveParams:
 
     dt: controller period (Nav2 controller_frequency 20 Hz). max_time: give up after. rpp:
     controller parameters. inflation_radius, cost_scaling_factor: inflation layer. cost_penalty:
-    planner weight. path_check_dist: how far ahead a new mark on the path forces a replan.
+    planner weight. path_check_dist: how far ahead a new mark on the path forces a replan, at most
+    once per replan_period (Nav2's behaviour tree replans at 1 Hz).
     max_recoveries: recoveries before giving up. backup_distance, backup_speed: the back-up
     recovery. progress_radius, progress_time: the progress checker.
     """
@@ -145,6 +147,7 @@ class DriveParams:
     cost_scaling_factor: float = 10.0
     cost_penalty: float = 2.0
     path_check_dist: float = 2.0
+    replan_period: float = 1.0
     max_recoveries: int = 4
     backup_distance: float = 0.25
     backup_speed: float = 0.1
@@ -176,6 +179,7 @@ class DriveResult:
     events : tuple of NavEvent; paths : tuple of (t [s], Path)  Every global plan.
     state : RobotState  At the end (start the next drive from it).
     sensed : (H, W) bool  The obstacle layer at the end (pass it to the next drive).
+    keepout : (H, W) bool  Gaps marked impassable by recoveries (not passed on).
     costmap : Costmap  At the end.
     min_clearance : float  Least distance [m] from the true robot centre to a truly occupied
         cell; the footprint touched an obstacle if it is below the footprint radius.
@@ -193,6 +197,7 @@ class DriveResult:
     paths: tuple
     state: RobotState
     sensed: np.ndarray
+    keepout: np.ndarray
     costmap: Costmap
     min_clearance: float
     distance: float
@@ -245,6 +250,7 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
     sensed = np.zeros(known.shape, bool) if sensed is None else np.array(sensed, dtype=bool)
     cm = add_lethal(cm_static, sensed)
     occ_true = world.truth.occupied()
+    keepout = np.zeros(known.shape, bool)
     laser = robot.laser
 
     pose, odom, err = state.pose.copy(), state.odom.copy(), state.loc_error.copy()
@@ -260,6 +266,7 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
     paths: list = []
     path: Path | None = None
     idx, need_plan, first_plan = 0, True, True
+    last_plan_t, plan_after = -math.inf, -math.inf
     plan_reason = "start"
     mode, backed = "nav", 0.0
     recoveries = 0
@@ -277,15 +284,31 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
         e = est_now()
         events.append(NavEvent(round(t, 6), kind, float(e[0]), float(e[1]), detail))
 
-    def start_recovery(why):
+    def start_recovery(why, *, clear: bool, keep_out=None):
+        # Nav2's recoveries: clear the costmap (after a failed plan: stale marks may block it),
+        # then back up. After a second block at the same gap the gap is marked impassable
+        # (a small lethal keep-out disc where the arc hit; inflation closes the gap), so the
+        # replan takes another way instead of trying the same squeeze again.
         nonlocal mode, backed, recoveries, path, cm
         recoveries += 1
         if recoveries > p.max_recoveries:
             return False
-        event("recovery", f"{why}; clearing the obstacle layer and backing up "
-                          f"{p.backup_distance:g} m ({recoveries}/{p.max_recoveries})")
-        sensed[:] = False
-        cm = cm_static
+        what = []
+        if clear:
+            sensed[:] = False
+            what.append("clearing the obstacle layer")
+        if keep_out is not None:
+            rc = grid.cell_from_world(keep_out)
+            k = max(1, int(math.ceil(0.05 / grid.resolution)))
+            rr, cc = np.mgrid[-k:k + 1, -k:k + 1]
+            disc = rr ** 2 + cc ** 2 <= k * k
+            cells = np.stack([rr[disc] + rc[0], cc[disc] + rc[1]], -1)
+            cells = cells[grid.inside(cells)]
+            keepout[cells[:, 0], cells[:, 1]] = True
+            what.append(f"marking the gap at ({keep_out[0]:.2f}, {keep_out[1]:.2f}) impassable")
+        cm = add_lethal(cm_static, sensed | keepout)
+        what.append(f"backing up {p.backup_distance:g} m")
+        event("recovery", f"{why}; {', '.join(what)} ({recoveries}/{p.max_recoveries})")
         mode, backed, path = "backup", 0.0, None
         return True
 
@@ -295,16 +318,17 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
         if k % sensor_every == 0:
             ranges = scan(occ_true, grid, pose, laser, rng)
             if mark_and_clear(sensed, static_dist, grid, est, ranges, laser):
-                cm = add_lethal(cm_static, sensed)
+                cm = add_lethal(cm_static, sensed | keepout)
                 if path is not None and mode == "nav":
                     ahead = path.xy[idx: idx + n_check]
-                    if (cm.cost_at(ahead) >= INSCRIBED).any():
+                    if not need_plan and (cm.cost_at(ahead) >= INSCRIBED).any():
                         event("obstacle", "an obstacle not on the map lies on the path ahead")
                         need_plan, plan_reason = True, "path blocked by a sensed obstacle"
-        if need_plan and mode == "nav":
+                        plan_after = last_plan_t + p.replan_period
+        if need_plan and mode == "nav" and t >= plan_after - 1e-9:
             try:
                 path = plan(cm, est, g, cost_penalty=p.cost_penalty)
-                idx, need_plan = 0, False
+                idx, need_plan, last_plan_t, plan_after = 0, False, t, -math.inf
                 paths.append((round(t, 6), path))
                 event("plan" if first_plan else "replan",
                       f"{plan_reason}: {path.length:.2f} m")
@@ -312,7 +336,7 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
             except NoPathError as exc:
                 if first_plan and not sensed.any():
                     raise
-                if not start_recovery(f"no path ({exc})"):
+                if not start_recovery(f"no path ({exc})", clear=True):
                     reason = f"gave up after {p.max_recoveries} recoveries: {exc}"
                     break
         cmd_v = cmd_w = 0.0
@@ -331,13 +355,16 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
                 event("arrived", f"{math.hypot(*(est[:2] - goal_xy)):.3f} m from the goal")
                 break
             cmd_v, cmd_w = cmd.v, cmd.w
-            if cmd_v != 0.0 and arc_collides(cm, est, cmd_v, cmd_w, p.rpp.max_allowed_time_to_collision):
+            hit = arc_collision(cm, est, cmd_v, cmd_w, p.rpp.max_allowed_time_to_collision) \
+                if cmd_v != 0.0 else None
+            if hit is not None:
                 cmd_v = cmd_w = 0.0
                 if not replanned_for_block:
                     event("blocked", "the arc ahead meets an obstacle; replanning")
                     need_plan, plan_reason = True, "blocked ahead"
                     replanned_for_block, block_pose = True, pose[:2].copy()
-                elif not start_recovery("blocked again after replanning"):
+                elif not start_recovery("blocked again after replanning", clear=False,
+                                        keep_out=hit):
                     reason = f"gave up after {p.max_recoveries} recoveries: blocked"
                     break
         if replanned_for_block and block_pose is not None and \
@@ -364,7 +391,7 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
             if math.hypot(*(pose[:2] - prog_pose)) > p.progress_radius:
                 prog_pose, prog_t = pose[:2].copy(), t
             elif t - prog_t > p.progress_time:
-                if not start_recovery(f"no progress for {p.progress_time:g} s"):
+                if not start_recovery(f"no progress for {p.progress_time:g} s", clear=True):
                     reason = f"gave up after {p.max_recoveries} recoveries: no progress"
                     break
                 prog_t = t
@@ -380,5 +407,5 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
     final = RobotState(pose, odom, err, v, w, t)
     return DriveResult(success, reason, T, P, np.array(E).reshape(-1, 3),
                        np.array(O).reshape(-1, 3), np.array(TW).reshape(-1, 2), tuple(events),
-                       tuple(paths), final, sensed, cm, float(clear.min()),
+                       tuple(paths), final, sensed, keepout, cm, float(clear.min()),
                        float(np.hypot(*np.diff(trace[:, :2], axis=0).T).sum()))
