@@ -205,7 +205,7 @@ def drive(
 ):
     """Simulate the UiAbot driving to a goal around obstacles the map lacks (Fig. 16 i-j).
 
-    Laser, obstacle layer, replanning, recovery by backing up; exit 3 if it did not arrive.
+    Exit 2, after writing the record, if the robot did not arrive.
     """
     import numpy as np
 
@@ -278,4 +278,7 @@ def drive(
         save_figure(fig, output)
     con.print(f"wrote {output}")
     if not res.success:
-        raise typer.Exit(3)
+        from shiplift_cli.errors import LimitError
+
+        raise LimitError(f"the robot did not reach the goal: {res.reason} (the drive is "
+                         f"recorded in {output})")

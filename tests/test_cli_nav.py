@@ -113,6 +113,24 @@ def test_drive_npz(maps):
     assert "--obstacle" in _one_line_error(r)
 
 
+def test_drive_that_cannot_arrive_exits_2_and_keeps_the_record(tmp_path):
+    from shiplift_cli.nav import Box
+
+    save_map(two_rooms().with_obstacles([Box(2.0, 1.5, 0.3, 0.9)]), tmp_path / "shut.yaml")
+    # the door is shut on the map itself: a plain no-path error
+    r = run_cli("nav", "drive", tmp_path / "shut.yaml", "--start", 0.8, 1.5, "--goal", 3.2, 1.5,
+                "-o", tmp_path / "d.npz")
+    assert "no collision-free path" in _one_line_error(r) and not (tmp_path / "d.npz").exists()
+    # open on the map, shut in the world: recoveries, then exit 2 with the drive recorded
+    save_map(two_rooms(), tmp_path / "open.yaml")
+    r = run_cli("nav", "drive", tmp_path / "open.yaml", "--start", 0.8, 1.5, "--goal", 3.2, 1.5,
+                "--obstacle", "2.0,1.5,0.45", "--max-time", 60, "-o", tmp_path / "d.npz")
+    assert "did not reach the goal" in _one_line_error(r)
+    assert "FAILED" in r.out and "recovery" in r.out
+    with np.load(tmp_path / "d.npz") as z:
+        assert not json.loads(str(z["meta"]))["success"]
+
+
 def test_drive_mcap_has_the_nav_topics(maps):
     from shiplift_cli.io import McapContents, iter_mcap
 

@@ -126,3 +126,14 @@ def test_uiabot_calibration_and_frames():
     np.testing.assert_allclose(Ho[:3, 2], bot.H_base_camera[:3, 0], atol=1e-12)
     np.testing.assert_allclose(Ho[:3, 0], -bot.H_base_camera[:3, 1], atol=1e-12)
     assert Ho[2, 2] < 0  # looking down at the floor
+
+
+def test_planar_pose_matrices_match_the_spatial_helpers():
+    from shiplift_cli.nav import H_from_planar
+    from shiplift_cli.spatial import H_from_eta
+
+    rng = np.random.default_rng(0)
+    p = rng.uniform(-3, 3, (7, 3))
+    eta = np.zeros((7, 6))
+    eta[:, [0, 1, 5]] = p
+    np.testing.assert_allclose(H_from_planar(p), H_from_eta(eta), atol=1e-12)

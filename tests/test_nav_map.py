@@ -84,6 +84,8 @@ def test_ascii_pgm_and_png(tmp_path):
     ("image: x.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nmode: fancy\n", "mode"),
     ("image: missing.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n", "no such file"),
     ("image: [unclosed\n", "not valid YAML"),
+    ("image: x.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: maybe\n", "negate"),
+    ("image: x.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nfree_thresh: 0.9\n", "free_thresh"),
 ])
 def test_bad_map_yaml(tmp_path, text, msg):
     (tmp_path / "m.yaml").write_text(text)

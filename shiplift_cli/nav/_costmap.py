@@ -79,17 +79,11 @@ class Costmap:
 
     def cost_at(self, xy) -> np.ndarray:
         """Cost at points ``xy (..., 2)`` [m]; LETHAL outside the grid."""
-        rc = self.grid.cell_from_world(xy)
-        ok = self.grid.inside(rc)
-        rc = np.where(ok[..., None], rc, 0)
-        return np.where(ok, self.cost[rc[..., 0], rc[..., 1]], LETHAL).astype(np.uint8)
+        return self.grid.lookup(self.cost, xy, LETHAL).astype(np.uint8)
 
     def distance_at(self, xy) -> np.ndarray:
         """Distance [m] to the nearest lethal cell at points ``xy (..., 2)``; 0 outside the grid."""
-        rc = self.grid.cell_from_world(xy)
-        ok = self.grid.inside(rc)
-        rc = np.where(ok[..., None], rc, 0)
-        return np.where(ok, self.distance[rc[..., 0], rc[..., 1]], 0.0)
+        return self.grid.lookup(self.distance, xy, 0.0)
 
     def to_msg(self, t_s: float = 0.0, frame_id: str = "map") -> dict:
         """As ``nav_msgs/OccupancyGrid`` with Nav2's cost translation (254->100, 253->99, 255->-1)."""

@@ -48,16 +48,26 @@ class GridGeometry:
     resolution: float
     origin: tuple = (0.0, 0.0, 0.0)
 
-    def cell_from_world(self, xy) -> np.ndarray:
-        """Integer cells ``(..., 2)`` as [row, col] of points ``xy (..., 2)`` [m] (may be outside)."""
+    def cellf_from_world(self, xy) -> np.ndarray:
+        """Fractional [row, col] ``(..., 2)`` of points ``xy (..., 2)`` [m]; cell centres are integers."""
         xy = np.asarray(xy, dtype=float)
         x0, y0, yaw = self.origin
         dx, dy = xy[..., 0] - x0, xy[..., 1] - y0
         if yaw:
             c, s = math.cos(yaw), math.sin(yaw)
             dx, dy = c * dx + s * dy, -s * dx + c * dy
-        return np.stack([np.floor(dy / self.resolution), np.floor(dx / self.resolution)],
-                        axis=-1).astype(np.int64)
+        return np.stack([dy / self.resolution - 0.5, dx / self.resolution - 0.5], axis=-1)
+
+    def cell_from_world(self, xy) -> np.ndarray:
+        """Integer cells ``(..., 2)`` as [row, col] of points ``xy (..., 2)`` [m] (may be outside)."""
+        return np.floor(self.cellf_from_world(xy) + 0.5).astype(np.int64)
+
+    def lookup(self, grid: np.ndarray, xy, outside):
+        """Values of the (H, W) array ``grid`` at points ``xy (..., 2)``; ``outside`` off the grid."""
+        rc = self.cell_from_world(xy)
+        ok = self.inside(rc)
+        rc = np.where(ok[..., None], rc, 0)
+        return np.where(ok, grid[rc[..., 0], rc[..., 1]], outside)
 
     def world_from_cell(self, rc) -> np.ndarray:
         """Centres ``(..., 2)`` [m] of cells ``rc (..., 2)`` = [row, col] (float rows allowed)."""
@@ -414,8 +424,11 @@ def load_map(path) -> OccupancyMap:
     img_path = Path(str(meta["image"]))
     if not img_path.is_absolute():
         img_path = src.parent / img_path
+    negate = meta.get("negate", 0)
+    if negate not in (0, 1, True, False):
+        raise FileFormatError(f"{src}: 'negate' must be 0 or 1, got {negate!r}")
     img = _read_image(img_path)
-    data = occupancy_from_image(img, mode=mode, negate=bool(int(meta.get("negate", 0))),
+    data = occupancy_from_image(img, mode=mode, negate=bool(negate),
                                 occupied_thresh=occ, free_thresh=free)
     areas = {}
     for name, a in (meta.get("areas") or {}).items():

@@ -111,23 +111,11 @@ def _edge_costs(trav: np.ndarray, cells: np.ndarray) -> np.ndarray:
 def path_cost(costmap: Costmap, xy, cost_penalty: float = 2.0) -> float:
     """Sampled traversal cost of a polyline ``xy (N, 2)`` [m-equivalent] (inf through a wall)."""
     trav = traversal_cost(costmap, cost_penalty, allow_unknown=True)
-    rc = _cells_f(costmap, xy)
+    rc = costmap.grid.cellf_from_world(xy)
     ok = costmap.grid.inside(np.rint(rc).astype(int))
     if not ok.all():
         return math.inf
     return costmap.resolution * sum(_segment_cost(trav, rc[i], rc[i + 1]) for i in range(len(rc) - 1))
-
-
-def _cells_f(costmap: Costmap, xy) -> np.ndarray:
-    """Float [row, col] of points (cell centres at integers), inverse of world_from_cell."""
-    g = costmap.grid
-    xy = np.asarray(xy, dtype=float)
-    x0, y0, yaw = g.origin
-    dx, dy = xy[..., 0] - x0, xy[..., 1] - y0
-    if yaw:
-        c, s = math.cos(yaw), math.sin(yaw)
-        dx, dy = c * dx + s * dy, -s * dx + c * dy
-    return np.stack([dy / g.resolution - 0.5, dx / g.resolution - 0.5], axis=-1)
 
 
 def _smooth(trav: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, float]:

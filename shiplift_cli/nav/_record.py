@@ -15,7 +15,7 @@ from collections.abc import Iterator
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ._robot import UiAbot
+from ._robot import H_from_planar, UiAbot
 from ._sim import DriveResult
 
 __all__ = ["transform_msg", "static_tf", "drive_messages", "ARM_FRAME", "CAMERA_FRAME",
@@ -32,14 +32,6 @@ def transform_msg(H: np.ndarray, parent: str, child: str, t_s: float) -> dict:
     return {"header": header(t_s, parent), "child_frame_id": child,
             "transform": {"translation": dict(zip("xyz", (float(v) for v in H[:3, 3]))),
                           "rotation": dict(zip("xyzw", (float(v) for v in q)))}}
-
-
-def _H_planar(p) -> np.ndarray:
-    c, s = math.cos(p[2]), math.sin(p[2])
-    H = np.eye(4)
-    H[:2, :2] = [[c, -s], [s, c]]
-    H[:2, 3] = p[:2]
-    return H
 
 
 def static_tf(robot: UiAbot, t_s: float = 0.0, base: str = "base_link") -> dict:
@@ -68,8 +60,8 @@ def drive_messages(res: DriveResult, *, rate: float = 10.0,
         while plans and plans[0][0] <= t:
             tp, path = plans.pop(0)
             yield "/plan", "nav_msgs/Path", path.to_msg(tp), tp
-        H_mb = _H_planar(res.est[i])
-        H_ob = _H_planar(res.odom[i])
+        H_mb = H_from_planar(res.est[i])
+        H_ob = H_from_planar(res.odom[i])
         H_mo = H_mb @ np.linalg.inv(H_ob)
         yield "/tf", "tf2_msgs/TFMessage", {"transforms": [
             transform_msg(H_mo, "map", "odom", t), transform_msg(H_ob, "odom", "base_link", t)]}, t

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import FileFormatError, InputError
 from ..spatial import H_from_eta, matrix_from_euler
 
-__all__ = ["UiAbot", "LaserSpec", "load_uiabot", "wheel_speeds_from_twist",
+__all__ = ["UiAbot", "LaserSpec", "load_uiabot", "H_from_planar", "wheel_speeds_from_twist",
            "twist_from_wheel_speeds", "limit_twist", "integrate_pose", "R_CAMERA_LINK_OPTICAL"]
 
 # camera_link (x forward, y left, z up) -> optical frame (z forward, x right, y down), as the
@@ -146,6 +146,21 @@ def load_uiabot(path=None) -> UiAbot:
     except (KeyError, TypeError, ValueError) as exc:
         raise FileFormatError(f"{src}: not a robot file ({type(exc).__name__}: {exc}); "
                               "see calib/uiabot.yaml for the keys") from None
+
+
+def H_from_planar(pose) -> np.ndarray:
+    """The (..., 4, 4) pose of base_link in the map from planar poses (..., 3) = [x, y, yaw].
+
+    With the robot's fixed frames this gives the perception chain of Fig. 4, e.g.
+    ``H_m_c = H_from_planar(est) @ robot.H_base_optical``.
+    """
+    p = np.asarray(pose, dtype=float)
+    c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
+    H = np.zeros(p.shape[:-1] + (4, 4))
+    H[..., 0, 0], H[..., 0, 1], H[..., 1, 0], H[..., 1, 1] = c, -s, s, c
+    H[..., 0, 3], H[..., 1, 3] = p[..., 0], p[..., 1]
+    H[..., 2, 2] = H[..., 3, 3] = 1.0
+    return H
 
 
 def wheel_speeds_from_twist(v, w, robot: UiAbot) -> tuple[np.ndarray, np.ndarray]:

@@ -29,6 +29,7 @@ from ._costmap import INSCRIBED, Costmap, add_lethal, inflate
 from ._map import OccupancyMap
 from ._planner import NoPathError, Path, plan
 from ._robot import (
+    H_from_planar,
     UiAbot,
     integrate_pose,
     limit_twist,
@@ -44,14 +45,6 @@ __all__ = ["World", "RobotState", "DriveParams", "NavEvent", "DriveResult", "dri
 
 def _wrap(a):
     return (np.asarray(a, float) + np.pi) % (2 * np.pi) - np.pi
-
-
-def _H2(p) -> np.ndarray:
-    c, s = math.cos(p[2]), math.sin(p[2])
-    H = np.eye(4)
-    H[:2, :2] = [[c, -s], [s, c]]
-    H[:2, 3] = p[:2]
-    return H
 
 
 @dataclass(frozen=True)
@@ -125,7 +118,7 @@ class RobotState:
     @property
     def H_map_odom(self) -> np.ndarray:
         """The map -> odom transform localisation publishes, (4, 4): H(est) @ inv(H(odom))."""
-        return _H2(self.est) @ np.linalg.inv(_H2(self.odom))
+        return H_from_planar(self.est) @ np.linalg.inv(H_from_planar(self.odom))
 
 
 @dataclass(frozen=True)
@@ -207,7 +200,7 @@ class DriveResult:
 
     def H_map_odom(self) -> np.ndarray:
         """map -> odom for every step, (N, 4, 4)."""
-        return np.array([_H2(e) @ np.linalg.inv(_H2(o)) for e, o in zip(self.est, self.odom)])
+        return H_from_planar(self.est) @ np.linalg.inv(H_from_planar(self.odom))
 
 
 def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
@@ -400,10 +393,7 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
     T = np.array(T) if T else np.zeros(0)
     P = np.array(P).reshape(-1, 3)
     trace = np.vstack([state.pose[None], P])
-    rc = grid.cell_from_world(trace[:, :2])
-    ins = grid.inside(rc)
-    rc = np.where(ins[:, None], rc, 0)
-    clear = np.where(ins, world.truth_distance[rc[:, 0], rc[:, 1]], 0.0)
+    clear = grid.lookup(world.truth_distance, trace[:, :2], 0.0)
     final = RobotState(pose, odom, err, v, w, t)
     return DriveResult(success, reason, T, P, np.array(E).reshape(-1, 3),
                        np.array(O).reshape(-1, 3), np.array(TW).reshape(-1, 2), tuple(events),
