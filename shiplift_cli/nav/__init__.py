@@ -65,7 +65,7 @@ from ._robot import (
     twist_from_wheel_speeds,
     wheel_speeds_from_twist,
 )
-from ._rpp import RPPCommand, RPPParams, arc_collides, rpp_command
+from ._rpp import RPPCommand, RPPParams, arc_collides, arc_collision, rpp_command
 from ._sensor import mark_and_clear, scan
 from ._sim import DriveParams, DriveResult, NavEvent, RobotState, World, drive_to
 
@@ -79,7 +79,7 @@ __all__ = [
     "ARM_FRAME", "CAMERA_FRAME", "OPTICAL_FRAME", "drive_messages", "static_tf", "transform_msg",
     "H_from_planar", "LaserSpec", "UiAbot", "integrate_pose", "limit_twist", "load_uiabot",
     "twist_from_wheel_speeds", "wheel_speeds_from_twist",
-    "RPPCommand", "RPPParams", "arc_collides", "rpp_command",
+    "RPPCommand", "RPPParams", "arc_collides", "arc_collision", "rpp_command",
     "mark_and_clear", "scan",
     "DriveParams", "DriveResult", "NavEvent", "RobotState", "World", "drive_to",
 ]
