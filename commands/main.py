@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, batch, compensate, record, stewart, wave
+from . import arm, arm_hw, batch, compensate, nav, record, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -39,6 +39,7 @@ app.add_typer(arm.app, name="arm")
 app.command("compensate")(compensate.compensate)
 app.command("record")(record.record)
 app.add_typer(batch.app, name="batch")
+app.add_typer(nav.app, name="nav")
 
 
 
