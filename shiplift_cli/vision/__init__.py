@@ -1,1 +1,54 @@
-"""Vision: synthetic RGB-D rendering, datasets, the brick detector and pose estimation."""
+"""Vision: synthetic RGB-D rendering, datasets, the brick detector and pose estimation.
+
+Rendering (issue 5), for the detector, the pose estimator and the demo's simulated camera::
+
+    from shiplift_cli.vision import load_camera, make_scene, look_down_pose, render
+    cam = load_camera()                                    # RealSense L515 colour, 640x480
+    scene = make_scene([(brick_pose_on_floor(0.5, 0.0, 0.3), "red")])
+    frame = render(scene, cam, look_down_pose(0.6, np.radians(50)), rng)
+    frame.rgb, frame.depth_mm, frame.instance, frame.objects[0].H_c_o
+
+Datasets: ``open_dataset(DIR).load(k)`` gives a :class:`Sample` (rgb, depth_mm, instance,
+camera, H_w_c, objects with H_c_b, class, visible fraction, bbox, ignore).
+
+Heavy libraries (open3d, cv2) are imported inside the functions that need them.
+"""
+
+from .camera import CameraModel, default_camera_path, load_camera
+from .dataset import (
+                      BrickLabel,
+                      Dataset,
+                      Sample,
+                      generate_dataset,
+                      make_example,
+                      open_dataset,
+                      split_counts,
+)
+from .recipe import Recipe, default_recipe_path, load_recipe
+from .render import Frame, ObjectView, canonical_brick_pose, render
+from .scene import (
+                      BRICK_COLORS,
+                      CLASS_NAMES,
+                      ColorSensor,
+                      DepthSensor,
+                      Ground,
+                      Light,
+                      Scene,
+                      SceneObject,
+                      brick_pose_on_floor,
+                      look_down_pose,
+                      make_scene,
+                      sample_scene,
+)
+from .shapes import BRICK_2X4, Shape, box, brick_corners_b, cylinder, duplo
+
+__all__ = [
+    "CameraModel", "default_camera_path", "load_camera",
+    "BrickLabel", "Dataset", "Sample", "generate_dataset", "make_example", "open_dataset",
+    "split_counts",
+    "Recipe", "default_recipe_path", "load_recipe",
+    "Frame", "ObjectView", "canonical_brick_pose", "render",
+    "BRICK_COLORS", "CLASS_NAMES", "ColorSensor", "DepthSensor", "Ground", "Light", "Scene",
+    "SceneObject", "brick_pose_on_floor", "look_down_pose", "make_scene", "sample_scene",
+    "BRICK_2X4", "Shape", "box", "brick_corners_b", "cylinder", "duplo",
+]

@@ -1,0 +1,583 @@
+"""CPU ray-cast renderer of RGB-D brick scenes on Open3D's ``RaycastingScene`` (Embree).
+
+:func:`render` turns a :class:`~shiplift_cli.vision.scene.Scene`, a camera model and a camera
+pose H_w_c into a :class:`Frame`: colour (uint8), aligned depth (uint16 mm, 0 = invalid),
+instance ids, normals and, per object, its true pose H_c_o and visible fraction.
+
+How, and why it is fast on one core:
+
+* Everything is cast in the camera frame: the meshes are moved into it, the rays are the cached
+  pixel directions (x, y, 1) of the camera model, so Embree's ``t_hit`` is the z-depth.
+* The floor z = 0 is intersected analytically; Embree only gets the rays inside the projected
+  convex hulls of the objects (dilated by 2 px), which are a superset of every pixel an object
+  can cover. ``cull=False`` casts every pixel instead (the benchmark's anchor; the test suite
+  checks both give the same image).
+* Shadows: a second, occlusion-only cast from the lit surface points toward the light, again only
+  where a shadow can fall (the hulls of the objects and of their vertices projected along the
+  light onto the floor).
+* Shading: ambient (brighter on faces looking up) + Lambert + Blinn-Phong specular, per-object
+  albedo, the floor textured from a tileable image with mip levels chosen by pixel footprint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError, require
+from .camera import CameraModel
+from .scene import ColorSensor, DepthSensor, Scene
+from .shapes import BRICK_2X4
+from .textures import linear_to_srgb8
+
+__all__ = ["Frame", "ObjectView", "render", "canonical_brick_pose"]
+
+_EPS_SHADOW = 2e-4   # shadow-ray offset along the normal [m]
+_NEAR = 0.01         # objects closer than this to the camera plane disable culling [m]
+_MIP_LEVELS = 5
+
+
+@dataclass(frozen=True)
+class ObjectView:
+    """What the camera sees of one scene object.
+
+    Attributes
+    ----------
+    id : int  Its value in :attr:`Frame.instance` (scene order + 1).
+    kind, color : str  ``brick`` or ``distractor``; its colour name.
+    H_c_o : ndarray, shape (4, 4)  Its true pose in the camera frame; for a 2x4 brick the
+        canonical one of its two symmetric poses (:func:`canonical_brick_pose`).
+    pixels : int  Visible pixels in the image.
+    full_pixels : int  Pixels it would cover with nothing in front and no image border.
+    bbox : tuple or None  (x0, y0, x1, y1) [px] of the visible pixels, x1/y1 exclusive
+        (pixel edges: the box's left edge is x0 = the first column); None if not visible.
+    """
+
+    id: int
+    kind: str
+    color: str
+    H_c_o: np.ndarray
+    pixels: int
+    full_pixels: int
+    bbox: tuple | None
+
+    @property
+    def visible_fraction(self) -> float:
+        return min(1.0, self.pixels / self.full_pixels) if self.full_pixels else 0.0
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A rendered RGB-D frame with its ground truth.
+
+    Attributes
+    ----------
+    rgb : uint8 (H, W, 3)  Colour, sRGB.
+    depth_mm : uint16 (H, W)  Aligned depth [mm] as a RealSense publishes it; 0 = invalid.
+    depth_m : float32 (H, W)  True z-depth [m] before sensor effects; 0 where nothing was hit.
+    instance : int32 (H, W)  0 floor/background, k = scene.objects[k - 1].
+    normals_c : float32 (H, W, 3)  Unit surface normals in the camera frame, toward the camera.
+    objects : tuple of ObjectView  One per scene object, in scene order.
+    camera : CameraModel
+    H_w_c : ndarray (4, 4)
+    """
+
+    rgb: np.ndarray
+    depth_mm: np.ndarray
+    depth_m: np.ndarray
+    instance: np.ndarray
+    normals_c: np.ndarray
+    objects: tuple
+    camera: CameraModel
+    H_w_c: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Rays:
+    dirs: np.ndarray      # (N, 3) float32, (x, y, 1) in the optical frame
+    x: np.ndarray         # (N,) contiguous copies of the x and y components
+    y: np.ndarray
+    norm: np.ndarray      # (N,) |dirs|
+
+    def dot(self, v) -> np.ndarray:
+        """dirs @ v, shape (N,), for a 3-vector v (faster than a matmul with inner size 3)."""
+        v = np.asarray(v, np.float32)
+        out = self.x * v[0]
+        out += self.y * v[1]
+        out += v[2]
+        return out
+
+
+_RAY_CACHE: dict = {}
+
+
+def _pixel_rays(camera: CameraModel) -> _Rays:
+    key = (camera.width, camera.height, camera.K.tobytes(), camera.D.tobytes(),
+           camera.distortion_model)
+    r = _RAY_CACHE.get(key)
+    if r is None:
+        if len(_RAY_CACHE) > 8:
+            _RAY_CACHE.clear()
+        d = camera.ray_directions().reshape(-1, 3).astype(np.float32)
+        arrs = [d, np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1]),
+                np.linalg.norm(d, axis=1).astype(np.float32)]
+        for a in arrs:
+            a.setflags(write=False)
+        r = _RAY_CACHE[key] = _Rays(*arrs)
+    return r
+
+
+_NOISE_LUT8 = None
+
+
+def _gauss(rng: np.random.Generator, shape) -> np.ndarray:
+    """Standard normal float32 noise, quantised to 256 levels (inverse CDF of a random byte):
+    about 3x cheaper than ``standard_normal`` and plenty for sensor noise."""
+    global _NOISE_LUT8
+    if _NOISE_LUT8 is None:
+        from scipy.special import ndtri
+
+        _NOISE_LUT8 = ndtri((np.arange(256) + 0.5) / 256).astype(np.float32)
+    n = int(np.prod(shape))
+    return _NOISE_LUT8[np.frombuffer(rng.bytes(n), np.uint8)].reshape(shape)
+
+
+def _uniform16(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Uniform [0, 1) float32 with 16-bit resolution."""
+    return np.frombuffer(rng.bytes(2 * n), np.uint16) * np.float32(1 / 65536)
+
+
+def canonical_brick_pose(H_c_b: np.ndarray) -> np.ndarray:
+    """The one of H_c_b and H_c_b Rz(pi) whose x axis points right in the image (x_c >= 0).
+
+    A Duplo 2x4 is symmetric under a half turn about its z axis, so both describe one brick;
+    labels store this one, and a pose estimate should be compared against both (or this one).
+    """
+    H = np.array(H_c_b, dtype=float)
+    if H[0, 0] < 0 or (H[0, 0] == 0 and H[1, 0] < 0):
+        H[:3, :2] = -H[:3, :2]
+    return H
+
+
+def _fill_hulls(point_sets, width: int, height: int, cv2, x0: int = 0, y0: int = 0):
+    """Union of the filled convex hulls of projected point sets [(uv (n, 2), z (n,)), ...] on a
+    (height, width) canvas whose pixel (0, 0) is image pixel (x0, y0), dilated by 2 px so that
+    it holds every pixel centre the points' hull can cover. None when a point set has a point
+    behind the camera (no hull exists; the caller then takes every pixel)."""
+    mask = np.zeros((height, width), np.uint8)
+    for uv, z in point_sets:
+        if not np.all(z > _NEAR) or not np.all(np.abs(uv) < 1e6):
+            return None
+        pts = np.round((uv - [x0, y0]) * 16).astype(np.int32).reshape(-1, 1, 2)
+        cv2.fillConvexPoly(mask, cv2.convexHull(pts), 1, lineType=cv2.LINE_8, shift=4)
+    return cv2.dilate(mask, np.ones((5, 5), np.uint8))
+
+
+def _mip(texture: np.ndarray, cv2) -> list:
+    """Mip levels of a square texture, the first resized to a power of two if it is not."""
+    tex = np.ascontiguousarray(texture, dtype=np.float32)
+    S = tex.shape[0]
+    P = 1 << max(3, int(round(np.log2(S))))
+    if tex.shape[:2] != (P, P):
+        tex = cv2.resize(tex, (P, P), interpolation=cv2.INTER_AREA)
+    levels = [tex]
+    for _ in range(_MIP_LEVELS - 1):
+        if min(levels[-1].shape[:2]) < 8:
+            break
+        levels.append(cv2.pyrDown(levels[-1]))
+    return levels
+
+
+_TAB = 32  # OpenCV's remap interpolation table size (INTER_TAB_SIZE)
+
+
+def _sample_floor(levels, tu, tv, row_lod, cv2) -> np.ndarray:
+    """Floor albedo image (H, W, 3), bilinear in one mip level per image row.
+
+    ``tu, tv`` (H, W) are texel coordinates of level 0 (size a power of two) and ``row_lod``
+    (H,) the level for each row (the footprint follows the distance, mostly the row). The
+    coordinates are wrapped in fixed point (OpenCV's remap format: integer part and 1/32
+    fractions), which is exact tiling and much cheaper than a float modulo.
+    """
+    Hh, W = tu.shape
+    out = np.empty((Hh, W, 3), np.float32)
+    # shift by a whole number of tiles so that truncation is flooring
+    big = np.float32(levels[0].shape[0] * 1024)
+    qu = ((tu + big) * np.float32(_TAB)).astype(np.int32)
+    qv = ((tv + big) * np.float32(_TAB)).astype(np.int32)
+    level = np.clip(np.rint(row_lod), 0, len(levels) - 1).astype(int)
+    r = 0
+    while r < Hh:
+        lv = level[r]
+        r1 = r + 1
+        while r1 < Hh and level[r1] == lv:
+            r1 += 1
+        S = levels[lv].shape[0]
+        mask = S * _TAB - 1
+        bu = (qu[r:r1] >> lv) & mask
+        bv = (qv[r:r1] >> lv) & mask
+        m1 = np.empty(bu.shape + (2,), np.int16)
+        m1[..., 0] = bu >> 5
+        m1[..., 1] = bv >> 5
+        m2 = ((bv & (_TAB - 1)) * _TAB + (bu & (_TAB - 1))).astype(np.uint16)
+        out[r:r1] = cv2.remap(levels[lv], m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        r = r1
+    return out
+
+
+def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | None = None,
+           color_sensor: ColorSensor | None = None, depth_sensor: DepthSensor | None = None, *,
+           shadows: bool = True, cull: bool = True, visibility: bool = True,
+           nthreads: int = 0) -> Frame:
+    """Render one RGB-D frame of ``scene`` seen by ``camera`` at pose ``H_w_c``.
+
+    Parameters
+    ----------
+    scene : Scene  Objects, floor, light.
+    camera : CameraModel  Intrinsics and image size.
+    H_w_c : array (4, 4)  Camera (optical frame: x right, y down, z forward) in the world.
+    rng : numpy.random.Generator, optional  Draws sensor noise and dropouts; needed when a
+        sensor with noise is given. Same generator state, same bytes.
+    color_sensor, depth_sensor : optional  Sensor effects; None renders clean images (auto
+        exposure only) and exact depth rounded to mm.
+    shadows : bool  Cast shadow rays toward the light.
+    cull : bool  Cast only rays that can hit an object (False: every pixel; same result).
+    visibility : bool  Compute each object's unoccluded, uncropped pixel count (one extra cast
+        per brick over its hull) for :attr:`ObjectView.visible_fraction`.
+    nthreads : int  Embree threads; 0 = all cores.
+
+    Returns
+    -------
+    Frame
+    """
+    o3d = require("open3d", "vision")
+    cv2 = require("cv2", "vision")
+    H_w_c = np.asarray(H_w_c, dtype=float)
+    if H_w_c.shape != (4, 4) or not np.all(np.isfinite(H_w_c)):
+        raise InputError(f"H_w_c must be a finite 4x4 matrix, got shape {H_w_c.shape}")
+    R_w_c, p_w_c = H_w_c[:3, :3], H_w_c[:3, 3]
+    R_c_w = R_w_c.T
+    W, Hh = camera.width, camera.height
+    N = W * Hh
+    rays_px = _pixel_rays(camera)
+    dirs, dnorm = rays_px.dirs, rays_px.norm                      # (N, 3) z = 1, (N,)
+    f32 = np.float32
+
+    # ---- objects into the camera frame, one Embree geometry each
+    rs = o3d.t.geometry.RaycastingScene()
+    verts_c, H_c_os = [], []
+    for obj in scene.objects:
+        H_c_o = _H_c_o(R_c_w, p_w_c, obj.H_w_o)
+        v = (obj.shape.vertices @ H_c_o[:3, :3].T + H_c_o[:3, 3]).astype(f32)
+        verts_c.append(v)
+        H_c_os.append(H_c_o)
+        rs.add_triangles(o3d.core.Tensor(v), o3d.core.Tensor(obj.shape.triangles))
+    # geometry ids are 0, 1, ... in insertion order: instance id = geometry id + 1
+
+    # ---- the floor, analytically: up_c . p = up_c . p0, p0 = the world origin in {c}
+    up_c = (R_c_w[:, 2]).astype(f32)
+    p0_c = -R_c_w @ p_w_c
+    d_up = rays_px.dot(up_c)                                      # (N,) < 0 toward the floor
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(d_up < -1e-9, f32(up_c @ p0_c) / d_up, np.inf).astype(f32)
+    inst = np.zeros(N, np.int32)
+
+    # ---- objects: only the rays inside their projected hulls
+    uvs = [camera.project(v) for v in verts_c]
+    oidx = np.zeros(0, np.int64)
+    n_obj = np.zeros((0, 3), f32)
+    if scene.objects:
+        m = _fill_hulls(uvs, W, Hh, cv2) if cull else None
+        idx = np.flatnonzero(m) if m is not None else np.arange(N)
+        if idx.size:
+            rays = np.zeros((idx.size, 6), f32)
+            rays[:, 3:] = dirs[idx]
+            hit = rs.cast_rays(o3d.core.Tensor(rays), nthreads=nthreads)
+            th = hit["t_hit"].numpy()
+            closer = th < z[idx]
+            oidx = idx[closer]
+            z[oidx] = th[closer]
+            inst[oidx] = hit["geometry_ids"].numpy()[closer].astype(np.int32) + 1
+            n_obj = hit["primitive_normals"].numpy()[closer]
+            # toward the camera, whatever the mesh's winding
+            n_obj *= np.where(np.einsum("ij,ij->i", n_obj, dirs[oidx]) > 0, -1, 1)[:, None]
+    valid = np.isfinite(z)
+    normals = np.empty((N, 3), f32)
+    normals[:] = up_c
+    normals[oidx] = n_obj
+    normals[~valid] = 0
+    # n . d per pixel (negative where valid): the floor's from d_up, the objects' on their own
+    n_dot_d = d_up.copy()
+    n_dot_d[oidx] = np.einsum("ij,ij->i", n_obj, dirs[oidx])
+
+    # ---- shadows: occlusion rays toward the light, only where a shadow can fall
+    light = scene.light
+    l_w = np.asarray(light.direction_w, float)
+    l_c = (R_c_w @ l_w).astype(f32)
+    ndl_floor = f32(max(0.0, float(up_c @ l_c)))
+    ndl_obj = np.clip(n_obj @ l_c, 0, None)
+    lit = np.ones(N, f32)
+    if shadows and scene.objects:
+        region = None
+        if l_w[2] > 1e-3 and cull:
+            pts = []
+            for obj in scene.objects:
+                vw = obj.vertices_w()
+                on_floor = vw - np.outer(vw[:, 2] / l_w[2], l_w)
+                pts.append(camera.project(np.vstack([vw, on_floor]) @ R_c_w.T + p0_c))
+            region = _fill_hulls(pts, W, Hh, cv2)
+        need = np.zeros(N, bool)
+        if region is None:
+            need[valid] = ndl_floor > 0
+        elif ndl_floor > 0:
+            need = region.ravel().astype(bool) & valid
+        need[oidx] = ndl_obj > 0
+        sidx = np.flatnonzero(need)
+        if sidx.size:
+            srays = np.empty((sidx.size, 6), f32)
+            srays[:, :3] = dirs[sidx] * z[sidx, None] + normals[sidx] * f32(_EPS_SHADOW)
+            srays[:, 3:] = l_c
+            occ = rs.test_occlusions(o3d.core.Tensor(srays), nthreads=nthreads).numpy()
+            lit[sidx[occ]] = 0.0
+        if light.shadow_softness_px > 0:
+            lit = cv2.GaussianBlur(lit.reshape(Hh, W), (0, 0), light.shadow_softness_px).ravel()
+
+    # ---- shading in linear light: the whole image as floor, then the objects over it
+    color = np.asarray(light.color, f32)
+    amb = np.asarray(light.ambient, f32)
+    I = f32(light.intensity)
+    g = scene.ground
+    levels = _mip(g.texture, cv2)
+    texel = g.extent / levels[0].shape[0]
+    ca, sa = np.cos(g.angle), np.sin(g.angle)
+    # texel coordinates u = a . (p_w_c + z R_w_c d) + b, likewise v
+    au = np.array([ca, -sa, 0.0]) / texel
+    av = np.array([sa, ca, 0.0]) / texel
+    zf = np.where(valid, z, 0).astype(f32)
+    tu = zf * rays_px.dot(R_w_c.T @ au)
+    tu += f32(au @ p_w_c + g.offset[0] / texel)
+    tv = zf * rays_px.dot(R_w_c.T @ av)
+    tv += f32(av @ p_w_c + g.offset[1] / texel)
+    cos_in = np.abs(n_dot_d) / dnorm
+    # mip level per row: the finest footprint (texels per pixel) on a sparse set of columns
+    zs = zf.reshape(Hh, W)[:, ::8]
+    cs = cos_in.reshape(Hh, W)[:, ::8]
+    foot = np.where(zs > 0, zs / np.sqrt(np.maximum(cs, 0.05)), np.inf)
+    row_lod = np.log2(np.maximum(np.min(foot, axis=1) / (camera.K[0, 0] * texel), 1e-6))
+    row_lod[~np.isfinite(row_lod)] = 0
+    # The floor: radiance = albedo (A + lit B) + lit spec C with A, B, C constant per image, so
+    # the texture is pre-lit with A + B (a small image) and the shadowed pixels (lit < 1, a
+    # minority) are darkened afterwards.
+    A = amb * I                              # hemisphere ambient: full for an upward normal
+    B = color * (I * ndl_floor)
+    lit_levels = [lv * (A + B) for lv in levels]
+    rad = _sample_floor(lit_levels, tu.reshape(Hh, W), tv.reshape(Hh, W), row_lod,
+                        cv2).reshape(N, 3)
+    # albedo luminance, for the depth sensor's dark-surface dropouts (an active sensor: its
+    # return depends on the surface's reflectance, not on the scene's light)
+    w = _LUMA / np.maximum(A + B, f32(1e-9))
+    alb_lum = rad[:, 0] * w[0]
+    alb_lum += rad[:, 1] * w[1]
+    alb_lum += rad[:, 2] * w[2]
+    shaded = np.flatnonzero(lit < f32(0.999))
+    if shaded.size:
+        rad[shaded] *= 1 - (1 - lit[shaded, None]) * (B / np.maximum(A + B, f32(1e-9)))
+    d_l = rays_px.dot(l_c)
+    if g.specular > 0 and ndl_floor > 0:
+        # Blinn-Phong, smooth over the floor: computed on a 4x coarser grid and upsampled.
+        # With v = -d/|d|: n.h = (n.v + n.l) / |v + l| and |v + l|^2 = 2 + 2 v.l.
+        sub = (slice(None, None, 4), slice(None, None, 4))
+        dn = dnorm.reshape(Hh, W)[sub]
+        vl = -d_l.reshape(Hh, W)[sub] / dn
+        nh = (-d_up.reshape(Hh, W)[sub] / dn + ndl_floor) / np.sqrt(np.maximum(2 + 2 * vl,
+                                                                                1e-6))
+        spec = np.clip(nh, 0, 1) ** f32(g.shininess)
+        spec = cv2.resize(spec.astype(f32), (W, Hh), interpolation=cv2.INTER_LINEAR).ravel()
+        spec *= lit
+        rad += spec[:, None] * (color * I * f32(g.specular))
+    if oidx.size:
+        k = inst[oidx] - 1
+        alb = np.array([o.albedo for o in scene.objects], f32)[k]
+        ks = np.array([o.specular for o in scene.objects], f32)[k]
+        shin = np.array([o.shininess for o in scene.objects], f32)[k]
+        lit_o = lit[oidx]
+        dn = dnorm[oidx]
+        inv_vl = 1 / np.sqrt(np.maximum(2 - 2 * d_l[oidx] / dn, f32(1e-6)))
+        nh = np.clip((-n_dot_d[oidx] / dn + ndl_obj) * inv_vl, 0, 1)
+        hemi = f32(0.6) + f32(0.4) * np.clip(n_obj @ up_c, 0, 1)
+        dir_o = ndl_obj * lit_o
+        alb_lum[oidx] = alb @ _LUMA
+        rad[oidx] = I * (alb * (hemi[:, None] * amb + dir_o[:, None] * color)
+                         + (ks * nh ** shin * (ndl_obj > 0) * lit_o)[:, None] * color)
+    miss = np.flatnonzero(~valid)
+    rad[miss] = np.asarray(scene.background, f32)
+
+    rgb = _color_pipeline(rad, Hh, W, color_sensor, rng, cv2)
+
+    # ---- depth
+    depth_m = zf
+    depth_mm = _depth_pipeline(zf, valid, cos_in, alb_lum, Hh, W, depth_sensor, rng, cv2)
+
+    # ---- per-object truth
+    inst_img = inst.reshape(Hh, W)
+    views = []
+    for k, obj in enumerate(scene.objects):
+        H_c_o = H_c_os[k]
+        if obj.kind == "brick" and obj.shape.name == BRICK_2X4.name:
+            H_c_o = canonical_brick_pose(H_c_o)
+        pix, bbox = _mask_stats(inst_img, k + 1, uvs[k])
+        full = _full_pixels(o3d, cv2, camera, verts_c[k], obj.shape.triangles, uvs[k],
+                            nthreads) if visibility and obj.kind == "brick" else 0
+        views.append(ObjectView(k + 1, obj.kind, obj.color, H_c_o, pix, max(full, pix), bbox))
+
+    return Frame(rgb, depth_mm.reshape(Hh, W), depth_m.reshape(Hh, W), inst_img,
+                 normals.reshape(Hh, W, 3), tuple(views), camera, H_w_c)
+
+
+_LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
+
+
+def _mask_stats(inst_img, iid: int, uvz) -> tuple[int, tuple | None]:
+    """Visible pixel count and box (x0, y0, x1, y1), x1/y1 exclusive, of instance ``iid``."""
+    Hh, W = inst_img.shape
+    uv, zz = uvz
+    if np.all(zz > _NEAR) and np.all(np.isfinite(uv)):
+        x0 = int(np.clip(np.floor(uv[:, 0].min()) - 3, 0, W))
+        x1 = int(np.clip(np.ceil(uv[:, 0].max()) + 4, 0, W))
+        y0 = int(np.clip(np.floor(uv[:, 1].min()) - 3, 0, Hh))
+        y1 = int(np.clip(np.ceil(uv[:, 1].max()) + 4, 0, Hh))
+    else:
+        x0, y0, x1, y1 = 0, 0, W, Hh
+    m = inst_img[y0:y1, x0:x1] == iid
+    pix = int(np.count_nonzero(m))
+    if not pix:
+        return 0, None
+    cols = np.flatnonzero(m.any(axis=0))
+    rows = np.flatnonzero(m.any(axis=1))
+    return pix, (x0 + int(cols[0]), y0 + int(rows[0]), x0 + int(cols[-1]) + 1,
+                 y0 + int(rows[-1]) + 1)
+
+
+def _H_c_o(R_c_w, p_w_c, H_w_o) -> np.ndarray:
+    H = np.eye(4)
+    H[:3, :3] = R_c_w @ H_w_o[:3, :3]
+    H[:3, 3] = R_c_w @ (H_w_o[:3, 3] - p_w_c)
+    return H
+
+
+def _full_pixels(o3d, cv2, camera, v_c, tris, uvz, nthreads) -> int:
+    """Pixels the mesh covers alone, on a canvas three times the image in each direction."""
+    uv, zz = uvz
+    W, Hh = camera.width, camera.height
+    if not np.all(zz > _NEAR):
+        return 0
+    x0 = int(max(np.floor(uv[:, 0].min()) - 3, -W))
+    x1 = int(min(np.ceil(uv[:, 0].max()) + 4, 2 * W))
+    y0 = int(max(np.floor(uv[:, 1].min()) - 3, -Hh))
+    y1 = int(min(np.ceil(uv[:, 1].max()) + 4, 2 * Hh))
+    if x1 <= x0 or y1 <= y0:
+        return 0
+    m = _fill_hulls([(uv, zz)], x1 - x0, y1 - y0, cv2, x0, y0)
+    if m is None:
+        return 0
+    ys, xs = np.nonzero(m)
+    if xs.size == 0:
+        return 0
+    d = camera.ray_directions(xs + x0, ys + y0).astype(np.float32)
+    rays = np.zeros((d.shape[0], 6), np.float32)
+    rays[:, 3:] = d
+    solo = o3d.t.geometry.RaycastingScene()
+    solo.add_triangles(o3d.core.Tensor(v_c), o3d.core.Tensor(tris))
+    th = solo.cast_rays(o3d.core.Tensor(rays), nthreads=nthreads)["t_hit"].numpy()
+    return int(np.isfinite(th).sum())
+
+
+_NOISE_CONST: dict = {}
+
+
+def _noise_table(sensor: ColorSensor) -> np.ndarray:
+    """(256 * 256,) int16: the sRGB offset for (pixel value, random byte), from linear-light
+    noise sigma^2 = read^2 + shot * x carried through the sRGB curve (shot noise is nearly
+    constant in sRGB, read noise grows in the shadows)."""
+    if not _NOISE_CONST:
+        from scipy.special import ndtri
+
+        v = (np.arange(256) + 0.5) / 256
+        x = np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+        dsdx = np.where(x <= 0.0031308, 12.92,
+                        1.055 / 2.4 * np.maximum(x, 1e-9) ** (1 / 2.4 - 1))
+        _NOISE_CONST.update(x=x, dsdx255=dsdx * 255,
+                            z=ndtri((np.arange(256) + 0.5) / 256).astype(np.float32))
+    c = _NOISE_CONST
+    sigma = (np.sqrt(sensor.read_noise ** 2 + sensor.shot_noise * c["x"]) * c["dsdx255"])
+    t = sigma.astype(np.float32)[:, None] * c["z"][None, :]
+    np.clip(t, -255, 255, out=t)
+    return np.rint(t).astype(np.int16).ravel()
+
+
+def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndarray:
+    """Linear radiance (N, 3) to an sRGB uint8 image: auto exposure (mean luminance 0.18, then
+    the sensor's EV offset), white balance, sRGB, shot + read noise, blur, JPEG round trip."""
+    ev = sensor.exposure_ev if sensor is not None else 0.0
+    mean = np.asarray(cv2.mean(rad.reshape(Hh, W, 3))[:3], np.float32)
+    gain = 0.18 * 2.0 ** ev / max(float(mean @ _LUMA), 1e-6)
+    g3 = np.full(3, gain, np.float32)
+    if sensor is not None:
+        g3 *= np.asarray(sensor.wb_gains, np.float32)
+    rad *= g3
+    img = linear_to_srgb8(rad).reshape(Hh, W, 3)
+    if sensor is None:
+        return img
+    if sensor.read_noise > 0 or sensor.shot_noise > 0:
+        if rng is None:
+            raise InputError("render: a colour sensor with noise needs an rng")
+        idx = img.astype(np.uint16)
+        idx <<= 8
+        idx |= np.frombuffer(rng.bytes(idx.size), np.uint8).reshape(idx.shape)
+        noisy = _noise_table(sensor)[idx]
+        noisy += img
+        img = np.clip(noisy, 0, 255).astype(np.uint8)
+    if sensor.blur_sigma > 0:
+        img = cv2.GaussianBlur(img, (0, 0), sensor.blur_sigma)
+    if sensor.motion_blur_px > 1:
+        n = int(sensor.motion_blur_px)
+        k = np.zeros((n, n), np.float32)
+        c = (n - 1) / 2
+        t = np.linspace(-c, c, 4 * n)
+        k[np.round(c + t * np.sin(sensor.motion_angle)).astype(int),
+          np.round(c + t * np.cos(sensor.motion_angle)).astype(int)] = 1
+        img = cv2.filter2D(img, -1, k / k.sum(), borderType=cv2.BORDER_REFLECT)
+    if sensor.jpeg_quality > 0:
+        ok, buf = cv2.imencode(".jpg", img[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY,
+                                                         int(sensor.jpeg_quality)])
+        img = cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1]
+    return np.ascontiguousarray(img)
+
+
+def _depth_pipeline(z, valid, cos_in, albedo_lum, Hh, W, sensor: DepthSensor | None, rng,
+                    cv2) -> np.ndarray:
+    """True z [m] (N,) to RealSense-like uint16 mm: noise a + b z^2, dropouts at depth edges,
+    on dark (albedo luminance) and grazing surfaces and at random, range limits; 0 = invalid."""
+    if sensor is None:
+        return np.clip(np.rint(z * np.float32(1000.0)), 0, 65535).astype(np.uint16)
+    if rng is None:
+        raise InputError("render: a depth sensor needs an rng")
+    sigma = (np.float32(sensor.noise_a_mm * 1e-3)
+             + np.float32(sensor.noise_b_mm_per_m2 * 1e-3) * z * z)
+    noisy = z + sigma * _gauss(rng, z.shape)
+    zimg = np.where(valid, z, np.float32(2 * sensor.max_range)).reshape(Hh, W)
+    k3 = np.ones((3, 3), np.uint8)
+    step = (cv2.dilate(zimg, k3) - cv2.erode(zimg, k3)).ravel()
+    edge = step > np.maximum(np.float32(sensor.edge_threshold), np.float32(0.03) * z)
+    dark = albedo_lum < sensor.dark_threshold
+    grazing = cos_in < np.float32(np.cos(np.radians(sensor.grazing_deg)))
+    keep = np.full(z.shape, np.float32(1 - sensor.random_dropout))
+    keep[edge] *= np.float32(1 - sensor.edge_dropout)
+    keep[dark] *= np.float32(1 - sensor.dark_dropout)
+    keep[grazing] *= np.float32(1 - sensor.grazing_dropout)
+    ok = valid & (z >= sensor.min_range) & (z <= sensor.max_range)
+    ok &= _uniform16(rng, z.size) < keep
+    mm = np.rint(noisy * np.float32(1000.0))
+    mm[~ok] = 0
+    return np.clip(mm, 0, 65535).astype(np.uint16)

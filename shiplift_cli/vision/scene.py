@@ -1,0 +1,374 @@
+"""Scenes to render (objects, floor, light, sensor) and the random scene sampler.
+
+World frame {w}: z up, the floor is the plane z = 0. Camera frame {c}: the optical frame, x
+right, y down, z forward. A scene is plain data (frozen dataclasses); :func:`sample_scene` draws
+one from a recipe, and :func:`make_scene` builds one from given brick poses (for the demo).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .shapes import BRICK_2X4, Shape, box, cylinder, duplo
+from .textures import make_texture, srgb_to_linear
+
+__all__ = ["BRICK_COLORS", "DISTRACTOR_COLORS", "CLASS_NAMES", "SceneObject", "Light", "Ground",
+           "ColorSensor", "DepthSensor", "Scene", "look_down_pose", "brick_pose_on_floor",
+           "make_scene", "sample_scene", "light_color", "DUPLO_2X2"]
+
+# sRGB albedo of the plastics (0..255), close to LEGO Duplo bright red / green / blue
+BRICK_COLORS = {"red": (201, 26, 9), "green": (0, 146, 71), "blue": (0, 87, 168)}
+CLASS_NAMES = tuple(BRICK_COLORS)
+DISTRACTOR_COLORS = {
+    "yellow": (250, 200, 10), "orange": (254, 138, 24), "white": (236, 236, 232),
+    "black": (33, 33, 33), "grey": (160, 165, 169), "purple": (129, 0, 123),
+    "brown": (106, 62, 32), "pink": (240, 150, 190), "tan": (222, 198, 145),
+}
+DUPLO_2X2 = duplo(2, 2)
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """One rigid object: a mesh, its pose H_w_o in the world, and its plastic's look.
+
+    ``kind`` is ``brick`` (a 2x4 of a class colour, labelled) or ``distractor`` (never labelled).
+    ``albedo`` is linear RGB in [0, 1]; ``specular`` and ``shininess`` set a Blinn-Phong lobe.
+    """
+
+    shape: Shape
+    H_w_o: np.ndarray
+    albedo: np.ndarray
+    color: str
+    kind: str = "brick"
+    specular: float = 0.3
+    shininess: float = 60.0
+
+    def vertices_w(self) -> np.ndarray:
+        """The mesh's vertices in the world frame, shape (V, 3) [m]."""
+        return self.shape.vertices @ self.H_w_o[:3, :3].T + self.H_w_o[:3, 3]
+
+
+@dataclass(frozen=True)
+class Light:
+    """A directional light toward ``direction_w`` (unit, pointing at the light) plus ambient."""
+
+    direction_w: np.ndarray = field(default_factory=lambda: _unit([0.3, 0.2, 0.9]))
+    color: np.ndarray = field(default_factory=lambda: np.ones(3))
+    intensity: float = 2.5
+    ambient: np.ndarray = field(default_factory=lambda: np.full(3, 0.35))
+    shadow_softness_px: float = 1.0
+
+
+@dataclass(frozen=True)
+class Ground:
+    """The floor z = 0 with a tileable texture covering ``extent`` metres per tile."""
+
+    texture: np.ndarray
+    extent: float = 2.0
+    angle: float = 0.0
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    specular: float = 0.05
+    shininess: float = 20.0
+
+
+@dataclass(frozen=True)
+class ColorSensor:
+    """Colour camera effects, applied in this order: auto exposure with an EV offset, white
+    balance gains, shot + read noise, sRGB, blur, JPEG round trip (quality 0 = none)."""
+
+    exposure_ev: float = 0.0
+    wb_gains: np.ndarray = field(default_factory=lambda: np.ones(3))
+    read_noise: float = 0.0
+    shot_noise: float = 0.0
+    blur_sigma: float = 0.0
+    motion_blur_px: int = 0
+    motion_angle: float = 0.0
+    jpeg_quality: int = 0
+
+
+@dataclass(frozen=True)
+class DepthSensor:
+    """RealSense-like aligned depth: z noise sigma = a + b z^2, dropouts, range limits."""
+
+    min_range: float = 0.25
+    max_range: float = 9.0
+    noise_a_mm: float = 0.0
+    noise_b_mm_per_m2: float = 0.0
+    edge_threshold: float = 0.015
+    edge_dropout: float = 0.0
+    dark_threshold: float = 0.0
+    dark_dropout: float = 0.0
+    grazing_deg: float = 90.0
+    grazing_dropout: float = 0.0
+    random_dropout: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything the renderer needs besides the camera: objects, floor, light, background."""
+
+    objects: tuple
+    ground: Ground
+    light: Light = field(default_factory=Light)
+    background: np.ndarray = field(default_factory=lambda: np.array([0.35, 0.37, 0.40]))
+
+    @property
+    def bricks(self) -> tuple:
+        return tuple(o for o in self.objects if o.kind == "brick")
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v)
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def look_down_pose(height: float, tilt: float, yaw: float = 0.0, roll: float = 0.0,
+                   xy=(0.0, 0.0)) -> np.ndarray:
+    """H_w_c of a camera at ``height`` [m] above the floor looking ``tilt`` [rad] below the
+    horizon toward heading ``yaw`` [rad] (from world x toward y), rolled by ``roll`` [rad]."""
+    z = np.array([np.cos(tilt) * np.cos(yaw), np.cos(tilt) * np.sin(yaw), -np.sin(tilt)])
+    x = np.array([np.sin(yaw), -np.cos(yaw), 0.0])
+    y = np.cross(z, x)
+    R = np.column_stack([x, y, z])
+    if roll:
+        c, s = np.cos(roll), np.sin(roll)
+        R = R @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    H = np.eye(4)
+    H[:3, :3] = R
+    H[:3, 3] = [xy[0], xy[1], height]
+    return H
+
+
+def brick_pose_on_floor(x: float, y: float, yaw: float, shape: Shape = BRICK_2X4) -> np.ndarray:
+    """H_w_b of a shape resting upright on the floor at (x, y) [m], turned by yaw [rad]."""
+    H = np.eye(4)
+    H[:3, :3] = _rz(yaw)
+    H[:3, 3] = [x, y, shape.rest_z]
+    return H
+
+
+def light_color(kelvin: float) -> np.ndarray:
+    """Linear RGB of a black body at ``kelvin`` (Tanner Helland's fit), luminance-normalised."""
+    t = kelvin / 100.0
+    r = 255.0 if t <= 66 else 329.699 * (t - 60) ** -0.1332
+    g = 99.4708 * np.log(t) - 161.1196 if t <= 66 else 288.122 * (t - 60) ** -0.0755
+    b = 255.0 if t >= 66 else (0.0 if t <= 19 else 138.5177 * np.log(t - 10) - 305.0448)
+    c = srgb_to_linear(np.clip([r, g, b], 0, 255) / 255.0).astype(float)
+    return c / (0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
+
+
+def _albedo(name: str, table=None) -> np.ndarray:
+    table = table or {**BRICK_COLORS, **DISTRACTOR_COLORS}
+    return srgb_to_linear(np.array(table[name]) / 255.0).astype(float)
+
+
+def make_scene(bricks, *, distractors=(), ground: Ground | None = None,
+               light: Light | None = None) -> Scene:
+    """A scene from given brick poses, e.g. for the demo's simulated camera.
+
+    Parameters
+    ----------
+    bricks : iterable of (H_w_b (4, 4), colour name)  Duplo 2x4 bricks; colours of BRICK_COLORS.
+    distractors : iterable of SceneObject  Extra objects (not labelled).
+    ground : Ground, optional  Default: a plain grey concrete-like floor (fixed seed).
+    light : Light, optional  Default: :class:`Light` ().
+    """
+    objs = [SceneObject(BRICK_2X4, np.asarray(H, dtype=float), _albedo(c), c)
+            for H, c in bricks]
+    objs += list(distractors)
+    if ground is None:
+        ground = Ground(make_texture("concrete", np.random.default_rng(0), 256), extent=2.0)
+    return Scene(tuple(objs), ground, light or Light())
+
+
+# ---------------------------------------------------------------------- sampler
+def _u(rng, r) -> float:
+    return float(rng.uniform(r[0], r[1]))
+
+
+def _choice(rng, weights: dict) -> str:
+    names = list(weights)
+    p = np.array([weights[k] for k in names], dtype=float)
+    return names[int(rng.choice(len(names), p=p / p.sum()))]
+
+
+def _rect(obj: SceneObject):
+    """Floor footprint of an upright object: centre (2,), yaw, half sizes (2,)."""
+    H = obj.H_w_o
+    return H[:2, 3], float(np.arctan2(H[1, 0], H[0, 0])), obj.shape.footprint
+
+
+def _overlap(a, b, clearance: float = 0.0) -> bool:
+    """Separating-axis test of two oriented floor rectangles (centre, yaw, half sizes)."""
+    (ca, ya, ha), (cb, yb, hb) = a, b
+    axes = [np.array([np.cos(y), np.sin(y)]) for y in (ya, yb)]
+    axes += [np.array([-ax[1], ax[0]]) for ax in axes]
+    d = cb - ca
+    for ax in axes:
+        ra = sum(h * abs(ax @ u) for h, u in zip(ha, (axes[0], axes[2]), strict=True))
+        rb = sum(h * abs(ax @ u) for h, u in zip(hb, (axes[1], axes[3]), strict=True))
+        if abs(d @ ax) >= ra + rb + clearance:
+            return False
+    return True
+
+
+def _floor_point(camera, H_w_c, u, v):
+    """Where the ray through pixel (u, v) meets the floor (xy [m]) or None if it does not."""
+    d_w = H_w_c[:3, :3] @ camera.ray_directions(np.array([u]), np.array([v]))[0]
+    if d_w[2] >= -1e-6:
+        return None
+    t = -H_w_c[2, 3] / d_w[2]
+    return H_w_c[:2, 3] + t * d_w[:2]
+
+
+def _plastic(rng, name, section) -> tuple[np.ndarray, float, float]:
+    alb = _albedo(name) * np.exp(rng.normal(0, section.get("tint_std", 0.05), 3))
+    alb = alb * _u(rng, section.get("brightness", [0.9, 1.1]))
+    return np.clip(alb, 0.003, 0.95), _u(rng, section["specular"]), _u(rng, section["shininess"])
+
+
+def _distractor_shape(rng, r) -> Shape:
+    kind = _choice(rng, r["shapes"])
+    if kind == "duplo_2x2":
+        return DUPLO_2X2
+    if kind == "cylinder":
+        return cylinder(_u(rng, r["cylinder_radius_m"]), _u(rng, r["cylinder_height_m"]))
+    s = r["box_size_m"]
+    return box(_u(rng, s), _u(rng, s), _u(rng, s))
+
+
+def _place(rng, placed, obj_fn, tries: int = 30, clearance: float = 0.0005):
+    for _ in range(tries):
+        obj = obj_fn()
+        if obj is None:
+            continue
+        rect = _rect(obj)
+        if not any(_overlap(rect, _rect(o), clearance) for o in placed):
+            placed.append(obj)
+            return obj
+    return None
+
+
+def sample_scene(recipe, camera, rng: np.random.Generator):
+    """Draw a random scene, camera pose and sensors from ``recipe``.
+
+    Returns
+    -------
+    scene : Scene
+    H_w_c : ndarray, shape (4, 4)  Camera pose in the world (optical frame).
+    color_sensor : ColorSensor
+    depth_sensor : DepthSensor
+    """
+    rc, rb, rd = recipe["camera"], recipe["bricks"], recipe["distractors"]
+    H_w_c = look_down_pose(_u(rng, rc["height_m"]), np.radians(_u(rng, rc["tilt_deg"])),
+                           yaw=float(rng.uniform(-np.pi, np.pi)),
+                           roll=np.radians(rng.normal(0, rc["roll_deg_std"])))
+    W, Hh = camera.width, camera.height
+    m = rb["border_margin"]
+    p_cam = H_w_c[:2, 3]
+
+    def random_floor_point():
+        for _ in range(50):
+            xy = _floor_point(camera, H_w_c, rng.uniform(-m * W, (1 + m) * W),
+                              rng.uniform(-m * Hh, (1 + m) * Hh))
+            if xy is not None and np.linalg.norm(xy - p_cam) <= rb["max_distance_m"]:
+                return xy
+        return None
+
+    placed: list[SceneObject] = []
+    n_bricks = int(rng.integers(rb["count"][0], rb["count"][1] + 1))
+    for _ in range(n_bricks):
+        color = str(rng.choice(rb["colors"]))
+        alb, spec, shin = _plastic(rng, color, rb)
+
+        def new_brick(color=color, alb=alb, spec=spec, shin=shin):
+            bricks = [o for o in placed if o.kind == "brick"]
+            if bricks and rng.random() < rb["touch_prob"]:
+                other = bricks[int(rng.integers(len(bricks)))]
+                c0, yaw0, h0 = _rect(other)
+                crossed = bool(rng.integers(0, 2))
+                yaw = yaw0 + (np.pi / 2 if crossed else 0.0)
+                side = int(rng.integers(0, 2))  # touch along the other's x or y axis
+                gap = _u(rng, rb["gap_m"])
+                hb = BRICK_2X4.footprint
+                if side == 0:
+                    ext = h0[0] + (hb[1] if crossed else hb[0]) + gap
+                    off = np.array([ext * rng.choice([-1, 1]), rng.uniform(-h0[1], h0[1])])
+                else:
+                    ext = h0[1] + (hb[0] if crossed else hb[1]) + gap
+                    off = np.array([rng.uniform(-h0[0], h0[0]), ext * rng.choice([-1, 1])])
+                xy = c0 + _rz(yaw0)[:2, :2] @ off
+            else:
+                xy = random_floor_point()
+                yaw = float(rng.uniform(-np.pi, np.pi))
+            if xy is None:
+                return None
+            return SceneObject(BRICK_2X4, brick_pose_on_floor(xy[0], xy[1], yaw), alb, color,
+                               "brick", spec, shin)
+
+        _place(rng, placed, new_brick, clearance=0.0002)
+
+    n_dis = int(rng.integers(rd["count"][0], rd["count"][1] + 1))
+    for _ in range(n_dis):
+        color = str(rng.choice(rd["colors"]))
+        alb, spec, shin = _plastic(rng, color, rd)
+        shape = _distractor_shape(rng, rd)
+
+        def new_distractor(shape=shape, color=color, alb=alb, spec=spec, shin=shin):
+            bricks = [o for o in placed if o.kind == "brick"]
+            if bricks and rng.random() < rd["near_brick_prob"]:
+                b = bricks[int(rng.integers(len(bricks)))].H_w_o[:2, 3]
+                to_cam = _unit(np.append(p_cam - b, 0.0))[:2]
+                side = np.array([-to_cam[1], to_cam[0]])
+                xy = b + to_cam * rng.uniform(0.03, 0.12) + side * rng.uniform(-0.05, 0.05)
+            else:
+                xy = random_floor_point()
+            if xy is None:
+                return None
+            H = brick_pose_on_floor(xy[0], xy[1], float(rng.uniform(-np.pi, np.pi)), shape)
+            return SceneObject(shape, H, alb, color, "distractor", spec, shin)
+
+        _place(rng, placed, new_distractor, tries=10)
+
+    # bricks first (instance ids 1..B in this order), then distractors
+    objects = tuple(o for o in placed if o.kind == "brick") + tuple(
+        o for o in placed if o.kind != "brick")
+
+    rg, rl = recipe["ground"], recipe["light"]
+    ground = Ground(make_texture(_choice(rng, rg["textures"]), rng, int(rg["texture_px"])),
+                    extent=_u(rng, rg["extent_m"]), angle=float(rng.uniform(0, 2 * np.pi)),
+                    offset=rng.uniform(0, 10, 2), specular=_u(rng, rg["specular"]),
+                    shininess=_u(rng, rg["shininess"]))
+    elev = np.radians(_u(rng, rl["elevation_deg"]))
+    az = rng.uniform(-np.pi, np.pi)
+    lc = light_color(_u(rng, rl["color_temperature_k"]))
+    sky = light_color(_u(rng, rl["color_temperature_k"]))
+    light = Light(np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)]),
+                  lc, _u(rng, rl["intensity"]), sky * _u(rng, rl["ambient"]),
+                  _u(rng, rl["shadow_softness_px"]))
+    bg = srgb_to_linear(rng.uniform(0.2, 0.8, 3)).astype(float)
+    scene = Scene(objects, ground, light, bg)
+
+    cs, ds = recipe["color_sensor"], recipe["depth_sensor"]
+    blur = _u(rng, cs["blur_sigma_px"]) if rng.random() < cs["blur_prob"] else 0.0
+    motion = (int(rng.integers(int(cs["motion_blur_px"][0]), int(cs["motion_blur_px"][1]) + 1))
+              if rng.random() < cs["motion_blur_prob"] else 0)
+    jpeg = int(rng.integers(int(cs["jpeg_quality"][0]), int(cs["jpeg_quality"][1]) + 1)) \
+        if rng.random() < cs["jpeg_prob"] else 0
+    color_sensor = ColorSensor(_u(rng, cs["exposure_ev"]),
+                               np.exp(rng.normal(0, cs["white_balance_std"], 3)),
+                               _u(rng, cs["read_noise"]), _u(rng, cs["shot_noise"]), blur, motion,
+                               float(rng.uniform(0, np.pi)), jpeg)
+    depth_sensor = DepthSensor(ds["min_range_m"], ds["max_range_m"], _u(rng, ds["noise_mm"]),
+                               _u(rng, ds["noise_mm_per_m2"]), ds["edge_threshold_m"],
+                               _u(rng, ds["edge_dropout_prob"]), ds["dark_threshold"],
+                               ds["dark_dropout_prob"], ds["grazing_deg"],
+                               ds["grazing_dropout_prob"], _u(rng, ds["random_dropout"]))
+    return scene, H_w_c, color_sensor, depth_sensor

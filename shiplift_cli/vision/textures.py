@@ -1,0 +1,109 @@
+"""Procedural, tileable floor textures (linear-RGB albedo images) and sRGB conversions.
+
+Each generator returns a float32 image of shape (S, S, 3) in [0, 1] that wraps around at its
+edges, so the renderer can sample it with ``cv2.remap(..., borderMode=cv2.BORDER_WRAP)`` over a
+floor of any size. Kinds: ``noise`` (two colours mixed by 1/f noise), ``wood`` (planks with
+grain), ``concrete`` (grey 1/f noise, speckles, stains), ``checker`` (tiles with grout) and
+``color`` (one random colour with faint mottling).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["TEXTURE_KINDS", "make_texture", "fft_noise", "srgb_to_linear", "linear_to_srgb8"]
+
+TEXTURE_KINDS = ("noise", "wood", "concrete", "checker", "color")
+
+
+def srgb_to_linear(c) -> np.ndarray:
+    """sRGB values in [0, 1] to linear light (IEC 61966-2-1)."""
+    c = np.asarray(c, dtype=np.float32)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+_LUT_BITS = 12
+_LUT = None
+
+
+def linear_to_srgb8(x: np.ndarray) -> np.ndarray:
+    """Linear light in [0, 1] (any shape, float) to sRGB uint8 through a 4096-entry table."""
+    global _LUT
+    if _LUT is None:
+        lin = np.arange(2 ** _LUT_BITS, dtype=np.float64) / (2 ** _LUT_BITS - 1)
+        s = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
+        _LUT = np.round(np.clip(s, 0, 1) * 255).astype(np.uint8)
+    q = np.asarray(x, dtype=np.float32) * np.float32(2 ** _LUT_BITS - 1)
+    q += np.float32(0.5)
+    np.clip(q, 0, 2 ** _LUT_BITS - 1, out=q)
+    return _LUT[q.astype(np.uint16)]
+
+
+def fft_noise(rng: np.random.Generator, size: int, beta: float, *, channels: int = 1,
+              low_cut: float = 1.0) -> np.ndarray:
+    """Periodic 1/f^beta noise, shape (size, size[, channels]), zero mean and unit std."""
+    fy = np.fft.fftfreq(size)[:, None] * size
+    fx = np.fft.rfftfreq(size)[None, :] * size
+    f = np.sqrt(fx * fx + fy * fy)
+    amp = np.where(f >= low_cut, np.maximum(f, 1e-9) ** (-beta / 2 - 0.5), 0.0)
+    out = []
+    for _ in range(channels):
+        spec = amp * (rng.standard_normal(amp.shape) + 1j * rng.standard_normal(amp.shape))
+        n = np.fft.irfft2(spec, s=(size, size))
+        out.append((n - n.mean()) / (n.std() + 1e-12))
+    a = np.stack(out, axis=-1).astype(np.float32)
+    return a if channels > 1 else a[..., 0]
+
+
+def _rand_srgb(rng, lo=0.05, hi=0.95) -> np.ndarray:
+    return rng.uniform(lo, hi, 3)
+
+
+def _mix(a, b, t):
+    return a[None, None, :] * (1 - t[..., None]) + b[None, None, :] * t[..., None]
+
+
+def make_texture(kind: str, rng: np.random.Generator, size: int = 512) -> np.ndarray:
+    """A tileable floor albedo texture of ``kind`` (one of TEXTURE_KINDS), linear RGB float32."""
+    if kind == "noise":
+        t = 0.5 + 0.25 * fft_noise(rng, size, rng.uniform(1.0, 2.5))
+        srgb = _mix(_rand_srgb(rng), _rand_srgb(rng), np.clip(t, 0, 1))
+    elif kind == "concrete":
+        g = rng.uniform(0.35, 0.7)
+        tint = np.array([1.0, 1.0, 1.0]) + rng.normal(0, 0.03, 3)
+        n = (0.06 * fft_noise(rng, size, rng.uniform(1.5, 2.2))
+             + 0.04 * fft_noise(rng, size, 0.3)
+             + 0.05 * np.minimum(fft_noise(rng, size, 2.5), 0))
+        speck = (rng.random((size, size)) < 0.01) * rng.uniform(-0.15, 0.1)
+        srgb = np.clip(g + n + speck, 0, 1)[..., None] * tint[None, None, :]
+    elif kind == "wood":
+        planks = int(rng.integers(4, 12))  # across the texture
+        base = np.array([rng.uniform(0.45, 0.8), rng.uniform(0.3, 0.55), rng.uniform(0.15, 0.35)])
+        yy = np.mgrid[0:size, 0:size][0] / size
+        plank = np.floor(yy * planks).astype(int)
+        shade = rng.uniform(0.8, 1.15, planks)[plank]
+        warp = 0.15 * fft_noise(rng, size, 2.5)
+        freq = int(rng.integers(20, 60))  # whole cycles across the texture: it tiles
+        grain = 0.5 + 0.5 * np.sin(2 * np.pi * (freq * yy + 0.3 * warp
+                                                + rng.uniform(0, 1, planks)[plank]))
+        fibre = 0.05 * fft_noise(rng, size, 0.8)
+        gap = (np.abs((yy * planks) - np.round(yy * planks)) < 0.012 * planks / 8)
+        lum = shade * (0.85 + 0.15 * grain ** 3) + fibre
+        lum = np.where(gap, 0.45, lum)
+        srgb = np.clip(lum[..., None] * base[None, None, :], 0, 1)
+    elif kind == "checker":
+        n = int(rng.choice([2, 4, 6, 8, 10, 16]))
+        a, b = _rand_srgb(rng), _rand_srgb(rng)
+        yy, xx = np.mgrid[0:size, 0:size] * n // size
+        t = ((xx + yy) % 2).astype(np.float32)
+        srgb = _mix(a, b, t)
+        cell = size / n
+        yi, xi = np.mgrid[0:size, 0:size] % cell
+        grout = (np.minimum(xi, yi) < rng.uniform(0, 0.04) * cell)
+        srgb = np.where(grout[..., None], rng.uniform(0.3, 0.8), srgb)
+        srgb = srgb + 0.02 * fft_noise(rng, size, 1.5)[..., None]
+    elif kind == "color":
+        srgb = _rand_srgb(rng)[None, None, :] * (1 + 0.04 * fft_noise(rng, size, 2.0))[..., None]
+    else:
+        raise ValueError(f"unknown texture kind {kind!r}; use one of {TEXTURE_KINDS}")
+    return srgb_to_linear(np.clip(srgb, 0, 1))

@@ -1,0 +1,181 @@
+"""`shiplift dataset generate|show` and the files they write: labels against masks, COCO,
+determinism across workers, resuming, and clean failures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("open3d")
+cv2 = pytest.importorskip("cv2")
+
+from conftest import ROOT, run_cli  # noqa: E402
+
+SAMPLE = ROOT / "datasets" / "sample"
+GEN = ("dataset", "generate", "--n", "5", "--imgsz", "160", "--seed", "3", "--split",
+       "0.6,0.2,0.2")
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds") / "d1"
+    r = run_cli(*GEN, "--workers", "1", "--out", out)
+    assert r.code == 0, r.stderr
+    return out
+
+
+def _files(root: Path) -> dict:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}
+
+
+def _check_labels_against_masks(root: Path):
+    """Every YOLO box and COCO box encloses exactly its instance's visible pixels."""
+    from shiplift_cli.vision import open_dataset
+
+    ds = open_dataset(root)
+    assert len(ds) > 0
+    n_boxes = 0
+    for i in ds.all_indices():
+        s = ds.load(i)
+        H, W = s.instance.shape
+        lines = (root / s.meta["labels"]).read_text().split()
+        yolo = np.array(lines, float).reshape(-1, 5)
+        kept = [b for b in s.bricks if b.bbox_xywh is not None and not b.ignore]
+        assert len(yolo) == len(kept)
+        for row, b in zip(yolo, kept, strict=True):
+            ys, xs = np.nonzero(s.instance == b.id)
+            x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+            assert b.bbox_xywh == (x0, y0, x1 - x0, y1 - y0)
+            assert b.pixels == xs.size
+            cls, cx, cy, w, h = row
+            assert cls == b.class_id
+            assert np.allclose([(cx - w / 2) * W, (cy - h / 2) * H, (cx + w / 2) * W,
+                                (cy + h / 2) * H], [x0, y0, x1, y1], atol=2e-3)
+            n_boxes += 1
+        for b in s.bricks:
+            if b.visible_fraction is not None and b.ignore:
+                assert b.visible_fraction < 0.25 or b.pixels < 30
+    return n_boxes
+
+
+def test_generate_writes_the_layout(small):
+    for rel in ("data.yaml", "dataset.json", "annotations/instances_train.json",
+                "annotations/instances_val.json", "annotations/instances_test.json",
+                "images/train/000000.jpg", "depth/train/000002.png", "masks/val/000003.png",
+                "labels/test/000004.txt", "meta/train/000001.json"):
+        assert (small / rel).is_file(), rel
+    import yaml
+
+    data = yaml.safe_load((small / "data.yaml").read_text())
+    assert data["train"] == "images/train" and data["names"] == {0: "red", 1: "green",
+                                                                 2: "blue"}
+    depth = cv2.imread(str(small / "depth/train/000000.png"), cv2.IMREAD_UNCHANGED)
+    assert depth.dtype == np.uint16 and depth.shape == (120, 160)
+    meta = json.loads((small / "meta/train/000000.json").read_text())
+    assert meta["camera_info"]["image_width"] == 160
+    assert meta["camera_info"]["distortion_model"] == "plumb_bob"
+    brick = next(o for o in meta["objects"] if o["kind"] == "brick")
+    H = np.array(brick["H_c_o"])
+    assert np.allclose(H[:3, :3].T @ H[:3, :3], np.eye(3), atol=1e-6) and H[2, 3] > 0
+
+
+def test_boxes_enclose_exactly_the_visible_pixels(small):
+    assert _check_labels_against_masks(small) > 0
+
+
+def test_shipped_sample_is_consistent():
+    assert (SAMPLE / "dataset.json").is_file(), "datasets/sample is missing"
+    assert _check_labels_against_masks(SAMPLE) >= 20
+    size = sum(p.stat().st_size for p in SAMPLE.rglob("*") if p.is_file())
+    assert size < 4e6
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # pycocotools vs numpy 2
+def test_coco_loads_in_pycocotools(small):
+    pytest.importorskip("pycocotools")
+    import contextlib
+    import io
+
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt = COCO(str(small / "annotations" / "instances_train.json"))
+    anns = gt.loadAnns(gt.getAnnIds())
+    assert anns and all({"id", "area", "iscrowd", "bbox", "segmentation"} <= a.keys()
+                        for a in anns)
+    assert sorted(c["name"] for c in gt.loadCats(gt.getCatIds())) == ["blue", "green", "red"]
+    m = gt.annToMask(anns[0])
+    assert m.sum() == anns[0]["area"]
+    # the ground truth scored as detections has AP 1
+    dets = [{"image_id": a["image_id"], "category_id": a["category_id"], "bbox": a["bbox"],
+             "score": 1.0} for a in anns if not a["iscrowd"]]
+    with contextlib.redirect_stdout(io.StringIO()):
+        ev = COCOeval(gt, gt.loadRes(dets), "bbox")
+        ev.evaluate()
+        ev.accumulate()
+        ev.summarize()
+    assert ev.stats[1] == pytest.approx(1.0)
+
+
+def test_same_bytes_with_1_and_2_workers(small, tmp_path):
+    r = run_cli(*GEN, "--workers", "2", "--out", tmp_path / "d2")
+    assert r.code == 0, r.stderr
+    a, b = _files(small), _files(tmp_path / "d2")
+    assert a.keys() == b.keys()
+    assert [k for k in a if a[k] != b[k]] == []
+
+
+def test_resume_skips_finished_images(small, tmp_path):
+    import shutil
+
+    out = tmp_path / "d3"
+    shutil.copytree(small, out)
+    (out / "meta/val/000003.json").unlink()
+    (out / "images/val/000003.jpg").unlink()
+    r = run_cli(*GEN, "--workers", "1", "--out", out)
+    assert r.code == 0, r.stderr
+    assert "1 images rendered, 4 already there" in " ".join(r.out.split())
+    assert _files(out) == _files(small)
+
+
+def test_generate_refuses_other_settings_and_bad_input(small, tmp_path):
+    before = _files(small)
+    r = run_cli(*GEN[:-1], "0.5,0.3,0.2", "--workers", "1", "--out", small)
+    assert r.code == 2 and "other settings" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert _files(small) == before
+    cases = [("--split", "0.5,0.6"), ("--split", "a,b,c"), ("--recipe", tmp_path / "nope.yaml"),
+             ("--calib", tmp_path / "nope.yaml"), ("--format", "gif"), ("--imgsz", "333")]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("bricks:\n  count: [5, 1]\n")
+    cases.append(("--recipe", bad))
+    for opt, val in cases:
+        out = tmp_path / "never"
+        r = run_cli("dataset", "generate", "--n", "2", "--out", out, opt, val)
+        assert r.code == 2, (opt, val, r.stderr)
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert not out.exists(), (opt, val)
+
+
+def test_show_writes_a_preview(small, tmp_path):
+    out = tmp_path / "prev.png"
+    r = run_cli("dataset", "show", small, "--index", "2", "-o", out)
+    assert r.code == 0, r.stderr
+    img = cv2.imread(str(out))
+    assert img.shape == (120, 320, 3)
+    r = run_cli("dataset", "show", small, "--index", "1", "--no-depth", "-o", out)
+    assert r.code == 0 and cv2.imread(str(out)).shape == (120, 160, 3)
+
+
+def test_show_fails_cleanly(small, tmp_path):
+    out = tmp_path / "prev.png"
+    for args in ((small, "--index", "99"), (tmp_path, "--index", "0"),
+                 (tmp_path / "missing", "--index", "0"), (small, "-o", tmp_path / "x.gif")):
+        r = run_cli("dataset", "show", *args, *(() if "-o" in args else ("-o", out)))
+        assert r.code == 2, (args, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        assert not out.exists()
