@@ -23,8 +23,8 @@ bricks:                           # LEGO Duplo 2x4, the three classes
   colors: [red, green, blue]      # class ids 0, 1, 2 in this order
   tint_std: 0.07                  # per-channel log-normal jitter of the plastic's albedo
   brightness: [0.8, 1.15]
-  specular: [0.15, 0.5]
-  shininess: [20, 120]
+  specular: [0.05, 0.3]           # Blinn-Phong lobe of the glossy ABS
+  shininess: [40, 200]
   max_distance_m: 2.0             # farthest brick centre from the camera, along the floor
   border_margin: 0.08             # centres may fall this fraction of the size beyond the border
   touch_prob: 0.3                 # a brick is put against an earlier one, aligned or crossed

@@ -497,7 +497,7 @@ _NOISE_CONST: dict = {}
 
 
 def _noise_table(sensor: ColorSensor) -> np.ndarray:
-    """(256 * 256,) int16: the sRGB offset for (pixel value, random byte), from linear-light
+    """(256 * 256,) uint8: the noisy sRGB value for (pixel value, random byte), from linear-light
     noise sigma^2 = read^2 + shot * x carried through the sRGB curve (shot noise is nearly
     constant in sRGB, read noise grows in the shadows)."""
     if not _NOISE_CONST:
@@ -512,8 +512,9 @@ def _noise_table(sensor: ColorSensor) -> np.ndarray:
     c = _NOISE_CONST
     sigma = (np.sqrt(sensor.read_noise ** 2 + sensor.shot_noise * c["x"]) * c["dsdx255"])
     t = sigma.astype(np.float32)[:, None] * c["z"][None, :]
-    np.clip(t, -255, 255, out=t)
-    return np.rint(t).astype(np.int16).ravel()
+    t += np.arange(256, dtype=np.float32)[:, None]
+    np.clip(t, 0, 255, out=t)
+    return np.rint(t).astype(np.uint8).ravel()
 
 
 def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndarray:
@@ -525,8 +526,7 @@ def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndar
     g3 = np.full(3, gain, np.float32)
     if sensor is not None:
         g3 *= np.asarray(sensor.wb_gains, np.float32)
-    rad *= g3
-    img = linear_to_srgb8(rad).reshape(Hh, W, 3)
+    img = linear_to_srgb8(rad, g3).reshape(Hh, W, 3)
     if sensor is None:
         return img
     if sensor.read_noise > 0 or sensor.shot_noise > 0:
@@ -535,9 +535,7 @@ def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndar
         idx = img.astype(np.uint16)
         idx <<= 8
         idx |= np.frombuffer(rng.bytes(idx.size), np.uint8).reshape(idx.shape)
-        noisy = _noise_table(sensor)[idx]
-        noisy += img
-        img = np.clip(noisy, 0, 255).astype(np.uint8)
+        img = _noise_table(sensor)[idx]
     if sensor.blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), sensor.blur_sigma)
     if sensor.motion_blur_px > 1:

@@ -26,16 +26,19 @@ _LUT_BITS = 12
 _LUT = None
 
 
-def linear_to_srgb8(x: np.ndarray) -> np.ndarray:
-    """Linear light in [0, 1] (any shape, float) to sRGB uint8 through a 4096-entry table."""
+def linear_to_srgb8(x: np.ndarray, scale=1.0) -> np.ndarray:
+    """Linear light ``x * scale`` (x >= 0, any shape; scale a number or per-channel array,
+    clipped at 1) to sRGB uint8 through a 4096-entry table."""
     global _LUT
     if _LUT is None:
         lin = np.arange(2 ** _LUT_BITS, dtype=np.float64) / (2 ** _LUT_BITS - 1)
         s = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
         _LUT = np.round(np.clip(s, 0, 1) * 255).astype(np.uint8)
-    q = np.asarray(x, dtype=np.float32) * np.float32(2 ** _LUT_BITS - 1)
+    q = np.asarray(x, dtype=np.float32) * (np.asarray(scale, np.float32)
+                                           * np.float32(2 ** _LUT_BITS - 1))
     q += np.float32(0.5)
-    np.clip(q, 0, 2 ** _LUT_BITS - 1, out=q)
+    np.minimum(q, np.float32(2 ** _LUT_BITS - 1), out=q)
+    np.maximum(q, np.float32(0), out=q)
     return _LUT[q.astype(np.uint16)]
 
 
