@@ -79,7 +79,7 @@ def test_generate_writes_the_layout(small):
     assert meta["camera_info"]["image_width"] == 160
     assert meta["camera_info"]["distortion_model"] == "plumb_bob"
     brick = next(o for o in meta["objects"] if o["kind"] == "brick")
-    H = np.array(brick["H_c_o"])
+    H = np.array(brick["H_c_b"])
     assert np.allclose(H[:3, :3].T @ H[:3, :3], np.eye(3), atol=1e-6) and H[2, 3] > 0
 
 

@@ -251,3 +251,24 @@ def test_recipe_validation(tmp_path):
         r.write_text(text)
         with pytest.raises(InputError, match=msg):
             load_recipe(r)
+
+
+def test_open3d_pinhole_rays_are_z_depth_with_a_half_pixel_shift():
+    """What the renderer relies on, checked on Open3D itself: rays with z = 1 give t_hit = z.
+    Open3D's create_rays_pinhole also has z = 1, but puts pixel centres at u + 0.5 (our rays,
+    like OpenCV and ROS, at u), so the renderer builds its own rays from the camera model."""
+    import open3d as o3d
+
+    rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
+        o3d.core.Tensor(CAM.K), o3d.core.Tensor(np.eye(4)), CAM.width, CAM.height).numpy()
+    assert np.allclose(rays[..., 5], 1.0)
+    ours = CAM.ray_directions()
+    assert np.allclose(rays[..., 3:5], CAM.ray_directions(*np.meshgrid(
+        np.arange(CAM.width) + 0.5, np.arange(CAM.height) + 0.5))[..., :2], atol=1e-5)
+    assert not np.allclose(rays[..., 3:5], ours[..., :2], atol=1e-4)
+    rs = o3d.t.geometry.RaycastingScene()
+    plane = np.array([[-9, -9, 2], [9, -9, 2], [9, 9, 2], [-9, 9, 2]], np.float32)
+    rs.add_triangles(o3d.core.Tensor(plane), o3d.core.Tensor(np.array([[0, 1, 2], [0, 2, 3]],
+                                                                      np.uint32)))
+    t = rs.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
+    assert np.allclose(t, 2.0, atol=1e-5)

@@ -121,7 +121,7 @@ def make_example(recipe: Recipe, camera: CameraModel, seed: int, index: int, cou
     objects, lines = [], []
     for obj, view in zip(scene.objects, frame.objects, strict=True):
         rec = {"id": view.id, "kind": view.kind, "shape": obj.shape.name, "color": view.color,
-               "H_c_o": _round(view.H_c_o), "pixels": view.pixels}
+               "H_c_b": _round(view.H_c_o), "pixels": view.pixels}
         if view.kind == "brick":
             cls = CLASS_NAMES.index(view.color)
             vf = view.visible_fraction
@@ -145,9 +145,10 @@ def make_example(recipe: Recipe, camera: CameraModel, seed: int, index: int, cou
         "width": W, "height": H, "depth_unit_m": 0.001,
         "camera_info": camera.camera_info(),
         "H_w_c": _round(H_w_c),
-        "frames": "H_c_o: object in the optical frame (x right, y down, z forward) [m]; brick "
-                  "frame at the body centre, x long side, z up; H_c_o and H_c_o Rz(pi) are the "
-                  "same brick (the stored one has x pointing right in the image)",
+        "frames": "H_c_b: object in the optical frame (x right, y down, z forward) [m]; brick "
+                  "frame at the body centre, x long side, z up; H_c_b and H_c_b Rz(pi) are the "
+                  "same brick (the stored one has x pointing right in the image); "
+                  "H_w_c: camera in the world (z up, floor z = 0)",
         "objects": objects,
     }
     return Example(index, split, frame, meta, "\n".join(lines) + ("\n" if lines else ""))
@@ -442,7 +443,7 @@ class Dataset:
         depth = img(m["depth"], cv2.IMREAD_UNCHANGED)
         inst = img(m["mask"], cv2.IMREAD_UNCHANGED).astype(np.int32)
         objs = tuple(BrickLabel(o["id"], o["kind"], o["color"], o.get("class_id"),
-                                np.array(o["H_c_o"], float), o.get("visible_fraction"),
+                                np.array(o["H_c_b"], float), o.get("visible_fraction"),
                                 o["pixels"], tuple(o["bbox_xywh"]) if "bbox_xywh" in o else None,
                                 bool(o.get("ignore", False))) for o in m["objects"])
         cam = CameraModel.from_camera_info(m["camera_info"], str(self.root / _meta_path(

@@ -306,7 +306,8 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
     normals = np.empty((N, 3), f32)
     normals[:] = up_c
     normals[oidx] = n_obj
-    normals[~valid] = 0
+    miss = np.flatnonzero(~valid)
+    normals[miss] = 0
     # n . d per pixel (negative where valid): the floor's from d_up, the objects' on their own
     n_dot_d = d_up.copy()
     n_dot_d[oidx] = np.einsum("ij,ij->i", n_obj, dirs[oidx])
@@ -410,7 +411,6 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
         alb_lum[oidx] = alb @ _LUMA
         rad[oidx] = I * (alb * (hemi[:, None] * amb + dir_o[:, None] * color)
                          + (ks * nh ** shin * (ndl_obj > 0) * lit_o)[:, None] * color)
-    miss = np.flatnonzero(~valid)
     rad[miss] = np.asarray(scene.background, f32)
 
     rgb = _color_pipeline(rad, Hh, W, color_sensor, rng, cv2)

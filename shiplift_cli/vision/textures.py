@@ -16,10 +16,23 @@ __all__ = ["TEXTURE_KINDS", "make_texture", "fft_noise", "srgb_to_linear", "line
 TEXTURE_KINDS = ("noise", "wood", "concrete", "checker", "color")
 
 
+_TO_LIN = None
+
+
 def srgb_to_linear(c) -> np.ndarray:
-    """sRGB values in [0, 1] to linear light (IEC 61966-2-1)."""
+    """sRGB values in [0, 1] to linear light (IEC 61966-2-1); large arrays through a 4096-entry
+    table (error < 2e-4)."""
+    global _TO_LIN
     c = np.asarray(c, dtype=np.float32)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+    if c.size < 4096:
+        return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+    if _TO_LIN is None:
+        _TO_LIN = srgb_to_linear(np.linspace(0, 1, 4096, dtype=np.float32)[:4095]).tolist()
+        _TO_LIN = np.array(_TO_LIN + [1.0], np.float32)
+    q = c * np.float32(4095)
+    q += np.float32(0.5)
+    np.clip(q, 0, 4095, out=q)
+    return _TO_LIN[q.astype(np.uint16)]
 
 
 _LUT_BITS = 12
@@ -42,17 +55,27 @@ def linear_to_srgb8(x: np.ndarray, scale=1.0) -> np.ndarray:
     return _LUT[q.astype(np.uint16)]
 
 
+_FREQ: dict = {}
+
+
 def fft_noise(rng: np.random.Generator, size: int, beta: float, *, channels: int = 1,
               low_cut: float = 1.0) -> np.ndarray:
     """Periodic 1/f^beta noise, shape (size, size[, channels]), zero mean and unit std."""
-    fy = np.fft.fftfreq(size)[:, None] * size
-    fx = np.fft.rfftfreq(size)[None, :] * size
-    f = np.sqrt(fx * fx + fy * fy)
-    amp = np.where(f >= low_cut, np.maximum(f, 1e-9) ** (-beta / 2 - 0.5), 0.0)
+    import scipy.fft
+
+    f = _FREQ.get(size)
+    if f is None:
+        fy = np.fft.fftfreq(size)[:, None] * size
+        fx = np.fft.rfftfreq(size)[None, :] * size
+        f = _FREQ[size] = np.sqrt(fx * fx + fy * fy).astype(np.float32)
+    amp = np.where(f >= low_cut, np.maximum(f, np.float32(1e-9)) ** np.float32(-beta / 2 - 0.5),
+                   np.float32(0))
     out = []
     for _ in range(channels):
-        spec = amp * (rng.standard_normal(amp.shape) + 1j * rng.standard_normal(amp.shape))
-        n = np.fft.irfft2(spec, s=(size, size))
+        re = rng.standard_normal(amp.shape, dtype=np.float32)
+        im = rng.standard_normal(amp.shape, dtype=np.float32)
+        spec = (amp * re) + 1j * (amp * im)
+        n = scipy.fft.irfft2(spec.astype(np.complex64), s=(size, size), workers=1)
         out.append((n - n.mean()) / (n.std() + 1e-12))
     a = np.stack(out, axis=-1).astype(np.float32)
     return a if channels > 1 else a[..., 0]
