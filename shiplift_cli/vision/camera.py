@@ -193,17 +193,10 @@ def load_camera(path=None, width: int | None = None) -> CameraModel:
     ------
     FileFormatError  The file is missing, not YAML, or lacks camera_info fields.
     """
-    import yaml
+    from ._yaml import read_yaml
 
     p = Path(path) if path is not None else default_camera_path()
-    try:
-        info = yaml.safe_load(p.read_text())
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such camera file; check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(f"{p}: cannot be read ({exc})") from None
-    except yaml.YAMLError as exc:
-        raise FileFormatError(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    info = read_yaml(p, "camera")
     if not isinstance(info, dict):
         raise FileFormatError(f"{p}: expected a ROS camera_info YAML mapping")
     cam = CameraModel.from_camera_info(info, str(p))

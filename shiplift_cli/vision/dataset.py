@@ -24,7 +24,6 @@ with ``"ignore": true``, and left out of the YOLO txt.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +32,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import FileFormatError, InputError, require
+from ..io import atomic_output
 from .camera import CameraModel
 from .recipe import Recipe
 from .scene import CLASS_NAMES
@@ -185,12 +185,8 @@ def _meta_path(split: str, index: int) -> str:
 
 
 def _write(root: Path, rel: str, data: bytes) -> None:
-    p = root / rel
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(f".{p.name}.part")
-    with open(tmp, "wb") as fh:
+    with atomic_output(Path(root) / rel) as fh:
         fh.write(data)
-    os.replace(tmp, p)
 
 
 # ------------------------------------------------------------------ workers

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
-from ..errors import FileFormatError, InputError
+from ..errors import InputError
 
 __all__ = ["Recipe", "load_recipe", "default_recipe_path"]
 
@@ -52,16 +52,9 @@ class Recipe:
 
 
 def _read_yaml(p: Path):
-    import yaml
+    from ._yaml import read_yaml
 
-    try:
-        return yaml.safe_load(p.read_text())
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such recipe file; check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(f"{p}: cannot be read ({exc})") from None
-    except yaml.YAMLError as exc:
-        raise FileFormatError(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    return read_yaml(p, "recipe")
 
 
 def _merge(base, over, where: str, source: str):
