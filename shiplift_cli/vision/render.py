@@ -140,7 +140,7 @@ def _gauss(rng: np.random.Generator, shape) -> np.ndarray:
 
         _NOISE_LUT8 = ndtri((np.arange(256) + 0.5) / 256).astype(np.float32)
     n = int(np.prod(shape))
-    return _NOISE_LUT8[np.frombuffer(rng.bytes(n), np.uint8)].reshape(shape)
+    return np.take(_NOISE_LUT8, np.frombuffer(rng.bytes(n), np.uint8)).reshape(shape)
 
 
 def _uniform16(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -304,7 +304,8 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
             n_obj *= np.where(np.einsum("ij,ij->i", n_obj, dirs[oidx]) > 0, -1, 1)[:, None]
     valid = np.isfinite(z)
     normals = np.empty((N, 3), f32)
-    normals[:] = up_c
+    for k in range(3):  # (a column at a time: numpy broadcasts over a last axis of 3 slowly)
+        normals[:, k] = up_c[k]
     normals[oidx] = n_obj
     miss = np.flatnonzero(~valid)
     normals[miss] = 0
@@ -352,19 +353,31 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
     levels = _mip(g.texture, cv2)
     texel = g.extent / levels[0].shape[0]
     ca, sa = np.cos(g.angle), np.sin(g.angle)
-    # texel coordinates u = a . (p_w_c + z R_w_c d) + b, likewise v
-    au = np.array([ca, -sa, 0.0]) / texel
-    av = np.array([sa, ca, 0.0]) / texel
     zf = np.where(valid, z, 0).astype(f32)
-    tu = zf * rays_px.dot(R_w_c.T @ au)
-    tu += f32(au @ p_w_c + g.offset[0] / texel)
-    tv = zf * rays_px.dot(R_w_c.T @ av)
-    tv += f32(av @ p_w_c + g.offset[1] / texel)
     cos_in = np.abs(n_dot_d) / dnorm
-    # mip level per row: the finest footprint (texels per pixel) on a sparse set of columns
-    zs = zf.reshape(Hh, W)[:, ::8]
-    cs = cos_in.reshape(Hh, W)[:, ::8]
-    foot = np.where(zs > 0, zs / np.sqrt(np.maximum(cs, 0.05)), np.inf)
+    # The floor's texture is looked up on a grid of every other pixel and upsampled: the
+    # texture is magnified near the camera and mip-filtered far away, so full resolution
+    # would add cost, not detail. Texel coordinates: u = a . (p_w_c + t R_w_c d) + b, where
+    # t is the floor's own depth (also under objects, so the upsampling blends no garbage).
+    sub = (slice(None, None, 2), slice(None, None, 2))
+    d_up_s = d_up.reshape(Hh, W)[sub]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_s = np.where(d_up_s < -1e-9, f32(up_c @ p0_c) / d_up_s, f32(0)).astype(f32)
+    xs, ys = rays_px.x.reshape(Hh, W)[sub], rays_px.y.reshape(Hh, W)[sub]
+    tex = []
+    for a, off in ((np.array([ca, -sa, 0.0]) / texel, g.offset[0] / texel),
+                   (np.array([sa, ca, 0.0]) / texel, g.offset[1] / texel)):
+        r = (R_w_c.T @ a).astype(f32)
+        t_a = xs * r[0]
+        t_a += ys * r[1]
+        t_a += r[2]
+        t_a *= t_s
+        t_a += f32(a @ p_w_c + off)
+        tex.append(t_a)
+    # mip level per row: the finest footprint (texels per looked-up pixel) on a few columns
+    zc = t_s[:, ::4]
+    cc = np.abs(d_up_s[:, ::4]) / dnorm.reshape(Hh, W)[sub][:, ::4]
+    foot = np.where(zc > 0, 2 * zc / np.sqrt(np.maximum(cc, 0.05)), np.inf)
     row_lod = np.log2(np.maximum(np.min(foot, axis=1) / (camera.K[0, 0] * texel), 1e-6))
     row_lod[~np.isfinite(row_lod)] = 0
     # The floor: radiance = albedo (A + lit B) + lit spec C with A, B, C constant per image, so
@@ -373,8 +386,8 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
     A = amb * I                              # hemisphere ambient: full for an upward normal
     B = color * (I * ndl_floor)
     lit_levels = [lv * (A + B) for lv in levels]
-    rad = _sample_floor(lit_levels, tu.reshape(Hh, W), tv.reshape(Hh, W), row_lod,
-                        cv2).reshape(N, 3)
+    rad_s = _sample_floor(lit_levels, tex[0], tex[1], row_lod, cv2)
+    rad = cv2.resize(rad_s, (W, Hh), interpolation=cv2.INTER_LINEAR).reshape(N, 3)
     # albedo luminance, for the depth sensor's dark-surface dropouts (an active sensor: its
     # return depends on the surface's reflectance, not on the scene's light)
     w = _LUMA / np.maximum(A + B, f32(1e-9))
@@ -396,7 +409,9 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
         spec = np.clip(nh, 0, 1) ** f32(g.shininess)
         spec = cv2.resize(spec.astype(f32), (W, Hh), interpolation=cv2.INTER_LINEAR).ravel()
         spec *= lit
-        rad += spec[:, None] * (color * I * f32(g.specular))
+        c3 = color * I * f32(g.specular)
+        for k in range(3):
+            rad[:, k] += spec * c3[k]
     if oidx.size:
         k = inst[oidx] - 1
         alb = np.array([o.albedo for o in scene.objects], f32)[k]
@@ -526,7 +541,9 @@ def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndar
     g3 = np.full(3, gain, np.float32)
     if sensor is not None:
         g3 *= np.asarray(sensor.wb_gains, np.float32)
-    img = linear_to_srgb8(rad, g3).reshape(Hh, W, 3)
+    # per-channel gains through OpenCV: numpy broadcasts over a last axis of 3 slowly
+    scaled = cv2.multiply(rad.reshape(Hh, W, 3), tuple(float(v) for v in g3) + (0.0,))
+    img = linear_to_srgb8(scaled)
     if sensor is None:
         return img
     if sensor.read_noise > 0 or sensor.shot_noise > 0:
@@ -535,7 +552,7 @@ def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndar
         idx = img.astype(np.uint16)
         idx <<= 8
         idx |= np.frombuffer(rng.bytes(idx.size), np.uint8).reshape(idx.shape)
-        img = _noise_table(sensor)[idx]
+        img = np.take(_noise_table(sensor), idx)
     if sensor.blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), sensor.blur_sigma)
     if sensor.motion_blur_px > 1:

@@ -32,7 +32,7 @@ def srgb_to_linear(c) -> np.ndarray:
     q = c * np.float32(4095)
     q += np.float32(0.5)
     np.clip(q, 0, 4095, out=q)
-    return _TO_LIN[q.astype(np.uint16)]
+    return np.take(_TO_LIN, q.astype(np.uint16))
 
 
 _LUT_BITS = 12
@@ -41,18 +41,17 @@ _LUT = None
 
 def linear_to_srgb8(x: np.ndarray, scale=1.0) -> np.ndarray:
     """Linear light ``x * scale`` (x >= 0, any shape; scale a number or per-channel array,
-    clipped at 1) to sRGB uint8 through a 4096-entry table."""
+    saturating at 1) to sRGB uint8 through a table of 4096 steps per unit."""
     global _LUT
     if _LUT is None:
-        lin = np.arange(2 ** _LUT_BITS, dtype=np.float64) / (2 ** _LUT_BITS - 1)
+        # entry i holds the sRGB of the centre of bin [i, i + 1) / 4095; past 1 it saturates
+        lin = np.minimum((np.arange(65536, dtype=np.float64) + 0.5) / (2 ** _LUT_BITS - 1), 1)
         s = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
         _LUT = np.round(np.clip(s, 0, 1) * 255).astype(np.uint8)
     q = np.asarray(x, dtype=np.float32) * (np.asarray(scale, np.float32)
                                            * np.float32(2 ** _LUT_BITS - 1))
-    q += np.float32(0.5)
-    np.minimum(q, np.float32(2 ** _LUT_BITS - 1), out=q)
-    np.maximum(q, np.float32(0), out=q)
-    return _LUT[q.astype(np.uint16)]
+    np.minimum(q, np.float32(65535), out=q)
+    return np.take(_LUT, q.astype(np.uint16))
 
 
 _FREQ: dict = {}
@@ -72,10 +71,10 @@ def fft_noise(rng: np.random.Generator, size: int, beta: float, *, channels: int
                    np.float32(0))
     out = []
     for _ in range(channels):
-        re = rng.standard_normal(amp.shape, dtype=np.float32)
-        im = rng.standard_normal(amp.shape, dtype=np.float32)
-        spec = (amp * re) + 1j * (amp * im)
-        n = scipy.fft.irfft2(spec.astype(np.complex64), s=(size, size), workers=1)
+        spec = np.empty(amp.shape, np.complex64)
+        spec.real = amp * rng.standard_normal(amp.shape, dtype=np.float32)
+        spec.imag = amp * rng.standard_normal(amp.shape, dtype=np.float32)
+        n = scipy.fft.irfft2(spec, s=(size, size), workers=1)
         out.append((n - n.mean()) / (n.std() + 1e-12))
     a = np.stack(out, axis=-1).astype(np.float32)
     return a if channels > 1 else a[..., 0]
@@ -86,7 +85,9 @@ def _rand_srgb(rng, lo=0.05, hi=0.95) -> np.ndarray:
 
 
 def _mix(a, b, t):
-    return a[None, None, :] * (1 - t[..., None]) + b[None, None, :] * t[..., None]
+    """a (1 - t) + b t per channel, shape t.shape + (3,)."""
+    t = t.astype(np.float32)
+    return np.stack([a[k] + (b[k] - a[k]) * t for k in range(3)], axis=-1)
 
 
 def make_texture(kind: str, rng: np.random.Generator, size: int = 512) -> np.ndarray:
