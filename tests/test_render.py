@@ -272,3 +272,19 @@ def test_open3d_pinhole_rays_are_z_depth_with_a_half_pixel_shift():
                                                                       np.uint32)))
     t = rs.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
     assert np.allclose(t, 2.0, atol=1e-5)
+
+
+def test_typical_sensors_for_a_given_scene():
+    """The demo's path: a scene from given poses, typical sensors, a seeded rng."""
+    from shiplift_cli.vision import load_recipe, sample_sensors
+
+    color, depth = sample_sensors(load_recipe())
+    x, y = _ahead(0.32)
+    scene = make_scene([(brick_pose_on_floor(x, y, 0.2), "green")])
+    a = render(scene, CAM, H_W_C, np.random.default_rng(0), color, depth)
+    b = render(scene, CAM, H_W_C, np.random.default_rng(0), color, depth)
+    assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth_mm, b.depth_mm)
+    assert a.objects[0].color == "green" and a.objects[0].visible_fraction > 0.99
+    g = a.rgb[a.instance == 1].astype(int).mean(axis=0)
+    assert g[1] > g[0] and g[1] > g[2]
+    assert 0.75 < np.mean(a.depth_mm[a.instance == 1] > 0) <= 1   # edges drop out

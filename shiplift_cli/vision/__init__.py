@@ -5,7 +5,8 @@ Rendering (issue 5), for the detector, the pose estimator and the demo's simulat
     from shiplift_cli.vision import load_camera, make_scene, look_down_pose, render
     cam = load_camera()                                    # RealSense L515 colour, 640x480
     scene = make_scene([(brick_pose_on_floor(0.5, 0.0, 0.3), "red")])
-    frame = render(scene, cam, look_down_pose(0.6, np.radians(50)), rng)
+    color, depth = sample_sensors(load_recipe())         # typical L515-like noise
+    frame = render(scene, cam, look_down_pose(0.6, np.radians(50)), rng, color, depth)
     frame.rgb, frame.depth_mm, frame.instance, frame.objects[0].H_c_o
 
 Datasets: ``open_dataset(DIR).load(k)`` gives a :class:`Sample` (rgb, depth_mm, instance,
@@ -39,6 +40,7 @@ from .scene import (
                       look_down_pose,
                       make_scene,
                       sample_scene,
+                      sample_sensors,
 )
 from .shapes import BRICK_2X4, Shape, box, brick_corners_b, cylinder, duplo
 
@@ -50,5 +52,7 @@ __all__ = [
     "Frame", "ObjectView", "canonical_brick_pose", "render",
     "BRICK_COLORS", "CLASS_NAMES", "ColorSensor", "DepthSensor", "Ground", "Light", "Scene",
     "SceneObject", "brick_pose_on_floor", "look_down_pose", "make_scene", "sample_scene",
+    "sample_sensors",
+    "sample_sensors",
     "BRICK_2X4", "Shape", "box", "brick_corners_b", "cylinder", "duplo",
 ]

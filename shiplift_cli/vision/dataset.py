@@ -277,6 +277,8 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
     _write(root, "dataset.json", (json.dumps(info, indent=1) + "\n").encode())
     done = set() if overwrite else done_indices(root, settings)
     todo = [i for i in range(settings["n"]) if i not in done]
+    if progress and done:
+        progress(len(done))
     chunks = [todo[k:k + chunk] for k in range(0, len(todo), chunk)]
     if workers <= 1 or len(chunks) <= 1:
         _worker_init(recipe.data, recipe.source, camera, settings)

@@ -16,7 +16,9 @@ How, and why it is fast on one core:
   where a shadow can fall (the hulls of the objects and of their vertices projected along the
   light onto the floor).
 * Shading: ambient (brighter on faces looking up) + Lambert + Blinn-Phong specular, per-object
-  albedo, the floor textured from a tileable image with mip levels chosen by pixel footprint.
+  albedo. The floor's texture (tileable, pre-lit, one mip level per image row chosen by the
+  pixel footprint) is looked up at half resolution and upsampled; its specular term on a 4x
+  coarser grid. Per-pixel work is whole-image numpy/OpenCV passes, no Python loop over pixels.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ from .textures import make_texture, srgb_to_linear
 
 __all__ = ["BRICK_COLORS", "DISTRACTOR_COLORS", "CLASS_NAMES", "SceneObject", "Light", "Ground",
            "ColorSensor", "DepthSensor", "Scene", "look_down_pose", "brick_pose_on_floor",
-           "make_scene", "sample_scene", "light_color", "DUPLO_2X2"]
+           "make_scene", "sample_scene", "sample_sensors", "light_color", "DUPLO_2X2"]
 
 # sRGB albedo of the plastics (0..255), close to LEGO Duplo bright red / green / blue
 BRICK_COLORS = {"red": (201, 26, 9), "green": (0, 146, 71), "blue": (0, 87, 168)}
@@ -356,7 +356,27 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
     bg = srgb_to_linear(rng.uniform(0.2, 0.8, 3)).astype(float)
     scene = Scene(objects, ground, light, bg)
 
+    color_sensor, depth_sensor = sample_sensors(recipe, rng)
+    return scene, H_w_c, color_sensor, depth_sensor
+
+
+def sample_sensors(recipe, rng: np.random.Generator | None = None):
+    """Colour and depth sensor models drawn from the recipe's ranges, or, with ``rng`` None,
+    the typical ones (mid-range noise, no blur or JPEG round trip), e.g. for the demo's camera.
+
+    Returns
+    -------
+    (ColorSensor, DepthSensor)
+    """
     cs, ds = recipe["color_sensor"], recipe["depth_sensor"]
+    if rng is None:
+        mid = lambda r: 0.5 * (r[0] + r[1])  # noqa: E731
+        return (ColorSensor(0.0, np.ones(3), mid(cs["read_noise"]), mid(cs["shot_noise"])),
+                DepthSensor(ds["min_range_m"], ds["max_range_m"], mid(ds["noise_mm"]),
+                            mid(ds["noise_mm_per_m2"]), ds["edge_threshold_m"],
+                            mid(ds["edge_dropout_prob"]), ds["dark_threshold"],
+                            ds["dark_dropout_prob"], ds["grazing_deg"],
+                            ds["grazing_dropout_prob"], mid(ds["random_dropout"])))
     blur = _u(rng, cs["blur_sigma_px"]) if rng.random() < cs["blur_prob"] else 0.0
     motion = (int(rng.integers(int(cs["motion_blur_px"][0]), int(cs["motion_blur_px"][1]) + 1))
               if rng.random() < cs["motion_blur_prob"] else 0)
@@ -371,4 +391,4 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
                                _u(rng, ds["edge_dropout_prob"]), ds["dark_threshold"],
                                ds["dark_dropout_prob"], ds["grazing_deg"],
                                ds["grazing_dropout_prob"], _u(rng, ds["random_dropout"]))
-    return scene, H_w_c, color_sensor, depth_sensor
+    return color_sensor, depth_sensor
