@@ -94,7 +94,9 @@ def make_texture(kind: str, rng: np.random.Generator, size: int = 512) -> np.nda
     """A tileable floor albedo texture of ``kind`` (one of TEXTURE_KINDS), linear RGB float32."""
     if kind == "noise":
         t = 0.5 + 0.25 * fft_noise(rng, size, rng.uniform(1.0, 2.5))
-        srgb = _mix(_rand_srgb(rng), _rand_srgb(rng), np.clip(t, 0, 1))
+        # two colours, half-way to grey: floors are seldom saturated
+        a, b = (0.5 * _rand_srgb(rng) + 0.5 * rng.uniform(0.2, 0.8) for _ in range(2))
+        srgb = _mix(a, b, np.clip(t, 0, 1))
     elif kind == "concrete":
         g = rng.uniform(0.35, 0.7)
         tint = np.array([1.0, 1.0, 1.0]) + rng.normal(0, 0.03, 3)
