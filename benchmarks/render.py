@@ -40,7 +40,6 @@ def main(argv=None) -> int:
     from shiplift_cli.vision import dataset as dsmod
     from shiplift_cli.vision.camera import load_camera
     from shiplift_cli.vision.recipe import load_recipe
-    from shiplift_cli.vision.render import render
     from shiplift_cli.vision.scene import sample_scene
 
     cv2.setNumThreads(1)
@@ -56,13 +55,7 @@ def main(argv=None) -> int:
             dsmod._write(root, rel, data)
 
     def naive(i, root):
-        ss_scene, ss_sensor = np.random.SeedSequence([args.seed, i]).spawn(2)
-        scene, H_w_c, cs, ds = sample_scene(recipe, camera, np.random.default_rng(ss_scene))
-        frame = render(scene, camera, H_w_c, np.random.default_rng(ss_sensor), cs, ds,
-                       cull=False, nthreads=1)
-        ex = dsmod.Example(i, "train", frame, {
-            "image": f"images/train/{i:06d}.jpg", "depth": f"depth/train/{i:06d}.png",
-            "mask": f"masks/train/{i:06d}.png", "labels": f"labels/train/{i:06d}.txt"}, "")
+        ex = dsmod.make_example(recipe, camera, args.seed, i, counts, nthreads=1, cull=False)
         for rel, data in dsmod.encode_example(ex).items():
             dsmod._write(root, rel, data)
 

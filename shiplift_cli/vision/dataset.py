@@ -23,6 +23,7 @@ with ``"ignore": true``, and left out of the YOLO txt.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -99,6 +100,7 @@ class Example:
     frame: object          # render.Frame
     meta: dict
     yolo: str
+    jpeg_quality: int = 95  # of the stored colour file when it is a JPEG
 
 
 def _round(a, nd=7):
@@ -106,15 +108,24 @@ def _round(a, nd=7):
 
 
 def make_example(recipe: Recipe, camera: CameraModel, seed: int, index: int, counts, *,
-                 nthreads: int = 1) -> Example:
-    """Render image ``index`` of a dataset and its labels (deterministic in (seed, index))."""
+                 nthreads: int = 1, **render_kw) -> Example:
+    """Render image ``index`` of a dataset and its labels (deterministic in (seed, index)).
+
+    ``render_kw`` go to :func:`~shiplift_cli.vision.render.render` (e.g. ``cull=False``).
+    """
     from .render import render
     from .scene import sample_scene
 
     ss_scene, ss_sensor = np.random.SeedSequence([int(seed), int(index)]).spawn(2)
     scene, H_w_c, csens, dsens = sample_scene(recipe, camera, np.random.default_rng(ss_scene))
+    jpeg_q = int(recipe["dataset"]["jpeg_quality"])
+    if recipe["dataset"]["image_format"] == "jpg" and csens.jpeg_quality:
+        # the stored JPEG carries the artefacts: encode once at the drawn quality instead of
+        # a round trip in the renderer followed by a second encoding
+        jpeg_q = min(jpeg_q, csens.jpeg_quality)
+        csens = dataclasses.replace(csens, jpeg_quality=0)
     frame = render(scene, camera, H_w_c, np.random.default_rng(ss_sensor), csens, dsens,
-                   nthreads=nthreads)
+                   nthreads=nthreads, **render_kw)
     lab = recipe["labels"]
     split = split_of(index, counts)
     W, H = camera.width, camera.height
@@ -151,16 +162,17 @@ def make_example(recipe: Recipe, camera: CameraModel, seed: int, index: int, cou
                   "H_w_c: camera in the world (z up, floor z = 0)",
         "objects": objects,
     }
-    return Example(index, split, frame, meta, "\n".join(lines) + ("\n" if lines else ""))
+    return Example(index, split, frame, meta, "\n".join(lines) + ("\n" if lines else ""),
+                   jpeg_q)
 
 
-def encode_example(ex: Example, image_format: str = "jpg", jpeg_quality: int = 95) -> dict:
+def encode_example(ex: Example, image_format: str = "jpg") -> dict:
     """The files of one example: {relative path: bytes}, the meta JSON last."""
     cv2 = require("cv2", "vision")
     f = ex.frame
     if image_format == "jpg":
         ok, rgb = cv2.imencode(".jpg", f.rgb[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY,
-                                                          int(jpeg_quality)])
+                                                          int(ex.jpeg_quality)])
     else:
         ok, rgb = cv2.imencode(".png", f.rgb[..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 1])
     # Sub filter + Huffman-only deflate: as small as zlib level 3 on noisy depth, 3x faster
@@ -206,7 +218,7 @@ def _worker_run(root: str, indices, nthreads: int = 1):
     out = []
     for i in indices:
         ex = make_example(r, cam, st["seed"], i, counts, nthreads=nthreads)
-        for rel, data in encode_example(ex, st["image_format"], st["jpeg_quality"]).items():
+        for rel, data in encode_example(ex, st["image_format"]).items():
             _write(Path(root), rel, data)
         out.append(i)
     return out
