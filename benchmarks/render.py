@@ -18,6 +18,7 @@ Usage: python benchmarks/render.py [--n 50] [--seed 0]
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -101,6 +102,10 @@ def main(argv=None) -> int:
         tab.add_row(name, f"{med * 1e3:.1f}", f"{rate:.1f}")
     con = Console()
     con.print(tab)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    con.print(f"machine: {os.cpu_count()} cores, load average {load:.1f} during the run (CPU "
+              "time still grows on a loaded machine: compare rows, and the reference row "
+              "against a quiet run of it)")
     con.print(f"6030 images at the pipeline's rate: {6030 / rows[0][2] / 60:.1f} min on one "
               f"core. Target: >= 20 images / s / core.")
     return 0

@@ -288,3 +288,20 @@ def test_typical_sensors_for_a_given_scene():
     g = a.rgb[a.instance == 1].astype(int).mean(axis=0)
     assert g[1] > g[0] and g[1] > g[2]
     assert 0.75 < np.mean(a.depth_mm[a.instance == 1] > 0) <= 1   # edges drop out
+
+
+def test_visible_fraction_shortcut_agrees_with_the_solo_cast():
+    """An isolated brick inside the image skips the solo cast; both give the same count."""
+    import importlib
+
+    R = importlib.import_module("shiplift_cli.vision.render")  # the module, not the function
+    scene = _one_brick_scene(yaw=0.9)
+    f = render(scene, CAM, H_W_C)
+    boxes = R._projected_boxes([CAM.project(scene.objects[0].vertices_w() @ H_W_C[:3, :3]
+                                            - H_W_C[:3, 3] @ H_W_C[:3, :3])])
+    assert R._alone_inside(boxes, 0, CAM.width, CAM.height)
+    v = scene.objects[0].vertices_w() @ H_W_C[:3, :3] - H_W_C[:3, 3] @ H_W_C[:3, :3]
+    uvz = CAM.project(v)
+    solo = R._full_pixels(__import__("open3d"), cv2, CAM, v.astype(np.float32),
+                          scene.objects[0].shape.triangles, uvz, 0)
+    assert solo == f.objects[0].pixels == f.objects[0].full_pixels

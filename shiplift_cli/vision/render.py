@@ -438,14 +438,20 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
 
     # ---- per-object truth
     inst_img = inst.reshape(Hh, W)
+    boxes = _projected_boxes(uvs)
     views = []
     for k, obj in enumerate(scene.objects):
         H_c_o = H_c_os[k]
         if obj.kind == "brick" and obj.shape.name == BRICK_2X4.name:
             H_c_o = canonical_brick_pose(H_c_o)
         pix, bbox = _mask_stats(inst_img, k + 1, uvs[k])
-        full = _full_pixels(o3d, cv2, camera, verts_c[k], obj.shape.triangles, uvs[k],
-                            nthreads) if visibility and obj.kind == "brick" else 0
+        full = 0
+        if visibility and obj.kind == "brick":
+            if _alone_inside(boxes, k, W, Hh):
+                full = pix  # nothing can cover it and no border cuts it: all of it is seen
+            else:
+                full = _full_pixels(o3d, cv2, camera, verts_c[k], obj.shape.triangles, uvs[k],
+                                    nthreads)
         views.append(ObjectView(k + 1, obj.kind, obj.color, H_c_o, pix, max(full, pix), bbox))
 
     return Frame(rgb, depth_mm.reshape(Hh, W), depth_m.reshape(Hh, W), inst_img,
@@ -453,6 +459,31 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
 
 
 _LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
+
+
+def _projected_boxes(uvs) -> np.ndarray:
+    """(n, 4) boxes x0, y0, x1, y1 [px] of the objects' projected vertices (NaN if behind)."""
+    out = np.full((len(uvs), 4), np.nan)
+    for k, (uv, zz) in enumerate(uvs):
+        if np.all(zz > _NEAR) and np.all(np.isfinite(uv)):
+            out[k] = [uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max()]
+    return out
+
+
+def _alone_inside(boxes: np.ndarray, k: int, W: int, Hh: int, margin: float = 3.0) -> bool:
+    """True when object k's projected box lies inside the image and overlaps no other's (the
+    floor never hides an object standing on it), so its visible pixels are all its pixels."""
+    b = boxes[k]
+    if not np.all(np.isfinite(b)):
+        return False
+    if b[0] < margin or b[1] < margin or b[2] > W - 1 - margin or b[3] > Hh - 1 - margin:
+        return False
+    others = np.delete(boxes, k, axis=0)
+    if np.any(~np.isfinite(others)):
+        return False
+    hit = ((others[:, 0] <= b[2] + margin) & (others[:, 2] >= b[0] - margin)
+           & (others[:, 1] <= b[3] + margin) & (others[:, 3] >= b[1] - margin))
+    return not bool(hit.any())
 
 
 def _mask_stats(inst_img, iid: int, uvz) -> tuple[int, tuple | None]:
