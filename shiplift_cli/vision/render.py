@@ -574,16 +574,13 @@ def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndar
     g3 = np.full(3, gain, np.float32)
     if sensor is not None:
         g3 *= np.asarray(sensor.wb_gains, np.float32)
-    # per-channel gains through OpenCV: numpy broadcasts over a last axis of 3 slowly
-    scaled = cv2.multiply(rad.reshape(Hh, W, 3), tuple(float(v) for v in g3) + (0.0,))
-    img = linear_to_srgb8(scaled)
+    img = linear_to_srgb8(rad.reshape(Hh, W, 3), g3)
     if sensor is None:
         return img
     if sensor.read_noise > 0 or sensor.shot_noise > 0:
         if rng is None:
             raise InputError("render: a colour sensor with noise needs an rng")
-        idx = img.astype(np.uint16)
-        idx <<= 8
+        idx = cv2.multiply(img, 256.0, dtype=cv2.CV_16U)    # value << 8, in one pass
         idx |= np.frombuffer(rng.bytes(idx.size), np.uint8).reshape(idx.shape)
         img = np.take(_noise_table(sensor), idx)
     if sensor.blur_sigma > 0:
@@ -607,8 +604,8 @@ def _depth_pipeline(z, valid, cos_in, albedo_lum, Hh, W, sensor: DepthSensor | N
                     cv2) -> np.ndarray:
     """True z [m] (N,) to RealSense-like uint16 mm: noise a + b z^2, dropouts at depth edges,
     on dark (albedo luminance) and grazing surfaces and at random, range limits; 0 = invalid."""
-    if sensor is None:
-        return np.clip(np.rint(z * np.float32(1000.0)), 0, 65535).astype(np.uint16)
+    if sensor is None:  # rounded to mm and saturated at 65535 in one OpenCV pass
+        return cv2.multiply(z.reshape(-1, 1), 1000.0, dtype=cv2.CV_16U).ravel()
     if rng is None:
         raise InputError("render: a depth sensor needs an rng")
     sigma = (np.float32(sensor.noise_a_mm * 1e-3)
@@ -626,6 +623,6 @@ def _depth_pipeline(z, valid, cos_in, albedo_lum, Hh, W, sensor: DepthSensor | N
     keep[grazing] *= np.float32(1 - sensor.grazing_dropout)
     ok = valid & (z >= sensor.min_range) & (z <= sensor.max_range)
     ok &= _uniform16(rng, z.size) < keep
-    mm = np.rint(noisy * np.float32(1000.0))
+    mm = cv2.multiply(noisy.reshape(-1, 1), 1000.0, dtype=cv2.CV_16U).ravel()
     mm[~ok] = 0
-    return np.clip(mm, 0, 65535).astype(np.uint16)
+    return mm

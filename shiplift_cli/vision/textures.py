@@ -40,18 +40,26 @@ _LUT = None
 
 
 def linear_to_srgb8(x: np.ndarray, scale=1.0) -> np.ndarray:
-    """Linear light ``x * scale`` (x >= 0, any shape; scale a number or per-channel array,
-    saturating at 1) to sRGB uint8 through a table of 4096 steps per unit."""
+    """Linear light ``x * scale`` (x >= 0; scale a number, or per channel when the last axis
+    has 3) to sRGB uint8, saturating at 1, through a table of 4096 steps per unit.
+
+    The scaling, rounding and saturation to uint16 are one OpenCV pass, the table one gather.
+    """
+    import cv2
+
     global _LUT
     if _LUT is None:
-        # entry i holds the sRGB of the centre of bin [i, i + 1) / 4095; past 1 it saturates
-        lin = np.minimum((np.arange(65536, dtype=np.float64) + 0.5) / (2 ** _LUT_BITS - 1), 1)
+        lin = np.minimum(np.arange(65536, dtype=np.float64) / (2 ** _LUT_BITS - 1), 1)
         s = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
         _LUT = np.round(np.clip(s, 0, 1) * 255).astype(np.uint8)
-    q = np.asarray(x, dtype=np.float32) * (np.asarray(scale, np.float32)
-                                           * np.float32(2 ** _LUT_BITS - 1))
-    np.minimum(q, np.float32(65535), out=q)
-    return np.take(_LUT, q.astype(np.uint16))
+    x = np.ascontiguousarray(x, dtype=np.float32)
+    k = np.asarray(scale, np.float64) * (2 ** _LUT_BITS - 1)
+    if k.ndim == 0:
+        q = cv2.multiply(x.reshape(-1, 1), float(k), dtype=cv2.CV_16U)
+    else:
+        q = cv2.multiply(x.reshape(-1, 1, 3), tuple(float(v) for v in k) + (0.0,),
+                         dtype=cv2.CV_16U)
+    return np.take(_LUT, q.reshape(x.shape))
 
 
 _FREQ: dict = {}
