@@ -11,7 +11,8 @@ Layout of a dataset folder (Ultralytics finds ``labels/`` by replacing ``images/
     labels/{split}/000123.txt        YOLO: "class cx cy w h" normalised, non-ignored bricks only
     meta/{split}/000123.json         camera_info, H_w_c, and per object: class, colour, H_c_b,
                                      visible fraction, pixels, bbox, ignore, RLE mask
-    annotations/instances_{split}.json   COCO (written when every image is done)
+    annotations/instances_{split}.json   COCO (written when every image is done); file_name is
+                                     relative to the dataset folder, category id = class + 1
 
 Image ``k`` is drawn from ``SeedSequence([seed, k])`` alone, so a dataset is the same bytes for
 any number of workers and an interrupted run resumes where it stopped (an image is done when its

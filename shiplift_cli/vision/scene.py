@@ -370,25 +370,27 @@ def sample_sensors(recipe, rng: np.random.Generator | None = None):
     """
     cs, ds = recipe["color_sensor"], recipe["depth_sensor"]
     if rng is None:
-        mid = lambda r: 0.5 * (r[0] + r[1])  # noqa: E731
-        return (ColorSensor(0.0, np.ones(3), mid(cs["read_noise"]), mid(cs["shot_noise"])),
-                DepthSensor(ds["min_range_m"], ds["max_range_m"], mid(ds["noise_mm"]),
-                            mid(ds["noise_mm_per_m2"]), ds["edge_threshold_m"],
-                            mid(ds["edge_dropout_prob"]), ds["dark_threshold"],
-                            ds["dark_dropout_prob"], ds["grazing_deg"],
-                            ds["grazing_dropout_prob"], mid(ds["random_dropout"])))
-    blur = _u(rng, cs["blur_sigma_px"]) if rng.random() < cs["blur_prob"] else 0.0
-    motion = (int(rng.integers(int(cs["motion_blur_px"][0]), int(cs["motion_blur_px"][1]) + 1))
-              if rng.random() < cs["motion_blur_prob"] else 0)
-    jpeg = int(rng.integers(int(cs["jpeg_quality"][0]), int(cs["jpeg_quality"][1]) + 1)) \
-        if rng.random() < cs["jpeg_prob"] else 0
-    color_sensor = ColorSensor(_u(rng, cs["exposure_ev"]),
-                               np.exp(rng.normal(0, cs["white_balance_std"], 3)),
-                               _u(rng, cs["read_noise"]), _u(rng, cs["shot_noise"]), blur, motion,
-                               float(rng.uniform(0, np.pi)), jpeg)
-    depth_sensor = DepthSensor(ds["min_range_m"], ds["max_range_m"], _u(rng, ds["noise_mm"]),
-                               _u(rng, ds["noise_mm_per_m2"]), ds["edge_threshold_m"],
-                               _u(rng, ds["edge_dropout_prob"]), ds["dark_threshold"],
+        def pick(r):
+            return 0.5 * (r[0] + r[1])
+
+        color_sensor = ColorSensor(0.0, np.ones(3), pick(cs["read_noise"]),
+                                   pick(cs["shot_noise"]))
+    else:
+        def pick(r):
+            return _u(rng, r)
+
+        blur = pick(cs["blur_sigma_px"]) if rng.random() < cs["blur_prob"] else 0.0
+        lo, hi = (int(v) for v in cs["motion_blur_px"])
+        motion = int(rng.integers(lo, hi + 1)) if rng.random() < cs["motion_blur_prob"] else 0
+        lo, hi = (int(v) for v in cs["jpeg_quality"])
+        jpeg = int(rng.integers(lo, hi + 1)) if rng.random() < cs["jpeg_prob"] else 0
+        color_sensor = ColorSensor(pick(cs["exposure_ev"]),
+                                   np.exp(rng.normal(0, cs["white_balance_std"], 3)),
+                                   pick(cs["read_noise"]), pick(cs["shot_noise"]), blur, motion,
+                                   float(rng.uniform(0, np.pi)), jpeg)
+    depth_sensor = DepthSensor(ds["min_range_m"], ds["max_range_m"], pick(ds["noise_mm"]),
+                               pick(ds["noise_mm_per_m2"]), ds["edge_threshold_m"],
+                               pick(ds["edge_dropout_prob"]), ds["dark_threshold"],
                                ds["dark_dropout_prob"], ds["grazing_deg"],
-                               ds["grazing_dropout_prob"], _u(rng, ds["random_dropout"]))
+                               ds["grazing_dropout_prob"], pick(ds["random_dropout"]))
     return color_sensor, depth_sensor
