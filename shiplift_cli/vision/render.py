@@ -580,7 +580,8 @@ def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndar
     if sensor.read_noise > 0 or sensor.shot_noise > 0:
         if rng is None:
             raise InputError("render: a colour sensor with noise needs an rng")
-        idx = cv2.multiply(img, 256.0, dtype=cv2.CV_16U)    # value << 8, in one pass
+        idx = img.astype(np.uint16)
+        idx <<= 8
         idx |= np.frombuffer(rng.bytes(idx.size), np.uint8).reshape(idx.shape)
         img = np.take(_noise_table(sensor), idx)
     if sensor.blur_sigma > 0:
@@ -608,21 +609,34 @@ def _depth_pipeline(z, valid, cos_in, albedo_lum, Hh, W, sensor: DepthSensor | N
         return cv2.multiply(z.reshape(-1, 1), 1000.0, dtype=cv2.CV_16U).ravel()
     if rng is None:
         raise InputError("render: a depth sensor needs an rng")
-    sigma = (np.float32(sensor.noise_a_mm * 1e-3)
-             + np.float32(sensor.noise_b_mm_per_m2 * 1e-3) * z * z)
-    noisy = z + sigma * _gauss(rng, z.shape)
-    zimg = np.where(valid, z, np.float32(2 * sensor.max_range)).reshape(Hh, W)
+    f32 = np.float32
+    noisy = z * z                                     # sigma = a + b z^2 [m], times N(0, 1)
+    noisy *= f32(sensor.noise_b_mm_per_m2 * 1e-3)
+    noisy += f32(sensor.noise_a_mm * 1e-3)
+    noisy *= _gauss(rng, z.shape)
+    noisy += z
+    # depth edges: a 3x3 max - min above the threshold (a miss, z = 0, next to a surface too)
+    zimg = z.reshape(Hh, W)
     k3 = np.ones((3, 3), np.uint8)
-    step = (cv2.dilate(zimg, k3) - cv2.erode(zimg, k3)).ravel()
-    edge = step > np.maximum(np.float32(sensor.edge_threshold), np.float32(0.03) * z)
+    step = cv2.dilate(zimg, k3)
+    step -= cv2.erode(zimg, k3)
+    thr = z * f32(0.03)
+    np.maximum(thr, f32(sensor.edge_threshold), out=thr)
+    edge = step.ravel() > thr
     dark = albedo_lum < sensor.dark_threshold
-    grazing = cos_in < np.float32(np.cos(np.radians(sensor.grazing_deg)))
-    keep = np.full(z.shape, np.float32(1 - sensor.random_dropout))
-    keep[edge] *= np.float32(1 - sensor.edge_dropout)
-    keep[dark] *= np.float32(1 - sensor.dark_dropout)
-    keep[grazing] *= np.float32(1 - sensor.grazing_dropout)
-    ok = valid & (z >= sensor.min_range) & (z <= sensor.max_range)
-    ok &= _uniform16(rng, z.size) < keep
+    grazing = cos_in < f32(np.cos(np.radians(sensor.grazing_deg)))
+    # keep a return with probability (1 - random) (1 - edge) (1 - dark) (1 - grazing), the
+    # last three only where they apply (a minority of pixels)
+    u = _uniform16(rng, z.size)
+    keep_all = f32(1 - sensor.random_dropout)
+    ok = (z >= max(sensor.min_range, 1e-6)) & (z <= sensor.max_range)
+    ok &= u < keep_all
+    si = np.flatnonzero(edge | dark | grazing)
+    keep = np.full(si.size, keep_all, f32)
+    keep[edge[si]] *= f32(1 - sensor.edge_dropout)
+    keep[dark[si]] *= f32(1 - sensor.dark_dropout)
+    keep[grazing[si]] *= f32(1 - sensor.grazing_dropout)
+    ok[si] &= u[si] < keep
     mm = cv2.multiply(noisy.reshape(-1, 1), 1000.0, dtype=cv2.CV_16U).ravel()
     mm[~ok] = 0
     return mm

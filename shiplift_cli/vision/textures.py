@@ -43,7 +43,7 @@ def linear_to_srgb8(x: np.ndarray, scale=1.0) -> np.ndarray:
     """Linear light ``x * scale`` (x >= 0; scale a number, or per channel when the last axis
     has 3) to sRGB uint8, saturating at 1, through a table of 4096 steps per unit.
 
-    The scaling, rounding and saturation to uint16 are one OpenCV pass, the table one gather.
+    Scaling (OpenCV), saturation and rounding to uint16, then one table gather.
     """
     import cv2
 
@@ -56,9 +56,10 @@ def linear_to_srgb8(x: np.ndarray, scale=1.0) -> np.ndarray:
     k = np.asarray(scale, np.float64) * (2 ** _LUT_BITS - 1)
     if k.ndim == 0:
         q = cv2.multiply(x.reshape(-1, 1), float(k), dtype=cv2.CV_16U)
-    else:
-        q = cv2.multiply(x.reshape(-1, 1, 3), tuple(float(v) for v in k) + (0.0,),
-                         dtype=cv2.CV_16U)
+    else:  # (OpenCV's float to uint16 output is slower than numpy's cast for 3 channels)
+        q = cv2.multiply(x.reshape(-1, 1, 3), tuple(float(v) for v in k) + (0.0,))
+        np.minimum(q, np.float32(65535), out=q)
+        q = np.rint(q, out=q).astype(np.uint16)
     return np.take(_LUT, q.reshape(x.shape))
 
 
