@@ -99,8 +99,14 @@ def _mix(a, b, t):
     return np.stack([a[k] + (b[k] - a[k]) * t for k in range(3)], axis=-1)
 
 
+def _tint(lum: np.ndarray, rgb) -> np.ndarray:
+    """A grey image (S, S) times a colour (3,), shape (S, S, 3), a channel at a time."""
+    return np.stack([lum * np.float32(c) for c in rgb], axis=-1)
+
+
 def make_texture(kind: str, rng: np.random.Generator, size: int = 512) -> np.ndarray:
     """A tileable floor albedo texture of ``kind`` (one of TEXTURE_KINDS), linear RGB float32."""
+    f32 = np.float32
     if kind == "noise":
         t = 0.5 + 0.25 * fft_noise(rng, size, rng.uniform(1.0, 2.5))
         # two colours, half-way to grey: floors are seldom saturated
@@ -109,39 +115,39 @@ def make_texture(kind: str, rng: np.random.Generator, size: int = 512) -> np.nda
     elif kind == "concrete":
         g = rng.uniform(0.35, 0.7)
         tint = np.array([1.0, 1.0, 1.0]) + rng.normal(0, 0.03, 3)
-        n = (0.06 * fft_noise(rng, size, rng.uniform(1.5, 2.2))
-             + 0.04 * fft_noise(rng, size, 0.3)
-             + 0.05 * np.minimum(fft_noise(rng, size, 2.5), 0))
-        speck = (rng.random((size, size)) < 0.01) * rng.uniform(-0.15, 0.1)
-        srgb = np.clip(g + n + speck, 0, 1)[..., None] * tint[None, None, :]
+        n = (f32(0.06) * fft_noise(rng, size, rng.uniform(1.5, 2.2))
+             + f32(0.04) * fft_noise(rng, size, 0.3)
+             + f32(0.05) * np.minimum(fft_noise(rng, size, 2.5), 0))
+        speck = (rng.random((size, size), dtype=f32) < 0.01) * f32(rng.uniform(-0.15, 0.1))
+        srgb = _tint(np.clip(n + speck + f32(g), 0, 1), tint)
     elif kind == "wood":
         planks = int(rng.integers(4, 12))  # across the texture
         base = np.array([rng.uniform(0.45, 0.8), rng.uniform(0.3, 0.55), rng.uniform(0.15, 0.35)])
-        yy = np.mgrid[0:size, 0:size][0] / size
+        yy = (np.arange(size, dtype=f32) / size)[:, None]            # planks run along x
         plank = np.floor(yy * planks).astype(int)
-        shade = rng.uniform(0.8, 1.15, planks)[plank]
-        warp = 0.15 * fft_noise(rng, size, 2.5)
+        shade = rng.uniform(0.8, 1.15, planks).astype(f32)[plank]
+        warp = f32(0.15) * fft_noise(rng, size, 2.5)
         freq = int(rng.integers(20, 60))  # whole cycles across the texture: it tiles
-        grain = 0.5 + 0.5 * np.sin(2 * np.pi * (freq * yy + 0.3 * warp
-                                                + rng.uniform(0, 1, planks)[plank]))
-        fibre = 0.05 * fft_noise(rng, size, 0.8)
-        gap = (np.abs((yy * planks) - np.round(yy * planks)) < 0.012 * planks / 8)
-        lum = shade * (0.85 + 0.15 * grain ** 3) + fibre
-        lum = np.where(gap, 0.45, lum)
-        srgb = np.clip(lum[..., None] * base[None, None, :], 0, 1)
+        phase = freq * yy + f32(0.3) * warp + rng.uniform(0, 1, planks).astype(f32)[plank]
+        grain = f32(0.5) + f32(0.5) * np.sin(f32(2 * np.pi) * phase)
+        fibre = f32(0.05) * fft_noise(rng, size, 0.8)
+        gap = np.abs(yy * planks - np.round(yy * planks)) < 0.012 * planks / 8
+        lum = shade * (f32(0.85) + f32(0.15) * grain ** 3) + fibre
+        lum = np.where(gap, f32(0.45), lum)
+        srgb = _tint(lum, base)
     elif kind == "checker":
         n = int(rng.choice([2, 4, 6, 8, 10, 16]))
         a, b = _rand_srgb(rng), _rand_srgb(rng)
-        yy, xx = np.mgrid[0:size, 0:size] * n // size
-        t = ((xx + yy) % 2).astype(np.float32)
+        cell_ix = np.arange(size) * n // size
+        t = ((cell_ix[:, None] + cell_ix[None, :]) % 2).astype(f32)
         srgb = _mix(a, b, t)
         cell = size / n
-        yi, xi = np.mgrid[0:size, 0:size] % cell
-        grout = (np.minimum(xi, yi) < rng.uniform(0, 0.04) * cell)
-        srgb = np.where(grout[..., None], rng.uniform(0.3, 0.8), srgb)
-        srgb = srgb + 0.02 * fft_noise(rng, size, 1.5)[..., None]
+        within = np.arange(size) % cell
+        grout = np.minimum(within[:, None], within[None, :]) < rng.uniform(0, 0.04) * cell
+        srgb[grout] = rng.uniform(0.3, 0.8)
+        srgb += (f32(0.02) * fft_noise(rng, size, 1.5))[..., None]
     elif kind == "color":
-        srgb = _rand_srgb(rng)[None, None, :] * (1 + 0.04 * fft_noise(rng, size, 2.0))[..., None]
+        srgb = _tint(1 + f32(0.04) * fft_noise(rng, size, 2.0), _rand_srgb(rng))
     else:
         raise ValueError(f"unknown texture kind {kind!r}; use one of {TEXTURE_KINDS}")
     return srgb_to_linear(np.clip(srgb, 0, 1))
