@@ -36,7 +36,7 @@ def generate(
     seed: int | None = typer.Option(None, "--seed", min=0, help="Dataset seed; image k is "
                                        "drawn from (seed, k) alone."),
     imgsz: int | None = typer.Option(None, "--imgsz", min=8, max=4096,
-                                        help="Image width [px]; the camera model is rescaled "
+                                        help="Image width \\[px]; the camera model is rescaled "
                                         "(recipe default 640, the L515 colour stream's)."),
     workers: int = typer.Option(0, "--workers", min=0, help="Processes; 0 = one per core. The "
                                 "output does not depend on it."),
@@ -49,8 +49,12 @@ def generate(
     overwrite: bool = typer.Option(False, "--overwrite", help="Regenerate into a folder that "
                                    "holds a dataset of other settings."),
 ):
-    """Generate a synthetic RGB-D brick dataset: colour, depth [mm], masks, YOLO and COCO labels,
-    true poses."""
+    """Generate a synthetic RGB-D brick dataset with labels and true poses.
+
+    Per image: colour, aligned depth \\[mm], instance mask, YOLO labels, meta JSON.
+    The meta JSON: camera info, and H_c_b, colour, visible fraction of every brick.
+    Per split a COCO file, and an Ultralytics data.yaml for the folder.
+    """
     from shiplift_cli.vision.camera import load_camera
     from shiplift_cli.vision.dataset import generate_dataset
     from shiplift_cli.vision.recipe import load_recipe
@@ -88,8 +92,11 @@ def show(
     depth: bool = typer.Option(True, "--depth/--no-depth", help="Put the depth image (colour "
                                "mapped, black = invalid) beside the colour image."),
 ):
-    """Draw one image with its boxes, classes, visible fractions and pose axes, for a person
-    to check by eye."""
+    """Draw one image with its boxes, classes and pose axes, for a person to check by eye.
+
+    Boxes of the visible pixels in the class colour (grey: ignored), visible fraction.
+    The brick's outline and x/y/z axes from its true pose; the depth image beside it.
+    """
     from shiplift_cli.vision.dataset import open_dataset
     from shiplift_cli.vision.preview import draw_preview, write_image
 
