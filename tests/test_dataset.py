@@ -179,3 +179,26 @@ def test_show_fails_cleanly(small, tmp_path):
         assert r.code == 2, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
         assert not out.exists()
+
+
+def test_png_colour_and_ignored_bricks_in_coco(tmp_path):
+    out = tmp_path / "png"
+    r = run_cli("dataset", "generate", "--n", "2", "--imgsz", "80", "--format", "png",
+                "--workers", "1", "--out", out)
+    assert r.code == 0, r.stderr
+    img = cv2.imread(str(out / "images/train/000000.png"))
+    assert img is not None and img.shape == (60, 80, 3)
+    # ignored bricks of the shipped sample are iscrowd = 1 in COCO and absent from YOLO
+    crowd, n_ign = 0, 0
+    for split in ("train", "val", "test"):
+        coco = json.loads((SAMPLE / f"annotations/instances_{split}.json").read_text())
+        by_id = {a["id"]: a for a in coco["annotations"]}
+        for p in (SAMPLE / "meta" / split).glob("*.json"):
+            m = json.loads(p.read_text())
+            for o in m["objects"]:
+                if o["kind"] == "brick" and "bbox_xywh" in o:
+                    a = by_id[m["index"] * 1000 + o["id"]]
+                    assert a["iscrowd"] == int(o["ignore"])
+                    crowd += a["iscrowd"]
+                    n_ign += o["ignore"]
+    assert crowd == n_ign > 0
