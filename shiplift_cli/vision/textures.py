@@ -71,13 +71,16 @@ def fft_noise(rng: np.random.Generator, size: int, beta: float, *, channels: int
     """Periodic 1/f^beta noise, shape (size, size[, channels]), zero mean and unit std."""
     import scipy.fft
 
-    f = _FREQ.get(size)
-    if f is None:
+    key = (size, low_cut)
+    if key not in _FREQ:
         fy = np.fft.fftfreq(size)[:, None] * size
         fx = np.fft.rfftfreq(size)[None, :] * size
-        f = _FREQ[size] = np.sqrt(fx * fx + fy * fy).astype(np.float32)
-    amp = np.where(f >= low_cut, np.maximum(f, np.float32(1e-9)) ** np.float32(-beta / 2 - 0.5),
-                   np.float32(0))
+        f = np.sqrt(fx * fx + fy * fy)
+        # log |f| where the band is kept; +inf below the low cut, so that the amplitude
+        # exp(log|f| * (-beta / 2 - 0.5)) is 0 there (the exponent is always negative)
+        _FREQ[key] = np.where(f >= low_cut, np.log(np.maximum(f, 1e-9)), np.inf).astype(
+            np.float32)
+    amp = np.exp(_FREQ[key] * np.float32(-max(beta, 0.0) / 2 - 0.5))
     out = []
     for _ in range(channels):
         spec = np.empty(amp.shape, np.complex64)
