@@ -9,8 +9,9 @@ Rows, all on one core (Embree nthreads=1, OpenCV 1 thread), CPU time of this pro
 * anchor, naive casting: the same scenes rendered with ``cull=False``: Embree gets every pixel's
   primary ray and every lit pixel's shadow ray (the straightforward use of RaycastingScene);
   the rest of the pipeline is the same.
-* reference: one bare Embree cast of all 640x480 primary rays for the same scene (no shading,
-  no labels): the floor under any ray-casting renderer of this image size.
+* reference: one bare Embree cast of all 640x480 primary rays (made beforehand) into the same
+  scene plus a floor quad, scene build included (no shading, no labels, no sensor, no files):
+  the cost under any renderer that casts every pixel of this image size.
 
 Usage: python benchmarks/render.py [--n 50] [--seed 0]
 """
@@ -60,6 +61,10 @@ def main(argv=None) -> int:
         for rel, data in dsmod.encode_example(ex).items():
             dsmod._write(root, rel, data)
 
+    rays = np.zeros((camera.height * camera.width, 6), np.float32)
+    rays[:, 3:] = camera.ray_directions().reshape(-1, 3)
+    all_rays = o3d.core.Tensor(rays)
+
     def bare_cast(i, root):
         ss_scene, _ = np.random.SeedSequence([args.seed, i]).spawn(2)
         scene, H_w_c, _, _ = sample_scene(recipe, camera, np.random.default_rng(ss_scene))
@@ -76,9 +81,7 @@ def main(argv=None) -> int:
         gv = ((g - H_w_c[:3, 3]) @ R_c_w.T).astype(np.float32)
         rs.add_triangles(o3d.core.Tensor(gv), o3d.core.Tensor(np.array([[0, 1, 2], [0, 2, 3]],
                                                                         np.uint32)))
-        rays = np.zeros((camera.height * camera.width, 6), np.float32)
-        rays[:, 3:] = camera.ray_directions().reshape(-1, 3)
-        rs.cast_rays(o3d.core.Tensor(rays), nthreads=1)
+        rs.cast_rays(all_rays, nthreads=1)
         return time.process_time() - t0
 
     rows = []

@@ -305,3 +305,15 @@ def test_visible_fraction_shortcut_agrees_with_the_solo_cast():
     solo = R._full_pixels(__import__("open3d"), cv2, CAM, v.astype(np.float32),
                           scene.objects[0].shape.triangles, uvz, 0)
     assert solo == f.objects[0].pixels == f.objects[0].full_pixels
+
+
+def test_normals_face_the_camera():
+    f = render(_one_brick_scene(yaw=0.3), CAM, H_W_C, visibility=False)
+    n = f.normals_c
+    up_c = H_W_C[:3, :3].T @ [0, 0, 1.0]
+    assert np.allclose(n[f.instance == 0], up_c, atol=1e-5)
+    top = f.objects[0].H_c_o[:3, 2]                       # the brick's z axis, in {c}
+    on_brick = n[f.instance == 1]
+    assert np.mean(on_brick @ top > 0.999) > 0.3          # the top face (and stud tops)
+    d = CAM.ray_directions()[f.instance == 1]
+    assert np.all(np.einsum("ij,ij->i", on_brick, d) < 0)

@@ -23,7 +23,8 @@ How, and why it is fast on one core:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -89,10 +90,34 @@ class Frame:
     depth_mm: np.ndarray
     depth_m: np.ndarray
     instance: np.ndarray
-    normals_c: np.ndarray
-    objects: tuple
-    camera: CameraModel
-    H_w_c: np.ndarray
+    normal_parts: object = field(repr=False)   # built into normals_c on first use
+    objects: tuple = ()
+    camera: CameraModel | None = None
+    H_w_c: np.ndarray | None = None
+
+    @cached_property
+    def normals_c(self) -> np.ndarray:
+        return self.normal_parts.image()
+
+
+@dataclass(frozen=True)
+class _Normals:
+    """The normals of a frame in compact form: the floor's one normal, the objects' per pixel."""
+
+    up_c: np.ndarray
+    oidx: np.ndarray
+    n_obj: np.ndarray
+    miss: np.ndarray
+    height: int
+    width: int
+
+    def image(self) -> np.ndarray:
+        n = np.empty((self.height * self.width, 3), np.float32)
+        for k in range(3):  # a column at a time: numpy broadcasts over a last axis of 3 slowly
+            n[:, k] = self.up_c[k]
+        n[self.oidx] = self.n_obj
+        n[self.miss] = 0
+        return n.reshape(self.height, self.width, 3)
 
 
 @dataclass(frozen=True)
@@ -305,12 +330,7 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
             # toward the camera, whatever the mesh's winding
             n_obj *= np.where(np.einsum("ij,ij->i", n_obj, dirs[oidx]) > 0, -1, 1)[:, None]
     valid = np.isfinite(z)
-    normals = np.empty((N, 3), f32)
-    for k in range(3):  # (a column at a time: numpy broadcasts over a last axis of 3 slowly)
-        normals[:, k] = up_c[k]
-    normals[oidx] = n_obj
     miss = np.flatnonzero(~valid)
-    normals[miss] = 0
     # n . d per pixel (negative where valid): the floor's from d_up, the objects' on their own
     n_dot_d = d_up.copy()
     n_dot_d[oidx] = np.einsum("ij,ij->i", n_obj, dirs[oidx])
@@ -331,20 +351,25 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
                 on_floor = vw - np.outer(vw[:, 2] / l_w[2], l_w)
                 pts.append(camera.project(np.vstack([vw, on_floor]) @ R_c_w.T + p0_c))
             region = _fill_hulls(pts, W, Hh, cv2)
-        need = np.zeros(N, bool)
-        if region is None:
-            need[valid] = ndl_floor > 0
-        elif ndl_floor > 0:
-            need = region.ravel().astype(bool) & valid
-        need[oidx] = ndl_obj > 0
-        sidx = np.flatnonzero(need)
+        # floor points (normal up_c) and object points (their own normals), separately
+        if ndl_floor <= 0:
+            fidx = np.zeros(0, np.int64)
+        else:
+            on_floor = valid & (inst == 0)
+            if region is not None:
+                on_floor &= region.ravel().astype(bool)
+            fidx = np.flatnonzero(on_floor)
+        lit_o = ndl_obj > 0
+        sidx = np.concatenate([fidx, oidx[lit_o]])
         if sidx.size:
             srays = np.empty((sidx.size, 6), f32)
-            srays[:, :3] = dirs[sidx] * z[sidx, None] + normals[sidx] * f32(_EPS_SHADOW)
+            srays[:, :3] = dirs[sidx] * z[sidx, None]
+            srays[:fidx.size, :3] += up_c * f32(_EPS_SHADOW)
+            srays[fidx.size:, :3] += n_obj[lit_o] * f32(_EPS_SHADOW)
             srays[:, 3:] = l_c
             occ = rs.test_occlusions(o3d.core.Tensor(srays), nthreads=nthreads).numpy()
             lit[sidx[occ]] = 0.0
-        if light.shadow_softness_px > 0:
+        if light.shadow_softness_px > 0 and sidx.size:
             lit = cv2.GaussianBlur(lit.reshape(Hh, W), (0, 0), light.shadow_softness_px).ravel()
 
     # ---- shading in linear light: the whole image as floor, then the objects over it
@@ -387,25 +412,34 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
     # minority) are darkened afterwards.
     A = amb * I                              # hemisphere ambient: full for an upward normal
     B = color * (I * ndl_floor)
-    lit_levels = [lv * (A + B) for lv in levels]
+    AB = tuple(float(v) for v in A + B) + (0.0,)
+    lit_levels = [cv2.multiply(lv, AB) for lv in levels]
     rad_s = _sample_floor(lit_levels, tex[0], tex[1], row_lod, cv2)
     rad = cv2.resize(rad_s, (W, Hh), interpolation=cv2.INTER_LINEAR).reshape(N, 3)
-    # albedo luminance, for the depth sensor's dark-surface dropouts (an active sensor: its
-    # return depends on the surface's reflectance, not on the scene's light)
-    w = _LUMA / np.maximum(A + B, f32(1e-9))
-    alb_lum = rad[:, 0] * w[0]
-    alb_lum += rad[:, 1] * w[1]
-    alb_lum += rad[:, 2] * w[2]
+    # Dark surfaces for the depth sensor's dropouts: an active sensor's return depends on the
+    # reflectance (albedo luminance), not on the scene's light. The floor is looked at per
+    # pixel only when its texture has texels that dark.
+    dark_thr = depth_sensor.dark_threshold if depth_sensor is not None else 0.0
+    dark = np.zeros(N, bool)
+    t0 = levels[0]
+    if dark_thr > 0 and float((t0[..., 0] * _LUMA[0] + t0[..., 1] * _LUMA[1]
+                               + t0[..., 2] * _LUMA[2]).min()) < dark_thr:
+        w = _LUMA / np.maximum(A + B, f32(1e-9))
+        alb_lum = rad[:, 0] * w[0]
+        alb_lum += rad[:, 1] * w[1]
+        alb_lum += rad[:, 2] * w[2]
+        dark = alb_lum < dark_thr
     shaded = np.flatnonzero(lit < f32(0.999))
     if shaded.size:
         rad[shaded] *= 1 - (1 - lit[shaded, None]) * (B / np.maximum(A + B, f32(1e-9)))
-    d_l = rays_px.dot(l_c)
     if g.specular > 0 and ndl_floor > 0:
         # Blinn-Phong, smooth over the floor: computed on a 4x coarser grid and upsampled.
         # With v = -d/|d|: n.h = (n.v + n.l) / |v + l| and |v + l|^2 = 2 + 2 v.l.
         sub = (slice(None, None, 4), slice(None, None, 4))
         dn = dnorm.reshape(Hh, W)[sub]
-        vl = -d_l.reshape(Hh, W)[sub] / dn
+        d_l = (rays_px.x.reshape(Hh, W)[sub] * l_c[0] + rays_px.y.reshape(Hh, W)[sub] * l_c[1]
+               + l_c[2])
+        vl = -d_l / dn
         nh = (-d_up.reshape(Hh, W)[sub] / dn + ndl_floor) / np.sqrt(np.maximum(2 + 2 * vl,
                                                                                 1e-6))
         spec = np.clip(nh, 0, 1) ** f32(g.shininess)
@@ -421,11 +455,11 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
         shin = np.array([o.shininess for o in scene.objects], f32)[k]
         lit_o = lit[oidx]
         dn = dnorm[oidx]
-        inv_vl = 1 / np.sqrt(np.maximum(2 - 2 * d_l[oidx] / dn, f32(1e-6)))
+        inv_vl = 1 / np.sqrt(np.maximum(2 - 2 * (dirs[oidx] @ l_c) / dn, f32(1e-6)))
         nh = np.clip((-n_dot_d[oidx] / dn + ndl_obj) * inv_vl, 0, 1)
         hemi = f32(0.6) + f32(0.4) * np.clip(n_obj @ up_c, 0, 1)
         dir_o = ndl_obj * lit_o
-        alb_lum[oidx] = alb @ _LUMA
+        dark[oidx] = (alb @ _LUMA) < dark_thr
         rad[oidx] = I * (alb * (hemi[:, None] * amb + dir_o[:, None] * color)
                          + (ks * nh ** shin * (ndl_obj > 0) * lit_o)[:, None] * color)
     rad[miss] = np.asarray(scene.background, f32)
@@ -434,7 +468,7 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
 
     # ---- depth
     depth_m = zf
-    depth_mm = _depth_pipeline(zf, valid, cos_in, alb_lum, Hh, W, depth_sensor, rng, cv2)
+    depth_mm = _depth_pipeline(zf, cos_in, dark, Hh, W, depth_sensor, rng, cv2)
 
     # ---- per-object truth
     inst_img = inst.reshape(Hh, W)
@@ -455,7 +489,7 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
         views.append(ObjectView(k + 1, obj.kind, obj.color, H_c_o, pix, max(full, pix), bbox))
 
     return Frame(rgb, depth_mm.reshape(Hh, W), depth_m.reshape(Hh, W), inst_img,
-                 normals.reshape(Hh, W, 3), tuple(views), camera, H_w_c)
+                 _Normals(up_c, oidx, n_obj, miss, Hh, W), tuple(views), camera, H_w_c)
 
 
 _LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
@@ -601,10 +635,11 @@ def _color_pipeline(rad, Hh, W, sensor: ColorSensor | None, rng, cv2) -> np.ndar
     return np.ascontiguousarray(img)
 
 
-def _depth_pipeline(z, valid, cos_in, albedo_lum, Hh, W, sensor: DepthSensor | None, rng,
+def _depth_pipeline(z, cos_in, dark, Hh, W, sensor: DepthSensor | None, rng,
                     cv2) -> np.ndarray:
     """True z [m] (N,) to RealSense-like uint16 mm: noise a + b z^2, dropouts at depth edges,
-    on dark (albedo luminance) and grazing surfaces and at random, range limits; 0 = invalid."""
+    on dark surfaces (``dark``, bool (N,)), at grazing angles and at random, range limits;
+    z = 0 (nothing hit) and 0 out mean invalid."""
     if sensor is None:  # rounded to mm and saturated at 65535 in one OpenCV pass
         return cv2.multiply(z.reshape(-1, 1), 1000.0, dtype=cv2.CV_16U).ravel()
     if rng is None:
@@ -623,7 +658,6 @@ def _depth_pipeline(z, valid, cos_in, albedo_lum, Hh, W, sensor: DepthSensor | N
     thr = z * f32(0.03)
     np.maximum(thr, f32(sensor.edge_threshold), out=thr)
     edge = step.ravel() > thr
-    dark = albedo_lum < sensor.dark_threshold
     grazing = cos_in < f32(np.cos(np.radians(sensor.grazing_deg)))
     # keep a return with probability (1 - random) (1 - edge) (1 - dark) (1 - grazing), the
     # last three only where they apply (a minority of pixels)
