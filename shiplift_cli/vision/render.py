@@ -52,7 +52,8 @@ class ObjectView:
     H_c_o : ndarray, shape (4, 4)  Its true pose in the camera frame; for a 2x4 brick the
         canonical one of its two symmetric poses (:func:`canonical_brick_pose`).
     pixels : int  Visible pixels in the image.
-    full_pixels : int  Pixels it would cover with nothing in front and no image border.
+    full_pixels : int  Pixels it would cover with nothing in front and no image border (bricks
+        only; 0, not computed, for one with no visible pixel).
     bbox : tuple or None  (x0, y0, x1, y1) [px] of the visible pixels, x1/y1 exclusive
         (pixel edges: the box's left edge is x0 = the first column); None if not visible.
     """
@@ -480,7 +481,7 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
             H_c_o = canonical_brick_pose(H_c_o)
         pix, bbox = _mask_stats(inst_img, k + 1, uvs[k])
         full = 0
-        if visibility and obj.kind == "brick":
+        if visibility and obj.kind == "brick" and pix:   # (not seen at all: fraction 0)
             if _alone_inside(boxes, k, W, Hh):
                 full = pix  # nothing can cover it and no border cuts it: all of it is seen
             else:
