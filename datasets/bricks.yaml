@@ -44,7 +44,8 @@ distractors:                      # anything that is not a 2x4 brick of the thre
 ground:
   textures: {noise: 0.2, wood: 0.25, concrete: 0.25, checker: 0.15, color: 0.15}
   extent_m: [0.6, 2.4]            # one texture tile's side; the floor repeats it
-  texture_px: 256                 # texels along a tile's side (a power of two)
+  texture_px: 256                 # texels along a tile's side (a power of two; half for the
+                                  # smooth kinds noise and color)
   specular: [0.0, 0.15]
   shininess: [5, 40]
 

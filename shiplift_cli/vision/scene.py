@@ -342,7 +342,10 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
         o for o in placed if o.kind != "brick")
 
     rg, rl = recipe["ground"], recipe["light"]
-    ground = Ground(make_texture(_choice(rng, rg["textures"]), rng, int(rg["texture_px"])),
+    kind = _choice(rng, rg["textures"])
+    # the smooth kinds (1/f noise with beta >= 1) lose nothing at half the texels
+    px = int(rg["texture_px"]) // (2 if kind in ("noise", "color") else 1)
+    ground = Ground(make_texture(kind, rng, max(px, 16)),
                     extent=_u(rng, rg["extent_m"]), angle=float(rng.uniform(0, 2 * np.pi)),
                     offset=rng.uniform(0, 10, 2), specular=_u(rng, rg["specular"]),
                     shininess=_u(rng, rg["shininess"]))
