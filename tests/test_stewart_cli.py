@@ -212,3 +212,13 @@ def test_play_against_a_separate_sim_device_process(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+@pytest.mark.slow
+def test_example_pipeline(tmp_path):
+    from conftest import ROOT
+
+    p = run_shell(f"bash {ROOT / 'examples' / 'stewart_pipeline.sh'} {tmp_path}", timeout=240)
+    assert p.returncode == 0, p.stderr.decode()
+    for f in ("workspace.png", "legs.mcap", "poses.npz", "play.mcap"):
+        assert (tmp_path / f).stat().st_size > 0
