@@ -35,14 +35,10 @@ def _legs_for(trajectory: str, geometry, frame: str, clip: bool, what: str):
     report, clip_report)."""
     import numpy as np
 
-    from shiplift_cli.io import read_trajectory
-    from shiplift_cli.stewart import clip_legs, load_geometry, workspace_check
+    from shiplift_cli.stewart import clip_legs, load_geometry
 
     geom = load_geometry(geometry)
-    traj = read_trajectory(trajectory)
-    fr = _frame(frame, traj)
-    eta_b = traj.pose if fr == "base" else geom.eta_base_from_neutral(traj.pose)
-    rep = workspace_check(geom, eta_b, traj.twist, traj.t if len(traj) > 1 else None)
+    traj, eta_b, rep = _check(trajectory, geom, frame)
     name = "stdin" if trajectory == "-" else trajectory
     if rep.cond_bad.any():
         rep.raise_if_bad(f"{name}", "the pose is near a singularity of the platform; keep the "
@@ -51,8 +47,9 @@ def _legs_for(trajectory: str, geometry, frame: str, clip: bool, what: str):
     q, qd = rep.q, rep.qd if rep.qd is not None else np.zeros_like(rep.q)
     if not rep.ok:
         if not clip:
-            rep.raise_if_bad(name, f"scale the motion down (e.g. 'wave generate --scale-xyz') "
-                             f"or pass --clip to {what} a clamped version")
+            rep.raise_if_bad(name, "scale the motion down ('shiplift stewart workspace "
+                             f"--trajectory' gives the largest scale that fits) or pass --clip "
+                             f"to {what} a clamped version")
         q, qd, crep = clip_legs(geom, q, qd)
     return traj, geom, eta_b, q, qd, rep, crep
 
@@ -236,7 +233,7 @@ def workspace(
     con.print(tab)
     traj_range = None
     if trajectory is not None:
-        traj, geom, eta_b, q, qd, rep, _ = _legs_for_report(trajectory, geom, frame)
+        traj, eta_b, rep = _check(trajectory, geom, frame)
         s = rep.summary()
         pose_n = geom.eta_neutral_from_base(eta_b)
         traj_range = np.stack([pose_n.min(0), pose_n.max(0)], axis=1)
@@ -261,15 +258,16 @@ def workspace(
         con.print(f"wrote {plot}")
 
 
-def _legs_for_report(trajectory, geom, frame):
+def _check(trajectory, geom, frame):
+    """Read a trajectory, put it in {b} and check every limit: (traj, eta_b, LimitReport)."""
     from shiplift_cli.io import read_trajectory
     from shiplift_cli.stewart import workspace_check
 
     traj = read_trajectory(trajectory)
     fr = _frame(frame, traj)
     eta_b = traj.pose if fr == "base" else geom.eta_base_from_neutral(traj.pose)
-    rep = workspace_check(geom, eta_b, traj.twist, traj.t if len(traj) > 1 else None)
-    return traj, geom, eta_b, rep.q, rep.qd, rep, None
+    return traj, eta_b, workspace_check(geom, eta_b, traj.twist,
+                                        traj.t if len(traj) > 1 else None)
 
 
 @app.command()
