@@ -131,15 +131,17 @@ def main(quick: bool = False) -> None:
     rows = []
     for name, fn in (("ik (q, L, u, R p_B)", lambda: ik(geom, poses)),
                      ("leg_lengths (q only)", lambda: leg_lengths(geom, poses))):
-        ts = []
+        ts, cpu = [], []
         for _ in range(5):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn()
             ts.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         med = statistics.median(ts)
-        rows.append([name, f"{med:.3f}", f"{min(ts):.3f}", "met" if med < 1 else "MISSED"])
-    print(table("IK on 1,000,000 poses (target < 1 s)", ["function", "median s", "best s",
-                                                         "target"], rows))
+        rows.append([name, f"{med:.3f}", f"{min(ts):.3f}", f"{statistics.median(cpu):.3f}",
+                     "met" if med < 1 else "MISSED"])
+    print(table("IK on 1,000,000 poses (target < 1 s wall)",
+                ["function", "median wall s", "best wall s", "median CPU s", "target"], rows))
     try:
         import os
 

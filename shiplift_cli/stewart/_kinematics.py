@@ -123,12 +123,9 @@ def ik(geom: StewartGeometry, eta) -> IKResult:
         (lx, ly, lz), (rbx, rby, rbz) = _legs(geom, flat[b])
         Lb = np.sqrt(lx * lx + ly * ly + lz * lz)  # eq. 3
         L[b] = Lb
-        ub = u[b]
-        np.divide(lx, Lb, out=ub[..., 0])  # eq. 4
-        np.divide(ly, Lb, out=ub[..., 1])
-        np.divide(lz, Lb, out=ub[..., 2])
-        rbb = rb[b]
-        rbb[..., 0], rbb[..., 1], rbb[..., 2] = rbx, rby, rbz
+        inv = 1.0 / Lb
+        u[b] = np.stack((lx * inv, ly * inv, lz * inv), axis=-1)  # eq. 4 (contiguous writes)
+        rb[b] = np.stack((rbx, rby, rbz), axis=-1)
     return IKResult((L - geom.leg_min).reshape(lead + (6,)), L.reshape(lead + (6,)),
                     u.reshape(lead + (6, 3)), rb.reshape(lead + (6, 3)))
 
