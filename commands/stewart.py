@@ -65,7 +65,7 @@ def ik(
     fmt: str | None = typer.Option(None, "--format", help="npz, mcap or csv; default from "
                                       "the suffix."),
 ):
-    """Turn a pose trajectory into leg positions q [m] and rates q_dot [m/s] (eq. 1-9).
+    """Turn a pose trajectory into leg positions q and rates q_dot (eq. 1-9), in m and m/s.
 
     Exits 2 naming the first sample, leg and margin when the motion leaves the stroke or speed
     limits, unless --clip.
@@ -294,8 +294,12 @@ def play(
     sim_fault_after: int = typer.Option(0, "--sim-fault-after", min=0, help="Request number "
                                         "from which --sim-fault applies."),
 ):
-    """Stream a trajectory to the platform in real time, read the feedback, run FK on it and
-    record commanded and measured poses. Any device fault stops motion and exits 2."""
+    """Stream a trajectory to the platform in real time, with FK on the feedback.
+
+    Paced by a monotonic clock; each reply's measured legs go through one warm-started FK
+    solve; commanded and measured legs and poses are recorded to MCAP. Any device fault stops
+    motion and exits 2 (the recording up to the fault is kept).
+    """
     import numpy as np
 
     from shiplift_cli.errors import DeviceError
