@@ -155,9 +155,16 @@ class StewartSerial:
             raise DeviceError(f"{self.port}: position reply is not integers: {rep.fields}") \
                 from None
 
+    def _stalled(self) -> bool:
+        return self._streaming and time.monotonic() - self._last_goal > self._wd_period
+
     def _watchdog(self):
         while not self._wd_stop.wait(self._wd_period / 4):
-            if self._streaming and time.monotonic() - self._last_goal > self._wd_period:
+            if not self._stalled():
+                continue
+            with self._lock:  # a request in flight (retrying) finishes first
+                if not self._stalled() or self._closed:
+                    continue
                 self._streaming = False
                 self.watchdog_fired = True
                 self._event("watchdog: host stopped streaming; sending stop")
