@@ -191,6 +191,7 @@ class StewartSerial:
     def goal(self, q_m) -> list[float]:
         """Send goal positions [m] (6,); returns the measured positions [m] from the reply."""
         seq = self._next_seq()
+        self._last_goal = time.monotonic()  # the host is streaming: the watchdog waits
         rep = self._transact(("G", seq, *P.um_from_m(q_m)), "P", seq)
         self._last_goal = time.monotonic()
         self._streaming = True
