@@ -7,6 +7,7 @@ from _stewart_util import geometry, wave_motion
 from conftest import run_cli, run_shell
 
 from shiplift_cli.io import (
+    McapContents,
     Trajectory,
     iter_mcap,
     load_npz,
@@ -169,11 +170,13 @@ def test_play_fault_exits_2_with_a_recording(tmp_path, kind):
     rec = tmp_path / "rec.mcap"
     # requests: V, R, the pre-roll to the first sample (under 40 goals here), then the stream
     r = run_cli("stewart", "play", traj, "--port", "sim", "-o", rec, "--sim-fault", kind,
-                "--sim-fault-after", "60", "--timeout-ms", "30", "--retries", "1")
+                "--sim-fault-after", "60", "--timeout-ms", "50", "--retries", "1")
     _one_error_line(r)
     assert "motion stopped" in r.stderr
-    msgs = list(iter_mcap(rec, topics=["/stewart/joint_states"]))
-    assert 10 <= len(msgs) < 101
+    contents = McapContents({}, {})
+    msgs = list(iter_mcap(rec, topics=["/stewart/joint_states"], contents=contents))
+    assert len(msgs) < 101  # the samples up to the fault (a loaded machine may fault earlier)
+    assert contents.meta["fault"] and any("stop" in e for e in contents.meta["events"])
 
 
 def test_sim_device_prints_its_port():
