@@ -196,7 +196,8 @@ def _annotate(frame, dets, folder: Path, used: set) -> None:
 
 
 def detect(
-    inputs: list[Path] = typer.Argument(..., help="Images, folders of images, or MCAP recordings."),
+    inputs: list[Path] = typer.Argument(..., help="Images, folders of images, or MCAP recordings "
+                                        "('-': an MCAP stream on stdin)."),
     model: Path | None = MODEL,
     backend: str | None = BACKEND,
     conf: float = CONF,

@@ -171,6 +171,10 @@ def test_detect_mcap_topics_encodings_and_problems(run, tmp_path):
         d = first.detections[0]
         assert d.results[0].hypothesis.class_id in ("red", "green", "blue")
     assert "rec.mcap: 3 frames" in r.out and len(list((tmp_path / "ann").glob("*.jpg"))) == 3
+    # the same recording as a stream on stdin
+    r = run_cli("detect", "-", "--model", out / "weights" / "best.onnx", stdin=rec.read_bytes())
+    assert r.code == 0, r.stderr
+    assert len([x for x in r.out.splitlines() if x.startswith("{")]) == 3
     # a recording without a matching image topic: one message, exit 2
     empty = tmp_path / "empty.mcap"
     with open_mcap_writer(empty) as w:

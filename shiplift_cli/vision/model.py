@@ -34,9 +34,9 @@ DEFAULT_NAMES = ("red", "green", "blue")
 
 #: name -> (widths of the five backbone stages, C2f depth); "n" is YOLOv8n's backbone and neck
 PRESETS: dict[str, tuple[tuple[int, int, int, int, int], int, int]] = {
-    "p": ((8, 16, 32, 64, 128), 1, 32),      # pico, ~0.45 M parameters
-    "t": ((16, 24, 48, 96, 192), 1, 48),     # tiny, ~1.3 M
-    "n": ((16, 32, 64, 128, 256), 1, 64),    # nano, ~3 M (YOLOv8n's backbone, neck and head)
+    "p": ((8, 16, 32, 64, 128), 1, 32),      # pico, 0.76 M parameters (the shipped model)
+    "t": ((16, 24, 48, 96, 192), 1, 48),     # tiny, 1.70 M
+    "n": ((16, 32, 64, 128, 256), 1, 64),    # nano, 3.01 M (YOLOv8n-like widths)
 }
 
 

@@ -54,10 +54,13 @@ class Problem:
 
 
 def expand_inputs(inputs: Sequence) -> list[Path]:
-    """Image files, MCAP files, and the images and MCAPs inside folders (sorted)."""
+    """Image files, MCAP files, the images and MCAPs inside folders (sorted), ``-`` (an MCAP
+    stream on stdin)."""
     out = []
     for p in map(Path, inputs):
-        if p.is_dir():
+        if str(p) == "-":  # an MCAP stream on stdin
+            out.append(p)
+        elif p.is_dir():
             out += sorted(q for q in p.iterdir()
                           if q.is_file() and q.suffix.lower() in (*IMAGE_SUFFIXES, ".mcap"))
         else:
@@ -137,7 +140,7 @@ def _mcap_topics(path: Path) -> dict | None:
 def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
     from ..io import McapContents, iter_mcap
 
-    topics = _mcap_topics(path)
+    topics = None if str(path) == "-" else _mcap_topics(path)
     want = None
     if topics is not None:
         want = image_topics(topics, suffix)
@@ -185,7 +188,9 @@ def iter_frames(inputs: Sequence, topic_suffix: str = "color/image_raw"
     from .yolo_data import load_image
 
     for p in expand_inputs(inputs):
-        if not p.exists():
+        if str(p) == "-":
+            yield from _iter_mcap_frames(p, topic_suffix)
+        elif not p.exists():
             yield Problem(p, "no such file or folder", True)
         elif p.suffix.lower() == ".mcap":
             yield from _iter_mcap_frames(p, topic_suffix)
