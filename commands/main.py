@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import wave
+from . import pose, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -32,6 +32,7 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 app.add_typer(wave.app, name="wave")
+app.command("estimate-pose")(pose.estimate_pose)
 
 _state = {"debug": False}
 

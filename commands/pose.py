@@ -1,0 +1,144 @@
+"""``shiplift estimate-pose``: brick poses from RGB-D and detections (paper Algorithm 2)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ._common import console_for
+
+
+def _camera_pose(text: Optional[str]):
+    if text is None:
+        return None
+    import numpy as np
+
+    from shiplift_cli.spatial import H_from_eta
+
+    try:
+        eta = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        eta = []
+    if len(eta) != 6 or not all(math.isfinite(v) for v in eta):
+        raise typer.BadParameter("expected 6 numbers 'x,y,z,roll,pitch,yaw' in m and rad (ZYX)",
+                                 param_hint="--camera-pose")
+    return H_from_eta(np.array(eta))
+
+
+def estimate_pose(
+    source: Path = typer.Argument(..., help="Colour image (PNG/JPEG) or an MCAP recording."),
+    depth: Optional[Path] = typer.Option(None, "--depth",
+                                         help="Aligned depth image (16-bit PNG) for an image input."),
+    camera: Optional[Path] = typer.Option(None, "--camera",
+                                          help="ROS camera_info YAML of the colour camera."),
+    detections: Optional[Path] = typer.Option(
+        None, "--detections", "--labels",
+        help="Boxes: JSON lines from 'shiplift detect' (.jsonl), YOLO labels (.txt) or COCO (.json)."),
+    output: str = typer.Option("-", "-o", "--output",
+                               help="Results: .jsonl (JSON lines) or .mcap; '-' = JSON lines on stdout."),
+    method: str = typer.Option("robust", "--method",
+                               help="robust (floor plane, footprint, ICP) or paper (Algorithm 2)."),
+    depth_scale: float = typer.Option(0.001, "--depth-scale",
+                                      help="Metres per depth unit (RealSense 16UC1: 0.001)."),
+    camera_pose: Optional[str] = typer.Option(
+        None, "--camera-pose",
+        help="H_m_c as 'x,y,z,roll,pitch,yaw' in m and rad (ZYX), for map poses; MCAP: from /tf."),
+    map_frame: str = typer.Option("map", "--map-frame", help="The map frame's name in /tf."),
+    annotate: Optional[Path] = typer.Option(
+        None, "--annotate", help="Draw the pose axes: an image file, or a folder for an MCAP."),
+    seed: int = typer.Option(0, "--seed", help="Seed of k-means, RANSAC and subsampling."),
+):
+    """Estimate the pose and colour of every detected brick from colour, aligned depth and boxes."""
+    import numpy as np
+
+    from shiplift_cli.errors import InputError
+    from shiplift_cli.io import atomic_output, is_stdio, open_mcap_writer
+    from shiplift_cli.vision import pose_io
+    from shiplift_cli.vision.pose import METHODS, estimate_poses
+
+    if method not in METHODS:
+        raise typer.BadParameter(f"use one of {', '.join(METHODS)}", param_hint="--method")
+    if not (math.isfinite(depth_scale) and depth_scale > 0):
+        raise typer.BadParameter(f"must be > 0, got {depth_scale}", param_hint="--depth-scale")
+    out_mcap = output.lower().endswith(".mcap")
+    if not is_stdio(output) and not out_mcap and Path(output).suffix.lower() not in (
+            ".jsonl", ".ndjson", ".json"):
+        raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
+    H_m_c_opt = _camera_pose(camera_pose)
+    con = console_for(output)
+
+    if source.suffix.lower() == ".mcap":
+        frames = pose_io.iter_mcap_frames(source, depth_scale=depth_scale, map_frame=map_frame)
+    else:
+        if depth is None or camera is None or detections is None:
+            raise typer.BadParameter("an image input needs --depth, --camera and --detections",
+                                     param_hint="SOURCE")
+        rgb = pose_io.read_rgb(source)
+        dm = pose_io.read_depth(depth, depth_scale)
+        K, w, h, D = pose_io.read_camera_yaml(camera)
+        if dm.shape != rgb.shape[:2]:
+            raise InputError(f"{depth}: depth is {dm.shape[1]}x{dm.shape[0]} but {source} is "
+                             f"{rgb.shape[1]}x{rgb.shape[0]}; give depth aligned to colour")
+        if (w, h) != (rgb.shape[1], rgb.shape[0]):
+            raise InputError(f"{camera}: camera is {w}x{h} but {source} is "
+                             f"{rgb.shape[1]}x{rgb.shape[0]}; use the colour stream's camera_info")
+        if np.any(np.abs(D) > 1e-9):
+            import warnings
+
+            from shiplift_cli.errors import ShipliftWarning
+
+            warnings.warn(f"{camera}: distortion coefficients are ignored (pinhole K is used); "
+                          "rectify the images for best accuracy", ShipliftWarning, stacklevel=1)
+        dets = pose_io.read_boxes(detections, source.name, rgb.shape[1], rgb.shape[0])
+        frames = iter([pose_io.Frame(0.0, rgb, dm, K, tuple(dets))])
+
+    n_ok = n_bad = n_frames = 0
+    reasons: dict[str, int] = {}
+    lines: list[str] = []
+    annotated: list = []
+    mcap_frames: list = []
+    for k, fr in enumerate(frames):
+        n_frames += 1
+        H_m_c = H_m_c_opt if H_m_c_opt is not None else fr.H_m_c
+        res = estimate_poses(fr.rgb, fr.depth, fr.K, [d.box for d in fr.detections],
+                             method=method, H_m_c=H_m_c, seed=seed)
+        for d, r in zip(fr.detections, res):
+            if r.ok:
+                n_ok += 1
+            else:
+                n_bad += 1
+                reasons[r.reason] = reasons.get(r.reason, 0) + 1
+            lines.append(json.dumps(pose_io.result_record(r, d, frame=k, t=round(fr.t, 9))))
+        if out_mcap:
+            mcap_frames.append((fr.t, fr.frame_id, res))
+        if annotate is not None:
+            annotated.append((k, pose_io.draw_axes(fr.rgb, fr.K, res)))
+    if n_frames == 0:
+        raise InputError(f"{source}: no frame had colour, depth and detections within 20 ms")
+
+    if out_mcap:
+        with open_mcap_writer(output) as w:
+            for t, frame_id, res in mcap_frames:
+                pose_io.write_results(w, t, frame_id, res, map_frame=map_frame)
+    else:
+        with atomic_output(output) as f:
+            f.write(("\n".join(lines) + ("\n" if lines else "")).encode())
+    if annotate is not None:
+        import cv2
+
+        single = source.suffix.lower() != ".mcap"
+        for k, img in annotated:
+            dest = annotate if single else annotate / f"frame_{k:06d}.png"
+            with atomic_output(dest) as f:
+                ok, buf = cv2.imencode(dest.suffix or ".png", img[..., ::-1])
+                if not ok:
+                    raise InputError(f"--annotate {annotate}: use a .png or .jpg name")
+                f.write(buf.tobytes())
+    why = ", ".join(f"{n} {r}" for r, n in sorted(reasons.items()))
+    con.print(f"{n_frames} frame(s), {n_ok + n_bad} detection(s): {n_ok} estimated ({method})"
+              + (f", {n_bad} skipped ({why})" if n_bad else "")
+              + ("" if is_stdio(output) else f"; wrote {output}"))

@@ -1,0 +1,574 @@
+"""Brick pose from RGB-D: the paper's Algorithm 2 (III-B, Fig. 4-5) and the common pieces.
+
+``estimate_pose(rgb, depth, K, box, method=...)`` returns a :class:`PoseEstimate` (pose of the brick
+frame {b} in the camera optical frame, colour, confidence) or a :class:`PoseFailure` (reason).
+``method="paper"`` is Algorithm 2 as written (this module); ``method="robust"`` (the default, it
+measures better: ``benchmarks/pose.py``) is in :mod:`shiplift_cli.vision.pose_robust`.
+
+Frames and units: the camera frame c is the optical frame (x right, y down, z forward) in which
+``K`` projects; depth is z-depth [m] aligned to the colour image (0 or NaN = invalid); pixel centres
+are at integer (u, v). {b} is defined in :mod:`shiplift_cli.vision.brick`: origin at the body centre,
+x along the long side, z out of the studs. Both methods return that {b}, and of the two equivalent
+frames of the symmetric brick (``H`` and ``H Rz(pi)``) the one whose x axis points right in the
+image (non-negative optical-x component), so outputs are deterministic.
+
+Algorithm 2's open choices, and what ``method="paper"`` does (see also ``PoseParams``):
+
+1. *Which k-means cluster is the brick* (line 3 says "the largest set"). A tight box around a brick
+   at 45 deg yaw is 55 % background, so "largest" picks the floor about half of the time. Default
+   ``cluster_rule="centre"``: the cluster holding most of the central half (in each direction) of
+   the box, which equals "largest" whenever the brick dominates. ``"largest"`` is kept as written.
+2. *Colour* (line 4): the channel with the highest mean over the brick cluster's pixels.
+3. *Two planes* (line 8): RANSAC on the brick points, then again on the points left over
+   (``plane_tol`` inlier distance). Open3D's ``segment_plane`` is not repeatable across runs
+   (threads), so the default is the same RANSAC in seeded numpy (:func:`segment_plane`);
+   ``PoseParams(plane_backend="open3d")`` uses Open3D's. If the rest is too small for a second plane
+   the first is used alone.
+4. *Which plane is the top*: the one whose normal, turned to face the camera, points most "up":
+   up is the map's z axis seen from the camera when ``H_m_c`` is given, else the default
+   ``up_hint`` (0, -1, -1)/sqrt(2) of a camera tilted 45 deg down.
+5. *Extreme points in xy* (lines 9-10): "xy" read as the plane's own two axes. Along the
+   principal axis of the plane's inliers, each extreme point is the mean of the points within
+   2 mm of that end (the middle of the end edge). The single most extreme point is a random
+   corner of the end edge and tilts the long side by up to atan(31.8/63.8) = 26.5 deg: measured
+   on synthetic scenes: a 22 deg median yaw error with it, 2.3 deg (5 deg in 3D) with the mean.
+6. *Left end* (line 14, "max y"): the paper's Fig. 4 uses a rotated camera frame (x forward, y
+   left); its max y is the optical frame's min x, the endpoint on the left in the image. Ties in x
+   go to the endpoint nearer the camera (smaller z).
+7. *Kabsch* (line 16 aligns only the x axes, which leaves the rotation about x free): scipy's
+   ``Rotation.align_vectors`` on two pairs, {b}'s x to the long side and {b}'s z to the top
+   normal, equal weights.
+8. *Origin*: line 15 puts {b} at the left end; the result is moved to the body centre with the
+   known dimensions (half a length along x, and half a height down from the top face or half a
+   width in from the side face that gave the long side), so both methods are scored alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .brick import BRICK_HALF, COLOURS, model_points
+
+__all__ = [
+    "PoseParams", "PoseEstimate", "PoseFailure", "FAILURE_REASONS", "METHODS",
+    "estimate_pose", "estimate_poses", "chain_map", "points_from_depth", "kabsch_rotation",
+    "colour_from_pixels", "kmeans_brick_mask", "fit_quality", "canonical_pose", "pose_error",
+    "crop_box",
+]
+
+METHODS = ("robust", "paper")
+FAILURE_REASONS = {
+    "bad_box": "the box is empty or outside the image",
+    "box_at_border": "the box touches the image border, so the brick may be cut off",
+    "empty_mask": "k-means found no brick pixels in the box",
+    "no_valid_depth": "no valid depth under the brick mask",
+    "too_few_points": "too few depth points for a plane",
+    "fit_failed": "the plane or model fit did not converge",
+}
+
+
+@dataclass(frozen=True)
+class PoseParams:
+    """Tuning of both methods; defaults are the ones measured in ``benchmarks/pose.py``.
+
+    Attributes
+    ----------
+    border_px : int  A box closer than this to the image edge fails with ``box_at_border`` [px].
+    min_points : int  Fewest brick points for a plane fit (else ``too_few_points``).
+    plane_tol : float  Paper: RANSAC inlier distance of the brick's planes at 1 m range [m]; it
+        grows with z^2 as depth noise (1.5 mm keeps stud tops out of the top plane but
+        measured worse yaw: 4.1 vs 2.3 deg median).
+    floor_tol : float  Robust: RANSAC inlier distance of the floor plane at 1 m range [m].
+    plane_iterations : int  RANSAC iterations of ``segment_plane``.
+    cluster_rule : str  Paper line 3: ``"centre"`` (default) or ``"largest"`` (as written).
+    up_hint : 3 floats  World-up direction in the camera frame when no ``H_m_c`` is given.
+    inlier_tol : float  A point within this of the brick model is an inlier [m].
+    max_points : int  Brick points used for the fits (a seeded subsample beyond this).
+    on_ground : bool  Robust: bricks lie on the floor, so z is the floor normal and the origin is
+        half a body height above it (unless the model fit says it is > 6 mm higher).
+    icp_iterations : int  Robust: point-to-plane ICP iterations per stage.
+    plane_backend : str  ``"numpy"`` (seeded, deterministic RANSAC) or ``"open3d"``
+        (``segment_plane``, multithreaded: not repeatable run to run); see :func:`segment_plane`.
+    """
+
+    border_px: int = 1
+    min_points: int = 30
+    plane_tol: float = 0.003
+    floor_tol: float = 0.003
+    plane_iterations: int = 300
+    cluster_rule: str = "centre"
+    up_hint: tuple = (0.0, -0.7071067811865476, -0.7071067811865476)
+    inlier_tol: float = 0.004
+    max_points: int = 1500
+    on_ground: bool = True
+    icp_iterations: int = 20
+    plane_backend: str = "numpy"
+
+
+@dataclass(frozen=True)
+class PoseEstimate:
+    """A brick's estimated pose.
+
+    Attributes
+    ----------
+    H_c_b : ndarray, shape (4, 4)  Pose of {b} in the camera optical frame [m].
+    colour : str  ``red``, ``green`` or ``blue``.
+    confidence : float  In [0, 1]: ``inlier_ratio * exp(-(residual / inlier_tol)^2 / 2)``; refuse a
+        grasp below about 0.5 (``benchmarks/pose.py`` shows the errors above and below).
+    inlier_ratio : float  Fraction of the brick's depth points within ``inlier_tol`` of the model.
+    residual : float  RMS point-to-plane distance of the inliers to the model [m].
+    n_points : int  Depth points on the brick that were used.
+    method : str  ``paper`` or ``robust``.
+    box : tuple  (x0, y0, x1, y1) [px], as given.
+    H_m_b : ndarray (4, 4) or None  ``H_m_c @ H_c_b`` when ``H_m_c`` was given.
+    """
+
+    H_c_b: np.ndarray
+    colour: str
+    confidence: float
+    inlier_ratio: float
+    residual: float
+    n_points: int
+    method: str
+    box: tuple
+    H_m_b: np.ndarray | None = None
+    ok: bool = field(default=True, init=False)
+
+
+@dataclass(frozen=True)
+class PoseFailure:
+    """A detection whose pose could not be estimated; ``reason`` is a key of FAILURE_REASONS."""
+
+    reason: str
+    detail: str
+    method: str
+    box: tuple
+    ok: bool = field(default=False, init=False)
+
+
+# ---------------------------------------------------------------------- small pure pieces
+def points_from_depth(depth, K, u, v) -> np.ndarray:
+    """Back-project pixels through K^-1 (Algorithm 2 line 7).
+
+    Parameters
+    ----------
+    depth : array (N,)  z-depth [m] at the pixels.
+    K : array (3, 3)  Intrinsics [px] (pinhole; undistort the image first if it has distortion).
+    u, v : array (N,)  Pixel columns and rows.
+
+    Returns
+    -------
+    ndarray (N, 3)  Points in the camera optical frame [m].
+    """
+    K = np.asarray(K, dtype=float)
+    z = np.asarray(depth, dtype=float)
+    y = (np.asarray(v, dtype=float) - K[1, 2]) / K[1, 1]
+    x = (np.asarray(u, dtype=float) - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    return np.stack([x * z, y * z, z], axis=-1)
+
+
+def kabsch_rotation(vectors_c, vectors_b, weights=None) -> np.ndarray:
+    """R_c_b that best maps directions in {b} onto the same directions seen in c (Kabsch).
+
+    Parameters
+    ----------
+    vectors_c : array (N, 3)  Directions measured in the camera frame.
+    vectors_b : array (N, 3)  The same directions in {b}.
+    weights : array (N,), optional
+
+    Returns
+    -------
+    ndarray (3, 3)  Minimises sum w_i |a_i - R b_i|^2 (scipy ``Rotation.align_vectors``).
+    """
+    from scipy.spatial.transform import Rotation
+
+    a = np.asarray(vectors_c, dtype=float).reshape(-1, 3)
+    b = np.asarray(vectors_b, dtype=float).reshape(-1, 3)
+    if a.shape != b.shape:
+        raise InputError(f"kabsch_rotation needs matching (N, 3) arrays, got {a.shape} and {b.shape}")
+    rot, _ = Rotation.align_vectors(a, b, weights=weights)
+    return rot.as_matrix()
+
+
+def colour_from_pixels(pixels) -> str:
+    """Algorithm 2 line 4: the colour channel with the highest mean, of (N, 3) RGB pixels."""
+    m = np.asarray(pixels, dtype=float).reshape(-1, 3).mean(axis=0)
+    return COLOURS[int(np.argmax(m))]
+
+
+def crop_box(box, width: int, height: int, border_px: int = 1):
+    """Integer pixel ranges (u0, v0, u1, v1) of ``box`` = (x0, y0, x1, y1) [px] or a failure reason.
+
+    ``x1, y1`` are exclusive edges (a box around pixel columns 3..5 is x0 = 3, x1 = 6).
+    """
+    x0, y0, x1, y1 = (float(b) for b in box)
+    if not all(np.isfinite([x0, y0, x1, y1])) or x1 - x0 < 2 or y1 - y0 < 2:
+        return "bad_box"
+    u0, v0 = int(np.floor(max(x0, 0))), int(np.floor(max(y0, 0)))
+    u1, v1 = int(np.ceil(min(x1, width))), int(np.ceil(min(y1, height)))
+    if u1 - u0 < 2 or v1 - v0 < 2:
+        return "bad_box"
+    if x0 < border_px or y0 < border_px or x1 > width - border_px or y1 > height - border_px:
+        return "box_at_border"
+    return u0, v0, u1, v1
+
+
+def kmeans_brick_mask(crop, rule: str = "centre", seed: int = 0):
+    """Algorithm 2 lines 2-3: split a crop into two colour clusters with OpenCV k-means.
+
+    Parameters
+    ----------
+    crop : array (h, w, 3) uint8 RGB.
+    rule : str  Which cluster is the brick: ``"largest"`` (as written), ``"centre"`` (most of the
+        central half of the box) or ``"chroma"`` (the more saturated cluster centre).
+    seed : int  OpenCV's RNG seed (k-means++ initialisation).
+
+    Returns
+    -------
+    ndarray (h, w) bool  The brick cluster.
+    """
+    import cv2
+
+    h, w = crop.shape[:2]
+    samples = crop.reshape(-1, 3).astype(np.float32)
+    if len(samples) < 2 or np.all(samples == samples[0]):
+        return np.zeros((h, w), bool) if rule != "largest" else np.ones((h, w), bool)
+    cv2.setRNGSeed(int(seed))
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
+    _, labels, centres = cv2.kmeans(samples, 2, None, crit, 2, cv2.KMEANS_PP_CENTERS)
+    lab = labels.reshape(h, w)
+    if rule == "largest":
+        k = int(np.bincount(lab.ravel(), minlength=2).argmax())
+    elif rule == "centre":
+        c = lab[h // 4: h - h // 4, w // 4: w - w // 4]
+        k = int(np.bincount(c.ravel(), minlength=2).argmax())
+    elif rule == "chroma":
+        k = int(np.argmax(centres.max(axis=1) - centres.min(axis=1)))
+    else:
+        raise InputError(f"cluster rule {rule!r} unknown; use largest, centre or chroma")
+    return lab == k
+
+
+@lru_cache(maxsize=2)
+def _model_tree(spacing: float = 0.0015):
+    from scipy.spatial import cKDTree
+
+    P, N = model_points(spacing)
+    return cKDTree(P), P, N
+
+
+def fit_quality(points_c, H_c_b, inlier_tol: float = 0.004) -> tuple[float, float]:
+    """How well points fit the brick model at a pose: (inlier ratio, RMS residual [m]).
+
+    A point is an inlier when its nearest model point (of the visible surfaces, 1.5 mm sampling)
+    is within ``inlier_tol``; the residual is the RMS point-to-plane distance of the inliers.
+    """
+    P = np.asarray(points_c, dtype=float).reshape(-1, 3)
+    if len(P) == 0:
+        return 0.0, float("inf")
+    tree, M, N = _model_tree()
+    H = np.asarray(H_c_b, dtype=float)
+    q = (P - H[:3, 3]) @ H[:3, :3]  # into {b}
+    dist, idx = tree.query(q, distance_upper_bound=4 * inlier_tol)
+    inl = dist < inlier_tol
+    if not inl.any():
+        return 0.0, float("inf")
+    pp = np.abs(((q[inl] - M[idx[inl]]) * N[idx[inl]]).sum(axis=1))
+    return float(inl.mean()), float(np.sqrt(np.mean(pp ** 2)))
+
+
+def confidence_from(inlier_ratio: float, residual: float, inlier_tol: float) -> float:
+    """inlier_ratio * exp(-(residual / inlier_tol)^2 / 2), in [0, 1]."""
+    if not np.isfinite(residual):
+        return 0.0
+    return float(inlier_ratio * np.exp(-0.5 * (residual / inlier_tol) ** 2))
+
+
+def canonical_pose(H_c_b) -> np.ndarray:
+    """Of ``H_c_b`` and ``H_c_b Rz(pi)``, the one whose x axis points right in the image."""
+    H = np.array(H_c_b, dtype=float)
+    if H[0, 0] < 0 or (H[0, 0] == 0 and H[1, 0] < 0):
+        H[:3, :2] *= -1
+    return H
+
+
+def chain_map(H_m_c, H_c_b) -> np.ndarray:
+    """Algorithm 2 line 18: H_m_b = H_m_c H_c_b, shapes (..., 4, 4)."""
+    return np.asarray(H_m_c, dtype=float) @ np.asarray(H_c_b, dtype=float)
+
+
+def pose_error(H_est, H_true) -> dict:
+    """Errors of an estimate against the truth, modulo the brick's half-turn symmetry.
+
+    Returns
+    -------
+    dict  ``position`` [m] (origin distance), ``yaw`` [rad] (angle between the x axes projected
+    into the true top plane, folded to [0, pi/2]), ``rotation`` [rad] (geodesic angle to the
+    nearer of the two equivalent true frames), ``tilt`` [rad] (between the z axes).
+    """
+    He, Ht = np.asarray(H_est, dtype=float), np.asarray(H_true, dtype=float)
+    pos = float(np.linalg.norm(He[:3, 3] - Ht[:3, 3]))
+    Re, Rt = He[:3, :3], Ht[:3, :3]
+    xe = Rt.T @ Re[:, 0]  # estimate's x in the true frame
+    yaw = abs(np.arctan2(xe[1], xe[0]))
+    yaw = float(min(yaw, np.pi - yaw))
+    rots = []
+    for flip in (np.eye(3), np.diag([-1.0, -1.0, 1.0])):
+        c = (np.trace((Rt @ flip).T @ Re) - 1) / 2
+        rots.append(np.arccos(np.clip(c, -1, 1)))
+    tilt = float(np.arccos(np.clip(Re[:, 2] @ Rt[:, 2], -1, 1)))
+    return {"position": pos, "yaw": yaw, "rotation": float(min(rots)), "tilt": tilt}
+
+
+# ---------------------------------------------------------------------- entry points
+def _check_inputs(rgb, depth, K):
+    rgb = np.asarray(rgb)
+    depth = np.asarray(depth, dtype=float)
+    K = np.asarray(K, dtype=float)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise InputError(f"rgb must be an (H, W, 3) image, got shape {rgb.shape}")
+    if depth.shape != rgb.shape[:2]:
+        raise InputError(f"depth {depth.shape} must be aligned to the colour image "
+                         f"{rgb.shape[:2]} (same size)")
+    if K.shape != (3, 3) or not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise InputError(f"K must be a 3x3 camera matrix with fx, fy > 0, got {K.tolist()}")
+    if rgb.dtype != np.uint8:
+        rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+    depth = np.where(np.isfinite(depth) & (depth > 0), depth, 0.0)
+    return rgb, depth, K
+
+
+def estimate_pose(rgb, depth, K, box, *, method: str = "robust", H_m_c=None,
+                  params: PoseParams = PoseParams(), seed: int = 0):
+    """Estimate one brick's pose and colour from an RGB-D pair and its detection box.
+
+    Parameters
+    ----------
+    rgb : array (H, W, 3) uint8  Colour image, RGB channel order.
+    depth : array (H, W) float  Aligned z-depth [m]; 0 or NaN = no return.
+    K : array (3, 3)  Colour camera intrinsics [px].
+    box : (x0, y0, x1, y1)  Detection box [px], x1/y1 exclusive.
+    method : str  ``robust`` (default) or ``paper`` (Algorithm 2 as written).
+    H_m_c : array (4, 4), optional  Camera pose in the map; gives ``H_m_b`` and the up direction.
+    params : PoseParams
+    seed : int  Seeds k-means, RANSAC and subsampling; same seed, same result.
+
+    Returns
+    -------
+    PoseEstimate or PoseFailure
+
+    Raises
+    ------
+    InputError  Mismatched image sizes, a bad K or an unknown method (a failure of one detection
+        is a PoseFailure, not an exception).
+    """
+    return estimate_poses(rgb, depth, K, [box], method=method, H_m_c=H_m_c, params=params,
+                          seed=seed)[0]
+
+
+def estimate_poses(rgb, depth, K, boxes: Sequence, *, method: str = "robust", H_m_c=None,
+                   params: PoseParams = PoseParams(), seed: int = 0) -> list:
+    """:func:`estimate_pose` for every box of one frame; one result per box, in order."""
+    if method not in METHODS:
+        raise InputError(f"unknown pose method {method!r}; use one of {', '.join(METHODS)}")
+    rgb, depth, K = _check_inputs(rgb, depth, K)
+    if H_m_c is not None:
+        H_m_c = np.asarray(H_m_c, dtype=float)
+        if H_m_c.shape != (4, 4):
+            raise InputError(f"H_m_c must be 4x4, got {H_m_c.shape}")
+        up = H_m_c[2, :3]  # the map's z axis in the camera frame (row 3 of R_m_c)
+    else:
+        up = np.asarray(params.up_hint, dtype=float)
+    up = up / np.linalg.norm(up)
+    if method == "paper":
+        fn = _paper_one
+    else:
+        from .pose_robust import robust_one as fn
+    out = []
+    for i, box in enumerate(boxes):
+        box = tuple(float(b) for b in box)
+        res = fn(rgb, depth, K, box, up, params, seed + i)
+        if isinstance(res, str):
+            res = PoseFailure(res, FAILURE_REASONS[res], method, box)
+        elif isinstance(res, tuple) and len(res) == 2 and isinstance(res[0], str):
+            res = PoseFailure(res[0], res[1], method, box)
+        elif H_m_c is not None:
+            res = PoseEstimate(res.H_c_b, res.colour, res.confidence, res.inlier_ratio,
+                               res.residual, res.n_points, res.method, res.box,
+                               chain_map(H_m_c, res.H_c_b))
+        out.append(res)
+    return out
+
+
+def subsample(P: np.ndarray, n: int, seed: int) -> np.ndarray:
+    if len(P) <= n:
+        return P
+    idx = np.random.default_rng(seed).choice(len(P), n, replace=False)
+    return P[np.sort(idx)]
+
+
+def plane_tolerance(tol_1m: float, z: float) -> float:
+    """RANSAC inlier distance at range z [m]: ``tol_1m`` scaled like depth noise (~ z^2)."""
+    return float(tol_1m * max(1.0, 0.5 + 0.5 * z * z))
+
+
+def _orient(n, d):
+    s = np.linalg.norm(n)
+    if not np.isfinite(s) or s == 0:
+        return None
+    n, d = np.asarray(n, dtype=float) / s, float(d) / s
+    if d < 0:  # plane n.p + d = 0 with the camera (p = 0) on its positive side
+        n, d = -n, -d
+    return n, d
+
+
+def segment_plane(P: np.ndarray, tol: float, iterations: int, seed: int,
+                  backend: str = "numpy"):
+    """RANSAC plane of points P (N, 3) [m]: (n (3,), d, inlier indices) or None.
+
+    The plane is n.p + d = 0 with n unit and the camera on its positive side (n.p + d is the
+    height of p above the plane, toward the camera).
+
+    ``backend="open3d"`` is Open3D's ``PointCloud.segment_plane``; it runs its hypotheses on all
+    cores, and in Open3D 0.20 two runs with one seed gave planes 0.7 deg apart, so the default
+    ``"numpy"`` draws the same 3-point hypotheses from a seeded numpy Generator, scores them all at
+    once (inliers within ``tol``, ties to the smaller residual) and refits the winner's inliers by
+    least squares (SVD): same seed, same bytes.
+    """
+    P = np.asarray(P, dtype=float)
+    if len(P) < 3:
+        return None
+    if backend == "open3d":
+        import open3d as o3d
+
+        o3d.utility.random.seed(int(seed))
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P))
+        try:
+            model, inl = pc.segment_plane(tol, 3, iterations)
+        except RuntimeError:
+            return None
+        o = _orient(model[:3], model[3])
+        return None if o is None else (o[0], o[1], np.asarray(inl, dtype=int))
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(P), size=(iterations, 3))
+    a, b, c = P[idx[:, 0]], P[idx[:, 1]], P[idx[:, 2]]
+    n = np.cross(b - a, c - a)
+    norm = np.linalg.norm(n, axis=1)
+    good = norm > 1e-12
+    if not good.any():
+        return None
+    n = n[good] / norm[good, None]
+    d = -(n * a[good]).sum(axis=1)
+    dist = np.abs(P @ n.T + d)  # (N, hypotheses)
+    inl = dist < tol
+    count = inl.sum(axis=0)
+    score = count - (np.where(inl, dist, 0).sum(axis=0) / (tol * len(P) + 1e-12))
+    best = int(np.argmax(score))
+    sel = np.nonzero(inl[:, best])[0]
+    if len(sel) < 3:
+        return None
+    Q = P[sel]
+    cen = Q.mean(axis=0)
+    _, _, vt = np.linalg.svd(Q - cen, full_matrices=False)
+    nn = vt[2]
+    dd = -nn @ cen
+    sel2 = np.nonzero(np.abs(P @ nn + dd) < tol)[0]
+    if len(sel2) >= len(sel):
+        sel = sel2
+    o = _orient(nn, dd)
+    return None if o is None else (o[0], o[1], sel)
+
+
+def _brick_points(rgb, depth, K, box, params, seed, rule):
+    """Crop, k-means mask, colour and the masked point cloud (lines 1-7), or a failure reason."""
+    H, W = depth.shape
+    r = crop_box(box, W, H, params.border_px)
+    if isinstance(r, str):
+        return r
+    u0, v0, u1, v1 = r
+    crop = rgb[v0:v1, u0:u1]
+    mask = kmeans_brick_mask(crop, rule, seed)
+    if not mask.any():
+        return "empty_mask"
+    dm = depth[v0:v1, u0:u1]
+    ok = mask & (dm > 0)
+    if not ok.any():
+        return "no_valid_depth"
+    vv, uu = np.nonzero(ok)
+    P = points_from_depth(dm[vv, uu], K, uu + u0, vv + v0)
+    return {"mask": mask, "crop": crop, "P": P, "origin": (u0, v0), "rect": r}
+
+
+# ---------------------------------------------------------------------- Algorithm 2
+def _extreme_points(P: np.ndarray, band: float = 0.002):
+    """Lines 9-10: the two ends of a plane's points along their principal axis.
+
+    Each end is the mean of the points within ``band`` [m] of the extreme, i.e. the middle of the
+    end edge rather than whichever corner happens to lie furthest out.
+    """
+    c = P - P.mean(axis=0)
+    _, _, vt = np.linalg.svd(c, full_matrices=False)
+    s = c @ vt[0]
+    lo, hi = s.min(), s.max()
+    return P[s <= lo + band].mean(axis=0), P[s >= hi - band].mean(axis=0)
+
+
+def _paper_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
+    got = _brick_points(rgb, depth, K, box, params, seed, params.cluster_rule)
+    if isinstance(got, str):
+        return got
+    colour = colour_from_pixels(got["crop"][got["mask"]])  # line 4
+    P = subsample(got["P"], params.max_points, seed)
+    if len(P) < params.min_points:
+        return "too_few_points", f"{len(P)} depth points on the brick, need {params.min_points}"
+    tol = plane_tolerance(params.plane_tol, float(np.median(P[:, 2])))
+    planes = []
+    rest = P
+    for k in range(2):  # line 8: two planes
+        if len(rest) < (params.min_points if k == 0 else max(10, params.min_points // 3)):
+            break
+        pl = segment_plane(rest, tol, params.plane_iterations, seed + 7 * k, params.plane_backend)
+        if pl is None or len(pl[2]) < 3:
+            break
+        n, d, inl = pl
+        planes.append((n, rest[inl]))
+        keep = np.ones(len(rest), bool)
+        keep[inl] = False
+        rest = rest[keep]
+    if not planes:
+        return "too_few_points", "RANSAC found no plane in the brick points"
+    # choice 4: the top plane is the one whose normal points most "up"
+    top = int(np.argmax([n @ up for n, _ in planes]))
+    n_top = planes[top][0]
+    ends = [_extreme_points(S) for _, S in planes]  # lines 9-10
+    dists = [np.linalg.norm(a - b) for a, b in ends]  # line 11
+    li = int(np.argmax(dists))  # line 12-13
+    p1, p2 = ends[li]
+    # line 14, choice 6: the left end in the image; ties to the nearer one
+    if (p1[0], p1[2]) > (p2[0], p2[2]):
+        p1, p2 = p2, p1
+    x_c = p2 - p1
+    if np.linalg.norm(x_c) < 1e-6:
+        return "fit_failed", "the long side has zero length"
+    x_c = x_c / np.linalg.norm(x_c)
+    # line 16, choice 7: Kabsch on the x axis and the top normal
+    R = kabsch_rotation([x_c, n_top], [[1.0, 0, 0], [0, 0, 1.0]])
+    # line 15 and choice 8: the origin at the left end, moved to the body centre
+    p = p1 + R[:, 0] * BRICK_HALF[0]
+    if li == top:
+        p = p - R[:, 2] * BRICK_HALF[2]
+    else:
+        n_side = planes[li][0]  # faces the camera: the body centre is behind it
+        p = p - n_side * BRICK_HALF[1]
+    Hcb = np.eye(4)
+    Hcb[:3, :3] = R
+    Hcb[:3, 3] = p
+    Hcb = canonical_pose(Hcb)
+    inl, res = fit_quality(got["P"], Hcb, params.inlier_tol)
+    return PoseEstimate(Hcb, colour, confidence_from(inl, res, params.inlier_tol), inl, res,
+                        len(got["P"]), "paper", box)

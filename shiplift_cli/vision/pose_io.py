@@ -1,0 +1,396 @@
+"""Inputs and outputs of ``shiplift estimate-pose``: images, depth, camera YAML, boxes, MCAP frames.
+
+Inputs
+------
+* Colour: any image OpenCV reads (PNG, JPEG), returned RGB. Depth: a 16-bit PNG (RealSense
+  16UC1, millimetres: ``depth_scale = 0.001`` m per unit) or a float TIFF/EXR in metres; 0 = none.
+* Camera: a ROS ``camera_info`` YAML (``image_width``, ``image_height``, ``camera_matrix``,
+  ``distortion_model``, ``distortion_coefficients``).
+* Boxes, by file name: ``.jsonl`` / ``.ndjson`` JSON lines (``shiplift detect``): one object per
+  line, either one detection (``{"box": [x0, y0, x1, y1], "class": "red", "score": 0.9}``, also
+  ``xyxy`` / ``bbox_xyxy``) or one image (``{"image": "...", "detections": [...]}``; lines whose
+  ``image`` names another file are skipped); ``.txt`` YOLO labels (``class cx cy w h``,
+  normalised); ``.json`` COCO (``images`` + ``annotations`` with ``bbox`` = [x, y, w, h] px, the
+  image matched by file name, ``iscrowd`` ones skipped).
+* MCAP: ``sensor_msgs/Image`` colour (rgb8/bgr8) and aligned depth (16UC1 mm or 32FC1 m), a
+  ``CameraInfo``, ``vision_msgs/Detection2DArray`` detections and ``/tf``; topics chosen by
+  suffix (RealSense wrapper names), matched by header stamp within a tolerance.
+
+Outputs: one JSON object per detection (:func:`result_record`), or MCAP (:func:`write_results`):
+``geometry_msgs/PoseArray`` of the estimated bricks, a ``/tf`` entry per brick (child frame
+``brick_<i>_<colour>``) and a ``vision_msgs/Detection2DArray`` whose hypotheses carry colour,
+confidence and pose.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from ..errors import FileFormatError, InputError
+from .brick import COLOURS
+
+__all__ = ["Detection", "Frame", "read_rgb", "read_depth", "read_camera_yaml", "read_boxes",
+           "iter_mcap_frames", "result_record", "draw_axes", "write_results"]
+
+
+@dataclass(frozen=True)
+class Detection:
+    """A detection box (x0, y0, x1, y1) [px], its class label and score."""
+
+    box: tuple
+    label: str = ""
+    score: float = 1.0
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One RGB-D frame to estimate: rgb (H, W, 3) uint8, depth (H, W) [m], K (3, 3), boxes."""
+
+    t: float
+    rgb: np.ndarray
+    depth: np.ndarray
+    K: np.ndarray
+    detections: tuple
+    frame_id: str = "camera_color_optical_frame"
+    H_m_c: np.ndarray | None = None
+
+
+def read_rgb(path) -> np.ndarray:
+    import cv2
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileFormatError(f"{p}: no such image; check the path")
+    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+    if img is None:
+        raise FileFormatError(f"{p}: not an image OpenCV can read (PNG, JPEG, ...)")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def read_depth(path, depth_scale: float = 0.001) -> np.ndarray:
+    """Aligned depth [m]: integer images times ``depth_scale`` [m per unit], floats as metres."""
+    import cv2
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileFormatError(f"{p}: no such depth image; check the path")
+    d = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    if d is None:
+        raise FileFormatError(f"{p}: not an image OpenCV can read (16-bit PNG in mm expected)")
+    if d.ndim != 2:
+        raise FileFormatError(f"{p}: depth must be one channel (16UC1), got {d.shape[2]} channels")
+    if np.issubdtype(d.dtype, np.integer):
+        return d.astype(float) * depth_scale
+    return d.astype(float)
+
+
+def read_camera_yaml(path) -> tuple[np.ndarray, int, int, np.ndarray]:
+    """K (3, 3), width, height and D of a ROS camera_info YAML."""
+    import yaml
+
+    p = Path(path)
+    try:
+        info = yaml.safe_load(p.read_text())
+    except FileNotFoundError:
+        raise FileFormatError(f"{p}: no such camera file; check the path") from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise FileFormatError(f"{p}: not a readable YAML file ({str(exc).splitlines()[0]})") from None
+    try:
+        K = np.asarray(info["camera_matrix"]["data"], dtype=float).reshape(3, 3)
+        D = np.asarray((info.get("distortion_coefficients") or {}).get("data", []), dtype=float)
+        return K, int(info["image_width"]), int(info["image_height"]), D
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FileFormatError(f"{p}: not a ROS camera_info YAML ({type(exc).__name__}: {exc}); "
+                              "it needs image_width, image_height and camera_matrix.data") from None
+
+
+def _det_from_obj(o: dict, where: str) -> Detection:
+    for key in ("box", "xyxy", "bbox_xyxy", "box_xyxy"):
+        if key in o:
+            b = o[key]
+            break
+    else:
+        if "bbox" in o:  # COCO style x, y, w, h
+            x, y, w, h = o["bbox"]
+            b = (x, y, x + w, y + h)
+        else:
+            raise FileFormatError(f"{where}: a detection needs 'box' [x0, y0, x1, y1] px")
+    try:
+        box = tuple(float(v) for v in b)
+    except (TypeError, ValueError):
+        box = ()
+    if len(box) != 4 or not all(math.isfinite(v) for v in box):
+        raise FileFormatError(f"{where}: box must be 4 finite numbers, got {b!r}")
+    label = o.get("class", o.get("label", o.get("class_name", "")))
+    if isinstance(label, int) and 0 <= label < len(COLOURS):
+        label = COLOURS[label]
+    return Detection(box, str(label), float(o.get("score", o.get("confidence", 1.0))))
+
+
+def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection]:
+    """Detections for one image from JSON lines, YOLO txt or COCO JSON (see the module doc)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileFormatError(f"{p}: no such detections file; check the path")
+    text = p.read_text(errors="replace")
+    suf = p.suffix.lower()
+    out: list[Detection] = []
+    if suf == ".txt":
+        for i, line in enumerate(text.splitlines(), 1):
+            if not line.strip():
+                continue
+            f = line.split()
+            try:
+                c, cx, cy, w, h = int(f[0]), *map(float, f[1:5])
+            except (ValueError, IndexError):
+                raise FileFormatError(f"{p}:{i}: not a YOLO label line 'class cx cy w h'") from None
+            label = COLOURS[c] if 0 <= c < len(COLOURS) else str(c)
+            out.append(Detection(((cx - w / 2) * width, (cy - h / 2) * height,
+                                  (cx + w / 2) * width, (cy + h / 2) * height), label))
+        return out
+    if suf == ".json":
+        try:
+            coco = json.loads(text)
+            cats = {c["id"]: c.get("name", str(c["id"])) for c in coco.get("categories", [])}
+            ids = [im["id"] for im in coco["images"]
+                   if Path(im["file_name"]).name == Path(image_name).name]
+        except (ValueError, KeyError, TypeError) as exc:
+            raise FileFormatError(f"{p}: not a COCO JSON file ({exc})") from None
+        if not ids:
+            raise FileFormatError(f"{p}: no COCO image named {Path(image_name).name}")
+        for a in coco.get("annotations", []):
+            if a.get("image_id") == ids[0] and not a.get("iscrowd", 0):
+                d = _det_from_obj(a, str(p))
+                out.append(Detection(d.box, str(cats.get(a.get("category_id"), "")),
+                                     float(a.get("score", 1.0))))
+        return out
+    for i, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            o = json.loads(line)
+        except ValueError:
+            raise FileFormatError(f"{p}:{i}: not a JSON line") from None
+        if not isinstance(o, dict):
+            raise FileFormatError(f"{p}:{i}: expected a JSON object per line")
+        if "detections" in o:
+            img = o.get("image", o.get("file", ""))
+            if img and Path(str(img)).name != Path(image_name).name:
+                continue
+            out.extend(_det_from_obj(d, f"{p}:{i}") for d in o["detections"])
+        else:
+            img = o.get("image", "")
+            if img and Path(str(img)).name != Path(image_name).name:
+                continue
+            out.append(_det_from_obj(o, f"{p}:{i}"))
+    return out
+
+
+# ---------------------------------------------------------------------- MCAP input
+def _image(msg, what: str) -> np.ndarray:
+    enc = msg.encoding.lower()
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    buf = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    if enc in ("rgb8", "bgr8"):
+        a = buf.reshape(h, step)[:, :3 * w].reshape(h, w, 3)
+        return a[..., ::-1].copy() if enc == "bgr8" else a.copy()
+    if enc in ("16uc1", "mono16"):
+        dt = ">u2" if msg.is_bigendian else "<u2"
+        return buf.view(dt).reshape(h, step // 2)[:, :w].astype(float)
+    if enc == "32fc1":
+        dt = ">f4" if msg.is_bigendian else "<f4"
+        return buf.view(dt).reshape(h, step // 4)[:, :w].astype(float)
+    raise FileFormatError(f"{what}: image encoding {msg.encoding!r} is not supported "
+                          "(rgb8, bgr8, 16UC1, 32FC1)")
+
+
+def _H_from_tf(tr) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    q = tr.rotation
+    H = np.eye(4)
+    H[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
+    H[:3, 3] = [tr.translation.x, tr.translation.y, tr.translation.z]
+    return H
+
+
+def _lookup(tf: dict, parent: str, child: str) -> np.ndarray | None:
+    """H_parent_child by walking child -> parent links of the latest /tf transforms."""
+    H = np.eye(4)
+    frame, seen = child, set()
+    while frame != parent:
+        if frame in seen or frame not in tf:
+            return None
+        seen.add(frame)
+        up, H_up = tf[frame]
+        H = H_up @ H
+        frame = up
+    return H
+
+
+def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map",
+                     tolerance_s: float = 0.02, color_suffix: str = "color/image_raw",
+                     depth_suffix: str = "aligned_depth_to_color/image_raw",
+                     detections_topic: str | None = None) -> Iterator[Frame]:
+    """Frames of a recording: each colour image with the depth and detections of the nearest
+    stamp (within ``tolerance_s``), the latest CameraInfo and H_m_c from the latest /tf.
+
+    The recording is read once and its images held in memory until matched.
+    """
+    from ..io import iter_mcap, stamp_to_s
+
+    colour, depth, dets, info = [], [], [], {}
+    tf: dict = {}
+    tf_at: list = []  # (t, snapshot of tf) at each colour frame
+    topics_seen: dict = {}
+    # the depth suffix first: "aligned_depth_to_color/image_raw" also ends in "color/image_raw"
+    for m in iter_mcap(path):
+        topics_seen[m.topic] = m.msgtype
+        if m.msgtype == "tf2_msgs/TFMessage":
+            for tr in m.msg.transforms:
+                tf[tr.child_frame_id] = (tr.header.frame_id, _H_from_tf(tr.transform))
+        elif m.msgtype == "sensor_msgs/CameraInfo" and "color" in m.topic:
+            info = {"K": np.asarray(m.msg.k, dtype=float).reshape(3, 3)}
+        elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(depth_suffix):
+            depth.append((stamp_to_s(m.msg.header.stamp), m.msg))
+        elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(color_suffix):
+            colour.append((stamp_to_s(m.msg.header.stamp), m.msg, m.msg.header.frame_id, dict(tf),
+                           info.get("K")))
+        elif m.msgtype == "vision_msgs/Detection2DArray" and (
+                detections_topic is None or m.topic == detections_topic):
+            dets.append((stamp_to_s(m.msg.header.stamp), m.msg))
+    if not colour:
+        raise FileFormatError(f"{path}: no colour image topic ending in {color_suffix!r} "
+                              f"(topics: {', '.join(sorted(topics_seen)) or 'none'})")
+    if not depth:
+        raise FileFormatError(f"{path}: no aligned depth topic ending in {depth_suffix!r}")
+    if not dets:
+        raise FileFormatError(f"{path}: no vision_msgs/Detection2DArray topic with detections; "
+                              "run 'shiplift detect' on it first")
+    dt = np.array([t for t, _ in depth])
+    ct = np.array([t for t, _ in dets])
+    for t, cmsg, frame_id, tf_snap, K in colour:
+        if K is None:
+            K = info.get("K")
+        if K is None:
+            raise FileFormatError(f"{path}: no color camera_info before the image at {t:.3f} s")
+        i = int(np.argmin(np.abs(dt - t)))
+        j = int(np.argmin(np.abs(ct - t)))
+        if abs(dt[i] - t) > tolerance_s or abs(ct[j] - t) > tolerance_s:
+            continue
+        rgb = _image(cmsg, str(path))
+        dm = depth[i][1]
+        d = _image(dm, str(path))
+        d = d * depth_scale if dm.encoding.lower() in ("16uc1", "mono16") else d
+        boxes = []
+        for det in dets[j][1].detections:
+            c, sx, sy = det.bbox.center.position, det.bbox.size_x, det.bbox.size_y
+            label = det.results[0].hypothesis.class_id if len(det.results) else ""
+            score = det.results[0].hypothesis.score if len(det.results) else 1.0
+            boxes.append(Detection((c.x - sx / 2, c.y - sy / 2, c.x + sx / 2, c.y + sy / 2),
+                                   str(label), float(score)))
+        H_m_c = _lookup(tf_snap, map_frame, frame_id) if tf_snap else None
+        yield Frame(t, rgb, d, K, tuple(boxes), frame_id or "camera_color_optical_frame", H_m_c)
+
+
+# ---------------------------------------------------------------------- outputs
+def result_record(res, det: Detection | None = None, **extra) -> dict:
+    """A JSON-ready dict of a PoseEstimate or PoseFailure (poses as 4x4 lists [m])."""
+    from scipy.spatial.transform import Rotation
+
+    rec = dict(extra)
+    rec["box"] = [round(float(v), 2) for v in res.box]
+    if det is not None:
+        rec["class"], rec["score"] = det.label, round(det.score, 4)
+    rec["method"] = res.method
+    rec["ok"] = bool(res.ok)
+    if not res.ok:
+        rec["reason"], rec["detail"] = res.reason, res.detail
+        return rec
+    rec["colour"] = res.colour
+    rec["confidence"] = round(res.confidence, 4)
+    rec["inlier_ratio"] = round(res.inlier_ratio, 4)
+    rec["residual_m"] = float(f"{res.residual:.6g}")
+    rec["n_points"] = res.n_points
+    for name, H in (("c_b", res.H_c_b), ("m_b", res.H_m_b)):
+        if H is None:
+            continue
+        rec[f"position_{name}"] = [float(f"{v:.6g}") for v in H[:3, 3]]
+        rec[f"quaternion_{name}"] = [float(f"{v:.6g}") for v in
+                                     Rotation.from_matrix(H[:3, :3]).as_quat()]
+        rec[f"H_{name}"] = [[float(f"{v:.8g}") for v in row] for row in H]
+    return rec
+
+
+def draw_axes(rgb, K, results, length: float = 0.04) -> np.ndarray:
+    """A copy of rgb (H, W, 3) with each estimate's x (red), y (green), z (blue) axes and box."""
+    import cv2
+
+    img = np.ascontiguousarray(rgb[..., ::-1]).copy()  # BGR for OpenCV drawing
+    K = np.asarray(K, dtype=float)
+    for r in results:
+        x0, y0, x1, y1 = (int(round(v)) for v in r.box)
+        if not r.ok:
+            cv2.rectangle(img, (x0, y0), (x1, y1), (128, 128, 128), 1)
+            cv2.putText(img, r.reason, (x0, max(10, y0 - 3)), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
+                        (128, 128, 128), 1, cv2.LINE_AA)
+            continue
+        pts = r.H_c_b @ np.array([[0, 0, 0, 1], [length, 0, 0, 1], [0, length, 0, 1],
+                                  [0, 0, length, 1]], dtype=float).T
+        if np.any(pts[2] <= 0):
+            continue
+        uv = (K @ (pts[:3] / pts[2]))[:2].T
+        o = tuple(int(round(v)) for v in uv[0])
+        for k, col in zip(range(1, 4), ((0, 0, 255), (0, 200, 0), (255, 0, 0))):
+            cv2.line(img, o, tuple(int(round(v)) for v in uv[k]), col, 2, cv2.LINE_AA)
+        cv2.rectangle(img, (x0, y0), (x1, y1), (255, 255, 255), 1)
+        cv2.putText(img, f"{r.colour} {r.confidence:.2f}", (x0, max(10, y0 - 3)),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+    return img[..., ::-1].copy()
+
+
+def write_results(writer, t: float, frame_id: str, results, *, map_frame: str = "map",
+                  topic: str = "/bricks") -> None:
+    """Write one frame's estimates: PoseArray, /tf and a Detection2DArray with colour/confidence.
+
+    Poses are in the map when every estimate has ``H_m_b`` (the frame id is ``map_frame``), else
+    in the camera frame ``frame_id``.
+    """
+    from ..io import header, pose_array_msg, pose_msg, tf_msg
+
+    good = [r for r in results if r.ok]
+    in_map = bool(good) and all(r.H_m_b is not None for r in good)
+    parent = map_frame if in_map else frame_id
+    Hs = [r.H_m_b if in_map else r.H_c_b for r in good]
+    writer.write(f"{topic}/poses", "geometry_msgs/PoseArray",
+                 pose_array_msg(t, parent, np.array(Hs).reshape(-1, 4, 4)), t)
+    if good:
+        writer.write("/tf", "tf2_msgs/TFMessage",
+                     tf_msg(t, [(parent, f"brick_{i}_{r.colour}", H)
+                                for i, (r, H) in enumerate(zip(good, Hs))]), t)
+    dets = []
+    for i, (r, H) in enumerate(zip(good, Hs)):
+        x0, y0, x1, y1 = r.box
+        dets.append({
+            "header": header(t, parent),
+            "results": [{"hypothesis": {"class_id": r.colour, "score": float(r.confidence)},
+                         "pose": {"pose": pose_msg(H), "covariance": [0.0] * 36}}],
+            "bbox": {"center": {"position": {"x": (x0 + x1) / 2, "y": (y0 + y1) / 2},
+                                "theta": 0.0},
+                     "size_x": x1 - x0, "size_y": y1 - y0},
+            "id": f"brick_{i}_{r.colour}",
+        })
+    writer.write(f"{topic}/detections", "vision_msgs/Detection2DArray",
+                 {"header": header(t, parent), "detections": dets}, t)
+
+
+def check_scale(depth_scale: float) -> float:
+    if not (math.isfinite(depth_scale) and depth_scale > 0):
+        raise InputError(f"--depth-scale must be > 0 [m per unit], got {depth_scale}")
+    return depth_scale

@@ -1,0 +1,209 @@
+"""The ``robust`` brick pose: floor plane, footprint rectangle, ICP against the brick model.
+
+Steps, for one detection box (numbers are :class:`~shiplift_cli.vision.pose.PoseParams` defaults):
+
+1. The box is cropped and split by OpenCV k-means (k = 2) as in Algorithm 2, but the brick is the
+   cluster whose centre is more saturated (max - min channel): the floor is grey, brown or
+   pastel, the bricks are strongly red, green or blue. Colour = the dominant channel of the
+   brick pixels' median.
+2. The floor plane is fitted (seeded RANSAC, :func:`~shiplift_cli.vision.pose.segment_plane`) to the non-brick depth points of
+   the box grown by a quarter of its size on each side. Its normal, turned toward the camera, is
+   {b}'s z axis; heights above it select the brick's points (4-30 mm) and its top (>= 13 mm: the
+   top face is at 19.2 mm, the stud tops at 23.7 mm). Without enough floor (a close-up), the top
+   plane of the brick points stands in for it, shifted down one body height.
+3. The top points, projected into the floor plane, give ``cv2.minAreaRect``: its long side is x,
+   its centre the origin (half a body height above the floor). A nearly square rectangle (part of
+   the top hidden) is tried both ways.
+4. Open3D point-to-plane ICP refines the pose against the brick's visible surfaces (body sides,
+   top, studs; :func:`~shiplift_cli.vision.brick.model_points`), 10 mm then 4 mm correspondence
+   distance; the best candidate by inlier ratio wins. The studs' half-turn symmetry makes x and
+   -x the same pose, so only the long/short ambiguity needs a second candidate.
+5. With ``on_ground`` (default) z is set back to the floor normal and the origin to 9.6 mm above
+   the floor, unless ICP put the brick more than 6 mm above it (stacked).
+6. Confidence from the inlier ratio and residual of all brick points against the model.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from .brick import BRICK_HALF, model_points
+from .pose import (PoseEstimate, PoseParams, canonical_pose, confidence_from, crop_box,
+                   fit_quality, kmeans_brick_mask, plane_tolerance, points_from_depth,
+                   segment_plane, subsample)
+
+__all__ = ["robust_one", "footprint_candidates", "icp_refine"]
+
+TOP_MIN_H = 0.013   # [m] above the floor: brick top face and studs
+BRICK_MIN_H = 0.004
+BRICK_MAX_H = 0.030
+
+
+@lru_cache(maxsize=1)
+def _model_cloud():
+    import open3d as o3d
+
+    P, N = model_points()
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array(P)))
+    pc.normals = o3d.utility.Vector3dVector(np.array(N))
+    return pc
+
+
+def _plane_basis(n: np.ndarray):
+    a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(n, a)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
+
+
+def footprint_candidates(P_top, n, d) -> list:
+    """Initial H_c_b from the minimum-area rectangle of the top points in the floor plane.
+
+    Parameters
+    ----------
+    P_top : array (N, 3)  Points of the brick's top (camera frame) [m].
+    n, d : floor plane n.p + d = 0, n unit and toward the camera.
+
+    Returns
+    -------
+    list of ndarray (4, 4)  One candidate, or two (x along either side) for a squarish rectangle.
+    """
+    import cv2
+
+    e1, e2 = _plane_basis(n)
+    q = np.column_stack([P_top @ e1, P_top @ e2]).astype(np.float32) * 1000  # mm
+    (cx, cy), (w, h), ang = cv2.minAreaRect(q)
+    a = np.radians(ang)
+    dirs = [np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])]
+    lo, hi = sorted((w, h))
+    first = 0 if w >= h else 1
+    order = [first] if hi > 1.35 * max(lo, 1e-6) else [first, 1 - first]
+    centre = (cx * e1 + cy * e2) / 1000
+    centre = centre - (centre @ n + d) * n + n * BRICK_HALF[2]  # on the floor, lifted 9.6 mm
+    out = []
+    for first in order:
+        x2 = dirs[first]
+        x = x2[0] * e1 + x2[1] * e2
+        H = np.eye(4)
+        H[:3, :3] = np.column_stack([x, np.cross(n, x), n])
+        H[:3, 3] = centre
+        out.append(H)
+    return out
+
+
+def icp_refine(P, H_c_b0, iterations: int = 20, stages=(0.010, 0.004)):
+    """Point-to-plane ICP of camera points P (N, 3) onto the brick model, from H_c_b0 (4, 4).
+
+    Returns
+    -------
+    ndarray (4, 4)  The refined H_c_b.
+    """
+    import open3d as o3d
+
+    reg = o3d.pipelines.registration
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P))
+    T = np.linalg.inv(H_c_b0)  # maps camera points into {b}
+    crit = reg.ICPConvergenceCriteria(relative_fitness=1e-6, relative_rmse=1e-6,
+                                      max_iteration=iterations)
+    for dist in stages:
+        r = reg.registration_icp(src, _model_cloud(), dist, T,
+                                 reg.TransformationEstimationPointToPlane(), crit)
+        if r.fitness > 0:
+            T = np.asarray(r.transformation)
+    return np.linalg.inv(T)
+
+
+def _snap_to_floor(H: np.ndarray, n: np.ndarray, d: float) -> np.ndarray:
+    """z along the floor normal, origin half a body height above the floor (flat brick prior)."""
+    x = H[:3, 0] - (H[:3, 0] @ n) * n
+    if np.linalg.norm(x) < 1e-6:
+        return H
+    x /= np.linalg.norm(x)
+    p = H[:3, 3]
+    h = p @ n + d
+    if abs(h - BRICK_HALF[2]) > 0.006:  # not on this floor (stacked, or a bad floor fit)
+        return H
+    out = np.eye(4)
+    out[:3, :3] = np.column_stack([x, np.cross(n, x), n])
+    out[:3, 3] = p - (h - BRICK_HALF[2]) * n
+    return out
+
+
+def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
+    """One detection: a PoseEstimate, or a failure reason (str or (reason, detail))."""
+    Himg, Wimg = depth.shape
+    r = crop_box(box, Wimg, Himg, params.border_px)
+    if isinstance(r, str):
+        return r
+    u0, v0, u1, v1 = r
+    crop = rgb[v0:v1, u0:u1]
+    mask = kmeans_brick_mask(crop, "chroma", seed)
+    if not mask.any():
+        return "empty_mask"
+    colour_px = np.median(crop[mask].reshape(-1, 3).astype(float), axis=0)
+    from .brick import COLOURS
+    colour = COLOURS[int(np.argmax(colour_px))]
+    dm = depth[v0:v1, u0:u1]
+    okm = mask & (dm > 0)
+    if not okm.any():
+        return "no_valid_depth"
+    vv, uu = np.nonzero(okm)
+    P_mask = points_from_depth(dm[vv, uu], K, uu + u0, vv + v0)
+    z_med = float(np.median(P_mask[:, 2]))
+    tol = plane_tolerance(params.floor_tol, z_med)
+    # the floor: non-brick points in the box grown by a quarter of its size
+    gu, gv = max(4, (u1 - u0) // 4), max(4, (v1 - v0) // 4)
+    U0, V0, U1, V1 = max(0, u0 - gu), max(0, v0 - gv), min(Wimg, u1 + gu), min(Himg, v1 + gv)
+    big = depth[V0:V1, U0:U1]
+    bg = big > 0
+    bg[v0 - V0:v1 - V0, u0 - U0:u1 - U0] &= ~mask
+    floor = None
+    if bg.sum() >= 3 * params.min_points:
+        gvv, guu = np.nonzero(bg)
+        G = points_from_depth(big[gvv, guu], K, guu + U0, gvv + V0)
+        G = subsample(G, 2 * params.max_points, seed + 1)
+        pl = segment_plane(G, tol, params.plane_iterations, seed + 2, params.plane_backend)
+        if pl is not None and len(pl[2]) >= max(params.min_points, 0.3 * len(G)):
+            n, d, _ = pl
+            h = P_mask @ n + d
+            if np.mean((h > BRICK_MIN_H) & (h < BRICK_MAX_H)) > 0.3:  # the brick sits on it
+                floor = (n, d)
+    if floor is not None:
+        n, d = floor
+        h = P_mask @ n + d
+        P = P_mask[(h > BRICK_MIN_H) & (h < BRICK_MAX_H)]
+        P_top = P[(P @ n + d) > TOP_MIN_H]
+    else:  # no floor in view: the brick's top plane, one body height up
+        if len(P_mask) < params.min_points:
+            return "too_few_points", f"{len(P_mask)} depth points on the brick, need {params.min_points}"
+        pl = segment_plane(subsample(P_mask, params.max_points, seed + 3), tol,
+                           params.plane_iterations, seed + 4, params.plane_backend)
+        if pl is None:
+            return "fit_failed", "no plane in the brick points"
+        n, d, _ = pl
+        if n @ up < 0.3:  # the biggest plane is a side face: no usable "up"
+            return "fit_failed", "no floor in view and the brick's top face is not the main plane"
+        d = d + 2 * BRICK_HALF[2]  # the floor is one body height below the top face
+        P = P_mask
+        P_top = P[np.abs(P @ n + d - 2 * BRICK_HALF[2]) < tol]
+    if len(P) < params.min_points:
+        return "too_few_points", f"{len(P)} depth points on the brick, need {params.min_points}"
+    if len(P_top) < 10:
+        P_top = P
+    P_fit = subsample(P, params.max_points, seed + 5)
+    best = None
+    for H0 in footprint_candidates(subsample(P_top, params.max_points, seed + 6), n, d):
+        H = icp_refine(P_fit, H0, params.icp_iterations,
+                       (0.010 + 2 * tol, 0.004 + tol))
+        inl, res = fit_quality(P_fit, H, params.inlier_tol)
+        if best is None or inl > best[1] + 1e-9:
+            best = (H, inl, res)
+    H = best[0]
+    if params.on_ground:
+        H = _snap_to_floor(H, n, d)
+    H = canonical_pose(H)
+    inl, res = fit_quality(P, H, params.inlier_tol)
+    return PoseEstimate(H, colour, confidence_from(inl, res, params.inlier_tol), inl, res, len(P),
+                        "robust", box)
