@@ -86,6 +86,7 @@ class PoseParams:
     floor_tol : float  Robust: RANSAC inlier distance of the floor plane at 1 m range [m].
     plane_iterations : int  RANSAC iterations of ``segment_plane``.
     cluster_rule : str  Paper line 3: ``"centre"`` (default) or ``"largest"`` (as written).
+    robust_cluster_rule : str  The same choice for the robust method.
     up_hint : 3 floats  World-up direction in the camera frame when no ``H_m_c`` is given.
     inlier_tol : float  A point within this of the brick model is an inlier [m].
     max_points : int  Brick points used for the fits (a seeded subsample beyond this).
@@ -102,6 +103,7 @@ class PoseParams:
     floor_tol: float = 0.003
     plane_iterations: int = 300
     cluster_rule: str = "centre"
+    robust_cluster_rule: str = "centre"
     up_hint: tuple = (0.0, -0.7071067811865476, -0.7071067811865476)
     inlier_tol: float = 0.004
     max_points: int = 1500

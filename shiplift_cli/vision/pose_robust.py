@@ -2,10 +2,11 @@
 
 Steps, for one detection box (numbers are :class:`~shiplift_cli.vision.pose.PoseParams` defaults):
 
-1. The box is cropped and split by OpenCV k-means (k = 2) as in Algorithm 2, but the brick is the
-   cluster whose centre is more saturated (max - min channel): the floor is grey, brown or
-   pastel, the bricks are strongly red, green or blue. Colour = the dominant channel of the
-   brick pixels' median.
+1. The box is cropped and split by OpenCV k-means (k = 2) as in Algorithm 2; the brick is the
+   cluster holding most of the box's central half (``PoseParams.robust_cluster_rule``; on 80
+   rendered test images "centre" gave 97.8 % colour and 8.0 mm p95 position error, "largest"
+   94.8 % and 15 mm, "chroma", the more saturated cluster, 86 %). Colour = the dominant channel
+   of the brick pixels' median (97.9 %; the mean 97.4 %, grey-world white balance 91 %).
 2. The floor plane is fitted (seeded RANSAC, :func:`~shiplift_cli.vision.pose.segment_plane`) to the non-brick depth points of
    the box grown by a quarter of its size on each side. Its normal, turned toward the camera, is
    {b}'s z axis; heights above it select the brick's points (4-30 mm) and its top (>= 13 mm: the
@@ -139,7 +140,7 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
         return r
     u0, v0, u1, v1 = r
     crop = rgb[v0:v1, u0:u1]
-    mask = kmeans_brick_mask(crop, "chroma", seed)
+    mask = kmeans_brick_mask(crop, params.robust_cluster_rule, seed)
     if not mask.any():
         return "empty_mask"
     colour_px = np.median(crop[mask].reshape(-1, 3).astype(float), axis=0)
