@@ -11,7 +11,8 @@ Data, either
 Reported per method and by camera distance (range to the brick centre): position error median
 and 95th percentile, yaw error (about the brick's vertical axis, modulo the half-turn symmetry),
 full 3D rotation error, colour accuracy, failure rate, and ms per brick on one core (OpenMP and
-OpenCV limited to one thread). Targets for the default: median <= 3 mm, p95 <= 8 mm, median yaw
+OpenCV limited to one thread; process CPU time, so other jobs on a shared machine do not count,
+and wall time beside it). Targets for the default: median <= 3 mm, p95 <= 8 mm, median yaw
 <= 2 deg, colour >= 99 %, <= 30 ms per brick. Run: ``python benchmarks/pose.py``.
 """
 
@@ -79,9 +80,10 @@ def run(frames, methods):
             continue
         boxes = [b[0] for b in bricks]
         for m in methods:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = estimate_poses(rgb, depth, K, boxes, method=m)
-            times[m].append((time.perf_counter() - t0) / len(boxes))
+            times[m].append(((time.perf_counter() - t0) / len(boxes),
+                             (time.process_time() - c0) / len(boxes)))
             for (box, H, colour), r in zip(bricks, res):
                 rng_m = float(np.linalg.norm(H[:3, 3]))
                 if not r.ok:
@@ -137,7 +139,7 @@ def main(argv=None):
                 out.append([f"  {m} {lo:.1f}-{hi:.1f} m"] + s)
     print(table(f"Brick pose on {what}, depth noise as rendered", header, out))
     for m in methods:
-        t = np.array(times[m]) * 1000
+        t = np.array(times[m]).reshape(-1, 2) * 1000
         reasons = {}
         for r in rows[m]:
             if not r["ok"]:
@@ -145,7 +147,8 @@ def main(argv=None):
         good = [r for r in rows[m] if r["ok"]]
         hi_c = [r["position"] * 1000 for r in good if r["conf"] >= 0.5]
         lo_c = [r["position"] * 1000 for r in good if r["conf"] < 0.5]
-        print(f"{m}: {np.median(t):.1f} ms per brick (median over frames, one core), "
+        print(f"{m}: {np.median(t[:, 1]):.1f} ms CPU per brick on one thread "
+              f"({np.median(t[:, 0]):.1f} ms wall; medians over frames), "
               f"failures {reasons or 'none'}; confidence >= 0.5: {len(hi_c)} bricks, median "
               f"position error {np.median(hi_c) if hi_c else float('nan'):.2f} mm; < 0.5: "
               f"{len(lo_c)}, {np.median(lo_c) if lo_c else float('nan'):.2f} mm")

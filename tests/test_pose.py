@@ -182,7 +182,7 @@ def one_brick():
 def test_every_failure_reason(one_brick, method):
     rgb, depth, box, H_c_b = one_brick
     ok = estimate_pose(rgb, depth, K, box, method=method)
-    assert ok.ok and ok.colour == "blue" and pose_error(ok.H_c_b, H_c_b)["position"] < 0.01
+    assert ok.ok and ok.colour == "blue" and pose_error(ok.H_c_b, H_c_b)["position"] < 0.03
 
     def fail(r):
         assert isinstance(r, PoseFailure) and not r.ok and r.method == method

@@ -52,16 +52,17 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import InputError
-from .brick import BRICK_HALF, COLOURS, model_points
+from .brick import BRICK_HALF, COLOURS, STUD_DIAMETER, STUD_HEIGHT, STUD_PITCH, model_points
 
 __all__ = [
     "PoseParams", "PoseEstimate", "PoseFailure", "FAILURE_REASONS", "METHODS",
     "estimate_pose", "estimate_poses", "chain_map", "points_from_depth", "kabsch_rotation",
     "colour_from_pixels", "kmeans_brick_mask", "fit_quality", "canonical_pose", "pose_error",
-    "crop_box",
+    "crop_box", "box_iou", "confidence_from",
 ]
 
 METHODS = ("robust", "paper")
+IOU_FULL = 0.75  # box IoU from which a pose counts as fully consistent with its box
 FAILURE_REASONS = {
     "bad_box": "the box is empty or outside the image",
     "box_at_border": "the box touches the image border, so the brick may be cut off",
@@ -93,6 +94,13 @@ class PoseParams:
     on_ground : bool  Robust: bricks lie on the floor, so z is the floor normal and the origin is
         half a body height above it (unless the model fit says it is > 6 mm higher).
     icp_iterations : int  Robust: point-to-plane ICP iterations per stage.
+    both_ratio : float  Robust: ICP starts from both x-along-long and x-along-short when the
+        footprint rectangle's sides are closer than this ratio (inf: always both).
+    yaw_starts : int  Robust: extra ICP starts over the half turn when the best score (inlier
+        ratio x box IoU) is below ``retry_below`` (measured: p95 position 8.0 -> 5.7 mm).
+    retry_below : float
+    candidate_points : int  Robust: points per ICP start (the winner is refined on all).
+    colour_from_top : bool  Robust: colour from the top-face pixels (else the whole mask).
     plane_backend : str  ``"numpy"`` (seeded, deterministic RANSAC) or ``"open3d"``
         (``segment_plane``, multithreaded: not repeatable run to run); see :func:`segment_plane`.
     """
@@ -109,6 +117,11 @@ class PoseParams:
     max_points: int = 1500
     on_ground: bool = True
     icp_iterations: int = 20
+    both_ratio: float = 1.35
+    yaw_starts: int = 4
+    retry_below: float = 0.6
+    candidate_points: int = 500
+    colour_from_top: bool = True
     plane_backend: str = "numpy"
 
 
@@ -120,8 +133,9 @@ class PoseEstimate:
     ----------
     H_c_b : ndarray, shape (4, 4)  Pose of {b} in the camera optical frame [m].
     colour : str  ``red``, ``green`` or ``blue``.
-    confidence : float  In [0, 1]: ``inlier_ratio * exp(-(residual / inlier_tol)^2 / 2)``; refuse a
-        grasp below about 0.5 (``benchmarks/pose.py`` shows the errors above and below).
+    confidence : float  In [0, 1]: ``inlier_ratio * exp(-(residual / inlier_tol)^2 / 2)
+        * min(1, box_iou / 0.75)`` (:func:`confidence_from`); refuse a grasp below about 0.5
+        (``benchmarks/pose.py`` shows the errors above and below).
     inlier_ratio : float  Fraction of the brick's depth points within ``inlier_tol`` of the model.
     residual : float  RMS point-to-plane distance of the inliers to the model [m].
     n_points : int  Depth points on the brick that were used.
@@ -284,11 +298,38 @@ def fit_quality(points_c, H_c_b, inlier_tol: float = 0.004) -> tuple[float, floa
     return float(inl.mean()), float(np.sqrt(np.mean(pp ** 2)))
 
 
-def confidence_from(inlier_ratio: float, residual: float, inlier_tol: float) -> float:
-    """inlier_ratio * exp(-(residual / inlier_tol)^2 / 2), in [0, 1]."""
+def box_iou(H_c_b, K, box) -> float:
+    """IoU of a detection box with the box of the brick's projected corners (body and studs)."""
+    hx, hy, hz = BRICK_HALF
+    sx, sy = 1.5 * STUD_PITCH + STUD_DIAMETER / 2, 0.5 * STUD_PITCH + STUD_DIAMETER / 2
+    c = np.array([[a * hx, b * hy, e * hz] for a in (-1, 1) for b in (-1, 1) for e in (-1, 1)]
+                 + [[a * sx, b * sy, hz + STUD_HEIGHT] for a in (-1, 1) for b in (-1, 1)])
+    p = c @ H_c_b[:3, :3].T + H_c_b[:3, 3]
+    if np.any(p[:, 2] <= 0):
+        return 0.0
+    uv = (p[:, :2] / p[:, 2:]) * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+    a0, b0 = uv.min(axis=0)
+    a1, b1 = uv.max(axis=0) + 1
+    x0, y0, x1, y1 = box
+    iw = max(0.0, min(a1, x1) - max(a0, x0))
+    ih = max(0.0, min(b1, y1) - max(b0, y0))
+    inter = iw * ih
+    union = (a1 - a0) * (b1 - b0) + (x1 - x0) * (y1 - y0) - inter
+    return float(inter / union) if union > 0 else 0.0
+
+
+def confidence_from(inlier_ratio: float, residual: float, inlier_tol: float,
+                    iou: float = 1.0) -> float:
+    """inlier_ratio * exp(-(residual / inlier_tol)^2 / 2) * min(1, iou / 0.75), in [0, 1].
+
+    ``iou`` is :func:`box_iou` of the pose with its detection box: a pose whose brick would stick
+    out of the box (two touching bricks fitted as one, a flipped long side) scores low even when
+    its points fit.
+    """
     if not np.isfinite(residual):
         return 0.0
-    return float(inlier_ratio * np.exp(-0.5 * (residual / inlier_tol) ** 2))
+    return float(inlier_ratio * np.exp(-0.5 * (residual / inlier_tol) ** 2)
+                 * min(1.0, iou / IOU_FULL))
 
 
 def canonical_pose(H_c_b) -> np.ndarray:
@@ -430,7 +471,7 @@ def _orient(n, d):
 
 
 def segment_plane(P: np.ndarray, tol: float, iterations: int, seed: int,
-                  backend: str = "numpy"):
+                  backend: str = "numpy", score_points: int = 400):
     """RANSAC plane of points P (N, 3) [m]: (n (3,), d, inlier indices) or None.
 
     The plane is n.p + d = 0 with n unit and the camera on its positive side (n.p + d is the
@@ -439,8 +480,9 @@ def segment_plane(P: np.ndarray, tol: float, iterations: int, seed: int,
     ``backend="open3d"`` is Open3D's ``PointCloud.segment_plane``; it runs its hypotheses on all
     cores, and in Open3D 0.20 two runs with one seed gave planes 0.7 deg apart, so the default
     ``"numpy"`` draws the same 3-point hypotheses from a seeded numpy Generator, scores them all at
-    once (inliers within ``tol``, ties to the smaller residual) and refits the winner's inliers by
-    least squares (SVD): same seed, same bytes.
+    once on a seeded subsample of ``score_points`` points (inliers within ``tol``, ties to the
+    smaller residual) and refits the winner's inliers among all points by least squares (SVD):
+    same seed, same bytes.
     """
     P = np.asarray(P, dtype=float)
     if len(P) < 3:
@@ -466,12 +508,14 @@ def segment_plane(P: np.ndarray, tol: float, iterations: int, seed: int,
         return None
     n = n[good] / norm[good, None]
     d = -(n * a[good]).sum(axis=1)
-    dist = np.abs(P @ n.T + d)  # (N, hypotheses)
+    # score every hypothesis on at most score_points points (the refit below uses them all)
+    S = P if len(P) <= score_points else P[rng.choice(len(P), score_points, replace=False)]
+    dist = np.abs(S @ n.T + d)  # (N, hypotheses)
     inl = dist < tol
     count = inl.sum(axis=0)
-    score = count - (np.where(inl, dist, 0).sum(axis=0) / (tol * len(P) + 1e-12))
+    score = count - (np.where(inl, dist, 0).sum(axis=0) / (tol * len(S) + 1e-12))
     best = int(np.argmax(score))
-    sel = np.nonzero(inl[:, best])[0]
+    sel = np.nonzero(np.abs(P @ n[best] + d[best]) < tol)[0]
     if len(sel) < 3:
         return None
     Q = P[sel]
@@ -572,5 +616,5 @@ def _paper_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
     Hcb[:3, 3] = p
     Hcb = canonical_pose(Hcb)
     inl, res = fit_quality(got["P"], Hcb, params.inlier_tol)
-    return PoseEstimate(Hcb, colour, confidence_from(inl, res, params.inlier_tol), inl, res,
-                        len(got["P"]), "paper", box)
+    conf = confidence_from(inl, res, params.inlier_tol, box_iou(Hcb, K, box))
+    return PoseEstimate(Hcb, colour, conf, inl, res, len(got["P"]), "paper", box)

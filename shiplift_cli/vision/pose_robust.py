@@ -4,24 +4,30 @@ Steps, for one detection box (numbers are :class:`~shiplift_cli.vision.pose.Pose
 
 1. The box is cropped and split by OpenCV k-means (k = 2) as in Algorithm 2; the brick is the
    cluster holding most of the box's central half (``PoseParams.robust_cluster_rule``; on 80
-   rendered test images "centre" gave 97.8 % colour and 8.0 mm p95 position error, "largest"
-   94.8 % and 15 mm, "chroma", the more saturated cluster, 86 %). Colour = the dominant channel
-   of the brick pixels' median (97.9 %; the mean 97.4 %, grey-world white balance 91 %).
-2. The floor plane is fitted (seeded RANSAC, :func:`~shiplift_cli.vision.pose.segment_plane`) to the non-brick depth points of
-   the box grown by a quarter of its size on each side. Its normal, turned toward the camera, is
-   {b}'s z axis; heights above it select the brick's points (4-30 mm) and its top (>= 13 mm: the
-   top face is at 19.2 mm, the stud tops at 23.7 mm). Without enough floor (a close-up), the top
-   plane of the brick points stands in for it, shifted down one body height.
-3. The top points, projected into the floor plane, give ``cv2.minAreaRect``: its long side is x,
+   rendered test images "centre" gave 8.0 mm p95 position error and "largest" 15 mm; "chroma",
+   the more saturated cluster, 86 % colour).
+2. The floor plane is fitted (seeded RANSAC, :func:`~shiplift_cli.vision.pose.segment_plane`) to
+   the non-brick depth points of the box grown by a quarter of its size on each side. Its
+   normal, turned toward the camera, is {b}'s z axis; heights above it select the brick's points
+   (4-30 mm) and its top (>= 13 mm: the top face is at 19.2 mm, the stud tops at 23.7 mm).
+   Without enough floor (a close-up), the top plane of the brick points stands in for it,
+   shifted down one body height.
+3. Colour: the dominant channel of the median top-face pixel (the face that catches the light;
+   measured 99.6 % on rendered images against 97.8 % over the whole mask).
+4. The top points, projected into the floor plane, give ``cv2.minAreaRect``: its long side is x,
    its centre the origin (half a body height above the floor). A nearly square rectangle (part of
    the top hidden) is tried both ways.
-4. Open3D point-to-plane ICP refines the pose against the brick's visible surfaces (body sides,
-   top, studs; :func:`~shiplift_cli.vision.brick.model_points`), 10 mm then 4 mm correspondence
-   distance; the best candidate by inlier ratio wins. The studs' half-turn symmetry makes x and
-   -x the same pose, so only the long/short ambiguity needs a second candidate.
-5. With ``on_ground`` (default) z is set back to the floor normal and the origin to 9.6 mm above
+5. Open3D point-to-plane ICP refines each start against the brick's visible surfaces (body
+   sides, top, studs; :func:`~shiplift_cli.vision.brick.model_points`), 10 mm then 4 mm
+   correspondence distance, on a 500-point subsample; a start is scored by inlier ratio times
+   :func:`~shiplift_cli.vision.pose.box_iou` (the brick must fit its box). If the best score is
+   below ``retry_below`` (touching bricks, occlusion), four more starts spread over the half turn
+   are tried. The winner is refined once more on all (<= 1500) points. The studs' half-turn
+   symmetry makes x and -x one pose, so starts cover 180 deg only.
+6. With ``on_ground`` (default) z is set back to the floor normal and the origin to 9.6 mm above
    the floor, unless ICP put the brick more than 6 mm above it (stacked).
-6. Confidence from the inlier ratio and residual of all brick points against the model.
+7. Confidence (:func:`~shiplift_cli.vision.pose.confidence_from`) from the inlier ratio and
+   residual of all brick points against the model, and the box IoU.
 """
 
 from __future__ import annotations
@@ -30,8 +36,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .brick import BRICK_HALF, model_points
-from .pose import (PoseEstimate, PoseParams, canonical_pose, confidence_from, crop_box,
+from .brick import BRICK_HALF, COLOURS, model_points
+from .pose import (PoseEstimate, PoseParams, box_iou, canonical_pose, confidence_from, crop_box,
                    fit_quality, kmeans_brick_mask, plane_tolerance, points_from_depth,
                    segment_plane, subsample)
 
@@ -59,7 +65,7 @@ def _plane_basis(n: np.ndarray):
     return e1, np.cross(n, e1)
 
 
-def footprint_candidates(P_top, n, d) -> list:
+def footprint_candidates(P_top, n, d, both_ratio: float = 1.35, yaw_starts: int = 1) -> list:
     """Initial H_c_b from the minimum-area rectangle of the top points in the floor plane.
 
     Parameters
@@ -80,9 +86,14 @@ def footprint_candidates(P_top, n, d) -> list:
     dirs = [np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])]
     lo, hi = sorted((w, h))
     first = 0 if w >= h else 1
-    order = [first] if hi > 1.35 * max(lo, 1e-6) else [first, 1 - first]
+    order = [first] if hi > both_ratio * max(lo, 1e-6) else [first, 1 - first]
     centre = (cx * e1 + cy * e2) / 1000
     centre = centre - (centre @ n + d) * n + n * BRICK_HALF[2]  # on the floor, lifted 9.6 mm
+    if yaw_starts > 1:  # evenly spread over the half turn, starting at the long side
+        base = a if first == 0 else a + np.pi / 2
+        dirs = [np.array([np.cos(base + k * np.pi / yaw_starts),
+                          np.sin(base + k * np.pi / yaw_starts)]) for k in range(yaw_starts)]
+        order = list(range(yaw_starts))
     out = []
     for first in order:
         x2 = dirs[first]
@@ -143,9 +154,6 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
     mask = kmeans_brick_mask(crop, params.robust_cluster_rule, seed)
     if not mask.any():
         return "empty_mask"
-    colour_px = np.median(crop[mask].reshape(-1, 3).astype(float), axis=0)
-    from .brick import COLOURS
-    colour = COLOURS[int(np.argmax(colour_px))]
     dm = depth[v0:v1, u0:u1]
     okm = mask & (dm > 0)
     if not okm.any():
@@ -174,8 +182,10 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
     if floor is not None:
         n, d = floor
         h = P_mask @ n + d
-        P = P_mask[(h > BRICK_MIN_H) & (h < BRICK_MAX_H)]
-        P_top = P[(P @ n + d) > TOP_MIN_H]
+        on = (h > BRICK_MIN_H) & (h < BRICK_MAX_H)
+        P = P_mask[on]
+        top = on & (h > TOP_MIN_H)
+        P_top = P_mask[top]
     else:  # no floor in view: the brick's top plane, one body height up
         if len(P_mask) < params.min_points:
             return "too_few_points", f"{len(P_mask)} depth points on the brick, need {params.min_points}"
@@ -188,23 +198,38 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
             return "fit_failed", "no floor in view and the brick's top face is not the main plane"
         d = d + 2 * BRICK_HALF[2]  # the floor is one body height below the top face
         P = P_mask
-        P_top = P[np.abs(P @ n + d - 2 * BRICK_HALF[2]) < tol]
+        top = np.abs(P @ n + d - 2 * BRICK_HALF[2]) < tol
+        P_top = P[top]
     if len(P) < params.min_points:
         return "too_few_points", f"{len(P)} depth points on the brick, need {params.min_points}"
+    # colour: the dominant channel of the median top-face pixel (the lit face), else the mask's
+    if params.colour_from_top and top.sum() >= 10:
+        px = crop[vv[top], uu[top]]
+    else:
+        px = crop[mask]
+    colour = COLOURS[int(np.argmax(np.median(px.reshape(-1, 3).astype(float), axis=0)))]
     if len(P_top) < 10:
         P_top = P
     P_fit = subsample(P, params.max_points, seed + 5)
+    P_try = subsample(P_fit, params.candidate_points, seed + 7)
+    stages = (0.010 + 2 * tol, 0.004 + tol)
     best = None
-    for H0 in footprint_candidates(subsample(P_top, params.max_points, seed + 6), n, d):
-        H = icp_refine(P_fit, H0, params.icp_iterations,
-                       (0.010 + 2 * tol, 0.004 + tol))
-        inl, res = fit_quality(P_fit, H, params.inlier_tol)
-        if best is None or inl > best[1] + 1e-9:
-            best = (H, inl, res)
+    P_top_s = subsample(P_top, params.max_points, seed + 6)
+    for starts in (1, params.yaw_starts):
+        if starts > 1 and best[1] >= params.retry_below:
+            break
+        for H0 in footprint_candidates(P_top_s, n, d, params.both_ratio, starts):
+            H = icp_refine(P_try, H0, params.icp_iterations, stages)
+            inl, _ = fit_quality(P_try, H, params.inlier_tol)
+            score = inl * box_iou(H, K, box)
+            if best is None or score > best[1] + 1e-9:
+                best = (H, score)
     H = best[0]
+    if len(P_fit) > len(P_try):
+        H = icp_refine(P_fit, H, params.icp_iterations, stages[1:])
     if params.on_ground:
         H = _snap_to_floor(H, n, d)
     H = canonical_pose(H)
     inl, res = fit_quality(P, H, params.inlier_tol)
-    return PoseEstimate(H, colour, confidence_from(inl, res, params.inlier_tol), inl, res, len(P),
-                        "robust", box)
+    conf = confidence_from(inl, res, params.inlier_tol, box_iou(H, K, box))
+    return PoseEstimate(H, colour, conf, inl, res, len(P), "robust", box)
