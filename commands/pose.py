@@ -37,7 +37,8 @@ def estimate_pose(
                                           help="ROS camera_info YAML of the colour camera."),
     detections: Optional[Path] = typer.Option(
         None, "--detections", "--labels",
-        help="Boxes: JSON lines from 'shiplift detect' (.jsonl), YOLO labels (.txt) or COCO (.json)."),
+        help="Boxes: JSON lines from 'shiplift detect' (.jsonl), YOLO labels (.txt), COCO (.json); "
+        "for an MCAP input, optionally a second MCAP with the detections."),
     output: str = typer.Option("-", "-o", "--output",
                                help="Results: .jsonl (JSON lines) or .mcap; '-' = JSON lines on stdout."),
     method: str = typer.Option("robust", "--method",
@@ -72,7 +73,8 @@ def estimate_pose(
     con = console_for(output)
 
     if source.suffix.lower() == ".mcap":
-        frames = pose_io.iter_mcap_frames(source, depth_scale=depth_scale, map_frame=map_frame)
+        frames = pose_io.iter_mcap_frames(source, depth_scale=depth_scale, map_frame=map_frame,
+                                          detections_path=detections)
     else:
         if depth is None or camera is None or detections is None:
             raise typer.BadParameter("an image input needs --depth, --camera and --detections",

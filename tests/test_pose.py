@@ -215,3 +215,22 @@ def test_bad_inputs_raise_input_error(one_brick):
     with pytest.raises(InputError, match="K"):
         estimate_pose(rgb, depth, np.zeros((3, 3)), box)
     assert crop_box((10, 10, 20, 20), 640, 480) == (10, 10, 20, 20)
+
+
+def test_robust_without_floor_uses_the_top_plane(one_brick):
+    """Depth only on the brick (a close-up, or the floor out of range): the top face stands in."""
+    rgb, depth, box, H_c_b = one_brick
+    x0, y0, x1, y1 = box
+    only = np.zeros_like(depth)
+    # keep the depth of pixels that lie on the brick (above the floor), found from the truth
+    P = points_from_depth(depth[y0:y1, x0:x1], K, *np.meshgrid(np.arange(x0, x1),
+                                                               np.arange(y0, y1)))
+    z_b = ((P - H_c_b[:3, 3]) @ H_c_b[:3, :3])[..., 2]
+    only[y0:y1, x0:x1] = np.where(z_b > -BRICK_HALF[2] + 0.002, depth[y0:y1, x0:x1], 0)
+    r = estimate_pose(rgb, only, K, box)
+    assert r.ok, r
+    e = pose_error(r.H_c_b, H_c_b)
+    assert e["position"] < 0.004 and np.degrees(e["yaw"]) < 3
+    # an "up" that no face of the brick matches: no floor and no top -> fit_failed
+    bad = estimate_pose(rgb, only, K, box, params=PoseParams(up_hint=(0.0, 1.0, 0.0)))
+    assert not bad.ok and bad.reason == "fit_failed"

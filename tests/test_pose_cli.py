@@ -113,6 +113,28 @@ def test_bad_files_exit_2_with_one_line_and_no_output(tmp_path, files):
         assert not out.exists()
 
 
+def _channel(writer, channel, schema):
+    """Register (once) a copy of a channel and its schema on one of our McapWriters."""
+    cache = writer.__dict__.setdefault("_copied", {})
+    if channel.topic not in cache:
+        sid = writer._w.register_schema(schema.name, schema.encoding, schema.data)
+        cache[channel.topic] = writer._w.register_channel(channel.topic, "cdr", sid)
+    return cache[channel.topic]
+
+
+def test_detect_style_json_lines(tmp_path, files, scene):
+    rgb, dep, cam, _ = files
+    det = tmp_path / "detect.jsonl"
+    det.write_text(json.dumps({"source": "other.png", "detections": []}) + "\n" + json.dumps({
+        "source": str(rgb), "width": W, "height": H,
+        "detections": [{"box": list(b["box"]), "score": 0.95, "class_id": 1, "name": "green"}
+                       for b in scene["bricks"]]}) + "\n")
+    r = run_cli("estimate-pose", rgb, "--depth", dep, "--camera", cam, "--detections", det)
+    assert r.code == 0, r.stderr
+    recs = [json.loads(line) for line in r.out.splitlines()]
+    assert len(recs) == len(scene["bricks"]) and all(x["ok"] and x["class"] == "green" for x in recs)
+
+
 def test_mcap_in_mcap_out_with_tf(tmp_path, scene):
     from shiplift_cli.io import header, iter_mcap, open_mcap_writer, tf_msg
 
@@ -168,6 +190,21 @@ def test_mcap_in_mcap_out_with_tf(tmp_path, scene):
     assert dets[0].results[0].hypothesis.class_id == scene["bricks"][0]["colour"]
     assert 0 < dets[0].results[0].hypothesis.score <= 1
     assert len(list((tmp_path / "ann").glob("frame_*.png"))) == 2
+    # detections in a second MCAP, as 'shiplift detect rec.mcap -o det.mcap' writes them
+    only = tmp_path / "only.mcap"
+    det_file = tmp_path / "det.mcap"
+    from mcap.reader import make_reader
+
+    with open(src, "rb") as f, open_mcap_writer(only) as w, open_mcap_writer(det_file) as wd:
+        for schema, channel, message in make_reader(f).iter_messages():
+            target = wd if channel.topic.endswith("detections") else w
+            target._w.add_message(_channel(target, channel, schema), log_time=message.log_time,
+                                  data=message.data, publish_time=message.publish_time)
+    out3 = tmp_path / "p3.jsonl"
+    r = run_cli("estimate-pose", only, "--detections", det_file, "-o", out3)
+    assert r.code == 0, r.stderr
+    assert sum(json.loads(x)["ok"] for x in out3.read_text().splitlines()) == 2 * len(
+        scene["bricks"])
     # an MCAP without detections: one line, exit 2, no output
     bare = tmp_path / "bare.mcap"
     with open_mcap_writer(bare) as w:

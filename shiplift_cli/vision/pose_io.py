@@ -8,8 +8,10 @@ Inputs
   ``distortion_model``, ``distortion_coefficients``).
 * Boxes, by file name: ``.jsonl`` / ``.ndjson`` JSON lines (``shiplift detect``): one object per
   line, either one detection (``{"box": [x0, y0, x1, y1], "class": "red", "score": 0.9}``, also
-  ``xyxy`` / ``bbox_xyxy``) or one image (``{"image": "...", "detections": [...]}``; lines whose
-  ``image`` names another file are skipped); ``.txt`` YOLO labels (``class cx cy w h``,
+  ``xyxy`` / ``bbox_xyxy``, and ``name`` or ``class_id`` for the class) or one image as
+  ``shiplift detect`` writes it (``{"source": "...", "detections": [{"box", "score",
+  "class_id", "name"}, ...]}``; lines whose ``source`` / ``image`` names another file are
+  skipped); ``.txt`` YOLO labels (``class cx cy w h``,
   normalised); ``.json`` COCO (``images`` + ``annotations`` with ``bbox`` = [x, y, w, h] px, the
   image matched by file name, ``iscrowd`` ones skipped).
 * MCAP: ``sensor_msgs/Image`` colour (rgb8/bgr8) and aligned depth (16UC1 mm or 32FC1 m), a
@@ -127,7 +129,8 @@ def _det_from_obj(o: dict, where: str) -> Detection:
         box = ()
     if len(box) != 4 or not all(math.isfinite(v) for v in box):
         raise FileFormatError(f"{where}: box must be 4 finite numbers, got {b!r}")
-    label = o.get("class", o.get("label", o.get("class_name", "")))
+    label = next((o[k] for k in ("class", "label", "class_name", "name") if k in o),
+                 o.get("class_id", ""))
     if isinstance(label, int) and 0 <= label < len(COLOURS):
         label = COLOURS[label]
     return Detection(box, str(label), float(o.get("score", o.get("confidence", 1.0))))
@@ -179,8 +182,8 @@ def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection
             raise FileFormatError(f"{p}:{i}: not a JSON line") from None
         if not isinstance(o, dict):
             raise FileFormatError(f"{p}:{i}: expected a JSON object per line")
-        if "detections" in o:
-            img = o.get("image", o.get("file", ""))
+        if "detections" in o:  # one image per line, as 'shiplift detect' writes
+            img = o.get("source", o.get("image", o.get("file", "")))
             if img and Path(str(img)).name != Path(image_name).name:
                 continue
             out.extend(_det_from_obj(d, f"{p}:{i}") for d in o["detections"])
@@ -237,11 +240,15 @@ def _lookup(tf: dict, parent: str, child: str) -> np.ndarray | None:
 def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map",
                      tolerance_s: float = 0.02, color_suffix: str = "color/image_raw",
                      depth_suffix: str = "aligned_depth_to_color/image_raw",
-                     detections_topic: str | None = None) -> Iterator[Frame]:
+                     detections_topic: str | None = None,
+                     detections_path=None) -> Iterator[Frame]:
     """Frames of a recording: each colour image with the depth and detections of the nearest
     stamp (within ``tolerance_s``), the latest CameraInfo and H_m_c from the latest /tf.
 
-    The recording is read once and its images held in memory until matched.
+    Detections are the ``vision_msgs/Detection2DArray`` messages (any topic but this command's
+    own ``/bricks/...``, or ``detections_topic``) of the recording or of ``detections_path``, a
+    second MCAP such as ``shiplift detect rec.mcap -o det.mcap`` writes. The recording is read
+    once and its images held in memory until matched.
     """
     from ..io import iter_mcap, stamp_to_s
 
@@ -262,9 +269,16 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
         elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(color_suffix):
             colour.append((stamp_to_s(m.msg.header.stamp), m.msg, m.msg.header.frame_id, dict(tf),
                            info.get("K")))
-        elif m.msgtype == "vision_msgs/Detection2DArray" and (
-                detections_topic is None or m.topic == detections_topic):
+        elif m.msgtype == "vision_msgs/Detection2DArray" and detections_path is None and (
+                m.topic == detections_topic if detections_topic else
+                not m.topic.startswith("/bricks/")):
             dets.append((stamp_to_s(m.msg.header.stamp), m.msg))
+    if detections_path is not None:
+        for m in iter_mcap(detections_path):
+            if m.msgtype == "vision_msgs/Detection2DArray" and (
+                    m.topic == detections_topic if detections_topic else
+                    not m.topic.startswith("/bricks/")):
+                dets.append((stamp_to_s(m.msg.header.stamp), m.msg))
     if not colour:
         raise FileFormatError(f"{path}: no colour image topic ending in {color_suffix!r} "
                               f"(topics: {', '.join(sorted(topics_seen)) or 'none'})")
