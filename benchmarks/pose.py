@@ -2,7 +2,7 @@
 
 Data, either
 * ``--dataset DIR [--split test]``: a folder from ``shiplift dataset generate`` (its renderer, depth
-  noise and dropouts; truth from ``meta/{split}/*.json``: ``H_c_o`` and ``bbox_xywh`` of every
+  noise and dropouts; truth from ``meta/{split}/*.json``: ``H_c_b`` and ``bbox_xywh`` of every
   non-ignored brick, boxes from the visible mask), or
 * by default, ``--scenes N`` analytic scenes of :func:`shiplift_cli.vision.brick.synthetic_scene`
   (ray-cast body + studs + textured floor, RealSense-like noise sigma = 1 + 1.5 z^2 mm rounded to
@@ -51,7 +51,8 @@ def synthetic_frames(n: int, seed: int):
 def dataset_frames(root: Path, split: str, limit: int | None):
     import cv2
 
-    metas = sorted((root / "meta" / split).glob("*.json"))[:limit]
+    metas = sorted((root / "meta").glob("*/*.json") if split == "all" else
+                   (root / "meta" / split).glob("*.json"))[:limit]
     if not metas:
         sys.exit(f"{root}: no meta/{split}/*.json; generate a dataset first")
     for p in metas:
@@ -65,11 +66,12 @@ def dataset_frames(root: Path, split: str, limit: int | None):
             if o["kind"] != "brick" or o.get("ignore") or "bbox_xywh" not in o:
                 continue
             x, y, w, h = o["bbox_xywh"]
-            bricks.append(((x, y, x + w, y + h), np.array(o["H_c_o"], float), o["color"]))
+            H = np.array(o["H_c_b"] if "H_c_b" in o else o["H_c_o"], float)
+            bricks.append(((x, y, x + w, y + h), H, o["color"]))
         yield rgb, depth, K, bricks
 
 
-def run(frames, methods):
+def run(frames, methods, use_labels=False):
     import cv2
 
     cv2.setNumThreads(1)
@@ -81,7 +83,8 @@ def run(frames, methods):
         boxes = [b[0] for b in bricks]
         for m in methods:
             t0, c0 = time.perf_counter(), time.process_time()
-            res = estimate_poses(rgb, depth, K, boxes, method=m)
+            res = estimate_poses(rgb, depth, K, boxes, method=m,
+                                 labels=[b[2] for b in bricks] if use_labels else None)
             times[m].append(((time.perf_counter() - t0) / len(boxes),
                              (time.process_time() - c0) / len(boxes)))
             for (box, H, colour), r in zip(bricks, res):
@@ -113,10 +116,13 @@ def summarise(rows, lo=0.0, hi=np.inf):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dataset", type=Path, help="a generated dataset folder")
-    ap.add_argument("--split", default="test")
+    ap.add_argument("--split", default="test", help="train, val, test or all")
     ap.add_argument("--limit", type=int, default=None, help="at most this many images")
     ap.add_argument("--scenes", type=int, default=60, help="synthetic scenes (no --dataset)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--labels", action="store_true",
+                    help="pass each brick's true class, as a detector's would be (robust uses it "
+                    "to pick the k-means cluster)")
     args = ap.parse_args(argv)
     methods = ("paper", "robust")
     if args.dataset:
@@ -125,7 +131,8 @@ def main(argv=None):
     else:
         frames = synthetic_frames(args.scenes, args.seed)
         what = f"{args.scenes} analytic synthetic scenes (benchmarks/pose.py, seed {args.seed})"
-    rows, times = run(frames, methods)
+    rows, times = run(frames, methods, args.labels)
+    what += ", with class labels" if args.labels else ", boxes only"
     header = ["method / range", "bricks", "pos med mm", "pos p95 mm", "yaw med deg",
               "yaw p95 deg", "rot med deg", "rot p95 deg", "colour %", "failed %"]
     out = []
@@ -147,11 +154,15 @@ def main(argv=None):
         good = [r for r in rows[m] if r["ok"]]
         hi_c = [r["position"] * 1000 for r in good if r["conf"] >= 0.5]
         lo_c = [r["position"] * 1000 for r in good if r["conf"] < 0.5]
+        def q(a, p):
+            return np.percentile(a, p) if a else float("nan")
+
         print(f"{m}: {np.median(t[:, 1]):.1f} ms CPU per brick on one thread "
               f"({np.median(t[:, 0]):.1f} ms wall; medians over frames), "
-              f"failures {reasons or 'none'}; confidence >= 0.5: {len(hi_c)} bricks, median "
-              f"position error {np.median(hi_c) if hi_c else float('nan'):.2f} mm; < 0.5: "
-              f"{len(lo_c)}, {np.median(lo_c) if lo_c else float('nan'):.2f} mm")
+              f"failures {reasons or 'none'}; confidence >= 0.5: {len(hi_c)} bricks, position "
+              f"error median {q(hi_c, 50):.2f} / p95 {q(hi_c, 95):.2f} / max "
+              f"{max(hi_c, default=float('nan')):.1f} mm; < 0.5: {len(lo_c)} bricks, median "
+              f"{q(lo_c, 50):.2f} / p95 {q(lo_c, 95):.2f} mm")
 
 
 if __name__ == "__main__":

@@ -107,7 +107,8 @@ def estimate_pose(
         n_frames += 1
         H_m_c = H_m_c_opt if H_m_c_opt is not None else fr.H_m_c
         res = estimate_poses(fr.rgb, fr.depth, fr.K, [d.box for d in fr.detections],
-                             method=method, H_m_c=H_m_c, seed=seed)
+                             method=method, H_m_c=H_m_c, seed=seed,
+                             labels=[d.label for d in fr.detections])
         for d, r in zip(fr.detections, res):
             if r.ok:
                 n_ok += 1

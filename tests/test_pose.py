@@ -234,3 +234,27 @@ def test_robust_without_floor_uses_the_top_plane(one_brick):
     # an "up" that no face of the brick matches: no floor and no top -> fit_failed
     bad = estimate_pose(rgb, only, K, box, params=PoseParams(up_hint=(0.0, 1.0, 0.0)))
     assert not bad.ok and bad.reason == "fit_failed"
+
+
+def test_a_class_label_picks_the_cluster_of_that_colour():
+    """On a green floor the 'largest' rule can take the floor; with the class the red cluster
+    (the brick's pixels) is taken."""
+    H_g_c = camera_on_floor(0.5, np.radians(55))
+    H_c_g = np.linalg.inv(H_g_c)
+    H_g_b = np.eye(4)
+    H_g_b[:3, 3] = [0.45, 0.0, BRICK_HALF[2]]
+    H_c_b = H_c_g @ H_g_b
+    rgb, depth, ids = render_depth_rgb(K, W, H, [SceneBrick(H_c_b, (0.6, 0.04, 0.04))], H_c_g,
+                                       ground_albedo=(0.2, 0.5, 0.2))
+    vv, uu = np.nonzero(ids == 0)
+    box = (uu.min(), vv.min(), uu.max() + 1, vv.max() + 1)
+    from shiplift_cli.vision.pose import kmeans_brick_mask
+
+    x0, y0, x1, y1 = box
+    crop = rgb[y0:y1, x0:x1]
+    red = kmeans_brick_mask(crop, "largest", 0, prefer="red")
+    assert red.any() and np.mean(ids[y0:y1, x0:x1][red] == 0) > 0.95
+    r = estimate_pose(rgb, depth, K, box, label="red")
+    assert r.ok and r.colour == "red" and pose_error(r.H_c_b, H_c_b)["position"] < 0.004
+    with pytest.raises(InputError, match="labels"):
+        estimate_poses(rgb, depth, K, [box], labels=["red", "blue"])

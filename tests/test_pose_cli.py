@@ -38,9 +38,9 @@ def files(tmp_path, scene):
     cv2.imwrite(str(rgb), scene["rgb"][..., ::-1])
     cv2.imwrite(str(dep), np.round(scene["depth"] * 1000).astype(np.uint16))
     cam.write_text(YAML)
-    boxes = [b["box"] for b in scene["bricks"]] + [(0, 0, 40, 40)]  # the last at the border
-    det.write_text("".join(json.dumps({"image": "img.png", "box": list(b), "class": "red",
-                                       "score": 0.9}) + "\n" for b in boxes))
+    boxes = [(b["box"], b["colour"]) for b in scene["bricks"]] + [((0, 0, 40, 40), "red")]
+    det.write_text("".join(json.dumps({"image": "img.png", "box": list(b), "class": c,
+                                       "score": 0.9}) + "\n" for b, c in boxes))  # last: border
     return rgb, dep, cam, det
 
 
@@ -127,12 +127,13 @@ def test_detect_style_json_lines(tmp_path, files, scene):
     det = tmp_path / "detect.jsonl"
     det.write_text(json.dumps({"source": "other.png", "detections": []}) + "\n" + json.dumps({
         "source": str(rgb), "width": W, "height": H,
-        "detections": [{"box": list(b["box"]), "score": 0.95, "class_id": 1, "name": "green"}
-                       for b in scene["bricks"]]}) + "\n")
+        "detections": [{"box": list(b["box"]), "score": 0.95, "class_id": 1,
+                        "name": b["colour"]} for b in scene["bricks"]]}) + "\n")
     r = run_cli("estimate-pose", rgb, "--depth", dep, "--camera", cam, "--detections", det)
     assert r.code == 0, r.stderr
     recs = [json.loads(line) for line in r.out.splitlines()]
-    assert len(recs) == len(scene["bricks"]) and all(x["ok"] and x["class"] == "green" for x in recs)
+    assert len(recs) == len(scene["bricks"]) and all(x["ok"] for x in recs)
+    assert [x["class"] for x in recs] == [b["colour"] for b in scene["bricks"]]
 
 
 def test_mcap_in_mcap_out_with_tf(tmp_path, scene):

@@ -234,7 +234,7 @@ def crop_box(box, width: int, height: int, border_px: int = 1):
     return u0, v0, u1, v1
 
 
-def kmeans_brick_mask(crop, rule: str = "centre", seed: int = 0):
+def kmeans_brick_mask(crop, rule: str = "centre", seed: int = 0, prefer: str | None = None):
     """Algorithm 2 lines 2-3: split a crop into two colour clusters with OpenCV k-means.
 
     Parameters
@@ -243,6 +243,8 @@ def kmeans_brick_mask(crop, rule: str = "centre", seed: int = 0):
     rule : str  Which cluster is the brick: ``"largest"`` (as written), ``"centre"`` (most of the
         central half of the box) or ``"chroma"`` (the more saturated cluster centre).
     seed : int  OpenCV's RNG seed (k-means++ initialisation).
+    prefer : str, optional  A colour name: if exactly one cluster centre has that dominant
+        channel, it is the brick whatever ``rule`` says.
 
     Returns
     -------
@@ -258,6 +260,10 @@ def kmeans_brick_mask(crop, rule: str = "centre", seed: int = 0):
     crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
     _, labels, centres = cv2.kmeans(samples, 2, None, crit, 2, cv2.KMEANS_PP_CENTERS)
     lab = labels.reshape(h, w)
+    if prefer in COLOURS:
+        match = np.argmax(centres, axis=1) == COLOURS.index(prefer)
+        if match.sum() == 1:
+            return lab == int(np.argmax(match))
     if rule == "largest":
         k = int(np.bincount(lab.ravel(), minlength=2).argmax())
     elif rule == "centre":
@@ -387,7 +393,7 @@ def _check_inputs(rgb, depth, K):
 
 
 def estimate_pose(rgb, depth, K, box, *, method: str = "robust", H_m_c=None,
-                  params: PoseParams = PoseParams(), seed: int = 0):
+                  params: PoseParams = PoseParams(), seed: int = 0, label: str | None = None):
     """Estimate one brick's pose and colour from an RGB-D pair and its detection box.
 
     Parameters
@@ -400,6 +406,10 @@ def estimate_pose(rgb, depth, K, box, *, method: str = "robust", H_m_c=None,
     H_m_c : array (4, 4), optional  Camera pose in the map; gives ``H_m_b`` and the up direction.
     params : PoseParams
     seed : int  Seeds k-means, RANSAC and subsampling; same seed, same result.
+    label : str, optional  The detector's class (``red``, ``green``, ``blue``). Robust only: of the
+        two k-means clusters, the one of that colour is the brick when exactly one is (an
+        occluder of another colour in the box centre is then not taken for the brick). The
+        returned colour is still measured from the pixels.
 
     Returns
     -------
@@ -411,12 +421,18 @@ def estimate_pose(rgb, depth, K, box, *, method: str = "robust", H_m_c=None,
         is a PoseFailure, not an exception).
     """
     return estimate_poses(rgb, depth, K, [box], method=method, H_m_c=H_m_c, params=params,
-                          seed=seed)[0]
+                          seed=seed, labels=None if label is None else [label])[0]
 
 
 def estimate_poses(rgb, depth, K, boxes: Sequence, *, method: str = "robust", H_m_c=None,
-                   params: PoseParams = PoseParams(), seed: int = 0) -> list:
-    """:func:`estimate_pose` for every box of one frame; one result per box, in order."""
+                   params: PoseParams = PoseParams(), seed: int = 0,
+                   labels: Sequence | None = None) -> list:
+    """:func:`estimate_pose` for every box of one frame; one result per box, in order.
+
+    ``labels`` (one per box, or None) are the detector's classes; see :func:`estimate_pose`.
+    """
+    if labels is not None and len(labels) != len(boxes):
+        raise InputError(f"got {len(labels)} labels for {len(boxes)} boxes")
     if method not in METHODS:
         raise InputError(f"unknown pose method {method!r}; use one of {', '.join(METHODS)}")
     rgb, depth, K = _check_inputs(rgb, depth, K)
@@ -435,7 +451,8 @@ def estimate_poses(rgb, depth, K, boxes: Sequence, *, method: str = "robust", H_
     out = []
     for i, box in enumerate(boxes):
         box = tuple(float(b) for b in box)
-        res = fn(rgb, depth, K, box, up, params, seed + i)
+        res = fn(rgb, depth, K, box, up, params, seed + i,
+                 label=None if labels is None else labels[i])
         if isinstance(res, str):
             res = PoseFailure(res, FAILURE_REASONS[res], method, box)
         elif isinstance(res, tuple) and len(res) == 2 and isinstance(res[0], str):
@@ -564,7 +581,8 @@ def _extreme_points(P: np.ndarray, band: float = 0.002):
     return P[s <= lo + band].mean(axis=0), P[s >= hi - band].mean(axis=0)
 
 
-def _paper_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
+def _paper_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None):
+    # Algorithm 2 takes no class: ``label`` is ignored
     got = _brick_points(rgb, depth, K, box, params, seed, params.cluster_rule)
     if isinstance(got, str):
         return got

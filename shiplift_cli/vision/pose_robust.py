@@ -143,7 +143,7 @@ def _snap_to_floor(H: np.ndarray, n: np.ndarray, d: float) -> np.ndarray:
     return out
 
 
-def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
+def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None):
     """One detection: a PoseEstimate, or a failure reason (str or (reason, detail))."""
     Himg, Wimg = depth.shape
     r = crop_box(box, Wimg, Himg, params.border_px)
@@ -151,7 +151,7 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int):
         return r
     u0, v0, u1, v1 = r
     crop = rgb[v0:v1, u0:u1]
-    mask = kmeans_brick_mask(crop, params.robust_cluster_rule, seed)
+    mask = kmeans_brick_mask(crop, params.robust_cluster_rule, seed, prefer=label)
     if not mask.any():
         return "empty_mask"
     dm = depth[v0:v1, u0:u1]
