@@ -87,7 +87,7 @@ def run(frames, methods, use_labels=False):
                                  labels=[b[2] for b in bricks] if use_labels else None)
             times[m].append(((time.perf_counter() - t0) / len(boxes),
                              (time.process_time() - c0) / len(boxes)))
-            for (box, H, colour), r in zip(bricks, res):
+            for (_box, H, colour), r in zip(bricks, res):
                 rng_m = float(np.linalg.norm(H[:3, 3]))
                 if not r.ok:
                     rows[m].append({"range": rng_m, "ok": False, "reason": r.reason})

@@ -5,14 +5,13 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 from ._common import console_for
 
 
-def _camera_pose(text: Optional[str]):
+def _camera_pose(text: str | None):
     if text is None:
         return None
     import numpy as np
@@ -31,11 +30,11 @@ def _camera_pose(text: Optional[str]):
 
 def estimate_pose(
     source: Path = typer.Argument(..., help="Colour image (PNG/JPEG) or an MCAP recording."),
-    depth: Optional[Path] = typer.Option(None, "--depth",
+    depth: Path | None = typer.Option(None, "--depth",
                                          help="Aligned depth image (16-bit PNG) for an image input."),
-    camera: Optional[Path] = typer.Option(None, "--camera",
+    camera: Path | None = typer.Option(None, "--camera",
                                           help="ROS camera_info YAML of the colour camera."),
-    detections: Optional[Path] = typer.Option(
+    detections: Path | None = typer.Option(
         None, "--detections", "--labels",
         help="Boxes: JSON lines from 'shiplift detect' (.jsonl), YOLO labels (.txt), COCO (.json); "
         "for an MCAP input, optionally a second MCAP with the detections."),
@@ -45,11 +44,11 @@ def estimate_pose(
                                help="robust (floor plane, footprint, ICP) or paper (Algorithm 2)."),
     depth_scale: float = typer.Option(0.001, "--depth-scale",
                                       help="Metres per depth unit (RealSense 16UC1: 0.001)."),
-    camera_pose: Optional[str] = typer.Option(
+    camera_pose: str | None = typer.Option(
         None, "--camera-pose",
         help="H_m_c as 'x,y,z,roll,pitch,yaw' in m and rad (ZYX), for map poses; MCAP: from /tf."),
     map_frame: str = typer.Option("map", "--map-frame", help="The map frame's name in /tf."),
-    annotate: Optional[Path] = typer.Option(
+    annotate: Path | None = typer.Option(
         None, "--annotate", help="Draw the pose axes: an image file, or a folder for an MCAP."),
     seed: int = typer.Option(0, "--seed", help="Seed of k-means, RANSAC and subsampling."),
 ):

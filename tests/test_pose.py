@@ -7,12 +7,32 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from shiplift_cli.errors import InputError
-from shiplift_cli.vision.brick import (BRICK_HALF, Rz, SceneBrick, camera_on_floor, model_points,
-                                       render_depth_rgb, symmetric_poses, synthetic_scene)
-from shiplift_cli.vision.pose import (FAILURE_REASONS, PoseEstimate, PoseFailure, PoseParams,
-                                      canonical_pose, chain_map, colour_from_pixels, crop_box,
-                                      estimate_pose, estimate_poses, fit_quality, kabsch_rotation,
-                                      points_from_depth, pose_error)
+from shiplift_cli.vision.brick import (
+    BRICK_HALF,
+    Rz,
+    SceneBrick,
+    camera_on_floor,
+    model_points,
+    render_depth_rgb,
+    symmetric_poses,
+    synthetic_scene,
+)
+from shiplift_cli.vision.pose import (
+    FAILURE_REASONS,
+    PoseEstimate,
+    PoseFailure,
+    PoseParams,
+    canonical_pose,
+    chain_map,
+    colour_from_pixels,
+    crop_box,
+    estimate_pose,
+    estimate_poses,
+    fit_quality,
+    kabsch_rotation,
+    points_from_depth,
+    pose_error,
+)
 
 K = np.array([[604.5, 0.0, 321.4], [0.0, 604.6, 246.2], [0.0, 0.0, 1.0]])
 W, H = 640, 480
@@ -43,14 +63,20 @@ def _errors(scenes, method, **kw):
     return errs, cols
 
 
-def test_renderer_depth_is_z_and_the_brick_top_is_where_the_pose_says():
-    H_g_c = camera_on_floor(0.6, np.radians(50))
-    H_c_g = np.linalg.inv(H_g_c)
+def _one(height, tilt_deg, x, y, yaw, albedo, **kw):
+    """One brick on the floor: rgb, depth, ids, its visible box and H_c_b."""
+    H_c_g = np.linalg.inv(camera_on_floor(height, np.radians(tilt_deg)))
     H_g_b = np.eye(4)
-    H_g_b[:3, :3] = Rz(0.4)
-    H_g_b[:3, 3] = [0.6, 0.05, BRICK_HALF[2]]
+    H_g_b[:3, :3] = Rz(yaw)
+    H_g_b[:3, 3] = [x, y, BRICK_HALF[2]]
     H_c_b = H_c_g @ H_g_b
-    rgb, depth, ids = render_depth_rgb(K, W, H, [SceneBrick(H_c_b, (0.6, 0.05, 0.05))], H_c_g)
+    rgb, depth, ids = render_depth_rgb(K, W, H, [SceneBrick(H_c_b, albedo)], H_c_g, **kw)
+    vv, uu = np.nonzero(ids == 0)
+    return rgb, depth, ids, (uu.min(), vv.min(), uu.max() + 1, vv.max() + 1), H_c_b
+
+
+def test_renderer_depth_is_z_and_the_brick_top_is_where_the_pose_says():
+    rgb, depth, ids, _, H_c_b = _one(0.6, 50, 0.6, 0.05, 0.4, (0.6, 0.05, 0.05))
     # the pixel under the top face centre (between studs) sees the top face at its z
     p_top = (H_c_b @ [0.0, 0.0, BRICK_HALF[2], 1])[:3]
     u, v = K[0, 0] * p_top[0] / p_top[2] + K[0, 2], K[1, 1] * p_top[1] / p_top[2] + K[1, 2]
@@ -166,15 +192,7 @@ def test_colour_from_the_dominant_channel():
 # ---------------------------------------------------------------------- failure reasons
 @pytest.fixture(scope="module")
 def one_brick():
-    H_g_c = camera_on_floor(0.5, np.radians(55))
-    H_c_g = np.linalg.inv(H_g_c)
-    H_g_b = np.eye(4)
-    H_g_b[:3, :3] = Rz(0.3)
-    H_g_b[:3, 3] = [0.45, 0.0, BRICK_HALF[2]]
-    H_c_b = H_c_g @ H_g_b
-    rgb, depth, ids = render_depth_rgb(K, W, H, [SceneBrick(H_c_b, (0.05, 0.1, 0.6))], H_c_g)
-    vv, uu = np.nonzero(ids == 0)
-    box = (uu.min(), vv.min(), uu.max() + 1, vv.max() + 1)
+    rgb, depth, _, box, H_c_b = _one(0.5, 55, 0.45, 0.0, 0.3, (0.05, 0.1, 0.6))
     return rgb, depth, box, H_c_b
 
 
@@ -239,15 +257,8 @@ def test_robust_without_floor_uses_the_top_plane(one_brick):
 def test_a_class_label_picks_the_cluster_of_that_colour():
     """On a green floor the 'largest' rule can take the floor; with the class the red cluster
     (the brick's pixels) is taken."""
-    H_g_c = camera_on_floor(0.5, np.radians(55))
-    H_c_g = np.linalg.inv(H_g_c)
-    H_g_b = np.eye(4)
-    H_g_b[:3, 3] = [0.45, 0.0, BRICK_HALF[2]]
-    H_c_b = H_c_g @ H_g_b
-    rgb, depth, ids = render_depth_rgb(K, W, H, [SceneBrick(H_c_b, (0.6, 0.04, 0.04))], H_c_g,
+    rgb, depth, ids, box, H_c_b = _one(0.5, 55, 0.45, 0.0, 0.0, (0.6, 0.04, 0.04),
                                        ground_albedo=(0.2, 0.5, 0.2))
-    vv, uu = np.nonzero(ids == 0)
-    box = (uu.min(), vv.min(), uu.max() + 1, vv.max() + 1)
     from shiplift_cli.vision.pose import kmeans_brick_mask
 
     x0, y0, x1, y1 = box

@@ -45,9 +45,9 @@ Algorithm 2's open choices, and what ``method="paper"`` does (see also ``PosePar
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Sequence
 
 import numpy as np
 
@@ -547,15 +547,23 @@ def segment_plane(P: np.ndarray, tol: float, iterations: int, seed: int,
     return None if o is None else (o[0], o[1], sel)
 
 
-def _brick_points(rgb, depth, K, box, params, seed, rule):
-    """Crop, k-means mask, colour and the masked point cloud (lines 1-7), or a failure reason."""
+def brick_points(rgb, depth, K, box, params: PoseParams, seed: int, rule: str,
+                 prefer: str | None = None):
+    """Algorithm 2 lines 1-7: crop, k-means mask and the masked point cloud, or a failure reason.
+
+    Returns
+    -------
+    dict  ``crop`` (h, w, 3), ``mask`` (h, w) bool, ``P`` (N, 3) [m] (camera frame), ``vv``,
+    ``uu`` (N,) crop rows and columns of the points, ``rect`` (u0, v0, u1, v1) [px]; or a
+    FAILURE_REASONS key.
+    """
     H, W = depth.shape
     r = crop_box(box, W, H, params.border_px)
     if isinstance(r, str):
         return r
     u0, v0, u1, v1 = r
     crop = rgb[v0:v1, u0:u1]
-    mask = kmeans_brick_mask(crop, rule, seed)
+    mask = kmeans_brick_mask(crop, rule, seed, prefer)
     if not mask.any():
         return "empty_mask"
     dm = depth[v0:v1, u0:u1]
@@ -564,7 +572,7 @@ def _brick_points(rgb, depth, K, box, params, seed, rule):
         return "no_valid_depth"
     vv, uu = np.nonzero(ok)
     P = points_from_depth(dm[vv, uu], K, uu + u0, vv + v0)
-    return {"mask": mask, "crop": crop, "P": P, "origin": (u0, v0), "rect": r}
+    return {"mask": mask, "crop": crop, "P": P, "vv": vv, "uu": uu, "rect": r}
 
 
 # ---------------------------------------------------------------------- Algorithm 2
@@ -583,7 +591,7 @@ def _extreme_points(P: np.ndarray, band: float = 0.002):
 
 def _paper_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None):
     # Algorithm 2 takes no class: ``label`` is ignored
-    got = _brick_points(rgb, depth, K, box, params, seed, params.cluster_rule)
+    got = brick_points(rgb, depth, K, box, params, seed, params.cluster_rule)
     if isinstance(got, str):
         return got
     colour = colour_from_pixels(got["crop"][got["mask"]])  # line 4

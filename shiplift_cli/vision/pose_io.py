@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
@@ -63,28 +63,27 @@ class Frame:
     H_m_c: np.ndarray | None = None
 
 
-def read_rgb(path) -> np.ndarray:
+def _imread(path, colour: bool, what: str, expect: str) -> np.ndarray:
     import cv2
 
     p = Path(path)
     if not p.is_file():
-        raise FileFormatError(f"{p}: no such image; check the path")
-    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        raise FileFormatError(f"{p}: no such {what}; check the path")
+    img = cv2.imread(str(p), cv2.IMREAD_COLOR if colour else cv2.IMREAD_UNCHANGED)
     if img is None:
-        raise FileFormatError(f"{p}: not an image OpenCV can read (PNG, JPEG, ...)")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        raise FileFormatError(f"{p}: not an image OpenCV can read ({expect})")
+    return img
+
+
+def read_rgb(path) -> np.ndarray:
+    """A colour image as (H, W, 3) uint8 RGB."""
+    return np.ascontiguousarray(_imread(path, True, "image", "PNG, JPEG, ...")[..., ::-1])
 
 
 def read_depth(path, depth_scale: float = 0.001) -> np.ndarray:
     """Aligned depth [m]: integer images times ``depth_scale`` [m per unit], floats as metres."""
-    import cv2
-
     p = Path(path)
-    if not p.is_file():
-        raise FileFormatError(f"{p}: no such depth image; check the path")
-    d = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-    if d is None:
-        raise FileFormatError(f"{p}: not an image OpenCV can read (16-bit PNG in mm expected)")
+    d = _imread(p, False, "depth image", "16-bit PNG in mm expected")
     if d.ndim != 2:
         raise FileFormatError(f"{p}: depth must be one channel (16UC1), got {d.shape[2]} channels")
     if np.issubdtype(d.dtype, np.integer):
@@ -254,7 +253,6 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
 
     colour, depth, dets, info = [], [], [], {}
     tf: dict = {}
-    tf_at: list = []  # (t, snapshot of tf) at each colour frame
     topics_seen: dict = {}
     # the depth suffix first: "aligned_depth_to_color/image_raw" also ends in "color/image_raw"
     for m in iter_mcap(path):

@@ -37,9 +37,19 @@ from functools import lru_cache
 import numpy as np
 
 from .brick import BRICK_HALF, COLOURS, model_points
-from .pose import (PoseEstimate, PoseParams, box_iou, canonical_pose, confidence_from, crop_box,
-                   fit_quality, kmeans_brick_mask, plane_tolerance, points_from_depth,
-                   segment_plane, subsample)
+from .pose import (
+    PoseEstimate,
+    PoseParams,
+    box_iou,
+    brick_points,
+    canonical_pose,
+    confidence_from,
+    fit_quality,
+    plane_tolerance,
+    points_from_depth,
+    segment_plane,
+    subsample,
+)
 
 __all__ = ["robust_one", "footprint_candidates", "icp_refine"]
 
@@ -146,20 +156,11 @@ def _snap_to_floor(H: np.ndarray, n: np.ndarray, d: float) -> np.ndarray:
 def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None):
     """One detection: a PoseEstimate, or a failure reason (str or (reason, detail))."""
     Himg, Wimg = depth.shape
-    r = crop_box(box, Wimg, Himg, params.border_px)
-    if isinstance(r, str):
-        return r
-    u0, v0, u1, v1 = r
-    crop = rgb[v0:v1, u0:u1]
-    mask = kmeans_brick_mask(crop, params.robust_cluster_rule, seed, prefer=label)
-    if not mask.any():
-        return "empty_mask"
-    dm = depth[v0:v1, u0:u1]
-    okm = mask & (dm > 0)
-    if not okm.any():
-        return "no_valid_depth"
-    vv, uu = np.nonzero(okm)
-    P_mask = points_from_depth(dm[vv, uu], K, uu + u0, vv + v0)
+    got = brick_points(rgb, depth, K, box, params, seed, params.robust_cluster_rule, label)
+    if isinstance(got, str):
+        return got
+    u0, v0, u1, v1 = got["rect"]
+    crop, mask, P_mask, vv, uu = got["crop"], got["mask"], got["P"], got["vv"], got["uu"]
     z_med = float(np.median(P_mask[:, 2]))
     tol = plane_tolerance(params.floor_tol, z_med)
     # the floor: non-brick points in the box grown by a quarter of its size
