@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import pose, wave
+from . import arm, arm_hw, compensate, pose, record, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -29,11 +29,43 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts carry units in brackets ([m], [s]): no markup
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 app.add_typer(wave.app, name="wave")
+app.add_typer(stewart.app, name="stewart")
+arm_hw.register(arm.app)  # connect, play, record on a real or simulated Dynamixel bus
+app.add_typer(arm.app, name="arm")
+app.command("compensate")(compensate.compensate)
+app.command("record")(record.record)
 app.command("estimate-pose")(pose.estimate_pose)
 
+
+
+def _first_lines_as_short_help(t: typer.Typer) -> None:
+    """List each command by its docstring's whole first paragraph: click would cut it at the
+    first word that ends in a period, and ours cite 'eq. 38' and 'Fig. 12'."""
+    def unset(v):
+        return v is None or type(v).__name__ == "DefaultPlaceholder"
+
+    def first(text):
+        text = getattr(text, "value", text)
+        return " ".join((text or "").strip().split("\n\n")[0].split()) or None
+
+    for ci in t.registered_commands:
+        if unset(ci.short_help):
+            ci.short_help = first(ci.help if not unset(ci.help) else
+                                  (ci.callback.__doc__ if ci.callback else None))
+    for gi in t.registered_groups:
+        sub = gi.typer_instance
+        if sub is None:
+            continue
+        if unset(gi.short_help):
+            gi.short_help = first(gi.help if not unset(gi.help) else sub.info.help)
+        _first_lines_as_short_help(sub)
+
+
+_first_lines_as_short_help(app)
 _state = {"debug": False}
 
 
