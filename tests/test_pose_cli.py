@@ -213,3 +213,44 @@ def test_mcap_in_mcap_out_with_tf(tmp_path, scene):
     out2 = tmp_path / "o2.mcap"
     r = run_cli("estimate-pose", bare, "-o", out2)
     assert r.code == 2 and len(r.stderr.strip().splitlines()) == 1 and not out2.exists()
+
+
+def test_reads_a_realsense_style_recording_and_fails_cleanly_without_bricks(tmp_path, scene):
+    """A recording as 'shiplift record' / realsense-ros write it (rgb8, 16UC1 mm, /tf_static,
+    L515 device units 0.25 mm converted to mm): frame 0 has the bricks, frame 1 is bare floor
+    with a box where nothing is (every detection fails with a reason, exit 0)."""
+    from shiplift_cli.hw.realsense_ros import CameraStatic, Intrinsics, RgbdFrame, write_rgbd_mcap
+    from shiplift_cli.io import header, open_mcap_writer
+
+    intr = Intrinsics(W, H, K[0, 0], K[1, 1], K[0, 2], K[1, 2])
+    raw = np.round(scene["depth"] / 0.00025).astype(np.uint16)
+    bare_rgb = np.full_like(scene["rgb"], 120)
+    frames = [RgbdFrame(100.0, scene["rgb"], raw, 0.00025, intr, 0),
+              RgbdFrame(100.1, bare_rgb, np.where(scene["ids"] >= 0, 0, raw).astype(np.uint16),
+                        0.00025, intr, 1)]
+    rec = tmp_path / "rs.mcap"
+    write_rgbd_mcap(rec, frames, CameraStatic(device="Intel RealSense L515"))
+    det = tmp_path / "det.mcap"
+    with open_mcap_writer(det) as w:
+        for fr, boxes in ((frames[0], [b["box"] for b in scene["bricks"]]),
+                          (frames[1], [(300, 200, 340, 230)])):
+            hdr = header(fr.t, "camera_color_optical_frame")
+            w.write("/camera/camera/color/detections", "vision_msgs/Detection2DArray", {
+                "header": hdr, "detections": [{
+                    "header": hdr, "results": [], "id": str(i),
+                    "bbox": {"center": {"position": {"x": (b[0] + b[2]) / 2, "y": (b[1] + b[3]) / 2},
+                                        "theta": 0.0},
+                             "size_x": b[2] - b[0], "size_y": b[3] - b[1]}}
+                    for i, b in enumerate(boxes)]}, fr.t)
+    out = tmp_path / "p.jsonl"
+    r = run_cli("estimate-pose", rec, "--detections", det, "-o", out)
+    assert r.code == 0, r.stderr
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    first = [x for x in recs if x["frame"] == 0]
+    assert all(x["ok"] for x in first) and len(first) == len(scene["bricks"])
+    for x, b in zip(first, scene["bricks"]):
+        assert pose_error(np.array(x["H_c_b"]), b["H_c_b"])["position"] < 0.005
+    bare = [x for x in recs if x["frame"] == 1]
+    assert len(bare) == 1 and not bare[0]["ok"] and bare[0]["reason"] in ("empty_mask",
+                                                                          "no_valid_depth")
+    assert "1 skipped" in r.out

@@ -260,7 +260,7 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
         if m.msgtype == "tf2_msgs/TFMessage":
             for tr in m.msg.transforms:
                 tf[tr.child_frame_id] = (tr.header.frame_id, _H_from_tf(tr.transform))
-        elif m.msgtype == "sensor_msgs/CameraInfo" and "color" in m.topic:
+        elif m.msgtype == "sensor_msgs/CameraInfo" and m.topic.endswith("color/camera_info"):
             info = {"K": np.asarray(m.msg.k, dtype=float).reshape(3, 3)}
         elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(depth_suffix):
             depth.append((stamp_to_s(m.msg.header.stamp), m.msg))
