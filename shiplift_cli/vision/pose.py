@@ -15,15 +15,18 @@ image (non-negative optical-x component), so outputs are deterministic.
 Algorithm 2's open choices, and what ``method="paper"`` does (see also ``PoseParams``):
 
 1. *Which k-means cluster is the brick* (line 3 says "the largest set"). A tight box around a brick
-   at 45 deg yaw is 55 % background, so "largest" picks the floor about half of the time. Default
+   at 45 deg yaw is 55 % background, so "largest" then takes the floor. Default
    ``cluster_rule="centre"``: the cluster holding most of the central half (in each direction) of
-   the box, which equals "largest" whenever the brick dominates. ``"largest"`` is kept as written.
+   the box, which equals "largest" whenever the brick dominates. ``"largest"`` is kept as written
+   (measured on 120 rendered test images: colour 98.3 % with "centre", 96.7 % with "largest";
+   median position 6.7 vs 6.9 mm).
 2. *Colour* (line 4): the channel with the highest mean over the brick cluster's pixels.
 3. *Two planes* (line 8): RANSAC on the brick points, then again on the points left over
    (``plane_tol`` inlier distance). Open3D's ``segment_plane`` is not repeatable across runs
    (threads), so the default is the same RANSAC in seeded numpy (:func:`segment_plane`);
-   ``PoseParams(plane_backend="open3d")`` uses Open3D's. If the rest is too small for a second plane
-   the first is used alone.
+   ``PoseParams(plane_backend="open3d")`` uses Open3D's (same accuracy on the rendered images:
+   median position 6.5 vs 6.7 mm, rotation 9.9 vs 8.7 deg). If the rest is too small for a
+   second plane the first is used alone.
 4. *Which plane is the top*: the one whose normal, turned to face the camera, points most "up":
    up is the map's z axis seen from the camera when ``H_m_c`` is given, else the default
    ``up_hint`` (0, -1, -1)/sqrt(2) of a camera tilted 45 deg down.
