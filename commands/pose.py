@@ -29,7 +29,8 @@ def _camera_pose(text: str | None):
 
 
 def estimate_pose(
-    source: Path = typer.Argument(..., help="Colour image (PNG/JPEG) or an MCAP recording."),
+    source: Path = typer.Argument(..., help="Colour image (PNG/JPEG) or an MCAP recording ('-': "
+                                  "MCAP on stdin)."),
     depth: Path | None = typer.Option(None, "--depth",
                                          help="Aligned depth image (16-bit PNG) for an image input."),
     camera: Path | None = typer.Option(None, "--camera",
@@ -71,7 +72,8 @@ def estimate_pose(
     H_m_c_opt = _camera_pose(camera_pose)
     con = console_for(output)
 
-    if source.suffix.lower() == ".mcap":
+    from_mcap = source.suffix.lower() == ".mcap" or str(source) == "-"
+    if from_mcap:
         frames = pose_io.iter_mcap_frames(source, depth_scale=depth_scale, map_frame=map_frame,
                                           detections_path=detections)
     else:
@@ -132,7 +134,7 @@ def estimate_pose(
     if annotate is not None:
         import cv2
 
-        single = source.suffix.lower() != ".mcap"
+        single = not from_mcap
         for k, img in annotated:
             dest = annotate if single else annotate / f"frame_{k:06d}.png"
             with atomic_output(dest) as f:

@@ -201,11 +201,9 @@ def test_mcap_in_mcap_out_with_tf(tmp_path, scene):
             target = wd if channel.topic.endswith("detections") else w
             target._w.add_message(_channel(target, channel, schema), log_time=message.log_time,
                                   data=message.data, publish_time=message.publish_time)
-    out3 = tmp_path / "p3.jsonl"
-    r = run_cli("estimate-pose", only, "--detections", det_file, "-o", out3)
+    r = run_cli("estimate-pose", "-", "--detections", det_file, stdin=only.read_bytes())
     assert r.code == 0, r.stderr
-    assert sum(json.loads(x)["ok"] for x in out3.read_text().splitlines()) == 2 * len(
-        scene["bricks"])
+    assert sum(json.loads(x)["ok"] for x in r.out.splitlines()) == 2 * len(scene["bricks"])
     # an MCAP without detections: one line, exit 2, no output
     bare = tmp_path / "bare.mcap"
     with open_mcap_writer(bare) as w:
