@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, compensate, pose, record, stewart, wave
+from . import arm, arm_hw, batch, compensate, nav, pose, record, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -38,6 +38,8 @@ arm_hw.register(arm.app)  # connect, play, record on a real or simulated Dynamix
 app.add_typer(arm.app, name="arm")
 app.command("compensate")(compensate.compensate)
 app.command("record")(record.record)
+app.add_typer(batch.app, name="batch")
+app.add_typer(nav.app, name="nav")
 app.command("estimate-pose")(pose.estimate_pose)
 
 
@@ -109,7 +111,9 @@ def main(argv: list[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
-            app(args=args, prog_name="shiplift", standalone_mode=False)
+            rv = app(args=args, prog_name="shiplift", standalone_mode=False)
+            if isinstance(rv, int):  # click returns typer.Exit's code when not standalone
+                code = rv
     except typer.Exit as exc:
         code = exc.exit_code
     except typer.Abort:
