@@ -54,7 +54,6 @@ def estimate_pose(
     seed: int = typer.Option(0, "--seed", help="Seed of k-means, RANSAC and subsampling."),
 ):
     """Estimate the pose and colour of every detected brick from colour, aligned depth and boxes."""
-    import numpy as np
 
     from shiplift_cli.errors import InputError
     from shiplift_cli.io import atomic_output, is_stdio, open_mcap_writer
@@ -89,15 +88,8 @@ def estimate_pose(
         if (w, h) != (rgb.shape[1], rgb.shape[0]):
             raise InputError(f"{camera}: camera is {w}x{h} but {source} is "
                              f"{rgb.shape[1]}x{rgb.shape[0]}; use the colour stream's camera_info")
-        if np.any(np.abs(D) > 1e-9):
-            import warnings
-
-            from shiplift_cli.errors import ShipliftWarning
-
-            warnings.warn(f"{camera}: distortion coefficients are ignored (pinhole K is used); "
-                          "rectify the images for best accuracy", ShipliftWarning, stacklevel=1)
         dets = pose_io.read_boxes(detections, source.name, rgb.shape[1], rgb.shape[0])
-        frames = iter([pose_io.Frame(0.0, rgb, dm, K, tuple(dets))])
+        frames = iter([pose_io.Frame(0.0, rgb, dm, K, tuple(dets), D=D if D.size else None)])
 
     n_ok = n_bad = n_frames = 0
     reasons: dict[str, int] = {}
@@ -109,7 +101,7 @@ def estimate_pose(
         H_m_c = H_m_c_opt if H_m_c_opt is not None else fr.H_m_c
         res = estimate_poses(fr.rgb, fr.depth, fr.K, [d.box for d in fr.detections],
                              method=method, H_m_c=H_m_c, seed=seed,
-                             labels=[d.label for d in fr.detections])
+                             labels=[d.label for d in fr.detections], D=fr.D)
         for d, r in zip(fr.detections, res):
             if r.ok:
                 n_ok += 1

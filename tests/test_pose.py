@@ -269,3 +269,19 @@ def test_a_class_label_picks_the_cluster_of_that_colour():
     assert r.ok and r.colour == "red" and pose_error(r.H_c_b, H_c_b)["position"] < 0.004
     with pytest.raises(InputError, match="labels"):
         estimate_poses(rgb, depth, K, [box], labels=["red", "blue"])
+
+
+def test_back_projection_undoes_lens_distortion():
+    import cv2
+
+    D = np.array([0.12, -0.25, 0.001, -0.002, 0.08])
+    rng = np.random.default_rng(8)
+    P = np.column_stack([rng.uniform(-0.3, 0.3, 20), rng.uniform(-0.2, 0.2, 20),
+                         rng.uniform(0.4, 1.5, 20)])
+    uv, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), K, D)
+    uv = uv.reshape(-1, 2)
+    np.testing.assert_allclose(points_from_depth(P[:, 2], K, uv[:, 0], uv[:, 1], D), P, atol=1e-6)
+    assert np.abs(points_from_depth(P[:, 2], K, uv[:, 0], uv[:, 1]) - P).max() > 1e-3
+    rgb, depth, box, _ = (np.zeros((H, W, 3), np.uint8), np.zeros((H, W)), (10, 10, 50, 50), None)
+    with pytest.raises(InputError, match="distortion"):
+        estimate_pose(rgb, depth, K, box, D=[0.1, 0.2])

@@ -171,14 +171,17 @@ class PoseFailure:
 
 
 # ---------------------------------------------------------------------- small pure pieces
-def points_from_depth(depth, K, u, v) -> np.ndarray:
+def points_from_depth(depth, K, u, v, D=None) -> np.ndarray:
     """Back-project pixels through K^-1 (Algorithm 2 line 7).
 
     Parameters
     ----------
     depth : array (N,)  z-depth [m] at the pixels.
-    K : array (3, 3)  Intrinsics [px] (pinhole; undistort the image first if it has distortion).
+    K : array (3, 3)  Intrinsics [px].
     u, v : array (N,)  Pixel columns and rows.
+    D : array (n,), optional  plumb_bob / rational_polynomial distortion (k1, k2, p1, p2, k3[, k4,
+        k5, k6]) of the colour camera the depth is aligned to; the pixels are undistorted with
+        ``cv2.undistortPoints`` first. None or all zero: pinhole.
 
     Returns
     -------
@@ -186,8 +189,16 @@ def points_from_depth(depth, K, u, v) -> np.ndarray:
     """
     K = np.asarray(K, dtype=float)
     z = np.asarray(depth, dtype=float)
-    y = (np.asarray(v, dtype=float) - K[1, 2]) / K[1, 1]
-    x = (np.asarray(u, dtype=float) - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    if D is not None and np.any(np.asarray(D) != 0):
+        import cv2
+
+        uv = np.stack(np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float)), axis=-1)
+        xy = cv2.undistortPoints(uv.reshape(-1, 1, 2), K, np.asarray(D, dtype=float)).reshape(
+            uv.shape)
+        x, y = xy[..., 0], xy[..., 1]
+    else:
+        y = (np.asarray(v, dtype=float) - K[1, 2]) / K[1, 1]
+        x = (np.asarray(u, dtype=float) - K[0, 2] - K[0, 1] * y) / K[0, 0]
     return np.stack([x * z, y * z, z], axis=-1)
 
 
@@ -396,7 +407,8 @@ def _check_inputs(rgb, depth, K):
 
 
 def estimate_pose(rgb, depth, K, box, *, method: str = "robust", H_m_c=None,
-                  params: PoseParams = PoseParams(), seed: int = 0, label: str | None = None):
+                  params: PoseParams = PoseParams(), seed: int = 0, label: str | None = None,
+                  D=None):
     """Estimate one brick's pose and colour from an RGB-D pair and its detection box.
 
     Parameters
@@ -413,6 +425,8 @@ def estimate_pose(rgb, depth, K, box, *, method: str = "robust", H_m_c=None,
         two k-means clusters, the one of that colour is the brick when exactly one is (an
         occluder of another colour in the box centre is then not taken for the brick). The
         returned colour is still measured from the pixels.
+    D : array (n,), optional  Distortion coefficients of the colour camera (see
+        :func:`points_from_depth`); the model-to-box check (:func:`box_iou`) stays pinhole.
 
     Returns
     -------
@@ -424,18 +438,25 @@ def estimate_pose(rgb, depth, K, box, *, method: str = "robust", H_m_c=None,
         is a PoseFailure, not an exception).
     """
     return estimate_poses(rgb, depth, K, [box], method=method, H_m_c=H_m_c, params=params,
-                          seed=seed, labels=None if label is None else [label])[0]
+                          seed=seed, labels=None if label is None else [label], D=D)[0]
 
 
 def estimate_poses(rgb, depth, K, boxes: Sequence, *, method: str = "robust", H_m_c=None,
                    params: PoseParams = PoseParams(), seed: int = 0,
-                   labels: Sequence | None = None) -> list:
+                   labels: Sequence | None = None, D=None) -> list:
     """:func:`estimate_pose` for every box of one frame; one result per box, in order.
 
     ``labels`` (one per box, or None) are the detector's classes; see :func:`estimate_pose`.
     """
     if labels is not None and len(labels) != len(boxes):
         raise InputError(f"got {len(labels)} labels for {len(boxes)} boxes")
+    if D is not None:
+        D = np.asarray(D, dtype=float).ravel()
+        if D.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(D)):
+            raise InputError(f"distortion D needs 4, 5, 8, 12 or 14 finite coefficients, got "
+                             f"{D.tolist()}")
+        if not np.any(D):
+            D = None
     if method not in METHODS:
         raise InputError(f"unknown pose method {method!r}; use one of {', '.join(METHODS)}")
     rgb, depth, K = _check_inputs(rgb, depth, K)
@@ -455,7 +476,7 @@ def estimate_poses(rgb, depth, K, boxes: Sequence, *, method: str = "robust", H_
     for i, box in enumerate(boxes):
         box = tuple(float(b) for b in box)
         res = fn(rgb, depth, K, box, up, params, seed + i,
-                 label=None if labels is None else labels[i])
+                 label=None if labels is None else labels[i], D=D)
         if isinstance(res, str):
             res = PoseFailure(res, FAILURE_REASONS[res], method, box)
         elif isinstance(res, tuple) and len(res) == 2 and isinstance(res[0], str):
@@ -551,7 +572,7 @@ def segment_plane(P: np.ndarray, tol: float, iterations: int, seed: int,
 
 
 def brick_points(rgb, depth, K, box, params: PoseParams, seed: int, rule: str,
-                 prefer: str | None = None):
+                 prefer: str | None = None, D=None):
     """Algorithm 2 lines 1-7: crop, k-means mask and the masked point cloud, or a failure reason.
 
     Returns
@@ -574,7 +595,7 @@ def brick_points(rgb, depth, K, box, params: PoseParams, seed: int, rule: str,
     if not ok.any():
         return "no_valid_depth"
     vv, uu = np.nonzero(ok)
-    P = points_from_depth(dm[vv, uu], K, uu + u0, vv + v0)
+    P = points_from_depth(dm[vv, uu], K, uu + u0, vv + v0, D)
     return {"mask": mask, "crop": crop, "P": P, "vv": vv, "uu": uu, "rect": r}
 
 
@@ -592,9 +613,9 @@ def _extreme_points(P: np.ndarray, band: float = 0.002):
     return P[s <= lo + band].mean(axis=0), P[s >= hi - band].mean(axis=0)
 
 
-def _paper_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None):
+def _paper_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None, D=None):
     # Algorithm 2 takes no class: ``label`` is ignored
-    got = brick_points(rgb, depth, K, box, params, seed, params.cluster_rule)
+    got = brick_points(rgb, depth, K, box, params, seed, params.cluster_rule, D=D)
     if isinstance(got, str):
         return got
     colour = colour_from_pixels(got["crop"][got["mask"]])  # line 4

@@ -61,6 +61,7 @@ class Frame:
     detections: tuple
     frame_id: str = "camera_color_optical_frame"
     H_m_c: np.ndarray | None = None
+    D: np.ndarray | None = None
 
 
 def _imread(path, colour: bool, what: str, expect: str) -> np.ndarray:
@@ -261,12 +262,13 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
             for tr in m.msg.transforms:
                 tf[tr.child_frame_id] = (tr.header.frame_id, _H_from_tf(tr.transform))
         elif m.msgtype == "sensor_msgs/CameraInfo" and m.topic.endswith("color/camera_info"):
-            info = {"K": np.asarray(m.msg.k, dtype=float).reshape(3, 3)}
+            info = {"K": np.asarray(m.msg.k, dtype=float).reshape(3, 3),
+                    "D": np.asarray(m.msg.d, dtype=float)}
         elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(depth_suffix):
             depth.append((stamp_to_s(m.msg.header.stamp), m.msg))
         elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(color_suffix):
             colour.append((stamp_to_s(m.msg.header.stamp), m.msg, m.msg.header.frame_id, dict(tf),
-                           info.get("K")))
+                           info.get("K"), info.get("D")))
         elif m.msgtype == "vision_msgs/Detection2DArray" and detections_path is None and (
                 m.topic == detections_topic if detections_topic else
                 not m.topic.startswith("/bricks/")):
@@ -287,9 +289,9 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
                               "run 'shiplift detect' on it first")
     dt = np.array([t for t, _ in depth])
     ct = np.array([t for t, _ in dets])
-    for t, cmsg, frame_id, tf_snap, K in colour:
+    for t, cmsg, frame_id, tf_snap, K, D in colour:
         if K is None:
-            K = info.get("K")
+            K, D = info.get("K"), info.get("D")
         if K is None:
             raise FileFormatError(f"{path}: no color camera_info before the image at {t:.3f} s")
         i = int(np.argmin(np.abs(dt - t)))
@@ -308,7 +310,8 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
             boxes.append(Detection((c.x - sx / 2, c.y - sy / 2, c.x + sx / 2, c.y + sy / 2),
                                    str(label), float(score)))
         H_m_c = _lookup(tf_snap, map_frame, frame_id) if tf_snap else None
-        yield Frame(t, rgb, d, K, tuple(boxes), frame_id or "camera_color_optical_frame", H_m_c)
+        yield Frame(t, rgb, d, K, tuple(boxes), frame_id or "camera_color_optical_frame", H_m_c,
+                    D if D is not None and D.size in (4, 5, 8, 12, 14) else None)
 
 
 # ---------------------------------------------------------------------- outputs

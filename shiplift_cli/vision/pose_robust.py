@@ -153,10 +153,10 @@ def _snap_to_floor(H: np.ndarray, n: np.ndarray, d: float) -> np.ndarray:
     return out
 
 
-def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None):
+def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None, D=None):
     """One detection: a PoseEstimate, or a failure reason (str or (reason, detail))."""
     Himg, Wimg = depth.shape
-    got = brick_points(rgb, depth, K, box, params, seed, params.robust_cluster_rule, label)
+    got = brick_points(rgb, depth, K, box, params, seed, params.robust_cluster_rule, label, D)
     if isinstance(got, str):
         return got
     u0, v0, u1, v1 = got["rect"]
@@ -172,7 +172,7 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None
     floor = None
     if bg.sum() >= 3 * params.min_points:
         gvv, guu = np.nonzero(bg)
-        G = points_from_depth(big[gvv, guu], K, guu + U0, gvv + V0)
+        G = points_from_depth(big[gvv, guu], K, guu + U0, gvv + V0, D)
         G = subsample(G, 2 * params.max_points, seed + 1)
         pl = segment_plane(G, tol, params.plane_iterations, seed + 2, params.plane_backend)
         if pl is not None and len(pl[2]) >= max(params.min_points, 0.3 * len(G)):
