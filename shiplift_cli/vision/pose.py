@@ -5,6 +5,18 @@ frame {b} in the camera optical frame, colour, confidence) or a :class:`PoseFail
 ``method="paper"`` is Algorithm 2 as written (this module); ``method="robust"`` (the default, it
 measures better: ``benchmarks/pose.py``) is in :mod:`shiplift_cli.vision.pose_robust`.
 
+Measured (``python benchmarks/pose.py --dataset DIR --labels``, 200 rendered test images of the
+dataset renderer, 710 bricks, truth boxes and classes; errors modulo the half-turn symmetry):
+
+=========  ===============  ==============  ==============  =======  ===============
+method     position median  position p95    yaw median      colour   CPU per brick
+=========  ===============  ==============  ==============  =======  ===============
+robust     0.80 mm          7.2 mm          0.56 deg        99.5 %   8 ms
+paper      6.6 mm           31 mm           5.1 deg         98.5 %   3.4 ms
+=========  ===============  ==============  ==============  =======  ===============
+
+22 % of those bricks have boxes touching the image border and are refused (``box_at_border``).
+
 Frames and units: the camera frame c is the optical frame (x right, y down, z forward) in which
 ``K`` projects; depth is z-depth [m] aligned to the colour image (0 or NaN = invalid); pixel centres
 are at integer (u, v). {b} is defined in :mod:`shiplift_cli.vision.brick`: origin at the body centre,
