@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, batch, compensate, nav, pose, record, stewart, wave
+from . import arm, arm_hw, batch, compensate, dataset, nav, pose, record, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -40,6 +40,7 @@ app.command("compensate")(compensate.compensate)
 app.command("record")(record.record)
 app.add_typer(batch.app, name="batch")
 app.add_typer(nav.app, name="nav")
+app.add_typer(dataset.app, name="dataset")
 app.command("estimate-pose")(pose.estimate_pose)
 
 

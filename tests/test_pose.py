@@ -232,6 +232,8 @@ def test_bad_inputs_raise_input_error(one_brick):
         estimate_pose(rgb, depth, K, box, method="magic")
     with pytest.raises(InputError, match="K"):
         estimate_pose(rgb, depth, np.zeros((3, 3)), box)
+    with pytest.raises(InputError, match="box 0"):
+        estimate_pose(rgb, depth, K, None)
     assert crop_box((10, 10, 20, 20), 640, 480) == (10, 10, 20, 20)
 
 

@@ -486,7 +486,12 @@ def estimate_poses(rgb, depth, K, boxes: Sequence, *, method: str = "robust", H_
         from .pose_robust import robust_one as fn
     out = []
     for i, box in enumerate(boxes):
-        box = tuple(float(b) for b in box)
+        try:
+            box = tuple(float(b) for b in box)
+        except (TypeError, ValueError):
+            box = ()
+        if len(box) != 4:
+            raise InputError(f"box {i} must be 4 numbers (x0, y0, x1, y1) [px], got {boxes[i]!r}")
         res = fn(rgb, depth, K, box, up, params, seed + i,
                  label=None if labels is None else labels[i], D=D)
         if isinstance(res, str):
