@@ -13,7 +13,12 @@ and 95th percentile, yaw error (about the brick's vertical axis, modulo the half
 full 3D rotation error, colour accuracy, failure rate, and ms per brick on one core (OpenMP and
 OpenCV limited to one thread; process CPU time, so other jobs on a shared machine do not count,
 and wall time beside it). Targets for the default: median <= 3 mm, p95 <= 8 mm, median yaw
-<= 2 deg, colour >= 99 %, <= 30 ms per brick. Run: ``python benchmarks/pose.py``.
+<= 2 deg, colour >= 99 %, <= 30 ms per brick. Run::
+
+    python benchmarks/pose.py                                  # analytic scenes
+    shiplift dataset generate --n 200 --split 0,0,1 --seed 7 --out /tmp/pose_ds
+    python benchmarks/pose.py --dataset /tmp/pose_ds --labels  # the renderer's test split
+    python benchmarks/pose.py --dataset datasets/sample --split all
 """
 
 from __future__ import annotations

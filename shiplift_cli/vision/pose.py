@@ -5,17 +5,20 @@ frame {b} in the camera optical frame, colour, confidence) or a :class:`PoseFail
 ``method="paper"`` is Algorithm 2 as written (this module); ``method="robust"`` (the default, it
 measures better: ``benchmarks/pose.py``) is in :mod:`shiplift_cli.vision.pose_robust`.
 
-Measured (``python benchmarks/pose.py --dataset DIR --labels``, 200 rendered test images of the
-dataset renderer, 710 bricks, truth boxes and classes; errors modulo the half-turn symmetry):
+Measured (``shiplift dataset generate --n 200 --split 0,0,1 --seed 7 --out DIR`` then
+``python benchmarks/pose.py --dataset DIR --labels``: 710 bricks, truth boxes and classes, the
+dataset renderer's depth noise and dropouts; errors modulo the half-turn symmetry):
 
 =========  ===============  ==============  ==============  =======  ===============
 method     position median  position p95    yaw median      colour   CPU per brick
 =========  ===============  ==============  ==============  =======  ===============
-robust     0.80 mm          7.2 mm          0.56 deg        99.5 %   8 ms
-paper      6.6 mm           31 mm           5.1 deg         98.5 %   3.4 ms
+robust     0.72 mm          7.6 mm          0.48 deg        99.6 %   8 ms
+paper      6.5 mm           31 mm           5.5 deg         98.9 %   3.3 ms
 =========  ===============  ==============  ==============  =======  ===============
 
 22 % of those bricks have boxes touching the image border and are refused (``box_at_border``).
+Without the classes, robust colour is 99.3 % and one occluded brick (of 551) is fitted to its
+occluder.
 
 Frames and units: the camera frame c is the optical frame (x right, y down, z forward) in which
 ``K`` projects; depth is z-depth [m] aligned to the colour image (0 or NaN = invalid); pixel centres
