@@ -34,7 +34,8 @@ def estimate_pose(
     depth: Path | None = typer.Option(None, "--depth",
                                          help="Aligned depth image (16-bit PNG) for an image input."),
     camera: Path | None = typer.Option(None, "--camera",
-                                          help="ROS camera_info YAML of the colour camera."),
+                                          help="ROS camera_info YAML of the colour camera "
+                                          "(default: the shipped RealSense L515, 640x480)."),
     detections: Path | None = typer.Option(
         None, "--detections", "--labels",
         help="Boxes: JSON lines from 'shiplift detect' (.jsonl), YOLO labels (.txt), COCO (.json); "
@@ -76,17 +77,20 @@ def estimate_pose(
         frames = pose_io.iter_mcap_frames(source, depth_scale=depth_scale, map_frame=map_frame,
                                           detections_path=detections)
     else:
-        if depth is None or camera is None or detections is None:
-            raise typer.BadParameter("an image input needs --depth, --camera and --detections",
+        if depth is None or detections is None:
+            raise typer.BadParameter("an image input needs --depth and --detections",
                                      param_hint="SOURCE")
         rgb = pose_io.read_rgb(source)
         dm = pose_io.read_depth(depth, depth_scale)
-        K, w, h, D = pose_io.read_camera_yaml(camera)
+        from shiplift_cli.vision.camera import load_camera
+
+        cam = load_camera(camera)
+        K, w, h, D = cam.K, cam.width, cam.height, cam.D
         if dm.shape != rgb.shape[:2]:
             raise InputError(f"{depth}: depth is {dm.shape[1]}x{dm.shape[0]} but {source} is "
                              f"{rgb.shape[1]}x{rgb.shape[0]}; give depth aligned to colour")
         if (w, h) != (rgb.shape[1], rgb.shape[0]):
-            raise InputError(f"{camera}: camera is {w}x{h} but {source} is "
+            raise InputError(f"{camera or 'the shipped camera'}: camera is {w}x{h} but {source} is "
                              f"{rgb.shape[1]}x{rgb.shape[0]}; use the colour stream's camera_info")
         dets = pose_io.read_boxes(detections, source.name, rgb.shape[1], rgb.shape[0])
         frames = iter([pose_io.Frame(0.0, rgb, dm, K, tuple(dets), D=D if D.size else None)])

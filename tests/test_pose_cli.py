@@ -129,7 +129,8 @@ def test_detect_style_json_lines(tmp_path, files, scene):
         "source": str(rgb), "width": W, "height": H,
         "detections": [{"box": list(b["box"]), "score": 0.95, "class_id": 1,
                         "name": b["colour"]} for b in scene["bricks"]]}) + "\n")
-    r = run_cli("estimate-pose", rgb, "--depth", dep, "--camera", cam, "--detections", det)
+    # no --camera: the shipped L515 camera (the K these scenes are rendered with)
+    r = run_cli("estimate-pose", rgb, "--depth", dep, "--detections", det)
     assert r.code == 0, r.stderr
     recs = [json.loads(line) for line in r.out.splitlines()]
     assert len(recs) == len(scene["bricks"]) and all(x["ok"] for x in recs)

@@ -4,8 +4,7 @@ Inputs
 ------
 * Colour: any image OpenCV reads (PNG, JPEG), returned RGB. Depth: a 16-bit PNG (RealSense
   16UC1, millimetres: ``depth_scale = 0.001`` m per unit) or a float TIFF/EXR in metres; 0 = none.
-* Camera: a ROS ``camera_info`` YAML (``image_width``, ``image_height``, ``camera_matrix``,
-  ``distortion_model``, ``distortion_coefficients``).
+* Camera: a ROS ``camera_info`` YAML, read by :func:`shiplift_cli.vision.camera.load_camera`.
 * Boxes, by file name: ``.jsonl`` / ``.ndjson`` JSON lines (``shiplift detect``): one object per
   line, either one detection (``{"box": [x0, y0, x1, y1], "class": "red", "score": 0.9}``, also
   ``xyxy`` / ``bbox_xyxy``, and ``name`` or ``class_id`` for the class) or one image as
@@ -37,7 +36,7 @@ import numpy as np
 from ..errors import FileFormatError, InputError
 from .brick import COLOURS
 
-__all__ = ["Detection", "Frame", "read_rgb", "read_depth", "read_camera_yaml", "read_boxes",
+__all__ = ["Detection", "Frame", "read_rgb", "read_depth", "read_boxes",
            "iter_mcap_frames", "result_record", "draw_axes", "write_results"]
 
 
@@ -90,26 +89,6 @@ def read_depth(path, depth_scale: float = 0.001) -> np.ndarray:
     if np.issubdtype(d.dtype, np.integer):
         return d.astype(float) * depth_scale
     return d.astype(float)
-
-
-def read_camera_yaml(path) -> tuple[np.ndarray, int, int, np.ndarray]:
-    """K (3, 3), width, height and D of a ROS camera_info YAML."""
-    import yaml
-
-    p = Path(path)
-    try:
-        info = yaml.safe_load(p.read_text())
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such camera file; check the path") from None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise FileFormatError(f"{p}: not a readable YAML file ({str(exc).splitlines()[0]})") from None
-    try:
-        K = np.asarray(info["camera_matrix"]["data"], dtype=float).reshape(3, 3)
-        D = np.asarray((info.get("distortion_coefficients") or {}).get("data", []), dtype=float)
-        return K, int(info["image_width"]), int(info["image_height"]), D
-    except (KeyError, TypeError, ValueError) as exc:
-        raise FileFormatError(f"{p}: not a ROS camera_info YAML ({type(exc).__name__}: {exc}); "
-                              "it needs image_width, image_height and camera_matrix.data") from None
 
 
 def _det_from_obj(o: dict, where: str) -> Detection:
