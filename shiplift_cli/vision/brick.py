@@ -19,19 +19,19 @@ from functools import lru_cache
 
 import numpy as np
 
+from .shapes import BRICK_2X4, STUD_DIAMETER, STUD_HEIGHT
+from .shapes import DUPLO_PITCH as STUD_PITCH
+
 __all__ = [
     "BRICK_LENGTH", "BRICK_WIDTH", "BRICK_HEIGHT", "STUD_DIAMETER", "STUD_HEIGHT", "STUD_PITCH",
     "BRICK_HALF", "stud_centres_b", "model_points", "symmetric_poses", "Rz",
     "SceneBrick", "render_depth_rgb", "COLOURS", "camera_on_floor", "synthetic_scene",
 ]
 
-STUD_PITCH = 0.016       # [m]
-BRICK_LENGTH = 0.0638    # body along x [m]
-BRICK_WIDTH = 0.0318     # body along y [m]
-BRICK_HEIGHT = 0.0192    # body along z, studs excluded [m]
-STUD_DIAMETER = 0.0094   # [m]
-STUD_HEIGHT = 0.0045     # [m]
-BRICK_HALF = np.array([BRICK_LENGTH, BRICK_WIDTH, BRICK_HEIGHT]) / 2  # half extents [m]
+# the dataset renderer's brick (shapes.py) is the one source of the dimensions and the frame
+BRICK_HALF = np.array(BRICK_2X4.half_size, dtype=float)  # half extents [m]: 31.9, 15.9, 9.6 mm
+BRICK_HALF.setflags(write=False)
+BRICK_LENGTH, BRICK_WIDTH, BRICK_HEIGHT = (float(v) for v in 2 * BRICK_HALF)  # 63.8, 31.8, 19.2 mm
 
 COLOURS = ("red", "green", "blue")  # class ids 0, 1, 2 (the dataset's order)
 
