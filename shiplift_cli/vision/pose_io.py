@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, InputError
+from ..errors import FileFormatError
 from .brick import COLOURS
 
 __all__ = ["Detection", "Frame", "read_rgb", "read_depth", "read_boxes",
@@ -382,9 +382,3 @@ def write_results(writer, t: float, frame_id: str, results, *, map_frame: str = 
         })
     writer.write(f"{topic}/detections", "vision_msgs/Detection2DArray",
                  {"header": header(t, parent), "detections": dets}, t)
-
-
-def check_scale(depth_scale: float) -> float:
-    if not (math.isfinite(depth_scale) and depth_scale > 0):
-        raise InputError(f"--depth-scale must be > 0 [m per unit], got {depth_scale}")
-    return depth_scale

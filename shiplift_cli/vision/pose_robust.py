@@ -216,7 +216,7 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None
     stages = (0.010 + 2 * tol, 0.004 + tol)
     best = None
     P_top_s = subsample(P_top, params.max_points, seed + 6)
-    for starts in (1, params.yaw_starts):
+    for starts in ((1, params.yaw_starts) if params.yaw_starts > 1 else (1,)):
         if starts > 1 and best[1] >= params.retry_below:
             break
         for H0 in footprint_candidates(P_top_s, n, d, params.both_ratio, starts):
