@@ -11,7 +11,6 @@ from shiplift_cli.vision.brick import (
     BRICK_HALF,
     Rz,
     SceneBrick,
-    camera_on_floor,
     model_points,
     render_depth_rgb,
     symmetric_poses,
@@ -33,6 +32,7 @@ from shiplift_cli.vision.pose import (
     points_from_depth,
     pose_error,
 )
+from shiplift_cli.vision.scene import look_down_pose
 
 K = np.array([[604.5, 0.0, 321.4], [0.0, 604.6, 246.2], [0.0, 0.0, 1.0]])
 W, H = 640, 480
@@ -65,7 +65,7 @@ def _errors(scenes, method, **kw):
 
 def _one(height, tilt_deg, x, y, yaw, albedo, **kw):
     """One brick on the floor: rgb, depth, ids, its visible box and H_c_b."""
-    H_c_g = np.linalg.inv(camera_on_floor(height, np.radians(tilt_deg)))
+    H_c_g = np.linalg.inv(look_down_pose(height, np.radians(tilt_deg)))
     H_g_b = np.eye(4)
     H_g_b[:3, :3] = Rz(yaw)
     H_g_b[:3, 3] = [x, y, BRICK_HALF[2]]

@@ -25,7 +25,7 @@ from .shapes import DUPLO_PITCH as STUD_PITCH
 __all__ = [
     "BRICK_LENGTH", "BRICK_WIDTH", "BRICK_HEIGHT", "STUD_DIAMETER", "STUD_HEIGHT", "STUD_PITCH",
     "BRICK_HALF", "stud_centres_b", "model_points", "symmetric_poses", "Rz",
-    "SceneBrick", "render_depth_rgb", "COLOURS", "camera_on_floor", "synthetic_scene",
+    "SceneBrick", "render_depth_rgb", "COLOURS", "synthetic_scene",
 ]
 
 # the dataset renderer's brick (shapes.py) is the one source of the dimensions and the frame
@@ -276,25 +276,6 @@ def render_depth_rgb(K, width: int, height: int, bricks, H_c_g=None, *, light_c=
 _ALBEDO = {"red": (0.62, 0.05, 0.04), "green": (0.06, 0.42, 0.10), "blue": (0.04, 0.14, 0.55)}
 
 
-def camera_on_floor(height_m: float, tilt_rad: float, roll_rad: float = 0.0) -> np.ndarray:
-    """H_g_c of a camera ``height_m`` above the floor, looking along +x tilted down by ``tilt_rad``.
-
-    The floor frame g has z up; the camera frame is optical (x right, y down, z forward).
-    """
-    c, s = np.cos(tilt_rad), np.sin(tilt_rad)
-    z_c = np.array([c, 0.0, -s])
-    x_c = np.array([0.0, -1.0, 0.0])
-    y_c = np.cross(z_c, x_c)
-    R = np.column_stack([x_c, y_c, z_c])
-    if roll_rad:
-        cr, sr = np.cos(roll_rad), np.sin(roll_rad)
-        R = R @ np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1.0]])
-    H = np.eye(4)
-    H[:3, :3] = R
-    H[2, 3] = height_m
-    return H
-
-
 def synthetic_scene(rng: np.random.Generator, K, width: int, height: int, *, n_bricks: int = 1,
                     height_m=(0.3, 1.2), tilt_deg=(30, 70), max_range_m: float = 2.5,
                     depth_noise_mm=(1.0, 1.5), tint: float = 0.07, ground_texture: float = 0.15):
@@ -310,7 +291,9 @@ def synthetic_scene(rng: np.random.Generator, K, width: int, height: int, *, n_b
     visible (pixels)}``.
     """
     K = np.asarray(K, dtype=float)
-    H_g_c = camera_on_floor(rng.uniform(*height_m), np.radians(rng.uniform(*tilt_deg)),
+    from .scene import look_down_pose
+
+    H_g_c = look_down_pose(rng.uniform(*height_m), np.radians(rng.uniform(*tilt_deg)), 0.0,
                             np.radians(rng.normal(0, 1.0)))
     H_c_g = np.linalg.inv(H_g_c)
     placed, out = [], []
