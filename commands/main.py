@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, batch, compensate, dataset, nav, record, stewart, vision, wave
+from . import arm, arm_hw, batch, compensate, dataset, nav, pose, record, stewart, vision, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -44,6 +44,7 @@ app.add_typer(dataset.app, name="dataset")
 app.command("train")(vision.train)
 app.command("detect")(vision.detect)
 app.command("evaluate")(vision.evaluate)
+app.command("estimate-pose")(pose.estimate_pose)
 
 
 def _first_lines_as_short_help(t: typer.Typer) -> None:
