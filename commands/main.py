@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, compensate, dataset, record, stewart, wave
+from . import arm, arm_hw, compensate, dataset, nav, record, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -39,6 +39,7 @@ app.add_typer(arm.app, name="arm")
 app.command("compensate")(compensate.compensate)
 app.command("record")(record.record)
 app.add_typer(dataset.app, name="dataset")
+app.add_typer(nav.app, name="nav")
 
 
 
