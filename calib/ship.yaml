@@ -19,8 +19,9 @@ grasp:                      # H_brick_g: from the short side, gripper x (approac
   rpy_deg: [0, 0, 0]
   pre_grasp_back: 0.08      # approach start, behind the grasp along -x of the brick [m]
   lift: 0.06                # lift after closing [m]
-  tolerance_m: 0.004        # a grasp succeeds when the gripper is this close when it closes
-  tolerance_deg: 4.0
+  tolerance_m: 0.008        # capture region of the open gripper around the brick: a grasp
+                            # succeeds when the gripper is this close when it closes
+  tolerance_deg: 8.0
 start_q: [0.0, -0.2, 0.4, 0.0, -0.9, 0.0]  # arm at the start [rad], Interbotix order; the
                             # wrist bent (not the singular home, where wrist_angle = 0)
 gripper_time: 0.5           # opening or closing [s]

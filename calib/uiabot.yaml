@@ -41,8 +41,9 @@ frames:
   base_to_camera: [0.20, 0.0, 0.38, 0.0, 0.60, 0.0]         # L515 camera_link (x forward), pitched 34 deg down
 
 # Where carried bricks sit on the deck (centre of the brick's bottom face), behind the arm
+# (none straight behind the arm: that needs waist = pi, just past the +/-3.14158 limit)
 deck_slots:
   - [-0.08, -0.08, 0.20, 0.0, 0.0, 0.0]
-  - [-0.08, 0.00, 0.20, 0.0, 0.0, 0.0]
   - [-0.08, 0.08, 0.20, 0.0, 0.0, 0.0]
-  - [-0.16, 0.00, 0.20, 0.0, 0.0, 0.0]
+  - [-0.17, -0.06, 0.20, 0.0, 0.0, 0.0]
+  - [-0.17, 0.06, 0.20, 0.0, 0.0, 0.0]

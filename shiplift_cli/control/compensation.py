@@ -243,8 +243,8 @@ def _deck_poses(waves, t) -> np.ndarray:
 
 
 def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
-             duration: float = 20.0, seed: int = 0, *, q0=None,
-             progress=None) -> CompensationRun:
+             duration: float = 20.0, seed: int = 0, *, q0=None, t0: float = 0.0,
+             H_n_brick_true=None, progress=None) -> CompensationRun:
     """Run the Fig. 12 loop on the simulated ship.
 
     Parameters
@@ -257,6 +257,9 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     duration : float  Hold time [s] (``hold``); pick-place runs its own plan.
     seed : int  Feedback noise.
     q0 : (J,), optional  Arm start configuration (default: the rig's ``start_q``).
+    t0 : float  Start time in the wave trajectory [s] (the run begins at that sea state).
+    H_n_brick_true : (4, 4), optional  Where the brick really is, when ``rig.H_n_brick`` is only
+        the estimate the arm acts on (the demo); the grasp is scored against the truth.
     progress : callable(fraction), optional
 
     The loop only sees what the real system would (noisy leg feedback through Algorithm 3,
@@ -292,7 +295,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     n = int(math.floor(total * rig.rate)) + 1
     t_all = np.arange(n) * dt
     # the platform's goals do not depend on feedback: all of them at once (eq. 1-5)
-    H_b_t_goal = H_b_n @ H_from_eta(_deck_poses(waves, t_all))
+    H_b_t_goal = H_b_n @ H_from_eta(_deck_poses(waves, t_all + t0))
     eta_b_goal = np.concatenate([H_b_t_goal[:, :3, 3], euler_from_matrix(H_b_t_goal[:, :3, :3])],
                                 axis=-1)
     legs_goal = leg_lengths(geom, eta_b_goal)
@@ -324,6 +327,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
         H_n_t = H_n_b @ H_from_eta(eta)
         return H_n_t, H_n_t @ rig.H_t_0 @ fk(arm, q_true)
 
+    H_brick0 = rig.H_n_brick if H_n_brick_true is None else np.asarray(H_n_brick_true, float)
     seg_i, seg_t0 = 0, 0.0
     seg = segs[0]
     H_seg0 = seg_goal = rotvec = None
@@ -408,13 +412,13 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
         # ---- gripper actions at the end of the motion part of a segment (truth decides)
         if seg.action == "close" and tau >= seg.duration and not grasp["attempted"]:
             _, H_n_g = truth_gripper(legs, servo.q, eta_b_goal[k])
-            H_err = H_inv(rig.H_n_brick @ rig.H_brick_g) @ H_n_g
+            H_err = H_inv(H_brick0 @ rig.H_brick_g) @ H_n_g
             e_m = float(np.linalg.norm(H_err[:3, 3]))
             e_r = _rot_angle(np.eye(3), H_err[:3, :3])
             ok = bool(e_m <= rig.grasp_tol_m and e_r <= rig.grasp_tol_rad)
             grasp.update(attempted=True, error_m=e_m, error_deg=math.degrees(e_r), success=ok)
             if ok:
-                holding, H_g_brick = True, H_inv(H_n_g) @ rig.H_n_brick
+                holding, H_g_brick = True, H_inv(H_n_g) @ H_brick0
                 attach[k] = ("grasp", H_g_brick)
             events.append((t, f"gripper closes {e_m * 1e3:.1f} mm / {math.degrees(e_r):.1f} deg "
                               f"from the grasp pose: {'grasped' if ok else 'missed'}"))
@@ -450,7 +454,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     c = (np.einsum("nij,nij->n", H_n_g[:, :3, :3], H_n_gd[:, :3, :3]) - 1) / 2
     re = np.arccos(np.clip(c, -1, 1))
     # the brick: on the shore, then in the gripper, then on the deck
-    H_n_brick = np.broadcast_to(rig.H_n_brick, (m, 4, 4)).copy()
+    H_n_brick = np.broadcast_to(H_brick0, (m, 4, 4)).copy()
     marks = sorted(attach.items())
     for i, (kind, H) in marks:
         if kind == "grasp":
