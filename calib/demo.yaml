@@ -37,3 +37,5 @@ vx300:                          # the UiAbot's arm, position mode (III-E3)
   tolerance_m: 0.010            # capture region of the open gripper (top grasp)
   tolerance_deg: 10
 detector_conf: 0.35
+clutter: 0                      # distractor objects among the bricks (harder scenes)
+light_intensity: 2.5            # the lamp (the renderer's default 2.5; lower is darker)

@@ -124,35 +124,14 @@ def _waves(path, hs, tp, heading_deg, scale_xyz, seed, duration):
 
 def write_run(output, run, rig) -> None:
     """The run as ROS 2 messages: arm and leg JointStates, /tf, gripper error, target pose."""
-    import numpy as np
+    from shiplift_cli.control.record import run_messages, static_frames
+    from shiplift_cli.io import open_mcap_writer, tf_msg
 
-    from shiplift_cli.io import joint_state_msg, open_mcap_writer, pose_stamped_msg, tf_msg
-    from shiplift_cli.io._mcap import header
-    from shiplift_cli.spatial import H_inv
-    from shiplift_cli.stewart import LEG_NAMES
-
-    arm_name = rig.arm.name
-    eye = np.eye(4)
     with open_mcap_writer(output) as w:
         w.add_meta({"stage": "compensate", "mode": run.mode, "task": run.task,
                     "summary": {k: v for k, v in run.summary.items() if k != "peak_joint_speed"},
                     "frames": "world = {n} (neutral platform tool), n -> t (platform tool), "
-                              f"t -> {arm_name}/base_link, base_link -> ee_gripper_link"})
-        w.write("/tf_static", "tf2_msgs/TFMessage",
-                tf_msg(0.0, [("world", "n", eye), ("t", f"{arm_name}/base_link", rig.H_t_0)]), 0.0)
-        for i, t in enumerate(run.t):
-            H_0_g = H_inv(run.H_n_t[i] @ rig.H_t_0) @ run.H_n_g[i]
-            w.write("/tf", "tf2_msgs/TFMessage", tf_msg(t, [
-                ("n", "t", run.H_n_t[i]),
-                (f"{arm_name}/base_link", f"{arm_name}/ee_gripper_link", H_0_g),
-                ("world", "brick", run.H_n_brick[i]),
-                ("world", "gripper_target", run.H_n_gd[i])]), t)
-            w.write(f"/{arm_name}/joint_states", "sensor_msgs/JointState",
-                    joint_state_msg(t, run.joint_names, run.q[i], run.qd[i]), t)
-            w.write("/stewart/joint_states", "sensor_msgs/JointState",
-                    joint_state_msg(t, LEG_NAMES, run.legs[i]), t)
-            e = run.H_n_g[i][:3, 3] - run.H_n_gd[i][:3, 3]
-            w.write("/gripper/error", "geometry_msgs/Vector3Stamped",
-                    {"header": header(t, "world"), "vector": dict(zip("xyz", e.tolist()))}, t)
-            w.write("/gripper/target", "geometry_msgs/PoseStamped",
-                    pose_stamped_msg(t, "world", run.H_n_gd[i]), t)
+                              f"t -> {rig.arm.name}/base_link, base_link -> ee_gripper_link"})
+        w.write("/tf_static", "tf2_msgs/TFMessage", tf_msg(0.0, static_frames(rig)), 0.0)
+        for topic, typ, msg, t in run_messages(run, rig):
+            w.write(topic, typ, msg, t)

@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, compensate, dataset, nav, pose, record, stewart, wave
+from . import arm, arm_hw, compensate, dataset, demo, nav, pose, record, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -41,6 +41,7 @@ app.command("record")(record.record)
 app.add_typer(dataset.app, name="dataset")
 app.add_typer(nav.app, name="nav")
 app.command("estimate-pose")(pose.estimate_pose)
+app.command("run-demo")(demo.run_demo)
 
 
 

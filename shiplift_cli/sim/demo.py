@@ -113,6 +113,33 @@ def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarra
     return out
 
 
+def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
+    """``clutter`` distractor objects (other shapes and colours) among the bricks."""
+    from ..vision import SceneObject, brick_pose_on_floor
+    from ..vision.recipe import load_recipe
+    from ..vision.scene import _distractor_shape, _plastic
+
+    n = int(sc.get("clutter", 0))
+    if n <= 0:
+        return []
+    rd = load_recipe()["distractors"]
+    x0, y0, x1, y1 = sc.get("brick_area")
+    out, taken = [], [H[:2, 3] for H, _ in bricks]
+    for _ in range(50 * n):
+        if len(out) == n:
+            break
+        p = rng.uniform([x0 - 0.1, y0 - 0.05], [x1 + 0.1, y1 + 0.1])
+        if any(np.hypot(*(p - q)) < 0.09 for q in taken):
+            continue
+        color = str(rng.choice(rd["colors"]))
+        alb, spec, shin = _plastic(rng, color, rd)
+        shape = _distractor_shape(rng, rd)
+        H = brick_pose_on_floor(p[0], p[1], float(rng.uniform(-math.pi, math.pi)), shape)
+        out.append(SceneObject(shape, H, alb, color, "distractor", spec, shin))
+        taken.append(p)
+    return out
+
+
 # ---------------------------------------------------------------- results
 
 @dataclass
@@ -130,6 +157,7 @@ class BrickReport:
     ship_grasp_err_mm: float = math.nan
     ended: str = "pick-up floor"
     note: str = ""
+    track: list = field(default_factory=list)  # (t0, kind, H): where it is from t0 on
 
 
 @dataclass
@@ -224,7 +252,8 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
 
         detector = load_detector()
     truths = place_bricks(sc, rng)
-    res = DemoResult([BrickReport(c, H.copy()) for H, c in truths])
+    res = DemoResult([BrickReport(c, H.copy(), track=[(0.0, "map", H.copy())])
+                      for H, c in truths])
     m = load_map(sc.get("map"))
     try:
         obstacles = tuple(Box(*map(float, o["box"])) for o in sc.get("obstacles", []))
@@ -270,7 +299,11 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     say(PHASES[1], "rendering, detecting, estimating")
     w0 = time.perf_counter()
     t_start = clock
-    scene = make_scene([(r.H_m_true, r.color) for r in res.bricks])
+    from ..vision import Light
+
+    light = Light(intensity=float(sc.get("light_intensity", 2.5)))
+    scene = make_scene([(r.H_m_true, r.color) for r in res.bricks],
+                       distractors=place_clutter(sc, rng, truths), light=light)
     H_m_c_true = H_m_base(state.pose) @ robot.H_base_optical
     H_m_c_est = H_m_base(state.est) @ robot.H_base_optical
     frame, dets, ests = _perceive(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf,
@@ -372,6 +405,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
             q = vx_move(q, p_b + [0, 0, gh + ap], yaw_b, 1.0)
             continue
         H_g_b = H_inv(H_m_g) @ r.H_m_true
+        r.track.append((clock, "vx", H_g_b))
         q = vx_move(q, p_b + [0, 0, gh + ap], yaw_b, 1.0)
         H_0_slot = H_0_base @ slots[n_slot]
         p_s = H_0_slot[:3, 3] + [0, 0, 0.0096]
@@ -379,6 +413,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         q = vx_move(q, p_s + [0, 0, gh], _yaw(H_0_slot), 1.0)
         clock += 0.5
         carried.append((j, n_slot, H_inv(H_0_base) @ fk(vx, q) @ H_g_b))  # brick in base_link
+        r.track.append((clock, "deck", carried[-1][2]))
         r.ended = "robot deck"
         event(f"{r.color} brick picked ({e_m * 1e3:.1f} mm from its centre) and on deck slot "
               f"{n_slot}")
@@ -393,6 +428,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     w0 = time.perf_counter()
     goal = sc.get("shore_pose")
     res.world = world_later
+    state = dataclasses.replace(state, t=clock)  # the robot's clock went on while it picked
     d2 = drive_to(world_later, state, (goal[0], goal[1], math.radians(goal[2])), rng, robot=robot,
                   sensed=d1.sensed)
     res.drives.append((clock, d2))
@@ -426,6 +462,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         q = vx_move(q, p_s + [0, 0, gh], _yaw(H_0_slot), 1.0)
         clock += 0.5
         H_g_b = H_inv(fk(vx, q)) @ H_0_base @ H_base_b  # the brick in the closed gripper
+        r.track.append((clock, "vx", H_g_b))
         p_t = H_0_target[:3, 3]
         try:
             q = vx_move(q, p_s + [0, 0, gh + ap], _yaw(H_0_slot), 1.0)
@@ -439,6 +476,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         H_m_b = H_m_base_true @ robot.H_base_arm @ fk(vx, q) @ H_g_b
         H_m_b[2, 3] = 0.0096  # it rests on the quay
         r.H_m_shore_true = H_m_b
+        r.track.append((clock, "map", H_m_b))
         r.ended = "shore"
         on_shore.append(j)
         q = vx_move(q, p_t + [0, 0, gh + ap], _yaw(H_0_target), 1.0)
@@ -461,7 +499,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
                             math.radians(dc["yaw_deg"]), xy=dc["xyz"][:2])
     res.H_m_n, res.H_m_dockcam = H_m_n, H_m_dc
     shore_scene = make_scene([(res.bricks[j].H_m_shore_true, res.bricks[j].color)
-                              for j in on_shore])
+                              for j in on_shore], light=light)
     frame2, dets2, ests2 = _perceive(detector, shore_scene, camera, H_m_dc, H_m_dc, rng, conf,
                                      sc.seed + 1) if on_shore else (None, [], [])
     if frame2 is not None:
@@ -504,12 +542,14 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         run = simulate(rig_k, waves, "full", "pick-place", seed=sc.seed + k, q0=q_w, t0=t_w,
                        H_n_brick_true=H_n_true)
         res.ship_runs.append((clock, run))
+        r.track.append((clock, "ship", len(res.ship_runs) - 1))
         clock += float(run.t[-1])
         t_w += float(run.t[-1])
         q_w = run.q[-1]
         g = run.summary.get("grasp", {})
         r.ship_grasp_err_mm = float(g.get("error_m", math.nan)) * 1e3
         if run.summary.get("success"):
+            r.track.append((clock, "tool", H_inv(run.H_n_t[-1]) @ run.H_n_brick[-1]))
             r.ended = "ship deck"
             res.delivered += 1
             event(f"{r.color} brick on the ship (grasp {r.ship_grasp_err_mm:.1f} mm off, "
