@@ -15,7 +15,7 @@ app = typer.Typer(help="WidowX-250 6DOF / ViperX-300 5DOF kinematics (eq. 15-37)
 
 MODEL = typer.Option("wx250s", "--model", "-m",
                      help="Arm model: wx250s (6DOF), vx300 (5DOF), or a model YAML file.")
-QOPT = typer.Option(None, "--q", help="Joint angles [rad] in Interbotix order (waist, shoulder, "
+QOPT = typer.Option(None, "--q", help="Joint angles \\[rad] in Interbotix order (waist, shoulder, "
                     "elbow, ...), space- or comma-separated, e.g. --q '0 -0.5 0.4 0 0.6 0'.")
 JOINTS = typer.Argument(None, help="Joint series instead of --q: a sensor_msgs/JointState MCAP "
                         "(a recording of the real arm), .npz or .csv; '-' for stdin.")
@@ -23,7 +23,10 @@ POSE6 = tuple[float, float, float, float, float, float]
 ORIENT = typer.Option("exact", "--orientation",
                       help="exact (default), nearest (5DOF: closest reachable orientation, the "
                       "error is reported) or top (gripper facing down, keeping the yaw).")
-QREF = typer.Option(None, "--q-ref", help="Reference (current) joint angles [rad] that orders "
+OTOL = typer.Option(1e-5, "--orientation-tol", min=0.0,
+                    help="With --orientation exact (5DOF): the unreachable part of the orientation "
+                    "accepted \\[rad].")
+QREF = typer.Option(None, "--q-ref", help="Reference (current) joint angles \\[rad] that orders "
                     "the branches; default home (all zero).")
 
 
@@ -45,7 +48,7 @@ def _parse_q(text: str, model, opt: str = "--q"):
     try:
         q = np.array([float(p) for p in parts])
     except ValueError:
-        raise typer.BadParameter(f"expected {model.dof} numbers [rad], got {text!r}",
+        raise typer.BadParameter(f"expected {model.dof} numbers \\[rad], got {text!r}",
                                  param_hint=opt) from None
     if q.size != model.dof:
         raise typer.BadParameter(f"{model.name} has {model.dof} joints "
@@ -99,6 +102,7 @@ def _warn_limits(model, q):
 
 
 def _fmt_pose(eta) -> str:
+    eta = [0.0 if abs(v) < 5e-10 else float(v) for v in eta]   # no "-0.000000"
     return (f"x {eta[0]:+.6f}  y {eta[1]:+.6f}  z {eta[2]:+.6f} m   roll {eta[3]:+.6f}  "
             f"pitch {eta[4]:+.6f}  yaw {eta[5]:+.6f} rad")
 
@@ -118,7 +122,7 @@ def fk(
 ):
     """Forward kinematics (eq. 15-16): gripper pose from joint angles or a JointState recording.
 
-    Prints x y z [m] and roll pitch yaw [rad] (ZYX) of ee_gripper_link in base_link.
+    Prints x y z \\[m] and roll pitch yaw \\[rad] (ZYX) of ee_gripper_link in base_link.
     """
     import numpy as np
 
@@ -165,8 +169,8 @@ def ik(
     poses: str | None = typer.Argument(None, help="Pose trajectory instead of --pose (.npz, "
                                           ".mcap PoseStamped, .csv; '-' for stdin)."),
     model: str = MODEL,
-    pose: POSE6 | None = typer.Option(None, "--pose", help="Target x y z [m] roll pitch yaw "
-                                         "[rad] (ZYX) of ee_gripper_link in base_link."),
+    pose: POSE6 | None = typer.Option(None, "--pose", help="Target x y z \\[m] roll pitch yaw "
+                                         "\\[rad] (ZYX) of ee_gripper_link in base_link."),
     branch: str | None = typer.Option(None, "--branch", help="Only this branch: e.g. "
                                          "front-up-noflip (shoulder front|back, elbow up|down, "
                                          "wrist noflip|flip; 5DOF: front-up) or its index."),
@@ -174,9 +178,10 @@ def ik(
                                       help="List every solution inside the limits."),
     q_ref: str | None = QREF,
     orientation: str = ORIENT,
+    orientation_tol: float = OTOL,
     output: str | None = typer.Option(None, "-o", "--output",
-                                         help="Write the joint angles as a joint series: .npz, "
-                                         ".mcap (sensor_msgs/JointState) or .csv."),
+                                      help="Write the joint angles as a joint series: .npz, "
+                                      ".mcap (sensor_msgs/JointState) or .csv."),
 ):
     """Analytic inverse kinematics (Pieper, eq. 23-37), every branch inside the joint limits.
 
@@ -206,7 +211,8 @@ def ik(
     con = console_for(output)
     meta = base_meta(stage="arm ik", **m.as_dict(), orientation=orientation, branch=branch)
     if pose is not None:
-        res = arm.ik(m, _pose(pose, "--pose"), qr, branch=branch, orientation=orientation)
+        res = arm.ik(m, _pose(pose, "--pose"), qr, branch=branch, orientation=orientation,
+                     orientation_tol=orientation_tol)
         rows = list(zip(res.branches, res.solutions, strict=False)) if all_branches else \
             [(res.branches[0], res.q)]
         _say(con, f"{m.name}: {len(res)} solution(s) inside the limits; position error "
@@ -225,7 +231,8 @@ def ik(
 
     traj = read_trajectory(poses)
     H = H_from_eta(traj.pose)
-    q = arm.ik_path(m, H, qr, branch=branch, orientation=orientation, t=traj.t)
+    q = arm.ik_path(m, H, qr, branch=branch, orientation=orientation,
+                    orientation_tol=orientation_tol, t=traj.t)
     qd = None
     if traj.twist is not None:
         qd = arm.joint_velocities(m, q, traj.twist)
@@ -249,9 +256,9 @@ def jacobian(
     output: str | None = typer.Option(None, "-o", "--output",
                                          help="Write J (N,6,J), manipulability and q to .npz."),
 ):
-    """Geometric Jacobian [v; omega] (eq. 17-20), manipulability and conditioning.
+    """Geometric Jacobian \\[v; omega] (eq. 17-20), manipulability and conditioning.
 
-    Rows vx vy vz [m/rad] and wx wy wz [1]; columns the joints.
+    Rows vx vy vz \\[m/rad] and wx wy wz \\[1]; columns the joints.
     """
     import numpy as np
 
@@ -325,16 +332,18 @@ def write_arm_trajectory(dest, tr, model, meta: dict) -> str:
 
 @app.command()
 def trajectory(
-    from_: POSE6 = typer.Option(..., "--from", help="Start pose x y z [m] roll pitch yaw [rad]."),
-    to: POSE6 = typer.Option(..., "--to", help="Goal pose x y z [m] roll pitch yaw [rad]."),
-    duration: float = typer.Option(..., "--duration", help="Length of the motion T [s]."),
+    from_: POSE6 = typer.Option(..., "--from",
+                                help="Start pose x y z \\[m] roll pitch yaw \\[rad]."),
+    to: POSE6 = typer.Option(..., "--to", help="Goal pose x y z \\[m] roll pitch yaw \\[rad]."),
+    duration: float = typer.Option(..., "--duration", help="Length of the motion T \\[s]."),
     output: str = typer.Option(..., "-o", "--output", help="Task + joint series: .npz or "
                                ".mcap (PoseStamped, TwistStamped, JointState); '-' streams MCAP."),
     model: str = MODEL,
-    rate: float = typer.Option(100.0, "--rate", help="Sample rate [Hz]."),
+    rate: float = typer.Option(100.0, "--rate", help="Sample rate \\[Hz]."),
     space: str = typer.Option("task", "--space", help="task: cubic per axis + SLERP (III-E3); "
                               "joint: cubic per joint between the IK solutions of the ends."),
     orientation: str = ORIENT,
+    orientation_tol: float = OTOL,
     q_ref: str | None = QREF,
 ):
     """Point-to-point gripper motion, at rest at both ends, as task and joint series.
@@ -366,10 +375,11 @@ def trajectory(
     qr = None if q_ref is None else _parse_q(q_ref, m, "--q-ref")
     H0, H1 = _pose(from_, "--from"), _pose(to, "--to")
     if space == "task":
-        tr = arm.task_trajectory(m, H0, H1, duration, rate, q_ref=qr, orientation=orientation)
+        tr = arm.task_trajectory(m, H0, H1, duration, rate, q_ref=qr, orientation=orientation,
+                                 orientation_tol=orientation_tol)
     else:
-        q0 = arm.ik(m, H0, qr, orientation=orientation).q
-        q1 = arm.ik(m, H1, q0, orientation=orientation).q
+        q0 = arm.ik(m, H0, qr, orientation=orientation, orientation_tol=orientation_tol).q
+        q1 = arm.ik(m, H1, q0, orientation=orientation, orientation_tol=orientation_tol).q
         tr = arm.joint_trajectory(m, q0, q1, duration, rate)
     meta = base_meta(stage="arm trajectory", **{**m.as_dict(), **tr.meta}, space=space,
                      start=list(from_), goal=list(to))

@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, compensate, dataset, demo, nav, pose, record, stewart, wave
+from . import arm, arm_hw, batch, compensate, dataset, demo, nav, pose, record, stewart, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -42,6 +42,7 @@ app.add_typer(dataset.app, name="dataset")
 app.add_typer(nav.app, name="nav")
 app.command("estimate-pose")(pose.estimate_pose)
 app.command("run-demo")(demo.run_demo)
+app.add_typer(batch.app, name="batch")
 
 
 
@@ -112,7 +113,9 @@ def main(argv: list[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
-            app(args=args, prog_name="shiplift", standalone_mode=False)
+            rv = app(args=args, prog_name="shiplift", standalone_mode=False)
+            if isinstance(rv, int):  # click returns typer.Exit's code when not standalone
+                code = rv
     except typer.Exit as exc:
         code = exc.exit_code
     except typer.Abort:

@@ -52,8 +52,9 @@ def test_tracks_a_curve_within_tolerance():
     path = np.vstack([a1, a2[1:]])
     trace, modes = _track(path, (0.0, 0.0, 0.0), goal_yaw=0.0)
     assert modes[-1] == "arrived"
-    np.testing.assert_allclose(trace[-1, :2], path[-1], atol=0.05)
-    assert abs(trace[-1, 2]) < 0.08
+    tol = RPPParams()
+    assert np.hypot(*(trace[-1, :2] - path[-1])) <= tol.xy_goal_tolerance
+    assert abs(trace[-1, 2]) <= tol.yaw_goal_tolerance
     err = _cross_track(trace, path)
     assert err.max() < 0.04, err.max()  # pure pursuit cuts the inside of the arc a little
     assert np.sqrt((err ** 2).mean()) < 0.02
@@ -65,7 +66,7 @@ def test_turns_in_place_when_the_path_is_behind():
     assert cmd.mode == "rotate" and cmd.v == 0.0 and abs(cmd.w) > 0
     trace, modes = _track(path, (0.0, 0.0, 0.0))
     assert modes[-1] == "arrived" and "rotate" in modes
-    np.testing.assert_allclose(trace[-1, :2], [-2.0, 0.0], atol=0.05)
+    assert np.hypot(*(trace[-1, :2] - [-2.0, 0.0])) <= RPPParams().xy_goal_tolerance
 
 
 def test_speed_regulation():
@@ -125,3 +126,14 @@ def test_uiabot_calibration_and_frames():
     np.testing.assert_allclose(Ho[:3, 2], bot.H_base_camera[:3, 0], atol=1e-12)
     np.testing.assert_allclose(Ho[:3, 0], -bot.H_base_camera[:3, 1], atol=1e-12)
     assert Ho[2, 2] < 0  # looking down at the floor
+
+
+def test_planar_pose_matrices_match_the_spatial_helpers():
+    from shiplift_cli.nav import H_from_planar
+    from shiplift_cli.spatial import H_from_eta
+
+    rng = np.random.default_rng(0)
+    p = rng.uniform(-3, 3, (7, 3))
+    eta = np.zeros((7, 6))
+    eta[:, [0, 1, 5]] = p
+    np.testing.assert_allclose(H_from_planar(p), H_from_eta(eta), atol=1e-12)

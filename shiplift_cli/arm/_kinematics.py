@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..spatial import cross3
 from ._model import ArmModel
 
 __all__ = ["dh_transforms", "fk", "fk_frames", "jacobian", "manipulability", "pinv", "dls",
@@ -109,7 +110,7 @@ def jacobian(model: ArmModel, q, frame: str = "base") -> np.ndarray:
     z = H[..., :-2, :3, 2]                       # (..., J, 3): z_{i-1}, i = 1..J
     p = H[..., :-2, :3, 3]
     p_g = H[..., -1, :3, 3]
-    v = np.cross(z, p_g[..., None, :] - p)       # eq. 19 (corrected)
+    v = cross3(z, p_g[..., None, :] - p)         # eq. 19 (corrected)
     Jm = np.concatenate([v, z], axis=-1) * model.sign[:, None]   # dq_DH/dq = S
     Jm = np.swapaxes(Jm, -1, -2)                 # (..., 6, J)
     if frame == "tool":

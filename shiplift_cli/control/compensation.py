@@ -395,12 +395,14 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             events.append((t, stop_reason))
             break
         q_d_prev = q_d
-        Jp = pinv(jacobian(arm, q_meas))
         nu_d0 = np.concatenate([R_0_f @ nu_f[:3], R_0_f @ nu_f[3:]])
-        u = Jp @ nu_d0 + rig.kp * (q_d - q_meas)
         comp = shore and mode == "full"
+        rhs = np.column_stack([nu_d0, base_twist_at_gripper(
+            H_n_t_meas, twist_f, rig.H_t_0, H_0_g_meas) if comp else np.zeros(6)])
+        qd_ff = _pinv_solve(jacobian(arm, q_meas), rhs, pinv)  # eq. 22 for both twists
+        u = qd_ff[:, 0] + rig.kp * (q_d - q_meas)
         if comp:  # subtract J^+ nu_t^0 (Fig. 12)
-            u = u - Jp @ base_twist_at_gripper(H_n_t_meas, twist_f, rig.H_t_0, H_0_g_meas)
+            u = u - qd_ff[:, 1]
         over = np.max(np.abs(u) / arm.qd_max)
         if over > 1:
             u = u / over  # saturate, keeping the direction
@@ -467,6 +469,19 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
                            H_n_t_meas, H_n_g, H_n_gd, H_n_brick, pe, re, rec_ph[:m],
                            rec_comp[:m], tuple(s.name for s in segs), events, summary,
                            arm.joint_names)
+
+
+def _pinv_solve(J, rhs, pinv) -> np.ndarray:
+    """J^+ rhs (eq. 22): for a square, well-conditioned J that is J^-1 rhs, which an LU solve
+    gives 5x faster than an SVD; near a singularity (or for a 5-DOF arm) the pseudo-inverse."""
+    if J.shape[0] == J.shape[1]:
+        try:
+            x = np.linalg.solve(J, rhs)
+            if np.all(np.abs(x) < 1e3):
+                return x
+        except np.linalg.LinAlgError:
+            pass
+    return pinv(J) @ rhs
 
 
 def _rotvec(R) -> np.ndarray:

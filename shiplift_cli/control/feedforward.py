@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..spatial import cross3
+
 
 def base_twist_at_gripper(H_n_t, twist_t_n, H_t_0, H_0_g) -> np.ndarray:
     """Twist (..., 6) = [v; omega] in {0} that base motion alone gives the gripper.
@@ -31,7 +33,7 @@ def base_twist_at_gripper(H_n_t, twist_t_n, H_t_0, H_0_g) -> np.ndarray:
     tw = np.asarray(twist_t_n, dtype=float)
     H_n_0 = H_n_t @ np.asarray(H_t_0, dtype=float)
     p_n_g = (H_n_0 @ np.asarray(H_0_g, dtype=float))[..., :3, 3]
-    v = tw[..., :3] + np.cross(tw[..., 3:], p_n_g - H_n_t[..., :3, 3])
+    v = tw[..., :3] + cross3(tw[..., 3:], p_n_g - H_n_t[..., :3, 3])
     R_0_n = np.swapaxes(H_n_0[..., :3, :3], -1, -2)
     return np.concatenate([np.einsum("...ij,...j->...i", R_0_n, v),
                            np.einsum("...ij,...j->...i", R_0_n, tw[..., 3:])], axis=-1)

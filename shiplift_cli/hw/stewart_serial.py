@@ -155,9 +155,16 @@ class StewartSerial:
             raise DeviceError(f"{self.port}: position reply is not integers: {rep.fields}") \
                 from None
 
+    def _stalled(self) -> bool:
+        return self._streaming and time.monotonic() - self._last_goal > self._wd_period
+
     def _watchdog(self):
         while not self._wd_stop.wait(self._wd_period / 4):
-            if self._streaming and time.monotonic() - self._last_goal > self._wd_period:
+            if not self._stalled():
+                continue
+            with self._lock:  # a request in flight (retrying) finishes first
+                if not self._stalled() or self._closed:
+                    continue
                 self._streaming = False
                 self.watchdog_fired = True
                 self._event("watchdog: host stopped streaming; sending stop")
@@ -184,6 +191,7 @@ class StewartSerial:
     def goal(self, q_m) -> list[float]:
         """Send goal positions [m] (6,); returns the measured positions [m] from the reply."""
         seq = self._next_seq()
+        self._last_goal = time.monotonic()  # the host is streaming: the watchdog waits
         rep = self._transact(("G", seq, *P.um_from_m(q_m)), "P", seq)
         self._last_goal = time.monotonic()
         self._streaming = True

@@ -8,6 +8,7 @@ vectorised pieces scipy lacks (the Euler-rate map, batched 4x4 algebra) are writ
 
 from ._transforms import (
     H_from_eta,
+    cross3,
     H_from_Rp,
     H_inv,
     eta_from_H,
@@ -24,6 +25,7 @@ from ._transforms import (
 
 __all__ = [
     "H_from_eta",
+    "cross3",
     "H_inv",
     "H_from_Rp",
     "eta_from_H",

@@ -40,18 +40,27 @@ _LUT = None
 
 
 def linear_to_srgb8(x: np.ndarray, scale=1.0) -> np.ndarray:
-    """Linear light ``x * scale`` (x >= 0, any shape; scale a number or per-channel array,
-    saturating at 1) to sRGB uint8 through a table of 4096 steps per unit."""
+    """Linear light ``x * scale`` (x >= 0; scale a number, or per channel when the last axis
+    has 3) to sRGB uint8, saturating at 1, through a table of 4096 steps per unit.
+
+    Scaling (OpenCV), saturation and rounding to uint16, then one table gather.
+    """
+    import cv2
+
     global _LUT
     if _LUT is None:
-        # entry i holds the sRGB of the centre of bin [i, i + 1) / 4095; past 1 it saturates
-        lin = np.minimum((np.arange(65536, dtype=np.float64) + 0.5) / (2 ** _LUT_BITS - 1), 1)
+        lin = np.minimum(np.arange(65536, dtype=np.float64) / (2 ** _LUT_BITS - 1), 1)
         s = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
         _LUT = np.round(np.clip(s, 0, 1) * 255).astype(np.uint8)
-    q = np.asarray(x, dtype=np.float32) * (np.asarray(scale, np.float32)
-                                           * np.float32(2 ** _LUT_BITS - 1))
-    np.minimum(q, np.float32(65535), out=q)
-    return np.take(_LUT, q.astype(np.uint16))
+    x = np.ascontiguousarray(x, dtype=np.float32)
+    k = np.asarray(scale, np.float64) * (2 ** _LUT_BITS - 1)
+    if k.ndim == 0:
+        q = cv2.multiply(x.reshape(-1, 1), float(k), dtype=cv2.CV_16U)
+    else:  # (OpenCV's float to uint16 output is slower than numpy's cast for 3 channels)
+        q = cv2.multiply(x.reshape(-1, 1, 3), tuple(float(v) for v in k) + (0.0,))
+        np.minimum(q, np.float32(65535), out=q)
+        q = np.rint(q, out=q).astype(np.uint16)
+    return np.take(_LUT, q.reshape(x.shape))
 
 
 _FREQ: dict = {}
@@ -62,13 +71,16 @@ def fft_noise(rng: np.random.Generator, size: int, beta: float, *, channels: int
     """Periodic 1/f^beta noise, shape (size, size[, channels]), zero mean and unit std."""
     import scipy.fft
 
-    f = _FREQ.get(size)
-    if f is None:
+    key = (size, low_cut)
+    if key not in _FREQ:
         fy = np.fft.fftfreq(size)[:, None] * size
         fx = np.fft.rfftfreq(size)[None, :] * size
-        f = _FREQ[size] = np.sqrt(fx * fx + fy * fy).astype(np.float32)
-    amp = np.where(f >= low_cut, np.maximum(f, np.float32(1e-9)) ** np.float32(-beta / 2 - 0.5),
-                   np.float32(0))
+        f = np.sqrt(fx * fx + fy * fy)
+        # log |f| where the band is kept; +inf below the low cut, so that the amplitude
+        # exp(log|f| * (-beta / 2 - 0.5)) is 0 there (the exponent is always negative)
+        _FREQ[key] = np.where(f >= low_cut, np.log(np.maximum(f, 1e-9)), np.inf).astype(
+            np.float32)
+    amp = np.exp(_FREQ[key] * np.float32(-max(beta, 0.0) / 2 - 0.5))
     out = []
     for _ in range(channels):
         spec = np.empty(amp.shape, np.complex64)
@@ -90,8 +102,14 @@ def _mix(a, b, t):
     return np.stack([a[k] + (b[k] - a[k]) * t for k in range(3)], axis=-1)
 
 
+def _tint(lum: np.ndarray, rgb) -> np.ndarray:
+    """A grey image (S, S) times a colour (3,), shape (S, S, 3), a channel at a time."""
+    return np.stack([lum * np.float32(c) for c in rgb], axis=-1)
+
+
 def make_texture(kind: str, rng: np.random.Generator, size: int = 512) -> np.ndarray:
     """A tileable floor albedo texture of ``kind`` (one of TEXTURE_KINDS), linear RGB float32."""
+    f32 = np.float32
     if kind == "noise":
         t = 0.5 + 0.25 * fft_noise(rng, size, rng.uniform(1.0, 2.5))
         # two colours, half-way to grey: floors are seldom saturated
@@ -100,39 +118,39 @@ def make_texture(kind: str, rng: np.random.Generator, size: int = 512) -> np.nda
     elif kind == "concrete":
         g = rng.uniform(0.35, 0.7)
         tint = np.array([1.0, 1.0, 1.0]) + rng.normal(0, 0.03, 3)
-        n = (0.06 * fft_noise(rng, size, rng.uniform(1.5, 2.2))
-             + 0.04 * fft_noise(rng, size, 0.3)
-             + 0.05 * np.minimum(fft_noise(rng, size, 2.5), 0))
-        speck = (rng.random((size, size)) < 0.01) * rng.uniform(-0.15, 0.1)
-        srgb = np.clip(g + n + speck, 0, 1)[..., None] * tint[None, None, :]
+        n = (f32(0.06) * fft_noise(rng, size, rng.uniform(1.5, 2.2))
+             + f32(0.04) * fft_noise(rng, size, 0.3)
+             + f32(0.05) * np.minimum(fft_noise(rng, size, 2.5), 0))
+        speck = (rng.random((size, size), dtype=f32) < 0.01) * f32(rng.uniform(-0.15, 0.1))
+        srgb = _tint(np.clip(n + speck + f32(g), 0, 1), tint)
     elif kind == "wood":
         planks = int(rng.integers(4, 12))  # across the texture
         base = np.array([rng.uniform(0.45, 0.8), rng.uniform(0.3, 0.55), rng.uniform(0.15, 0.35)])
-        yy = np.mgrid[0:size, 0:size][0] / size
+        yy = (np.arange(size, dtype=f32) / size)[:, None]            # planks run along x
         plank = np.floor(yy * planks).astype(int)
-        shade = rng.uniform(0.8, 1.15, planks)[plank]
-        warp = 0.15 * fft_noise(rng, size, 2.5)
+        shade = rng.uniform(0.8, 1.15, planks).astype(f32)[plank]
+        warp = f32(0.15) * fft_noise(rng, size, 2.5)
         freq = int(rng.integers(20, 60))  # whole cycles across the texture: it tiles
-        grain = 0.5 + 0.5 * np.sin(2 * np.pi * (freq * yy + 0.3 * warp
-                                                + rng.uniform(0, 1, planks)[plank]))
-        fibre = 0.05 * fft_noise(rng, size, 0.8)
-        gap = (np.abs((yy * planks) - np.round(yy * planks)) < 0.012 * planks / 8)
-        lum = shade * (0.85 + 0.15 * grain ** 3) + fibre
-        lum = np.where(gap, 0.45, lum)
-        srgb = np.clip(lum[..., None] * base[None, None, :], 0, 1)
+        phase = freq * yy + f32(0.3) * warp + rng.uniform(0, 1, planks).astype(f32)[plank]
+        grain = f32(0.5) + f32(0.5) * np.sin(f32(2 * np.pi) * phase)
+        fibre = f32(0.05) * fft_noise(rng, size, 0.8)
+        gap = np.abs(yy * planks - np.round(yy * planks)) < 0.012 * planks / 8
+        lum = shade * (f32(0.85) + f32(0.15) * grain ** 3) + fibre
+        lum = np.where(gap, f32(0.45), lum)
+        srgb = _tint(lum, base)
     elif kind == "checker":
         n = int(rng.choice([2, 4, 6, 8, 10, 16]))
         a, b = _rand_srgb(rng), _rand_srgb(rng)
-        yy, xx = np.mgrid[0:size, 0:size] * n // size
-        t = ((xx + yy) % 2).astype(np.float32)
+        cell_ix = np.arange(size) * n // size
+        t = ((cell_ix[:, None] + cell_ix[None, :]) % 2).astype(f32)
         srgb = _mix(a, b, t)
         cell = size / n
-        yi, xi = np.mgrid[0:size, 0:size] % cell
-        grout = (np.minimum(xi, yi) < rng.uniform(0, 0.04) * cell)
-        srgb = np.where(grout[..., None], rng.uniform(0.3, 0.8), srgb)
-        srgb = srgb + 0.02 * fft_noise(rng, size, 1.5)[..., None]
+        within = np.arange(size) % cell
+        grout = np.minimum(within[:, None], within[None, :]) < rng.uniform(0, 0.04) * cell
+        srgb[grout] = rng.uniform(0.3, 0.8)
+        srgb += (f32(0.02) * fft_noise(rng, size, 1.5))[..., None]
     elif kind == "color":
-        srgb = _rand_srgb(rng)[None, None, :] * (1 + 0.04 * fft_noise(rng, size, 2.0))[..., None]
+        srgb = _tint(1 + f32(0.04) * fft_noise(rng, size, 2.0), _rand_srgb(rng))
     else:
         raise ValueError(f"unknown texture kind {kind!r}; use one of {TEXTURE_KINDS}")
     return srgb_to_linear(np.clip(srgb, 0, 1))
