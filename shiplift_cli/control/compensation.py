@@ -303,6 +303,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     legs = np.clip(legs_goal[0], 0.0, geom.stroke)
     eta_meas = _exact_fk(geom, legs, eta_b_goal[0])
     legs_meas_prev = legs.copy()
+    eta_rate = np.zeros(6)
     twist_f = np.zeros(6)
     q_start = np.asarray(q0 if q0 is not None else (
         rig.q_start if rig.q_start is not None else arm.q_home), dtype=float)
@@ -340,8 +341,12 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
         if k:
             legs = actuator_step(legs, legs_goal[k], dt, act)
         legs_meas = legs + rng.normal(0.0, noise, 6) if noise else legs
-        r_meas = fk_step(geom, legs_meas, eta_meas, lm)
+        # Algorithm 3 warm-started where the platform is heading (the last pose plus the last
+        # rate): one LM iteration instead of two on most cycles
+        guess = eta_meas + eta_rate * dt if k > 1 else eta_meas
+        r_meas = fk_step(geom, legs_meas, guess, lm)
         if r_meas.converged[0]:
+            eta_rate = (r_meas.pose[0] - eta_meas) / dt
             eta_meas = r_meas.pose[0]
         qd_legs = (legs_meas - legs_meas_prev) / dt if k else np.zeros(6)
         legs_meas_prev = legs_meas
