@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, batch, compensate, dataset, demo, nav, pose, record, stewart, wave
+from . import arm, arm_hw, batch, compensate, dataset, demo, nav, pose, record, stewart, vision, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -43,6 +43,9 @@ app.add_typer(nav.app, name="nav")
 app.command("estimate-pose")(pose.estimate_pose)
 app.command("run-demo")(demo.run_demo)
 app.add_typer(batch.app, name="batch")
+app.command("train")(vision.train)
+app.command("detect")(vision.detect)
+app.command("evaluate")(vision.evaluate)
 
 
 
