@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, batch, compensate, dataset, nav, pose, record, stewart, vision, wave
+from . import arm, arm_hw, batch, compensate, dataset, demo, nav, pose, record, stewart, vision, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -38,13 +38,14 @@ arm_hw.register(arm.app)  # connect, play, record on a real or simulated Dynamix
 app.add_typer(arm.app, name="arm")
 app.command("compensate")(compensate.compensate)
 app.command("record")(record.record)
-app.add_typer(batch.app, name="batch")
-app.add_typer(nav.app, name="nav")
 app.add_typer(dataset.app, name="dataset")
 app.command("train")(vision.train)
 app.command("detect")(vision.detect)
 app.command("evaluate")(vision.evaluate)
 app.command("estimate-pose")(pose.estimate_pose)
+app.add_typer(nav.app, name="nav")
+app.command("run-demo")(demo.run_demo)
+app.add_typer(batch.app, name="batch")
 
 
 def _first_lines_as_short_help(t: typer.Typer) -> None:
