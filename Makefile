@@ -31,10 +31,7 @@ test: setup
 	$(PY) -m pytest
 
 demo: setup
-	$(VENV)/bin/shiplift wave spectrum --hs 4 --tp 8 --plot out/spectrum.png
-	$(VENV)/bin/shiplift wave generate --spectrum jonswap --hs 4 --tp 8 --heading-deg 25 \
-	  --duration 120 --seed 0 -o out/deck.mcap --plot out/deck.png
-	$(VENV)/bin/shiplift wave stats out/deck.mcap --hs 4 --tp 8 --plot out/deck_stats.png
+	$(VENV)/bin/shiplift run-demo --out out/demo
 
 bench: setup
 	@# the anchors are optional: a benchmark says so when one is missing

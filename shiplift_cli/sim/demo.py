@@ -229,8 +229,8 @@ def _perceive(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf, seed):
     dets = detector.detect(bgr, conf=conf)
     boxes = [d.box for d in dets]
     depth = frame.depth_mm.astype(np.float32) * 1e-3
-    ests = estimate_poses(frame.rgb, depth, camera.K, boxes, H_m_c=H_m_c_est, seed=seed) \
-        if boxes else []
+    ests = estimate_poses(frame.rgb, depth, camera.K, boxes, H_m_c=H_m_c_est, seed=seed,
+                          labels=[d.name for d in dets]) if boxes else []
     return frame, dets, ests
 
 
