@@ -59,6 +59,34 @@ def make_recordings(folder: Path, files: int, frames: int) -> None:
                          "data": im.tobytes()}, t)
 
 
+def make_rgbd_recordings(folder: Path, files: int, frames: int) -> None:
+    """RealSense-wrapper RGB-D recordings of rendered brick scenes (8 distinct views, cycled),
+    with aligned 16UC1 depth and camera_info, for the detect + pose pipeline."""
+    from shiplift_cli.hw.realsense_ros import image_msg
+    from shiplift_cli.sim.demo_record import _camera_info
+    from shiplift_cli.vision import load_camera, load_recipe, render, sample_scene
+
+    cam = load_camera()
+    rng = np.random.default_rng(1)
+    views = []
+    for _ in range(8):
+        scene, H_w_c, cs, ds = sample_scene(load_recipe(), cam, rng)
+        f = render(scene, cam, H_w_c, rng, cs, ds)
+        views.append((f.rgb, f.depth_mm))
+    opt = "camera_color_optical_frame"
+    for k in range(files):
+        with open_mcap_writer(folder / f"rgbd{k}.mcap") as w:
+            for i in range(frames):
+                t = 10.0 + i / 30
+                rgb, depth = views[(i + k) % len(views)]
+                w.write("/camera/camera/color/camera_info", "sensor_msgs/CameraInfo",
+                        _camera_info(t, opt, cam), t)
+                w.write("/camera/camera/color/image_raw", "sensor_msgs/Image",
+                        image_msg(rgb, "rgb8", t, opt), t)
+                w.write("/camera/camera/aligned_depth_to_color/image_raw", "sensor_msgs/Image",
+                        image_msg(depth, "16UC1", t, opt), t)
+
+
 # ----------------------------------------------------------------------------- stand-in task
 def load_setup(options: dict, threads: int) -> dict:
     """The number of filter passes per frame, calibrated once by the benchmark's main process
@@ -155,7 +183,10 @@ def main() -> None:
         if importlib.util.find_spec("shiplift_cli.vision.infer") is not None:
             tasks.append(("detect (shipped model)", "detect", {}))
             if importlib.util.find_spec("shiplift_cli.vision.pose") is not None:
-                notes.append("pipeline needs RGB-D recordings: not measured on colour-only ones")
+                rgbd = Path(tmp) / "rgbd"
+                rgbd.mkdir()
+                make_rgbd_recordings(rgbd, args.files, args.frames)
+                tasks.append(("pipeline: detect + pose (rendered RGB-D)", "pipeline", {}))
         else:
             notes.append("detect / pipeline: shiplift_cli.vision.infer is not installed here "
                          "(issue 6); the detector-load row stands in for it")
@@ -163,7 +194,8 @@ def main() -> None:
             fps, steady = {}, {}
             for w in (1, 2):
                 clock = Clock()
-                s = run_batch(task, [rec], Path(tmp) / f"out-{w}", options=opts, workers=w,
+                src = Path(tmp) / "rgbd" if task == "pipeline" else rec
+                s = run_batch(task, [src], Path(tmp) / f"out-{w}", options=opts, workers=w,
                               resume=False, on_event=clock)
                 assert s.frames_run == total, (label, s.rows)
                 fps[w] = s.frames_run / s.seconds
