@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -12,10 +11,10 @@ from ._common import console_for, err_console, positive, progress
 
 
 def compensate(
-    output: Optional[str] = typer.Option(None, "-o", "--output",
+    output: str | None = typer.Option(None, "-o", "--output",
                                          help="Recording (.mcap): joint states of the arm and the "
                                          "legs, /tf of every frame, the gripper error."),
-    waves: Optional[Path] = typer.Option(None, "--waves",
+    waves: Path | None = typer.Option(None, "--waves",
                                          help="Deck motion (npz/mcap/csv from 'wave generate'); "
                                          "default: generate the paper's case inline."),
     mode: str = typer.Option("full", "--mode",
@@ -32,10 +31,10 @@ def compensate(
                                       help="Inline waves: travel direction from the bow [deg]."),
     scale_xyz: float = typer.Option(1e-2, "--scale-xyz",
                                     help="Inline waves: factor on translations (the paper's)."),
-    scene: Optional[Path] = typer.Option(None, "--scene",
+    scene: Path | None = typer.Option(None, "--scene",
                                          help="Scene YAML (arm mount, brick, deck slot, gains); "
                                          "default: the shipped calib/ship.yaml."),
-    plot: Optional[Path] = typer.Option(None, "--plot",
+    plot: Path | None = typer.Option(None, "--plot",
                                         help="Figure of the gripper error over time for all "
                                         "three modes (runs each)."),
 ):

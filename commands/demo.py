@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -14,13 +13,13 @@ from ._common import console_for, err_console
 def run_demo(
     out: Path = typer.Option(Path("out/demo"), "--out",
                              help="Folder for demo.mcap (open it in Foxglove) and demo.png."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Scenario seed (brick poses, "
+    seed: int | None = typer.Option(None, "--seed", help="Scenario seed (brick poses, "
                                        "sensor noise, waves); default the scenario's."),
-    bricks: Optional[int] = typer.Option(None, "--bricks", help="Number of bricks (1-3)."),
-    scenario: Optional[Path] = typer.Option(None, "--scenario",
+    bricks: int | None = typer.Option(None, "--bricks", help="Number of bricks (1-3)."),
+    scenario: Path | None = typer.Option(None, "--scenario",
                                             help="Scenario YAML merged over the shipped "
                                             "calib/demo.yaml (positions, obstacles, waves)."),
-    model: Optional[Path] = typer.Option(None, "--model", help="Detector (.onnx); default the "
+    model: Path | None = typer.Option(None, "--model", help="Detector (.onnx); default the "
                                          "shipped one."),
     record: bool = typer.Option(True, "--record/--no-record", help="Write demo.mcap."),
     hardware: bool = typer.Option(False, "--hardware",

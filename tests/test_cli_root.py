@@ -65,7 +65,6 @@ def test_help_shows_units_in_brackets():
 def test_typer_exit_codes_reach_the_shell():
     """A command's typer.Exit(n) is the process's exit code (click returns it, not raises)."""
     import typer
-
     from shiplift_cli.commands import main as main_mod
 
     @main_mod.app.command("_exit_probe", hidden=True)

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import run_cli
+
 from shiplift_cli.control.compensation import load_rig, simulate
 from shiplift_cli.io import Trajectory, iter_mcap
 from shiplift_cli.waves import SeaState, discretize, synthesize
@@ -48,8 +48,8 @@ def test_full_beats_feedback_beats_none(hold_runs):
 def test_truth_is_consistent(hold_runs, rig):
     """The recorded gripper pose is the FK chain of the recorded true joints and platform."""
     from shiplift_cli.arm import fk
-    from shiplift_cli.stewart import leg_lengths
     from shiplift_cli.spatial import H_inv, eta_from_H
+    from shiplift_cli.stewart import leg_lengths
 
     r = hold_runs["full"]
     i = 500

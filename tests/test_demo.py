@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from conftest import run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import run_cli
 from shiplift_cli.io import iter_mcap
 from shiplift_cli.sim.demo import load_scenario, place_bricks
 

@@ -331,7 +331,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         if e.colour != r.color:
             r.note = f"colour read as {e.colour}"
         targets.append((j, e))
-    for k, r in enumerate(res.bricks):
+    for r in res.bricks:
         if r.H_m_est is None:
             r.note = r.note or "not detected"
     clock += 1.0

@@ -90,7 +90,7 @@ def demo_messages(res, *, robot, rate: float = 5.0) -> Iterator[tuple]:
     for _, d in res.drives:
         yield from drive_messages(d)
     tl = _Timeline(res)
-    for t, ns, frame, dets, ests, H_m_c in res.frames:
+    for t, ns, frame, dets, ests, _H_m_c in res.frames:
         opt = "camera_color_optical_frame" if ns == "/camera/camera" else "dock_camera_optical_frame"
         yield f"{ns}/color/image_raw", "sensor_msgs/Image", image_msg(frame.rgb, "rgb8", t, opt), t
         yield (f"{ns}/aligned_depth_to_color/image_raw", "sensor_msgs/Image",

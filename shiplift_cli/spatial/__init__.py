@@ -8,9 +8,9 @@ vectorised pieces scipy lacks (the Euler-rate map, batched 4x4 algebra) are writ
 
 from ._transforms import (
     H_from_eta,
-    cross3,
     H_from_Rp,
     H_inv,
+    cross3,
     eta_from_H,
     euler_from_matrix,
     euler_from_quat,
