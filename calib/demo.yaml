@@ -36,6 +36,7 @@ vx300:                          # the UiAbot's arm, position mode (III-E3)
   move_time: 2.0                # [s] per long motion, 1 s per short one
   tolerance_m: 0.010            # capture region of the open gripper (top grasp)
   tolerance_deg: 10
-detector_conf: 0.35
+detector_conf: 0.25               # the detector's confidence threshold
+pose_min_confidence: 0.5        # refuse a grasp on a pose estimate below this confidence
 clutter: 0                      # distractor objects among the bricks (harder scenes)
 light_intensity: 2.5            # the lamp (the renderer's default 2.5; lower is darker)

@@ -309,10 +309,12 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     frame, dets, ests = _perceive(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf,
                                   sc.seed)
     res.frames.append((clock, "/camera/camera", frame, dets, ests, H_m_c_est))
-    good = [e for e in ests if e.ok]
-    event(f"camera: {len(dets)} detections, {len(good)} poses "
-          f"({len(ests) - len(good)} failed: {', '.join(e.reason for e in ests if not e.ok)})"
-          if len(ests) != len(good) else f"camera: {len(dets)} detections, {len(good)} poses")
+    min_conf = float(sc.get("pose_min_confidence", 0.5))
+    good = [e for e in ests if e.ok and e.confidence >= min_conf]  # refuse poor estimates
+    why = [e.reason if not e.ok else f"confidence {e.confidence:.2f}" for e in ests
+           if not (e.ok and e.confidence >= min_conf)]
+    event(f"camera: {len(dets)} detections, {len(good)} poses"
+          + (f" ({len(why)} refused: {', '.join(why)})" if why else ""))
     truth_H = [r.H_m_true for r in res.bricks]
     matched = _match([H_m_c_true @ e.H_c_b for e in good], truth_H)  # scoring only
     targets = []  # (brick index, estimate)
@@ -504,7 +506,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
                                      sc.seed + 1) if on_shore else (None, [], [])
     if frame2 is not None:
         res.frames.append((clock, "/dock_camera", frame2, dets2, ests2, H_m_dc))
-    good2 = [e for e in ests2 if e.ok]
+    good2 = [e for e in ests2 if e.ok and e.confidence >= min_conf]
     matched2 = _match([e.H_m_b for e in good2], [res.bricks[j].H_m_shore_true for j in on_shore])
     seen = {}
     for e, k in zip(good2, matched2):
