@@ -47,8 +47,8 @@ def test_shipped_model_finds_bricks_in_the_samples():
         if len(r):
             ok = (box_iou(gt, r.boxes) > 0.7) & (cls[:, None] == r.class_ids[None, :])
             found += int(ok.any(1).sum())
-    # measured when the model was shipped: 8 of the 12 bricks at IoU > 0.7 (the target is 12)
-    assert total == 12 and found >= 8, (found, total)
+    # measured when the model was shipped: 10 of the 12 bricks at IoU > 0.7 (the target is 12)
+    assert total == 12 and found >= 10, (found, total)
 
 
 def test_onnx_and_torch_backends_give_the_same_boxes():
