@@ -63,7 +63,6 @@ def make_rgbd_recordings(folder: Path, files: int, frames: int) -> None:
     """RealSense-wrapper RGB-D recordings of rendered brick scenes (8 distinct views, cycled),
     with aligned 16UC1 depth and camera_info, for the detect + pose pipeline."""
     from shiplift_cli.hw.realsense_ros import image_msg
-    from shiplift_cli.sim.demo_record import _camera_info
     from shiplift_cli.vision import load_camera, load_recipe, render, sample_scene
 
     cam = load_camera()
@@ -80,7 +79,7 @@ def make_rgbd_recordings(folder: Path, files: int, frames: int) -> None:
                 t = 10.0 + i / 30
                 rgb, depth = views[(i + k) % len(views)]
                 w.write("/camera/camera/color/camera_info", "sensor_msgs/CameraInfo",
-                        _camera_info(t, opt, cam), t)
+                        cam.camera_info_msg(t, opt), t)
                 w.write("/camera/camera/color/image_raw", "sensor_msgs/Image",
                         image_msg(rgb, "rgb8", t, opt), t)
                 w.write("/camera/camera/aligned_depth_to_color/image_raw", "sensor_msgs/Image",

@@ -13,7 +13,6 @@ import math
 from collections.abc import Iterator
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ._robot import H_from_planar, UiAbot
 from ._sim import DriveResult
@@ -26,12 +25,9 @@ ARM_FRAME, CAMERA_FRAME, OPTICAL_FRAME = "vx300/base_link", "camera_link", "came
 
 def transform_msg(H: np.ndarray, parent: str, child: str, t_s: float) -> dict:
     """``geometry_msgs/TransformStamped`` dict of the pose ``H`` (4, 4) of ``child`` in ``parent``."""
-    from ..io import header
+    from ..io import transform_msg as _transform_msg
 
-    q = Rotation.from_matrix(np.asarray(H)[:3, :3]).as_quat()
-    return {"header": header(t_s, parent), "child_frame_id": child,
-            "transform": {"translation": dict(zip("xyz", (float(v) for v in H[:3, 3]))),
-                          "rotation": dict(zip("xyzw", (float(v) for v in q)))}}
+    return _transform_msg(t_s, parent, child, H)
 
 
 def static_tf(robot: UiAbot, t_s: float = 0.0, base: str = "base_link") -> dict:

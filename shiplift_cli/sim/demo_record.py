@@ -14,37 +14,11 @@ from collections.abc import Iterator
 import numpy as np
 
 from ..io import joint_state_msg, pose_array_msg, tf_msg
-from ..io._mcap import header
 from ..spatial import H_from_Rp, matrix_from_euler
 
 
 def _planar(p) -> np.ndarray:
     return H_from_Rp(matrix_from_euler([0.0, 0.0, float(p[2])]), [float(p[0]), float(p[1]), 0.0])
-
-
-def detection_array_msg(t: float, frame_id: str, dets) -> dict:
-    """``vision_msgs/Detection2DArray`` from detections with ``box`` (x1, y1, x2, y2) [px]."""
-    out = []
-    for d in dets:
-        x1, y1, x2, y2 = (float(v) for v in d.box)
-        out.append({"header": header(t, frame_id), "id": "",
-                    "results": [{"hypothesis": {"class_id": d.name, "score": float(d.score)},
-                                 "pose": {"pose": {"orientation": {"w": 1.0}},
-                                          "covariance": [0.0] * 36}}],
-                    "bbox": {"center": {"position": {"x": (x1 + x2) / 2, "y": (y1 + y2) / 2},
-                                        "theta": 0.0},
-                             "size_x": x2 - x1, "size_y": y2 - y1}})
-    return {"header": header(t, frame_id), "detections": out}
-
-
-def _camera_info(t, frame_id, camera) -> dict:
-    K = np.asarray(camera.K, dtype=float)
-    return {"header": header(t, frame_id), "height": int(camera.height), "width": int(camera.width),
-            "distortion_model": "plumb_bob", "d": [0.0] * 5, "k": K.ravel().tolist(),
-            "r": [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
-            "p": [K[0, 0], 0.0, K[0, 2], 0.0, 0.0, K[1, 1], K[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0],
-            "binning_x": 0, "binning_y": 0,
-            "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0, "do_rectify": False}}
 
 
 class _Timeline:
@@ -77,7 +51,9 @@ def demo_messages(res, *, robot, rate: float = 5.0) -> Iterator[tuple]:
     from ..arm import fk, load_arm
     from ..control.record import run_messages, static_frames
     from ..hw.realsense_ros import image_msg
+    from ..io import stamp
     from ..nav import drive_messages, static_tf
+    from ..vision.sources import detection_array_msg
 
     vx = load_arm("vx300")
     rig = res.rig
@@ -95,9 +71,10 @@ def demo_messages(res, *, robot, rate: float = 5.0) -> Iterator[tuple]:
         yield f"{ns}/color/image_raw", "sensor_msgs/Image", image_msg(frame.rgb, "rgb8", t, opt), t
         yield (f"{ns}/aligned_depth_to_color/image_raw", "sensor_msgs/Image",
                image_msg(frame.depth_mm, "16UC1", t, opt), t)
-        yield f"{ns}/color/camera_info", "sensor_msgs/CameraInfo", _camera_info(t, opt, frame.camera), t
-        yield f"{ns}/color/detections", "vision_msgs/Detection2DArray", \
-            detection_array_msg(t, opt, list(dets)), t
+        yield (f"{ns}/color/camera_info", "sensor_msgs/CameraInfo",
+               frame.camera.camera_info_msg(t, opt), t)
+        yield (f"{ns}/color/detections", "vision_msgs/Detection2DArray",
+               detection_array_msg(dets, stamp(t), opt), t)
         good = [e.H_m_b for e in ests if e.ok and e.H_m_b is not None]
         if good:
             yield "/bricks/estimated", "geometry_msgs/PoseArray", pose_array_msg(t, "map", good), t
