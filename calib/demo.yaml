@@ -6,7 +6,9 @@ map: port                       # datasets/maps/port.yaml, or a Nav2 map YAML pa
 seed: 0
 bricks: 3                       # how many bricks the scenario puts in the pick-up area
 colors: [red, green, blue]      # cycled
-brick_area: [0.82, 4.80, 1.18, 4.94]   # x0 y0 x1 y1 on the floor in front of the pick-up pose
+brick_area: [0.84, 4.85, 1.16, 4.93]   # x0 y0 x1 y1 on the floor in front of the pick-up pose:
+                                # where the camera sees a brick whole and the ViperX reaches it
+                                # (tests/test_demo.py checks both)
 brick_min_gap: 0.11             # centre-to-centre distance at least [m]
 # brick_poses: [[x, y, yaw_deg, color], ...]   # explicit poses instead of random ones
 start: [7.0, 4.8, 180]          # robot start (x, y, yaw_deg)

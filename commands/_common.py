@@ -68,3 +68,25 @@ def flush_stdout():
         sys.stdout.flush()
     except BrokenPipeError:  # pragma: no cover
         pass
+
+
+# ---- a live camera (``detect --live``, ``estimate-pose --live``): the options and their opening
+LIVE = typer.Option(False, "--live", help="Read a connected RealSense camera instead of files "
+                    "(extra hw); stops after --frames or --duration, or on Ctrl-C.")
+LIVE_FRAMES = typer.Option(None, "--frames", min=1, help="--live: stop after this many frames.")
+LIVE_DURATION = typer.Option(10.0, "--duration", help="--live: stop after this long [s].")
+LIVE_WIDTH = typer.Option(640, "--width", min=1, help="--live: colour width [px] (640x480: the "
+                          "shipped camera model and the detector's training size).")
+LIVE_HEIGHT = typer.Option(480, "--height", min=1, help="--live: colour height [px].")
+LIVE_FPS = typer.Option(30, "--fps", min=1, help="--live: frame rate [Hz].")
+LIVE_SERIAL = typer.Option(None, "--serial", help="--live: serial number of the camera to use.")
+
+
+def open_live_camera(stack, width: int, height: int, fps: int, serial: str | None,
+                     frames: int | None, duration: float):
+    """Start the RealSense camera in ``stack``; returns (source, its frame iterator)."""
+    from shiplift_cli.hw.realsense import RealsenseSource
+
+    positive("--duration", duration)
+    cam = stack.enter_context(RealsenseSource(width, height, fps, serial))
+    return cam, cam.frames(frames, duration)

@@ -8,7 +8,17 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for
+from ._common import (
+    LIVE,
+    LIVE_DURATION,
+    LIVE_FPS,
+    LIVE_FRAMES,
+    LIVE_HEIGHT,
+    LIVE_SERIAL,
+    LIVE_WIDTH,
+    console_for,
+    open_live_camera,
+)
 
 
 def _camera_pose(text: str | None):
@@ -29,8 +39,8 @@ def _camera_pose(text: str | None):
 
 
 def estimate_pose(
-    source: Path = typer.Argument(..., help="Colour image (PNG/JPEG) or an MCAP recording ('-': "
-                                  "MCAP on stdin)."),
+    source: Path | None = typer.Argument(None, help="Colour image (PNG/JPEG) or an MCAP "
+                                         "recording ('-': MCAP on stdin)."),
     depth: Path | None = typer.Option(None, "--depth",
                                          help="Aligned depth image (16-bit PNG) for an image input."),
     camera: Path | None = typer.Option(None, "--camera",
@@ -53,8 +63,24 @@ def estimate_pose(
     annotate: Path | None = typer.Option(
         None, "--annotate", help="Draw the pose axes: an image file, or a folder for an MCAP."),
     seed: int = typer.Option(0, "--seed", help="Seed of k-means, RANSAC and subsampling."),
+    live: bool = LIVE,
+    model: Path | None = typer.Option(None, "--model", "-m", help="--live: the detector "
+                                         "(default: the shipped bricks.onnx)."),
+    conf: float = typer.Option(0.25, "--conf", min=0.0, max=1.0,
+                               help="--live: detector confidence threshold."),
+    frames: int | None = LIVE_FRAMES,
+    duration: float = LIVE_DURATION,
+    width: int = LIVE_WIDTH,
+    height: int = LIVE_HEIGHT,
+    fps: int = LIVE_FPS,
+    serial: str | None = LIVE_SERIAL,
 ):
-    """Estimate the pose and colour of every detected brick from colour, aligned depth and boxes."""
+    """Estimate the pose and colour of every detected brick from colour, aligned depth and boxes.
+
+    With --live the colour, aligned depth, intrinsics and depth scale come from a RealSense
+    camera and the boxes from the detector (--model); --camera-pose gives map poses.
+    """
+    import contextlib
 
     from shiplift_cli.errors import InputError
     from shiplift_cli.io import atomic_output, is_stdio, open_mcap_writer
@@ -71,11 +97,27 @@ def estimate_pose(
         raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
     H_m_c_opt = _camera_pose(camera_pose)
     con = console_for(output)
+    if live and source is not None:
+        raise typer.BadParameter("give an input or --live, not both", param_hint="SOURCE")
+    if not live and source is None:
+        raise typer.BadParameter("give a colour image, an MCAP file, '-' (MCAP on stdin) or "
+                                 "--live (a RealSense camera)", param_hint="SOURCE")
+    if live and (depth is not None or detections is not None or camera is not None):
+        raise typer.BadParameter("--live takes depth, intrinsics and boxes from the camera and "
+                                 "the detector; drop --depth, --detections and --camera",
+                                 param_hint="--live")
+    stack = contextlib.ExitStack()
+    from_mcap = not live and (source.suffix.lower() == ".mcap" or str(source) == "-")
+    if live:
+        from shiplift_cli.vision.infer import load_detector
 
-    from_mcap = source.suffix.lower() == ".mcap" or str(source) == "-"
-    if from_mcap:
-        frames = pose_io.iter_mcap_frames(source, depth_scale=depth_scale, map_frame=map_frame,
-                                          detections_path=detections)
+        det = load_detector(model, conf=conf)
+        cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
+        frames_it = pose_io.live_pose_frames(rgbd, det)
+        source = Path(f"realsense-{cam.static.serial}")
+    elif from_mcap:
+        frames_it = pose_io.iter_mcap_frames(source, depth_scale=depth_scale,
+                                             map_frame=map_frame, detections_path=detections)
     else:
         if depth is None or detections is None:
             raise typer.BadParameter("an image input needs --depth and --detections",
@@ -93,32 +135,34 @@ def estimate_pose(
             raise InputError(f"{camera or 'the shipped camera'}: camera is {w}x{h} but {source} is "
                              f"{rgb.shape[1]}x{rgb.shape[0]}; use the colour stream's camera_info")
         dets = pose_io.read_boxes(detections, source.name, rgb.shape[1], rgb.shape[0])
-        frames = iter([pose_io.Frame(0.0, rgb, dm, K, tuple(dets), D=D if D.size else None)])
+        frames_it = iter([pose_io.Frame(0.0, rgb, dm, K, tuple(dets), D=D if D.size else None)])
 
     n_ok = n_bad = n_frames = 0
     reasons: dict[str, int] = {}
     lines: list[str] = []
     annotated: list = []
     mcap_frames: list = []
-    for k, fr in enumerate(frames):
-        n_frames += 1
-        H_m_c = H_m_c_opt if H_m_c_opt is not None else fr.H_m_c
-        res = estimate_poses(fr.rgb, fr.depth, fr.K, [d.box for d in fr.detections],
-                             method=method, H_m_c=H_m_c, seed=seed,
-                             labels=[d.label for d in fr.detections], D=fr.D)
-        for d, r in zip(fr.detections, res):
-            if r.ok:
-                n_ok += 1
-            else:
-                n_bad += 1
-                reasons[r.reason] = reasons.get(r.reason, 0) + 1
-            lines.append(json.dumps(pose_io.result_record(r, d, frame=k, t=round(fr.t, 9))))
-        if out_mcap:
-            mcap_frames.append((fr.t, fr.frame_id, res))
-        if annotate is not None:
-            annotated.append((k, pose_io.draw_axes(fr.rgb, fr.K, res)))
+    with stack:
+        for k, fr in enumerate(frames_it):
+            n_frames += 1
+            H_m_c = H_m_c_opt if H_m_c_opt is not None else fr.H_m_c
+            res = estimate_poses(fr.rgb, fr.depth, fr.K, [d.box for d in fr.detections],
+                                 method=method, H_m_c=H_m_c, seed=seed,
+                                 labels=[d.label for d in fr.detections], D=fr.D)
+            for d, r in zip(fr.detections, res):
+                if r.ok:
+                    n_ok += 1
+                else:
+                    n_bad += 1
+                    reasons[r.reason] = reasons.get(r.reason, 0) + 1
+                lines.append(json.dumps(pose_io.result_record(r, d, frame=k, t=round(fr.t, 9))))
+            if out_mcap:
+                mcap_frames.append((fr.t, fr.frame_id, res))
+            if annotate is not None:
+                annotated.append((k, pose_io.draw_axes(fr.rgb, fr.K, res)))
     if n_frames == 0:
-        raise InputError(f"{source}: no frame had colour, depth and detections within 20 ms")
+        raise InputError(f"{source}: no frames from the camera" if live else
+                         f"{source}: no frame had colour, depth and detections within 20 ms")
 
     if out_mcap:
         with open_mcap_writer(output) as w:

@@ -9,7 +9,19 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, err_console, progress
+from ._common import (
+    LIVE,
+    LIVE_DURATION,
+    LIVE_FPS,
+    LIVE_FRAMES,
+    LIVE_HEIGHT,
+    LIVE_SERIAL,
+    LIVE_WIDTH,
+    console_for,
+    err_console,
+    open_live_camera,
+    progress,
+)
 
 MODEL = typer.Option(None, "--model", "-m",
                      help="Model: .onnx or .safetensors checkpoint (default: the shipped "
@@ -56,6 +68,10 @@ def train(
                                                "(the cosine schedule follows)."),
     export_imgsz: int = typer.Option(640, "--export-imgsz", min=32, help="Input size of the "
                                      "exported ONNX model [px] (Algorithm 1: 640)."),
+    weights: Path | None = typer.Option(None, "--weights", help="Start from the weights of "
+                                        "this .safetensors checkpoint (same --size and classes) "
+                                        "with a fresh schedule: fine-tuning, e.g. the shipped "
+                                        "shiplift_cli/models/bricks.safetensors on new data."),
 ):
     """Train the brick detector; writes checkpoints, results.png and best.onnx to --out."""
     from shiplift_cli.errors import require
@@ -79,7 +95,7 @@ def train(
                       batch=batch,
                       size=size, device=device, workers=workers, seed=seed, lr0=lr0,
                       threads=threads, close_mosaic=close_mosaic, export_imgsz=export_imgsz,
-                      time_limit=time_limit or 0.0,
+                      time_limit=time_limit or 0.0, weights=str(weights or ""),
                       augment=Augment(mosaic=mosaic, scale=scale))
     con = console_for()
     state = {}
@@ -196,8 +212,8 @@ def _annotate(frame, dets, folder: Path, used: set) -> None:
 
 
 def detect(
-    inputs: list[Path] = typer.Argument(..., help="Images, folders of images, or MCAP recordings "
-                                        "('-': an MCAP stream on stdin)."),
+    inputs: list[Path] | None = typer.Argument(None, help="Images, folders of images, or MCAP "
+                                               "recordings ('-': an MCAP stream on stdin)."),
     model: Path | None = MODEL,
     backend: str | None = BACKEND,
     conf: float = CONF,
@@ -211,8 +227,19 @@ def detect(
     topic: str = typer.Option("color/image_raw", "--topic", help="MCAP image topics end with "
                               "this (…/compressed matches too)."),
     threads: int | None = THREADS,
+    live: bool = LIVE,
+    frames: int | None = LIVE_FRAMES,
+    duration: float = LIVE_DURATION,
+    width: int = LIVE_WIDTH,
+    height: int = LIVE_HEIGHT,
+    fps: int = LIVE_FPS,
+    serial: str | None = LIVE_SERIAL,
 ):
-    """Detect bricks (Algorithm 1) in images, folders or MCAP recordings."""
+    """Detect bricks (Algorithm 1) in images, folders, MCAP recordings or a live camera.
+
+    With --live the frames come from a RealSense camera; -o x.mcap then writes the detections
+    on /camera/camera/color/detections, as for a recording of that camera.
+    """
     import contextlib
 
     from shiplift_cli.errors import InputError
@@ -230,8 +257,13 @@ def detect(
     if output is not None and not to_mcap and str(output) != "-" and \
             output.suffix.lower() not in (".jsonl", ".json", ".ndjson"):
         raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
-    files = expand_inputs(inputs)
-    if not files:
+    if live and inputs:
+        raise typer.BadParameter("give input files or --live, not both", param_hint="INPUTS")
+    if not live and not inputs:
+        raise typer.BadParameter("give images, folders, MCAP files, '-' (MCAP on stdin) or "
+                                 "--live (a RealSense camera)", param_hint="INPUTS")
+    files = [] if live else expand_inputs(inputs)
+    if not live and not files:
         raise InputError("no images or MCAP files found in the given folders")
     det = load_detector(model, backend, threads=threads, conf=conf, iou=iou)
     data_on_stdout = output is None or str(output) == "-"
@@ -247,9 +279,18 @@ def detect(
         else:
             writer = None
             sink = stack.enter_context(atomic_output("-" if data_on_stdout else output))
-        adv = stack.enter_context(progress(f"detecting in {len(files)} inputs", len(files)))
+        if live:
+            from shiplift_cli.hw.realsense_ros import RosTopics
+            from shiplift_cli.vision.sources import live_frames
+
+            cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
+            items = live_frames(rgbd, f"realsense-{cam.static.serial}", RosTopics().color_image)
+            adv = stack.enter_context(progress("detecting live", None))
+        else:
+            items = iter_frames(files, topic)
+            adv = stack.enter_context(progress(f"detecting in {len(files)} inputs", len(files)))
         last_src = None
-        for item in iter_frames(files, topic):
+        for item in items:
             src = item.source
             if src != last_src:
                 if last_src is not None:
@@ -273,7 +314,8 @@ def detect(
                 stamp = item.stamp or {"sec": int(t_s), "nanosec": int((t_s % 1) * 1e9)}
                 tp = detections_topic(item.topic) if item.topic else "/detections"
                 writer.write(tp, "vision_msgs/Detection2DArray",
-                             detection_array_msg(d, stamp, item.frame_id or src.stem), t_s)
+                             detection_array_msg(d, stamp, item.frame_id or src.stem), t_s,
+                             t_ns=item.t_ns if item.topic else None)
             else:
                 rec = {"source": str(src), "width": d.image_size[0], "height": d.image_size[1],
                        "detections": [x.to_dict() for x in d]}

@@ -117,3 +117,33 @@ def test_cli_writes_recording_and_plot(tmp_path):
 def test_cli_bad_input(tmp_path, args, needle):
     r = run_cli("compensate", *args)
     assert r.code == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("x, y, yaw_deg, slot", [(0.51, -0.15, 0.4, (-0.07, 0.42, 90)),
+                                                 (0.52, -0.13, 2.0, (-0.07, 0.42, 90)),
+                                                 (0.51, 0.15, 5.0, (0.07, 0.42, 90))])
+def test_carry_to_a_slot_beside_the_arm_is_smooth(rig, waves, x, y, yaw_deg, slot):
+    """The long ship-frame moves are joint cubics: no wrist branch flip on the way to a slot
+    beside the arm. The first two cases stopped with a 3.5 rad wrist_angle jump when the carry
+    was a straight line (its chord passes 0.25 m from the base); here: success, each joint
+    moving one way, the slot reached."""
+    import dataclasses
+
+    from shiplift_cli.arm import fk
+    from shiplift_cli.sim.demo import H_planar
+
+    rig_k = dataclasses.replace(rig, H_n_brick=H_planar(x, y, math.radians(yaw_deg), 0.0146),
+                                H_t_slot=H_planar(slot[0], slot[1], math.radians(slot[2]), 0.0146))
+    r = simulate(rig_k, waves, "full", "pick-place", seed=1)
+    assert not r.summary["stopped"] and r.summary["success"], r.summary
+    carry = r.phase == r.segment_names.index("carry")
+    q = r.q[carry]
+    # each joint moves one way (a cubic from start to goal, followed with lag): no reversal
+    # larger than the tracking noise
+    d = np.diff(q, axis=0)
+    back = np.where(d.sum(axis=0) >= 0, -np.minimum(d, 0).sum(axis=0), np.maximum(d, 0).sum(axis=0))
+    assert np.all(back < 0.02), back
+    # at the end of the carry the gripper is above the slot in the ship frame
+    H_t_g = rig.H_t_0 @ fk(rig.arm, r.q[np.flatnonzero(carry)[-1]])
+    above = rig_k.H_t_slot @ rig.H_brick_g
+    assert np.linalg.norm(H_t_g[:3, 3] - above[:3, 3] - [0, 0, rig.lift]) < 0.01

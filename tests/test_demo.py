@@ -25,6 +25,62 @@ def test_bricks_placed_apart_inside_the_area(seed, n):
     assert all(np.array_equal(a[0], b[0]) for a, b in zip(bricks, again))
 
 
+def test_shipped_brick_area_is_seen_whole_and_reached():
+    """Every brick pose in the shipped area, from the pick-up pose (and 2 cm / 2 deg off it):
+    all corners inside the image with a margin, and the ViperX's top grasp and its approach
+    point feasible. Independent of the detector: projection and IK only."""
+    import math
+
+    from shiplift_cli.arm import ik_top_grasp, load_arm
+    from shiplift_cli.nav import load_uiabot
+    from shiplift_cli.sim.demo import H_planar, _grasp_yaw, _yaw
+    from shiplift_cli.spatial import H_inv
+    from shiplift_cli.vision import load_camera
+
+    sc = load_scenario()
+    robot, cam, vx = load_uiabot(), load_camera(), load_arm("vx300")
+    vxc = sc.get("vx300")
+    gh, ap = float(vxc["grasp_height"]), float(vxc["approach"])
+    L, W, Hb = 0.0638, 0.0318, 0.0192
+    corners = np.array([[sx * L / 2, sy * W / 2, sz, 1.0] for sx in (-1, 1) for sy in (-1, 1)
+                        for sz in (-Hb / 2, Hb / 2)])
+    x0, y0, x1, y1 = sc.get("brick_area")
+    px, py, pyaw = sc.get("pickup_pose")
+    for dx, dy, dyaw in [(0, 0, 0), (0.02, 0, 2), (-0.02, 0, -2), (0, 0.02, 0), (0, -0.02, 0)]:
+        H_m_base = H_planar(px + dx, py + dy, math.radians(pyaw + dyaw))
+        H_c_m = H_inv(H_m_base @ robot.H_base_optical)
+        H_0_m = H_inv(H_m_base @ robot.H_base_arm)
+        for x in np.linspace(x0, x1, 5):
+            for y in np.linspace(y0, y1, 3):
+                for yaw in np.linspace(0, math.pi, 6, endpoint=False):
+                    H_m_b = H_planar(x, y, yaw, Hb / 2)
+                    pc = (H_c_m @ H_m_b @ corners.T)[:3]
+                    uv = (cam.K @ pc)[:2] / pc[2]
+                    assert np.all(pc[2] > 0)
+                    assert uv[0].min() > 8 and uv[0].max() < cam.width - 8, (x, y, yaw)
+                    assert uv[1].min() > 8 and uv[1].max() < cam.height - 8, (x, y, yaw)
+                    H_0_b = H_0_m @ H_m_b
+                    p = H_0_b[:3, 3]
+                    g = _grasp_yaw(_yaw(H_0_b), p)
+                    ik_top_grasp(vx, p + [0, 0, gh], g, vx.q_home)
+                    ik_top_grasp(vx, p + [0, 0, gh + ap], g, vx.q_home)
+
+
+def test_grasp_yaw_is_the_brick_yaw_modulo_pi_nearest_the_arm_azimuth():
+    import math
+
+    from shiplift_cli.sim.demo import _grasp_yaw
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        yaw, p = rng.uniform(-4, 4), rng.uniform(-1, 1, 3)
+        g = _grasp_yaw(yaw, p)
+        az = math.atan2(p[1], p[0])
+        k = (g - yaw) / math.pi
+        assert abs(k - round(k)) < 1e-9                 # same brick orientation
+        assert abs(math.remainder(g - az, 2 * math.pi)) <= math.pi / 2 + 1e-9  # wrist < pi/2
+
+
 @pytest.mark.slow
 def test_one_brick_end_to_end(tmp_path):
     """Drive, see, pick, drive around the crate, place, and the WidowX puts it on the ship."""

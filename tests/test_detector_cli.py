@@ -182,3 +182,28 @@ def test_detect_mcap_topics_encodings_and_problems(run, tmp_path):
                 dict(_image_msg(img), encoding="16UC1"), 1.0)
     r = run_cli("detect", empty, "--model", out / "weights" / "best.onnx")
     assert r.code == 2 and "no image topic ending in 'color/image_raw'" in r.stderr
+
+
+def test_train_weights_starts_from_a_checkpoint(run, tmp_path):
+    """``--weights``: with lr 0 the parameters after an epoch are the checkpoint's EMA weights."""
+    import torch
+
+    from shiplift_cli.vision.model import load_checkpoint, read_checkpoint
+
+    data, out = run
+    src = out / "weights" / "best.safetensors"
+    ft = tmp_path / "ft"
+    r = run_cli("train", "--data", data, "--epochs", 1, "--imgsz", 64, "--batch", 4, "--out", ft,
+                "--export-imgsz", 64, "--threads", 1, "--lr0", 0, "--weights", src)
+    assert r.code == 0, r.stderr
+    ref, _ = load_checkpoint(src)
+    tensors, _, _ = read_checkpoint(ft / "weights" / "last.safetensors")
+    for name, p in ref.named_parameters():
+        assert torch.equal(tensors["model." + name], p.detach()), name
+    # a model of another size is refused before anything is written
+    r = run_cli("train", "--data", data, "--epochs", 1, "--size", "t", "--out", tmp_path / "t",
+                "--weights", src)
+    assert r.code == 2 and "--weights" in r.stderr and "--size" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "t").exists()
+    r = run_cli("train", "--data", data, "--out", tmp_path / "n", "--weights", tmp_path / "no.st")
+    assert r.code == 2 and "no such file" in r.stderr

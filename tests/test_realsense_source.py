@@ -3,15 +3,18 @@ stream setup, depth scale, intrinsics, extrinsics layout, alignment, time stamps
 record command end to end. The real pyrealsense2 is exercised by the no-camera tests."""
 
 import enum
+import json
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import run_cli
 
 
-def fake_rs(n_frames=3, domain="global_time", scale=0.00025):
-    """A minimal pyrealsense2: one L515 with 8x6 colour and aligned depth."""
+def fake_rs(n_frames=3, domain="global_time", scale=0.00025, color=None, depth=None, K=None):
+    """A minimal pyrealsense2: one L515 with 8x6 colour and aligned depth (or the given RGB
+    ``color`` (H, W, 3), ``depth`` (H, W) uint16 and 3x3 ``K``, the same every frame)."""
     rs = types.SimpleNamespace()
     rs.stream = enum.Enum("stream", "color depth")
     rs.format = enum.Enum("format", "rgb8 z16")
@@ -31,6 +34,10 @@ def fake_rs(n_frames=3, domain="global_time", scale=0.00025):
         width, height, fx, fy, ppx, ppy = 8, 6, 5.0, 5.5, 3.9, 2.7
         model = rs.distortion.inverse_brown_conrady
         coeffs = [0.1, 0, 0, 0, 0]
+        if K is not None:
+            height, width = color.shape[:2]
+            fx, fy, ppx, ppy = K[0][0], K[1][1], K[0][2], K[1][2]
+            model, coeffs = rs.distortion.brown_conrady, [0.0] * 5
 
     class Profile:
         def __init__(self, kind):
@@ -72,9 +79,13 @@ def fake_rs(n_frames=3, domain="global_time", scale=0.00025):
             self.k = k
 
         def get_color_frame(self):
+            if color is not None:
+                return Frame(color.copy(), self.k)
             return Frame(np.full((6, 8, 3), self.k, np.uint8), self.k)
 
         def get_depth_frame(self):
+            if depth is not None:
+                return Frame(depth.copy(), self.k)
             return Frame(np.full((6, 8), 4000 + self.k, np.uint16), self.k)
 
     class Pipeline:
@@ -174,3 +185,96 @@ def test_record_camera_dies_mid_stream_leaves_no_file(rs, tmp_path):
     r = run_cli("record", "-o", out, "--frames", "10", "--width", "8", "--height", "6")
     assert r.code == 2 and "no frames from the RealSense camera" in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------- --live on detect, estimate-pose
+SAMPLE = Path(__file__).parent / "data" / "detector_samples" / "001408.jpg"
+
+
+def _live(monkeypatch, **kw):
+    import shiplift_cli.hw.realsense as mod
+
+    fake = fake_rs(**kw)
+    monkeypatch.setattr(mod, "require", lambda name, extra: fake)
+    return fake
+
+
+def test_detect_live_gives_the_boxes_of_the_same_image_from_a_file(monkeypatch, tmp_path):
+    """Second path to the same answer: a camera frame and the JPEG it came from."""
+    cv2 = pytest.importorskip("cv2")
+    pytest.importorskip("onnxruntime")
+    rgb = cv2.imread(str(SAMPLE))[..., ::-1].copy()
+    fake = _live(monkeypatch, n_frames=5, color=rgb, depth=np.zeros(rgb.shape[:2], np.uint16),
+                 K=[[604.5, 0, 321.4], [0, 604.6, 246.2], [0, 0, 1]])
+    ref = tmp_path / "ref.jsonl"
+    assert run_cli("detect", SAMPLE, "-o", ref).code == 0
+    want = json.loads(ref.read_text())["detections"]
+    assert len(want) >= 3
+    out = tmp_path / "live.jsonl"
+    r = run_cli("detect", "--live", "--frames", 2, "-o", out)
+    assert r.code == 0, r.stderr
+    recs = [json.loads(line) for line in out.read_text().splitlines()]
+    assert len(recs) == 2 and [x["frame"] for x in recs] == [100, 101]
+    assert all(x["detections"] == want and x["topic"] == "/camera/camera/color/image_raw"
+               for x in recs)
+    assert fake.calls[0][1][0][1:3] == (640, 480)  # the default stream size
+    assert fake.calls[-1] == ("stop",)
+    # MCAP out: Detection2DArray next to the wrapper's colour topic, stamped with the frame
+    from shiplift_cli.io import iter_mcap
+
+    mc = tmp_path / "live.mcap"
+    assert run_cli("detect", "--live", "--frames", 2, "-o", mc).code == 0
+    msgs = [m for m in iter_mcap(mc) if m.topic == "/camera/camera/color/detections"]
+    assert len(msgs) == 2 and len(msgs[0].msg.detections) == len(want)
+    assert abs(msgs[1].log_time_ns - msgs[0].log_time_ns - 33_300_000) < 1000  # camera stamps
+
+
+def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path):
+    """A rendered RGB-D frame (known H_c_b) served by the camera: detector + pose estimator."""
+    cv2 = pytest.importorskip("cv2")
+    pytest.importorskip("onnxruntime")
+    from shiplift_cli.vision.pose import pose_error
+
+    data = tmp_path / "ds"
+    assert run_cli("dataset", "generate", "--out", data, "--n", 1, "--split", "1,0,0",
+                   "--seed", 11, "--workers", 1).code == 0
+    meta = json.loads((data / "meta" / "train" / "000000.json").read_text())
+    rgb = cv2.imread(str(data / meta["image"]))[..., ::-1].copy()
+    depth = cv2.imread(str(data / meta["depth"]), cv2.IMREAD_UNCHANGED)
+    K = np.array(meta["camera_info"]["camera_matrix"]["data"]).reshape(3, 3)
+    _live(monkeypatch, n_frames=3, color=rgb, depth=depth, K=K, scale=meta["depth_unit_m"])
+    out = tmp_path / "poses.jsonl"
+    r = run_cli("estimate-pose", "--live", "--frames", 1, "-o", out)
+    assert r.code == 0, r.stderr
+    recs = [json.loads(line) for line in out.read_text().splitlines()]
+    ok = [x for x in recs if x["ok"]]
+    truths = [o for o in meta["objects"] if o["kind"] == "brick"]
+    assert len(ok) >= 2, recs
+    for x in ok:  # each estimate lies on a rendered brick of its colour
+        errs = [pose_error(np.array(x["H_c_b"]), np.array(o["H_c_b"]))["position"]
+                for o in truths if o["color"] == x["colour"]]
+        assert min(errs) < 0.01, (x, errs)
+
+
+@pytest.mark.parametrize("cmd", [["detect"], ["estimate-pose"]])
+def test_live_without_a_camera_is_one_clear_line(cmd, tmp_path, monkeypatch):
+    import shiplift_cli.hw.realsense as mod
+
+    none = types.SimpleNamespace(context=lambda: types.SimpleNamespace(query_devices=lambda: []))
+    monkeypatch.setattr(mod, "require", lambda name, extra: none)
+    out = tmp_path / "out.jsonl"
+    r = run_cli(*cmd, "--live", "--frames", 1, "-o", out)
+    assert r.code == 2 and "no RealSense camera found" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["detect"], "--live"),
+    (["detect", SAMPLE, "--live"], "not both"),
+    (["estimate-pose"], "--live"),
+    (["estimate-pose", SAMPLE, "--live"], "not both"),
+    (["estimate-pose", "--live", "--depth", SAMPLE], "drop --depth"),
+])
+def test_live_option_mistakes(args, needle):
+    r = run_cli(*args)
+    assert r.code == 2 and needle in r.stderr and "Traceback" not in r.stderr

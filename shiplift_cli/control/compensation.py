@@ -14,6 +14,12 @@ Each cycle:
    (``full`` and only while the gripper works relative to the shore; Fig. 15 c-d).
 4. The servos (velocity mode: delay, lag, speed limit, 4096-tick encoders) integrate it.
 
+The two long moves on the ship (``carry`` from the shore to above the deck slot, ``return``)
+are cubics per joint to the IK of their goal rather than straight lines: the chord from the
+shore to a slot beside the arm passes close to the base, where the straight-line IK flips the
+wrist branch mid-way (a 3.5 rad jump that the safety check stops). The gripper then works in
+the ship frame, so there is nothing to compensate on those moves.
+
 Everything is simulated; ground truth is used only to score. The loop is sequential by nature,
 so it is a Python loop over cycles of small vectorised steps; the per-cycle math uses the arm's
 closed-form IK and the platform's batched LM.
@@ -135,6 +141,8 @@ class Segment:
     H_to: np.ndarray
     duration: float
     action: str = ""            # 'close' or 'open' at the end, taking gripper_time
+    joint: bool = False         # a cubic per joint to the IK of H_to (frame 't' only), not a
+                                # straight line: for the long moves on the ship
 
 
 def segments_for(task: str, rig: ShipRig, duration: float) -> list[Segment]:
@@ -157,10 +165,10 @@ def segments_for(task: str, rig: ShipRig, duration: float) -> list[Segment]:
     return [Segment("approach", "n", None, H_pre, 3.0),
             Segment("insert", "n", H_pre, H_grasp, 2.0, "close"),
             Segment("lift", "n", H_grasp, H_lift, 1.5),
-            Segment("carry", "t", None, H_above, 3.0),
+            Segment("carry", "t", None, H_above, 3.0, joint=True),
             Segment("lower", "t", H_above, H_place, 1.5, "open"),
             Segment("retreat", "t", H_place, H_above, 1.5),
-            Segment("return", "t", None, H_home_t, 3.0)]
+            Segment("return", "t", None, H_home_t, 3.0, joint=True)]
 
 
 def _scaling(tau: float, T: float) -> tuple[float, float]:
@@ -364,6 +372,17 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             H_seg0 = None
         q_meas = quantise(servo.q, rig.servo.ticks_per_rev)
         H_0_g_meas = fk(arm, q_meas)
+        if H_seg0 is None and seg.joint:  # a joint-space move: from the last goal to the IK
+            q_seg0 = q_d_prev.copy()
+            try:
+                q_seg1 = (q_start.copy() if seg.H_to is None
+                          else ik(arm, H_0_t @ seg.H_to, q_seg0).q)
+            except LimitError as exc:
+                stop_reason = f"t = {t:.2f} s, segment {seg.name}: {exc}; arm stopped"
+                events.append((t, stop_reason))
+                break
+            H_seg0 = rig.H_t_0 @ fk(arm, q_seg0)
+            events.append((t, f"segment {seg.name} (ship, joint space)"))
         if H_seg0 is None:  # start of a segment: fix its start and goal in its frame
             if seg.H_from is not None:
                 H_seg0 = seg.H_from
@@ -375,23 +394,30 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             rotvec = _rotvec(H_seg0[:3, :3].T @ seg_goal[:3, :3])
             events.append((t, f"segment {seg.name} ({'shore' if seg.frame == 'n' else 'ship'})"))
         s, sd = _scaling(tau, seg.duration)
-        H_f_gd, nu_f = _reference(H_seg0, seg_goal, rotvec, s, sd)
+        shore = seg.frame == "n"
+        if seg.joint:  # cubic per joint (III-E3's scaling): q_d and its rate directly
+            q_d = q_seg0 + s * (q_seg1 - q_seg0)
+            H_f_gd = rig.H_t_0 @ fk(arm, q_d)
+            u = sd * (q_seg1 - q_seg0) + rig.kp * (q_d - q_meas)
+            comp = False
+        else:
+            H_f_gd, nu_f = _reference(H_seg0, seg_goal, rotvec, s, sd)
 
         # ---- desired pose in the arm base, IK, the Fig. 12 law
-        shore = seg.frame == "n"
-        if shore:
-            H_0_n = H_inv(H_n_0_home if mode == "none" else H_n_t_meas @ rig.H_t_0)
-            H_0_gd = H_0_n @ H_f_gd
-            R_0_f = H_0_n[:3, :3]
-        else:
-            H_0_gd = H_0_t @ H_f_gd
-            R_0_f = H_0_t[:3, :3]
-        try:
-            q_d = ik(arm, H_0_gd, q_d_prev).q
-        except LimitError as exc:
-            stop_reason = f"t = {t:.2f} s, segment {seg.name}: {exc}; arm stopped"
-            events.append((t, stop_reason))
-            break
+        if not seg.joint:
+            if shore:
+                H_0_n = H_inv(H_n_0_home if mode == "none" else H_n_t_meas @ rig.H_t_0)
+                H_0_gd = H_0_n @ H_f_gd
+                R_0_f = H_0_n[:3, :3]
+            else:
+                H_0_gd = H_0_t @ H_f_gd
+                R_0_f = H_0_t[:3, :3]
+            try:
+                q_d = ik(arm, H_0_gd, q_d_prev).q
+            except LimitError as exc:
+                stop_reason = f"t = {t:.2f} s, segment {seg.name}: {exc}; arm stopped"
+                events.append((t, stop_reason))
+                break
         if k and np.any(np.abs(q_d - q_d_prev) > 10 * arm.qd_max * dt):
             j = int(np.argmax(np.abs(q_d - q_d_prev)))
             stop_reason = (f"t = {t:.2f} s, segment {seg.name}: the IK solution jumps "
@@ -400,14 +426,15 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             events.append((t, stop_reason))
             break
         q_d_prev = q_d
-        nu_d0 = np.concatenate([R_0_f @ nu_f[:3], R_0_f @ nu_f[3:]])
-        comp = shore and mode == "full"
-        rhs = np.column_stack([nu_d0, base_twist_at_gripper(
-            H_n_t_meas, twist_f, rig.H_t_0, H_0_g_meas) if comp else np.zeros(6)])
-        qd_ff = _pinv_solve(jacobian(arm, q_meas), rhs, pinv)  # eq. 22 for both twists
-        u = qd_ff[:, 0] + rig.kp * (q_d - q_meas)
-        if comp:  # subtract J^+ nu_t^0 (Fig. 12)
-            u = u - qd_ff[:, 1]
+        if not seg.joint:
+            nu_d0 = np.concatenate([R_0_f @ nu_f[:3], R_0_f @ nu_f[3:]])
+            comp = shore and mode == "full"
+            rhs = np.column_stack([nu_d0, base_twist_at_gripper(
+                H_n_t_meas, twist_f, rig.H_t_0, H_0_g_meas) if comp else np.zeros(6)])
+            qd_ff = _pinv_solve(jacobian(arm, q_meas), rhs, pinv)  # eq. 22 for both twists
+            u = qd_ff[:, 0] + rig.kp * (q_d - q_meas)
+            if comp:  # subtract J^+ nu_t^0 (Fig. 12)
+                u = u - qd_ff[:, 1]
         over = np.max(np.abs(u) / arm.qd_max)
         if over > 1:
             u = u / over  # saturate, keeping the direction

@@ -89,14 +89,16 @@ class McapWriter:
             self._encoders[name] = self._serialize_dynamic(name, text)[name]
         return self._schemas[name]
 
-    def write(self, topic: str, msgtype: str, msg: dict, t_s: float) -> None:
-        """Write one message; ``t_s`` [s] is the log and publish time."""
+    def write(self, topic: str, msgtype: str, msg: dict, t_s: float, *,
+              t_ns: int | None = None) -> None:
+        """Write one message; ``t_s`` [s] is the log and publish time (``t_ns`` [ns], when given,
+        exactly: a float of seconds since the epoch keeps only ~0.2 us)."""
         if topic not in self._channels:
             sid = self._schema(msgtype)
             self._channels[topic] = self._w.register_channel(topic, "cdr", sid)
             self._seq[topic] = 0
         data = self._encoders[ros2_name(msgtype)](msg)
-        ns = int(round(float(t_s) * 1e9))
+        ns = int(t_ns) if t_ns is not None else int(round(float(t_s) * 1e9))
         self._w.add_message(self._channels[topic], log_time=ns, data=data, publish_time=ns,
                             sequence=self._seq[topic])
         self._seq[topic] += 1

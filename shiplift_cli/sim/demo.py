@@ -99,18 +99,19 @@ def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarra
                 for x, y, yd, c in sc.get("brick_poses")]
     x0, y0, x1, y1 = sc.get("brick_area")
     gap = float(sc.get("brick_min_gap"))
-    out: list = []
-    tries = 0
-    while len(out) < sc.n_bricks:
-        tries += 1
-        if tries > 10_000:
-            raise InputError("cannot place the bricks without overlap: enlarge brick_area or "
-                             "lower brick_min_gap")
-        p = rng.uniform([x0, y0], [x1, y1])
-        if all(np.hypot(*(p - H[:2, 3])) >= gap for H, _ in out):
-            out.append((brick_pose_on_floor(p[0], p[1], rng.uniform(-math.pi, math.pi)),
-                        colors[len(out) % len(colors)]))
-    return out
+    if sc.n_bricks <= 0:
+        return []
+    for _attempt in range(100):  # a fresh start when the first bricks leave no room
+        out: list = []
+        for _try in range(500):
+            p = rng.uniform([x0, y0], [x1, y1])
+            if all(np.hypot(*(p - H[:2, 3])) >= gap for H, _ in out):
+                out.append((brick_pose_on_floor(p[0], p[1], rng.uniform(-math.pi, math.pi)),
+                            colors[len(out) % len(colors)]))
+                if len(out) == sc.n_bricks:
+                    return out
+    raise InputError("cannot place the bricks without overlap: enlarge brick_area or "
+                     "lower brick_min_gap")
 
 
 def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
@@ -192,6 +193,15 @@ def _yaw(H) -> float:
 def _grip_yaw(H) -> float:
     """Yaw of a top-grasp gripper (R = Rz(yaw) Ry(pi/2): x points down), from its y axis."""
     return math.atan2(-H[0, 1], H[1, 1])
+
+
+def _grasp_yaw(yaw: float, p) -> float:
+    """A top grasp's yaw for a brick of yaw ``yaw`` at ``p`` (arm base) [rad]: the yaw modulo pi
+    nearest the arm's azimuth to p. The 2x4 brick is grasped alike either way round, and the
+    wrist then turns by less than pi/2 (a yaw of pi straight ahead needs wrist_rotate = pi,
+    just past its limit)."""
+    az = math.atan2(float(p[1]), float(p[0]))
+    return az + (yaw - az + math.pi / 2) % math.pi - math.pi / 2
 
 
 def _yaw_err_sym(a: float, b: float) -> float:
@@ -383,7 +393,8 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
             r.note = "no free deck slot"
             continue
         H_0_b = H_0_base @ H_base_c @ e.H_c_b         # the estimate, in the arm base
-        p_b, yaw_b = H_0_b[:3, 3], _yaw(H_0_b)
+        p_b = H_0_b[:3, 3]
+        yaw_b = _grasp_yaw(_yaw(H_0_b), p_b)
         try:
             ik_top_grasp(vx, p_b + [0, 0, gh + ap], yaw_b, q)
             ik_top_grasp(vx, p_b + [0, 0, gh], yaw_b, q)
@@ -411,15 +422,16 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         q = vx_move(q, p_b + [0, 0, gh + ap], yaw_b, 1.0)
         H_0_slot = H_0_base @ slots[n_slot]
         p_s = H_0_slot[:3, 3] + [0, 0, 0.0096]
-        q = vx_goto(q, p_s + [0, 0, gh + ap], _yaw(H_0_slot), mt)
-        q = vx_move(q, p_s + [0, 0, gh], _yaw(H_0_slot), 1.0)
+        yaw_s = _grasp_yaw(_yaw(H_0_slot), p_s)
+        q = vx_goto(q, p_s + [0, 0, gh + ap], yaw_s, mt)
+        q = vx_move(q, p_s + [0, 0, gh], yaw_s, 1.0)
         clock += 0.5
         carried.append((j, n_slot, H_inv(H_0_base) @ fk(vx, q) @ H_g_b))  # brick in base_link
         r.track.append((clock, "deck", carried[-1][2]))
         r.ended = "robot deck"
         event(f"{r.color} brick picked ({e_m * 1e3:.1f} mm from its centre) and on deck slot "
               f"{n_slot}")
-        q = vx_move(q, p_s + [0, 0, gh + ap], _yaw(H_0_slot), 1.0)
+        q = vx_move(q, p_s + [0, 0, gh + ap], yaw_s, 1.0)
     if targets:
         q = vx_joint_move(q, q_ready, 1.0)
         q = vx_joint_move(q, vx.q_home, mt)
@@ -460,16 +472,18 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         H_0_target = H_0_base @ H_inv(H_m_base_est) @ H_m_target
         H_0_slot = H_0_base @ slots[n_slot]
         p_s = H_0_slot[:3, 3] + [0, 0, 0.0096]
-        q = vx_goto(q, p_s + [0, 0, gh + ap], _yaw(H_0_slot), mt)
-        q = vx_move(q, p_s + [0, 0, gh], _yaw(H_0_slot), 1.0)
+        yaw_s = _grasp_yaw(_yaw(H_0_slot), p_s)
+        q = vx_goto(q, p_s + [0, 0, gh + ap], yaw_s, mt)
+        q = vx_move(q, p_s + [0, 0, gh], yaw_s, 1.0)
         clock += 0.5
         H_g_b = H_inv(fk(vx, q)) @ H_0_base @ H_base_b  # the brick in the closed gripper
         r.track.append((clock, "vx", H_g_b))
         p_t = H_0_target[:3, 3]
+        yaw_t = _grasp_yaw(_yaw(H_0_target), p_t)
         try:
-            q = vx_move(q, p_s + [0, 0, gh + ap], _yaw(H_0_slot), 1.0)
-            q = vx_goto(q, p_t + [0, 0, gh + ap], _yaw(H_0_target), mt)
-            q = vx_move(q, p_t + [0, 0, gh], _yaw(H_0_target), 1.0)
+            q = vx_move(q, p_s + [0, 0, gh + ap], yaw_s, 1.0)
+            q = vx_goto(q, p_t + [0, 0, gh + ap], yaw_t, mt)
+            q = vx_move(q, p_t + [0, 0, gh], yaw_t, 1.0)
         except Exception as exc:
             r.note = f"ViperX cannot reach the drop target ({exc})"
             event(f"{r.color} brick: {r.note}")
@@ -481,7 +495,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         r.track.append((clock, "map", H_m_b))
         r.ended = "shore"
         on_shore.append(j)
-        q = vx_move(q, p_t + [0, 0, gh + ap], _yaw(H_0_target), 1.0)
+        q = vx_move(q, p_t + [0, 0, gh + ap], yaw_t, 1.0)
         err = np.linalg.norm(H_m_b[:2, 3] - H_m_target[:2, 3]) * 1e3
         event(f"{r.color} brick on the quay, {err:.0f} mm from its target (localisation)")
     if carried:

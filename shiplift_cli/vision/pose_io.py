@@ -37,7 +37,8 @@ from ..errors import FileFormatError
 from .brick import COLOURS
 
 __all__ = ["Detection", "Frame", "read_rgb", "read_depth", "read_boxes",
-           "iter_mcap_frames", "result_record", "draw_axes", "write_results"]
+           "iter_mcap_frames", "live_pose_frames", "result_record", "draw_axes",
+           "write_results"]
 
 
 @dataclass(frozen=True)
@@ -382,3 +383,23 @@ def write_results(writer, t: float, frame_id: str, results, *, map_frame: str = 
         })
     writer.write(f"{topic}/detections", "vision_msgs/Detection2DArray",
                  {"header": header(t, parent), "detections": dets}, t)
+
+
+def live_pose_frames(rgbd, detector, frame_id: str = "camera_color_optical_frame"
+                     ) -> Iterator[Frame]:
+    """:class:`Frame`\\ s of live RGB-D frames with the detector's boxes (``estimate-pose --live``).
+
+    ``rgbd`` yields :class:`shiplift_cli.hw.realsense_ros.RgbdFrame`-like objects (``t``, RGB
+    ``color``, ``depth`` in device units, ``depth_scale`` [m/unit], ``intrinsics`` with ``K`` and
+    ``coeffs``); ``detector.detect(bgr)`` gives the boxes. Ctrl-C while waiting for a frame ends
+    the stream.
+    """
+    from .sources import until_interrupted
+
+    for f in until_interrupted(rgbd):
+        dets = tuple(Detection(tuple(float(v) for v in d.box), d.name, float(d.score))
+                     for d in detector.detect(np.ascontiguousarray(f.color[..., ::-1])))
+        depth_m = f.depth.astype(np.float32) * np.float32(f.depth_scale)
+        D = np.asarray(f.intrinsics.coeffs, dtype=float)
+        yield Frame(float(f.t), f.color, depth_m, f.intrinsics.K, dets, frame_id,
+                    D=D if np.any(D) else None)

@@ -72,6 +72,8 @@ class TrainConfig:
     export_imgsz: int = 640      # size of the exported ONNX model
     time_limit: float = 0.0      # >0: wall-time budget of the whole run [min]; the number of
                                  # epochs (and with it the cosine schedule) is cut to fit it
+    weights: str = ""            # start from these weights (a checkpoint of the same size and
+                                 # classes: fine-tuning); a fresh optimiser and schedule
     augment: Augment = field(default_factory=Augment)
 
     def to_json(self) -> str:
@@ -182,6 +184,21 @@ def _optim_tensors(opt: torch.optim.Optimizer) -> dict:
         for k, v in st.items():
             out[f"optim.{pid}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
     return out
+
+
+def _init_from(net: Detector, mcfg: DetectorConfig, path: Path) -> None:
+    """Load ``path``'s weights (its EMA ones when it holds them) into ``net`` (``--weights``)."""
+    from .model import load_checkpoint
+
+    if not path.is_file():
+        raise InputError(f"--weights {path}: no such file; give a .safetensors checkpoint "
+                         "(RUN/weights/best.safetensors or shiplift_cli/models/bricks.safetensors)")
+    src, _ = load_checkpoint(path)
+    if (src.cfg.widths, src.cfg.names) != (mcfg.widths, mcfg.names):
+        raise InputError(f"--weights {path}: a model of widths {list(src.cfg.widths)} and classes "
+                         f"{list(src.cfg.names)}, this run builds {list(mcfg.widths)} and "
+                         f"{list(mcfg.names)}; pick the matching --size or dataset")
+    net.load_state_dict(src.state_dict())
 
 
 def _load_optim(opt: torch.optim.Optimizer, tensors: dict) -> None:
@@ -385,6 +402,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
     net = Detector(mcfg).to(device)
     if tensors is not None:
         net.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
+    elif cfg.weights:
+        _init_from(net, mcfg, Path(cfg.weights))
     ema = ModelEMA(net, cfg.ema_decay, cfg.ema_tau, int(state_meta.get("ema_updates", 0)))
     if tensors is not None:
         ema.ema.load_state_dict({k[4:]: v for k, v in tensors.items() if k.startswith("ema.")})
