@@ -15,7 +15,7 @@ app = typer.Typer(help="WidowX-250 6DOF / ViperX-300 5DOF kinematics (eq. 15-37)
 
 MODEL = typer.Option("wx250s", "--model", "-m",
                      help="Arm model: wx250s (6DOF), vx300 (5DOF), or a model YAML file.")
-QOPT = typer.Option(None, "--q", help="Joint angles \\[rad] in Interbotix order (waist, shoulder, "
+QOPT = typer.Option(None, "--q", help="Joint angles [rad] in Interbotix order (waist, shoulder, "
                     "elbow, ...), space- or comma-separated, e.g. --q '0 -0.5 0.4 0 0.6 0'.")
 JOINTS = typer.Argument(None, help="Joint series instead of --q: a sensor_msgs/JointState MCAP "
                         "(a recording of the real arm), .npz or .csv; '-' for stdin.")
@@ -25,8 +25,8 @@ ORIENT = typer.Option("exact", "--orientation",
                       "error is reported) or top (gripper facing down, keeping the yaw).")
 OTOL = typer.Option(1e-5, "--orientation-tol", min=0.0,
                     help="With --orientation exact (5DOF): the unreachable part of the orientation "
-                    "accepted \\[rad].")
-QREF = typer.Option(None, "--q-ref", help="Reference (current) joint angles \\[rad] that orders "
+                    "accepted [rad].")
+QREF = typer.Option(None, "--q-ref", help="Reference (current) joint angles [rad] that orders "
                     "the branches; default home (all zero).")
 
 
@@ -48,7 +48,7 @@ def _parse_q(text: str, model, opt: str = "--q"):
     try:
         q = np.array([float(p) for p in parts])
     except ValueError:
-        raise typer.BadParameter(f"expected {model.dof} numbers \\[rad], got {text!r}",
+        raise typer.BadParameter(f"expected {model.dof} numbers [rad], got {text!r}",
                                  param_hint=opt) from None
     if q.size != model.dof:
         raise typer.BadParameter(f"{model.name} has {model.dof} joints "
@@ -122,7 +122,7 @@ def fk(
 ):
     """Forward kinematics (eq. 15-16): gripper pose from joint angles or a JointState recording.
 
-    Prints x y z \\[m] and roll pitch yaw \\[rad] (ZYX) of ee_gripper_link in base_link.
+    Prints x y z [m] and roll pitch yaw [rad] (ZYX) of ee_gripper_link in base_link.
     """
     import numpy as np
 
@@ -169,8 +169,8 @@ def ik(
     poses: str | None = typer.Argument(None, help="Pose trajectory instead of --pose (.npz, "
                                           ".mcap PoseStamped, .csv; '-' for stdin)."),
     model: str = MODEL,
-    pose: POSE6 | None = typer.Option(None, "--pose", help="Target x y z \\[m] roll pitch yaw "
-                                         "\\[rad] (ZYX) of ee_gripper_link in base_link."),
+    pose: POSE6 | None = typer.Option(None, "--pose", help="Target x y z [m] roll pitch yaw "
+                                         "[rad] (ZYX) of ee_gripper_link in base_link."),
     branch: str | None = typer.Option(None, "--branch", help="Only this branch: e.g. "
                                          "front-up-noflip (shoulder front|back, elbow up|down, "
                                          "wrist noflip|flip; 5DOF: front-up) or its index."),
@@ -256,9 +256,9 @@ def jacobian(
     output: str | None = typer.Option(None, "-o", "--output",
                                          help="Write J (N,6,J), manipulability and q to .npz."),
 ):
-    """Geometric Jacobian \\[v; omega] (eq. 17-20), manipulability and conditioning.
+    """Geometric Jacobian [v; omega] (eq. 17-20), manipulability and conditioning.
 
-    Rows vx vy vz \\[m/rad] and wx wy wz \\[1]; columns the joints.
+    Rows vx vy vz [m/rad] and wx wy wz [1]; columns the joints.
     """
     import numpy as np
 
@@ -333,13 +333,13 @@ def write_arm_trajectory(dest, tr, model, meta: dict) -> str:
 @app.command()
 def trajectory(
     from_: POSE6 = typer.Option(..., "--from",
-                                help="Start pose x y z \\[m] roll pitch yaw \\[rad]."),
-    to: POSE6 = typer.Option(..., "--to", help="Goal pose x y z \\[m] roll pitch yaw \\[rad]."),
-    duration: float = typer.Option(..., "--duration", help="Length of the motion T \\[s]."),
+                                help="Start pose x y z [m] roll pitch yaw [rad]."),
+    to: POSE6 = typer.Option(..., "--to", help="Goal pose x y z [m] roll pitch yaw [rad]."),
+    duration: float = typer.Option(..., "--duration", help="Length of the motion T [s]."),
     output: str = typer.Option(..., "-o", "--output", help="Task + joint series: .npz or "
                                ".mcap (PoseStamped, TwistStamped, JointState); '-' streams MCAP."),
     model: str = MODEL,
-    rate: float = typer.Option(100.0, "--rate", help="Sample rate \\[Hz]."),
+    rate: float = typer.Option(100.0, "--rate", help="Sample rate [Hz]."),
     space: str = typer.Option("task", "--space", help="task: cubic per axis + SLERP (III-E3); "
                               "joint: cubic per joint between the IK solutions of the ends."),
     orientation: str = ORIENT,

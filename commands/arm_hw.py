@@ -19,7 +19,7 @@ PORT = typer.Option(None, "--port",
                     help="U2D2 serial port (default: the layout's, /dev/ttyDXL); 'sim' starts "
                     "the simulated bus, 'sim:missing=ID,corrupt=N,timeout=N,overload=ID@N,"
                     "offset=ID@TICKS' injects faults.")
-BAUD = typer.Option(None, "--baud", help="Baud rate \\[bit/s]; default the layout's (1000000).")
+BAUD = typer.Option(None, "--baud", help="Baud rate [bit/s]; default the layout's (1000000).")
 
 
 def _setup(model: str, port: str | None):
@@ -80,7 +80,7 @@ def play(
     mode: str | None = typer.Option(None, "--mode", help="position or velocity (default: the "
                                        "layout's; ViperX position, WidowX velocity)."),
     approach_speed: float = typer.Option(0.5, "--approach-speed",
-                                         help="Speed of the move to the first sample \\[rad/s]."),
+                                         help="Speed of the move to the first sample [rad/s]."),
 ):
     """Stream a joint trajectory at its own rate, after checking it against the joint and speed
     limits; any fault turns torque off and exits 2."""
@@ -128,7 +128,7 @@ def record(
     model: str = MODEL,
     port: str | None = PORT,
     baud: int | None = BAUD,
-    duration: float = typer.Option(5.0, "--duration", help="How long to record \\[s]."),
+    duration: float = typer.Option(5.0, "--duration", help="How long to record [s]."),
     rate: float = typer.Option(50.0, "--rate", help="Sample rate [Hz]."),
     topic: str | None = typer.Option(None, "--topic",
                                         help="JointState topic (default /<model>/joint_states, "

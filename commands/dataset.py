@@ -36,7 +36,7 @@ def generate(
     seed: int | None = typer.Option(None, "--seed", min=0, help="Dataset seed; image k is "
                                        "drawn from (seed, k) alone."),
     imgsz: int | None = typer.Option(None, "--imgsz", min=8, max=4096,
-                                        help="Image width \\[px]; the camera model is rescaled "
+                                        help="Image width [px]; the camera model is rescaled "
                                         "(recipe default 640, the L515 colour stream's)."),
     workers: int = typer.Option(0, "--workers", min=0, help="Processes; 0 = one per core. The "
                                 "output does not depend on it."),
@@ -51,7 +51,7 @@ def generate(
 ):
     """Generate a synthetic RGB-D brick dataset with labels and true poses.
 
-    Per image: colour, aligned depth \\[mm], instance mask, YOLO labels, meta JSON.
+    Per image: colour, aligned depth [mm], instance mask, YOLO labels, meta JSON.
     The meta JSON: camera info, and H_c_b, colour, visible fraction of every brick.
     Per split a COCO file, and an Ultralytics data.yaml for the folder.
     """

@@ -76,3 +76,22 @@ def test_typer_exit_codes_reach_the_shell():
         assert run_cli("_exit_probe", "--code", 0).code == 0
     finally:
         main_mod.app.registered_commands.pop()
+
+
+def test_no_help_text_shows_markup_escapes():
+    """Help is plain text (rich_markup_mode=None): a '\\[' escape would show up literally."""
+    import typer.main
+
+    from shiplift_cli.commands.main import app
+
+    def walk(cmd, path):
+        yield path
+        for name, sub in getattr(cmd, "commands", {}).items():
+            yield from walk(sub, [*path, name])
+
+    paths = list(walk(typer.main.get_command(app), []))
+    assert len(paths) > 30
+    for path in paths:
+        r = run_cli(*path, "--help")
+        assert r.code == 0, path
+        assert "\\[" not in r.out, (path, [ln for ln in r.out.splitlines() if "\\[" in ln])
