@@ -81,7 +81,6 @@ def test_typer_exit_codes_reach_the_shell():
 def test_no_help_text_shows_markup_escapes():
     """Help is plain text (rich_markup_mode=None): a '\\[' escape would show up literally."""
     import typer.main
-
     from shiplift_cli.commands.main import app
 
     def walk(cmd, path):

@@ -39,6 +39,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import FileFormatError, InputError
+from ..io import camera_info_msg as _camera_info
+from ..io import header
+from ..io import image_msg as image_msg
 
 __all__ = [
     "Intrinsics", "Extrinsics", "RgbdFrame", "CameraStatic", "RosTopics",
@@ -182,43 +185,12 @@ def depth_mm_from_raw(depth, depth_scale: float) -> np.ndarray:
     return np.clip(mm, 0, 65535).astype(np.uint16)
 
 
-def _stamp(t: float) -> dict:
-    ns = int(round(float(t) * 1e9))
-    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
-
-
-def image_msg(img, encoding: str, t: float, frame_id: str) -> dict:
-    """A ``sensor_msgs/Image`` dict (little-endian, tightly packed rows)."""
-    a = np.ascontiguousarray(img)
-    want = {"rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "mono8": (np.uint8, 1),
-            "16UC1": (np.uint16, 1), "32FC1": (np.float32, 1)}
-    if encoding not in want:
-        raise InputError(f"unsupported encoding {encoding!r}")
-    dtype, ch = want[encoding]
-    if a.dtype != dtype or (a.ndim == 3 and a.shape[2] != ch) or (ch == 1 and a.ndim != 2):
-        raise InputError(f"{encoding} needs {ch} channel(s) of {np.dtype(dtype)}, got "
-                         f"{a.shape} {a.dtype}")
-    a = a.astype(a.dtype.newbyteorder("<"), copy=False)
-    h, w = a.shape[:2]
-    return {"header": {"stamp": _stamp(t), "frame_id": frame_id}, "height": h, "width": w,
-            "encoding": encoding, "is_bigendian": 0, "step": w * ch * a.itemsize,
-            "data": a.tobytes()}
-
-
 def camera_info_msg(intr: Intrinsics, t: float, frame_id: str) -> dict:
     """A ``sensor_msgs/CameraInfo`` dict as the wrapper fills it from rs2 intrinsics:
     ``plumb_bob`` (``equidistant`` for Kannala-Brandt), D = the 5 coefficients, R = I,
     P = [K | 0]."""
-    fx, fy, cx, cy = intr.fx, intr.fy, intr.ppx, intr.ppy
     model = "equidistant" if intr.model == "kannala_brandt4" else "plumb_bob"
-    return {"header": {"stamp": _stamp(t), "frame_id": frame_id},
-            "height": intr.height, "width": intr.width, "distortion_model": model,
-            "d": [float(c) for c in intr.coeffs],
-            "k": [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
-            "r": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            "p": [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-            "binning_x": 0, "binning_y": 0,
-            "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0, "do_rectify": False}}
+    return _camera_info(intr.K, intr.coeffs, intr.width, intr.height, model, t, frame_id)
 
 
 def intrinsics_from_camera_info(msg) -> Intrinsics:
@@ -244,7 +216,7 @@ def _quat_from_matrix(R) -> tuple:
 
 
 def _tf(t, parent, child, xyz, q) -> dict:
-    return {"header": {"stamp": _stamp(t), "frame_id": parent}, "child_frame_id": child,
+    return {"header": header(t, parent), "child_frame_id": child,
             "transform": {"translation": dict(zip("xyz", (float(v) for v in xyz), strict=True)),
                           "rotation": dict(zip("xyzw", (float(v) for v in q), strict=True))}}
 

@@ -17,6 +17,8 @@ from ._mcap import (
 )
 from ._msgdefs import MSGDEFS, schema_text
 from ._ros import (
+    camera_info_msg,
+    image_msg,
     joint_state_msg,
     pose_array_msg,
     pose_msg,
@@ -42,7 +44,8 @@ __all__ = [
     "atomic_output", "is_stdio", "open_input",
     "McapContents", "McapMessage", "McapWriter", "header", "iter_mcap", "open_mcap_writer",
     "stamp", "stamp_to_s", "MSGDEFS", "schema_text", "save_figure",
-    "joint_state_msg", "pose_array_msg", "pose_msg", "pose_stamped_msg", "tf_msg", "transform_msg",
+    "camera_info_msg", "image_msg", "joint_state_msg", "pose_array_msg", "pose_msg",
+    "pose_stamped_msg", "tf_msg", "transform_msg",
     "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",
     "read_trajectory", "save_npz", "sniff", "write_joint_series", "write_trajectory",
 ]

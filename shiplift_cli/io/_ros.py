@@ -55,3 +55,38 @@ def joint_state_msg(t: float, names, q, qd=None, effort=None, frame_id: str = ""
             "position": [float(v) for v in q],
             "velocity": [] if qd is None else [float(v) for v in qd],
             "effort": [] if effort is None else [float(v) for v in effort]}
+
+
+IMAGE_ENCODINGS = {"rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "mono8": (np.uint8, 1),
+                   "16UC1": (np.uint16, 1), "32FC1": (np.float32, 1)}
+
+
+def image_msg(img, encoding: str, t: float, frame_id: str) -> dict:
+    """``sensor_msgs/Image`` of an (H, W[, C]) array (little-endian, tightly packed rows)."""
+    from ..errors import InputError
+
+    a = np.ascontiguousarray(img)
+    if encoding not in IMAGE_ENCODINGS:
+        raise InputError(f"unsupported encoding {encoding!r}; use one of "
+                         f"{', '.join(IMAGE_ENCODINGS)}")
+    dtype, ch = IMAGE_ENCODINGS[encoding]
+    if a.dtype != dtype or (a.ndim == 3 and a.shape[2] != ch) or (ch == 1 and a.ndim != 2):
+        raise InputError(f"{encoding} needs {ch} channel(s) of {np.dtype(dtype)}, got "
+                         f"{a.shape} {a.dtype}")
+    a = a.astype(a.dtype.newbyteorder("<"), copy=False)
+    h, w = a.shape[:2]
+    return {"header": header(t, frame_id), "height": h, "width": w, "encoding": encoding,
+            "is_bigendian": 0, "step": w * ch * a.itemsize, "data": a.tobytes()}
+
+
+def camera_info_msg(K, D, width: int, height: int, distortion_model: str, t: float,
+                    frame_id: str) -> dict:
+    """``sensor_msgs/CameraInfo`` of a pinhole camera: K (3, 3) [px], D the distortion
+    coefficients, R = I, P = [K | 0] (a monocular, unrectified camera)."""
+    K = np.asarray(K, dtype=float)
+    return {"header": header(t, frame_id), "height": int(height), "width": int(width),
+            "distortion_model": str(distortion_model), "d": [float(v) for v in D],
+            "k": K.ravel().tolist(), "r": np.eye(3).ravel().tolist(),
+            "p": [K[0, 0], 0.0, K[0, 2], 0.0, 0.0, K[1, 1], K[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0],
+            "binning_x": 0, "binning_y": 0,
+            "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0, "do_rectify": False}}

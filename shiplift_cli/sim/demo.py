@@ -118,7 +118,7 @@ def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
     """``clutter`` distractor objects (other shapes and colours) among the bricks."""
     from ..vision import SceneObject, brick_pose_on_floor
     from ..vision.recipe import load_recipe
-    from ..vision.scene import _distractor_shape, _plastic
+    from ..vision.scene import distractor_shape, plastic_material
 
     n = int(sc.get("clutter", 0))
     if n <= 0:
@@ -133,8 +133,8 @@ def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
         if any(np.hypot(*(p - q)) < 0.09 for q in taken):
             continue
         color = str(rng.choice(rd["colors"]))
-        alb, spec, shin = _plastic(rng, color, rd)
-        shape = _distractor_shape(rng, rd)
+        alb, spec, shin = plastic_material(rng, color, rd)
+        shape = distractor_shape(rng, rd)
         H = brick_pose_on_floor(p[0], p[1], float(rng.uniform(-math.pi, math.pi)), shape)
         out.append(SceneObject(shape, H, alb, color, "distractor", spec, shin))
         taken.append(p)

@@ -50,8 +50,7 @@ def demo_messages(res, *, robot, rate: float = 5.0) -> Iterator[tuple]:
     within each stream (an MCAP reader sorts by log time)."""
     from ..arm import fk, load_arm
     from ..control.record import run_messages, static_frames
-    from ..hw.realsense_ros import image_msg
-    from ..io import stamp
+    from ..io import image_msg, stamp
     from ..nav import drive_messages, static_tf
     from ..vision.sources import detection_array_msg
 

@@ -151,17 +151,10 @@ class CameraModel:
 
     def camera_info_msg(self, t_s: float, frame_id: str) -> dict:
         """This model as a ``sensor_msgs/CameraInfo`` message dict at time ``t_s`` [s]."""
-        from ..io import header
+        from ..io import camera_info_msg
 
-        K = self.K
-        return {"header": header(t_s, frame_id), "height": int(self.height),
-                "width": int(self.width), "distortion_model": self.distortion_model,
-                "d": [float(v) for v in self.D], "k": K.ravel().tolist(),
-                "r": np.eye(3).ravel().tolist(),
-                "p": [K[0, 0], 0.0, K[0, 2], 0.0, 0.0, K[1, 1], K[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0],
-                "binning_x": 0, "binning_y": 0,
-                "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0,
-                        "do_rectify": False}}
+        return camera_info_msg(self.K, self.D, self.width, self.height, self.distortion_model,
+                               t_s, frame_id)
 
     @classmethod
     def from_camera_info(cls, info: dict, source: str = "camera_info") -> CameraModel:

@@ -16,7 +16,8 @@ from .textures import make_texture, srgb_to_linear
 
 __all__ = ["BRICK_COLORS", "DISTRACTOR_COLORS", "CLASS_NAMES", "SceneObject", "Light", "Ground",
            "ColorSensor", "DepthSensor", "Scene", "look_down_pose", "brick_pose_on_floor",
-           "make_scene", "sample_scene", "sample_sensors", "light_color", "DUPLO_2X2"]
+           "make_scene", "sample_scene", "sample_sensors", "light_color", "DUPLO_2X2",
+           "plastic_material", "distractor_shape"]
 
 # sRGB albedo of the plastics (0..255), close to LEGO Duplo bright red / green / blue
 BRICK_COLORS = {"red": (201, 26, 9), "green": (0, 146, 71), "blue": (0, 87, 168)}
@@ -228,13 +229,17 @@ def _floor_point(camera, H_w_c, u, v):
     return H_w_c[:2, 3] + t * d_w[:2]
 
 
-def _plastic(rng, name, section) -> tuple[np.ndarray, float, float]:
+def plastic_material(rng, name, section) -> tuple[np.ndarray, float, float]:
+    """A plastic of colour ``name`` drawn from a recipe section: (albedo (3,) linear RGB in
+    [0, 1], specular weight, shininess exponent)."""
     alb = _albedo(name) * np.exp(rng.normal(0, section.get("tint_std", 0.05), 3))
     alb = alb * _u(rng, section.get("brightness", [0.9, 1.1]))
     return np.clip(alb, 0.003, 0.95), _u(rng, section["specular"]), _u(rng, section["shininess"])
 
 
-def _distractor_shape(rng, r) -> Shape:
+def distractor_shape(rng, r) -> Shape:
+    """A distractor's shape drawn from the recipe's ``distractors`` section (Duplo 2x2,
+    cylinder or box, sizes [m])."""
     kind = _choice(rng, r["shapes"])
     if kind == "duplo_2x2":
         return DUPLO_2X2
@@ -286,7 +291,7 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
     n_bricks = int(rng.integers(rb["count"][0], rb["count"][1] + 1))
     for _ in range(n_bricks):
         color = str(rng.choice(rb["colors"]))
-        alb, spec, shin = _plastic(rng, color, rb)
+        alb, spec, shin = plastic_material(rng, color, rb)
 
         def new_brick(color=color, alb=alb, spec=spec, shin=shin):
             bricks = [o for o in placed if o.kind == "brick"]
@@ -318,8 +323,8 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
     n_dis = int(rng.integers(rd["count"][0], rd["count"][1] + 1))
     for _ in range(n_dis):
         color = str(rng.choice(rd["colors"]))
-        alb, spec, shin = _plastic(rng, color, rd)
-        shape = _distractor_shape(rng, rd)
+        alb, spec, shin = plastic_material(rng, color, rd)
+        shape = distractor_shape(rng, rd)
 
         def new_distractor(shape=shape, color=color, alb=alb, spec=spec, shin=shin):
             bricks = [o for o in placed if o.kind == "brick"]
