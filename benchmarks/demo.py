@@ -34,6 +34,7 @@ def sweep(seeds, scenario=None):
     det = load_detector()
     ok = delivered = total = 0
     causes = collections.Counter()
+    failures = []
     walls = []
     for s in seeds:
         t0 = time.perf_counter()
@@ -45,8 +46,10 @@ def sweep(seeds, scenario=None):
         for b in res.bricks:
             if b.ended != "ship deck":
                 causes[(b.note or b.ended).split(" (")[0][:60]] += 1
+                failures.append(f"seed {s}: {b.color} brick left on the {b.ended}: "
+                                f"{b.note or '?'}")
     walls.sort()
-    return ok, delivered, total, causes, walls[len(walls) // 2]
+    return ok, delivered, total, causes, walls[len(walls) // 2], failures
 
 
 def main() -> None:
@@ -56,10 +59,11 @@ def main() -> None:
         hard = Path(d) / "hard.yaml"
         hard.write_text(HARD)
         for name, scen in (("nominal", None), ("harder scenes", hard)):
-            ok, dl, tot, causes, wall = sweep(range(n), scen)
+            ok, dl, tot, causes, wall, fails = sweep(range(n), scen)
             rows.append([name, f"{ok} / {n}", f"{dl} / {tot}", f"{wall:.1f}"])
             for c, k in causes.most_common():
                 notes.append(f"  {name}: {k} x {c}")
+            notes += [f"    {name}, {f}" for f in fails]
     print(table(f"run-demo over {n} seeds, 3 bricks each", ["scenes", "all delivered",
                 "bricks delivered", "median run [s]"], rows))
     print("failures:" if notes else "failures: none")

@@ -124,3 +124,28 @@ def test_bad_scenario(tmp_path, text, needle):
 def test_bad_bricks_option(tmp_path):
     r = run_cli("run-demo", "--bricks", 0, "--out", tmp_path / "o")
     assert r.code == 2 and "--bricks" in r.stderr
+
+
+def test_miss_notes_say_why_a_brick_got_no_pose():
+    """Report only: out of view, hidden, detected but refused, or missed by the detector."""
+    import types
+
+    from shiplift_cli.sim.demo import _miss_note
+    from shiplift_cli.vision import load_camera
+
+    cam = load_camera()
+
+    def view(z, x=0.0, pixels=100, full=100, bbox=(300, 200, 340, 230)):
+        H = np.eye(4)
+        H[:3, 3] = [x, 0.0, z]
+        return types.SimpleNamespace(H_c_o=H, pixels=pixels, full_pixels=full, bbox=bbox)
+
+    det = types.SimpleNamespace(box=(302, 201, 341, 229))
+    refused = types.SimpleNamespace(ok=False, reason="box_at_border", confidence=0.0)
+    weak = types.SimpleNamespace(ok=True, reason="", confidence=0.3)
+    assert _miss_note(view(-0.5), cam, [], [], 0.5) == "out of the camera's view"
+    assert _miss_note(view(0.5, x=2.0), cam, [], [], 0.5) == "out of the camera's view"
+    assert _miss_note(view(0.5, pixels=0, bbox=None), cam, [], [], 0.5) == "hidden (0 % visible)"
+    assert "pose refused (box_at_border)" in _miss_note(view(0.5), cam, [det], [refused], 0.5)
+    assert "confidence 0.30 < 0.5" in _miss_note(view(0.5), cam, [det], [weak], 0.5)
+    assert _miss_note(view(0.5, pixels=80), cam, [], [], 0.5) == "not detected (80 % visible)"

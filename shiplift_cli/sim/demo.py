@@ -227,6 +227,32 @@ def _match(estimates, truths) -> list:
     return out
 
 
+def _iou(a, b) -> float:
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def _miss_note(view, camera, dets, ests, min_conf: float) -> str:
+    """Why a brick got no usable pose, for the report only (it reads the render's truth):
+    out of view, hidden (behind something or cut by the border), detected but its pose
+    refused, or missed by the detector."""
+    p = view.H_c_o[:3, 3]
+    u, v = (camera.K @ p)[:2] / p[2] if p[2] > 0 else (-1.0, -1.0)
+    if not (0 <= u < camera.width and 0 <= v < camera.height):
+        return "out of the camera's view"
+    vis = view.pixels / view.full_pixels if view.full_pixels else 0.0
+    if vis < 0.3:
+        return f"hidden ({100 * vis:.0f} % visible)"
+    for d, e in zip(dets, ests):
+        if _iou(d.box, view.bbox) > 0.3:
+            why = e.reason if not e.ok else f"confidence {e.confidence:.2f} < {min_conf:g}"
+            return f"detected, pose refused ({why})"
+    return f"not detected ({100 * vis:.0f} % visible)"
+
+
 def _perceive(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf, seed):
     """Render, detect (Algorithm 1), estimate (Algorithm 2, robust): estimates in the map."""
     from ..vision import render, sample_sensors
@@ -343,9 +369,10 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         if e.colour != r.color:
             r.note = f"colour read as {e.colour}"
         targets.append((j, e))
-    for r in res.bricks:
+    for j, r in enumerate(res.bricks):  # scene order: the bricks first
         if r.H_m_est is None:
-            r.note = r.note or "not detected"
+            r.note = r.note or _miss_note(frame.objects[j], camera, dets, ests,
+                                              min_conf)
     clock += 1.0
     phase(PHASES[1], clock - t_start, time.perf_counter() - w0)
 
@@ -527,6 +554,10 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         if k is not None:
             seen[on_shore[k]] = e.H_m_b
             res.bricks[on_shore[k]].H_m_shore_est = e.H_m_b
+    for k, j in enumerate(on_shore):
+        if j not in seen:
+            res.bricks[j].note = "dock camera: " + _miss_note(frame2.objects[k], camera, dets2,
+                                                               ests2, min_conf)
     event(f"dock camera: {len(dets2)} detections, {len(seen)} bricks located on the quay")
     clock += 1.0
     phase(PHASES[5], clock - t_start, time.perf_counter() - w0)
