@@ -89,4 +89,26 @@ def open_live_camera(stack, width: int, height: int, fps: int, serial: str | Non
 
     positive("--duration", duration)
     cam = stack.enter_context(RealsenseSource(width, height, fps, serial))
-    return cam, cam.frames(frames, duration)
+    return cam, stop_on_ctrl_c(cam.frames(frames, duration))
+
+
+def stop_on_ctrl_c(items):
+    """Yield ``items`` until Ctrl-C: the item in hand is finished first and the stream then ends
+    normally, so what a live run wrote is kept (SIGINT is restored afterwards)."""
+    import signal
+
+    stop: list = []
+    try:
+        old = signal.signal(signal.SIGINT, lambda *_: stop.append(True))
+    except ValueError:  # not the main thread: leave Ctrl-C as it is
+        yield from items
+        return
+    try:
+        for item in items:
+            if stop:
+                return
+            yield item
+            if stop:
+                return
+    finally:
+        signal.signal(signal.SIGINT, old)

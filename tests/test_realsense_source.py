@@ -278,3 +278,19 @@ def test_live_without_a_camera_is_one_clear_line(cmd, tmp_path, monkeypatch):
 def test_live_option_mistakes(args, needle):
     r = run_cli(*args)
     assert r.code == 2 and needle in r.stderr and "Traceback" not in r.stderr
+
+
+def test_ctrl_c_ends_a_live_stream_after_the_frame_in_hand():
+    import os
+    import signal
+
+    from shiplift_cli.commands._common import stop_on_ctrl_c
+
+    seen = []
+    before = signal.getsignal(signal.SIGINT)
+    for k in stop_on_ctrl_c(range(10)):
+        seen.append(k)
+        if k == 2:
+            os.kill(os.getpid(), signal.SIGINT)  # as if the user pressed Ctrl-C
+    assert seen == [0, 1, 2]
+    assert signal.getsignal(signal.SIGINT) is before

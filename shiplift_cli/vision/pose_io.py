@@ -391,12 +391,9 @@ def live_pose_frames(rgbd, detector, frame_id: str = "camera_color_optical_frame
 
     ``rgbd`` yields :class:`shiplift_cli.hw.realsense_ros.RgbdFrame`-like objects (``t``, RGB
     ``color``, ``depth`` in device units, ``depth_scale`` [m/unit], ``intrinsics`` with ``K`` and
-    ``coeffs``); ``detector.detect(bgr)`` gives the boxes. Ctrl-C while waiting for a frame ends
-    the stream.
+    ``coeffs``); ``detector.detect(bgr)`` gives the boxes.
     """
-    from .sources import until_interrupted
-
-    for f in until_interrupted(rgbd):
+    for f in rgbd:
         dets = tuple(Detection(tuple(float(v) for v in d.box), d.name, float(d.score))
                      for d in detector.detect(np.ascontiguousarray(f.color[..., ::-1])))
         depth_m = f.depth.astype(np.float32) * np.float32(f.depth_scale)

@@ -25,8 +25,7 @@ from ..errors import FileFormatError, ShipliftError, require
 from .yolo_data import IMAGE_SUFFIXES
 
 __all__ = ["Frame", "Problem", "iter_frames", "expand_inputs", "detection_array_msg",
-           "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames",
-           "until_interrupted"]
+           "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames"]
 
 IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
 RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
@@ -225,27 +224,15 @@ def detection_array_msg(dets, stamp: dict, frame_id: str) -> dict:
     return {"header": hdr, "detections": out}
 
 
-def until_interrupted(items) -> Iterator:
-    """The items of ``items`` until it ends or Ctrl-C interrupts the wait for the next one."""
-    it = iter(items)
-    while True:
-        try:
-            item = next(it)
-        except (StopIteration, KeyboardInterrupt):
-            return
-        yield item
-
-
 def live_frames(rgbd, source: str, topic: str, frame_id: str = "camera_color_optical_frame"
                 ) -> Iterator[Frame]:
     """:class:`Frame`\\ s (BGR) of live RGB-D frames, for ``detect --live``.
 
     ``rgbd`` yields objects with ``t`` [s since the epoch], ``color`` (H, W, 3) uint8 RGB and
-    ``frame_number`` (:class:`shiplift_cli.hw.realsense_ros.RgbdFrame`). Ctrl-C while waiting for
-    a frame ends the stream, so what was processed until then is kept.
+    ``frame_number`` (:class:`shiplift_cli.hw.realsense_ros.RgbdFrame`).
     """
     src = Path(source)
-    for f in until_interrupted(rgbd):
+    for f in rgbd:
         t_ns = int(round(f.t * 1e9))
         yield Frame(src, int(f.frame_number), np.ascontiguousarray(f.color[..., ::-1]), topic,
                     t_ns, frame_id, {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9})
