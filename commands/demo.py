@@ -23,8 +23,23 @@ def run_demo(
                                          "shipped one."),
     record: bool = typer.Option(True, "--record/--no-record", help="Write demo.mcap."),
     hardware: bool = typer.Option(False, "--hardware",
-                                  help="Drive real devices where drivers exist (not wired into "
-                                  "the demo yet: refused)."),
+                                  help="Play the planned demo on the devices named by the port "
+                                  "options below; the other parts stay simulated."),
+    vx300_port: str | None = typer.Option(None, "--vx300-port", metavar="PORT",
+                                             help="With --hardware: the ViperX-300's U2D2 "
+                                             "(/dev/ttyDXL), or 'sim' / 'sim:missing=ID,...' "
+                                             "for its simulated bus, as 'shiplift arm --port'."),
+    wx250s_port: str | None = typer.Option(None, "--wx250s-port", metavar="PORT",
+                                              help="The WidowX-250's U2D2: refused for now "
+                                              "(its compensation loop runs on the simulated "
+                                              "rig only); needs --stewart-port."),
+    stewart_port: str | None = typer.Option(None, "--stewart-port", metavar="PORT",
+                                               help="With --hardware: the Stewart platform's "
+                                               "serial port (/dev/ttyACM0), or 'sim' / "
+                                               "'sim:KIND@N' (drop, garble, latency, "
+                                               "disconnect from request N on)."),
+    baud: int | None = typer.Option(None, "--baud", help="With an arm port: Dynamixel bus "
+                                       "rate in bit/s (default the layout's, 1000000)."),
 ):
     """Run the whole demo: the UiAbot fetches the bricks, the WidowX puts them on the ship.
 
@@ -33,16 +48,33 @@ def run_demo(
     obstacle that is not on its map and puts them on the quay; a dock camera locates them and
     the WidowX on the wave-driven Stewart platform picks each one with motion compensation and
     places it on the ship. Ground truth only scores the run.
+
+    With --hardware the demo is planned and scored in simulation as usual, and the parts given
+    a port then play their part of the plan: the ViperX its joint motion in position mode, at
+    the plan's timing (idle stretches while the simulated base drives cut to 2 s), with the
+    gripper closing and opening at the plan's grasp and release moments; the Stewart platform
+    the ship phase's wave motion (its goal legs at 100 Hz) after the ViperX, as the ship phase
+    follows in demo time. The UiAbot base and the cameras have no hardware path and stay
+    simulated, and perception must: the bricks that are detected and scored are simulated.
+    The WidowX's compensation is a closed loop on the platform's measured legs that runs on
+    the simulated rig only so far: --wx250s-port is refused.
+
+    Every named device is checked before anything moves or any file is written (each arm
+    pings every servo and checks its shadow servos, the platform answers its version
+    handshake); plans are checked against the joint, stroke and speed limits before they are
+    sent. A device that does not answer, or any fault while playing, stops every device
+    (arms: torque off in the driver's order) and exits 2 with one line naming the part, its
+    port and what failed; no demo.mcap or demo.png is written then.
+
+    Example without devices: shiplift run-demo --hardware --vx300-port sim --stewart-port sim
     """
-    from rich.live import Live
-    from rich.table import Table
 
-    from shiplift_cli.errors import InputError
+    from contextlib import ExitStack
 
-    if hardware:
-        raise InputError("--hardware: the demo does not drive real devices yet (the Stewart, "
-                         "Dynamixel and RealSense drivers work on their own: shiplift stewart "
-                         "play, shiplift arm play, shiplift record); run without --hardware")
+    from shiplift_cli.sim.demo_hw import HwPorts, check_ports
+
+    ports = HwPorts(vx300_port, wx250s_port, stewart_port, baud)
+    check_ports(ports, hardware)
     if bricks is not None and bricks < 1:
         raise typer.BadParameter("must be >= 1", param_hint="--bricks")
     from shiplift_cli.sim.demo import PHASES, load_scenario
@@ -54,12 +86,31 @@ def run_demo(
         from shiplift_cli.vision.infer import load_detector
 
         detector = load_detector(model)
-    con = console_for()
+    with ExitStack() as stack:
+        hw = None
+        if hardware:
+            from shiplift_cli.sim.demo_hw import DemoHardware, label
+
+            hw = stack.enter_context(DemoHardware(ports))  # opens and checks every device
+            for key, text in hw.info.items():
+                err_console.print(f"{label(key, getattr(ports, key))}: {text}",
+                                  highlight=False, soft_wrap=True)
+        res = _simulate(sc, detector, run, PHASES)
+        hw_reports = [] if hw is None else hw.play(
+            res, say=lambda text: err_console.print(text, highlight=False, soft_wrap=True))
+    _report(res, sc, out, record, ports, hw_reports)
+
+
+def _simulate(sc, detector, run, phases):
+    """The simulated demo, with a live phase list on stderr."""
+    from rich.live import Live
+    from rich.table import Table
+
     status = {"phase": "", "lines": []}
 
     def view():
         tab = Table.grid(padding=(0, 1))
-        for name in PHASES:
+        for name in phases:
             mark = "[green]done[/]" if name in status.get("done", ()) else (
                 "[yellow]...[/]" if name == status["phase"] else "")
             tab.add_row(mark, name)
@@ -77,7 +128,14 @@ def run_demo(
             status["lines"].append(text)
             live.update(view())
 
-        res = run(sc, detector=detector, progress=progress)
+        return run(sc, detector=detector, progress=progress)
+
+
+def _report(res, sc, out, record, ports, hw_reports) -> None:
+    """Print the run, write demo.mcap and demo.png; exit 3 when a brick was not delivered."""
+    from rich.table import Table
+
+    con = console_for()
     for t, text in res.events:
         con.print(f"  t = {t:6.1f} s  {text}", highlight=False)
     _table(con, res)
@@ -87,9 +145,10 @@ def run_demo(
     for name, ts, tw in res.phases:
         times.add_row(name, f"{ts:.1f}", f"{tw:.2f}")
     con.print(times)
+    _parts(con, ports, hw_reports)
     out.mkdir(parents=True, exist_ok=True)
     if record:
-        _write(out / "demo.mcap", res)
+        _write(out / "demo.mcap", res, ports, hw_reports)
         con.print(f"wrote {out / 'demo.mcap'} (Foxglove: open it, add a 3D panel with display "
                   "frame 'map' and an Image panel on /camera/camera/color/image_raw)")
     from shiplift_cli.io import save_figure
@@ -124,7 +183,25 @@ def _table(con, res) -> None:
     con.print(tab)
 
 
-def _write(path: Path, res) -> None:
+def _parts(con, ports, hw_reports) -> None:
+    """Which part ran where, and what the hardware parts did."""
+    from rich.table import Table
+
+    did = {r.part: r.text for r in hw_reports}
+    tab = Table(title="parts")
+    for c in ("part", "ran", "on hardware"):
+        tab.add_column(c)
+    rows = [("UiAbot base", "simulated", "no hardware path"),
+            ("cameras, detector, pose estimator", "simulated", "the scored bricks are simulated"),
+            ("ViperX-300", ports.where("vx300"), did.get("vx300", "")),
+            ("Stewart platform", ports.where("stewart"), did.get("stewart", "")),
+            ("WidowX-250", ports.where("wx250s"), did.get("wx250s", ""))]
+    for row in rows:
+        tab.add_row(*row)
+    con.print(tab)
+
+
+def _write(path: Path, res, ports=None, hw_reports=()) -> None:
     from shiplift_cli.io import open_mcap_writer
     from shiplift_cli.nav import load_uiabot
     from shiplift_cli.sim.demo_record import demo_messages
@@ -133,6 +210,7 @@ def _write(path: Path, res) -> None:
     with open_mcap_writer(path) as w:
         w.add_meta({"stage": "run-demo", "delivered": res.delivered, "bricks": len(res.bricks),
                     "frames": "map (Nav2 map frame), odom, base_link (UiAbot), n (ship neutral), "
-                              "t (platform tool), wx250s/base_link, vx300/base_link"})
+                              "t (platform tool), wx250s/base_link, vx300/base_link",
+                    "hardware": {r.part: f"{r.port}: {r.text}" for r in hw_reports}})
         for topic, typ, msg, t in demo_messages(res, robot=robot):
             w.write(topic, typ, msg, t)

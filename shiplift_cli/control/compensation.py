@@ -213,7 +213,8 @@ class CompensationRun:
     """Everything one simulated run produced, sampled every cycle (N samples).
 
     t (N,) [s]; q, qd (N, J) arm joints (true) [rad, rad/s]; q_cmd (N, J) commanded velocity;
-    legs (N, 6) true actuator positions [m]; H_n_t (N, 4, 4) true tool pose; H_n_t_meas;
+    legs (N, 6) true actuator positions [m]; legs_goal (N, 6) their goals (IK of the deck
+    motion) [m]; H_n_t (N, 4, 4) true tool pose; H_n_t_meas;
     H_n_g (N, 4, 4) true gripper; H_n_gd (N, 4, 4) desired gripper (world); H_n_brick (N, 4, 4);
     pos_err (N,) [m], rot_err (N,) [rad] of gripper vs desired; phase (N,) segment index;
     compensating (N,) bool; events list of (t, text); summary dict.
@@ -239,6 +240,7 @@ class CompensationRun:
     events: list = field(default_factory=list)
     summary: dict = field(default_factory=dict)
     joint_names: tuple = ()
+    legs_goal: np.ndarray | None = None  # (N, 6) goal legs sent to the actuators [m] (IK)
 
 
 def _deck_poses(waves, t) -> np.ndarray:
@@ -500,7 +502,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     return CompensationRun(mode, task, t_arr, q_a, rec_v[:m], rec_u[:m], legs_a, H_n_t,
                            H_n_t_meas, H_n_g, H_n_gd, H_n_brick, pe, re, rec_ph[:m],
                            rec_comp[:m], tuple(s.name for s in segs), events, summary,
-                           arm.joint_names)
+                           arm.joint_names, legs_goal[:m].copy())
 
 
 def _pinv_solve(J, rhs, pinv) -> np.ndarray:

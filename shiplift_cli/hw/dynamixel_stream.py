@@ -117,7 +117,8 @@ def _approach(arm, q0, speed: float, tol: float, sleep, clock, *, what="start") 
 
 
 def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: float = 0.02,
-                    kp: float = 2.0, sleep=time.sleep, clock=time.monotonic) -> PlayReport:
+                    kp: float = 2.0, actions=(), sleep=time.sleep,
+                    clock=time.monotonic) -> PlayReport:
     """Stream ``js`` to a configured ``arm`` at the trajectory's own timing.
 
     The whole trajectory is checked first (:func:`check_trajectory`); the arm then moves to
@@ -125,7 +126,10 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
     per sample, and settles on the last sample (within ``tol`` / 2). Position mode writes
     Goal_Position (each checked against the previous goal's speed); velocity mode writes the
     planned velocity plus ``kp`` [1/s] times the position error (each checked against the
-    speed and position limits). A fault raises; the arm's context manager turns torque off.
+    speed and position limits). ``actions`` are ``(t, fn)`` pairs in the trajectory's time
+    base: ``fn(arm)`` runs once, just before the first sample at or after ``t`` is sent (a
+    gripper goal at the plan's grasp moment). A fault raises; the arm's context manager turns
+    torque off.
     """
     qd_plan = check_trajectory(js, arm.limits)
     if arm.mode not in ("position", "velocity"):
@@ -138,6 +142,7 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
     period = float(np.median(np.diff(t)))
     late = 0
     max_err = 0.0
+    todo = sorted(actions, key=lambda a: a[0])
     start = clock()
     for i in range(n):
         due = start + (t[i] - t[0])
@@ -146,6 +151,8 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
             sleep(wait)
         elif -wait > period:
             late += 1
+        while todo and todo[0][0] <= t[i] + 1e-9:
+            todo.pop(0)[1](arm)
         state = arm.read()
         max_err = max(max_err, float(np.max(np.abs(state.q - q[i]))))
         if arm.mode == "position":
@@ -163,6 +170,8 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
         arm.write_velocities(np.zeros(len(arm.cfg.names)))
     # settle on the last sample (velocity mode steers there at the approach speed)
     _approach(arm, q[-1], approach_speed, tol / 2, sleep, clock, what="end")
+    for _, fn in todo:  # actions after the last sample
+        fn(arm)
     final = arm.read()
     return PlayReport(arm.mode, n, duration, (n - 1) / duration if duration > 0 else 0.0, late,
                       max_err, float(np.max(np.abs(final.q - q[-1]))), approach)

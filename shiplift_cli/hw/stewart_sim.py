@@ -11,6 +11,7 @@ coming while it moves, as firmware should.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import threading
@@ -24,7 +25,7 @@ from ..errors import InputError
 from ..stewart import ActuatorModel, StewartGeometry, actuator_step
 from . import stewart_protocol as P
 
-__all__ = ["SimFaults", "SimStewart", "FAULT_KINDS"]
+__all__ = ["SimFaults", "SimStewart", "FAULT_KINDS", "parse_sim_spec", "port_or_sim"]
 
 FAULT_KINDS = ("drop", "garble", "latency", "disconnect")
 
@@ -279,3 +280,39 @@ def _home_q(geom: StewartGeometry) -> np.ndarray:
 
     return leg_lengths(geom, geom.home)
 
+
+
+def parse_sim_spec(spec: str) -> SimFaults | None:
+    """Faults from a port value: ``sim`` (none) or ``sim:KIND`` / ``sim:KIND@N``, a persistent
+    fault (drop, garble, latency, disconnect) from request N on, as ``stewart play --sim-fault
+    KIND --sim-fault-after N``. Raises ValueError."""
+    _, _, rest = spec.partition(":")
+    rest = rest.strip()
+    if not rest:
+        return None
+    kind, at, after = rest.partition("@")
+    if kind not in FAULT_KINDS:
+        raise ValueError(f"unknown fault {kind!r} (use {', '.join(FAULT_KINDS)}, optionally "
+                         "@N: from request N on)")
+    try:
+        n = int(after) if at else 0
+    except ValueError:
+        raise ValueError(f"expected KIND@N with a request number N, got {rest!r}") from None
+    if n < 0:
+        raise ValueError(f"the request number must be >= 0, got {n}")
+    return SimFaults.persistent(kind, n)
+
+
+@contextlib.contextmanager
+def port_or_sim(spec: str, geom: StewartGeometry):
+    """Yield ``(port path, SimStewart or None)``: ``sim``/``sim:...`` starts a simulated platform
+    of ``geom`` on a pty (closed on exit); anything else is a device path, passed through."""
+    if spec == "sim" or spec.startswith("sim:"):
+        try:
+            faults = parse_sim_spec(spec)
+        except ValueError as exc:
+            raise InputError(f"{spec}: {exc}") from None
+        with SimStewart(geom, faults) as sim:
+            yield sim.port, sim
+    else:
+        yield spec, None

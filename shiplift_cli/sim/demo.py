@@ -170,6 +170,7 @@ class DemoResult:
     drives: list = field(default_factory=list)        # (t0, DriveResult)
     frames: list = field(default_factory=list)        # (t, ns, Frame, detections, estimates, H_m_c)
     vx_motion: list = field(default_factory=list)     # (t (N,), q (N, 5)) pieces
+    vx_gripper: list = field(default_factory=list)    # (t, 'open' | 'close'): gripper goals
     ship_runs: list = field(default_factory=list)     # (t0, CompensationRun)
     events: list = field(default_factory=list)        # (t, text)
     world: object = None
@@ -384,8 +385,12 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         clock += T
         return tr.q[-1]
 
+    def grip(action):
+        res.vx_gripper.append((clock, action))
+
     q_ready = ik_top_grasp(vx, [0.25, 0.0, 0.20], 0.0, vx.q_home).q  # gripper down, in front
     if targets:
+        grip("open")
         q = vx_joint_move(q, q_ready, mt)
     for n_slot, (j, e) in enumerate(sorted(targets, key=lambda je: je[1].H_c_b[2, 3])):
         r = res.bricks[j]
@@ -411,10 +416,12 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         e_m = float(np.hypot(H_b_true_g[0, 3], H_b_true_g[1, 3]))
         e_yaw = _yaw_err_sym(_grip_yaw(H_m_g), _yaw(r.H_m_true))
         r.pick_err_mm = e_m * 1e3
+        grip("close")
         clock += 0.5
         if e_m > tol_m or e_yaw > tol_r:
             r.note = f"ViperX missed it by {e_m * 1e3:.1f} mm / {math.degrees(e_yaw):.1f} deg"
             event(f"{r.color} brick: {r.note}")
+            grip("open")
             q = vx_move(q, p_b + [0, 0, gh + ap], yaw_b, 1.0)
             continue
         H_g_b = H_inv(H_m_g) @ r.H_m_true
@@ -425,6 +432,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         yaw_s = _grasp_yaw(_yaw(H_0_slot), p_s)
         q = vx_goto(q, p_s + [0, 0, gh + ap], yaw_s, mt)
         q = vx_move(q, p_s + [0, 0, gh], yaw_s, 1.0)
+        grip("open")
         clock += 0.5
         carried.append((j, n_slot, H_inv(H_0_base) @ fk(vx, q) @ H_g_b))  # brick in base_link
         r.track.append((clock, "deck", carried[-1][2]))
@@ -464,6 +472,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     drops = sc.get("drop_targets")
     on_shore = []
     if carried:
+        grip("open")
         q = vx_joint_move(q, q_ready, mt)
     for k, (j, n_slot, H_base_b) in enumerate(carried):
         r = res.bricks[j]
@@ -475,6 +484,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         yaw_s = _grasp_yaw(_yaw(H_0_slot), p_s)
         q = vx_goto(q, p_s + [0, 0, gh + ap], yaw_s, mt)
         q = vx_move(q, p_s + [0, 0, gh], yaw_s, 1.0)
+        grip("close")
         clock += 0.5
         H_g_b = H_inv(fk(vx, q)) @ H_0_base @ H_base_b  # the brick in the closed gripper
         r.track.append((clock, "vx", H_g_b))
@@ -488,6 +498,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
             r.note = f"ViperX cannot reach the drop target ({exc})"
             event(f"{r.color} brick: {r.note}")
             continue
+        grip("open")
         clock += 0.5
         H_m_b = H_m_base_true @ robot.H_base_arm @ fk(vx, q) @ H_g_b
         H_m_b[2, 3] = 0.0096  # it rests on the quay

@@ -1,0 +1,181 @@
+"""``shiplift run-demo --hardware`` against the simulated devices (Dynamixel bus and Stewart
+platform on pseudo-terminals, the real drivers), faults included."""
+
+import numpy as np
+import pytest
+from conftest import run_cli
+
+pytest.importorskip("serial")
+pytest.importorskip("dynamixel_sdk")
+
+
+def _one_line(r, progress=False):
+    """Exit 2 with one error line (the last; before it, with ``progress``, the devices' status
+    lines), no traceback."""
+    assert r.code == 2, r.stderr + r.out
+    lines = r.stderr.strip().splitlines()
+    assert "Traceback" not in r.stderr and lines[-1].startswith("error: "), r.stderr
+    assert len(lines) == 1 or (progress and sum(ln.startswith("error") for ln in lines) == 1), \
+        r.stderr
+
+
+@pytest.mark.parametrize("args,words", [
+    (("--hardware",), "--hardware needs a port for at least one part: --vx300-port, "
+                      "--wx250s-port, --stewart-port"),
+    (("--vx300-port", "sim"), "--vx300-port drives a real device: add --hardware"),
+    (("--stewart-port", "sim"), "--stewart-port drives a real device: add --hardware"),
+    (("--hardware", "--stewart-port", "sim", "--baud", "57600"), "--baud is the Dynamixel"),
+    (("--hardware", "--wx250s-port", "sim"), "--wx250s-port needs --stewart-port"),
+    (("--hardware", "--wx250s-port", "sim", "--stewart-port", "sim"),
+     "the WidowX's compensation is a closed loop on the platform's measured legs"),
+])
+def test_port_options_are_checked_first(tmp_path, args, words):
+    r = run_cli("run-demo", *args, "--out", tmp_path / "o")
+    _one_line(r)
+    assert words in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("args,words", [
+    (("--vx300-port", "sim:missing=4"),
+     "ViperX-300 (--vx300-port sim:missing=4): servo 4 (elbow): no reply (timeout) to PING"),
+    (("--vx300-port", "sim:offset=3@50"),
+     "ViperX-300 (--vx300-port sim:offset=3@50): servo 3 (shoulder shadow) reads +50 ticks"),
+    (("--vx300-port", "sim:bogus=1"), "unknown key 'bogus'"),
+    (("--vx300-port", "/nonexistent/ttyDXL"), "cannot open Dynamixel port /nonexistent/ttyDXL"),
+    (("--stewart-port", "sim:drop"),
+     "Stewart platform (--stewart-port sim:drop): "),
+    (("--stewart-port", "sim:garble"), "no valid reply to V after 3 tries"),
+    (("--stewart-port", "sim:nonsense"), "unknown fault 'nonsense'"),
+    (("--stewart-port", "/nonexistent/ttyACM0"), "cannot open the serial port"),
+    # the arm answers, the platform does not: the arm is stopped too (torque off)
+    (("--vx300-port", "sim", "--stewart-port", "sim:disconnect"),
+     "ViperX-300: torque off, in order: gripper (8), wrist_rotate (7)"),
+])
+def test_a_device_that_does_not_answer_stops_the_demo_before_anything(tmp_path, args, words):
+    r = run_cli("run-demo", "--hardware", *args, "--out", tmp_path / "o")
+    _one_line(r)
+    assert words in r.stderr
+    assert not (tmp_path / "o").exists()  # no demo.mcap, no demo.png
+    assert "bricks delivered" not in r.out
+
+
+def test_vx_plan_joins_pieces_and_cuts_idle_time():
+    from types import SimpleNamespace
+
+    from shiplift_cli.sim.demo_hw import vx_plan
+
+    t1 = np.linspace(10.0, 11.0, 51)
+    t2 = np.linspace(11.0, 12.0, 51)       # starts where the first ends: shared sample
+    t3 = np.linspace(32.5, 33.5, 51)       # after a 20.5 s drive
+    q1 = np.linspace(0, 0.5, 51)[:, None] * np.ones(5)
+    q2 = np.linspace(0.5, 0.2, 51)[:, None] * np.ones(5)
+    q3 = np.linspace(0.2, 0.0, 51)[:, None] * np.ones(5)
+    res = SimpleNamespace(vx_motion=[(t3, q3), (t1, q1), (t2, q2)],
+                          vx_gripper=[(10.0, "open"), (12.0, "close"), (12.5, "open"),
+                                      (33.5, "open")])
+    p = vx_plan(res, ("a", "b", "c", "d", "e"), max_idle=2.0)
+    assert p.t0 == 10.0 and p.js.t[0] == 0.0
+    assert np.all(np.diff(p.js.t) > 0) and len(p.js.t) == 51 + 50 + 51
+    assert p.idle_cut == pytest.approx(18.5)
+    assert p.js.t[-1] == pytest.approx(33.5 - 10.0 - 18.5)
+    np.testing.assert_array_equal(p.js.q[-1], q3[-1])
+    assert [a for _, a in p.gripper] == ["open", "close", "open", "open"]
+    assert [t for t, _ in p.gripper] == pytest.approx([0.0, 2.0, 2.5, 5.0])
+
+
+def _spy_buses(monkeypatch):
+    """Keep every simulated Dynamixel bus started, with the peak excursion of each servo."""
+    from shiplift_cli.hw import dynamixel_sim
+
+    buses = []
+    real = dynamixel_sim.sim_bus_for
+
+    def spy(cfg, faults=None, **kw):
+        bus = real(cfg, faults, **kw)
+        bus.peak = {i: 0.0 for i in bus.servos}
+        advance = bus._advance
+
+        def tracked():
+            advance()
+            for i, s in bus.servos.items():
+                bus.peak[i] = max(bus.peak[i], abs(s.position - 2048.0))
+        bus._advance = tracked
+        buses.append((cfg, bus))
+        return bus
+
+    monkeypatch.setattr(dynamixel_sim, "sim_bus_for", spy)
+    return buses
+
+
+def _spy_plans(monkeypatch):
+    from shiplift_cli.sim import demo_hw
+
+    plans = []
+    real = demo_hw.vx_plan
+
+    def spy(*a, **kw):
+        plans.append(real(*a, **kw))
+        return plans[-1]
+
+    monkeypatch.setattr(demo_hw, "vx_plan", spy)
+    return plans
+
+
+@pytest.mark.slow
+def test_viperx_and_platform_play_the_demo_on_the_simulated_devices(tmp_path, monkeypatch):
+    """One brick end to end: the ViperX plays its plan on the sim bus (position mode, gripper),
+    the platform the ship phase's legs; the arm ends on the plan's last sample."""
+    from shiplift_cli.hw.dynamixel_config import rad_from_ticks
+    from shiplift_cli.io import iter_mcap
+    from shiplift_cli.io._mcap import McapContents
+
+    buses, plans = _spy_buses(monkeypatch), _spy_plans(monkeypatch)
+    r = run_cli("run-demo", "--hardware", "--vx300-port", "sim", "--stewart-port", "sim",
+                "--bricks", 1, "--seed", 1, "--out", tmp_path)
+    assert r.code == 0, r.stderr + r.out
+    assert "1 of 1 bricks delivered to the ship" in r.out
+    out = " ".join(r.out.split())
+    assert out.count("hardware (sim)") == 2 and "gripper closed 2 times" in out
+    (cfg, bus), = buses
+    plan, = plans
+    sign, offset, _, _ = cfg.arrays()
+    q_end = rad_from_ticks(np.array([bus.servos[i].position for i in cfg.ids]), sign, offset)
+    np.testing.assert_allclose(q_end, plan.js.q[-1], atol=0.011)
+    assert bus.peak[2] > 0.3 * 4096 / (2 * np.pi)   # the shoulder really moved (> 0.3 rad)
+    assert bus.peak[3] > 0.3 * 4096 / (2 * np.pi)   # and its shadow with it
+    assert bus.goal_violations == []
+    g = bus.servos[cfg.gripper.dxl_id]
+    assert g.get("Goal_PWM") > 0                    # released at the end: open
+    contents = McapContents({}, {})
+    topics = {m.topic for m in iter_mcap(tmp_path / "demo.mcap", contents=contents)}
+    assert "/vx300/joint_states" in topics and (tmp_path / "demo.png").exists()
+    assert set(contents.meta["hardware"]) == {"vx300", "stewart"}
+
+
+def test_a_fault_mid_play_turns_the_viperx_torque_off(tmp_path, monkeypatch):
+    buses = _spy_buses(monkeypatch)
+    r = run_cli("run-demo", "--hardware", "--vx300-port", "sim:overload=6@400", "--bricks", 1,
+                "--seed", 1, "--out", tmp_path / "o")
+    _one_line(r, progress=True)
+    assert "ViperX-300 (--vx300-port sim:overload=6@400): servo 6 (wrist_angle): hardware " \
+           "error: overload" in r.stderr
+    assert "torque off, in order: gripper (8), wrist_rotate (7)" in r.stderr
+    (cfg, bus), = buses
+    ons = [k for k, (_, v) in enumerate(bus.torque_log) if v == 1]
+    offs = []
+    for i, v in bus.torque_log[ons[-1] + 1:]:
+        if v == 0 and i not in offs:
+            offs.append(i)
+    assert offs == [8, 7, 6, 5, 4, 3, 2, 1]         # the driver's order, after the fault
+    assert bus.peak[2] > 0.05 * 4096 / (2 * np.pi)  # it was moving when the fault came
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_platform_fault_mid_play_stops_the_demo(tmp_path):
+    r = run_cli("run-demo", "--hardware", "--stewart-port", "sim:disconnect@300", "--bricks", 1,
+                "--seed", 1, "--out", tmp_path / "o")
+    _one_line(r, progress=True)
+    assert "Stewart platform (--stewart-port sim:disconnect@300): " in r.stderr
+    assert "goals" in r.stderr and "serial port failed" in r.stderr
+    assert not (tmp_path / "o").exists()
