@@ -126,11 +126,20 @@ def _spy_plans(monkeypatch):
 def test_viperx_and_platform_play_the_demo_on_the_simulated_devices(tmp_path, monkeypatch):
     """One brick end to end: the ViperX plays its plan on the sim bus (position mode, gripper),
     the platform the ship phase's legs; the arm ends on the plan's last sample."""
+    from shiplift_cli.hw import stewart_sim
     from shiplift_cli.hw.dynamixel_config import rad_from_ticks
     from shiplift_cli.io import iter_mcap
     from shiplift_cli.io._mcap import McapContents
 
     buses, plans = _spy_buses(monkeypatch), _spy_plans(monkeypatch)
+    platforms = []
+
+    class Platform(stewart_sim.SimStewart):
+        def start(self):
+            platforms.append(self)
+            return super().start()
+
+    monkeypatch.setattr(stewart_sim, "SimStewart", Platform)
     r = run_cli("run-demo", "--hardware", "--vx300-port", "sim", "--stewart-port", "sim",
                 "--bricks", 1, "--seed", 1, "--out", tmp_path)
     assert r.code == 0, r.stderr + r.out
@@ -147,6 +156,10 @@ def test_viperx_and_platform_play_the_demo_on_the_simulated_devices(tmp_path, mo
     assert bus.goal_violations == []
     g = bus.servos[cfg.gripper.dxl_id]
     assert g.get("Goal_PWM") > 0                    # released at the end: open
+    sim, = platforms                                # the ship phase: 16.5 s at 100 Hz
+    assert sim.state.commands.count("G") >= 1651 and sim.state.errors_sent == 0
+    assert sim.state.stops >= 1 and sim.state.watchdog_stops == 0
+    assert "1651 goals at 100 Hz" in out
     contents = McapContents({}, {})
     topics = {m.topic for m in iter_mcap(tmp_path / "demo.mcap", contents=contents)}
     assert "/vx300/joint_states" in topics and (tmp_path / "demo.png").exists()
