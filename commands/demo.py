@@ -30,9 +30,9 @@ def run_demo(
                                              "(/dev/ttyDXL), or 'sim' / 'sim:missing=ID,...' "
                                              "for its simulated bus, as 'shiplift arm --port'."),
     wx250s_port: str | None = typer.Option(None, "--wx250s-port", metavar="PORT",
-                                              help="The WidowX-250's U2D2: refused for now "
-                                              "(its compensation loop runs on the simulated "
-                                              "rig only); needs --stewart-port."),
+                                              help="With --hardware and --stewart-port: the "
+                                              "WidowX-250's U2D2, or 'sim' / 'sim:...'; its "
+                                              "compensation loop runs closed on the platform."),
     stewart_port: str | None = typer.Option(None, "--stewart-port", metavar="PORT",
                                                help="With --hardware: the Stewart platform's "
                                                "serial port (/dev/ttyACM0), or 'sim' / "
@@ -56,8 +56,11 @@ def run_demo(
     the ship phase's wave motion (its goal legs at 100 Hz) after the ViperX, as the ship phase
     follows in demo time. The UiAbot base and the cameras have no hardware path and stay
     simulated, and perception must: the bricks that are detected and scored are simulated.
-    The WidowX's compensation is a closed loop on the platform's measured legs that runs on
-    the simulated rig only so far: --wx250s-port is refused.
+    With --wx250s-port (and --stewart-port) each ship run is run again as the compensation
+    loop (Fig. 12) closed on the devices in real time: the platform's goals sent and its legs
+    read back, the arm's joints read and its velocity goals written, every cycle at 100 Hz,
+    with the same brick estimate, slot, waves and plan; the loop stops if it falls 100 ms
+    behind. The platform then moves with the loop instead of a separate playback.
 
     Every named device is checked before anything moves or any file is written (each arm
     pings every servo and checks its shadow servos, the platform answers its version
@@ -67,6 +70,7 @@ def run_demo(
     port and what failed; no demo.mcap or demo.png is written then.
 
     Example without devices: shiplift run-demo --hardware --vx300-port sim --stewart-port sim
+    --wx250s-port sim
     """
 
     from contextlib import ExitStack
@@ -194,7 +198,8 @@ def _parts(con, ports, hw_reports) -> None:
     rows = [("UiAbot base", "simulated", "no hardware path"),
             ("cameras, detector, pose estimator", "simulated", "the scored bricks are simulated"),
             ("ViperX-300", ports.where("vx300"), did.get("vx300", "")),
-            ("Stewart platform", ports.where("stewart"), did.get("stewart", "")),
+            ("Stewart platform", ports.where("stewart"), did.get("stewart", "") or (
+                "moved by the WidowX's compensation loop" if "wx250s" in did else "")),
             ("WidowX-250", ports.where("wx250s"), did.get("wx250s", ""))]
     for row in rows:
         tab.add_row(*row)

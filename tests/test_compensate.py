@@ -147,3 +147,22 @@ def test_carry_to_a_slot_beside_the_arm_is_smooth(rig, waves, x, y, yaw_deg, slo
     H_t_g = rig.H_t_0 @ fk(rig.arm, r.q[np.flatnonzero(carry)[-1]])
     above = rig_k.H_t_slot @ rig.H_brick_g
     assert np.linalg.norm(H_t_g[:3, 3] - above[:3, 3] - [0, 0, rig.lift]) < 0.01
+
+
+
+def test_the_plant_interface_left_the_simulation_unchanged(waves):
+    """Numbers of the loop before the plant refactor (same seeds): the simulated plant is the
+    old inline simulation, bit for bit on the machine that recorded them."""
+    rig = load_rig()
+    r = simulate(rig, waves, "full", "pick-place", 5.0, seed=3)
+    assert r.q.shape == (1651, 6)
+    np.testing.assert_allclose([r.q.sum(), np.abs(r.qd).sum(), r.legs.sum(),
+                                r.summary["rms_pos_mm"]],
+                               [814.4725608139449, 992.2325803525824, 272.63369484555824,
+                                1.197948497236113], rtol=1e-7)
+    h = simulate(rig, waves, "feedback", "hold", 5.0, seed=3)
+    np.testing.assert_allclose([h.q.sum(), np.abs(h.qd).sum(), h.legs.sum(),
+                                h.summary["rms_pos_mm"]],
+                               [-101.85922391804618, 370.53420543271096, 130.9530276534732,
+                                3.7065857004309346], rtol=1e-7)
+    assert r.summary["scored_against"] == "truth"

@@ -26,8 +26,6 @@ def _one_line(r, progress=False):
     (("--stewart-port", "sim"), "--stewart-port drives a real device: add --hardware"),
     (("--hardware", "--stewart-port", "sim", "--baud", "57600"), "--baud is the Dynamixel"),
     (("--hardware", "--wx250s-port", "sim"), "--wx250s-port needs --stewart-port"),
-    (("--hardware", "--wx250s-port", "sim", "--stewart-port", "sim"),
-     "the WidowX's compensation is a closed loop on the platform's measured legs"),
 ])
 def test_port_options_are_checked_first(tmp_path, args, words):
     r = run_cli("run-demo", *args, "--out", tmp_path / "o")
@@ -108,6 +106,31 @@ def _spy_buses(monkeypatch):
     return buses
 
 
+def _torque_offs_after_last_on(bus) -> list:
+    """Servo IDs in the order their torque went off after the last torque-on."""
+    ons = [k for k, (_, v) in enumerate(bus.torque_log) if v == 1]
+    offs = []
+    for i, v in bus.torque_log[ons[-1] + 1:]:
+        if v == 0 and i not in offs:
+            offs.append(i)
+    return offs
+
+
+def _spy_platforms(monkeypatch):
+    """The simulated Stewart platforms started, as a list filled as they start."""
+    from shiplift_cli.hw import stewart_sim
+
+    platforms = []
+
+    class Platform(stewart_sim.SimStewart):
+        def start(self):
+            platforms.append(self)
+            return super().start()
+
+    monkeypatch.setattr(stewart_sim, "SimStewart", Platform)
+    return platforms
+
+
 def _spy_plans(monkeypatch):
     from shiplift_cli.sim import demo_hw
 
@@ -126,20 +149,12 @@ def _spy_plans(monkeypatch):
 def test_viperx_and_platform_play_the_demo_on_the_simulated_devices(tmp_path, monkeypatch):
     """One brick end to end: the ViperX plays its plan on the sim bus (position mode, gripper),
     the platform the ship phase's legs; the arm ends on the plan's last sample."""
-    from shiplift_cli.hw import stewart_sim
     from shiplift_cli.hw.dynamixel_config import rad_from_ticks
     from shiplift_cli.io import iter_mcap
     from shiplift_cli.io._mcap import McapContents
 
     buses, plans = _spy_buses(monkeypatch), _spy_plans(monkeypatch)
-    platforms = []
-
-    class Platform(stewart_sim.SimStewart):
-        def start(self):
-            platforms.append(self)
-            return super().start()
-
-    monkeypatch.setattr(stewart_sim, "SimStewart", Platform)
+    platforms = _spy_platforms(monkeypatch)
     r = run_cli("run-demo", "--hardware", "--vx300-port", "sim", "--stewart-port", "sim",
                 "--bricks", 1, "--seed", 1, "--out", tmp_path)
     assert r.code == 0, r.stderr + r.out
@@ -175,11 +190,7 @@ def test_a_fault_mid_play_turns_the_viperx_torque_off(tmp_path, monkeypatch):
            "error: overload" in r.stderr
     assert "torque off, in order: gripper (8), wrist_rotate (7)" in r.stderr
     (cfg, bus), = buses
-    ons = [k for k, (_, v) in enumerate(bus.torque_log) if v == 1]
-    offs = []
-    for i, v in bus.torque_log[ons[-1] + 1:]:
-        if v == 0 and i not in offs:
-            offs.append(i)
+    offs = _torque_offs_after_last_on(bus)
     assert offs == [8, 7, 6, 5, 4, 3, 2, 1]         # the driver's order, after the fault
     assert bus.peak[2] > 0.05 * 4096 / (2 * np.pi)  # it was moving when the fault came
     assert not (tmp_path / "o").exists()
@@ -192,3 +203,76 @@ def test_a_platform_fault_mid_play_stops_the_demo(tmp_path):
     assert "Stewart platform (--stewart-port sim:disconnect@300): " in r.stderr
     assert "goals" in r.stderr and "serial port failed" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_widowx_compensates_in_real_time_on_the_simulated_platform_and_arm(tmp_path,
+                                                                          monkeypatch):
+    """The ship run again as the Fig. 12 loop closed on the devices' twins (pty, real
+    drivers, 100 Hz wall clock): the platform takes every cycle's goal, the arm moves, the
+    gripper closes and opens, and the measured gripper tracks its target to millimetres."""
+    import re
+
+    from shiplift_cli.hw import ship_plant
+    from shiplift_cli.io import iter_mcap
+    from shiplift_cli.io._mcap import McapContents
+
+    # a test machine shares its cores: allow 0.5 s behind the wall clock (the device default
+    # is 0.1 s); the platform and arm twins move on the wall clock all the same
+    monkeypatch.setattr(ship_plant, "MAX_LAG_S", 0.5)
+    buses = _spy_buses(monkeypatch)
+    platforms = _spy_platforms(monkeypatch)
+    r = run_cli("run-demo", "--hardware", "--wx250s-port", "sim", "--stewart-port", "sim",
+                "--bricks", 1, "--seed", 1, "--out", tmp_path)
+    assert r.code == 0, r.stderr + r.out
+    contents = McapContents({}, {})
+    list(iter_mcap(tmp_path / "demo.mcap", contents=contents))
+    did = contents.meta["hardware"]["wx250s"]
+    m = re.search(r"run 1: 1651 cycles, RMS ([0-9.]+) mm \(measured\), gripper closed "
+                  r"([0-9.]+) mm from its target", did)
+    assert m, did
+    assert float(m.group(1)) < 3.0 and float(m.group(2)) < 8.0  # the simulated run: ~1 mm
+    assert set(contents.meta["hardware"]) == {"wx250s"}
+    assert " ".join(r.out.split()).count("hardware (sim)") == 2  # the platform and the WidowX
+    sim, = platforms
+    assert sim.state.commands.count("G") >= 1651 and sim.state.errors_sent == 0
+    (cfg, bus), = buses
+    assert cfg.model == "wx250s"
+    assert bus.peak[2] > 0.3 * 4096 / (2 * np.pi)   # the shoulder really moved
+    assert bus.servos[cfg.gripper.dxl_id].get("Goal_PWM") > 0  # opened at the release
+    assert (tmp_path / "demo.mcap").exists()
+
+
+def test_a_widowx_fault_in_the_loop_stops_both(tmp_path, monkeypatch):
+    buses = _spy_buses(monkeypatch)
+    r = run_cli("run-demo", "--hardware", "--wx250s-port", "sim:overload=5@300",
+                "--stewart-port", "sim", "--bricks", 1, "--seed", 1, "--out", tmp_path / "o")
+    _one_line(r, progress=True)
+    assert "WidowX-250 (--wx250s-port sim:overload=5@300, --stewart-port sim)" in r.stderr
+    assert "overload" in r.stderr and "torque off, in order" in r.stderr
+    assert "Stewart platform: stop acknowledged" in r.stderr
+    (cfg, bus), = buses
+    offs = _torque_offs_after_last_on(bus)
+    assert offs == [9, 8, 7, 6, 5, 4, 3, 2, 1]        # the driver's order, after the fault
+    assert bus.peak[2] > 0.02 * 4096 / (2 * np.pi)     # the loop was moving the arm
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_loop_stops_when_it_falls_behind_real_time():
+    from shiplift_cli.errors import DeviceError
+    from shiplift_cli.hw.ship_plant import HardwarePlant
+
+    now = [0.0]
+    slept = []
+    plant = HardwarePlant(None, None, None, 100.0, max_lag=0.05, clock=lambda: now[0],
+                          sleep=lambda s: slept.append(s))
+    plant._start = 0.0
+    now[0] = 0.004
+    plant.tick(0)                      # early: waits for cycle 1 at 10 ms
+    assert slept == [pytest.approx(0.006)] and plant.late == 0
+    now[0] = 0.030
+    plant.tick(1)                      # 10 ms late: counted, goes on
+    assert plant.late == 1 and plant.worst_lag == pytest.approx(0.010)
+    now[0] = 0.100
+    with pytest.raises(DeviceError, match="fell 70 ms behind real time at cycle 2"):
+        plant.tick(2)

@@ -20,7 +20,11 @@ shore to a slot beside the arm passes close to the base, where the straight-line
 wrist branch mid-way (a 3.5 rad jump that the safety check stops). The gripper then works in
 the ship frame, so there is nothing to compensate on those moves.
 
-Everything is simulated; ground truth is used only to score. The loop is sequential by nature,
+The loop drives a *plant*: :class:`SimPlant` (the simulated actuators and servos, the default)
+or :class:`shiplift_cli.hw.ship_plant.HardwarePlant` (the real platform and arm in real time,
+for ``run-demo --hardware``); the control law is the same code for both.
+
+In simulation ground truth is used only to score. The loop is sequential by nature,
 so it is a Python loop over cycles of small vectorised steps; the per-cycle math uses the arm's
 closed-form IK and the platform's batched LM.
 """
@@ -252,9 +256,70 @@ def _deck_poses(waves, t) -> np.ndarray:
     return np.column_stack([np.interp(t, t_w, pose[:, k]) for k in range(6)])
 
 
+class SimPlant:
+    """The simulated platform and arm the loop drives (the default plant).
+
+    A plant is what :func:`simulate`'s loop talks to each cycle: ``start(legs_goal0)``, then
+    ``platform(k, legs_goal)`` -> (true, measured) legs [m], ``arm_q()`` -> measured joints
+    [rad], ``arm_command(u)`` (joint velocity goals [rad/s]), ``gripper(action)``, ``tick(k)``
+    at the end of cycle k; ``q_true``, ``qd_true`` and ``legs_true`` are what is recorded (the
+    truth here; on hardware, the measurements). :class:`shiplift_cli.hw.ship_plant.HardwarePlant`
+    is the same interface on a real platform and arm.
+
+    Here: first-order actuators with the stroke and speed limits and Gaussian leg feedback
+    noise; velocity-mode servos with lag and delay, read through 4096-tick encoders.
+    """
+
+    scores_truth = True
+
+    def __init__(self, rig: ShipRig, q_start, rng: np.random.Generator):
+        from ..stewart import ActuatorModel
+
+        self.rig, self.rng = rig, rng
+        self.act = ActuatorModel.from_geometry(rig.geom)
+        self.noise = float(getattr(rig.geom, "feedback_noise", 0.0))
+        self.dt = 1.0 / rig.rate
+        self.servo = servo_init(np.asarray(q_start, dtype=float), rig.servo)
+        self.legs_true = np.zeros(6)
+
+    def start(self, legs_goal0) -> np.ndarray:
+        """The platform at its first goal (within the stroke); returns the true legs [m]."""
+        self.legs_true = np.clip(legs_goal0, 0.0, self.rig.geom.stroke)
+        return self.legs_true
+
+    def platform(self, k: int, legs_goal) -> tuple[np.ndarray, np.ndarray]:
+        from ..stewart import actuator_step
+
+        if k:
+            self.legs_true = actuator_step(self.legs_true, legs_goal, self.dt, self.act)
+        meas = (self.legs_true + self.rng.normal(0.0, self.noise, 6) if self.noise
+                else self.legs_true)
+        return self.legs_true, meas
+
+    def arm_q(self) -> np.ndarray:
+        return quantise(self.servo.q, self.rig.servo.ticks_per_rev)
+
+    def arm_command(self, u) -> None:
+        self.servo = servo_step(self.servo, u, self.dt, self.rig.servo)
+
+    @property
+    def q_true(self) -> np.ndarray:
+        return self.servo.q
+
+    @property
+    def qd_true(self) -> np.ndarray:
+        return self.servo.v
+
+    def gripper(self, action: str) -> None:  # the simulated gripper acts through the scoring
+        pass
+
+    def tick(self, k: int) -> None:
+        pass
+
+
 def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
              duration: float = 20.0, seed: int = 0, *, q0=None, t0: float = 0.0,
-             H_n_brick_true=None, progress=None) -> CompensationRun:
+             H_n_brick_true=None, progress=None, plant=None) -> CompensationRun:
     """Run the Fig. 12 loop on the simulated ship.
 
     Parameters
@@ -271,20 +336,17 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     H_n_brick_true : (4, 4), optional  Where the brick really is, when ``rig.H_n_brick`` is only
         the estimate the arm acts on (the demo); the grasp is scored against the truth.
     progress : callable(fraction), optional
+    plant : optional  What the loop drives (default :class:`SimPlant`); a hardware plant
+        (:class:`shiplift_cli.hw.ship_plant.HardwarePlant`) runs it on a real platform and arm
+        in real time: ``q0`` is then the arm's measured start, and grasps are not scored
+        (there is no truth), only acted.
 
     The loop only sees what the real system would (noisy leg feedback through Algorithm 3,
     quantised joint encoders); the truth is computed for scoring, after the loop where it
     does not matter when.
     """
     from ..arm import fk, ik, jacobian, pinv
-    from ..stewart import (
-        ActuatorModel,
-        LMOptions,
-        actuator_step,
-        fk_step,
-        leg_lengths,
-        twist_from_leg_rates,
-    )
+    from ..stewart import LMOptions, fk_step, leg_lengths, twist_from_leg_rates
 
     if mode not in MODES:
         raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -294,8 +356,6 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     arm, geom = rig.arm, rig.geom
     lm = LMOptions(eps=rig.fk_eps)  # Algorithm 3, the paper's defaults but for eps
     dt = 1.0 / rig.rate
-    act = ActuatorModel.from_geometry(geom)
-    noise = float(getattr(geom, "feedback_noise", 0.0))
     H_n_b, H_b_n = rig.H_n_b, H_inv(rig.H_n_b)
     H_0_t = H_inv(rig.H_t_0)
     H_n_0_home = H_n_b @ H_from_eta(geom.home) @ rig.H_t_0
@@ -310,14 +370,17 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
                                 axis=-1)
     legs_goal = leg_lengths(geom, eta_b_goal)
 
-    legs = np.clip(legs_goal[0], 0.0, geom.stroke)
+    if plant is None:
+        q_start = np.asarray(q0 if q0 is not None else (
+            rig.q_start if rig.q_start is not None else arm.q_home), dtype=float)
+        plant = SimPlant(rig, q_start, rng)
+    legs = plant.start(legs_goal[0])
+    if not plant.scores_truth:
+        q_start = np.asarray(plant.arm_q(), dtype=float)
     eta_meas = _exact_fk(geom, legs, eta_b_goal[0])
     legs_meas_prev = legs.copy()
     eta_rate = np.zeros(6)
     twist_f = np.zeros(6)
-    q_start = np.asarray(q0 if q0 is not None else (
-        rig.q_start if rig.q_start is not None else arm.q_home), dtype=float)
-    servo = servo_init(q_start, rig.servo)
     q_d_prev = q_start.copy()
 
     rec_legs = np.empty((n, 6))
@@ -348,9 +411,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     while k < n:
         t = k * dt
         # ---- platform: actuators toward the goal legs; Algorithm 3 on noisy feedback; eq. 14
-        if k:
-            legs = actuator_step(legs, legs_goal[k], dt, act)
-        legs_meas = legs + rng.normal(0.0, noise, 6) if noise else legs
+        legs, legs_meas = plant.platform(k, legs_goal[k])
         # Algorithm 3 warm-started where the platform is heading (the last pose plus the last
         # rate): one LM iteration instead of two on most cycles
         guess = eta_meas + eta_rate * dt if k > 1 else eta_meas
@@ -372,7 +433,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             seg_t0, tau = t, 0.0
             seg = segs[seg_i]
             H_seg0 = None
-        q_meas = quantise(servo.q, rig.servo.ticks_per_rev)
+        q_meas = plant.arm_q()
         H_0_g_meas = fk(arm, q_meas)
         if H_seg0 is None and seg.joint:  # a joint-space move: from the last goal to the IK
             q_seg0 = q_d_prev.copy()
@@ -440,14 +501,15 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
         over = np.max(np.abs(u) / arm.qd_max)
         if over > 1:
             u = u / over  # saturate, keeping the direction
-        servo = servo_step(servo, u, dt, rig.servo)
+        plant.arm_command(u)
 
-        rec_legs[k], rec_q[k], rec_v[k], rec_u[k] = legs, servo.q, servo.v, u
+        rec_legs[k], rec_q[k], rec_v[k], rec_u[k] = legs, plant.q_true, plant.qd_true, u
         rec_eta_meas[k], rec_Hfgd[k], rec_ph[k], rec_comp[k] = eta_meas, H_f_gd, seg_i, comp
 
         # ---- gripper actions at the end of the motion part of a segment (truth decides)
         if seg.action == "close" and tau >= seg.duration and not grasp["attempted"]:
-            _, H_n_g = truth_gripper(legs, servo.q, eta_b_goal[k])
+            plant.gripper("close")
+            _, H_n_g = truth_gripper(legs, plant.q_true, eta_b_goal[k])
             H_err = H_inv(H_brick0 @ rig.H_brick_g) @ H_n_g
             e_m = float(np.linalg.norm(H_err[:3, 3]))
             e_r = _rot_angle(np.eye(3), H_err[:3, :3])
@@ -459,9 +521,10 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             events.append((t, f"gripper closes {e_m * 1e3:.1f} mm / {math.degrees(e_r):.1f} deg "
                               f"from the grasp pose: {'grasped' if ok else 'missed'}"))
         if seg.action == "open" and tau >= seg.duration and not place["done"]:
+            plant.gripper("open")
             place["done"] = True
             if holding:
-                H_n_t, H_n_g = truth_gripper(legs, servo.q, eta_b_goal[k])
+                H_n_t, H_n_g = truth_gripper(legs, plant.q_true, eta_b_goal[k])
                 H_t_brick = H_inv(H_n_t) @ H_n_g @ H_g_brick
                 e = float(np.linalg.norm(H_t_brick[:3, 3] - rig.H_t_slot[:3, 3]))
                 place["error_m"] = e
@@ -471,6 +534,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
                                   "the slot"))
             else:
                 events.append((t, "gripper opens with nothing in it"))
+        plant.tick(k)
         k += 1
         if progress is not None and k % 100 == 0:
             progress(k / n)
@@ -499,6 +563,9 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             H_n_brick[i:] = H_n_t[i:] @ H
     summary = _summarise(rig, segs, t_arr, rec_ph[:m], rec_comp[:m], pe, re, rec_v[:m],
                          legs_a, grasp, place, task, stop_reason, mode)
+    # a hardware plant has no truth: errors are of the measurements, the grasp is scored
+    # against the estimate the arm acted on
+    summary["scored_against"] = "truth" if plant.scores_truth else "measurements"
     return CompensationRun(mode, task, t_arr, q_a, rec_v[:m], rec_u[:m], legs_a, H_n_t,
                            H_n_t_meas, H_n_g, H_n_gd, H_n_brick, pe, re, rec_ph[:m],
                            rec_comp[:m], tuple(s.name for s in segs), events, summary,

@@ -172,6 +172,8 @@ class DemoResult:
     vx_motion: list = field(default_factory=list)     # (t (N,), q (N, 5)) pieces
     vx_gripper: list = field(default_factory=list)    # (t, 'open' | 'close'): gripper goals
     ship_runs: list = field(default_factory=list)     # (t0, CompensationRun)
+    ship_tasks: list = field(default_factory=list)    # (rig, t0 in the waves [s], seed) per run
+    waves: object = None                              # the deck motion of the ship phase
     events: list = field(default_factory=list)        # (t, text)
     world: object = None
     rig: object = None
@@ -583,7 +585,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     horizon = 20.0 * max(1, len(seen)) + 10.0
     mo = synthesize(comp, int(horizon * 100) + 1, 100.0, heading=math.radians(wv["heading_deg"]),
                     scale_xyz=wv["scale_xyz"])
-    waves = Trajectory(mo.t, mo.pose, mo.twist)
+    waves = res.waves = Trajectory(mo.t, mo.pose, mo.twist)
     slots_t = sc.get("ship_slots")
     q_w = None
     t_w = 0.0
@@ -600,6 +602,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         run = simulate(rig_k, waves, "full", "pick-place", seed=sc.seed + k, q0=q_w, t0=t_w,
                        H_n_brick_true=H_n_true)
         res.ship_runs.append((clock, run))
+        res.ship_tasks.append((rig_k, t_w, sc.seed + k))
         r.track.append((clock, "ship", len(res.ship_runs) - 1))
         clock += float(run.t[-1])
         t_w += float(run.t[-1])

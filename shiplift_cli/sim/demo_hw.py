@@ -14,7 +14,11 @@ named device then does:
   deck motion the ship runs used, ``CompensationRun.legs_goal``) at the loop rate, after the
   ViperX, as the ship phase follows the shore phases in demo time. Checked against the stroke
   and speed limits before anything moves.
-* **WidowX-250**: refused (see :data:`WIDOWX_REFUSAL`).
+* **WidowX-250** (with the platform): each of the demo's ship runs is run again as the Fig. 12
+  loop closed on the devices (:class:`shiplift_cli.hw.ship_plant.HardwarePlant`): the same
+  brick estimate, deck slot, waves and plan, in real time, the platform's goals sent and its
+  measured legs read back every cycle, the arm's joints read and its velocity goals written
+  every cycle. The platform then needs no separate playback.
 
 The UiAbot base and the cameras have no hardware path here and stay simulated; perception must
 stay simulated with hardware arms, since the bricks that are detected and scored are simulated.
@@ -39,21 +43,12 @@ import numpy as np
 from ..errors import DeviceError, InputError, LimitError, ShipliftError
 
 __all__ = ["PARTS", "HwPorts", "check_ports", "ArmPlan", "vx_plan", "stewart_plan",
-           "check_legs", "PartReport", "DemoHardware", "WIDOWX_REFUSAL"]
+           "check_legs", "PartReport", "DemoHardware"]
 
 #: key -> (name, option) of the parts a port can be given for.
 PARTS = {"vx300": ("ViperX-300", "--vx300-port"),
          "wx250s": ("WidowX-250", "--wx250s-port"),
          "stewart": ("Stewart platform", "--stewart-port")}
-#: Gripper effort (fraction of its PWM/current limit); positive opens, as Interbotix's gripper.
-GRIP_EFFORT = {"open": 0.5, "close": -0.5}
-WIDOWX_REFUSAL = (
-    "--wx250s-port: the WidowX's compensation is a closed loop on the platform's measured legs "
-    "(Fig. 12, shiplift compensate), and that loop runs only on the simulated platform and arm "
-    "so far; replaying the simulated WidowX motion open loop would not compensate the real "
-    "platform. Run the platform alone with --stewart-port (the WidowX stays simulated)")
-
-
 @dataclass(frozen=True)
 class HwPorts:
     """Ports of the parts that run on hardware (None: simulated).
@@ -112,8 +107,6 @@ def check_ports(ports: HwPorts, hardware: bool) -> None:
         raise InputError("--wx250s-port needs --stewart-port: the WidowX compensates the "
                          "platform's measured motion, and with a simulated platform a real arm "
                          "would move for motion that is not there")
-    if ports.wx250s is not None:
-        raise InputError(WIDOWX_REFUSAL)
 
 
 # ---------------------------------------------------------------- plans
@@ -343,8 +336,9 @@ class DemoHardware:
     # ------------------------------------------------------------------ play
     def play(self, res, say=None) -> list[PartReport]:
         """Play a demo result's plan on the opened devices: everything is checked first, then
-        the ViperX plays, then the platform (the ship phase comes after the shore phases).
-        Raises on any fault (the ``with`` block then stops every device)."""
+        the ViperX plays, then the ship phase (the platform alone, or the WidowX's compensation
+        loop closed on the platform and arm). Raises on any fault (the ``with`` block then
+        stops every device)."""
         from ..hw.dynamixel_stream import check_trajectory
 
         say = say or (lambda text: None)
@@ -369,17 +363,51 @@ class DemoHardware:
             say(f"ViperX-300 on {self.ports.vx300}: playing {plan.js.t[-1]:.1f} s of motion")
             with _named("vx300", self.ports.vx300):
                 out.append(self._play_vx(vx, plan))
-        if leg_plan is not None:
+        wx = self.arms.get("wx250s")
+        if leg_plan is not None and wx is not None:
+            say(f"WidowX-250 on {self.ports.wx250s} and the platform on {self.ports.stewart}: "
+                f"the compensation loop, {len(res.ship_tasks)} run(s) in real time")
+            with _named("wx250s", f"{self.ports.wx250s}, --stewart-port {self.ports.stewart}"):
+                out.append(self._play_ship(wx, res))
+        elif leg_plan is not None:
             say(f"Stewart platform on {self.ports.stewart}: playing the ship phase's "
                 f"{leg_plan[1].shape[0] / leg_plan[2]:.1f} s of waves")
             with _named("stewart", self.ports.stewart):
                 out.append(self._play_stewart(leg_plan))
         return out
 
+    def _play_ship(self, arm, res) -> PartReport:
+        """The demo's ship runs again, as the Fig. 12 loop on the platform and the WidowX."""
+        from ..control.compensation import simulate
+        from ..hw.ship_plant import HardwarePlant
+
+        lines, late, worst = [], 0, 0.0
+        for k, (rig_k, t_w, seed) in enumerate(res.ship_tasks):
+            plant = HardwarePlant(self.stewart, arm, self.geom, rig_k.rate,
+                                  q_ready=rig_k.q_start if k == 0 else None,
+                                  approach_speed=self.approach_speed, clock=self._clock)
+            run = simulate(rig_k, res.waves, "full", "pick-place", seed=seed, t0=t_w,
+                           plant=plant)
+            plant.stop()
+            sm = run.summary
+            if sm["stopped"]:
+                raise LimitError(f"run {k + 1}: {sm['stopped']}")
+            late += plant.late
+            worst = max(worst, plant.worst_lag)
+            g = sm.get("grasp", {})
+            lines.append(f"run {k + 1}: {len(run.t)} cycles, RMS {sm.get('rms_pos_mm', math.nan):.1f}"
+                         f" mm (measured), gripper closed {g.get('error_m', math.nan) * 1e3:.1f} mm"
+                         " from its target")
+        text = (f"{'; '.join(lines)}; {late} late cycles (worst {worst * 1e3:.1f} ms); the "
+                "platform moved with the loop")
+        return PartReport("wx250s", self.ports.wx250s, text)
+
     def _play_vx(self, arm, plan: ArmPlan) -> PartReport:
         from ..hw.dynamixel_stream import play_trajectory
 
         arm.configure("position")
+        from ..hw.ship_plant import GRIP_EFFORT
+
         acts = [(t, lambda a, e=GRIP_EFFORT[what]: a.write_gripper(e)) for t, what in plan.gripper]
         rep = play_trajectory(arm, plan.js, approach_speed=self.approach_speed, actions=acts)
         n_close = sum(1 for _, w in plan.gripper if w == "close")
