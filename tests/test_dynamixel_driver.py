@@ -173,6 +173,9 @@ def test_bus_watchdog_stops_a_stalled_velocity_stream():
         arm.read()  # the sim steps its servos on traffic: the watchdog has fired
         assert bus.servos[1].get("Bus_Watchdog") == 255
         assert bus.servos[1].get("Goal_Velocity") == 0
+        # the read after the stall does not hide it: the servos ignore goals until cleared
+        with pytest.raises(DeviceError, match=r"silent for \d+ ms, longer than the servos' "):
+            arm.write_velocities(np.zeros(6))
         arm.configure("velocity", watchdog=0.06)  # clears it
         assert bus.servos[1].get("Bus_Watchdog") == 3
         arm.read()

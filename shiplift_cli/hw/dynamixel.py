@@ -128,6 +128,7 @@ class DynamixelArm:
         self.models: dict[int, int] = {}
         self.watchdog = 0.0  # [s] Bus_Watchdog in force (velocity mode), 0 = off
         self._last_io = time.monotonic()
+        self._max_quiet = 0.0  # longest bus silence since the watchdog was set [s]
         self.shutdown_report: list[tuple[str, int, bool]] = []
 
     # ------------------------------------------------------------------ naming
@@ -212,7 +213,13 @@ class DynamixelArm:
         fn = {1: ph.write1ByteTxRx, 2: ph.write2ByteTxRx, 4: ph.write4ByteTxRx}[size]
         result, error = fn(port, dxl_id, addr, value & ((1 << (8 * size)) - 1))
         self._result(result, error, dxl_id, f"write {name}")
-        self._last_io = time.monotonic()
+        self._io_done()
+
+    def _io_done(self) -> None:
+        """A packet went out: note the silence before it (see :meth:`write_velocities`)."""
+        now = time.monotonic()
+        self._max_quiet = max(self._max_quiet, now - self._last_io)
+        self._last_io = now
 
     def _read(self, dxl_id: int, name: str) -> int:
         addr, size = ADDR[name]
@@ -324,6 +331,7 @@ class DynamixelArm:
             for j in self.cfg.joints:
                 self._write(j.dxl_id, "Bus_Watchdog", ticks)
             self.watchdog = ticks * WATCHDOG_UNIT_S
+        self._max_quiet = 0.0
 
     def set_profile_velocity(self, qd: float) -> None:
         """Cap the servos' own speed in position mode at ``qd`` [rad/s] (checked)."""
@@ -376,7 +384,7 @@ class DynamixelArm:
             gqd = float(rad_s_from_units(raw[g.dxl_id][0], g.sign))
         state = ArmState(self._clock(), q, qd, ticks, gq, gqd, offsets)
         self._last_state = state
-        self._last_io = time.monotonic()
+        self._io_done()
         return state
 
     # ------------------------------------------------------------------ goals
@@ -448,7 +456,9 @@ class DynamixelArm:
         if self.mode != "velocity":
             raise InputError("the arm is not in velocity mode; call configure('velocity')")
         qd = self.check_velocities(qd, horizon)
-        quiet = time.monotonic() - self._last_io
+        # a silence before the last read counts too: the servos stopped themselves then, and
+        # ignore velocity goals until configure() clears their Bus_Watchdog flag
+        quiet = max(self._max_quiet, time.monotonic() - self._last_io)
         if self.watchdog and quiet > self.watchdog:
             raise DeviceError(f"the bus was silent for {quiet * 1e3:.0f} ms, longer than the "
                               f"servos' Bus_Watchdog ({self.watchdog * 1e3:.0f} ms): they have "
@@ -475,7 +485,7 @@ class DynamixelArm:
         if result != sdk.COMM_SUCCESS:
             raise DeviceError(f"sync write of {name} failed on {self.port_name}: "
                               f"{self._ph.getTxRxResult(result)}")
-        self._last_io = time.monotonic()
+        self._io_done()
 
     # ------------------------------------------------------------------ stopping
     def stop_motion(self) -> None:

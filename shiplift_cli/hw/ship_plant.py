@@ -74,7 +74,11 @@ class HardwarePlant:
             t = self._clock()
             legs = np.asarray(self.stewart.goal(g), dtype=float)
             self._sleep(max(0.0, 1.0 / self.rate - (self._clock() - t)))
-        self.arm.configure("velocity")  # also clears a past watchdog stop
+        if self.arm.mode != "velocity":
+            self.arm.configure("velocity")  # torque off and on: only before the first run
+        else:  # a run after a run: keep the servos' watchdog fed, torque stays on
+            self.arm.read()
+            self.arm.write_velocities(np.zeros(len(self.arm.cfg.names)))
         if self.q_ready is not None:
             _approach(self.arm, self.q_ready, self.approach_speed, 0.01, self._sleep,
                       self._clock, what="ready pose")
