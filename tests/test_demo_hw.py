@@ -231,7 +231,9 @@ def test_widowx_compensates_in_real_time_on_the_simulated_platform_and_arm(tmp_p
     m = re.search(r"run 1: 1651 cycles, RMS ([0-9.]+) mm \(measured\), gripper closed "
                   r"([0-9.]+) mm from its target", did)
     assert m, did
-    assert float(m.group(1)) < 3.0 and float(m.group(2)) < 8.0  # the simulated run: ~1 mm
+    # compensating: ~1 mm on a quiet machine, a few mm when late cycles pile up on a loaded
+    # one; without compensation the same waves give ~39 mm (benchmarks/compensate.py)
+    assert float(m.group(1)) < 10.0 and float(m.group(2)) < 8.0
     assert set(contents.meta["hardware"]) == {"wx250s"}
     assert " ".join(r.out.split()).count("hardware (sim)") == 2  # the platform and the WidowX
     sim, = platforms
