@@ -29,7 +29,8 @@ MODEL = typer.Option(None, "--model", "-m",
 BACKEND = typer.Option(None, "--backend",
                        help="onnx (onnxruntime, the default for .onnx), torch, or cv2 (cv2.dnn).")
 CONF = typer.Option(0.25, "--conf", min=0.0, max=1.0, help="Confidence threshold.")
-IOU = typer.Option(0.45, "--iou", min=0.0, max=1.0, help="NMS IoU threshold (lambda_nms).")
+IOU = typer.Option(0.7, "--iou", min=0.0, max=1.0, help="NMS IoU threshold (lambda_nms; 0.7 "
+                   "chosen on the validation split, see the model card).")
 THREADS = typer.Option(None, "--threads", min=1, help="Inference threads (default: all cores).")
 
 

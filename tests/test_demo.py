@@ -149,3 +149,43 @@ def test_miss_notes_say_why_a_brick_got_no_pose():
     assert "pose refused (box_at_border)" in _miss_note(view(0.5), cam, [det], [refused], 0.5)
     assert "confidence 0.30 < 0.5" in _miss_note(view(0.5), cam, [det], [weak], 0.5)
     assert _miss_note(view(0.5, pixels=80), cam, [], [], 0.5) == "not detected (80 % visible)"
+
+
+def test_one_target_per_brick_keeps_the_most_confident():
+    import types
+
+    from shiplift_cli.sim.demo import H_planar, _one_per_brick
+
+    def est(x, y, c):
+        return types.SimpleNamespace(H_m_b=H_planar(x, y, 0.0), confidence=c)
+
+    a, b, c = est(1.0, 4.9, 0.7), est(1.01, 4.9, 0.9), est(1.1, 4.9, 0.6)
+    assert _one_per_brick([a, b, c]) == [b, c]   # a and b are one brick (1 cm apart)
+    assert _one_per_brick([]) == []
+
+
+def test_a_false_detection_is_tried_and_closes_on_nothing(monkeypatch):
+    """The robot cannot know a detection is false: it reaches for it, grasps nothing, goes on
+    (the truth only scores); the real brick is still delivered."""
+    import dataclasses
+
+    import shiplift_cli.sim.demo as demo
+    from shiplift_cli.sim.demo import H_planar
+
+    real = demo._perceive
+
+    def with_ghost(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf, seed):
+        frame, dets, ests = real(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf, seed)
+        if "/dock" in str(seed) or not ests or len(ests) > 1 or H_m_c_true[2, 3] > 0.5:
+            return frame, dets, ests
+        e = ests[0]
+        H_m_ghost = H_planar(e.H_m_b[0, 3] + 0.12, e.H_m_b[1, 3], 0.3, e.H_m_b[2, 3])
+        ghost = dataclasses.replace(e, H_m_b=H_m_ghost,
+                                    H_c_b=np.linalg.inv(H_m_c_est) @ H_m_ghost)
+        return frame, dets, [*ests, ghost]
+
+    monkeypatch.setattr(demo, "_perceive", with_ghost)
+    res = demo.run_demo(load_scenario(seed=1, bricks=1))
+    texts = [t for _, t in res.events]
+    assert any("closed on nothing" in t for t in texts), texts
+    assert res.delivered == 1

@@ -213,6 +213,16 @@ def _yaw_err_sym(a: float, b: float) -> float:
     return abs(d)
 
 
+def _one_per_brick(estimates, radius: float = 0.025) -> list:
+    """Estimates with no other, more confident one within ``radius`` [m] in the map: two
+    boxes on one brick (the detector's NMS keeps overlapping boxes) give one target."""
+    out: list = []
+    for e in sorted(estimates, key=lambda e: -e.confidence):
+        if all(np.hypot(*(e.H_m_b[:2, 3] - o.H_m_b[:2, 3])) >= radius for o in out):
+            out.append(e)
+    return out
+
+
 def _match(estimates, truths) -> list:
     """Pair each estimate (H_m_b) with the nearest unmatched true brick (index or None)."""
     free = set(range(len(truths)))
@@ -352,14 +362,17 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     good = [e for e in ests if e.ok and e.confidence >= min_conf]  # refuse poor estimates
     why = [e.reason if not e.ok else f"confidence {e.confidence:.2f}" for e in ests
            if not (e.ok and e.confidence >= min_conf)]
+    n_good = len(good)
+    good = _one_per_brick(good)
     event(f"camera: {len(dets)} detections, {len(good)} poses"
-          + (f" ({len(why)} refused: {', '.join(why)})" if why else ""))
+          + (f" ({len(why)} refused: {', '.join(why)})" if why else "")
+          + (f", {n_good - len(good)} duplicate(s) merged" if n_good > len(good) else ""))
     truth_H = [r.H_m_true for r in res.bricks]
     matched = _match([H_m_c_true @ e.H_c_b for e in good], truth_H)  # scoring only
-    targets = []  # (brick index, estimate)
+    targets = []  # (brick index or None for a false detection (scoring only), estimate)
     for e, j in zip(good, matched):
-        if j is None:
-            event(f"a {e.colour} detection matches no brick (false positive); ignored by score")
+        if j is None:  # the robot does not know: it will try, and close on nothing
+            targets.append((None, e))
             continue
         r = res.bricks[j]
         r.H_m_est = e.H_m_b
@@ -422,9 +435,10 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         grip("open")
         q = vx_joint_move(q, q_ready, mt)
     for n_slot, (j, e) in enumerate(sorted(targets, key=lambda je: je[1].H_c_b[2, 3])):
-        r = res.bricks[j]
+        r = res.bricks[j] if j is not None else None
         if n_slot >= len(slots):
-            r.note = "no free deck slot"
+            if r is not None:
+                r.note = "no free deck slot"
             continue
         H_0_b = H_0_base @ H_base_c @ e.H_c_b         # the estimate, in the arm base
         p_b = H_0_b[:3, 3]
@@ -433,11 +447,20 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
             ik_top_grasp(vx, p_b + [0, 0, gh + ap], yaw_b, q)
             ik_top_grasp(vx, p_b + [0, 0, gh], yaw_b, q)
         except Exception as exc:  # out of reach / joint limit: skip this brick, keep going
-            r.note = f"ViperX cannot reach it ({exc})"
-            event(f"{r.color} brick: {r.note}")
+            if r is not None:
+                r.note = f"ViperX cannot reach it ({exc})"
+                event(f"{r.color} brick: {r.note}")
             continue
         q = vx_goto(q, p_b + [0, 0, gh + ap], yaw_b, mt)
         q = vx_move(q, p_b + [0, 0, gh], yaw_b, 1.0)
+        if r is None:  # a false detection: nothing between the fingers (the truth says so)
+            grip("close")
+            clock += 0.5
+            event(f"ViperX closed on nothing at the {e.colour} detection "
+                  f"({p_b[0]:.2f}, {p_b[1]:.2f}) m: not a brick")
+            grip("open")
+            q = vx_move(q, p_b + [0, 0, gh + ap], yaw_b, 1.0)
+            continue
         # closing: the truth decides (true robot pose, true brick)
         H_m_0_true = H_m_base(state.pose) @ robot.H_base_arm
         H_m_g = H_m_0_true @ fk(vx, q)
@@ -560,7 +583,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
                                      sc.seed + 1) if on_shore else (None, [], [])
     if frame2 is not None:
         res.frames.append((clock, "/dock_camera", frame2, dets2, ests2, H_m_dc))
-    good2 = [e for e in ests2 if e.ok and e.confidence >= min_conf]
+    good2 = _one_per_brick([e for e in ests2 if e.ok and e.confidence >= min_conf])
     matched2 = _match([e.H_m_b for e in good2], [res.bricks[j].H_m_shore_true for j in on_shore])
     seen = {}
     for e, k in zip(good2, matched2):

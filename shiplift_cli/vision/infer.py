@@ -32,6 +32,12 @@ __all__ = [
     "BrickDetector", "load_detector", "default_model_path", "export_onnx", "BACKENDS",
 ]
 
+#: lambda_nms of Algorithm 1: boxes overlapping a kept one by more IoU are dropped. 0.7 (also
+#: Ultralytics' default) was chosen on the validation split (bricks6k val, shipped model:
+#: AP@0.5 0.830 at 0.45, 0.854 at 0.6, 0.869 at 0.7, 0.864 at 0.75): bricks that touch give
+#: boxes overlapping by 0.45-0.7, which a lower threshold suppresses.
+NMS_IOU = 0.7
+
 BACKENDS = ("onnx", "torch", "cv2")
 PAD_VALUE = 114
 
@@ -135,7 +141,7 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def nms(boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray | None = None,
-        iou_thres: float = 0.45) -> np.ndarray:
+        iou_thres: float = NMS_IOU) -> np.ndarray:
     """Algorithm 1, lines 4-17, vectorised: the indices of the kept boxes, highest score first.
 
     Box i is discarded when a box j (of the same class, unless ``classes`` is None) has
@@ -155,7 +161,7 @@ def nms(boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray | None = None
 
 
 def postprocess(pred: np.ndarray, lb: Letterbox, image_size: tuple[int, int], names,
-                conf: float = 0.25, iou: float = 0.45, max_det: int = 300,
+                conf: float = 0.25, iou: float = NMS_IOU, max_det: int = 300,
                 max_candidates: int = 1000) -> Detections:
     """Detections of one image from the network output (N, 4 + nc) in letterboxed pixels.
 
@@ -318,7 +324,7 @@ def _as_bgr(im) -> np.ndarray:
 
 
 def load_detector(model=None, backend: str | None = None, *, threads: int | None = None,
-                  conf: float = 0.25, iou: float = 0.45) -> BrickDetector:
+                  conf: float = 0.25, iou: float = NMS_IOU) -> BrickDetector:
     """Load a detector.
 
     Parameters

@@ -258,7 +258,7 @@ def _image_size(path: Path):
     return None
 
 
-def evaluate_split(detector, split, conf: float = 0.25, iou: float = 0.45,
+def evaluate_split(detector, split, conf: float = 0.25, iou: float | None = None,
                    on_image: Callable[[int], None] | None = None) -> tuple[EvalResult, str]:
     """Run ``detector`` (a :class:`~.infer.BrickDetector`) on every image of ``split`` and score
     it; returns the metrics and where the ground truth came from."""

@@ -243,7 +243,7 @@ def train_steps(net: Detector, images: torch.Tensor, targets: torch.Tensor, step
 def validate(net: Detector, split: DataSplit, imgsz: int, conf: float, batch: int = 16,
              device="cpu") -> dict:
     """AP@0.5, AP@0.5:0.95 (pycocotools), P and R at ``conf`` of ``net`` on ``split``."""
-    from .infer import letterbox, postprocess
+    from .infer import NMS_IOU, letterbox, postprocess
     from .metrics import coco_evaluate, split_truth
     from .model import ExportModel
     from .yolo_data import load_image
@@ -261,7 +261,7 @@ def validate(net: Detector, split: DataSplit, imgsz: int, conf: float, batch: in
         x = torch.from_numpy(np.stack(ims)[..., ::-1].transpose(0, 3, 1, 2).copy()).to(device)
         out = model(x.float() / 255).float().cpu().numpy()
         for o, (lb, size) in zip(out, lbs):
-            d = postprocess(o, lb, size, net.cfg.names, conf=0.001, iou=0.45)
+            d = postprocess(o, lb, size, net.cfg.names, conf=0.001, iou=NMS_IOU)
             preds.append((d.boxes, d.scores, d.class_ids))
     ev = coco_evaluate(truths, preds, net.cfg.names, conf)
     o = ev.overall
