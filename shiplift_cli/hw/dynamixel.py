@@ -158,7 +158,7 @@ class DynamixelArm:
         except Exception as exc:  # serial.SerialException, OSError
             self._port = None
             raise DeviceError(f"cannot open Dynamixel port {self.port_name} ({exc}); check the "
-                              "U2D2 is plugged in and the path (--port)") from exc
+                              "U2D2 is plugged in and the port path, or use the port 'sim'") from exc
         if not ok:
             self.close()
             raise DeviceError(f"cannot set {self.port_name} to {self.baudrate} bit/s")

@@ -58,7 +58,7 @@ class StewartSerial:
                                               write_timeout=max(1.0, self.timeout))
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceError(f"{port}: cannot open the serial port ({exc}); check the device "
-                              "name and permissions (dialout group), or use --port sim") from None
+                              "name and permissions (dialout group), or use the port 'sim'") from None
         try:
             import termios
 
@@ -139,7 +139,7 @@ class StewartSerial:
                     f"{'; '.join(why)}")
         raise DeviceError(f"{self.port}: no valid reply to {fields[0]} after "
                           f"{self.retries + 1} tries ({'; '.join(why)}); check the cable and "
-                          "baud rate, or raise --timeout-ms / --retries")
+                          "baud rate, or allow more time (shiplift stewart: --timeout-ms, --retries)")
 
     def _next_seq(self) -> int:
         self._seq = (self._seq + 1) % 65536
