@@ -392,6 +392,13 @@ def live_pose_frames(rgbd, detector, frame_id: str = "camera_color_optical_frame
     ``rgbd`` yields :class:`shiplift_cli.hw.realsense_ros.RgbdFrame`-like objects (``t``, RGB
     ``color``, ``depth`` in device units, ``depth_scale`` [m/unit], ``intrinsics`` with ``K`` and
     ``coeffs``); ``detector.detect(bgr)`` gives the boxes.
+
+    The five coefficients go to the estimator as OpenCV's plumb_bob D, as the RealSense ROS
+    wrapper publishes them. For ``brown_conrady`` that is exact: librealsense's
+    ``rs2_deproject_pixel_to_point`` (rsutil.h) runs the same fixed-point undistortion as
+    ``cv2.undistortPoints``; for ``inverse_brown_conrady`` it evaluates the tangential terms at
+    the radially scaled point, a second-order difference for the small p1, p2 of these
+    cameras.
     """
     for f in rgbd:
         dets = tuple(Detection(tuple(float(v) for v in d.box), d.name, float(d.score))
