@@ -3,8 +3,8 @@ images (tests/data/detector_samples: the first three of the held-out test split 
 in MODEL_CARD.md, not picked by result).
 
 The issue asks that it find every brick with IoU > 0.7; it does not yet (see the model card:
-AP@0.5 0.63 on the test split), so this test pins what it does today, as a regression floor,
-and checks that the onnxruntime and torch backends give the same boxes.
+AP@0.5 0.94 on the held-out test splits), so this test pins what it does today, as a
+regression floor, and checks that the onnxruntime and torch backends give the same boxes.
 """
 
 from __future__ import annotations
@@ -47,8 +47,9 @@ def test_shipped_model_finds_bricks_in_the_samples():
         if len(r):
             ok = (box_iou(gt, r.boxes) > 0.7) & (cls[:, None] == r.class_ids[None, :])
             found += int(ok.any(1).sum())
-    # measured when the model was shipped: 10 of the 12 bricks at IoU > 0.7 (the target is 12)
-    assert total == 12 and found >= 10, (found, total)
+    # measured when run 3 was shipped: 11 of the 12 bricks at IoU > 0.7 (the target is 12;
+    # run 2 found 10)
+    assert total == 12 and found >= 11, (found, total)
 
 
 def test_onnx_and_torch_backends_give_the_same_boxes():

@@ -209,7 +209,7 @@ def test_detect_live_gives_the_boxes_of_the_same_image_from_a_file(monkeypatch, 
     ref = tmp_path / "ref.jsonl"
     assert run_cli("detect", SAMPLE, "-o", ref).code == 0
     want = json.loads(ref.read_text())["detections"]
-    assert len(want) >= 3
+    assert len(want) >= 2  # the sample shows two bricks
     out = tmp_path / "live.jsonl"
     r = run_cli("detect", "--live", "--frames", 2, "-o", out)
     assert r.code == 0, r.stderr
