@@ -320,7 +320,7 @@ class SimPlant:
 def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
              duration: float = 20.0, seed: int = 0, *, q0=None, t0: float = 0.0,
              H_n_brick_true=None, progress=None, plant=None) -> CompensationRun:
-    """Run the Fig. 12 loop on the simulated ship.
+    """Run the Fig. 12 loop on the simulated ship (or, given a hardware plant, on the devices).
 
     Parameters
     ----------

@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import DeviceError, InputError, LimitError
 from ..io import JointSeries
 
-__all__ = ["PlayReport", "check_trajectory", "play_trajectory", "record_joints"]
+__all__ = ["PlayReport", "check_trajectory", "move_to", "play_trajectory", "record_joints"]
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ def check_trajectory(js: JointSeries, limits) -> np.ndarray:
     return qd
 
 
-def _approach(arm, q0, speed: float, tol: float, sleep, clock, *, what="start") -> float:
+def move_to(arm, q0, speed: float, tol: float, sleep, clock, *, what="start") -> float:
     """Move to ``q0`` at ``speed`` [rad/s] and wait until every joint is within ``tol`` [rad];
     returns the largest joint distance that was left to cover."""
     state = arm.read()
@@ -134,7 +134,7 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
     qd_plan = check_trajectory(js, arm.limits)
     if arm.mode not in ("position", "velocity"):
         raise InputError("configure the arm (position or velocity mode) before playing")
-    approach = _approach(arm, js.q[0], approach_speed, tol, sleep, clock)
+    approach = move_to(arm, js.q[0], approach_speed, tol, sleep, clock)
     if arm.mode == "position":
         arm.set_profile_velocity(float(np.min(arm.limits.qd_max)))
     t, q = js.t, js.q
@@ -169,7 +169,7 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
     if arm.mode == "velocity":
         arm.write_velocities(np.zeros(len(arm.cfg.names)))
     # settle on the last sample (velocity mode steers there at the approach speed)
-    _approach(arm, q[-1], approach_speed, tol / 2, sleep, clock, what="end")
+    move_to(arm, q[-1], approach_speed, tol / 2, sleep, clock, what="end")
     for _, fn in todo:  # actions after the last sample
         fn(arm)
     final = arm.read()

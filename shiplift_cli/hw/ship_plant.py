@@ -63,7 +63,7 @@ class HardwarePlant:
         self.worst_lag = 0.0
 
     def start(self, legs_goal0) -> np.ndarray:
-        from .dynamixel_stream import _approach
+        from .dynamixel_stream import move_to
         from .stewart_play import preroll
 
         # the platform first: in velocity mode the arm's servos stop themselves after 0.1 s
@@ -80,7 +80,7 @@ class HardwarePlant:
             self.arm.read()
             self.arm.write_velocities(np.zeros(len(self.arm.cfg.names)))
         if self.q_ready is not None:
-            _approach(self.arm, self.q_ready, self.approach_speed, 0.01, self._sleep,
+            move_to(self.arm, self.q_ready, self.approach_speed, 0.01, self._sleep,
                       self._clock, what="ready pose")
         legs = np.asarray(self.stewart.goal(goal0), dtype=float)
         self.legs_true = legs

@@ -240,27 +240,20 @@ def _match(estimates, truths) -> list:
     return out
 
 
-def _iou(a, b) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def _miss_note(view, camera, dets, ests, min_conf: float) -> str:
     """Why a brick got no usable pose, for the report only (it reads the render's truth):
     out of view, hidden (behind something or cut by the border), detected but its pose
     refused, or missed by the detector."""
-    p = view.H_c_o[:3, 3]
-    u, v = (camera.K @ p)[:2] / p[2] if p[2] > 0 else (-1.0, -1.0)
+    from ..vision.infer import box_iou
+
+    (u, v), _ = camera.project(view.H_c_o[:3, 3])  # NaN behind the camera
     if not (0 <= u < camera.width and 0 <= v < camera.height):
         return "out of the camera's view"
     vis = view.pixels / view.full_pixels if view.full_pixels else 0.0
     if vis < 0.3:
         return f"hidden ({100 * vis:.0f} % visible)"
     for d, e in zip(dets, ests):
-        if _iou(d.box, view.bbox) > 0.3:
+        if box_iou([d.box], [view.bbox])[0, 0] > 0.3:
             why = e.reason if not e.ok else f"confidence {e.confidence:.2f} < {min_conf:g}"
             return f"detected, pose refused ({why})"
     return f"not detected ({100 * vis:.0f} % visible)"
