@@ -29,18 +29,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, InputError
-from ..spatial import H_from_Rp, H_inv, matrix_from_euler
+from ..spatial import H_from_eta, H_inv
 
 PHASES = ("drive to pick-up", "perceive bricks", "pick bricks", "drive to shore",
           "place on shore", "perceive shore", "ship: pick and place")
 
 
-def _rz(yaw: float) -> np.ndarray:
-    return matrix_from_euler([0.0, 0.0, yaw])
-
-
 def H_planar(x: float, y: float, yaw: float, z: float = 0.0) -> np.ndarray:
-    return H_from_Rp(_rz(yaw), [x, y, z])
+    """The (4, 4) pose at (x, y, z) [m] turned by yaw [rad] about z (eta with no roll, pitch)."""
+    return H_from_eta([x, y, z, 0.0, 0.0, yaw])
 
 
 @dataclass(frozen=True)
@@ -646,7 +643,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
 def _x_away(H_n_b) -> np.ndarray:
     """The symmetric twin of a 2x4 brick pose whose x axis points away from {n}'s origin."""
     if H_n_b[:2, 0] @ H_n_b[:2, 3] < 0:
-        return H_n_b @ H_from_Rp(_rz(math.pi), [0.0, 0.0, 0.0])
+        return H_n_b @ H_planar(0.0, 0.0, math.pi)
     return H_n_b
 
 
