@@ -104,8 +104,10 @@ def train(
     def on_start(info):
         con.print(f"training {info['params'] / 1e6:.2f} M parameters on {info['train_images']} "
                   f"images (val {info['val_images']}), classes {', '.join(info['names'])}, "
-                  f"{info['device']}" + (f", from epoch {info['start_epoch'] + 1}"
-                                         if info["start_epoch"] else ""), soft_wrap=True)
+                  f"{info['device']}"
+                  + (f" x {info['world']} processes (DDP)" if info["world"] > 1 else "")
+                  + (f", from epoch {info['start_epoch'] + 1}" if info["start_epoch"] else ""),
+                  soft_wrap=True)
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -139,6 +141,8 @@ def train(
     with bar:
         res = run_train(cfg, resume=resume, time_limit=time_limit if resume else None,
                         on_batch=on_batch, on_epoch=on_epoch, on_start=on_start)
+    if res.rank:  # under torchrun, rank 0 alone reports
+        return
     con.print(f"done in {res.seconds / 60:.1f} min: {res.best} (best), {res.last} (last), "
               f"{res.onnx} (ONNX, {export_imgsz} px), {res.run / 'results.png'}", soft_wrap=True)
 

@@ -207,3 +207,41 @@ def test_train_weights_starts_from_a_checkpoint(run, tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "t").exists()
     r = run_cli("train", "--data", data, "--out", tmp_path / "n", "--weights", tmp_path / "no.st")
     assert r.code == 2 and "no such file" in r.stderr
+
+
+def test_train_under_torchrun_shards_the_data_over_two_gloo_processes(tmp_path):
+    """``torchrun --nproc_per_node 2 -m shiplift_cli train``: the DistributedDataParallel path on
+    CPU (gloo). Two processes of batch 4 step as one process of batch 8 (the same learning rate
+    after each epoch, i.e. one step per epoch on 8 images), rank 0 alone reports and writes."""
+    import os
+    import subprocess
+
+    dist = pytest.importorskip("torch.distributed")
+    if not dist.is_available() or not dist.is_gloo_available():
+        pytest.skip("torch built without gloo")
+    data = write_tiny_dataset(tmp_path / "data", 8, 3, 3)
+    common = ("train", "--data", data, "--epochs", 2, "--imgsz", 64, "--export-imgsz", 64,
+              "--threads", 1, "--close-mosaic", 0)
+    args = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node",
+            "2", "-m", "shiplift_cli", *map(str, common), "--batch", "4", "--out",
+            str(tmp_path / "ddp")]
+    p = subprocess.run(args, capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "x 2 processes (DDP)" in p.stdout and p.stdout.count("done in") == 1, p.stdout
+    w = tmp_path / "ddp" / "weights"
+    for f in ("last.safetensors", "best.safetensors", "best.onnx"):
+        assert (w / f).is_file(), f
+    r = run_cli(*common, "--batch", 8, "--out", tmp_path / "one")
+    assert r.code == 0, r.stderr
+
+    def lrs(run):
+        rows = (run / "results.csv").read_text().strip().splitlines()
+        col = rows[0].split(",").index("lr")
+        return [float(row.split(",")[col]) for row in rows[1:]]
+
+    assert len(lrs(tmp_path / "ddp")) == 2
+    assert lrs(tmp_path / "ddp") == pytest.approx(lrs(tmp_path / "one"), rel=1e-9)
+    # and not the schedule of one process of batch 4 (two steps per epoch)
+    r = run_cli(*common, "--batch", 4, "--out", tmp_path / "four")
+    assert lrs(tmp_path / "four") != pytest.approx(lrs(tmp_path / "one"), rel=1e-3)

@@ -16,8 +16,9 @@ the number of workers.
 GPU and several GPUs: ``device="cuda"`` trains with automatic mixed precision (float16 autocast
 and a gradient scaler); started under ``torchrun --nproc_per_node K`` (``WORLD_SIZE`` > 1), each
 process takes ``LOCAL_RANK``'s GPU, wraps the model in DistributedDataParallel, reads its shard
-of the data (``DistributedSampler``), and rank 0 alone validates and writes. (Not exercised on
-this project's CPU-only machines.)
+of the data (``DistributedSampler``), and rank 0 alone validates and writes. On CPU the same
+path runs with the gloo backend (tested with two processes); the CUDA/NCCL/AMP path is not
+exercised on this project's CPU-only machines.
 """
 
 from __future__ import annotations
@@ -109,6 +110,7 @@ class TrainResult:
     onnx: Path | None
     history: tuple[EpochResult, ...]
     seconds: float
+    rank: int = 0                # this process's rank under torchrun (0 alone writes)
 
 
 # ----------------------------------------------------------------------------- data
@@ -527,4 +529,5 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
         import torch.distributed as dist
 
         dist.destroy_process_group()
-    return TrainResult(run, last, best, onnx_path, tuple(history), time.perf_counter() - t_run)
+    return TrainResult(run, last, best, onnx_path, tuple(history), time.perf_counter() - t_run,
+                       rank)
