@@ -244,4 +244,5 @@ def test_train_under_torchrun_shards_the_data_over_two_gloo_processes(tmp_path):
     assert lrs(tmp_path / "ddp") == pytest.approx(lrs(tmp_path / "one"), rel=1e-9)
     # and not the schedule of one process of batch 4 (two steps per epoch)
     r = run_cli(*common, "--batch", 4, "--out", tmp_path / "four")
+    assert r.code == 0, r.stderr
     assert lrs(tmp_path / "four") != pytest.approx(lrs(tmp_path / "one"), rel=1e-3)

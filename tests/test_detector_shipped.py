@@ -3,8 +3,9 @@ images (tests/data/detector_samples: the first three of the held-out test split 
 in MODEL_CARD.md, not picked by result).
 
 The issue asks that it find every brick with IoU > 0.7; it does not yet (see the model card:
-AP@0.5 0.955-0.962 but recall 0.945-0.964 on the held-out test splits), so this test pins what it does today, as a
-regression floor, and checks that the onnxruntime and torch backends give the same boxes.
+AP@0.5 0.955-0.962 but recall 0.945-0.964 on the held-out test splits), so this test pins what
+it does today, as a regression floor, and checks that the onnxruntime and torch backends give the
+same boxes.
 """
 
 from __future__ import annotations
