@@ -14,11 +14,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from ..io import joint_state_msg, pose_array_msg, tf_msg
-from ..spatial import H_from_Rp, matrix_from_euler
-
-
-def _planar(p) -> np.ndarray:
-    return H_from_Rp(matrix_from_euler([0.0, 0.0, float(p[2])]), [float(p[0]), float(p[1]), 0.0])
+from ..nav import H_from_planar
 
 
 class _Timeline:
@@ -38,7 +34,7 @@ class _Timeline:
 
     def robot(self, t) -> np.ndarray:
         i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.t.size - 1))
-        return _planar(self.pose[i])
+        return H_from_planar(self.pose[i])
 
     def vx(self, t) -> np.ndarray:
         i = int(np.clip(np.searchsorted(self.vt, t, side="right") - 1, 0, self.vt.size - 1))
