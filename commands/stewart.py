@@ -17,8 +17,9 @@ GEOMETRY = typer.Option(None, "--geometry", help="Geometry YAML; default: the sh
 FRAME_IN = typer.Option("auto", "--frame", help="Frame of the input poses: 'neutral' ({n}, home "
                         "at the origin, as 'wave generate' writes), 'base' ({b}), or 'auto' "
                         "(from the file's frame_id; neutral unless it says 'b').")
-CLIP = typer.Option(False, "--clip", help="Clamp legs to the stroke and speed limits instead of "
-                    "failing, and report how much was clamped.")
+CLIP = typer.Option(False, "--clip", help="Clamp legs to the stroke and rate-limit them to the "
+                    "actuator speed instead of failing (the legs then lag the path), and report "
+                    "how much was changed.")
 
 
 def _frame(frame: str, traj) -> str:
@@ -50,7 +51,7 @@ def _legs_for(trajectory: str, geometry, frame: str, clip: bool, what: str):
             rep.raise_if_bad(name, "scale the motion down ('shiplift stewart workspace "
                              f"--trajectory' gives the largest scale that fits) or pass --clip "
                              f"to {what} a clamped version")
-        q, qd, crep = clip_legs(geom, q, qd)
+        q, qd, crep = clip_legs(geom, q, qd, traj.t)  # with t: rate-limited, so playable
     return traj, geom, eta_b, q, qd, rep, crep
 
 

@@ -86,6 +86,9 @@ def test_ik_outside_stroke_exits_2_names_sample_leg_margin(tmp_path):
     js = read_joint_series(out)
     assert js.q.min() >= 0 and js.q.max() <= G.stroke
     assert np.abs(js.qd).max() <= G.speed_max
+    # the positions themselves keep to the speed limit, so the file can be played as written
+    assert (np.abs(np.diff(js.q, axis=0)) / np.diff(js.t)[:, None]).max() <= G.speed_max
+    assert "behind the path" in r.stderr
 
 
 @pytest.mark.parametrize("args, text", [

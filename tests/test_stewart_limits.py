@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 from _stewart_util import geometry, wave_motion
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from shiplift_cli.stewart import (
     ActuatorModel,
@@ -11,7 +13,9 @@ from shiplift_cli.stewart import (
     clip_legs,
     fit_scale,
     jinv_condition,
+    rate_limit,
     reachable_range,
+    series_rates,
     simulate_actuators,
     workspace_check,
 )
@@ -74,6 +78,75 @@ def test_clip_reports_and_respects_limits():
     assert check_legs(G, qc, qdc).ok
     assert rep.stroke_samples == 1 and np.isclose(rep.stroke_max, 0.001)
     assert np.isclose(rep.speed_max, 0.05 - G.speed_max)
+
+
+def _rate_limit_brute(q, t, v):
+    # the recursion written out sample by sample and leg by leg: a second implementation
+    y = [list(q[0])]
+    for k in range(1, len(q)):
+        lim = v * (t[k] - t[k - 1])
+        y.append([p + min(max(g - p, -lim), lim) for p, g in zip(y[-1], q[k])])
+    return np.array(y)
+
+
+def _step_rates(q, t):
+    return np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 300), st.sampled_from([1e-4, 2e-3, 0.02]))
+def test_rate_limit_matches_brute_force_and_respects_the_limit(seed, n, dt):
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.1 * dt, 1.5 * dt, n))  # uneven sampling, down to 10 us
+    # smooth stretches (often within the limit) near the top of the stroke, with jumps
+    step = G.speed_max * dt * 0.7
+    q = G.stroke - 0.001 - np.abs(np.cumsum(rng.normal(0, step, (n, 6)), 0)) % 0.02
+    q -= (rng.random((n, 1)) < 0.03) * 0.005
+    y = rate_limit(q, t, G.speed_max)
+    np.testing.assert_allclose(y, _rate_limit_brute(q, t, G.speed_max), rtol=0, atol=1e-12)
+    if n > 1:
+        assert _step_rates(y, t).max() <= G.speed_max  # exactly, in floats
+    assert np.array_equal(rate_limit(y, t, G.speed_max), y)  # feasible input is left alone
+    qc, qdc, _ = clip_legs(G, q, None, t)
+    assert check_legs(G, qc, qdc).ok  # the tool's own inclusive check passes, rounding and all
+
+
+def test_rate_limit_leaves_a_ramp_at_the_limit_alone():
+    t = np.arange(200) * 0.01
+
+    def ramp(v):
+        q = np.repeat((0.001 + v * t)[:, None], 6, 1)
+        q[:, 3] = q[::-1, 0]  # and one leg going down
+        return q
+
+    q = ramp(G.speed_max * (1 - 1e-9))  # a hair under the limit: not touched at all
+    assert np.array_equal(rate_limit(q, t, G.speed_max), q)
+    # at the limit, rounding puts some steps a float over: each is held back by a few float
+    # spacings, so the legs lag by ~1e-14 m after 200 steps, not by anything physical
+    q = ramp(G.speed_max)
+    y = rate_limit(q, t, G.speed_max)
+    assert np.abs(y - q).max() < 1e-13 and _step_rates(y, t).max() <= G.speed_max
+
+
+def test_clip_with_times_gives_a_playable_series():
+    # the paper's wave scaled beyond the stand-in: clamping q and q_dot alone left positions
+    # that step at ~37 mm/s against the 32 mm/s limit; with t the positions are rate-limited
+    m = wave_motion(duration=12.0)
+    rep = workspace_check(G, G.eta_base_from_neutral(1.6 * m.pose), 1.6 * m.twist, m.t)
+    assert not rep.ok
+    q0, qd0, _ = clip_legs(G, rep.q, rep.qd)
+    assert _step_rates(q0, m.t).max() > G.speed_max
+    q, qd, crep = clip_legs(G, rep.q, rep.qd, m.t)
+    assert check_legs(G, q, qd).ok and _step_rates(q, m.t).max() <= G.speed_max
+    want = _rate_limit_brute(np.clip(rep.q, 0, G.stroke), m.t, G.speed_max)
+    np.testing.assert_allclose(q, want, rtol=0, atol=1e-12)
+    # qd is the rate of the positions returned (central differences) where they changed, and
+    # the analytic eq. 9 rate elsewhere, so it integrates back to q
+    assert np.allclose(qd, series_rates(q, m.t), rtol=0, atol=1e-3)
+    held = (np.abs(want - np.clip(rep.q, 0, G.stroke)) > 0).any(1)  # by the brute force
+    assert crep.speed_samples == int((held | (np.abs(rep.qd) > G.speed_max).any(1)).sum())
+    assert crep.lag_max == pytest.approx(np.abs(want - np.clip(rep.q, 0, G.stroke)).max())
+    assert 0 < crep.lag_max < 0.01 and "behind the path" in crep.sentence()
 
 
 def test_reachable_range_and_fit_scale():

@@ -5,7 +5,7 @@
   :func:`leg_rates` (eq. 9), :func:`pose_jacobian` (dq/d(eta) with E(Theta)).
 * forward: :func:`fk`, :func:`fk_series`, :func:`fk_step` (Algorithm 3, eq. 10-13),
   :func:`twist_from_leg_rates` (eq. 14).
-* limits: :func:`workspace_check`, :func:`check_legs`, :func:`clip_legs`,
+* limits: :func:`workspace_check`, :func:`check_legs`, :func:`clip_legs`, :func:`rate_limit`,
   :func:`reachable_range`, :func:`fit_scale`.
 * actuators: :class:`ActuatorModel`, :func:`actuator_step`.
 
@@ -34,6 +34,7 @@ from ._limits import (
     clip_legs,
     fit_scale,
     jinv_condition,
+    rate_limit,
     reachable_range,
     series_rates,
     workspace_check,
@@ -47,6 +48,6 @@ __all__ = [
     "DEFAULT_GEOMETRY", "StewartGeometry", "geometry_from_dict", "load_geometry",
     "IKResult", "ik", "jacobian", "leg_lengths", "leg_rates", "pose_jacobian", "rotation_zyx",
     "twist_from_leg_rates",
-    "DOF_NAMES", "ClipReport", "LimitReport", "check_legs", "clip_legs", "fit_scale",
+    "DOF_NAMES", "ClipReport", "LimitReport", "check_legs", "clip_legs", "rate_limit", "fit_scale",
     "jinv_condition", "reachable_range", "series_rates", "workspace_check", "LEG_NAMES",
 ]

@@ -15,7 +15,7 @@ from ..errors import InputError, LimitError
 from ._geometry import StewartGeometry
 from ._kinematics import jacobian, leg_lengths, leg_rates
 
-__all__ = ["LimitReport", "check_legs", "workspace_check", "clip_legs", "ClipReport",
+__all__ = ["LimitReport", "check_legs", "workspace_check", "clip_legs", "ClipReport", "rate_limit",
            "jinv_condition", "reachable_range", "fit_scale"]
 
 
@@ -181,36 +181,102 @@ def workspace_check(geom: StewartGeometry, eta_b, twist=None, t=None) -> LimitRe
 
 @dataclass(frozen=True)
 class ClipReport:
-    """What :func:`clip_legs` changed: samples and the largest change per kind [m], [m/s]."""
+    """What :func:`clip_legs` changed.
+
+    stroke_samples, stroke_max : samples with a leg clamped to [0, stroke], and the largest
+        clamp [m].
+    speed_samples, speed_max : samples changed by the speed limit (a rate clipped or, with t, a
+        position held back), and the largest excess over the limit [m/s] (of a rate, or of a
+        step of the clamped path).
+    lag_max : how far the rate-limited legs fall behind the clamped path [m] (0 without t).
+    """
 
     stroke_samples: int
     stroke_max: float
     speed_samples: int
     speed_max: float
+    lag_max: float = 0.0
 
     def sentence(self) -> str:
-        return (f"clipped {self.stroke_samples} sample(s) to the stroke (max "
-                f"{self.stroke_max * 1e3:.3f} mm) and {self.speed_samples} sample(s) to the "
-                f"speed limit (max {self.speed_max * 1e3:.3f} mm/s)")
+        s = (f"clipped {self.stroke_samples} sample(s) to the stroke (max "
+             f"{self.stroke_max * 1e3:.3f} mm) and {self.speed_samples} sample(s) to the "
+             f"speed limit (up to {self.speed_max * 1e3:.3f} mm/s over it)")
+        if self.lag_max > 0:
+            s += f"; the legs then run up to {self.lag_max * 1e3:.3f} mm behind the path"
+        return s
 
 
-def clip_legs(geom: StewartGeometry, q, qd=None):
+def rate_limit(q, t, speed_max: float) -> np.ndarray:
+    """The series closest to q (N, 6) [m], sample by sample, whose legs never step faster than
+    speed_max [m/s] between samples at times t (N,) [s]; it starts at q[0].
+
+    A slew-rate limiter: y[k] = y[k-1] + clip(q[k] - y[k-1], +/- speed_max (t[k] - t[k-1])).
+    A step is fast when |step| / dt > speed_max, as :func:`check_legs` would compute its rate,
+    so a series that keeps to the limit comes back unchanged. A held-back step is a few float
+    spacings of |q| short of speed_max dt, so that rounding cannot take the step rate over.
+    It is a recursion: it steps only through the stretches where the limit binds and copies q
+    elsewhere (where y has caught up, y = q until the next fast step).
+    """
+    q = np.asarray(q, dtype=float)
+    t = np.asarray(t, dtype=float)
+    y = q.copy()
+    if len(q) < 2:
+        return y
+    dt = np.diff(t)
+    lim = np.maximum(speed_max * dt - 8 * np.spacing(np.abs(q).max()), 0.0)  # (N-1,)
+    fast = np.flatnonzero((np.abs(np.diff(q, axis=0)) / dt[:, None] > speed_max).any(1)) + 1
+    k, n = (int(fast[0]) if len(fast) else len(q)), len(q)
+    while k < n:
+        d = q[k] - y[k - 1]
+        ok = np.abs(d) / dt[k - 1] <= speed_max
+        y[k] = np.where(ok, q[k], y[k - 1] + np.sign(d) * lim[k - 1])
+        if ok.all():  # caught up: y = q until the next fast step
+            j = np.searchsorted(fast, k, side="right")
+            k = int(fast[j]) if j < len(fast) else n
+        else:
+            k += 1
+    return y
+
+
+def clip_legs(geom: StewartGeometry, q, qd=None, t=None):
     """Clamp q (N, 6) to [0, stroke] and qd to +/- speed_max; returns (q, qd, ClipReport).
 
-    Where q is clamped the leg stands still, so its rate there is set to 0.
+    Without t, where q is clamped the leg stands still, so its rate there is set to 0. With the
+    sample times t (N,) [s] the positions are rate-limited too (:func:`rate_limit`), so that
+    the series can be played: the legs never step faster than speed_max, and qd is the rate of
+    the returned positions (central differences, clipped to the limit against rounding)
+    wherever they or a neighbour differ from the input, and the clipped input qd elsewhere.
     """
     q = np.asarray(q, dtype=float)
     qc = np.clip(q, 0.0, geom.stroke)
     dq = np.abs(qc - q)
     qdc = None
-    sp_n, sp_max = 0, 0.0
+    n = len(q)
+    sp_mask, sp_max, lag = np.zeros(n, bool), 0.0, 0.0
     if qd is not None:
         qd = np.asarray(qd, dtype=float)
         qdc = np.clip(qd, -geom.speed_max, geom.speed_max)
         dv = np.abs(qdc - qd)
-        sp_n, sp_max = int((dv > 0).any(1).sum()), float(dv.max(initial=0.0))
+        sp_mask, sp_max = (dv > 0).any(1), float(dv.max(initial=0.0))
         qdc = np.where(dq > 0, 0.0, qdc)
-    rep = ClipReport(int((dq > 0).any(1).sum()), float(dq.max(initial=0.0)), sp_n, sp_max)
+    if t is not None:
+        t = np.asarray(t, dtype=float)
+        ql = rate_limit(qc, t, geom.speed_max)
+        moved = np.abs(ql - qc)
+        lag = float(moved.max(initial=0.0))
+        if n > 1:  # how much faster than the limit the clamped path stepped
+            step = np.abs(np.diff(qc, axis=0)) / np.diff(t)[:, None]
+            sp_max = max(sp_max, float((step - geom.speed_max).max(initial=0.0)))
+        sp_mask = sp_mask | (moved > 0).any(1)
+        c0 = (moved > 0) | (dq > 0)
+        changed = c0.copy()  # ... and the samples whose central difference sees a change
+        changed[1:] |= c0[:-1]
+        changed[:-1] |= c0[1:]
+        rates = np.clip(series_rates(ql, t), -geom.speed_max, geom.speed_max)
+        qdc = rates if qdc is None else np.where(changed, rates, qdc)
+        qc = ql
+    rep = ClipReport(int((dq > 0).any(1).sum()), float(dq.max(initial=0.0)),
+                     int(sp_mask.sum()), sp_max, lag)
     return qc, qdc, rep
 
 
