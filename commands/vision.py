@@ -159,7 +159,8 @@ def evaluate(
     threads: int | None = THREADS,
     output: Path | None = typer.Option(None, "-o", "--output", help="Write the metrics as JSON."),
 ):
-    """Score a detector on a dataset split: COCO AP@0.5:0.95, AP@0.5, AR@100, P and R per class."""
+    """Score a detector on a dataset split: COCO AP@0.5:0.95, AP@0.5, AR@100, P and R per class,
+    and recall by visible fraction and box area, to show which bricks it misses."""
     from rich.table import Table
 
     from shiplift_cli.io import atomic_output
@@ -180,6 +181,21 @@ def evaluate(
         t.add_row(r.name, str(r.n_gt), _fmt(r.ap50_95), _fmt(r.ap50), _fmt(r.ar100),
                   _fmt(r.precision), _fmt(r.recall))
     con.print(t)
+    if res.recall_by:
+        con.print(f"recall at conf {conf:g} by visible fraction (bricks the dataset labels "
+                  "ignored, e.g. under its min_visible_fraction, are not counted) and by box "
+                  "area (COCO's small / medium / large):", soft_wrap=True)
+        t = Table()
+        for c in ("bricks", "boxes", "R"):
+            t.add_column(c, justify="right" if c != "bricks" else "left")
+        for b in res.recall_by:
+            if b.by == "visible":
+                what = f"visible {b.lo:g}-{b.hi:g}"
+            else:
+                what = (f"area < {b.hi:.0f} px²" if b.lo == 0 else f"area >= {b.lo:.0f} px²"
+                        if b.hi == float("inf") else f"area {b.lo:.0f}-{b.hi:.0f} px²")
+            t.add_row(what, str(b.n_gt), _fmt(b.recall))
+        con.print(t)
     if output is not None:
         d = res.to_dict()
         d.update({"data": str(data), "split": sp.split, "model": str(det.path),

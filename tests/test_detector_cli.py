@@ -74,6 +74,9 @@ def test_evaluate_split_and_yolo_folder(run, tmp_path):
     assert m["n_images"] == 3 and {"ap50", "ap50_95", "ar100", "precision", "recall"} <= set(
         m["overall"])
     assert [c["name"] for c in m["classes"]] == ["red", "green", "blue"]
+    area = [b for b in m["recall_by"] if b["by"] == "area"]  # every box in one size bin
+    assert area and sum(b["n_gt"] for b in area) == m["overall"]["n_gt"]
+    assert "recall at conf 0.25 by visible fraction" in r.out
     folder = tmp_path / "yolo"
     shutil.copytree(data / "images" / "val", folder / "images")
     shutil.copytree(data / "labels" / "val", folder / "labels")

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("pycocotools")
 
-from shiplift_cli.vision.metrics import ImageTruth, coco_evaluate, pr_at_conf  # noqa: E402
+from shiplift_cli.vision.metrics import ImageTruth, coco_evaluate, match_at_conf, pr_at_conf, recall_breakdown  # noqa: E402
 
 NAMES = ("red", "green", "blue")
 
@@ -72,3 +75,82 @@ def test_crowd_boxes_are_ignored():
     assert (tp[0], fp[0], ngt[0]) == (1, 0, 1)
     r = coco_evaluate(gt, pred, NAMES)
     assert r.classes[0].ap50 == pytest.approx(1.0) and r.classes[0].precision == 1.0
+
+
+def test_recall_breakdown_hand_counted():
+    # three red bricks: small (20x20 = 400 px^2, 30 % visible), medium (50x40 = 2000, 60 %),
+    # large (120x100 = 12000, 90 %), and one crowd box; detections hit the small and large ones
+    boxes = [[0, 0, 20, 20], [100, 100, 150, 140], [300, 300, 420, 400], [500, 0, 540, 40]]
+    gt = [ImageTruth("x.png", 640, 480, np.array(boxes, float), np.zeros(4, int),
+                     np.array([False, False, False, True]), np.array([0.3, 0.6, 0.9, 0.1]))]
+    pred = [(np.array([[0, 0, 20, 20], [300, 300, 420, 400.0]]), np.array([0.9, 0.8]),
+             np.array([0, 0]))]
+    tp, fp, ngt, hits = match_at_conf(gt, pred, 3, 0.25)
+    assert hits[0].tolist() == [True, False, True, False] and tp[0] == 2 and ngt[0] == 3
+    r = coco_evaluate(gt, pred, NAMES)
+    got = {(b.by, b.lo): (b.n_gt, b.recall) for b in r.recall_by}
+    assert got == {("visible", 0.0): (1, 1.0), ("visible", 0.5): (1, 0.0),
+                   ("visible", 0.75): (1, 1.0), ("area", 0.0): (1, 1.0),
+                   ("area", 1024.0): (1, 0.0), ("area", 9216.0): (1, 1.0)}
+    d = r.to_dict()["recall_by"]
+    assert d[-1]["hi"] is None and json.dumps(d)  # inf written as null: valid JSON
+    # no visible fractions known: area bins only
+    gt2 = [ImageTruth("x.png", 640, 480, gt[0].boxes, gt[0].classes, gt[0].crowd)]
+    assert {b.by for b in coco_evaluate(gt2, pred, NAMES).recall_by} == {"area"}
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_recall_breakdown_sums_to_recall(seed):
+    # property: every non-crowd box falls in exactly one bin of each kind, and the bins' hits add
+    # up to the true positives that give the overall recall
+    rng = np.random.default_rng(seed)
+    truths, preds = [], []
+    for _ in range(rng.integers(1, 4)):
+        k = int(rng.integers(0, 6))
+        xy = rng.uniform(0, 500, (k, 2))
+        wh = rng.uniform(5, 140, (k, 2))
+        b = np.hstack([xy, xy + wh])
+        truths.append(ImageTruth("x.png", 640, 640, b, rng.integers(0, 3, k),
+                                 rng.random(k) < 0.2, rng.uniform(0, 1, k)))
+        jit = b + rng.normal(0, 4, b.shape)
+        m = rng.random(k) < 0.7
+        preds.append((jit[m], rng.uniform(0, 1, int(m.sum())), truths[-1].classes[m]))
+    tp, fp, ngt, hits = match_at_conf(truths, preds, 3, 0.3)
+    assert sum(int(h.sum()) for h in hits) == tp.sum()
+    bins = recall_breakdown(truths, hits, 3)
+    for by in ("visible", "area"):
+        sel = [b for b in bins if b.by == by]
+        assert sum(b.n_gt for b in sel) == ngt.sum()
+        assert sum(b.n_gt * b.recall for b in sel) == pytest.approx(tp.sum())
+
+
+def test_recall_breakdown_bin_edges():
+    # lo <= x < hi, the last bin of each kind closed: visible 1.0 and area 96^2 + x are in the
+    # top bins; 0.5, 0.75, 32^2 and 96^2 open the next bin up; a class outside 0..nc-1 is left
+    # out, like in the per-class counts
+    sides = [(10, 10), (32, 32), (40, 40), (96, 96), (100, 100), (50, 50)]
+    boxes = np.array([[0, 0, w, h] for w, h in sides], float)
+    vis = np.array([0.3, 0.5, 0.75, 1.0, 0.99, 0.6])
+    gt = [ImageTruth("x.png", 640, 480, boxes, np.array([0, 1, 2, 0, 1, 5]), np.zeros(6, bool),
+                     vis)]
+    hits = [np.array([True, False, True, True, False, True])]
+    got = {(b.by, b.lo): (b.n_gt, b.recall) for b in recall_breakdown(gt, hits, 3)}
+    assert got == {("visible", 0.0): (1, 1.0), ("visible", 0.5): (1, 0.0),
+                   ("visible", 0.75): (3, pytest.approx(2 / 3)),
+                   ("area", 0.0): (1, 1.0), ("area", 1024.0): (2, 0.5),
+                   ("area", 9216.0): (2, 0.5)}
+
+
+def test_split_truth_reads_visible_fractions():
+    from pathlib import Path
+
+    from shiplift_cli.vision.metrics import split_truth
+    from shiplift_cli.vision.yolo_data import find_split
+
+    root = Path(__file__).parents[1] / "datasets" / "sample"
+    truths, source = split_truth(find_split(root, "test"))
+    assert source.endswith("instances_test.json")
+    coco = json.loads((root / "annotations" / "instances_test.json").read_text())
+    want = sorted(a["visible_fraction"] for a in coco["annotations"])
+    assert sorted(np.concatenate([t.visible for t in truths]).tolist()) == pytest.approx(want)

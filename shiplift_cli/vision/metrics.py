@@ -5,7 +5,10 @@ area "all", 100 detections per image), per class and overall (the mean over clas
 truth, as COCO). Precision and recall at the operating confidence (what ``detect`` reports with
 its default ``--conf``) come from a greedy match per image and class: detections above the
 confidence, highest score first, each takes the unmatched ground-truth box it overlaps most if
-IoU >= 0.5; a detection matching a crowd (ignored) box counts neither way.
+IoU >= 0.5; a detection matching a crowd (ignored) box counts neither way. The same match gives
+recall by visible fraction (where the dataset's COCO file records it, as ``dataset generate``
+writes) and by box area (COCO's small / medium / large: below 32^2, 32^2 to 96^2, above 96^2
+px^2), to show which bricks a model misses.
 
 Boxes: (x1, y1, x2, y2) [px].
 """
@@ -26,12 +29,13 @@ from ..errors import FileFormatError, require
 from .infer import box_iou
 
 __all__ = ["ImageTruth", "ClassMetrics", "EvalResult", "coco_evaluate", "split_truth",
-           "evaluate_split", "pr_at_conf"]
+           "evaluate_split", "pr_at_conf", "match_at_conf", "RecallBin", "recall_breakdown"]
 
 
 @dataclass(frozen=True)
 class ImageTruth:
-    """Ground truth of one image: boxes (K, 4) [px], classes (K,) int, crowd (K,) bool."""
+    """Ground truth of one image: boxes (K, 4) [px], classes (K,) int, crowd (K,) bool, and
+    visible (K,) the visible fraction of each brick in [0, 1] (NaN or None: unknown)."""
 
     file_name: str
     width: int
@@ -39,6 +43,7 @@ class ImageTruth:
     boxes: np.ndarray
     classes: np.ndarray
     crowd: np.ndarray
+    visible: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -57,26 +62,51 @@ class ClassMetrics:
 
 
 @dataclass(frozen=True)
+class RecallBin:
+    """Recall at the operating confidence of the ground-truth boxes with lo <= ``by`` < hi
+    (the last bin of a kind includes hi): ``by`` is "visible" (fraction) or "area" [px^2]."""
+
+    by: str
+    lo: float
+    hi: float
+    n_gt: int
+    recall: float
+
+    def to_dict(self) -> dict:
+        return {"by": self.by, "lo": self.lo, "hi": None if math.isinf(self.hi) else self.hi,
+                "n_gt": self.n_gt, "recall": None if math.isnan(self.recall) else self.recall}
+
+
+@dataclass(frozen=True)
 class EvalResult:
-    """Per-class and overall metrics; ``conf`` is the operating confidence of P and R."""
+    """Per-class and overall metrics; ``conf`` is the operating confidence of P and R, and of
+    the recall per visible-fraction and box-area bin in ``recall_by``."""
 
     classes: tuple[ClassMetrics, ...]
     overall: ClassMetrics
     conf: float
     n_images: int
     n_detections: int
+    recall_by: tuple[RecallBin, ...] = ()
 
     def to_dict(self) -> dict:
         return {"conf": self.conf, "n_images": self.n_images, "n_detections": self.n_detections,
-                "overall": self.overall.to_dict(), "classes": [c.to_dict() for c in self.classes]}
+                "overall": self.overall.to_dict(), "classes": [c.to_dict() for c in self.classes],
+                "recall_by": [b.to_dict() for b in self.recall_by]}
 
 
-def pr_at_conf(truths: Sequence[ImageTruth], preds, nc: int, conf: float, iou: float = 0.5):
-    """(tp, fp, n_gt) per class, arrays of shape (nc,), for detections with score >= conf."""
+def match_at_conf(truths: Sequence[ImageTruth], preds, nc: int, conf: float, iou: float = 0.5):
+    """Greedy match of detections with score >= conf to ground truth, per image and class.
+
+    Returns (tp, fp, n_gt, hits): counts per class, arrays of shape (nc,), and per image a bool
+    array (K,) that is True where a non-crowd ground-truth box was matched.
+    """
     tp, fp, ngt = np.zeros(nc, int), np.zeros(nc, int), np.zeros(nc, int)
+    hits = []
     for gt, (boxes, scores, cls) in zip(truths, preds):
+        hit = np.zeros(len(gt.classes), bool)
         for c in range(nc):
-            g = gt.classes == c
+            g = np.flatnonzero(gt.classes == c)
             gb, gc = gt.boxes[g], gt.crowd[g]
             ngt[c] += int((~gc).sum())
             d = (cls == c) & (scores >= conf)
@@ -98,7 +128,40 @@ def pr_at_conf(truths: Sequence[ImageTruth], preds, nc: int, conf: float, iou: f
                     continue  # matched an ignored (crowd) box
                 else:
                     fp[c] += 1
-    return tp, fp, ngt
+            hit[g[used]] = True
+        hits.append(hit)
+    return tp, fp, ngt, hits
+
+
+def pr_at_conf(truths: Sequence[ImageTruth], preds, nc: int, conf: float, iou: float = 0.5):
+    """(tp, fp, n_gt) per class, arrays of shape (nc,), for detections with score >= conf."""
+    return match_at_conf(truths, preds, nc, conf, iou)[:3]
+
+
+VISIBLE_EDGES = (0.0, 0.5, 0.75, 1.0)
+AREA_EDGES = (0.0, 32.0 ** 2, 96.0 ** 2, math.inf)  # COCO small / medium / large [px^2]
+
+
+def recall_breakdown(truths: Sequence[ImageTruth], hits: Sequence[np.ndarray], nc: int,
+                     visible_edges=VISIBLE_EDGES, area_edges=AREA_EDGES) -> tuple[RecallBin, ...]:
+    """Recall of the non-crowd boxes of classes 0..nc-1 per visible-fraction bin (only where
+    known) and per box-area bin; ``hits`` as :func:`match_at_conf` returns them. Empty bins
+    are left out."""
+    keep = [~t.crowd & (t.classes >= 0) & (t.classes < nc) for t in truths]
+    hit = np.concatenate([h[k] for h, k in zip(hits, keep)] or [np.zeros(0, bool)])
+    b = np.concatenate([t.boxes[k] for t, k in zip(truths, keep)] or [np.zeros((0, 4))])
+    area = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    vis = np.concatenate([(np.full(len(t.classes), np.nan) if t.visible is None
+                           else np.asarray(t.visible, float))[k] for t, k in zip(truths, keep)]
+                         or [np.zeros(0)])
+    out = []
+    for by, x, edges in (("visible", vis, visible_edges), ("area", area, area_edges)):
+        for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+            last = i == len(edges) - 2
+            m = (x >= lo) & ((x <= hi) if last else (x < hi))
+            if m.any():
+                out.append(RecallBin(by, float(lo), float(hi), int(m.sum()), float(hit[m].mean())))
+    return tuple(out)
 
 
 def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
@@ -158,7 +221,7 @@ def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
                 r = rec[:, k, 0, -1]
                 if (r > -1).any():
                     ar[k] = r[r > -1].mean()
-    tp, fp, ngt = pr_at_conf(truths, preds, nc, conf)
+    tp, fp, ngt, hits = match_at_conf(truths, preds, nc, conf)
     if not dets:  # no detections at all: AP 0 for every class with ground truth
         ap = np.where(ngt > 0, 0.0, np.nan)
         ap50, ar = ap.copy(), ap.copy()
@@ -179,7 +242,8 @@ def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
 
     overall = ClassMetrics("all", int(ngt.sum()), _mean(ap), _mean(ap50), _mean(ar),
                            _ratio(tp.sum(), tp.sum() + fp.sum()), _ratio(tp.sum(), ngt.sum()))
-    return EvalResult(rows, overall, float(conf), len(truths), len(dets))
+    return EvalResult(rows, overall, float(conf), len(truths), len(dets),
+                      recall_breakdown(truths, hits, nc))
 
 
 # ----------------------------------------------------------------------------- datasets
@@ -217,9 +281,10 @@ def split_truth(split) -> tuple[list[ImageTruth], str]:
             a = per_img.get(im["id"], [])
             b = np.array([x["bbox"] for x in a], float).reshape(-1, 4)
             b[:, 2:] += b[:, :2]
+            vis = np.array([x.get("visible_fraction", np.nan) for x in a], float)
             truths.append(ImageTruth(p.name, int(im["width"]), int(im["height"]), b,
                                      np.array([cat_index[x["category_id"]] for x in a], int),
-                                     np.array([bool(x.get("iscrowd", 0)) for x in a], bool)))
+                                     np.array([bool(x.get("iscrowd", 0)) for x in a], bool), vis))
         return truths, str(coco_file)
     from .yolo_data import load_image
 
