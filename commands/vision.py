@@ -189,12 +189,7 @@ def evaluate(
         for c in ("bricks", "boxes", "R"):
             t.add_column(c, justify="right" if c != "bricks" else "left")
         for b in res.recall_by:
-            if b.by == "visible":
-                what = f"visible {b.lo:g}-{b.hi:g}"
-            else:
-                what = (f"area < {b.hi:.0f} px²" if b.lo == 0 else f"area >= {b.lo:.0f} px²"
-                        if b.hi == float("inf") else f"area {b.lo:.0f}-{b.hi:.0f} px²")
-            t.add_row(what, str(b.n_gt), _fmt(b.recall))
+            t.add_row(b.label(), str(b.n_gt), _fmt(b.recall))
         con.print(t)
     if output is not None:
         d = res.to_dict()

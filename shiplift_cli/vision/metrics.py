@@ -72,6 +72,16 @@ class RecallBin:
     n_gt: int
     recall: float
 
+    def label(self) -> str:
+        """E.g. 'visible 0.5-0.75', 'area < 1024 px²', 'area >= 9216 px²'."""
+        if self.by == "visible":
+            return f"visible {self.lo:g}-{self.hi:g}"
+        if self.lo == 0:
+            return f"area < {self.hi:.0f} px²"
+        if math.isinf(self.hi):
+            return f"area >= {self.lo:.0f} px²"
+        return f"area {self.lo:.0f}-{self.hi:.0f} px²"
+
     def to_dict(self) -> dict:
         return {"by": self.by, "lo": self.lo, "hi": None if math.isinf(self.hi) else self.hi,
                 "n_gt": self.n_gt, "recall": None if math.isnan(self.recall) else self.recall}
