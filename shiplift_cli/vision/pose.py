@@ -76,7 +76,7 @@ __all__ = [
     "PoseParams", "PoseEstimate", "PoseFailure", "FAILURE_REASONS", "METHODS",
     "estimate_pose", "estimate_poses", "chain_map", "points_from_depth", "kabsch_rotation",
     "colour_from_pixels", "kmeans_brick_mask", "fit_quality", "canonical_pose", "pose_error",
-    "crop_box", "box_iou", "confidence_from",
+    "crop_box", "box_iou", "mask_share", "free_space_share", "confidence_from",
 ]
 
 METHODS = ("robust", "paper")
@@ -88,6 +88,7 @@ FAILURE_REASONS = {
     "no_valid_depth": "no valid depth under the brick mask",
     "too_few_points": "too few depth points for a plane",
     "fit_failed": "the plane or model fit did not converge",
+    "not_a_brick": "the depth and colour in the box do not fit one brick",
 }
 
 
@@ -121,6 +122,13 @@ class PoseParams:
     colour_from_top : bool  Robust: colour from the top-face pixels (else the whole mask).
     plane_backend : str  ``"numpy"`` (seeded, deterministic RANSAC) or ``"open3d"``
         (``segment_plane``, multithreaded: not repeatable run to run); see :func:`segment_plane`.
+    max_flat_share : float  Robust: fail with ``not_a_brick`` when the brick is not on the floor
+        plane found around the box and at least this share of its colour points lies within 4 mm
+        of that plane (a mark or shadow on the floor).
+    max_high_share : float  Robust: the same, when at least this share lies more than 30 mm
+        above that plane (an object taller than a brick).
+    min_mask_share : float  Robust: fail with ``not_a_brick`` when less than this share of the
+        box's brick-colour pixels falls on the fitted brick's outline (:func:`mask_share`).
     """
 
     border_px: int = 1
@@ -141,6 +149,10 @@ class PoseParams:
     candidate_points: int = 500
     colour_from_top: bool = True
     plane_backend: str = "numpy"
+    max_flat_share: float = 0.6
+    max_high_share: float = 0.5
+    min_mask_share: float = 0.5
+    max_empty_share: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -333,16 +345,24 @@ def fit_quality(points_c, H_c_b, inlier_tol: float = 0.004) -> tuple[float, floa
     return float(inl.mean()), float(np.sqrt(np.mean(pp ** 2)))
 
 
-def box_iou(H_c_b, K, box) -> float:
-    """IoU of a detection box with the box of the brick's projected corners (body and studs)."""
+def brick_corners_uv(H_c_b, K):
+    """Pixels (12, 2) of the brick's body corners and stud-top corners at pose H_c_b, or None when
+    one is behind the camera (pinhole K, no distortion)."""
     hx, hy, hz = BRICK_HALF
     sx, sy = 1.5 * STUD_PITCH + STUD_DIAMETER / 2, 0.5 * STUD_PITCH + STUD_DIAMETER / 2
     c = np.array([[a * hx, b * hy, e * hz] for a in (-1, 1) for b in (-1, 1) for e in (-1, 1)]
                  + [[a * sx, b * sy, hz + STUD_HEIGHT] for a in (-1, 1) for b in (-1, 1)])
     p = c @ H_c_b[:3, :3].T + H_c_b[:3, 3]
     if np.any(p[:, 2] <= 0):
+        return None
+    return (p[:, :2] / p[:, 2:]) * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+
+
+def box_iou(H_c_b, K, box) -> float:
+    """IoU of a detection box with the box of the brick's projected corners (body and studs)."""
+    uv = brick_corners_uv(H_c_b, K)
+    if uv is None:
         return 0.0
-    uv = (p[:, :2] / p[:, 2:]) * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
     a0, b0 = uv.min(axis=0)
     a1, b1 = uv.max(axis=0) + 1
     x0, y0, x1, y1 = box
@@ -351,6 +371,67 @@ def box_iou(H_c_b, K, box) -> float:
     inter = iw * ih
     union = (a1 - a0) * (b1 - b0) + (x1 - x0) * (y1 - y0) - inter
     return float(inter / union) if union > 0 else 0.0
+
+
+def mask_share(H_c_b, K, rect, mask, grow_px: int = 2) -> float:
+    """Share of a crop's mask pixels that fall on the brick's projected outline at pose H_c_b.
+
+    The outline is the convex hull of :func:`brick_corners_uv`, grown by ``grow_px``; ``rect`` is
+    the crop's (u0, v0, u1, v1) [px] and ``mask`` its (h, w) bool colour mask. A brick whose pose
+    is right covers nearly all of its own colour region; a pose fitted to part of a larger object
+    (a box, a cylinder) or to a patch of floor leaves most of the region outside.
+    """
+    import cv2
+
+    m = np.asarray(mask, dtype=bool)
+    if not m.any():
+        return 0.0
+    uv = brick_corners_uv(np.asarray(H_c_b, dtype=float), K)
+    if uv is None:
+        return 0.0
+    hull = cv2.convexHull(np.round(uv - rect[:2]).astype(np.int32))
+    sil = np.zeros(m.shape, np.uint8)
+    cv2.fillConvexPoly(sil, hull, 1)
+    if grow_px > 0:
+        sil = cv2.dilate(sil, np.ones((2 * grow_px + 1, 2 * grow_px + 1), np.uint8))
+    return float((sil.astype(bool) & m).sum() / m.sum())
+
+
+def free_space_share(H_c_b, K, depth, tol_1m: float = 0.008, spacing: float = 0.003) -> float:
+    """Share of the brick's visible surface that the depth image sees as empty space.
+
+    The model's surfaces (:func:`~shiplift_cli.vision.brick.model_points`) at pose H_c_b that face
+    the camera are projected (pinhole K, nearest point per pixel); at each pixel with a depth
+    reading the surface is *seen* when the reading is within ``tol`` of it (``tol_1m`` at 1 m,
+    growing like depth noise, :func:`plane_tolerance`), *occluded* when nearer, and *empty* when
+    the reading lies beyond it: the camera looks through where the brick would be. Returns
+    empty / (seen + empty); 1.0 when nothing is seen. A pose fitted to an object smaller than a
+    brick (a 2x2, a short cylinder) or hanging over an edge has a large empty share.
+    """
+    P, N = model_points(spacing)
+    H = np.asarray(H_c_b, dtype=float)
+    Pc = P @ H[:3, :3].T + H[:3, 3]
+    facing = np.einsum("ij,ij->i", N @ H[:3, :3].T, Pc) < 0
+    Pc = Pc[facing & (Pc[:, 2] > 1e-3)]
+    if len(Pc) == 0:
+        return 1.0
+    u = np.round(Pc[:, 0] / Pc[:, 2] * K[0, 0] + K[0, 2]).astype(np.int64)
+    v = np.round(Pc[:, 1] / Pc[:, 2] * K[1, 1] + K[1, 2]).astype(np.int64)
+    Hh, Ww = depth.shape
+    inside = (u >= 0) & (u < Ww) & (v >= 0) & (v < Hh)
+    u, v, z = u[inside], v[inside], Pc[inside, 2]
+    order = np.argsort(z, kind="stable")  # nearest surface point per pixel
+    pix = v[order] * Ww + u[order]
+    _, first = np.unique(pix, return_index=True)
+    sel = order[first]
+    u, v, z = u[sel], v[sel], z[sel]
+    meas = np.asarray(depth, dtype=float)[v, u]
+    valid = meas > 0
+    tol = tol_1m * np.maximum(1.0, 0.5 + 0.5 * z * z)
+    seen = valid & (np.abs(meas - z) <= tol)
+    empty = valid & (meas > z + tol)
+    n = int(seen.sum() + empty.sum())
+    return float(empty.sum() / n) if n else 1.0
 
 
 def confidence_from(inlier_ratio: float, residual: float, inlier_tol: float,

@@ -11,7 +11,11 @@ Steps, for one detection box (numbers are :class:`~shiplift_cli.vision.pose.Pose
    normal, turned toward the camera, is {b}'s z axis; heights above it select the brick's points
    (4-30 mm) and its top (>= 13 mm: the top face is at 19.2 mm, the stud tops at 23.7 mm).
    Without enough floor (a close-up), the top plane of the brick points stands in for it,
-   shifted down one body height.
+   shifted down one body height. A plane found around the box with nothing a brick height below
+   it is the floor; when the colour region does not stand on it, the box is refused
+   (``not_a_brick``) if >= 60 % of the region lies within 4 mm of it (a mark, a shadow: taken
+   before for a brick's top face, at confidence 0.6+) or >= 50 % more than 30 mm above it (an
+   object taller than a brick).
 3. Colour: the dominant channel of the median top-face pixel (the face that catches the light;
    measured 99.6 % on rendered images against 97.8 % over the whole mask).
 4. The top points, projected into the floor plane, give ``cv2.minAreaRect``: its long side is x,
@@ -26,8 +30,18 @@ Steps, for one detection box (numbers are :class:`~shiplift_cli.vision.pose.Pose
    symmetry makes x and -x one pose, so starts cover 180 deg only.
 6. With ``on_ground`` (default) z is set back to the floor normal and the origin to 9.6 mm above
    the floor, unless ICP put the brick more than 6 mm above it (stacked).
-7. Confidence (:func:`~shiplift_cli.vision.pose.confidence_from`) from the inlier ratio and
+7. Two checks that the fit is a brick, both failing with ``not_a_brick``: the depth camera must
+   not see through more than 30 % of the fitted brick's camera-facing surface
+   (:func:`~shiplift_cli.vision.pose.free_space_share`: an object smaller than a brick, a pose
+   hanging off an edge), and at least half of the box's colour region must fall on its outline
+   (:func:`~shiplift_cli.vision.pose.mask_share`: an object larger than a brick).
+8. Confidence (:func:`~shiplift_cli.vision.pose.confidence_from`) from the inlier ratio and
    residual of all brick points against the model, and the box IoU.
+
+The thresholds of the brick checks were chosen on 200 rendered images (``dataset generate --seed
+7``, 607 estimated bricks, 1147 estimated boxes on distractors and bare floor) and checked on
+200 others (seed 8): see ``benchmarks/pose.py --dataset`` and the ``not_a_brick`` tests. The checks
+are only in this method; ``paper`` stays Algorithm 2 as written.
 """
 
 from __future__ import annotations
@@ -45,6 +59,8 @@ from .pose import (
     canonical_pose,
     confidence_from,
     fit_quality,
+    free_space_share,
+    mask_share,
     plane_tolerance,
     points_from_depth,
     segment_plane,
@@ -56,6 +72,7 @@ __all__ = ["robust_one", "footprint_candidates", "icp_refine"]
 TOP_MIN_H = 0.013   # [m] above the floor: brick top face and studs
 BRICK_MIN_H = 0.004
 BRICK_MAX_H = 0.030
+FLOOR_MAX_BELOW = 0.2  # a plane with more of the box's surroundings 4-30 mm below it is a brick top
 
 
 @lru_cache(maxsize=1)
@@ -137,6 +154,15 @@ def icp_refine(P, H_c_b0, iterations: int = 20, stages=(0.010, 0.004)):
     return np.linalg.inv(T)
 
 
+def height_shares(P, n, d) -> tuple[float, float]:
+    """Shares of points P (N, 3) [m] within BRICK_MIN_H of the plane n.p + d = 0 and more than
+    BRICK_MAX_H above it."""
+    if not len(P):
+        return 0.0, 0.0
+    h = np.asarray(P) @ n + d
+    return float(np.mean(np.abs(h) < BRICK_MIN_H)), float(np.mean(h > BRICK_MAX_H))
+
+
 def _snap_to_floor(H: np.ndarray, n: np.ndarray, d: float) -> np.ndarray:
     """z along the floor normal, origin half a body height above the floor (flat brick prior)."""
     x = H[:3, 0] - (H[:3, 0] @ n) * n
@@ -169,7 +195,7 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None
     big = depth[V0:V1, U0:U1]
     bg = big > 0
     bg[v0 - V0:v1 - V0, u0 - U0:u1 - U0] &= ~mask
-    floor = None
+    floor = near = None
     if bg.sum() >= 3 * params.min_points:
         gvv, guu = np.nonzero(bg)
         G = points_from_depth(big[gvv, guu], K, guu + U0, gvv + V0, D)
@@ -177,9 +203,22 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None
         pl = segment_plane(G, tol, params.plane_iterations, seed + 2, params.plane_backend)
         if pl is not None and len(pl[2]) >= max(params.min_points, 0.3 * len(G)):
             n, d, _ = pl
+            hG = G @ n + d  # a floor has nothing a brick height below it; a brick's top has
+            near = (n, d, float(np.mean((hG < -BRICK_MIN_H) & (hG > -BRICK_MAX_H))))
             h = P_mask @ n + d
             if np.mean((h > BRICK_MIN_H) & (h < BRICK_MAX_H)) > 0.3:  # the brick sits on it
                 floor = (n, d)
+    if floor is None and near is not None and near[2] < FLOOR_MAX_BELOW:
+        # a floor around the box, and the colour region does not stand on it like a brick
+        flat, high = height_shares(P_mask, *near[:2])
+        if flat >= params.max_flat_share:
+            return "not_a_brick", (f"{flat:.0%} of the box's brick-coloured points lie within "
+                                   f"{BRICK_MIN_H * 1000:.0f} mm of the floor around it: a flat "
+                                   "mark or shadow, not a brick")
+        if high >= params.max_high_share:
+            return "not_a_brick", (f"{high:.0%} of the box's brick-coloured points lie more than "
+                                   f"{BRICK_MAX_H * 1000:.0f} mm above the floor around it: an "
+                                   "object taller than a brick")
     if floor is not None:
         n, d = floor
         h = P_mask @ n + d
@@ -231,6 +270,14 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None
     if params.on_ground:
         H = _snap_to_floor(H, n, d)
     H = canonical_pose(H)
+    empty = free_space_share(H, K, depth)
+    if empty > params.max_empty_share:
+        return "not_a_brick", (f"the depth camera sees through {empty:.0%} of the fitted brick's "
+                               "visible surface: the object is smaller than a brick, or not one")
+    share = mask_share(H, K, got["rect"], mask)
+    if share < params.min_mask_share:
+        return "not_a_brick", (f"only {share:.0%} of the box's {colour} pixels fall on the fitted "
+                               "brick: the object is larger than a brick, or not one")
     inl, res = fit_quality(P, H, params.inlier_tol)
     conf = confidence_from(inl, res, params.inlier_tol, box_iou(H, K, box))
     return PoseEstimate(H, colour, conf, inl, res, len(P), "robust", box)
