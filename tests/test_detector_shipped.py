@@ -48,7 +48,7 @@ def test_shipped_model_finds_bricks_in_the_samples():
         if len(r):
             ok = (box_iou(gt, r.boxes) > 0.7) & (cls[:, None] == r.class_ids[None, :])
             found += int(ok.any(1).sum())
-    # measured when runs 3, 4 and 5 were shipped: 11 of the 12 bricks at IoU > 0.7 (the target is
+    # measured when runs 3, 4, 5 and 7 were shipped: 11 of the 12 bricks at IoU > 0.7 (the target is
     # 12; run 2 found 10)
     assert total == 12 and found >= 11, (found, total)
 

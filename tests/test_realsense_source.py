@@ -229,8 +229,12 @@ def test_detect_live_gives_the_boxes_of_the_same_image_from_a_file(monkeypatch, 
     assert abs(msgs[1].log_time_ns - msgs[0].log_time_ns - 33_300_000) < 1000  # camera stamps
 
 
-def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path):
-    """A rendered RGB-D frame (known H_c_b) served by the camera: detector + pose estimator."""
+@pytest.mark.parametrize("conf", ["0.25", "0.03"])
+def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, conf):
+    """A rendered RGB-D frame (known H_c_b) served by the camera: detector + pose estimator.
+
+    At conf 0.03 the detector also passes on weak boxes (the shipped run 7 calls the scene's pink
+    box red at 0.05, run 6 did at 0.26): the pose estimator must still accept only bricks."""
     cv2 = pytest.importorskip("cv2")
     pytest.importorskip("onnxruntime")
     from shiplift_cli.vision.pose import pose_error
@@ -244,9 +248,11 @@ def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path):
     K = np.array(meta["camera_info"]["camera_matrix"]["data"]).reshape(3, 3)
     _live(monkeypatch, n_frames=3, color=rgb, depth=depth, K=K, scale=meta["depth_unit_m"])
     out = tmp_path / "poses.jsonl"
-    r = run_cli("estimate-pose", "--live", "--frames", 1, "-o", out)
+    r = run_cli("estimate-pose", "--live", "--frames", 1, "--conf", conf, "-o", out)
     assert r.code == 0, r.stderr
     recs = [json.loads(line) for line in out.read_text().splitlines()]
+    if conf == "0.03":  # the weak box on the pink box was seen, and refused
+        assert any(x.get("reason") == "not_a_brick" for x in recs), recs
     ok = [x for x in recs if x["ok"]]
     truths = [o for o in meta["objects"] if o["kind"] == "brick"]
     assert len(ok) >= 2, recs
