@@ -48,7 +48,9 @@ def test_free_space_share_is_zero_on_the_brick_and_grows_as_the_pose_leaves_it(b
     shares = [free_space_share(_moved(H_c_b, s), K, depth) for s in (0.016, 0.032, 0.1)]
     # half a brick length off: about half of the visible surface hangs over the floor
     assert shares[0] < shares[1] < shares[2] and 0.3 < shares[1] < 0.65 and shares[2] > 0.85
-    assert free_space_share(H_c_b, K, np.zeros_like(depth)) == 1.0  # nothing seen: no evidence
+    # nothing seen (no depth, or all of it nearer: occluded) is no evidence either way
+    assert np.isnan(free_space_share(H_c_b, K, np.zeros_like(depth)))
+    assert np.isnan(free_space_share(H_c_b, K, np.full_like(depth, 0.05)))
 
 
 def test_mask_share_counts_the_colour_region_outside_the_fitted_brick(brick):
@@ -60,6 +62,9 @@ def test_mask_share_counts_the_colour_region_outside_the_fitted_brick(brick):
     wide = np.concatenate([own, own], axis=1)
     assert mask_share(H_c_b, K, (u0, v0, u1 + (u1 - u0), v1), wide) == pytest.approx(0.5, abs=0.03)
     assert mask_share(_moved(H_c_b, 0.3), K, (u0, v0, u1, v1), own) == 0.0
+    near = H_c_b.copy()
+    near[:3, 3] = [0.0, 0.0, 0.005]  # a diverged pose at the lens: no outline, no overflow
+    assert mask_share(near, K, (u0, v0, u1, v1), own) == 0.0
 
 
 @settings(max_examples=50, deadline=None)
@@ -137,7 +142,9 @@ def test_the_rendered_bricks_and_floor_patches_of_the_pink_scene(pink_scene):
     rgb, depth, ids, Kd, objects = pink_scene
     bricks = [o for o in objects if o["kind"] == "brick"]
     boxes = [(x, y, x + w, y + h) for x, y, w, h in (o["bbox_xywh"] for o in bricks)]
-    inside = [i for i, b in enumerate(boxes) if b[0] > 1 and b[1] > 1 and b[2] < 639 and b[3] < 479]
+    h_img, w_img = depth.shape
+    inside = [i for i, b in enumerate(boxes)
+              if b[0] > 1 and b[1] > 1 and b[2] < w_img - 1 and b[3] < h_img - 1]
     assert len(inside) >= 3
     res = estimate_poses(rgb, depth, Kd, [boxes[i] for i in inside],
                          labels=[bricks[i]["color"] for i in inside])

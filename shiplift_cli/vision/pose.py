@@ -129,6 +129,9 @@ class PoseParams:
         above that plane (an object taller than a brick).
     min_mask_share : float  Robust: fail with ``not_a_brick`` when less than this share of the
         box's brick-colour pixels falls on the fitted brick's outline (:func:`mask_share`).
+    max_empty_share : float  Robust: fail with ``not_a_brick`` when the depth camera sees through
+        more than this share of the fitted brick's camera-facing surface
+        (:func:`free_space_share`).
     """
 
     border_px: int = 1
@@ -347,13 +350,13 @@ def fit_quality(points_c, H_c_b, inlier_tol: float = 0.004) -> tuple[float, floa
 
 def brick_corners_uv(H_c_b, K):
     """Pixels (12, 2) of the brick's body corners and stud-top corners at pose H_c_b, or None when
-    one is behind the camera (pinhole K, no distortion)."""
+    one is behind the camera or nearer than 1 cm (pinhole K, no distortion)."""
     hx, hy, hz = BRICK_HALF
     sx, sy = 1.5 * STUD_PITCH + STUD_DIAMETER / 2, 0.5 * STUD_PITCH + STUD_DIAMETER / 2
     c = np.array([[a * hx, b * hy, e * hz] for a in (-1, 1) for b in (-1, 1) for e in (-1, 1)]
                  + [[a * sx, b * sy, hz + STUD_HEIGHT] for a in (-1, 1) for b in (-1, 1)])
     p = c @ H_c_b[:3, :3].T + H_c_b[:3, 3]
-    if np.any(p[:, 2] <= 0):
+    if np.any(p[:, 2] < 0.01):  # behind the camera, or so near that pixels overflow
         return None
     return (p[:, :2] / p[:, 2:]) * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
 
@@ -397,7 +400,8 @@ def mask_share(H_c_b, K, rect, mask, grow_px: int = 2) -> float:
     return float((sil.astype(bool) & m).sum() / m.sum())
 
 
-def free_space_share(H_c_b, K, depth, tol_1m: float = 0.008, spacing: float = 0.003) -> float:
+def free_space_share(H_c_b, K, depth, tol_1m: float = 0.008, spacing: float = 0.003,
+                     min_pixels: int = 10) -> float:
     """Share of the brick's visible surface that the depth image sees as empty space.
 
     The model's surfaces (:func:`~shiplift_cli.vision.brick.model_points`) at pose H_c_b that face
@@ -405,8 +409,9 @@ def free_space_share(H_c_b, K, depth, tol_1m: float = 0.008, spacing: float = 0.
     reading the surface is *seen* when the reading is within ``tol`` of it (``tol_1m`` at 1 m,
     growing like depth noise, :func:`plane_tolerance`), *occluded* when nearer, and *empty* when
     the reading lies beyond it: the camera looks through where the brick would be. Returns
-    empty / (seen + empty); 1.0 when nothing is seen. A pose fitted to an object smaller than a
-    brick (a 2x2, a short cylinder) or hanging over an edge has a large empty share.
+    empty / (seen + empty), or NaN (no evidence either way, so no refusal) when fewer than
+    ``min_pixels`` are seen or empty. A pose fitted to an object smaller than a brick (a 2x2, a
+    short cylinder) or hanging over an edge has a large empty share.
     """
     P, N = model_points(spacing)
     H = np.asarray(H_c_b, dtype=float)
@@ -414,7 +419,7 @@ def free_space_share(H_c_b, K, depth, tol_1m: float = 0.008, spacing: float = 0.
     facing = np.einsum("ij,ij->i", N @ H[:3, :3].T, Pc) < 0
     Pc = Pc[facing & (Pc[:, 2] > 1e-3)]
     if len(Pc) == 0:
-        return 1.0
+        return float("nan")
     u = np.round(Pc[:, 0] / Pc[:, 2] * K[0, 0] + K[0, 2]).astype(np.int64)
     v = np.round(Pc[:, 1] / Pc[:, 2] * K[1, 1] + K[1, 2]).astype(np.int64)
     Hh, Ww = depth.shape
@@ -431,7 +436,7 @@ def free_space_share(H_c_b, K, depth, tol_1m: float = 0.008, spacing: float = 0.
     seen = valid & (np.abs(meas - z) <= tol)
     empty = valid & (meas > z + tol)
     n = int(seen.sum() + empty.sum())
-    return float(empty.sum() / n) if n else 1.0
+    return float(empty.sum() / n) if n >= min_pixels else float("nan")
 
 
 def confidence_from(inlier_ratio: float, residual: float, inlier_tol: float,

@@ -41,7 +41,9 @@ Steps, for one detection box (numbers are :class:`~shiplift_cli.vision.pose.Pose
 The thresholds of the brick checks were chosen on 200 rendered images (``dataset generate --seed
 7``, 607 estimated bricks, 1147 estimated boxes on distractors and bare floor) and checked on
 200 others (seed 8): see ``benchmarks/pose.py --dataset`` and the ``not_a_brick`` tests. The checks
-are only in this method; ``paper`` stays Algorithm 2 as written.
+are only in this method; ``paper`` stays Algorithm 2 as written. Both project the brick with the
+pinhole K, without the distortion D (as ``box_iou`` does): a few pixels off near the edges of a
+strongly distorted image.
 """
 
 from __future__ import annotations
@@ -271,7 +273,7 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None
         H = _snap_to_floor(H, n, d)
     H = canonical_pose(H)
     empty = free_space_share(H, K, depth)
-    if empty > params.max_empty_share:
+    if empty > params.max_empty_share:  # NaN (too little seen to tell) passes
         return "not_a_brick", (f"the depth camera sees through {empty:.0%} of the fitted brick's "
                                "visible surface: the object is smaller than a brick, or not one")
     share = mask_share(H, K, got["rect"], mask)
