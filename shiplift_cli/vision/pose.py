@@ -432,7 +432,7 @@ def free_space_share(H_c_b, K, depth, tol_1m: float = 0.008, spacing: float = 0.
     u, v, z = u[sel], v[sel], z[sel]
     meas = np.asarray(depth, dtype=float)[v, u]
     valid = meas > 0
-    tol = tol_1m * np.maximum(1.0, 0.5 + 0.5 * z * z)
+    tol = plane_tolerance(tol_1m, z)
     seen = valid & (np.abs(meas - z) <= tol)
     empty = valid & (meas > z + tol)
     n = int(seen.sum() + empty.sum())
@@ -602,9 +602,11 @@ def subsample(P: np.ndarray, n: int, seed: int) -> np.ndarray:
     return P[np.sort(idx)]
 
 
-def plane_tolerance(tol_1m: float, z: float) -> float:
-    """RANSAC inlier distance at range z [m]: ``tol_1m`` scaled like depth noise (~ z^2)."""
-    return float(tol_1m * max(1.0, 0.5 + 0.5 * z * z))
+def plane_tolerance(tol_1m: float, z):
+    """Inlier distance at range z [m] (a float, or an array for one per point): ``tol_1m``
+    scaled like depth noise (~ z^2)."""
+    tol = tol_1m * np.maximum(1.0, 0.5 + 0.5 * np.square(z))
+    return float(tol) if np.ndim(tol) == 0 else tol
 
 
 def _orient(n, d):

@@ -197,7 +197,7 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None
     big = depth[V0:V1, U0:U1]
     bg = big > 0
     bg[v0 - V0:v1 - V0, u0 - U0:u1 - U0] &= ~mask
-    floor = near = None
+    floor = around = None
     if bg.sum() >= 3 * params.min_points:
         gvv, guu = np.nonzero(bg)
         G = points_from_depth(big[gvv, guu], K, guu + U0, gvv + V0, D)
@@ -206,13 +206,14 @@ def robust_one(rgb, depth, K, box, up, params: PoseParams, seed: int, label=None
         if pl is not None and len(pl[2]) >= max(params.min_points, 0.3 * len(G)):
             n, d, _ = pl
             hG = G @ n + d  # a floor has nothing a brick height below it; a brick's top has
-            near = (n, d, float(np.mean((hG < -BRICK_MIN_H) & (hG > -BRICK_MAX_H))))
+            if np.mean((hG < -BRICK_MIN_H) & (hG > -BRICK_MAX_H)) < FLOOR_MAX_BELOW:
+                around = (n, d)
             h = P_mask @ n + d
             if np.mean((h > BRICK_MIN_H) & (h < BRICK_MAX_H)) > 0.3:  # the brick sits on it
                 floor = (n, d)
-    if floor is None and near is not None and near[2] < FLOOR_MAX_BELOW:
+    if floor is None and around is not None:
         # a floor around the box, and the colour region does not stand on it like a brick
-        flat, high = height_shares(P_mask, *near[:2])
+        flat, high = height_shares(P_mask, *around)
         if flat >= params.max_flat_share:
             return "not_a_brick", (f"{flat:.0%} of the box's brick-coloured points lie within "
                                    f"{BRICK_MIN_H * 1000:.0f} mm of the floor around it: a flat "
