@@ -48,6 +48,9 @@ def generate(
                                                "png."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Regenerate into a folder that "
                                    "holds a dataset of other settings."),
+    only: str | None = typer.Option(None, "--only", help="Render only these splits, e.g. "
+                                    "'test' or 'val,test': the same files a full render "
+                                    "writes; run again without --only to add the rest."),
 ):
     """Generate a synthetic RGB-D brick dataset with labels and true poses.
 
@@ -56,7 +59,7 @@ def generate(
     Per split a COCO file, and an Ultralytics data.yaml for the folder.
     """
     from shiplift_cli.vision.camera import load_camera
-    from shiplift_cli.vision.dataset import generate_dataset
+    from shiplift_cli.vision.dataset import SPLITS, check_splits, generate_dataset, split_counts
     from shiplift_cli.vision.recipe import load_recipe
 
     from ._common import progress
@@ -72,13 +75,17 @@ def generate(
     if out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{out} is a file, expected a folder", param_hint="--out")
     nw = workers or (os.cpu_count() or 1)
-    total = int(rec["dataset"]["n"])
+    counts = split_counts(int(rec["dataset"]["n"]), rec["dataset"]["split"])
+    wanted = check_splits(None if only is None else [x.strip() for x in only.split(",")],
+                          counts)
+    total = sum(c for s, c in zip(SPLITS, counts, strict=True) if s in wanted)
     con = console_for()
     with progress(f"rendering {total} images", total) as advance:
         res = generate_dataset(out, rec, camera, workers=nw, progress=advance,
-                               overwrite=overwrite)
+                               overwrite=overwrite, splits=wanted)
     tr, va, te = res["counts"]
-    con.print(f"wrote {out}: {res['generated']} images rendered, {res['skipped']} already "
+    part = "" if only is None else f" (only {', '.join(wanted)})"
+    con.print(f"wrote {out}: {res['generated']} images rendered{part}, {res['skipped']} already "
               f"there; train {tr}, val {va}, test {te}; {camera.width}x{camera.height} "
               f"({camera.name}); data.yaml and annotations/instances_*.json")
 

@@ -143,13 +143,69 @@ def test_resume_skips_finished_images(small, tmp_path):
     assert _files(out) == _files(small)
 
 
+def test_only_renders_the_files_of_a_full_render(small, tmp_path):
+    """--only test, then --only val, then no --only: each step writes exactly the full render's
+    files of the splits done so far, and the last step leaves the folder equal to it."""
+    full = _files(small)
+    out = tmp_path / "d4"
+
+    def of(splits):
+        return {k: v for k, v in full.items()
+                if k.split("/")[0] in ("images", "depth", "masks", "labels", "meta")
+                and k.split("/")[1] in splits}
+
+    r = run_cli(*GEN, "--workers", "1", "--out", out, "--only", "test")
+    assert r.code == 0, r.stderr
+    assert "1 images rendered (only test)" in " ".join(r.out.split())
+    got = _files(out)
+    assert {k: v for k, v in got.items() if k.split("/")[0] != "annotations"
+            and k not in ("data.yaml", "dataset.json")} == of({"test"})
+    assert sorted(k for k in got if k.startswith("annotations")) == [
+        "annotations/instances_test.json"]
+    assert got["annotations/instances_test.json"] == full["annotations/instances_test.json"]
+    assert got["dataset.json"] == full["dataset.json"]
+    ylines = got["data.yaml"].decode().splitlines()
+    assert "test: images/test" in ylines and not any(x.startswith(("train:", "val:"))
+                                                     for x in ylines)
+    r = run_cli(*GEN, "--workers", "1", "--out", out, "--only", "val,test")
+    assert r.code == 0 and "1 images rendered (only val, test), 1 already" in " ".join(
+        r.out.split()), r.out
+    r = run_cli(*GEN, "--workers", "1", "--out", out)
+    assert r.code == 0 and "3 images rendered, 2 already there" in " ".join(r.out.split())
+    assert _files(out) == full
+
+
+def test_hard_recipe_draws_inside_the_shipped_ranges():
+    """datasets/bricks_hard.yaml oversamples scenes of bricks.yaml: each range it sets lies
+    inside the shipped one, and each categorical choice keeps the shipped options."""
+    from shiplift_cli.vision.recipe import load_recipe
+
+    base, hard = load_recipe(), load_recipe(ROOT / "datasets" / "bricks_hard.yaml")
+    assert hard.digest != base.digest
+    changed = 0
+    for sec, vals in hard.data.items():
+        for k, v in vals.items():
+            b = base[sec][k]
+            if v == b:
+                continue
+            changed += 1
+            if isinstance(b, list) and len(b) == 2:
+                assert b[0] <= v[0] <= v[1] <= b[1], (sec, k)
+            elif isinstance(b, dict):
+                assert set(v) == set(b), (sec, k)
+            else:
+                assert 0 <= v <= 1 and k.endswith("_prob"), (sec, k)
+    assert changed >= 6
+
+
 def test_generate_refuses_other_settings_and_bad_input(small, tmp_path):
     before = _files(small)
     r = run_cli(*GEN[:-1], "0.5,0.3,0.2", "--workers", "1", "--out", small)
     assert r.code == 2 and "other settings" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert _files(small) == before
     cases = [("--split", "0.5,0.6"), ("--split", "a,b,c"), ("--recipe", tmp_path / "nope.yaml"),
-             ("--calib", tmp_path / "nope.yaml"), ("--format", "gif"), ("--imgsz", "333")]
+             ("--calib", tmp_path / "nope.yaml"), ("--format", "gif"), ("--imgsz", "333"),
+             ("--only", "bogus"), ("--only", "val")]  # n 2 at 0.78,0.20,0.02: no val image
     bad = tmp_path / "bad.yaml"
     bad.write_text("bricks:\n  count: [5, 1]\n")
     cases.append(("--recipe", bad))

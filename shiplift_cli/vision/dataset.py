@@ -40,8 +40,8 @@ from .recipe import Recipe
 from .scene import CLASS_NAMES
 
 __all__ = ["SPLITS", "split_counts", "split_of", "Example", "make_example", "encode_example",
-           "generate_dataset", "write_coco", "BrickLabel", "Sample", "Dataset", "open_dataset",
-           "rle_from_mask"]
+           "generate_dataset", "check_splits", "write_coco", "BrickLabel", "Sample", "Dataset",
+           "open_dataset", "rle_from_mask"]
 
 SPLITS = ("train", "val", "test")
 _SETTINGS_KEYS = ("n", "split", "seed", "imgsz", "image_format", "jpeg_quality", "recipe_digest",
@@ -248,7 +248,7 @@ def done_indices(root, settings) -> set:
 
 def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int = 1,
                      progress: Callable[[int], None] | None = None, overwrite: bool = False,
-                     chunk: int = 4) -> dict:
+                     chunk: int = 4, splits=None) -> dict:
     """Generate (or resume) the dataset of ``recipe`` in folder ``root``.
 
     Parameters
@@ -260,6 +260,9 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
     progress : callable, optional  Called with the number of images finished each time some are.
     overwrite : bool  Allow a folder that holds a dataset of other settings (its images are
         replaced as they are regenerated; stale extra files are not removed).
+    splits : sequence of str, optional  Render only the images of these splits (names from
+        :data:`SPLITS`; None = all). Image k depends on (seed, k) alone, so the files are
+        those of a full render, and a later call with other splits completes the folder.
 
     Returns
     -------
@@ -267,10 +270,13 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
 
     Raises
     ------
-    InputError  ``root`` holds a dataset made with other settings (and not ``overwrite``).
+    InputError  ``root`` holds a dataset made with other settings (and not ``overwrite``), or
+        ``splits`` names an unknown split or one with no images in these settings.
     """
     root = Path(root)
     settings = _settings(recipe, camera)
+    counts = split_counts(settings["n"], settings["split"])
+    wanted = check_splits(splits, counts)
     if root.exists() and not root.is_dir():
         raise InputError(f"--out {root}: is a file, expected a folder")
     info_path = root / "dataset.json"
@@ -289,9 +295,11 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
             "classes": list(CLASS_NAMES)}
     _write(root, "dataset.json", (json.dumps(info, indent=1) + "\n").encode())
     done = set() if overwrite else done_indices(root, settings)
-    todo = [i for i in range(settings["n"]) if i not in done]
-    if progress and done:
-        progress(len(done))
+    todo = [i for i in range(settings["n"])
+            if i not in done and split_of(i, counts) in wanted]
+    n_done = sum(split_of(i, counts) in wanted for i in done)
+    if progress and n_done:
+        progress(n_done)
     chunks = [todo[k:k + chunk] for k in range(0, len(todo), chunk)]
     if workers <= 1 or len(chunks) <= 1:
         _worker_init(recipe.data, recipe.source, camera, settings)
@@ -311,17 +319,39 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
                 n = len(fut.result())
                 if progress:
                     progress(n)
-    counts = split_counts(settings["n"], settings["split"])
     write_coco(root, settings)
-    _write(root, "data.yaml", _data_yaml(counts).encode())
+    present = {split_of(i, counts) for i in done.union(todo)}
+    _write(root, "data.yaml", _data_yaml(counts, present).encode())
     return {"generated": len(todo), "skipped": len(done), "counts": counts}
 
 
-def _data_yaml(counts) -> str:
+def check_splits(splits, counts) -> tuple[str, ...]:
+    """The split names of ``splits`` (None = every non-empty split) with images in ``counts``.
+
+    Raises InputError naming an unknown split, or one that has no images.
+    """
+    if splits is None:
+        return tuple(s for s, c in zip(SPLITS, counts, strict=True) if c)
+    out = []
+    for s in splits:
+        if s not in SPLITS:
+            raise InputError(f"--only {s}: unknown split; use {', '.join(SPLITS)}")
+        if not counts[SPLITS.index(s)]:
+            raise InputError(f"--only {s}: the {s} split has no images with these --n and "
+                             f"--split ({', '.join(map(str, counts))}); give it a fraction")
+        if s not in out:
+            out.append(s)
+    if not out:
+        raise InputError(f"--only: name at least one split ({', '.join(SPLITS)})")
+    return tuple(out)
+
+
+def _data_yaml(counts, present=SPLITS) -> str:
+    """The Ultralytics data.yaml, listing the splits of ``present`` that have images."""
     lines = ["# Ultralytics dataset file (no `path:`: Ultralytics then uses this file's folder)",
              "# labels/ mirrors images/; classes are LEGO Duplo 2x4 bricks by colour"]
     for split, c in zip(SPLITS, counts, strict=True):
-        if c:
+        if c and split in present:
             lines.append(f"{split}: images/{split}")
     lines.append(f"nc: {len(CLASS_NAMES)}")
     lines.append("names:")
@@ -332,7 +362,8 @@ def _data_yaml(counts) -> str:
 def write_coco(root, settings) -> list[Path]:
     """Write annotations/instances_{split}.json from the meta files (category id = class + 1).
 
-    Annotation ids are index * 1000 + instance id: the same for any generation order.
+    Annotation ids are index * 1000 + instance id: the same for any generation order. A split
+    with no image rendered yet (``generate --only``) gets no file.
     """
     root = Path(root)
     counts = split_counts(settings["n"], settings["split"])
@@ -359,6 +390,8 @@ def write_coco(root, settings) -> list[Path]:
                              "area": o["pixels"], "iscrowd": int(o["ignore"]),
                              "segmentation": o["rle"],
                              "visible_fraction": o["visible_fraction"]})
+        if not images:
+            continue
         coco = {"info": {"description": "shiplift synthetic LEGO Duplo 2x4 bricks",
                          "version": __version__},
                 "images": images, "annotations": anns, "categories": cats}
