@@ -242,9 +242,10 @@ def workspace(
                   f"every limit; {s['stroke_bad_samples']} leave the stroke (worst "
                   f"{s['max_stroke_excess'] * 1e3:.2f} mm), {s['speed_bad_samples']} exceed the "
                   f"speed (worst {s['max_speed_excess'] * 1e3:.2f} mm/s over "
-                  f"{geom.speed_max * 1e3:g}), {s['cond_bad_samples']} near a singularity "
+                  f"{geom.speed_max * 1e3:g}), {s['step_bad_samples']} step faster than it "
+                  f"from the sample before, {s['cond_bad_samples']} near a singularity "
                   f"(max cond {s['max_cond']:.3g})")
-        legs_bad = rep.stroke_bad.any(0) | rep.speed_bad.any(0)
+        legs_bad = rep.stroke_bad.any(0) | rep.speed_bad.any(0) | rep.step_bad.any(0)
         if not rep.ok:
             con.print(f"first failure: {rep.first_failure()}")
             con.print("legs that fail: " + ", ".join(f"leg{j + 1}" for j in np.flatnonzero(

@@ -91,6 +91,28 @@ def test_ik_outside_stroke_exits_2_names_sample_leg_margin(tmp_path):
     assert "behind the path" in r.stderr
 
 
+def test_ik_refuses_legs_that_step_faster_than_the_actuators(tmp_path):
+    # a recording with heave jitter whose (smoothed) twist says the platform is at rest: the
+    # rates pass, but the steps between samples are 1.5x the leg speed; before, ik wrote it
+    # as it was and play streamed it
+    t = np.arange(101) * 0.01
+    pose = np.zeros((101, 6))
+    pose[:, 2] = 1.5 * G.speed_max * 0.01 / 2 * (-1.0) ** np.arange(101)
+    traj = tmp_path / "jitter.npz"
+    write_trajectory(traj, Trajectory(t, pose, np.zeros_like(pose), {}))
+    out = tmp_path / "legs.npz"
+    r = run_cli("stewart", "ik", traj, "-o", out)
+    _one_error_line(r)
+    assert "steps" in r.stderr and "faster than" in r.stderr and "--clip" in r.stderr
+    assert not out.exists()
+    r = run_cli("stewart", "ik", traj, "-o", out, "--clip")
+    assert r.code == 0, r.stderr
+    js = read_joint_series(out)
+    assert (np.abs(np.diff(js.q, axis=0)) / np.diff(js.t)[:, None]).max() <= G.speed_max
+    r = run_cli("stewart", "workspace", "--trajectory", traj)
+    assert r.code == 0 and "step faster than it" in " ".join(r.out.split()), r.out
+
+
 @pytest.mark.parametrize("args, text", [
     (["stewart", "ik", "missing.npz", "-o", "OUT"], "no such file"),
     (["stewart", "ik", "TRAJ", "-o", "OUT", "--geometry", "nope.yaml"], "geometry"),

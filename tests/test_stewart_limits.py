@@ -49,6 +49,28 @@ def test_speed_limit_is_inclusive_and_exact():
     assert "sample 2 (t = 0.020 s): leg4 speed" in rep.first_failure()
 
 
+def test_steps_between_samples_are_checked_against_the_speed_limit():
+    # leg 3 jitters by +/- a at 100 Hz while the rates given say it stands still (as a
+    # smoothed rate estimate would, or central differences inside the series): every step is
+    # 2 a / dt, and a player would drive the leg at that speed
+    t = np.arange(50) * 0.01
+    for factor, fails in ((0.999, False), (1.001, True)):
+        a = factor * G.speed_max * 0.01 / 2
+        q = np.full((50, 6), 0.02)
+        q[:, 2] += a * (-1.0) ** np.arange(50)
+        rep = check_legs(G, q, np.zeros_like(q), t=t)
+        assert not rep.speed_bad.any()  # the rates alone would pass
+        assert (not rep.ok) == fails
+        if fails:
+            assert rep.bad_samples.tolist() == list(range(1, 50))
+            assert rep.step_bad[1].tolist() == [False, False, True, False, False, False]
+            np.testing.assert_allclose(rep.step_excess[1:, 2], 2 * a / 0.01 - G.speed_max)
+            msg = rep.first_failure()
+            assert msg.startswith("sample 1 (t = 0.010 s): leg3 steps") and "faster than" in msg
+            assert rep.summary()["step_bad_samples"] == 49
+    assert check_legs(G, q).ok  # without the times, steps are not rates
+
+
 def test_conditioning_guard():
     cond = np.array([10.0, G.cond_max, np.nextafter(G.cond_max, np.inf), np.inf])
     rep = check_legs(G, np.full((4, 6), 0.02), None, cond)
@@ -108,7 +130,8 @@ def test_rate_limit_matches_brute_force_and_respects_the_limit(seed, n, dt):
         assert _step_rates(y, t).max() <= G.speed_max  # exactly, in floats
     assert np.array_equal(rate_limit(y, t, G.speed_max), y)  # feasible input is left alone
     qc, qdc, _ = clip_legs(G, q, None, t)
-    assert check_legs(G, qc, qdc).ok  # the tool's own inclusive check passes, rounding and all
+    # the tool's own inclusive check passes, rounding and all, the steps between samples too
+    assert check_legs(G, qc, qdc, t=t).ok
 
 
 def test_rate_limit_leaves_a_ramp_at_the_limit_alone():

@@ -32,6 +32,11 @@ class LimitReport:
     cond : ndarray (N,) or None  Condition number of J_inv per sample.
     cond_max : float
     stroke, speed_max : float
+    t : ndarray (N,) or None  Sample times [s].
+    step_excess : ndarray (N, 6) or None  With t: how far the step into each sample,
+        |q[k] - q[k-1]| / (t[k] - t[k-1]), is above speed_max [m/s] (row 0: 0). A series whose
+        rates keep to the limit can still step faster between coarse samples, and a player
+        moves the legs by these steps.
     """
 
     q: np.ndarray
@@ -43,6 +48,7 @@ class LimitReport:
     stroke: float
     speed_max: float
     t: np.ndarray | None = None
+    step_excess: np.ndarray | None = None
 
     @property
     def stroke_bad(self) -> np.ndarray:
@@ -54,6 +60,13 @@ class LimitReport:
         return self.speed_excess > 0
 
     @property
+    def step_bad(self) -> np.ndarray:
+        """(N, 6) bool: the leg stepped into this sample faster than speed_max."""
+        if self.step_excess is None:
+            return np.zeros(self.q.shape, dtype=bool)
+        return self.step_excess > 0
+
+    @property
     def cond_bad(self) -> np.ndarray:
         """(N,) bool: J_inv too ill-conditioned (near a singularity)."""
         if self.cond is None:
@@ -63,7 +76,8 @@ class LimitReport:
     @property
     def bad_samples(self) -> np.ndarray:
         """Indices of the samples that break any limit."""
-        return np.flatnonzero(self.stroke_bad.any(1) | self.speed_bad.any(1) | self.cond_bad)
+        return np.flatnonzero(self.stroke_bad.any(1) | self.speed_bad.any(1)
+                              | self.step_bad.any(1) | self.cond_bad)
 
     @property
     def ok(self) -> bool:
@@ -98,6 +112,14 @@ class LimitReport:
                     f"{abs(self.qd[i, j]) * 1e3:.3f} mm/s exceeds {self.speed_max * 1e3:g} mm/s "
                     f"by {self.speed_excess[i, j] * 1e3:.3f} mm/s{tail} "
                     f"(worst {worst * 1e3:.2f} mm/s)")
+        if self.step_bad[i].any():
+            j = int(np.argmax(self.step_excess[i]))
+            dq, dt = abs(self.q[i, j] - self.q[i - 1, j]), self.t[i] - self.t[i - 1]
+            worst = float(self.step_excess.max())
+            return (f"{self._when(i)}: leg{j + 1} steps {dq * 1e3:.3f} mm in {dt * 1e3:.3g} ms "
+                    f"from the sample before, {dq / dt * 1e3:.3f} mm/s, faster than "
+                    f"{self.speed_max * 1e3:g} mm/s by {self.step_excess[i, j] * 1e3:.3f} mm/s"
+                    f"{tail} (worst {worst * 1e3:.2f} mm/s)")
         return (f"{self._when(i)}: J_inv condition number {self.cond[i]:.4g} exceeds cond_max "
                 f"{self.cond_max:g} (near a singularity){tail}")
 
@@ -106,9 +128,12 @@ class LimitReport:
                 "fraction_ok": self.fraction_ok(),
                 "stroke_bad_samples": int(self.stroke_bad.any(1).sum()),
                 "speed_bad_samples": int(self.speed_bad.any(1).sum()),
+                "step_bad_samples": int(self.step_bad.any(1).sum()),
                 "cond_bad_samples": int(self.cond_bad.sum()),
                 "max_stroke_excess": float(self.stroke_excess.max(initial=0.0)),
                 "max_speed_excess": float(self.speed_excess.max(initial=0.0)),
+                "max_step_excess": float(self.step_excess.max(initial=0.0))
+                if self.step_excess is not None else None,
                 "max_cond": float(np.max(self.cond)) if self.cond is not None and
                 self.cond.size else None,
                 "q_min": float(self.q.min(initial=np.inf)),
@@ -131,7 +156,11 @@ def jinv_condition(geom: StewartGeometry, eta) -> np.ndarray:
 
 
 def check_legs(geom: StewartGeometry, q, qd=None, cond=None, t=None) -> LimitReport:
-    """Check leg positions q (N, 6) [m], rates qd (N, 6) [m/s] and cond (N,) against the limits."""
+    """Check leg positions q (N, 6) [m], rates qd (N, 6) [m/s] and cond (N,) against the limits.
+
+    With the sample times t (N,) [s] the steps between samples are checked against speed_max
+    too, as :func:`rate_limit` limits them (a series it returns passes).
+    """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     stroke_ex = np.maximum(np.maximum(q - geom.stroke, -q), 0.0)
     if qd is not None:
@@ -140,8 +169,15 @@ def check_legs(geom: StewartGeometry, q, qd=None, cond=None, t=None) -> LimitRep
     else:
         speed_ex = np.zeros_like(q)
     c = None if cond is None else np.atleast_1d(np.asarray(cond, dtype=float))
+    step_ex = None
+    if t is not None:
+        t = np.asarray(t, dtype=float)
+        step_ex = np.zeros_like(q)
+        if len(q) > 1:
+            step_ex[1:] = np.maximum(np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+                                     - geom.speed_max, 0.0)
     return LimitReport(q, qd, stroke_ex, speed_ex, c, geom.cond_max, geom.stroke,
-                       geom.speed_max, None if t is None else np.asarray(t, dtype=float))
+                       geom.speed_max, t, step_ex)
 
 
 def series_rates(q, t) -> np.ndarray:
