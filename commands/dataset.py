@@ -76,8 +76,8 @@ def generate(
         raise typer.BadParameter(f"{out} is a file, expected a folder", param_hint="--out")
     nw = workers or (os.cpu_count() or 1)
     counts = split_counts(int(rec["dataset"]["n"]), rec["dataset"]["split"])
-    wanted = check_splits(None if only is None else [x.strip() for x in only.split(",")],
-                          counts)
+    wanted = check_splits(None if only is None else
+                          [x.strip() for x in only.split(",") if x.strip()], counts)
     total = sum(c for s, c in zip(SPLITS, counts, strict=True) if s in wanted)
     con = console_for()
     with progress(f"rendering {total} images", total) as advance:

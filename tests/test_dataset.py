@@ -173,6 +173,24 @@ def test_only_renders_the_files_of_a_full_render(small, tmp_path):
     r = run_cli(*GEN, "--workers", "1", "--out", out)
     assert r.code == 0 and "3 images rendered, 2 already there" in " ".join(r.out.split())
     assert _files(out) == full
+    # an interrupted render (one train image missing), then --only test: train is not listed
+    # in data.yaml and gets no COCO file until it is complete
+    for rel in ("meta/train/000000.json", "images/train/000000.jpg", "data.yaml",
+                "annotations/instances_train.json"):
+        (out / rel).unlink()
+    r = run_cli(*GEN, "--workers", "1", "--out", out, "--only", "test,")
+    assert r.code == 0 and "0 images rendered (only test), 1 already" in " ".join(
+        r.out.split()), r.out
+    assert not (out / "annotations/instances_train.json").exists()
+    assert "train:" not in (out / "data.yaml").read_text()
+    assert run_cli(*GEN, "--workers", "1", "--out", out).code == 0
+    assert _files(out) == full
+    # --overwrite with --only would leave the other splits of the old settings in place
+    before = _files(out)
+    r = run_cli(*GEN[:-2], "--seed", "4", "--split", "0.6,0.2,0.2", "--workers", "1",
+                "--out", out, "--overwrite", "--only", "test")
+    assert r.code == 2 and "--only with --overwrite" in r.stderr, r.stderr
+    assert _files(out) == before
 
 
 def test_hard_recipe_draws_inside_the_shipped_ranges():

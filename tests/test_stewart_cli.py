@@ -111,6 +111,13 @@ def test_ik_refuses_legs_that_step_faster_than_the_actuators(tmp_path):
     assert (np.abs(np.diff(js.q, axis=0)) / np.diff(js.t)[:, None]).max() <= G.speed_max
     r = run_cli("stewart", "workspace", "--trajectory", traj)
     assert r.code == 0 and "step faster than it" in " ".join(r.out.split()), r.out
+    t[50] = t[49]  # a repeated time stamp: one line naming the file and sample, no output
+    write_trajectory(traj, Trajectory(t, pose, np.zeros_like(pose), {}))
+    out.unlink()
+    r = run_cli("stewart", "ik", traj, "-o", out)
+    _one_error_line(r)
+    assert "jitter.npz" in r.stderr and "does not increase at sample 50" in r.stderr
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("args, text", [

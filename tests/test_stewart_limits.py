@@ -6,6 +6,7 @@ from _stewart_util import geometry, wave_motion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from shiplift_cli.errors import InputError
 from shiplift_cli.stewart import (
     ActuatorModel,
     actuator_step,
@@ -69,6 +70,9 @@ def test_steps_between_samples_are_checked_against_the_speed_limit():
             assert msg.startswith("sample 1 (t = 0.010 s): leg3 steps") and "faster than" in msg
             assert rep.summary()["step_bad_samples"] == 49
     assert check_legs(G, q).ok  # without the times, steps are not rates
+    for bad_t in (np.r_[t[:10], t[9], t[11:]], t[::-1]):  # a repeated time, time going back
+        with pytest.raises(InputError, match="increase strictly"):
+            check_legs(G, q, None, t=bad_t)
 
 
 def test_conditioning_guard():

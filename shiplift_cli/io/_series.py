@@ -288,6 +288,12 @@ def _traj(name, t, pose, twist, meta) -> Trajectory:
                               f"{pose.shape}")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(pose))):
         raise FileFormatError(f"{name}: contains NaN or infinite values")
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise FileFormatError(f"{name}: time does not increase at sample {k} (t = {t[k]:.9g} s "
+                              f"after {t[k - 1]:.9g} s); sort the samples and drop repeated "
+                              "times")
     if twist is not None and np.shape(twist) != pose.shape:
         raise FileFormatError(f"{name}: twist has shape {np.shape(twist)}, expected {pose.shape}")
     return Trajectory(t, pose, twist, meta, meta.get("frame_id", "n"),

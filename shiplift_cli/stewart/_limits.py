@@ -172,6 +172,8 @@ def check_legs(geom: StewartGeometry, q, qd=None, cond=None, t=None) -> LimitRep
     step_ex = None
     if t is not None:
         t = np.asarray(t, dtype=float)
+        if np.any(~(np.diff(t) > 0)):
+            raise InputError("sample times must increase strictly (a step's rate is |dq| / dt)")
         step_ex = np.zeros_like(q)
         if len(q) > 1:
             step_ex[1:] = np.maximum(np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]

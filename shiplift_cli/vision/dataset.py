@@ -277,6 +277,9 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
     settings = _settings(recipe, camera)
     counts = split_counts(settings["n"], settings["split"])
     wanted = check_splits(splits, counts)
+    if overwrite and len(wanted) < sum(c > 0 for c in counts):
+        raise InputError("--only with --overwrite would keep the other splits' images of the "
+                         "old settings; drop --only, or use a new --out")
     if root.exists() and not root.is_dir():
         raise InputError(f"--out {root}: is a file, expected a folder")
     info_path = root / "dataset.json"
@@ -319,10 +322,12 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
                 n = len(fut.result())
                 if progress:
                     progress(n)
-    write_coco(root, settings)
-    present = {split_of(i, counts) for i in done.union(todo)}
-    _write(root, "data.yaml", _data_yaml(counts, present).encode())
-    return {"generated": len(todo), "skipped": len(done), "counts": counts}
+    have = done.union(todo)
+    complete = [s for s, c in zip(SPLITS, counts, strict=True)
+                if c and sum(split_of(i, counts) == s for i in have) == c]
+    write_coco(root, settings, complete)
+    _write(root, "data.yaml", _data_yaml(counts, complete).encode())
+    return {"generated": len(todo), "skipped": n_done, "counts": counts}
 
 
 def check_splits(splits, counts) -> tuple[str, ...]:
@@ -337,8 +342,9 @@ def check_splits(splits, counts) -> tuple[str, ...]:
         if s not in SPLITS:
             raise InputError(f"--only {s}: unknown split; use {', '.join(SPLITS)}")
         if not counts[SPLITS.index(s)]:
-            raise InputError(f"--only {s}: the {s} split has no images with these --n and "
-                             f"--split ({', '.join(map(str, counts))}); give it a fraction")
+            raise InputError(f"--only {s}: the {s} split gets no image of these --n and --split "
+                             f"(train, val, test = {', '.join(map(str, counts))}); raise --n or "
+                             f"the {s} fraction")
         if s not in out:
             out.append(s)
     if not out:
@@ -347,7 +353,7 @@ def check_splits(splits, counts) -> tuple[str, ...]:
 
 
 def _data_yaml(counts, present=SPLITS) -> str:
-    """The Ultralytics data.yaml, listing the splits of ``present`` that have images."""
+    """The Ultralytics data.yaml, listing the non-empty splits of ``present``."""
     lines = ["# Ultralytics dataset file (no `path:`: Ultralytics then uses this file's folder)",
              "# labels/ mirrors images/; classes are LEGO Duplo 2x4 bricks by colour"]
     for split, c in zip(SPLITS, counts, strict=True):
@@ -359,11 +365,13 @@ def _data_yaml(counts, present=SPLITS) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_coco(root, settings) -> list[Path]:
-    """Write annotations/instances_{split}.json from the meta files (category id = class + 1).
+def write_coco(root, settings, splits=SPLITS) -> list[Path]:
+    """Write annotations/instances_{split}.json from the meta files (category id = class + 1),
+    for the non-empty splits of ``splits`` that have at least one image.
 
-    Annotation ids are index * 1000 + instance id: the same for any generation order. A split
-    with no image rendered yet (``generate --only``) gets no file.
+    Annotation ids are index * 1000 + instance id: the same for any generation order.
+    :func:`generate_dataset` passes the splits whose images are all done, so a split rendered
+    in part (an interrupted run, or ``--only`` another split) gets no file yet.
     """
     root = Path(root)
     counts = split_counts(settings["n"], settings["split"])
@@ -371,7 +379,7 @@ def write_coco(root, settings) -> list[Path]:
             for i, n in enumerate(CLASS_NAMES)]
     written = []
     for split, c in zip(SPLITS, counts, strict=True):
-        if not c:
+        if not c or split not in splits:
             continue
         images, anns = [], []
         start = 0 if split == "train" else counts[0] if split == "val" else counts[0] + counts[1]
