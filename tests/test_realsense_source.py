@@ -252,7 +252,7 @@ def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, c
     r = run_cli("estimate-pose", "--live", "--frames", 1, "--conf", conf, "-o", out)
     assert r.code == 0, r.stderr
     recs = [json.loads(line) for line in out.read_text().splitlines()]
-    if conf == "0.03":  # the weak box on the pink box was seen, and refused
+    if conf == "0.03":  # the box on the pink box was seen (at any model's score), and refused
         assert any(x.get("reason") == "not_a_brick" for x in recs), recs
     ok = [x for x in recs if x["ok"]]
     truths = [o for o in meta["objects"] if o["kind"] == "brick"]

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -300,7 +301,8 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
     done = set() if overwrite else done_indices(root, settings)
     todo = [i for i in range(settings["n"])
             if i not in done and split_of(i, counts) in wanted]
-    n_done = sum(split_of(i, counts) in wanted for i in done)
+    done_by = Counter(split_of(i, counts) for i in done)
+    n_done = sum(done_by[s] for s in wanted)
     if progress and n_done:
         progress(n_done)
     chunks = [todo[k:k + chunk] for k in range(0, len(todo), chunk)]
@@ -322,9 +324,9 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
                 n = len(fut.result())
                 if progress:
                     progress(n)
-    have = done.union(todo)
+    # the wanted splits are now complete; another is when all its images were there already
     complete = [s for s, c in zip(SPLITS, counts, strict=True)
-                if c and sum(split_of(i, counts) == s for i in have) == c]
+                if c and (s in wanted or done_by[s] == c)]
     write_coco(root, settings, complete)
     _write(root, "data.yaml", _data_yaml(counts, complete).encode())
     return {"generated": len(todo), "skipped": n_done, "counts": counts}
