@@ -76,6 +76,26 @@ def test_joint_series_round_trip(tmp_path, suffix):
     np.testing.assert_allclose(sel.q, js.q[:, [2, 0]], atol=1e-9)
 
 
+@given(q=st.lists(st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=6,
+                  max_size=60).filter(lambda v: len(v) % 6 == 0))
+@settings(max_examples=40, deadline=None)
+def test_csv_and_npz_read_back_the_same_floats(q, tmp_path_factory):
+    # a leg series clipped to its limit must still pass the limit after a round trip
+    q = np.array(q).reshape(-1, 6)
+    t = np.cumsum(np.full(len(q), 0.1)) / 3
+    d = tmp_path_factory.mktemp("x")
+    for suffix in ("csv", "npz"):
+        js = JointSeries(t, q, -q, tuple(f"leg{i + 1}" for i in range(6)), {})
+        write_joint_series(d / f"j.{suffix}", js)
+        back = read_joint_series(d / f"j.{suffix}")
+        assert np.array_equal(back.t, t) and np.array_equal(back.q, q)
+        assert np.array_equal(back.qd, -q)
+        tr = Trajectory(t, q, q[::-1].copy())
+        write_trajectory(d / f"p.{suffix}", tr)
+        back = read_trajectory(d / f"p.{suffix}")
+        assert np.array_equal(back.pose, q) and np.array_equal(back.twist, q[::-1])
+
+
 def test_truncated_mcap_keeps_messages_before_damage(tmp_path):
     tr = _traj(n=20_000)
     p = tmp_path / "full.mcap"

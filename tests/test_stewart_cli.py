@@ -89,6 +89,11 @@ def test_ik_outside_stroke_exits_2_names_sample_leg_margin(tmp_path):
     # the positions themselves keep to the speed limit, so the file can be played as written
     assert (np.abs(np.diff(js.q, axis=0)) / np.diff(js.t)[:, None]).max() <= G.speed_max
     assert "behind the path" in r.stderr
+    # and so does the CSV export (it wrote 10 digits, which put clipped steps a float over)
+    csv = tmp_path / "legs.csv"
+    assert run_cli("stewart", "ik", traj, "-o", csv, "--clip").code == 0
+    back = read_joint_series(csv)
+    assert np.array_equal(back.q, js.q) and np.array_equal(back.t, js.t)
 
 
 def test_ik_refuses_legs_that_step_faster_than_the_actuators(tmp_path):

@@ -215,6 +215,18 @@ def _need(arrays: dict, keys, name):
 
 # ---------------------------------------------------------------- trajectories
 
+def _write_csv(dest, meta: dict, cols, data) -> None:
+    """A ``# meta`` line, the header and one row per sample, each float in its shortest form
+    that reads back to the same float64 (Python's ``repr``): a series checked against a limit
+    before writing passes the same check after reading (``%.10g`` could move a clipped leg a
+    float past its speed limit)."""
+    rows = np.hstack(data).tolist()
+    text = "\n".join(["# meta: " + json.dumps(meta, sort_keys=True), ",".join(cols),
+                      *(",".join(map(repr, r)) for r in rows)])
+    with atomic_output(dest) as f:
+        f.write((text + "\n").encode())
+
+
 def write_trajectory(dest, traj: Trajectory, fmt: str | None = None, *,
                      pose_topic: str = POSE_TOPIC, twist_topic: str = TWIST_TOPIC) -> str:
     """Write ``traj`` to ``dest`` (path or ``-``) as npz, mcap or csv; returns the format used."""
@@ -228,12 +240,7 @@ def write_trajectory(dest, traj: Trajectory, fmt: str | None = None, *,
     elif fmt == "csv":
         cols = ["t", *POSE_COLUMNS] + (list(TWIST_COLUMNS) if traj.twist is not None else [])
         data = [traj.t[:, None], traj.pose] + ([traj.twist] if traj.twist is not None else [])
-        buf = io.StringIO()
-        buf.write("# meta: " + json.dumps(meta, sort_keys=True) + "\n")
-        np.savetxt(buf, np.hstack(data), delimiter=",", header=",".join(cols), comments="",
-                   fmt="%.10g")
-        with atomic_output(dest) as f:
-            f.write(buf.getvalue().encode())
+        _write_csv(dest, meta, cols, data)
     else:
         q = quat_from_euler(traj.pose[:, 3:])
         with open_mcap_writer(dest) as w:
@@ -385,12 +392,7 @@ def write_joint_series(dest, js: JointSeries, fmt: str | None = None, *,
     elif fmt == "csv":
         cols = ["t", *js.names] + ([f"{n}_vel" for n in js.names] if js.qd is not None else [])
         data = [js.t[:, None], js.q] + ([js.qd] if js.qd is not None else [])
-        buf = io.StringIO()
-        buf.write("# meta: " + json.dumps(meta, sort_keys=True) + "\n")
-        np.savetxt(buf, np.hstack(data), delimiter=",", header=",".join(cols), comments="",
-                   fmt="%.10g")
-        with atomic_output(dest) as f:
-            f.write(buf.getvalue().encode())
+        _write_csv(dest, meta, cols, data)
     else:
         names = list(js.names)
         with open_mcap_writer(dest) as w:
