@@ -213,8 +213,6 @@ def _need(arrays: dict, keys, name):
                               f"found {', '.join(sorted(arrays)) or 'none'}")
 
 
-# ---------------------------------------------------------------- trajectories
-
 def _write_csv(dest, meta: dict, cols, data) -> None:
     """A ``# meta`` line, the header and one row per sample, each float in its shortest form
     that reads back to the same float64 (Python's ``repr``): a series checked against a limit
@@ -226,6 +224,8 @@ def _write_csv(dest, meta: dict, cols, data) -> None:
     with atomic_output(dest) as f:
         f.write((text + "\n").encode())
 
+
+# ---------------------------------------------------------------- trajectories
 
 def write_trajectory(dest, traj: Trajectory, fmt: str | None = None, *,
                      pose_topic: str = POSE_TOPIC, twist_topic: str = TWIST_TOPIC) -> str:
