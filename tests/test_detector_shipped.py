@@ -2,10 +2,8 @@
 images (tests/data/detector_samples: the first three of the held-out test split of the dataset
 in MODEL_CARD.md, not picked by result).
 
-The issue asks that it find every brick with IoU > 0.7; it does not yet (see the model card:
-AP@0.5 0.974-0.980 but recall 0.969-0.976 on the held-out test splits), so this test pins what
-it does today, as a regression floor, and checks that the onnxruntime and torch backends give the
-same boxes.
+The issue asks that it find every brick with IoU > 0.7; the shipped run 11 does (runs 3-9 found
+11 of the 12). It also checks that the onnxruntime and torch backends give the same boxes.
 """
 
 from __future__ import annotations
@@ -48,9 +46,8 @@ def test_shipped_model_finds_bricks_in_the_samples():
         if len(r):
             ok = (box_iou(gt, r.boxes) > 0.7) & (cls[:, None] == r.class_ids[None, :])
             found += int(ok.any(1).sum())
-    # measured when runs 3, 4, 5, 7, 8 and 9 were shipped: 11 of the 12 bricks at IoU > 0.7 (the
-    # target is 12; run 2 found 10)
-    assert total == 12 and found >= 11, (found, total)
+    # every brick, as the issue asks: run 11 finds 12 of 12 (runs 3-9 found 11, run 2 found 10)
+    assert total == 12 and found == 12, (found, total)
 
 
 def test_onnx_and_torch_backends_give_the_same_boxes():

@@ -234,8 +234,8 @@ def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, c
     """A rendered RGB-D frame (known H_c_b) served by the camera: detector + pose estimator.
 
     At conf 0.03 the detector also passes on weak boxes (the scene's pink box is called red at
-    0.05 by run 7, at 0.26 by run 6, at 0.49 by run 8 and at 0.26 by the shipped run 9, so at
-    0.25 too): the pose estimator must still accept only bricks."""
+    0.05 by run 7, at 0.26 by run 6, at 0.49 by run 8, at 0.26 by run 9 (so at 0.25 too) and at
+    0.06 by the shipped run 11): the pose estimator must still accept only bricks."""
     cv2 = pytest.importorskip("cv2")
     pytest.importorskip("onnxruntime")
     from shiplift_cli.vision.pose import pose_error
