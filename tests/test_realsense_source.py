@@ -229,13 +229,14 @@ def test_detect_live_gives_the_boxes_of_the_same_image_from_a_file(monkeypatch, 
     assert abs(msgs[1].log_time_ns - msgs[0].log_time_ns - 33_300_000) < 1000  # camera stamps
 
 
-@pytest.mark.parametrize("conf", ["0.25", "0.03"])
+@pytest.mark.parametrize("conf", ["0.25", "0.01"])
 def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, conf):
     """A rendered RGB-D frame (known H_c_b) served by the camera: detector + pose estimator.
 
-    At conf 0.03 the detector also passes on weak boxes (the scene's pink box is called red at
-    0.05 by run 7, at 0.26 by run 6, at 0.49 by run 8, at 0.26 by run 9 (so at 0.25 too) and at
-    0.06 by the shipped run 11): the pose estimator must still accept only bricks."""
+    At conf 0.01 the detector also passes on weak boxes (the scene's pink box is called red at
+    0.05 by run 7, at 0.26 by run 6, at 0.49 by run 8, at 0.26 by run 9 (so at 0.25 too), at
+    0.06 by run 11 and at 0.014 by the shipped run 13): the pose estimator must still accept
+    only bricks."""
     cv2 = pytest.importorskip("cv2")
     pytest.importorskip("onnxruntime")
     from shiplift_cli.vision.pose import pose_error
@@ -252,7 +253,7 @@ def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, c
     r = run_cli("estimate-pose", "--live", "--frames", 1, "--conf", conf, "-o", out)
     assert r.code == 0, r.stderr
     recs = [json.loads(line) for line in out.read_text().splitlines()]
-    if conf == "0.03":  # the box on the pink box was seen (at any model's score), and refused
+    if conf == "0.01":  # the box on the pink box was seen (at any model's score), and refused
         assert any(x.get("reason") == "not_a_brick" for x in recs), recs
     ok = [x for x in recs if x["ok"]]
     truths = [o for o in meta["objects"] if o["kind"] == "brick"]
