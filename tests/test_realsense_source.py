@@ -229,7 +229,11 @@ def test_detect_live_gives_the_boxes_of_the_same_image_from_a_file(monkeypatch, 
     assert abs(msgs[1].log_time_ns - msgs[0].log_time_ns - 33_300_000) < 1000  # camera stamps
 
 
-@pytest.mark.parametrize("conf", ["0.25", "0.01"])
+# low enough that the detector passes on its box on the scene's pink box (0.014 by run 13)
+WEAK_CONF = "0.01"
+
+
+@pytest.mark.parametrize("conf", ["0.25", WEAK_CONF])
 def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, conf):
     """A rendered RGB-D frame (known H_c_b) served by the camera: detector + pose estimator.
 
@@ -253,7 +257,7 @@ def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, c
     r = run_cli("estimate-pose", "--live", "--frames", 1, "--conf", conf, "-o", out)
     assert r.code == 0, r.stderr
     recs = [json.loads(line) for line in out.read_text().splitlines()]
-    if conf == "0.01":  # the box on the pink box was seen (at any model's score), and refused
+    if conf == WEAK_CONF:  # the box on the pink box was passed on, and refused
         assert any(x.get("reason") == "not_a_brick" for x in recs), recs
     ok = [x for x in recs if x["ok"]]
     truths = [o for o in meta["objects"] if o["kind"] == "brick"]
