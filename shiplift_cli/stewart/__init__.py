@@ -37,6 +37,7 @@ from ._limits import (
     rate_limit,
     reachable_range,
     series_rates,
+    step_rates,
     workspace_check,
 )
 
@@ -49,5 +50,6 @@ __all__ = [
     "IKResult", "ik", "jacobian", "leg_lengths", "leg_rates", "pose_jacobian", "rotation_zyx",
     "twist_from_leg_rates",
     "DOF_NAMES", "ClipReport", "LimitReport", "check_legs", "clip_legs", "rate_limit", "fit_scale",
-    "jinv_condition", "reachable_range", "series_rates", "workspace_check", "LEG_NAMES",
+    "jinv_condition", "reachable_range", "series_rates", "step_rates", "workspace_check",
+    "LEG_NAMES",
 ]

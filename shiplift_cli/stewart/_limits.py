@@ -16,7 +16,7 @@ from ._geometry import StewartGeometry
 from ._kinematics import jacobian, leg_lengths, leg_rates
 
 __all__ = ["LimitReport", "check_legs", "workspace_check", "clip_legs", "ClipReport", "rate_limit",
-           "jinv_condition", "reachable_range", "fit_scale"]
+           "step_rates", "jinv_condition", "reachable_range", "fit_scale"]
 
 
 @dataclass(frozen=True)
@@ -175,11 +175,17 @@ def check_legs(geom: StewartGeometry, q, qd=None, cond=None, t=None) -> LimitRep
         if np.any(~(np.diff(t) > 0)):
             raise InputError("sample times must increase strictly (a step's rate is |dq| / dt)")
         step_ex = np.zeros_like(q)
-        if len(q) > 1:
-            step_ex[1:] = np.maximum(np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
-                                     - geom.speed_max, 0.0)
+        step_ex[1:] = np.maximum(step_rates(q, t) - geom.speed_max, 0.0)
     return LimitReport(q, qd, stroke_ex, speed_ex, c, geom.cond_max, geom.stroke,
                        geom.speed_max, t, step_ex)
+
+
+def step_rates(q, t) -> np.ndarray:
+    """Rates of the steps between samples, |q[k] - q[k-1]| / (t[k] - t[k-1]), shape (N-1, 6)
+    [m/s]: the one definition of a step's rate that :func:`check_legs`, :func:`rate_limit` and
+    :func:`clip_legs` share."""
+    q = np.asarray(q, dtype=float)
+    return np.abs(np.diff(q, axis=0)) / np.diff(np.asarray(t, dtype=float))[:, None]
 
 
 def series_rates(q, t) -> np.ndarray:
@@ -262,7 +268,7 @@ def rate_limit(q, t, speed_max: float) -> np.ndarray:
         return y
     dt = np.diff(t)
     lim = np.maximum(speed_max * dt - 8 * np.spacing(np.abs(q).max()), 0.0)  # (N-1,)
-    fast = np.flatnonzero((np.abs(np.diff(q, axis=0)) / dt[:, None] > speed_max).any(1)) + 1
+    fast = np.flatnonzero((step_rates(q, t) > speed_max).any(1)) + 1
     k, n = (int(fast[0]) if len(fast) else len(q)), len(q)
     while k < n:
         d = q[k] - y[k - 1]
@@ -302,9 +308,8 @@ def clip_legs(geom: StewartGeometry, q, qd=None, t=None):
         ql = rate_limit(qc, t, geom.speed_max)
         moved = np.abs(ql - qc)
         lag = float(moved.max(initial=0.0))
-        if n > 1:  # how much faster than the limit the clamped path stepped
-            step = np.abs(np.diff(qc, axis=0)) / np.diff(t)[:, None]
-            sp_max = max(sp_max, float((step - geom.speed_max).max(initial=0.0)))
+        # how much faster than the limit the clamped path stepped
+        sp_max = max(sp_max, float((step_rates(qc, t) - geom.speed_max).max(initial=0.0)))
         sp_mask = sp_mask | (moved > 0).any(1)
         c0 = (moved > 0) | (dq > 0)
         changed = c0.copy()  # ... and the samples whose central difference sees a change
