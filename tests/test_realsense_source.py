@@ -229,18 +229,26 @@ def test_detect_live_gives_the_boxes_of_the_same_image_from_a_file(monkeypatch, 
     assert abs(msgs[1].log_time_ns - msgs[0].log_time_ns - 33_300_000) < 1000  # camera stamps
 
 
-# low enough that the detector passes on its box on the scene's pink box (0.014 by run 13)
-WEAK_CONF = "0.01"
+def _weak_conf(bgr, ids, pink_id) -> str:
+    """A confidence just under the shipped detector's own score on the pink box, so that the
+    box it draws there is passed on to the pose estimator whatever that score is (0.05 by run
+    7, 0.26 by run 6, 0.49 by run 8, 0.26 by run 9, 0.06 by run 11, 0.014 by run 13)."""
+    from shiplift_cli.vision.infer import box_iou, load_detector
+
+    vv, uu = np.nonzero(ids == pink_id)
+    pink = np.array([[uu.min(), vv.min(), uu.max() + 1, vv.max() + 1]], dtype=float)
+    dets = load_detector().detect(bgr, conf=0.001)
+    on_pink = dets.scores[box_iou(dets.boxes, pink)[:, 0] > 0.5]
+    assert len(on_pink), "the shipped detector draws no box on the pink box at all"
+    return f"{0.8 * on_pink.max():.3g}"
 
 
-@pytest.mark.parametrize("conf", ["0.25", WEAK_CONF])
+@pytest.mark.parametrize("conf", ["0.25", "weak"])
 def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, conf):
     """A rendered RGB-D frame (known H_c_b) served by the camera: detector + pose estimator.
 
-    At conf 0.01 the detector also passes on weak boxes (the scene's pink box is called red at
-    0.05 by run 7, at 0.26 by run 6, at 0.49 by run 8, at 0.26 by run 9 (so at 0.25 too), at
-    0.06 by run 11 and at 0.014 by the shipped run 13): the pose estimator must still accept
-    only bricks."""
+    With the weak confidence the detector also passes on its box on the scene's pink box
+    (called red): the pose estimator must still accept only bricks."""
     cv2 = pytest.importorskip("cv2")
     pytest.importorskip("onnxruntime")
     from shiplift_cli.vision.pose import pose_error
@@ -249,16 +257,24 @@ def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, c
     assert run_cli("dataset", "generate", "--out", data, "--n", 1, "--split", "1,0,0",
                    "--seed", 11, "--workers", 1).code == 0
     meta = json.loads((data / "meta" / "train" / "000000.json").read_text())
-    rgb = cv2.imread(str(data / meta["image"]))[..., ::-1].copy()
+    bgr = cv2.imread(str(data / meta["image"]))
+    rgb = bgr[..., ::-1].copy()
     depth = cv2.imread(str(data / meta["depth"]), cv2.IMREAD_UNCHANGED)
     K = np.array(meta["camera_info"]["camera_matrix"]["data"]).reshape(3, 3)
+    if conf == "weak":
+        ids = cv2.imread(str(data / meta["mask"]), cv2.IMREAD_UNCHANGED)
+        pink = next(o for o in meta["objects"] if o["kind"] == "distractor")
+        conf = _weak_conf(bgr, ids, pink["id"])
+        weak = True
+    else:
+        weak = False
     _live(monkeypatch, n_frames=3, color=rgb, depth=depth, K=K, scale=meta["depth_unit_m"])
     out = tmp_path / "poses.jsonl"
     r = run_cli("estimate-pose", "--live", "--frames", 1, "--conf", conf, "-o", out)
     assert r.code == 0, r.stderr
     recs = [json.loads(line) for line in out.read_text().splitlines()]
-    if conf == WEAK_CONF:  # the box on the pink box was passed on, and refused
-        assert any(x.get("reason") == "not_a_brick" for x in recs), recs
+    if weak:  # the box on the pink box was passed on, and refused
+        assert any(x.get("reason") == "not_a_brick" for x in recs), (conf, recs)
     ok = [x for x in recs if x["ok"]]
     truths = [o for o in meta["objects"] if o["kind"] == "brick"]
     assert len(ok) >= 2, recs
