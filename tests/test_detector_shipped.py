@@ -2,8 +2,8 @@
 images (tests/data/detector_samples: the first three of the held-out test split of the dataset
 in MODEL_CARD.md, not picked by result).
 
-The issue asks that it find every brick with IoU > 0.7; the shipped run 13 does, as run 11 did
-(runs 3-9 found 11 of the 12). It also checks that the onnxruntime and torch backends give the
+The issue asks that it find every brick with IoU > 0.7; the shipped run 14 does, as runs 11 and
+13 did (runs 3-9 found 11 of the 12). It also checks that the onnxruntime and torch backends give the
 same boxes.
 """
 
@@ -47,7 +47,7 @@ def test_shipped_model_finds_bricks_in_the_samples():
         if len(r):
             ok = (box_iou(gt, r.boxes) > 0.7) & (cls[:, None] == r.class_ids[None, :])
             found += int(ok.any(1).sum())
-    # every brick, as the issue asks: runs 11 and 13 find 12 of 12 (runs 3-9 found 11, run 2 10)
+    # every brick, as the issue asks: runs 11, 13 and 14 find 12 of 12 (runs 3-9 found 11, run 2 10)
     assert total == 12 and found == 12, (found, total)
 
 

@@ -232,7 +232,8 @@ def test_detect_live_gives_the_boxes_of_the_same_image_from_a_file(monkeypatch, 
 def _weak_conf(bgr, ids, pink_id) -> str:
     """A confidence just under the shipped detector's own score on the pink box, so that the
     box it draws there is passed on to the pose estimator whatever that score is (0.05 by run
-    7, 0.26 by run 6, 0.49 by run 8, 0.26 by run 9, 0.06 by run 11, 0.014 by run 13)."""
+    7, 0.26 by run 6, 0.49 by run 8, 0.26 by run 9, 0.06 by run 11, 0.014 by run 13, 0.0074 by
+    run 14)."""
     from shiplift_cli.vision.infer import box_iou, load_detector
 
     vv, uu = np.nonzero(ids == pink_id)
