@@ -3,8 +3,8 @@ images (tests/data/detector_samples: the first three of the held-out test split 
 in MODEL_CARD.md, not picked by result).
 
 The issue asks that it find every brick with IoU > 0.7; the shipped run 14 does, as runs 11 and
-13 did (runs 3-9 found 11 of the 12). It also checks that the onnxruntime and torch backends give the
-same boxes.
+13 did (runs 3-9 found 11 of the 12). It also checks that the onnxruntime and torch backends
+give the same boxes.
 """
 
 from __future__ import annotations

@@ -231,9 +231,8 @@ def test_detect_live_gives_the_boxes_of_the_same_image_from_a_file(monkeypatch, 
 
 def _weak_conf(bgr, ids, pink_id) -> str:
     """A confidence just under the shipped detector's own score on the pink box, so that the
-    box it draws there is passed on to the pose estimator whatever that score is (0.05 by run
-    7, 0.26 by run 6, 0.49 by run 8, 0.26 by run 9, 0.06 by run 11, 0.014 by run 13, 0.0074 by
-    run 14)."""
+    box it draws there is passed on to the pose estimator whatever that score is (it moves from
+    run to run: 0.49 to 0.0074, see the model card)."""
     from shiplift_cli.vision.infer import box_iou, load_detector
 
     vv, uu = np.nonzero(ids == pink_id)
@@ -262,13 +261,11 @@ def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, c
     rgb = bgr[..., ::-1].copy()
     depth = cv2.imread(str(data / meta["depth"]), cv2.IMREAD_UNCHANGED)
     K = np.array(meta["camera_info"]["camera_matrix"]["data"]).reshape(3, 3)
-    if conf == "weak":
+    weak = conf == "weak"
+    if weak:
         ids = cv2.imread(str(data / meta["mask"]), cv2.IMREAD_UNCHANGED)
         pink = next(o for o in meta["objects"] if o["kind"] == "distractor")
         conf = _weak_conf(bgr, ids, pink["id"])
-        weak = True
-    else:
-        weak = False
     _live(monkeypatch, n_frames=3, color=rgb, depth=depth, K=K, scale=meta["depth_unit_m"])
     out = tmp_path / "poses.jsonl"
     r = run_cli("estimate-pose", "--live", "--frames", 1, "--conf", conf, "-o", out)
