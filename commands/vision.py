@@ -157,22 +157,27 @@ def evaluate(
                                help="Operating confidence of precision and recall."),
     iou: float = IOU,
     threads: int | None = THREADS,
+    sweep: bool = typer.Option(False, "--sweep", help="Also tabulate P, R and F1 at confidences "
+                               "0.05-0.7, to choose the operating --conf (on the val split)."),
     output: Path | None = typer.Option(None, "-o", "--output", help="Write the metrics as JSON."),
 ):
     """Score a detector on a dataset split: COCO AP@0.5:0.95, AP@0.5, AR@100, P and R per class,
-    and recall by visible fraction and box area, to show which bricks it misses."""
+    recall by visible fraction and box area, to show which bricks it misses, and why it misses
+    them (another brick took the box, wrong colour, score under --conf, box too loose, not
+    found)."""
     from rich.table import Table
 
     from shiplift_cli.io import atomic_output
     from shiplift_cli.vision.infer import load_detector
-    from shiplift_cli.vision.metrics import evaluate_split
+    from shiplift_cli.vision.metrics import MISS_CAUSES, SWEEP_CONFS, evaluate_split
     from shiplift_cli.vision.yolo_data import find_split
 
     det = load_detector(model, backend, threads=threads)
     sp = find_split(data, split)
     con = console_for(str(output) if output else None)
     with progress(f"evaluating {len(sp.images)} images", len(sp.images)) as adv:
-        res, source = evaluate_split(det, sp, conf=conf, iou=iou, on_image=adv)
+        res, source = evaluate_split(det, sp, conf=conf, iou=iou, on_image=adv,
+                                     sweep=SWEEP_CONFS if sweep else ())
     t = Table(title=f"{data} [{sp.split or 'folder'}]: {res.n_images} images, ground truth from "
               f"{source}, model {det.path.name} ({det.backend}), P/R at conf {conf:g}")
     for c in ("class", "boxes", "AP@0.5:0.95", "AP@0.5", "AR@100", "P", "R"):
@@ -190,6 +195,26 @@ def evaluate(
             t.add_column(c, justify="right" if c != "bricks" else "left")
         for b in res.recall_by:
             t.add_row(b.label(), str(b.n_gt), _fmt(b.recall))
+        con.print(t)
+    m = res.misses
+    if m is not None and m.n_missed:
+        con.print(f"the {m.n_missed} bricks missed at conf {conf:g}, by cause (IoU 0.5; "
+                  f"loose_iou {m.loose_iou:g}):", soft_wrap=True)
+        t = Table()
+        for c in ("cause", "bricks", "share", "meaning"):
+            t.add_column(c, justify="right" if c in ("bricks", "share") else "left")
+        for k, meaning in MISS_CAUSES.items():
+            t.add_row(k, str(getattr(m, k)), f"{getattr(m, k) / m.n_missed:.0%}", meaning)
+        con.print(t)
+    if res.sweep:
+        best = max(res.sweep, key=lambda o: -1.0 if math.isnan(o.f1) else o.f1)
+        con.print("precision, recall and F1 of all classes by confidence (* the best F1):")
+        t = Table()
+        for c in ("conf", "P", "R", "F1"):
+            t.add_column(c, justify="right")
+        for o in res.sweep:
+            t.add_row(f"{o.conf:g}{' *' if o is best else ''}", _fmt(o.precision),
+                      _fmt(o.recall), _fmt(o.f1))
         con.print(t)
     if output is not None:
         d = res.to_dict()

@@ -67,7 +67,7 @@ def test_evaluate_split_and_yolo_folder(run, tmp_path):
     data, out = run
     o = tmp_path / "m.json"
     r = run_cli("evaluate", data, "--split", "test", "--model", out / "weights" / "best.onnx",
-                "-o", o)
+                "-o", o, "--sweep")
     assert r.code == 0, r.stderr
     assert "AP@0.5:0.95" in r.out and "all" in r.out
     m = json.loads(o.read_text())
@@ -77,6 +77,16 @@ def test_evaluate_split_and_yolo_folder(run, tmp_path):
     area = [b for b in m["recall_by"] if b["by"] == "area"]  # every box in one size bin
     assert area and sum(b["n_gt"] for b in area) == m["overall"]["n_gt"]
     assert "recall at conf 0.25 by visible fraction" in r.out
+    # the misses by cause account for every brick the recall leaves out
+    miss, ov = m["misses"], m["overall"]
+    assert miss["n_missed"] == sum(miss[k] for k in ("taken", "wrong_class", "low_score",
+                                                     "loose_box", "not_found"))
+    assert miss["n_missed"] == round(ov["n_gt"] * (1 - ov["recall"]))
+    assert (f"the {miss['n_missed']} bricks missed" in r.out) == (miss["n_missed"] > 0)
+    # --sweep: P and R by confidence, the row at the operating 0.25 the same as the summary's
+    at = {x["conf"]: x for x in m["sweep"]}
+    assert len(at) == 10 and at[0.25]["recall"] == ov["recall"]
+    assert at[0.25]["precision"] == ov["precision"] and "by confidence" in r.out
     folder = tmp_path / "yolo"
     shutil.copytree(data / "images" / "val", folder / "images")
     shutil.copytree(data / "labels" / "val", folder / "labels")

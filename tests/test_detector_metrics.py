@@ -12,7 +12,17 @@ from hypothesis import strategies as st
 
 pytest.importorskip("pycocotools")
 
-from shiplift_cli.vision.metrics import ImageTruth, coco_evaluate, match_at_conf, pr_at_conf, recall_breakdown  # noqa: E402
+from shiplift_cli.vision.infer import box_iou  # noqa: E402
+from shiplift_cli.vision.metrics import (  # noqa: E402
+    MISS_CAUSES,
+    ImageTruth,
+    coco_evaluate,
+    match_at_conf,
+    miss_causes,
+    operating_points,
+    pr_at_conf,
+    recall_breakdown,
+)
 
 NAMES = ("red", "green", "blue")
 
@@ -140,6 +150,106 @@ def test_recall_breakdown_bin_edges():
                    ("visible", 0.75): (3, pytest.approx(2 / 3)),
                    ("area", 0.0): (1, 1.0), ("area", 1024.0): (2, 0.5),
                    ("area", 9216.0): (2, 0.5)}
+
+
+def test_miss_causes_one_brick_of_each_cause():
+    # six red bricks 100 px apart, 40x40, conf 0.5: brick 0 is found (and a near duplicate of its
+    # box is a false positive), each other brick has one cause, with the IoU worked by hand
+    g = np.array([[100 * i, 0, 100 * i + 40, 40] for i in range(6)], float)
+    gt = [_truth(g, [0] * 6)]
+    boxes = [
+        g[0], g[0] + [2, 0, 2, 0],      # brick 0 hit; a near duplicate of it (IoU 38/42)
+        g[1],                            # brick 1: found, but as green
+        g[2],                            # brick 2: found in red at score 0.1 < conf
+        g[3] + [15, 0, 15, 0],           # brick 3: shifted 15 px: IoU 25/55 = 0.45
+        g[4] + [25, 0, 25, 0],           # brick 4: shifted 25 px: IoU 15/65 = 0.23 < 0.3
+    ]                                    # brick 5: nothing near it
+    scores = np.array([0.9, 0.8, 0.9, 0.1, 0.9, 0.9])
+    cls = np.array([0, 0, 1, 0, 0, 0])
+    pred = [(np.array(boxes), scores, cls)]
+    _, _, _, hits = match_at_conf(gt, pred, 3, 0.5)
+    assert hits[0].tolist() == [True] + [False] * 5
+    m = miss_causes(gt, pred, hits, 3, 0.5)
+    assert (m.taken, m.wrong_class, m.low_score, m.loose_box, m.not_found) == (0, 1, 1, 1, 2)
+    assert m.n_missed == 5 and m.to_dict()["n_missed"] == 5
+    assert coco_evaluate(gt, pred, NAMES, conf=0.5).misses == m
+
+
+def test_miss_causes_taken_when_one_box_covers_two_bricks():
+    # two red bricks side by side overlapping by 30 px of 40 (IoU 30/50 = 0.6) and one box on
+    # the pair's first brick: it covers the second too (IoU 0.6 >= 0.5), but the match gives it
+    # to the first; the second is "taken", not "not found"
+    gt = [_truth([[0, 0, 40, 40], [10, 0, 50, 40]], [0, 0])]
+    pred = [(np.array([[0, 0, 40, 40.0]]), np.array([0.9]), np.array([0]))]
+    _, _, _, hits = match_at_conf(gt, pred, 3, 0.25)
+    m = miss_causes(gt, pred, hits, 3, 0.25)
+    assert hits[0].tolist() == [True, False] and m.taken == 1 and m.n_missed == 1
+    # crowd boxes and classes outside 0..nc-1 are never counted as missed
+    gt2 = [_truth([[0, 0, 40, 40], [200, 0, 240, 40]], [0, 0], crowd=[False, True])]
+    none = [(np.zeros((0, 4)), np.zeros(0), np.zeros(0, int))]
+    _, _, _, h2 = match_at_conf(gt2, none, 3, 0.25)
+    assert miss_causes(gt2, none, h2, 3, 0.25).to_dict() == {
+        "conf": 0.25, "loose_iou": 0.3, "n_missed": 1, **dict.fromkeys(MISS_CAUSES, 0),
+        "not_found": 1}
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.05, 0.95))
+def test_miss_causes_count_every_missed_brick_once(seed, conf):
+    # property: the causes add up to n_gt - tp at any confidence; a low_score miss means a lower
+    # confidence finds more bricks; and no miss is "taken" when no two bricks of one class
+    # intersect
+    rng = np.random.default_rng(seed)
+    truths, preds = [], []
+    for _ in range(rng.integers(1, 4)):
+        k = int(rng.integers(0, 6))
+        xy = rng.uniform(0, 500, (k, 2))
+        b = np.hstack([xy, xy + rng.uniform(5, 140, (k, 2))])
+        c = rng.integers(0, 3, k)
+        truths.append(ImageTruth("x.png", 640, 640, b, c, rng.random(k) < 0.2))
+        m = rng.random(k) < 0.8
+        jit = b[m] + rng.normal(0, 8, (int(m.sum()), 4))
+        cl = np.where(rng.random(int(m.sum())) < 0.15, (c[m] + 1) % 3, c[m])
+        preds.append((jit, rng.uniform(0.001, 1, int(m.sum())), cl))
+    tp, _, ngt, hits = match_at_conf(truths, preds, 3, conf)
+    mc = miss_causes(truths, preds, hits, 3, conf)
+    assert mc.n_missed == ngt.sum() - tp.sum()
+    # the greedy match takes boxes by score, so at a lower confidence the same boxes match the
+    # same bricks first; each low_score box then matches one more
+    tp_low = match_at_conf(truths, preds, 3, 0.001)[0]
+    assert tp_low.sum() >= tp.sum() + (mc.low_score > 0)
+    # a box at IoU >= 0.5 with two bricks makes them intersect
+    apart = all((box_iou(t.boxes[t.classes == c], t.boxes[t.classes == c]) > 0).sum()
+                == (t.classes == c).sum() for t in truths for c in range(3))
+    if apart:
+        assert mc.taken == 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_operating_points_are_coco_evaluates_p_and_r_at_each_confidence(seed):
+    # a second path to the same numbers: the sweep's P and R at c are coco_evaluate's overall P
+    # and R at conf c; recall can only fall as the confidence rises (fewer boxes, the same greedy
+    # order); F1 is their harmonic mean
+    rng = np.random.default_rng(seed)
+    truths, preds = [], []
+    for _ in range(rng.integers(1, 4)):
+        k = int(rng.integers(1, 6))
+        xy = rng.uniform(0, 500, (k, 2))
+        b = np.hstack([xy, xy + rng.uniform(5, 140, (k, 2))])
+        truths.append(ImageTruth("x.png", 640, 640, b, rng.integers(0, 3, k), np.zeros(k, bool)))
+        extra = rng.uniform(0, 500, (2, 2))
+        boxes = np.vstack([b + rng.normal(0, 6, b.shape), np.hstack([extra, extra + 40])])
+        preds.append((boxes, rng.uniform(0.001, 1, k + 2), rng.integers(0, 3, k + 2)))
+    confs = (0.1, 0.3, 0.5, 0.7)
+    pts = operating_points(truths, preds, 3, confs)
+    for o in pts:
+        ov = coco_evaluate(truths, preds, NAMES, conf=o.conf).overall
+        assert (o.conf, o.recall) == (o.conf, pytest.approx(ov.recall))
+        assert o.precision == pytest.approx(ov.precision, nan_ok=True)
+        if o.precision > 0 and o.recall > 0:  # the harmonic mean: 1 / F1 = (1 / P + 1 / R) / 2
+            assert 1 / o.f1 == pytest.approx((1 / o.precision + 1 / o.recall) / 2)
+    assert all(a.recall >= b.recall for a, b in zip(pts, pts[1:]))
 
 
 def test_split_truth_reads_visible_fractions():

@@ -8,7 +8,9 @@ confidence, highest score first, each takes the unmatched ground-truth box it ov
 IoU >= 0.5; a detection matching a crowd (ignored) box counts neither way. The same match gives
 recall by visible fraction (where the dataset's COCO file records it, as ``dataset generate``
 writes) and by box area (COCO's small / medium / large: below 32^2, 32^2 to 96^2, above 96^2
-px^2), to show which bricks a model misses.
+px^2), to show which bricks a model misses, and :func:`miss_causes` says why each missed brick
+was missed (another brick took its box, wrong colour, score under the confidence, a box too loose,
+or nothing there), which tells whether a lower ``--conf`` or more training would find it.
 
 Boxes: (x1, y1, x2, y2) [px].
 """
@@ -20,7 +22,7 @@ import io
 import json
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +31,9 @@ from ..errors import FileFormatError, require
 from .infer import box_iou
 
 __all__ = ["ImageTruth", "ClassMetrics", "EvalResult", "coco_evaluate", "split_truth",
-           "evaluate_split", "pr_at_conf", "match_at_conf", "RecallBin", "recall_breakdown"]
+           "evaluate_split", "pr_at_conf", "match_at_conf", "RecallBin", "recall_breakdown",
+           "MissCauses", "MISS_CAUSES", "miss_causes", "OperatingPoint", "operating_points",
+           "SWEEP_CONFS"]
 
 
 @dataclass(frozen=True)
@@ -87,10 +91,43 @@ class RecallBin:
                 "n_gt": self.n_gt, "recall": None if math.isnan(self.recall) else self.recall}
 
 
+MISS_CAUSES = {
+    "taken": "a box of its colour above the confidence covers it, but matched another brick",
+    "wrong_class": "found above the confidence at IoU >= 0.5, but as another colour",
+    "low_score": "found in its colour at IoU >= 0.5, but under the confidence",
+    "loose_box": "the best box of its colour overlaps it only at loose_iou <= IoU < 0.5",
+    "not_found": "no box of its colour overlaps it by loose_iou",
+}
+"""The causes of :func:`miss_causes`, in the order they are tested, each with what it means."""
+
+
+@dataclass(frozen=True)
+class MissCauses:
+    """How many of the missed (unmatched, non-crowd) bricks have each cause of
+    :data:`MISS_CAUSES` at confidence ``conf``; ``loose_iou`` is the lower IoU of ``loose_box``."""
+
+    conf: float
+    loose_iou: float
+    taken: int = 0
+    wrong_class: int = 0
+    low_score: int = 0
+    loose_box: int = 0
+    not_found: int = 0
+
+    @property
+    def n_missed(self) -> int:
+        return sum(getattr(self, k) for k in MISS_CAUSES)
+
+    def to_dict(self) -> dict:
+        return {"conf": self.conf, "loose_iou": self.loose_iou, "n_missed": self.n_missed,
+                **{k: getattr(self, k) for k in MISS_CAUSES}}
+
+
 @dataclass(frozen=True)
 class EvalResult:
-    """Per-class and overall metrics; ``conf`` is the operating confidence of P and R, and of
-    the recall per visible-fraction and box-area bin in ``recall_by``."""
+    """Per-class and overall metrics; ``conf`` is the operating confidence of P and R, of the
+    recall per visible-fraction and box-area bin in ``recall_by`` and of the causes of the
+    misses in ``misses``."""
 
     classes: tuple[ClassMetrics, ...]
     overall: ClassMetrics
@@ -98,11 +135,15 @@ class EvalResult:
     n_images: int
     n_detections: int
     recall_by: tuple[RecallBin, ...] = ()
+    misses: MissCauses | None = None
+    sweep: tuple = ()  # OperatingPoint, one per confidence asked for
 
     def to_dict(self) -> dict:
         return {"conf": self.conf, "n_images": self.n_images, "n_detections": self.n_detections,
                 "overall": self.overall.to_dict(), "classes": [c.to_dict() for c in self.classes],
-                "recall_by": [b.to_dict() for b in self.recall_by]}
+                "recall_by": [b.to_dict() for b in self.recall_by],
+                "misses": None if self.misses is None else self.misses.to_dict(),
+                "sweep": [o.to_dict() for o in self.sweep]}
 
 
 def match_at_conf(truths: Sequence[ImageTruth], preds, nc: int, conf: float, iou: float = 0.5):
@@ -171,6 +212,74 @@ def recall_breakdown(truths: Sequence[ImageTruth], hits: Sequence[np.ndarray], n
             m = (x >= lo) & ((x <= hi) if last else (x < hi))
             if m.any():
                 out.append(RecallBin(by, float(lo), float(hi), int(m.sum()), float(hit[m].mean())))
+    return tuple(out)
+
+
+def miss_causes(truths: Sequence[ImageTruth], preds, hits: Sequence[np.ndarray], nc: int,
+                conf: float, iou: float = 0.5, loose_iou: float = 0.3) -> MissCauses:
+    """Why each missed brick was missed: the first cause of :data:`MISS_CAUSES` that holds.
+
+    ``preds`` as for :func:`coco_evaluate` (detections down to a low score, 0.001, so that
+    ``low_score`` sees what a lower confidence would add); ``hits`` as :func:`match_at_conf`
+    returns them for ``conf`` and ``iou``. A missed brick of class c is ``taken`` when a class-c
+    detection with score >= conf overlaps it at IoU >= iou (the greedy match gave that
+    detection to another brick: one box over two bricks), ``wrong_class`` when such a detection
+    of another class does, ``low_score`` when a class-c detection below conf does, ``loose_box``
+    when a class-c detection of any score overlaps it at loose_iou <= IoU < iou (e.g. one box
+    on each visible part of an occluded brick), and ``not_found`` otherwise.
+    """
+    n = dict.fromkeys(MISS_CAUSES, 0)
+    names = tuple(MISS_CAUSES)
+    for gt, (boxes, scores, cls), hit in zip(truths, preds, hits):
+        miss = np.flatnonzero(~hit & ~gt.crowd & (gt.classes >= 0) & (gt.classes < nc))
+        if not len(miss):
+            continue
+        o = box_iou(np.asarray(boxes, float).reshape(-1, 4), gt.boxes[miss])  # (D, M)
+        same = np.asarray(cls)[:, None] == gt.classes[miss][None, :]
+        high = (np.asarray(scores) >= conf)[:, None]
+        on = o >= iou
+        cause = np.select([(on & same & high).any(0), (on & ~same & high).any(0),
+                           (on & same).any(0), ((o >= loose_iou) & same).any(0)],
+                          [0, 1, 2, 3], default=4)
+        for k in cause:
+            n[names[k]] += 1
+    return MissCauses(float(conf), float(loose_iou), **n)
+
+
+SWEEP_CONFS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7)
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Overall precision and recall (all classes pooled, as :class:`EvalResult`'s ``overall``)
+    at one confidence, and their harmonic mean F1 (NaN where P or R is)."""
+
+    conf: float
+    precision: float
+    recall: float
+
+    @property
+    def f1(self) -> float:
+        p, r = self.precision, self.recall
+        return 2 * p * r / (p + r) if p + r > 0 else (float("nan") if math.isnan(p + r) else 0.0)
+
+    def to_dict(self) -> dict:
+        return {k: (None if math.isnan(v) else v) for k, v in
+                (("conf", self.conf), ("precision", self.precision), ("recall", self.recall),
+                 ("f1", self.f1))}
+
+
+def operating_points(truths: Sequence[ImageTruth], preds, nc: int,
+                     confs: Sequence[float] = SWEEP_CONFS) -> tuple[OperatingPoint, ...]:
+    """P and R at each confidence of ``confs``, to choose the operating confidence (on a
+    validation split: the highest confidence whose recall meets the target, or the best F1).
+    ``preds`` as for :func:`coco_evaluate`; the same greedy match as its P and R."""
+    out = []
+    for c in confs:
+        tp, fp, ngt = pr_at_conf(truths, preds, nc, float(c))
+        t, f, g = int(tp.sum()), int(fp.sum()), int(ngt.sum())
+        out.append(OperatingPoint(float(c), t / (t + f) if t + f else float("nan"),
+                                  t / g if g else float("nan")))
     return tuple(out)
 
 
@@ -253,7 +362,7 @@ def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
     overall = ClassMetrics("all", int(ngt.sum()), _mean(ap), _mean(ap50), _mean(ar),
                            _ratio(tp.sum(), tp.sum() + fp.sum()), _ratio(tp.sum(), ngt.sum()))
     return EvalResult(rows, overall, float(conf), len(truths), len(dets),
-                      recall_breakdown(truths, hits, nc))
+                      recall_breakdown(truths, hits, nc), miss_causes(truths, preds, hits, nc, conf))
 
 
 # ----------------------------------------------------------------------------- datasets
@@ -334,9 +443,11 @@ def _image_size(path: Path):
 
 
 def evaluate_split(detector, split, conf: float = 0.25, iou: float | None = None,
-                   on_image: Callable[[int], None] | None = None) -> tuple[EvalResult, str]:
+                   on_image: Callable[[int], None] | None = None,
+                   sweep: Sequence[float] = ()) -> tuple[EvalResult, str]:
     """Run ``detector`` (a :class:`~.infer.BrickDetector`) on every image of ``split`` and score
-    it; returns the metrics and where the ground truth came from."""
+    it; returns the metrics (with :func:`operating_points` at the confidences ``sweep`` in
+    ``sweep``) and where the ground truth came from."""
     from .yolo_data import load_image
 
     truths, source = split_truth(split)
@@ -347,4 +458,7 @@ def evaluate_split(detector, split, conf: float = 0.25, iou: float | None = None
         if on_image:
             on_image(1)
     names = split.names if len(split.names) == len(detector.names) else detector.names
-    return coco_evaluate(truths, preds, names, conf), source
+    res = coco_evaluate(truths, preds, names, conf)
+    if sweep:
+        res = replace(res, sweep=operating_points(truths, preds, len(names), sweep))
+    return res, source
