@@ -109,23 +109,35 @@ def test_recall_breakdown_hand_counted():
     assert {b.by for b in coco_evaluate(gt2, pred, NAMES).recall_by} == {"area"}
 
 
+def _random_frames(rng, *, found=0.8, jitter=6.0, wrong_class=0.0, false_boxes=0, crowd=0.2):
+    """1-3 random images of 0-5 bricks each (a share ``crowd`` of them crowd boxes, visible
+    fractions uniform) and their detections: each brick found with probability ``found``, its
+    box jittered by ``jitter`` px and its class changed with probability ``wrong_class``, plus
+    ``false_boxes`` 40 px boxes per image anywhere; scores uniform in [0.001, 1)."""
+    truths, preds = [], []
+    for _ in range(rng.integers(1, 4)):
+        k = int(rng.integers(0, 6))
+        xy = rng.uniform(0, 500, (k, 2))
+        b = np.hstack([xy, xy + rng.uniform(5, 140, (k, 2))])
+        c = rng.integers(0, 3, k)
+        truths.append(ImageTruth("x.png", 640, 640, b, c, rng.random(k) < crowd,
+                                 rng.uniform(0, 1, k)))
+        m = rng.random(k) < found
+        fx = rng.uniform(0, 500, (false_boxes, 2))
+        boxes = np.vstack([b[m] + rng.normal(0, jitter, (int(m.sum()), 4)),
+                           np.hstack([fx, fx + 40])])
+        cls = np.concatenate([np.where(rng.random(int(m.sum())) < wrong_class, (c[m] + 1) % 3,
+                                       c[m]), rng.integers(0, 3, false_boxes)])
+        preds.append((boxes, rng.uniform(0.001, 1, len(boxes)), cls))
+    return truths, preds
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**32 - 1))
 def test_recall_breakdown_sums_to_recall(seed):
     # property: every non-crowd box falls in exactly one bin of each kind, and the bins' hits add
     # up to the true positives that give the overall recall
-    rng = np.random.default_rng(seed)
-    truths, preds = [], []
-    for _ in range(rng.integers(1, 4)):
-        k = int(rng.integers(0, 6))
-        xy = rng.uniform(0, 500, (k, 2))
-        wh = rng.uniform(5, 140, (k, 2))
-        b = np.hstack([xy, xy + wh])
-        truths.append(ImageTruth("x.png", 640, 640, b, rng.integers(0, 3, k),
-                                 rng.random(k) < 0.2, rng.uniform(0, 1, k)))
-        jit = b + rng.normal(0, 4, b.shape)
-        m = rng.random(k) < 0.7
-        preds.append((jit[m], rng.uniform(0, 1, int(m.sum())), truths[-1].classes[m]))
+    truths, preds = _random_frames(np.random.default_rng(seed), found=0.7, jitter=4.0)
     tp, fp, ngt, hits = match_at_conf(truths, preds, 3, 0.3)
     assert sum(int(h.sum()) for h in hits) == tp.sum()
     bins = recall_breakdown(truths, hits, 3)
@@ -199,18 +211,7 @@ def test_miss_causes_count_every_missed_brick_once(seed, conf):
     # property: the causes add up to n_gt - tp at any confidence; a low_score miss means a lower
     # confidence finds more bricks; and no miss is "taken" when no two bricks of one class
     # intersect
-    rng = np.random.default_rng(seed)
-    truths, preds = [], []
-    for _ in range(rng.integers(1, 4)):
-        k = int(rng.integers(0, 6))
-        xy = rng.uniform(0, 500, (k, 2))
-        b = np.hstack([xy, xy + rng.uniform(5, 140, (k, 2))])
-        c = rng.integers(0, 3, k)
-        truths.append(ImageTruth("x.png", 640, 640, b, c, rng.random(k) < 0.2))
-        m = rng.random(k) < 0.8
-        jit = b[m] + rng.normal(0, 8, (int(m.sum()), 4))
-        cl = np.where(rng.random(int(m.sum())) < 0.15, (c[m] + 1) % 3, c[m])
-        preds.append((jit, rng.uniform(0.001, 1, int(m.sum())), cl))
+    truths, preds = _random_frames(np.random.default_rng(seed), jitter=8.0, wrong_class=0.15)
     tp, _, ngt, hits = match_at_conf(truths, preds, 3, conf)
     mc = miss_causes(truths, preds, hits, 3, conf)
     assert mc.n_missed == ngt.sum() - tp.sum()
@@ -231,25 +232,17 @@ def test_operating_points_are_coco_evaluates_p_and_r_at_each_confidence(seed):
     # a second path to the same numbers: the sweep's P and R at c are coco_evaluate's overall P
     # and R at conf c; recall can only fall as the confidence rises (fewer boxes, the same greedy
     # order); F1 is their harmonic mean
-    rng = np.random.default_rng(seed)
-    truths, preds = [], []
-    for _ in range(rng.integers(1, 4)):
-        k = int(rng.integers(1, 6))
-        xy = rng.uniform(0, 500, (k, 2))
-        b = np.hstack([xy, xy + rng.uniform(5, 140, (k, 2))])
-        truths.append(ImageTruth("x.png", 640, 640, b, rng.integers(0, 3, k), np.zeros(k, bool)))
-        extra = rng.uniform(0, 500, (2, 2))
-        boxes = np.vstack([b + rng.normal(0, 6, b.shape), np.hstack([extra, extra + 40])])
-        preds.append((boxes, rng.uniform(0.001, 1, k + 2), rng.integers(0, 3, k + 2)))
+    truths, preds = _random_frames(np.random.default_rng(seed), found=1.0, wrong_class=0.6,
+                                   false_boxes=2, crowd=0.0)
     confs = (0.1, 0.3, 0.5, 0.7)
     pts = operating_points(truths, preds, 3, confs)
     for o in pts:
         ov = coco_evaluate(truths, preds, NAMES, conf=o.conf).overall
-        assert (o.conf, o.recall) == (o.conf, pytest.approx(ov.recall))
+        assert o.recall == pytest.approx(ov.recall, nan_ok=True)
         assert o.precision == pytest.approx(ov.precision, nan_ok=True)
         if o.precision > 0 and o.recall > 0:  # the harmonic mean: 1 / F1 = (1 / P + 1 / R) / 2
             assert 1 / o.f1 == pytest.approx((1 / o.precision + 1 / o.recall) / 2)
-    assert all(a.recall >= b.recall for a, b in zip(pts, pts[1:]))
+    assert all(not a.recall < b.recall for a, b in zip(pts, pts[1:]))  # NaN: no bricks
 
 
 def test_split_truth_reads_visible_fractions():
