@@ -22,7 +22,7 @@ import io
 import json
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -136,7 +136,7 @@ class EvalResult:
     n_detections: int
     recall_by: tuple[RecallBin, ...] = ()
     misses: MissCauses | None = None
-    sweep: tuple = ()  # OperatingPoint, one per confidence asked for
+    sweep: tuple[OperatingPoint, ...] = ()  # one per confidence asked for
 
     def to_dict(self) -> dict:
         return {"conf": self.conf, "n_images": self.n_images, "n_detections": self.n_detections,
@@ -228,8 +228,7 @@ def miss_causes(truths: Sequence[ImageTruth], preds, hits: Sequence[np.ndarray],
     when a class-c detection of any score overlaps it at loose_iou <= IoU < iou (e.g. one box
     on each visible part of an occluded brick), and ``not_found`` otherwise.
     """
-    n = dict.fromkeys(MISS_CAUSES, 0)
-    names = tuple(MISS_CAUSES)
+    n = np.zeros(len(MISS_CAUSES), int)
     for gt, (boxes, scores, cls), hit in zip(truths, preds, hits):
         miss = np.flatnonzero(~hit & ~gt.crowd & (gt.classes >= 0) & (gt.classes < nc))
         if not len(miss):
@@ -241,9 +240,9 @@ def miss_causes(truths: Sequence[ImageTruth], preds, hits: Sequence[np.ndarray],
         cause = np.select([(on & same & high).any(0), (on & ~same & high).any(0),
                            (on & same).any(0), ((o >= loose_iou) & same).any(0)],
                           [0, 1, 2, 3], default=4)
-        for k in cause:
-            n[names[k]] += 1
-    return MissCauses(float(conf), float(loose_iou), **n)
+        n += np.bincount(cause, minlength=len(MISS_CAUSES))
+    return MissCauses(float(conf), float(loose_iou),
+                      **{k: int(v) for k, v in zip(MISS_CAUSES, n)})
 
 
 SWEEP_CONFS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7)
@@ -276,19 +275,22 @@ def operating_points(truths: Sequence[ImageTruth], preds, nc: int,
     ``preds`` as for :func:`coco_evaluate`; the same greedy match as its P and R."""
     out = []
     for c in confs:
-        tp, fp, ngt = pr_at_conf(truths, preds, nc, float(c))
-        t, f, g = int(tp.sum()), int(fp.sum()), int(ngt.sum())
-        out.append(OperatingPoint(float(c), t / (t + f) if t + f else float("nan"),
-                                  t / g if g else float("nan")))
+        tp, fp, ngt = (a.sum() for a in pr_at_conf(truths, preds, nc, float(c)))
+        out.append(OperatingPoint(float(c), _ratio(tp, tp + fp), _ratio(tp, ngt)))
     return tuple(out)
 
 
+def _ratio(a, b) -> float:
+    return float(a / b) if b > 0 else float("nan")
+
+
 def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
-                  conf: float = 0.25) -> EvalResult:
+                  conf: float = 0.25, sweep: Sequence[float] = ()) -> EvalResult:
     """COCO metrics of ``preds`` against ``truths``.
 
     ``preds``: one (boxes (K, 4), scores (K,), class_ids (K,)) triple per image, in the order of
     ``truths``, with a low confidence threshold (0.001) so the AP sees the whole PR curve.
+    ``sweep``: confidences for :func:`operating_points` (the result's ``sweep``).
     """
     require("pycocotools", "train")
     from pycocotools.coco import COCO
@@ -348,9 +350,6 @@ def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
         for arr in (ap, ap50, ar):  # a class with ground truth but no detections has AP 0
             arr[np.isnan(arr) & (ngt > 0)] = 0.0
 
-    def _ratio(a, b):
-        return float(a / b) if b > 0 else float("nan")
-
     rows = tuple(ClassMetrics(names[k], int(ngt[k]), float(ap[k]), float(ap50[k]), float(ar[k]),
                               _ratio(tp[k], tp[k] + fp[k]), _ratio(tp[k], ngt[k]))
                  for k in range(nc))
@@ -362,7 +361,8 @@ def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
     overall = ClassMetrics("all", int(ngt.sum()), _mean(ap), _mean(ap50), _mean(ar),
                            _ratio(tp.sum(), tp.sum() + fp.sum()), _ratio(tp.sum(), ngt.sum()))
     return EvalResult(rows, overall, float(conf), len(truths), len(dets),
-                      recall_breakdown(truths, hits, nc), miss_causes(truths, preds, hits, nc, conf))
+                      recall_breakdown(truths, hits, nc), miss_causes(truths, preds, hits, nc, conf),
+                      operating_points(truths, preds, nc, sweep))
 
 
 # ----------------------------------------------------------------------------- datasets
@@ -446,8 +446,8 @@ def evaluate_split(detector, split, conf: float = 0.25, iou: float | None = None
                    on_image: Callable[[int], None] | None = None,
                    sweep: Sequence[float] = ()) -> tuple[EvalResult, str]:
     """Run ``detector`` (a :class:`~.infer.BrickDetector`) on every image of ``split`` and score
-    it; returns the metrics (with :func:`operating_points` at the confidences ``sweep`` in
-    ``sweep``) and where the ground truth came from."""
+    it (``sweep`` as for :func:`coco_evaluate`); returns the metrics and where the ground truth
+    came from."""
     from .yolo_data import load_image
 
     truths, source = split_truth(split)
@@ -458,7 +458,4 @@ def evaluate_split(detector, split, conf: float = 0.25, iou: float | None = None
         if on_image:
             on_image(1)
     names = split.names if len(split.names) == len(detector.names) else detector.names
-    res = coco_evaluate(truths, preds, names, conf)
-    if sweep:
-        res = replace(res, sweep=operating_points(truths, preds, len(names), sweep))
-    return res, source
+    return coco_evaluate(truths, preds, names, conf, sweep), source
