@@ -51,6 +51,10 @@ def generate(
     only: str | None = typer.Option(None, "--only", help="Render only these splits, e.g. "
                                     "'test' or 'val,test': the same files a full render "
                                     "writes; run again without --only to add the rest."),
+    backgrounds: list[Path] = typer.Option([], "--backgrounds", help="Folder of real photos "
+                                           "(no load in them) to use as floors where the "
+                                           "recipe draws ground kind 'photo' (repeatable; "
+                                           "added to the recipe's ground.photos)."),
 ):
     """Generate a synthetic RGB-D brick dataset with labels and true poses.
 
@@ -70,6 +74,7 @@ def generate(
                                  param_hint="--format")
     rec = load_recipe(recipe).with_dataset(n=n, split=parts, seed=seed, imgsz=imgsz,
                                            image_format=image_format)
+    rec = rec.with_photos(backgrounds)
     cam_path = calib if calib is not None else rec["camera"]["calib"]
     camera = load_camera(cam_path, width=int(rec["dataset"]["imgsz"]))
     if out.exists() and not out.is_dir():

@@ -40,8 +40,15 @@ def _fmt(v) -> str:
 
 # ----------------------------------------------------------------------------- train
 def train(
-    data: Path = typer.Option(..., "--data", help="Dataset folder (images/{train,val}, labels/, "
-                              "data.yaml) as 'shiplift dataset generate' writes."),
+    data: list[Path] = typer.Option(..., "--data", help="Dataset folder: as 'shiplift dataset "
+                                    "generate' writes, or any Ultralytics YOLO folder "
+                                    "(data.yaml with names and train/val paths). Repeat it to "
+                                    "train on several (e.g. your photos and synthetic renders); "
+                                    "the first one's val split validates."),
+    negatives: list[Path] = typer.Option([], "--negatives", help="Folder of photos without "
+                                         "the load (hard negatives, trained as images with no "
+                                         "boxes; repeated to about 5 % of the training "
+                                         "images). Repeatable."),
     epochs: int = typer.Option(100, "--epochs", min=1, help="Epochs."),
     imgsz: int = typer.Option(320, "--imgsz", min=32, help="Training image size [px], a "
                               "multiple of 32."),
@@ -92,8 +99,9 @@ def train(
                     ("--load-size", load_size)):
         if v % 32:
             raise typer.BadParameter(f"must be a multiple of 32, got {v}", param_hint=name)
-    cfg = TrainConfig(data=str(data), out=str(out), epochs=epochs, imgsz=imgsz, load_size=load_size,
-                      batch=batch,
+    cfg = TrainConfig(data=str(data[0]), extra_data=tuple(str(d) for d in data[1:]),
+                      negatives=tuple(str(d) for d in negatives), out=str(out), epochs=epochs,
+                      imgsz=imgsz, load_size=load_size, batch=batch,
                       size=size, device=device, workers=workers, seed=seed, lr0=lr0,
                       threads=threads, close_mosaic=close_mosaic, export_imgsz=export_imgsz,
                       time_limit=time_limit or 0.0, weights=str(weights or ""),

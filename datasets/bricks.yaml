@@ -32,8 +32,10 @@ bricks:                           # LEGO Duplo 2x4, the three classes
 
 distractors:                      # anything that is not a 2x4 brick of the three colours
   count: [0, 5]
-  shapes: {duplo_2x2: 0.4, cylinder: 0.3, box: 0.3}
+  shapes: {duplo_2x2: 0.4, cylinder: 0.3, box: 0.3, duplo_2x3: 0, duplo_1x4: 0, duplo_2x4: 0}
   colors: [yellow, orange, white, black, grey, purple, brown, pink, tan]
+  class_color_prob: 0.0           # a distractor that cannot be the load (not a 2x4) takes a
+                                  # class colour: red/green/blue 2x2 Duplo, jars, boxes
   near_brick_prob: 0.5            # put between the camera and a brick, to occlude it partly
   cylinder_radius_m: [0.01, 0.04]
   cylinder_height_m: [0.02, 0.12]
@@ -42,8 +44,12 @@ distractors:                      # anything that is not a 2x4 brick of the thre
   shininess: [5, 80]
 
 ground:
-  textures: {noise: 0.2, wood: 0.25, concrete: 0.25, checker: 0.15, color: 0.15}
+  textures: {noise: 0.2, wood: 0.25, concrete: 0.25, checker: 0.15, color: 0.15, photo: 0}
   extent_m: [0.6, 2.4]            # one texture tile's side; the floor repeats it
+  photos: [skimage]               # kind photo: folders of real photos, or skimage (the photos
+                                  # that ship in scikit-image's data module)
+  photo_px: 512                   # texels along a photo tile's side
+  photo_extent_per_height: [1.0, 4.0]   # a photo tile's side over the camera's height
   texture_px: 256                 # texels along a tile's side (a power of two; half for the
                                   # smooth kinds noise and color)
   specular: [0.0, 0.15]

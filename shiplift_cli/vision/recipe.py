@@ -51,6 +51,20 @@ class Recipe:
         return Recipe(d, self.source)
 
 
+    def with_photos(self, folders) -> Recipe:
+        """A copy whose ``ground.photos`` also lists ``folders`` (real background photos);
+        each must hold images. Folders are stored as given, so the digest names them."""
+        folders = [str(f) for f in folders]
+        if not folders:
+            return self
+        from .textures import photo_files
+
+        photo_files(folders)  # a missing or empty folder is an error naming it
+        d = copy.deepcopy(self.data)
+        d["ground"]["photos"] = list(d["ground"]["photos"]) + folders
+        return Recipe(d, self.source)
+
+
 def _read_yaml(p: Path):
     from ._yaml import read_yaml
 
@@ -106,7 +120,8 @@ def _check_weights(over, base, where, source):
         raise InputError(f"{source}: {where} may only name {', '.join(base)}")
     if not all(_num(v) and v >= 0 for v in over.values()) or sum(over.values()) <= 0:
         raise InputError(f"{source}: {where} weights must be >= 0 with a positive sum")
-    return {k: float(v) for k, v in over.items()}
+    # the kinds it does not name get weight 0 (after the named ones: the draws stay the same)
+    return {k: float(v) for k, v in over.items()} | {k: 0.0 for k in base if k not in over}
 
 
 def _check_dataset(d: dict, source: str) -> None:

@@ -12,12 +12,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .shapes import BRICK_2X4, Shape, box, cylinder, duplo
-from .textures import make_texture, srgb_to_linear
+from .textures import make_texture, photo_files, photo_texture, srgb_to_linear
 
 __all__ = ["BRICK_COLORS", "DISTRACTOR_COLORS", "CLASS_NAMES", "SceneObject", "Light", "Ground",
            "ColorSensor", "DepthSensor", "Scene", "look_down_pose", "brick_pose_on_floor",
            "make_scene", "sample_scene", "sample_sensors", "light_color", "DUPLO_2X2",
-           "plastic_material", "distractor_shape"]
+           "plastic_material", "distractor_shape", "distractor_color", "DUPLO_DISTRACTORS"]
 
 # sRGB albedo of the plastics (0..255), close to LEGO Duplo bright red / green / blue
 BRICK_COLORS = {"red": (201, 26, 9), "green": (0, 146, 71), "blue": (0, 87, 168)}
@@ -28,6 +28,9 @@ DISTRACTOR_COLORS = {
     "brown": (106, 62, 32), "pink": (240, 150, 190), "tan": (222, 198, 145),
 }
 DUPLO_2X2 = duplo(2, 2)
+# Duplo that is not the load: other sizes (any colour) and the 2x4 in a non-class colour
+DUPLO_DISTRACTORS = {"duplo_2x2": DUPLO_2X2, "duplo_2x3": duplo(3, 2), "duplo_1x4": duplo(4, 1),
+                     "duplo_2x4": BRICK_2X4}
 
 
 @dataclass(frozen=True)
@@ -238,15 +241,27 @@ def plastic_material(rng, name, section) -> tuple[np.ndarray, float, float]:
 
 
 def distractor_shape(rng, r) -> Shape:
-    """A distractor's shape drawn from the recipe's ``distractors`` section (Duplo 2x2,
-    cylinder or box, sizes [m])."""
+    """A distractor's shape drawn from the recipe's ``distractors`` section (Duplo 2x2, 2x3,
+    1x4 or 2x4, cylinder or box, sizes [m])."""
     kind = _choice(rng, r["shapes"])
-    if kind == "duplo_2x2":
-        return DUPLO_2X2
+    if kind in DUPLO_DISTRACTORS:
+        return DUPLO_DISTRACTORS[kind]
     if kind == "cylinder":
         return cylinder(_u(rng, r["cylinder_radius_m"]), _u(rng, r["cylinder_height_m"]))
     s = r["box_size_m"]
     return box(_u(rng, s), _u(rng, s), _u(rng, s))
+
+
+def distractor_color(rng, r, shape: Shape, color: str) -> str:
+    """The colour of a distractor: ``color`` (drawn from ``distractors.colors``), or with
+    probability ``class_color_prob`` a class colour for shapes that cannot be the load
+    (Duplo 2x2, 2x3, 1x4, cylinders, boxes: a 2x2 or a jar in brick red is still not a brick).
+    The 2x4 Duplo never takes a class colour: it would be the load. No draw at probability 0,
+    so recipes without the knob render as before."""
+    p = r["class_color_prob"]
+    if p > 0 and shape is not BRICK_2X4 and rng.random() < p:
+        return str(rng.choice(list(BRICK_COLORS)))
+    return color
 
 
 def _place(rng, placed, obj_fn, tries: int = 30, clearance: float = 0.0005):
@@ -325,6 +340,10 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
         color = str(rng.choice(rd["colors"]))
         alb, spec, shin = plastic_material(rng, color, rd)
         shape = distractor_shape(rng, rd)
+        recolor = distractor_color(rng, rd, shape, color)
+        if recolor != color:
+            color = recolor
+            alb, spec, shin = plastic_material(rng, color, rd)
 
         def new_distractor(shape=shape, color=color, alb=alb, spec=spec, shin=shin):
             bricks = [o for o in placed if o.kind == "brick"]
@@ -347,13 +366,7 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
         o for o in placed if o.kind != "brick")
 
     rg, rl = recipe["ground"], recipe["light"]
-    kind = _choice(rng, rg["textures"])
-    # the smooth kinds (1/f noise with beta >= 1) lose nothing at half the texels
-    px = int(rg["texture_px"]) // (2 if kind in ("noise", "color") else 1)
-    ground = Ground(make_texture(kind, rng, max(px, 16)),
-                    extent=_u(rng, rg["extent_m"]), angle=float(rng.uniform(0, 2 * np.pi)),
-                    offset=rng.uniform(0, 10, 2), specular=_u(rng, rg["specular"]),
-                    shininess=_u(rng, rg["shininess"]))
+    ground = _sample_ground(rng, rg, height=float(H_w_c[2, 3]))
     elev = np.radians(_u(rng, rl["elevation_deg"]))
     az = rng.uniform(-np.pi, np.pi)
     lc = light_color(_u(rng, rl["color_temperature_k"]))
@@ -366,6 +379,25 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
 
     color_sensor, depth_sensor = sample_sensors(recipe, rng)
     return scene, H_w_c, color_sensor, depth_sensor
+
+
+def _sample_ground(rng, rg, height: float) -> Ground:
+    """The floor: a procedural texture tile of ``extent_m``, or (kind ``photo``) a real photo
+    from ``photos`` whose tile spans ``photo_extent_per_height`` x the camera's height, so a
+    desk photo under a wrist camera keeps roughly the scale it was taken at."""
+    kind = _choice(rng, rg["textures"])
+    if kind == "photo":
+        files = photo_files(rg["photos"])
+        tex = photo_texture(files[int(rng.integers(len(files)))], rng, int(rg["photo_px"]))
+        extent = height * _u(rng, rg["photo_extent_per_height"])
+    else:
+        # the smooth kinds (1/f noise with beta >= 1) lose nothing at half the texels
+        px = int(rg["texture_px"]) // (2 if kind in ("noise", "color") else 1)
+        tex = make_texture(kind, rng, max(px, 16))
+        extent = _u(rng, rg["extent_m"])
+    return Ground(tex, extent=extent, angle=float(rng.uniform(0, 2 * np.pi)),
+                  offset=rng.uniform(0, 10, 2), specular=_u(rng, rg["specular"]),
+                  shininess=_u(rng, rg["shininess"]))
 
 
 def sample_sensors(recipe, rng: np.random.Generator | None = None):

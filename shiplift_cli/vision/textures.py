@@ -4,16 +4,34 @@ Each generator returns a float32 image of shape (S, S, 3) in [0, 1] that wraps a
 edges, so the renderer can sample it with ``cv2.remap(..., borderMode=cv2.BORDER_WRAP)`` over a
 floor of any size. Kinds: ``noise`` (two colours mixed by 1/f noise), ``wood`` (planks with
 grain), ``concrete`` (grey 1/f noise, speckles, stains), ``checker`` (tiles with grout) and
-``color`` (one random colour with faint mottling).
+``color`` (one random colour with faint mottling). :func:`photo_texture` makes a floor of a
+real photo instead (a desk, a table, a cloth: the backgrounds real cameras see), mirrored into a
+seamless tile; :func:`photo_files` lists the photos of a recipe's sources.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+from pathlib import Path
+
 import numpy as np
 
-__all__ = ["TEXTURE_KINDS", "make_texture", "fft_noise", "srgb_to_linear", "linear_to_srgb8"]
+from ..errors import InputError
+
+__all__ = ["TEXTURE_KINDS", "make_texture", "fft_noise", "srgb_to_linear", "linear_to_srgb8",
+           "photo_texture", "photo_files", "SKIMAGE_PHOTOS"]
 
 TEXTURE_KINDS = ("noise", "wood", "concrete", "checker", "color")
+
+# The photographs that ship inside scikit-image's data module (no download): real textures,
+# objects and clutter to put under the bricks. The token ``skimage`` in a recipe's
+# ``ground.photos`` stands for these.
+SKIMAGE_PHOTOS = ("astronaut.png", "brick.png", "camera.png", "cell.png", "chelsea.png",
+                  "chessboard_RGB.png", "clock_motion.png", "coffee.png", "coins.png",
+                  "color.png", "grass.png", "gravel.png", "hubble_deep_field.jpg", "ihc.png",
+                  "moon.png", "motorcycle_left.png", "motorcycle_right.png", "page.png",
+                  "retina.jpg", "rocket.jpg", "text.png")
+_PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
 
 
 _TO_LIN = None
@@ -154,3 +172,76 @@ def make_texture(kind: str, rng: np.random.Generator, size: int = 512) -> np.nda
     else:
         raise ValueError(f"unknown texture kind {kind!r}; use one of {TEXTURE_KINDS}")
     return srgb_to_linear(np.clip(srgb, 0, 1))
+
+
+def photo_files(sources) -> tuple[str, ...]:
+    """The photo files of a recipe's ``ground.photos``: folders (searched recursively for
+    images) and the token ``skimage`` (:data:`SKIMAGE_PHOTOS`). Sorted, so a seed picks the
+    same photo on every machine with the same files."""
+    return _photo_files(tuple(str(s) for s in sources))
+
+
+@lru_cache(maxsize=8)
+def _photo_files(sources: tuple[str, ...]) -> tuple[str, ...]:
+    out: list[str] = []
+    for src in sources:
+        if src == "skimage":
+            import skimage.data
+
+            root = Path(skimage.data.__file__).parent
+            out += [str(root / n) for n in SKIMAGE_PHOTOS if (root / n).is_file()]
+            continue
+        p = Path(src).expanduser()
+        if not p.is_dir():
+            raise InputError(f"ground.photos: {src}: no such folder of photos; give a folder "
+                             "of images or the token 'skimage'")
+        found = sorted(str(f) for f in p.rglob("*") if f.suffix.lower() in _PHOTO_SUFFIXES)
+        if not found:
+            raise InputError(f"ground.photos: {src}: holds no images ({', '.join(_PHOTO_SUFFIXES)})")
+        out += found
+    return tuple(out)
+
+
+@lru_cache(maxsize=64)
+def _photo_linear(path: str, max_side: int = 1024) -> np.ndarray:
+    """A photo as linear RGB float32, its long side at most ``max_side``. PNGs are decoded by
+    Pillow, not by the project's one decoder (``yolo_data.load_image``, OpenCV): OpenCV's
+    libpng prints a warning on stderr for every PNG with an odd colour profile (scikit-image's
+    page.png), in every render worker; PNG is lossless, so both give the same pixels (checked
+    on every PNG of :data:`SKIMAGE_PHOTOS`)."""
+    import cv2
+
+    if path.lower().endswith(".png"):
+        from PIL import Image
+
+        with Image.open(path) as im:
+            bgr = np.asarray(im.convert("RGB"))[..., ::-1]
+    else:
+        from .yolo_data import load_image
+
+        bgr = load_image(Path(path))
+    r = max_side / max(bgr.shape[:2])
+    if r < 1:
+        bgr = cv2.resize(bgr, None, fx=r, fy=r, interpolation=cv2.INTER_AREA)
+    return srgb_to_linear(bgr[..., ::-1].astype(np.float32) / 255.0)
+
+
+def photo_texture(path: str, rng: np.random.Generator, size: int = 512) -> np.ndarray:
+    """A seamless (size, size, 3) linear-RGB floor tile cut from the photo at ``path``.
+
+    A random square crop (40-100 % of the short side), a random quarter turn and flip, then
+    mirrored 2x2 ([A, A flipped left-right; A flipped up-down, A flipped both]) so that the
+    tile wraps without seams, and resized to ``size``.
+    """
+    import cv2
+
+    im = _photo_linear(path)
+    h, w = im.shape[:2]
+    side = max(8, int(min(h, w) * rng.uniform(0.4, 1.0)))
+    y0, x0 = int(rng.integers(0, h - side + 1)), int(rng.integers(0, w - side + 1))
+    a = np.rot90(im[y0:y0 + side, x0:x0 + side], int(rng.integers(4)))
+    if rng.random() < 0.5:
+        a = a[:, ::-1]
+    a = cv2.resize(np.ascontiguousarray(a), (size // 2, size // 2), interpolation=cv2.INTER_AREA)
+    top = np.concatenate([a, a[:, ::-1]], axis=1)
+    return np.ascontiguousarray(np.concatenate([top, top[::-1]], axis=0), dtype=np.float32)

@@ -40,7 +40,7 @@ from torch import nn
 from ..errors import FileFormatError, InputError
 from .loss import DetectionLoss
 from .model import Detector, DetectorConfig, read_checkpoint, save_checkpoint
-from .yolo_data import Augment, DataSplit, find_split, load_train_sample, seed_for
+from .yolo_data import Augment, DataSplit, find_split, load_train_sample, seed_for, training_split
 
 __all__ = ["TrainConfig", "EpochResult", "TrainResult", "train", "ModelEMA", "train_steps",
            "BrickData", "collate"]
@@ -52,6 +52,8 @@ class TrainConfig:
 
     data: str
     out: str = "runs/detector"
+    extra_data: tuple = ()       # more training folders: their train splits join data's
+    negatives: tuple = ()        # folders of photos without the load (images with no boxes)
     epochs: int = 100
     imgsz: int = 320
     load_size: int = 0           # >imgsz: train on imgsz windows of images at this long side
@@ -394,10 +396,10 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
     amp = device.type == "cuda"
     main_proc = rank == 0
 
-    tr_split = find_split(cfg.data, "train")
+    # several folders train together; the first one's val split validates (a folder without
+    # splits validates on its training images)
+    tr_split = training_split((cfg.data, *cfg.extra_data), cfg.negatives)
     va_split = find_split(cfg.data, "val")
-    if tr_split.images == va_split.images and cfg.data:
-        pass  # a folder without splits validates on its training images
     names = tr_split.names
     torch.manual_seed(cfg.seed)
     mcfg = DetectorConfig.preset(cfg.size, names=names, imgsz=cfg.export_imgsz)

@@ -7,7 +7,11 @@ Layout (what ``shiplift dataset generate`` writes)::
     DIR/labels/{split}/<stem>.txt   one row per box: class cx cy w h, normalised to [0, 1]
 
 A plain "YOLO folder" (``images/`` + ``labels/`` without splits, or images with their ``.txt``
-side by side) is read too. Boxes here are (class, x1, y1, x2, y2) in pixels.
+side by side) is read too, and so is an Ultralytics ``data.yaml`` whose ``train``/``val``/``test``
+entries name image folders (relative to its ``path``, itself relative to the YAML's folder);
+their labels are where Ultralytics looks: the image path with ``images`` replaced by ``labels``.
+Boxes here are (class, x1, y1, x2, y2) in pixels. Several folders and folders of photos without
+the load (hard negatives) are joined into one training split by :func:`training_split`.
 
 Augmentations (training only; every draw from the ``numpy.random.Generator`` passed in, so a
 seed fixes them): mosaic of four images, random affine (scale, translation), HSV jitter,
@@ -25,7 +29,8 @@ from ..errors import FileFormatError, require
 
 __all__ = [
     "IMAGE_SUFFIXES", "DataSplit", "find_split", "read_yolo_labels", "read_names", "load_image",
-    "Augment", "load_train_sample", "seed_for", "letterbox_sample",
+    "Augment", "load_train_sample", "seed_for", "letterbox_sample", "training_split",
+    "negatives_split",
 ]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
@@ -42,18 +47,24 @@ class DataSplit:
     names: tuple[str, ...]
 
 
-def read_names(root: Path, default=("red", "green", "blue")) -> tuple[str, ...]:
-    """Class names from ``root/data.yaml`` (list or {id: name}); ``default`` without one."""
+def _data_yaml(root: Path) -> dict:
     y = root / "data.yaml"
     if not y.is_file():
-        return tuple(default)
+        return {}
     import yaml
 
     try:
         d = yaml.safe_load(y.read_text()) or {}
     except yaml.YAMLError as exc:
         raise FileFormatError(f"{y}: not valid YAML ({exc})") from None
-    names = d.get("names", default)
+    if not isinstance(d, dict):
+        raise FileFormatError(f"{y}: expected a mapping with names (and train/val paths)")
+    return d
+
+
+def read_names(root: Path, default=("red", "green", "blue")) -> tuple[str, ...]:
+    """Class names from ``root/data.yaml`` (list or {id: name}); ``default`` without one."""
+    names = _data_yaml(root).get("names", default)
     if isinstance(names, dict):
         names = [names[k] for k in sorted(names, key=int)]
     return tuple(str(n) for n in names)
@@ -73,6 +84,14 @@ def find_split(root, split: str | None = "val") -> DataSplit:
     if not root.is_dir():
         raise FileFormatError(f"{root}: no such dataset folder; check the path")
     cands = []
+    given = _data_yaml(root).get(split) if split else None
+    if isinstance(given, str):  # Ultralytics: images folder relative to `path`
+        base = root / str(_data_yaml(root).get("path") or ".")
+        img_dir = (base / given).resolve()
+        parts = list(img_dir.parts)
+        lab_dir = (Path(*[("labels" if q == "images" else q) for q in parts])
+                   if "images" in parts else img_dir)
+        cands.append((img_dir, lab_dir))
     if split:
         cands.append((root / "images" / split, root / "labels" / split))
     cands += [(root / "images", root / "labels"), (root, root)]
@@ -87,6 +106,40 @@ def find_split(root, split: str | None = "val") -> DataSplit:
     raise FileFormatError(f"{root}: no images found (looked in {where}images/ and the folder "
                           "itself); pass a dataset written by 'shiplift dataset generate' or a "
                           "YOLO folder")
+
+
+def negatives_split(folder, names: tuple[str, ...]) -> DataSplit:
+    """Every image under ``folder`` (recursively) as a training image without boxes."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileFormatError(f"{folder}: no such folder of negative photos; check the path")
+    imgs = tuple(sorted(p for p in folder.rglob("*")
+                        if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()))
+    if not imgs:
+        raise FileFormatError(f"{folder}: no images in it ({', '.join(IMAGE_SUFFIXES)})")
+    return DataSplit(folder, "negatives", imgs, (None,) * len(imgs), names)
+
+
+def training_split(folders, negatives=(), neg_share: float = 0.05) -> DataSplit:
+    """The train splits of ``folders`` joined, plus the photos of ``negatives`` as images
+    without boxes, repeated so that they make up about ``neg_share`` of the result (at least
+    once each). Every folder must name the same classes, in the same order."""
+    splits = [find_split(f, "train") for f in folders]
+    names = splits[0].names
+    for sp in splits[1:]:
+        if sp.names != names:
+            raise FileFormatError(f"{sp.root}: classes {', '.join(sp.names)} differ from "
+                                  f"{splits[0].root}'s {', '.join(names)}; give folders of one "
+                                  "class list (data.yaml names)")
+    imgs = [p for sp in splits for p in sp.images]
+    labs = [q for sp in splits for q in sp.labels]
+    n_pos = len(imgs)
+    for f in negatives:
+        neg = negatives_split(f, names)
+        reps = max(1, round(neg_share * n_pos / len(neg.images)))
+        imgs += list(neg.images) * reps
+        labs += list(neg.labels) * reps
+    return DataSplit(splits[0].root, "train", tuple(imgs), tuple(labs), names)
 
 
 def read_yolo_labels(path: Path | None, width: int, height: int) -> np.ndarray:
