@@ -252,3 +252,14 @@ def test_scikit_image_photos_decode_silently_and_as_opencv_does(capfd):
         with capfd.disabled():
             ref = cv2.imread(f, cv2.IMREAD_COLOR)[..., ::-1].astype(np.float32) / 255
         assert np.array_equal(lin, srgb_to_linear(ref)), f
+
+
+def test_evaluation_sets_keep_their_pinned_digests():
+    """The model card's synthetic sets are rendered again from recipe + seed
+    (benchmarks/detector_card.py); a recipe change that would change their images changes the
+    digest and fails here first."""
+    from shiplift_cli.vision.evalsets import RENDERED_SETS, set_recipe
+
+    for s in RENDERED_SETS:
+        assert set_recipe(s, ROOT / "datasets").digest == s.digest, s.name
+        assert f"--seed {s.seed}" in s.command("X") and s.recipe in s.command("X")

@@ -1,0 +1,56 @@
+"""The detector's evaluation sets: each one a recipe, a seed and a size, so that every figure of
+the model card can be rendered again and scored (``benchmarks/detector_card.py``).
+
+A set is rendered with ``shiplift dataset generate --recipe R --n N --split S --seed K --only
+test``; its recipe digest is pinned here (and by a test), so a change of the renderer's recipe
+that would change the images is caught before anyone compares figures across it. The real sets
+are folders that are not shipped (``../shared/real/...``); they are scored when present.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["RenderedSet", "RENDERED_SETS", "REAL_SETS", "set_recipe"]
+
+
+@dataclass(frozen=True)
+class RenderedSet:
+    name: str
+    recipe: str          # file name under datasets/
+    n: int
+    split: tuple[float, float, float]
+    seed: int
+    digest: str          # of the recipe with this dataset section (Recipe.digest)
+    what: str
+
+    def command(self, out: str) -> str:
+        return (f"shiplift dataset generate --recipe datasets/{self.recipe} --out {out} "
+                f"--n {self.n} --split {','.join(f'{x:g}' for x in self.split)} "
+                f"--seed {self.seed} --imgsz 640 --only test")
+
+
+RENDERED_SETS = (
+    RenderedSet("bricks1600", "bricks.yaml", 1600, (0.80, 0.08, 0.12), 0, "8831810af23a9d8e",
+                "the paper's view (nominal recipe), 192 test images; the card's run-14 row"),
+    RenderedSet("wide_s31", "bricks_wide.yaml", 200, (0.0, 0.0, 1.0), 31, "6419245a7366e550",
+                "wrist and near views, photo floors from scikit-image only (no training "
+                "photo), non-load Duplo in class colours; 200 images"),
+)
+
+# name -> (folder relative to the repository's parent, split, what)
+REAL_SETS = {
+    "wrist_topdown": ("shared/real/wrist_topdown", "test",
+                      "46 real wrist-camera photos, straight down at 15-20 cm (evaluation only)"),
+    "desk_negatives": ("shared/real/desk_negatives/images", None,
+                       "51 real photos without a brick (a training source of the wide model)"),
+}
+
+
+def set_recipe(s: RenderedSet, datasets_dir: Path):
+    """The recipe a set is rendered from (its dataset section set), for its digest."""
+    from .recipe import load_recipe
+
+    rec = load_recipe(Path(datasets_dir) / s.recipe)
+    return rec.with_dataset(n=s.n, split=list(s.split), seed=s.seed, imgsz=640)
