@@ -96,6 +96,10 @@ def score(det, name: str, folder: Path, split, conf: float) -> dict:
     return m
 
 
+def _cell(x) -> str:
+    return f"{x:.3f}" if isinstance(x, float) else str(x)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--models", default="shipped", help="comma-separated: 'shipped' or paths")
@@ -127,9 +131,8 @@ def main() -> None:
             m = score(det, k, *folders[k], a.conf)
             tgt, ok = TARGETS.get(k, ("", None))
             met = "" if ok is None else ("met" if ok(m) else "not met")
-            f = (lambda x: f"{x:.3f}" if isinstance(x, float) else str(x))
             rows.append([k, spec if spec == "shipped" else Path(spec).name,
-                         *(f(m.get(c, "")) for c in ("images", "boxes", "AP", "AP50", "P", "R",
+                         *(_cell(m.get(c, "")) for c in ("images", "boxes", "AP", "AP50", "P", "R",
                                                       "false/img", "on non-load")), met, tgt])
             out.append({"set": k, "model": str(path), **m, "target": tgt, "met": met})
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
