@@ -354,7 +354,8 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
         raise InputError(f"duration must be > 0 s, got {duration}")
     rng = np.random.default_rng(seed)
     arm, geom = rig.arm, rig.geom
-    lm = LMOptions(eps=rig.fk_eps)  # Algorithm 3, the paper's defaults but for eps
+    # Algorithm 3 as the paper writes it, its defaults but for eps (the pinned loop numbers)
+    lm = LMOptions(eps=rig.fk_eps, method="paper")
     dt = 1.0 / rig.rate
     H_n_b, H_b_n = rig.H_n_b, H_inv(rig.H_n_b)
     H_0_t = H_inv(rig.H_t_0)

@@ -3,9 +3,20 @@
 Conventions (ARCHITECTURE.md): ``eta = [x, y, z, roll, pitch, yaw]`` in [m] and [rad] with
 ``R = Rz(yaw) Ry(pitch) Rx(roll)``; quaternions scalar-last ``[x, y, z, w]``; ``H_a_b`` is the pose
 of frame b in frame a. Rotations go through :mod:`scipy.spatial.transform`; only the small
-vectorised pieces scipy lacks (the Euler-rate map, batched 4x4 algebra) are written here.
+vectorised pieces scipy lacks (the Euler-rate map, batched 4x4 algebra) are written here, and
+every other rotation form users bring (Euler in any order, rotation vector, quaternion, degrees)
+is converted to ZYX once, here (:func:`rpy_from_rotation`).
 """
 
+from ._rotations import (
+    ROTATION_FORMS,
+    check_euler_order,
+    rotation_angle,
+    rotation_from_rpy,
+    rotvec_from_rpy,
+    rpy_from_rotation,
+    rpy_from_rotvec,
+)
 from ._transforms import (
     H_from_eta,
     H_from_Rp,
@@ -24,6 +35,13 @@ from ._transforms import (
 )
 
 __all__ = [
+    "ROTATION_FORMS",
+    "check_euler_order",
+    "rotation_angle",
+    "rotation_from_rpy",
+    "rotvec_from_rpy",
+    "rpy_from_rotation",
+    "rpy_from_rotvec",
     "H_from_eta",
     "cross3",
     "H_inv",

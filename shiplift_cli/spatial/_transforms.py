@@ -15,8 +15,8 @@ def _flat(a: np.ndarray, tail: int) -> tuple[np.ndarray, tuple[int, ...]]:
 
 
 def wrap_angle(a):
-    """Wrap angles [rad] to [-pi, pi)."""
-    return (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
+    """Wrap angles [rad] to (-pi, pi] (pi stays pi, -pi becomes pi)."""
+    return np.pi - (np.pi - np.asarray(a, dtype=float)) % (2 * np.pi)
 
 
 def matrix_from_euler(rpy) -> np.ndarray:

@@ -1,0 +1,125 @@
+"""The rotation forms users bring, converted once to shiplift's ZYX ``[roll, pitch, yaw]``.
+
+Pose data from other tools gives orientation as Euler angles in another order (intrinsic
+``"XYZ"`` or extrinsic ``"xyz"``, scipy's convention: upper case intrinsic, lower case
+extrinsic), as an axis-angle rotation vector, or as a unit quaternion ``[x, y, z, w]``, in rad or
+deg. :func:`rpy_from_rotation` turns any of them into ``[roll, pitch, yaw]`` [rad] with
+R = Rz(yaw) Ry(pitch) Rx(roll) (intrinsic ``"ZYX"``), and :func:`rotation_from_rpy` back.
+:func:`rotation_angle` is the angle of the relative rotation, computed with atan2 (accurate near
+0 and pi, where acos of a trace is not).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = ["ROTATION_FORMS", "rpy_from_rotation", "rotation_from_rpy", "rotation_angle",
+           "rotvec_from_rpy", "rpy_from_rotvec", "check_euler_order"]
+
+ROTATION_FORMS = ("euler", "rotvec", "quat")
+
+
+def check_euler_order(seq: str) -> str:
+    """``seq`` if it names a scipy Euler order (3 of x/y/z, adjacent ones distinct, all upper
+    case = intrinsic, all lower case = extrinsic); ValueError otherwise."""
+    s = str(seq)
+    ok = (len(s) == 3 and (s.isupper() or s.islower()) and set(s.lower()) <= set("xyz")
+          and s[0].lower() != s[1].lower() and s[1].lower() != s[2].lower())
+    if not ok:
+        raise ValueError(f"Euler order {seq!r}: give three axes such as 'ZYX' (intrinsic, "
+                         "upper case) or 'xyz' (extrinsic, lower case)")
+    return s
+
+
+def _rot(values, form: str, seq: str | None, degrees: bool) -> Rotation:
+    v = np.asarray(values, dtype=float)
+    flat = v.reshape(-1, v.shape[-1])
+    if form == "euler":
+        s = check_euler_order(seq or "ZYX")
+        return Rotation.from_euler(s, flat, degrees=degrees)
+    if form == "rotvec":
+        return Rotation.from_rotvec(flat, degrees=degrees)
+    if form == "quat":
+        n = np.linalg.norm(flat, axis=-1)
+        if np.any(~(np.abs(n - 1) < 1e-3)):
+            raise ValueError("quaternions must be unit [x, y, z, w] (norm 1 within 1e-3); "
+                             f"the worst has norm {n[np.argmax(np.abs(n - 1))]:.6g}")
+        return Rotation.from_quat(flat)
+    raise ValueError(f"rotation form {form!r}: choose one of {', '.join(ROTATION_FORMS)}")
+
+
+def _rpy_of(r: Rotation) -> np.ndarray:
+    with warnings.catch_warnings():  # gimbal lock: the angles are still a valid solution
+        warnings.simplefilter("ignore", UserWarning)
+        return r.as_euler("ZYX")[:, ::-1]
+
+
+def rpy_from_rotation(values, form: str = "euler", seq: str | None = None,
+                      degrees: bool = False) -> np.ndarray:
+    """ZYX ``[roll, pitch, yaw]`` [rad], shape (..., 3), from rotations in any common form.
+
+    Parameters
+    ----------
+    values : array-like, shape (..., 3) or (..., 4)
+        Euler angles in the order of ``seq`` (the angle of the first axis first), a rotation
+        vector (axis * angle), or a quaternion ``[x, y, z, w]`` (scalar last, shape (..., 4)).
+    form : str  ``"euler"``, ``"rotvec"`` or ``"quat"``.
+    seq : str, optional  Euler order for ``form="euler"`` (scipy's: ``"XYZ"`` intrinsic,
+        ``"xyz"`` extrinsic); default ``"ZYX"``, where ``values`` are [yaw, pitch, roll].
+    degrees : bool  Angles (Euler, rotation vector) in degrees.
+    """
+    v = np.asarray(values, dtype=float)
+    width = 4 if form == "quat" else 3
+    if v.shape[-1:] != (width,):
+        raise ValueError(f"{form} rotations need {width} values each, got shape {v.shape}")
+    if form == "euler" and (seq or "ZYX") == "ZYX" and not degrees:
+        out = v[..., ::-1].copy()  # already ZYX: only the column order changes
+    else:
+        out = _rpy_of(_rot(v, form, seq, degrees)).reshape(v.shape[:-1] + (3,))
+    return out
+
+
+def rotation_from_rpy(rpy, form: str = "euler", seq: str | None = None,
+                      degrees: bool = False) -> np.ndarray:
+    """Inverse of :func:`rpy_from_rotation`: ZYX ``[roll, pitch, yaw]`` [rad] (..., 3) to
+    Euler angles in ``seq`` (..., 3), a rotation vector (..., 3) or a quaternion [x, y, z, w]
+    (..., 4)."""
+    a = np.asarray(rpy, dtype=float)
+    r = Rotation.from_euler("ZYX", a.reshape(-1, 3)[:, ::-1])
+    if form == "euler":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            out = r.as_euler(check_euler_order(seq or "ZYX"), degrees=degrees)
+    elif form == "rotvec":
+        out = r.as_rotvec(degrees=degrees)
+    elif form == "quat":
+        out = r.as_quat()
+    else:
+        raise ValueError(f"rotation form {form!r}: choose one of {', '.join(ROTATION_FORMS)}")
+    return out.reshape(a.shape[:-1] + (out.shape[-1],))
+
+
+def rpy_from_rotvec(rotvec) -> np.ndarray:
+    """ZYX ``[roll, pitch, yaw]`` (..., 3) [rad] from rotation vectors (..., 3) [rad]."""
+    return rpy_from_rotation(rotvec, "rotvec")
+
+
+def rotvec_from_rpy(rpy) -> np.ndarray:
+    """Rotation vectors (axis * angle, |angle| <= pi) (..., 3) [rad] from ZYX angles (..., 3)."""
+    return rotation_from_rpy(rpy, "rotvec")
+
+
+def rotation_angle(rpy_a, rpy_b=None) -> np.ndarray:
+    """Angle [rad] in [0, pi] of the rotation from R(rpy_a) to R(rpy_b) (of R(rpy_a) alone when
+    ``rpy_b`` is None), shape (...): 2 atan2(|v|, |w|) of the relative quaternion."""
+    a = np.asarray(rpy_a, dtype=float)
+    ra = Rotation.from_euler("ZYX", a.reshape(-1, 3)[:, ::-1])
+    if rpy_b is not None:
+        b = np.broadcast_to(np.asarray(rpy_b, dtype=float), a.shape)
+        ra = ra.inv() * Rotation.from_euler("ZYX", b.reshape(-1, 3)[:, ::-1])
+    q = ra.as_quat()
+    ang = 2 * np.arctan2(np.linalg.norm(q[:, :3], axis=1), np.abs(q[:, 3]))
+    return ang.reshape(a.shape[:-1])
