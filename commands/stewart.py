@@ -48,11 +48,28 @@ def _legs_for(trajectory: str, geometry, frame: str, clip: bool, what: str):
     q, qd = rep.q, rep.qd if rep.qd is not None else np.zeros_like(rep.q)
     if not rep.ok:
         if not clip:
-            rep.raise_if_bad(name, "scale the motion down ('shiplift stewart workspace "
-                             f"--trajectory' gives the largest scale that fits) or pass --clip "
-                             f"to {what} a clamped version")
+            rep.raise_if_bad(name, _frame_hint(traj, geom, frame) + "scale the motion down "
+                             "('shiplift stewart workspace --trajectory' gives the largest "
+                             f"scale that fits) or pass --clip to {what} a clamped version")
         q, qd, crep = clip_legs(geom, q, qd, traj.t)  # with t: rate-limited, so playable
     return traj, geom, eta_b, q, qd, rep, crep
+
+
+def _frame_hint(traj, geom, frame: str) -> str:
+    """'...; ' suggesting --frame base when a file without a frame_id was taken as neutral and
+    its poses would fit as poses in {b}; '' otherwise."""
+    from shiplift_cli.stewart import workspace_check
+
+    if frame.strip().lower() != "auto" or traj.meta.get("frame_id"):
+        return ""
+    as_base = workspace_check(geom, traj.pose)
+    if not as_base.stroke_bad.any():
+        return (f"the file declares no frame_id, so its poses were taken in the neutral frame "
+                f"{{n}} (home at z = 0); as poses in the base frame {{b}} (home at z = "
+                f"{geom.home_height * 1e3:.1f} mm) every leg is within the stroke: if that is "
+                "what they are, pass --frame base; otherwise ")
+    return ("the file declares no frame_id, so its poses were taken in the neutral frame {n} "
+            "(--frame base if they are in {b}); ")
 
 
 @app.command()
@@ -100,6 +117,15 @@ def fk(
     output: str = typer.Option(..., "-o", "--output", help="Pose trajectory: .npz, .mcap or "
                                ".csv; '-' for stdout."),
     geometry: Path | None = GEOMETRY,
+    method: str = typer.Option("robust", "--method", help="'robust' (default: damping in "
+                               "every direction, angles wrapped to (-pi, pi], warm start from "
+                               "the last converged sample, retries from home turned +/-0.3 rad "
+                               "when a sample fails) or 'paper' (Algorithm 3 exactly as the "
+                               "paper writes it, for comparison)."),
+    initial_pose: str | None = typer.Option(None, "--initial-pose", help="Start of the first "
+                                               "sample: x,y,z,roll,pitch,yaw [m, rad] in the "
+                                               "frame of --frame; default home. Give it when "
+                                               "the platform is singular at home."),
     lambda0: float = typer.Option(1.0, "--lambda0", help="Initial LM damping."),
     lambda_up: float = typer.Option(1.5, "--lambda-up", help="Damping factor after a rejected "
                                     "step (> 1)."),
@@ -113,43 +139,44 @@ def fk(
                               "({n}) or 'base' ({b})."),
     warm_start: bool = typer.Option(True, "--warm-start/--cold-start", help="Start each sample "
                                     "from the previous solution (or every one from home)."),
-    allow_unconverged: bool = typer.Option(False, "--allow-unconverged", help="Write the file "
-                                           "even if some samples do not converge (npz keeps a "
-                                           "'converged' array)."),
+    allow_unconverged: bool = typer.Option(False, "--allow-unconverged", help="Write every "
+                                           "sample even if some do not converge (npz keeps a "
+                                           "'converged' array) and exit 0."),
     fmt: str | None = typer.Option(None, "--format", help="npz, mcap or csv; default from "
                                       "the suffix."),
 ):
-    """Recover platform poses from leg positions by Levenberg-Marquardt (Algorithm 3, eq. 14).
+    """Recover platform poses from leg positions q (Levenberg-Marquardt, Algorithm 3, eq. 14).
 
-    Prints a convergence summary (max residual, max iterations, failures); any sample that does
-    not converge is an error (exit 2) unless --allow-unconverged.
+    Prints a convergence summary (max residual, iterations, failures, which start won). The npz
+    output keeps per-sample residual, iterations, converged and start (0 = the previous pose,
+    1 = home, 2-7 = home +/-0.3 rad in roll, pitch, yaw). When samples do not converge, the
+    converged ones are written (npz: 'sample' holds their indices) and the failed ones named,
+    exit 2; with --allow-unconverged every sample is written and the exit is 0.
     """
     import warnings
 
-    from shiplift_cli.errors import FileFormatError, ShipliftWarning
-    from shiplift_cli.io import (
-        Trajectory,
-        base_meta,
-        output_format,
-        read_joint_series,
-        save_npz,
-        write_trajectory,
-    )
-    from shiplift_cli.stewart import (
-        LEG_NAMES,
-        LMOptions,
-        fk_series,
-        load_geometry,
-        twist_from_leg_rates,
-    )
+    import numpy as np
+
+    from shiplift_cli.errors import FileFormatError, LimitError, ShipliftWarning
+    from shiplift_cli.io import read_joint_series
+    from shiplift_cli.stewart import LEG_NAMES, METHODS, LMOptions, fk_series, load_geometry
+    from shiplift_cli.stewart._fk import sample_ranges
 
     positive("--eps-mm", eps_mm)
     fr = frame.strip().lower()
     if fr not in ("neutral", "base"):
         raise typer.BadParameter("choose neutral or base", param_hint="--frame")
+    if method not in METHODS:
+        raise typer.BadParameter(f"choose {' or '.join(METHODS)}", param_hint="--method")
+    from shiplift_cli.io import output_format
+
     out_fmt = output_format(output, fmt)
-    opts = LMOptions(lambda0, lambda_up, lambda_down, eps_mm * 1e-3, k_max, i_max)
+    opts = LMOptions(lambda0, lambda_up, lambda_down, eps_mm * 1e-3, k_max, i_max, method)
     geom = load_geometry(geometry)
+    eta0 = None
+    if initial_pose is not None:
+        e = _pose_option(initial_pose, "--initial-pose")
+        eta0 = e if fr == "base" else geom.eta_base_from_neutral(e)
     js = read_joint_series(legs)
     name = "stdin" if legs == "-" else legs
     if all(n in js.names for n in LEG_NAMES):
@@ -157,38 +184,119 @@ def fk(
     elif js.q.shape[1] != 6:
         raise FileFormatError(f"{name}: expected joints leg1..leg6, found "
                               f"{', '.join(js.names)}")
-    res = fk_series(geom, js.q, options=opts, warm_start=warm_start)
+    hint = _legs_hint(geom, js.q, name)
+    if hint:
+        warnings.warn(hint, ShipliftWarning, stacklevel=1)
+    res = fk_series(geom, js.q, eta0, options=opts, warm_start=warm_start)
     s = res.summary()
     con = console_for(output)
-    con.print(f"FK of {s['samples']} samples: max residual {s['max_residual'] * 1e3:.4f} mm "
-              f"(eps {eps_mm:g} mm), iterations max {s['max_iterations']} mean "
-              f"{s['mean_iterations']:.2f}, {s['failed']} failed")
-    if not allow_unconverged:
-        res.require_converged(name)
+    won = ", ".join(f"{k} {v}" for k, v in s.get("start_won", {}).items())
+    con.print(f"FK ({method}) of {s['samples']} samples: max residual "
+              f"{s['max_residual'] * 1e3:.4f} mm (eps {eps_mm:g} mm), iterations max "
+              f"{s['max_iterations']} mean {s['mean_iterations']:.2f}, {s['failed']} failed"
+              + (f"; start that won: {won}" if won else ""))
+    keep = np.ones(len(js.t), dtype=bool) if allow_unconverged else res.converged
+    meta = dict(lm=dict(lambda0=lambda0, lambda_up=lambda_up, lambda_down=lambda_down,
+                        eps=opts.eps, k_max=k_max, i_max=i_max, method=method),
+                warm_start=warm_start, convergence=s,
+                initial_pose_b=None if eta0 is None else np.asarray(eta0).tolist())
+    if s["failed"]:
+        meta["failed_samples"] = sample_ranges(res.failed, limit=1000)
+    if keep.any():
+        _write_fk(output, out_fmt, geom, js, res, keep, fr, meta, con)
+    if s["failed"] and allow_unconverged:
+        warnings.warn(f"{s['failed']} sample(s) did not converge ({sample_ranges(res.failed)});"
+                      " see the 'converged' array", ShipliftWarning, stacklevel=1)
     elif s["failed"]:
-        warnings.warn(f"{s['failed']} sample(s) did not converge; see the 'converged' array",
-                      ShipliftWarning, stacklevel=1)
+        i = int(res.failed[0])
+        wrote = (f"wrote the {int(keep.sum())} converged samples to {output}" +
+                 (" ('sample' holds their indices)" if out_fmt == "npz" else "")
+                 if keep.any() else "wrote nothing (no sample converged)")
+        raise LimitError(f"{name}: {s['failed']} of {s['samples']} samples did not converge "
+                         f"(samples {sample_ranges(res.failed)}; first sample {i}: residual "
+                         f"{res.residual[i] * 1e3:.3g} mm > eps {eps_mm:g} mm after "
+                         f"{int(res.iterations[i])} iterations); {wrote}; " +
+                         (hint + "; " if hint else "") +
+                         "try --initial-pose near the motion, raise --k-max, or pass "
+                         "--allow-unconverged to write every sample with a 'converged' mask")
+
+
+def _pose_option(text: str, hint: str):
+    """x,y,z,roll,pitch,yaw from an option [m, rad]."""
+    import numpy as np
+
+    try:
+        v = np.array([float(x) for x in text.replace(" ", "").split(",")])
+    except ValueError:
+        v = np.zeros(0)
+    if v.shape != (6,) or not np.all(np.isfinite(v)):
+        raise typer.BadParameter(f"give six numbers x,y,z,roll,pitch,yaw [m, rad], got "
+                                 f"{text!r}", param_hint=hint)
+    return v
+
+
+def _legs_hint(geom, q, name) -> str | None:
+    """A sentence when legs leave [0, stroke], saying so if they look like lengths L, not q."""
+    import numpy as np
+
+    tol = 1e-6
+    out = (q < -tol) | (q > geom.stroke + tol)
+    if not out.any():
+        return None
+    n = int(out.any(1).sum())
+    msg = (f"{name}: {n} sample(s) have legs outside the stroke [0, {geom.stroke * 1e3:g}] mm "
+           f"(q from {q.min() * 1e3:.1f} to {q.max() * 1e3:.1f} mm)")
+    L = q - geom.leg_min
+    if np.all((L >= -tol) & (L <= geom.stroke + tol)):
+        msg += (f"; they look like leg lengths L, not q: every value lies in [leg_min, leg_min "
+                f"+ stroke] = [{geom.leg_min * 1e3:g}, {(geom.leg_min + geom.stroke) * 1e3:g}] "
+                f"mm; 'stewart fk' takes q = L - leg_min (eq. 5): subtract leg_min "
+                f"{geom.leg_min:g} m")
+    elif np.all((q / 1000 >= -tol) & (q / 1000 <= geom.stroke + tol)):
+        msg += "; they look like millimetres: q is in metres"
+    return msg
+
+
+def _write_fk(output, out_fmt, geom, js, res, keep, fr, meta_extra, con):
+    """Write the FK result rows ``keep`` (all, or the converged ones)."""
+    import numpy as np
+
+    from shiplift_cli.io import Trajectory, base_meta, save_npz, write_trajectory
+    from shiplift_cli.stewart import twist_from_leg_rates
+
     twist = None
-    if js.qd is not None:
-        twist = twist_from_leg_rates(geom, res.pose, js.qd)  # eq. 14
-    pose = res.pose if fr == "base" else geom.eta_neutral_from_base(res.pose)
+    ok = keep & res.converged
+    if js.qd is not None:  # eq. 14, only where the pose is a solution
+        twist = np.full((len(js.t), 6), np.nan)
+        if ok.any():
+            twist[ok] = twist_from_leg_rates(geom, res.pose[ok], js.qd[ok])
+        twist = twist[keep]
+    pose_b = res.pose[keep]
+    pose = pose_b if fr == "base" else geom.eta_neutral_from_base(pose_b)
     meta = base_meta(stage="stewart fk", geometry=geom.name, geometry_source=geom.source,
-                     lm=dict(lambda0=lambda0, lambda_up=lambda_up, lambda_down=lambda_down,
-                             eps=opts.eps, k_max=k_max, i_max=i_max), warm_start=warm_start,
-                     convergence=s, frames="pose of tool {t} in " + (
+                     frames="pose of tool {t} in " + (
                          "{b}" if fr == "base" else
-                         "the neutral frame {n} ({b} raised to home height)"))
+                         "the neutral frame {n} ({b} raised to home height)"), **meta_extra)
     frame_id = "b" if fr == "base" else "n"
+    partial = not keep.all()
     if out_fmt == "npz":
-        arrays = {"t": js.t, "pose": pose, "residual": res.residual,
-                  "iterations": res.iterations, "converged": res.converged}
+        arrays = {"t": js.t[keep], "pose": pose, "residual": res.residual[keep],
+                  "iterations": res.iterations[keep], "converged": res.converged[keep],
+                  "start": res.start[keep]}
+        if partial:
+            arrays["sample"] = np.flatnonzero(keep)
         if twist is not None:
             arrays["twist"] = twist
         save_npz(output, arrays, dict(meta, frame_id=frame_id, child_frame_id="t"))
     else:
-        write_trajectory(output, Trajectory(js.t, pose, twist, meta, frame_id, "t"), out_fmt)
-    con.print(f"wrote {output} ({out_fmt}) in frame {{{frame_id}}}" +
-              ("" if twist is not None else " (no leg rates in the input: no twist)"))
+        if twist is not None and not np.all(np.isfinite(twist)):
+            twist = None  # csv/mcap twist columns carry no NaN: leave the twist out
+        write_trajectory(output, Trajectory(js.t[keep], pose, twist, meta, frame_id, "t"),
+                         out_fmt)
+    note = "" if twist is not None else (" (no leg rates in the input: no twist)" if
+                                         js.qd is None else " (no twist: unconverged samples)")
+    con.print(f"wrote {output} ({out_fmt}) in frame {{{frame_id}}}"
+              + (f", {int(keep.sum())} of {len(keep)} samples" if partial else "") + note)
 
 
 def _reorder(js, names):

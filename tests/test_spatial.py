@@ -54,3 +54,37 @@ def test_euler_rate_map_inverts_and_matches_finite_difference(rpy, rates):
     Rd = (matrix_from_euler(rpy + h * rates) - matrix_from_euler(rpy - h * rates)) / (2 * h)
     W = Rd @ matrix_from_euler(rpy).T  # skew(omega) in the fixed frame
     np.testing.assert_allclose(W, skew(w), atol=1e-6)
+
+
+def test_rotation_forms_round_trip_and_agree_with_scipy():
+    from scipy.spatial.transform import Rotation
+
+    from shiplift_cli.spatial import (
+        rotation_angle,
+        rotation_from_rpy,
+        rotvec_from_rpy,
+        rpy_from_rotation,
+        rpy_from_rotvec,
+        wrap_angle,
+    )
+
+    rng = np.random.default_rng(4)
+    rpy = rng.uniform(-1, 1, (50, 3)) * [np.pi, np.pi / 2 - 0.01, np.pi]
+    R = Rotation.from_euler("ZYX", rpy[:, ::-1])
+    for form, seq, deg in (("euler", "XYZ", True), ("euler", "xyz", False),
+                           ("euler", "ZXZ", False), ("rotvec", None, True),
+                           ("quat", None, False), ("euler", "ZYX", False)):
+        v = rotation_from_rpy(rpy, form, seq, deg)
+        back = rpy_from_rotation(v, form, seq, deg)
+        assert np.allclose(Rotation.from_euler("ZYX", back[:, ::-1]).as_matrix(), R.as_matrix(),
+                           atol=1e-12), (form, seq)
+    assert np.allclose(rotation_from_rpy(rpy, "euler", "XYZ"), R.as_euler("XYZ"))
+    assert np.allclose(rpy_from_rotvec(rotvec_from_rpy(rpy)), rpy, atol=1e-12)
+    # angle between rotations: atan2 keeps precision near 0 (acos of a trace loses it)
+    tiny = np.array([0.0, 0.0, 1e-9])
+    assert abs(rotation_angle(np.zeros(3), tiny) - 1e-9) < 1e-20
+    assert np.allclose(rotation_angle(rpy, rpy), 0.0, atol=1e-7)
+    assert np.isclose(rotation_angle([0.0, 0.0, np.pi]), np.pi)
+    a = np.array([-np.pi, np.pi, 3 * np.pi, -3 * np.pi + 1e-3, 0.0])
+    w = wrap_angle(a)
+    assert np.all((w > -np.pi) & (w <= np.pi)) and np.allclose(np.cos(w), np.cos(a))

@@ -275,7 +275,7 @@ def read_trajectory(src, *, pose_topic: str | None = None,
             arrays, meta = _load_npz(f, name)
             _need(arrays, ("t", "pose"), name)
             tw = arrays.get("twist")
-            return _traj(name, arrays["t"], arrays["pose"], tw, meta)
+            return _traj(name, arrays["t"], _npz_pose(name, arrays["pose"], meta), tw, meta)
         if kind == "csv":
             return _read_traj_csv(f, name)
         if kind == "mcap":
@@ -307,6 +307,132 @@ def _traj(name, t, pose, twist, meta) -> Trajectory:
                       meta.get("child_frame_id", "t"))
 
 
+# Rotation columns a CSV may give, by name (rad unless _deg); see :func:`_rotation_columns`.
+ROTATION_COLUMNS = {
+    ("roll", "pitch", "yaw"): ("euler", "ZYX", False),
+    ("roll_deg", "pitch_deg", "yaw_deg"): ("euler", "ZYX", True),
+    ("qx", "qy", "qz", "qw"): ("quat", None, False),
+    ("rx", "ry", "rz"): ("rotvec", None, False),
+    ("rx_deg", "ry_deg", "rz_deg"): ("rotvec", None, True),
+    ("e1", "e2", "e3"): ("euler", None, False),
+    ("e1_deg", "e2_deg", "e3_deg"): ("euler", None, True),
+}
+
+
+def _meta_rotation(name, meta):
+    """(form, order, degrees) declared by meta['rotation'] ({"form": "euler" | "rotvec" |
+    "quat", "order": "XYZ" (scipy's: upper case intrinsic, lower case extrinsic), "units":
+    "rad" | "deg"}), or None."""
+    from ..spatial import ROTATION_FORMS, check_euler_order
+
+    r = meta.get("rotation") if isinstance(meta, dict) else None
+    if r is None:
+        return None
+    if isinstance(r, str):
+        r = {"form": r}
+    if not isinstance(r, dict) or r.get("form", "euler") not in ROTATION_FORMS:
+        raise FileFormatError(f"{name}: meta 'rotation' must be {{\"form\": "
+                              f"{' | '.join(ROTATION_FORMS)}, \"order\": \"XYZ\", \"units\": "
+                              f"\"rad\" | \"deg\"}}, got {r!r}")
+    units = str(r.get("units", "deg" if r.get("degrees") else "rad")).lower()
+    if units not in ("rad", "deg"):
+        raise FileFormatError(f"{name}: meta rotation units must be rad or deg, got {units!r}")
+    seq = r.get("order")
+    if seq is not None:
+        try:
+            check_euler_order(seq)
+        except ValueError as exc:
+            raise FileFormatError(f"{name}: meta rotation: {exc}") from None
+    return r.get("form", "euler"), seq, units == "deg"
+
+
+def _rotation_columns(name, cols, meta):
+    """The CSV's rotation columns and their form: (columns, form, Euler order, degrees).
+
+    By name: roll,pitch,yaw (the angles about x, y, z; composed ZYX unless meta 'rotation'
+    declares another order; rad, _deg for degrees), qx,qy,qz,qw (unit quaternion), rx,ry,rz
+    (rotation vector, axis * angle), e1,e2,e3 (Euler angles in the sequence of the order that
+    meta 'rotation' declares, needed for orders that repeat an axis). meta 'rotation'
+    overrides the form, order and units.
+    """
+    declared = _meta_rotation(name, meta)
+    found = [k for k in ROTATION_COLUMNS if all(c in cols for c in k)]
+    if declared is not None:
+        form = declared[0]
+        match = [k for k in found if ROTATION_COLUMNS[k][0] == form] or (
+            [k for k in found if ROTATION_COLUMNS[k][0] == "euler"] if form == "euler" else [])
+        k = match[0] if match else next(iter(k for k in ROTATION_COLUMNS
+                                            if ROTATION_COLUMNS[k][0] == form))
+        deg = declared[2] or k[0].endswith("_deg")
+        return list(k), form, declared[1] or "ZYX", deg
+    if not found:
+        sets = "; ".join(",".join(k) for k in ROTATION_COLUMNS)
+        raise FileFormatError(f"{name}: CSV needs t,x,y,z and rotation columns, one of: {sets} "
+                              f"(e1..e3 with meta rotation order); found {','.join(cols)}")
+    k = found[0]
+    form, seq, deg = ROTATION_COLUMNS[k]
+    if form == "euler" and seq is None:
+        raise FileFormatError(f"{name}: columns e1,e2,e3 need the Euler order in the meta line: "
+                              '# meta: {"rotation": {"form": "euler", "order": "XYZ"}}')
+    return list(k), form, seq, deg
+
+
+def _xyz_to_sequence(name, values, form, seq):
+    """Euler angles given as (about x, about y, about z) = (roll, pitch, yaw), put in the order
+    of ``seq``'s axes (what scipy takes); other forms unchanged."""
+    if form != "euler":
+        return values
+    axes = seq.lower()
+    if len(set(axes)) != 3:
+        raise FileFormatError(f"{name}: Euler order {seq} repeats an axis, so roll/pitch/yaw "
+                              "do not name its angles: give them as e1,e2,e3 (CSV) in the "
+                              "order's sequence")
+    return values[:, ["xyz".index(a) for a in axes]]
+
+
+def _to_rpy(name, values, form, seq, deg, meta):
+    """ZYX [roll, pitch, yaw] [rad] from the file's rotation values (converted once here)."""
+    from ..spatial import rpy_from_rotation
+
+    try:
+        rpy = rpy_from_rotation(values, form, seq, deg)
+    except ValueError as exc:
+        raise FileFormatError(f"{name}: {exc}") from None
+    if isinstance(meta, dict):  # the poses are ZYX rad now: a copied meta must not say else
+        meta.pop("rotation", None)
+    if (form, seq or "ZYX", deg) != ("euler", "ZYX", False) and isinstance(meta, dict):
+        meta["rotation_converted_from"] = (f"{form}" + (f" {seq}" if form == "euler" else "")
+                                           + (" deg" if deg else " rad" if form != "quat"
+                                              else " xyzw"))
+    return rpy
+
+
+def _npz_pose(name, pose, meta):
+    """An npz 'pose': (N, 6) [x, y, z, 3 angles] or (N, 7) [x, y, z, qx, qy, qz, qw], in the
+    form meta 'rotation' declares (default ZYX roll, pitch, yaw in rad), as eta (N, 6).
+
+    Euler angles of an order with three distinct axes are given as roll, pitch, yaw (about
+    x, y, z, as in eta; the order says how they compose); of an order that repeats an axis
+    ("ZXZ"), in the order's sequence."""
+    declared = _meta_rotation(name, meta)
+    pose = np.asarray(pose, dtype=float)
+    if declared is None:
+        if pose.ndim == 2 and pose.shape[1] == 7:
+            declared = ("quat", None, False)
+        else:
+            return pose
+    form, seq, deg = declared
+    seq = seq or "ZYX"
+    width = 4 if form == "quat" else 3
+    if pose.ndim != 2 or pose.shape[1] != 3 + width:
+        raise FileFormatError(f"{name}: pose with {form} rotations must have shape (N, "
+                              f"{3 + width}), got {pose.shape}")
+    rot = pose[:, 3:]
+    if form == "euler" and len(set(seq.lower())) == 3:
+        rot = _xyz_to_sequence(name, rot, form, seq)  # columns roll, pitch, yaw as in eta
+    return np.hstack([pose[:, :3], _to_rpy(name, rot, form, seq, deg, meta)])
+
+
 def _read_traj_csv(f, name) -> Trajectory:
     text = f.read().decode("utf-8", errors="replace")
     lines = text.splitlines()
@@ -321,7 +447,8 @@ def _read_traj_csv(f, name) -> Trajectory:
     if not lines:
         raise FileFormatError(f"{name}: CSV has no header line")
     cols = [c.strip() for c in lines[0].split(",")]
-    need = ["t", *POSE_COLUMNS]
+    rot_cols, form, seq, deg = _rotation_columns(name, cols, meta)
+    need = ["t", "x", "y", "z", *rot_cols]
     if any(c not in cols for c in need):
         raise FileFormatError(f"{name}: CSV needs the columns {','.join(need)}; found "
                               f"{','.join(cols)}")
@@ -332,7 +459,11 @@ def _read_traj_csv(f, name) -> Trajectory:
     if data.shape[1] != len(cols):
         raise FileFormatError(f"{name}: rows have {data.shape[1]} values for {len(cols)} columns")
     ix = {c: i for i, c in enumerate(cols)}
-    pose = data[:, [ix[c] for c in POSE_COLUMNS]]
+    vals = data[:, [ix[c] for c in rot_cols]]
+    if not rot_cols[0].startswith("e1"):
+        vals = _xyz_to_sequence(name, vals, form, seq)
+    rpy = _to_rpy(name, vals, form, seq, deg, meta)
+    pose = np.hstack([data[:, [ix["x"], ix["y"], ix["z"]]], rpy])
     twist = data[:, [ix[c] for c in TWIST_COLUMNS]] if all(c in ix for c in TWIST_COLUMNS) else None
     return _traj(name, data[:, ix["t"]], pose, twist, meta)
 

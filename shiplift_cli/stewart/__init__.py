@@ -14,8 +14,14 @@ Poses are eta = [x, y, z, roll, pitch, yaw] of the tool {t} in the base {b} [m, 
 """
 
 from ._actuator import ActuatorModel, actuator_step, simulate_actuators
-from ._fk import FKResult, LMOptions, fk, fk_series, fk_step
-from ._geometry import DEFAULT_GEOMETRY, StewartGeometry, geometry_from_dict, load_geometry
+from ._fk import METHODS, START_NAMES, FKResult, LMOptions, fk, fk_series, fk_step
+from ._geometry import (
+    DEFAULT_GEOMETRY,
+    StewartGeometry,
+    geometry_from_dict,
+    load_geometry,
+    singularity_note,
+)
 from ._kinematics import (
     IKResult,
     ik,
@@ -45,8 +51,9 @@ LEG_NAMES = ("leg1", "leg2", "leg3", "leg4", "leg5", "leg6")
 
 __all__ = [
     "ActuatorModel", "actuator_step", "simulate_actuators",
-    "FKResult", "LMOptions", "fk", "fk_series", "fk_step",
+    "FKResult", "LMOptions", "fk", "fk_series", "fk_step", "METHODS", "START_NAMES",
     "DEFAULT_GEOMETRY", "StewartGeometry", "geometry_from_dict", "load_geometry",
+    "singularity_note",
     "IKResult", "ik", "jacobian", "leg_lengths", "leg_rates", "pose_jacobian", "rotation_zyx",
     "twist_from_leg_rates",
     "DOF_NAMES", "ClipReport", "LimitReport", "check_legs", "clip_legs", "rate_limit", "fit_scale",

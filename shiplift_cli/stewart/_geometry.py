@@ -17,7 +17,8 @@ import numpy as np
 
 from ..errors import FileFormatError, InputError
 
-__all__ = ["StewartGeometry", "load_geometry", "geometry_from_dict", "DEFAULT_GEOMETRY"]
+__all__ = ["StewartGeometry", "load_geometry", "geometry_from_dict", "DEFAULT_GEOMETRY",
+           "singularity_note"]
 
 DEFAULT_GEOMETRY = "stewart/default.yaml"
 
@@ -187,8 +188,53 @@ def geometry_from_dict(d: dict, source: str = "") -> StewartGeometry:
         i = int(bad[0])
         raise InputError(f"home_height {h:g} m puts leg{i + 1} at q = {q_home[i] * 1e3:.1f} mm, "
                          f"outside [0, {stroke * 1e3:g}] mm; fix home_height or leg_min")
-    return StewartGeometry(A, B, leg_min, stroke, speed, h, cond_max, tau, noise,
+    geom = StewartGeometry(A, B, leg_min, stroke, speed, h, cond_max, tau, noise,
                            str(d.get("name", "stewart")), source)
+    msg = singularity_note(geom)
+    if msg is not None:
+        import warnings
+
+        from ..errors import ShipliftWarning
+
+        warnings.warn(f"{source + ': ' if source else ''}{msg}", ShipliftWarning, stacklevel=2)
+    return geom
+
+
+def singularity_note(geom: StewartGeometry) -> str | None:
+    """A sentence on a singular or near-singular home pose (cond(J_inv) > cond_max), or None.
+
+    It names the condition number and what it means for the user: FK from home cannot move in
+    some directions (the robust solver then tries other starts; ``stewart fk --initial-pose``
+    gives a better one), and ``workspace`` / ``ik`` refuse poses there. It says so when the
+    tool points are mu x the base points (similar hexagons: at home every leg line passes
+    through the similarity centre) and when J_inv is singular in every pose tried
+    (architecturally singular: the leg lengths do not determine the pose).
+    """
+    from ._limits import jinv_condition
+
+    c = float(jinv_condition(geom, geom.home))
+    if c <= geom.cond_max:
+        return None
+    A, B = geom.base_points, geom.tool_points
+    mu = float(np.sum(A * B) / np.sum(A * A))
+    similar = np.allclose(B, mu * A, rtol=0, atol=1e-6 * np.abs(A).max())
+    rng = np.random.default_rng(0)
+    probe = geom.home + rng.uniform(-1, 1, (8, 6)) * [0.005, 0.005, 0.005, 0.05, 0.05, 0.2]
+    everywhere = bool(np.all(jinv_condition(geom, probe) > 1e12))
+    kind = "singular" if c > 1e12 else "near-singular"
+    out = (f"the home pose is {kind}: cond(J_inv) = {c:.3g} > cond_max {geom.cond_max:g}, "
+           "so small leg errors give large pose errors there and forward kinematics started "
+           "at home cannot move in some directions")
+    if similar:
+        out += (f"; the tool points are {mu:.4g} x the base points (similar hexagons), so at "
+                "home every leg line passes through one point")
+    if everywhere:
+        out += ("; J_inv is singular in every pose tried too (architecturally singular, as "
+                "planar similar hexagons are): leg lengths do not determine the pose")
+    else:
+        out += ("; 'stewart fk' retries from turned starts, or give --initial-pose near the "
+                "motion")
+    return out + "; 'stewart workspace' and 'ik' refuse poses where cond > cond_max"
 
 
 def load_geometry(path=None) -> StewartGeometry:

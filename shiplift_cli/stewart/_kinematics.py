@@ -175,4 +175,8 @@ def twist_from_leg_rates(geom: StewartGeometry, eta, qd) -> np.ndarray:
     ndarray, shape (..., 6)  [m/s, rad/s]; omega is the angular velocity in {b}.
     """
     J = jacobian(geom, eta)
-    return np.linalg.solve(J, np.asarray(qd, dtype=float)[..., None])[..., 0]
+    qd = np.asarray(qd, dtype=float)[..., None]
+    try:
+        return np.linalg.solve(J, qd)[..., 0]
+    except np.linalg.LinAlgError:  # a pose exactly at a singularity: least squares there
+        return (np.linalg.pinv(J) @ qd)[..., 0]

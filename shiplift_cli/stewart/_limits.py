@@ -343,7 +343,7 @@ def reachable_range(geom: StewartGeometry, *, span=(0.1, 0.1, 0.1, 1.0, 1.0, 1.5
         good = ~(rep.stroke_bad.any(1) | rep.cond_bad)
         c = n // 2
         if not good[c]:
-            raise LimitError("home pose breaks a limit; check home_height in the geometry")
+            raise LimitError(f"the home pose breaks a limit: {_home_failure(geom, rep, c)}")
         hi = c
         while hi + 1 < n and good[hi + 1]:
             hi += 1
@@ -352,6 +352,17 @@ def reachable_range(geom: StewartGeometry, *, span=(0.1, 0.1, 0.1, 1.0, 1.0, 1.5
             lo -= 1
         out[k] = s[lo], s[hi]
     return out
+
+
+def _home_failure(geom: StewartGeometry, rep: LimitReport, c: int) -> str:
+    """Which limit row c (home) of a report breaks, and the fix."""
+    if rep.stroke_bad[c].any():
+        j = int(np.argmax(rep.stroke_excess[c]))
+        return (f"leg{j + 1} q = {rep.q[c, j] * 1e3:.2f} mm is outside the stroke [0, "
+                f"{geom.stroke * 1e3:g}] mm; check home_height and leg_min")
+    return (f"cond(J_inv) = {rep.cond[c]:.3g} exceeds cond_max {geom.cond_max:g} (home is at or "
+            "near a singularity) while every leg is within the stroke; change the joint layout, or "
+            "raise cond_max in the geometry if you accept the conditioning")
 
 
 def fit_scale(geom: StewartGeometry, eta_n, twist=None, t=None, *, tol: float = 1e-4) -> float:
