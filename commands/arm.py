@@ -95,9 +95,16 @@ def _warn_limits(model, q):
     out = (q < model.q_min - 1e-9) | (q > model.q_max + 1e-9)
     if out.any():
         n, j = np.argwhere(out)[0]
+        r = np.radians(q)
+        hint = ""
+        if np.all((r >= model.q_min - 1e-9) & (r <= model.q_max + 1e-9)):
+            hint = ("; degrees? every value is within the limits once read as degrees: the "
+                    "angles are radians (multiply degrees by pi/180)")
+        elif np.abs(q).max() > 2 * np.pi:
+            hint = "; degrees? angles beyond 2 pi: the angles are radians"
         warnings.warn(f"{out.any(axis=1).sum()} sample(s) outside the joint limits, first "
                       f"{model.joint_names[j]} = {q[n, j]:.4f} rad (limits "
-                      f"[{model.q_min[j]:.4f}, {model.q_max[j]:.4f}])", ShipliftWarning,
+                      f"[{model.q_min[j]:.4f}, {model.q_max[j]:.4f}]){hint}", ShipliftWarning,
                       stacklevel=2)
 
 
@@ -182,6 +189,11 @@ def ik(
     output: str | None = typer.Option(None, "-o", "--output",
                                       help="Write the joint angles as a joint series: .npz, "
                                       ".mcap (sensor_msgs/JointState) or .csv."),
+    skip_unreachable: bool = typer.Option(False, "--skip-unreachable", help="With a POSES "
+                                          "file: leave out the poses without a solution "
+                                          "instead of failing; the output holds the solved "
+                                          "samples, its meta the indices of the unreachable "
+                                          "ones (unreachable_samples) and a reachable mask."),
 ):
     """Analytic inverse kinematics (Pieper, eq. 23-37), every branch inside the joint limits.
 
@@ -232,17 +244,34 @@ def ik(
     traj = read_trajectory(poses)
     H = H_from_eta(traj.pose)
     q = arm.ik_path(m, H, qr, branch=branch, orientation=orientation,
-                    orientation_tol=orientation_tol, t=traj.t)
+                    orientation_tol=orientation_tol, t=traj.t, skip_unreachable=skip_unreachable)
+    ok = ~np.isnan(q[:, 0])
+    if not ok.any():
+        from shiplift_cli.errors import LimitError
+
+        raise LimitError(f"{poses}: none of the {len(ok)} poses is reachable by {m.name}; "
+                         "check the frame (poses of ee_gripper_link in base_link) and units")
+    t, q = traj.t[ok], q[ok]
     qd = None
     if traj.twist is not None:
-        qd = arm.joint_velocities(m, q, traj.twist)
-    _say(con, f"{poses}: {len(traj)} poses solved; joint ranges " + ", ".join(
+        qd = arm.joint_velocities(m, q, traj.twist[ok])
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        import warnings
+
+        from shiplift_cli.errors import ShipliftWarning
+        from shiplift_cli.stewart._fk import sample_ranges
+
+        warnings.warn(f"{poses}: {bad.size} of {len(ok)} poses unreachable, left out (samples "
+                      f"{sample_ranges(bad)})", ShipliftWarning, stacklevel=1)
+        meta = dict(meta, unreachable_samples=bad.tolist(), reachable=ok.tolist())
+    _say(con, f"{poses}: {int(ok.sum())} of {len(traj)} poses solved; joint ranges " + ", ".join(
         f"{n} [{lo:+.3f}, {hi:+.3f}]" for n, lo, hi in
         zip(m.joint_names, q.min(axis=0), q.max(axis=0), strict=False)) + " rad")
     if output is not None:
-        js = JointSeries(traj.t, q, qd, m.joint_names, dict(meta, source_poses=poses))
+        js = JointSeries(t, q, qd, m.joint_names, dict(meta, source_poses=poses))
         fmt = write_joint_series(output, js, topic=f"/{m.name}/joint_states")
-        _say(con, f"wrote {output} ({fmt}): {len(traj)} samples")
+        _say(con, f"wrote {output} ({fmt}): {len(t)} samples")
 
 
 @app.command()

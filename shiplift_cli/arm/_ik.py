@@ -497,26 +497,28 @@ def ik(model: ArmModel, H_0_g, q_ref=None, *, branch=None, orientation: str = "e
 
 
 def ik_path(model: ArmModel, H_0_g, q_start=None, *, branch=None, orientation: str = "exact",
-            orientation_tol: float = 1e-5, t=None) -> np.ndarray:
+            orientation_tol: float = 1e-5, t=None, skip_unreachable: bool = False) -> np.ndarray:
     """IK of a pose sequence (N, 4, 4) that keeps the branch continuous: q (N, J) [rad].
 
     All branches of all poses come from one :func:`ik_batch` call; then, sample by sample, the
     solution nearest the previous one is taken (the first nearest ``q_start``, default home).
-    Raises the error of the first pose without a solution (naming its index and time ``t``).
+    Raises the error of the first pose without a solution (naming its index and time ``t``),
+    or with ``skip_unreachable`` gives such poses NaN rows (the path goes on from the last
+    reachable pose; ``~np.isnan(q[:, 0])`` is the mask of the solved ones).
     """
     H = _as_poses(H_0_g).reshape(-1, 4, 4)
     q0 = model.q_home if q_start is None else np.asarray(q_start, dtype=float)
     res = ik_batch(model, H, q0, branch=branch, orientation=orientation,
                    orientation_tol=orientation_tol)
-    if not res.success.all():
+    if not res.success.all() and not skip_unreachable:
         i = int(np.argmin(res.success))
         when = f" (t = {float(t[i]):.3f} s)" if t is not None else ""
         raise _failure(model, res, i, H, where=f"pose {i}{when}: ")
     N = len(res)
     sols = np.where(res.valid[..., None], res.solutions, np.inf)
-    q = np.empty((N, model.dof))
+    q = np.full((N, model.dof), np.nan)
     prev = q0
-    for i in range(N):  # sequential by nature: each choice depends on the previous one
+    for i in np.flatnonzero(res.success):  # sequential: each choice depends on the previous
         d = np.sum((sols[i] - prev) ** 2, axis=-1)
         prev = sols[i, int(np.argmin(d))]
         q[i] = prev
