@@ -88,3 +88,19 @@ def test_rotation_forms_round_trip_and_agree_with_scipy():
     a = np.array([-np.pi, np.pi, 3 * np.pi, -3 * np.pi + 1e-3, 0.0])
     w = wrap_angle(a)
     assert np.all((w > -np.pi) & (w <= np.pi)) and np.allclose(np.cos(w), np.cos(a))
+
+
+def test_elementary_rotations_angle_between_and_rotvec_match_scipy():
+    from scipy.spatial.transform import Rotation
+
+    from shiplift_cli.spatial import angle_between, matrix_from_rotvec, rot_x, rot_y, rot_z
+
+    t = np.random.default_rng(5).uniform(-np.pi, np.pi, 20)
+    for f, ax in ((rot_x, "x"), (rot_y, "y"), (rot_z, "z")):
+        assert np.allclose(f(t), Rotation.from_euler(ax, t[:, None]).as_matrix(), atol=1e-15)
+    assert f(0.3).shape == (3, 3)
+    v = np.random.default_rng(6).normal(size=(20, 3))
+    assert np.allclose(matrix_from_rotvec(v), Rotation.from_rotvec(v).as_matrix(), atol=1e-15)
+    expect = Rotation.from_rotvec(v).magnitude()
+    assert np.allclose(angle_between(np.eye(3), matrix_from_rotvec(v)), expect, atol=1e-12)
+    assert abs(angle_between(np.eye(3), rot_z(1e-9)) - 1e-9) < 1e-20

@@ -24,12 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, LimitError, ShipliftError
-from ..spatial import H_inv
+from ..spatial import H_inv, angle_between
 from ._branches import _LIMIT_TOL, _SING, _structure, branch_names
 from ._ik_scalar import _ik_one, _ik_one5, _top_H
 from ._kinematics import fk
 from ._model import ArmModel
-from ._orientation import _rot_angle, reachable_orientation, top_grasp_pose
+from ._orientation import reachable_orientation, top_grasp_pose
 
 __all__ = ["IKResult", "IKBatchResult", "OutOfReachError", "JointLimitError",
            "OrientationError", "ik", "ik_batch", "ik_path", "ik_top_grasp", "top_grasp_pose",
@@ -90,7 +90,7 @@ class IKResult:
             return (math.nan, math.nan)
         Hq = fk(self.model, self.q)
         return (float(np.linalg.norm(Hq[:3, 3] - self.target[:3, 3])),
-                float(_rot_angle(Hq[:3, :3], self.target[:3, :3])))
+                float(angle_between(Hq[:3, :3], self.target[:3, :3])))
 
     @property
     def position_error(self) -> float:

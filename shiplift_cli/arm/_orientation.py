@@ -6,37 +6,9 @@ import math
 
 import numpy as np
 
+from ..spatial import angle_between, rot_x, rot_y, rot_z
+
 __all__ = ["reachable_orientation", "top_grasp_pose"]
-
-
-def _rot_angle(Ra, Rb) -> np.ndarray:
-    """Angle [rad] of Ra^T Rb, shape (...,), accurate near 0 and pi."""
-    E = np.swapaxes(Ra, -1, -2) @ Rb
-    tr = E[..., 0, 0] + E[..., 1, 1] + E[..., 2, 2]
-    w = np.stack([E[..., 2, 1] - E[..., 1, 2], E[..., 0, 2] - E[..., 2, 0],
-                  E[..., 1, 0] - E[..., 0, 1]], axis=-1)
-    return np.arctan2(0.5 * np.linalg.norm(w, axis=-1), 0.5 * (tr - 1.0))
-
-
-def _Rz(t):
-    c, s = np.cos(t), np.sin(t)
-    R = np.zeros(np.shape(t) + (3, 3))
-    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
-    return R
-
-
-def _Ry(t):
-    c, s = np.cos(t), np.sin(t)
-    R = np.zeros(np.shape(t) + (3, 3))
-    R[..., 0, 0], R[..., 0, 2], R[..., 2, 0], R[..., 2, 2], R[..., 1, 1] = c, s, -s, c, 1.0
-    return R
-
-
-def _Rx(t):
-    c, s = np.cos(t), np.sin(t)
-    R = np.zeros(np.shape(t) + (3, 3))
-    R[..., 1, 1], R[..., 1, 2], R[..., 2, 1], R[..., 2, 2], R[..., 0, 0] = c, -s, s, c, 1.0
-    return R
 
 
 def top_grasp_pose(p, yaw=0.0) -> np.ndarray:
@@ -49,7 +21,7 @@ def top_grasp_pose(p, yaw=0.0) -> np.ndarray:
     yaw = np.asarray(yaw, dtype=float)
     lead = np.broadcast_shapes(p.shape[:-1], yaw.shape)
     H = np.zeros(lead + (4, 4))
-    H[..., :3, :3] = _Rz(np.broadcast_to(yaw, lead)) @ _Ry(np.full(lead, math.pi / 2))
+    H[..., :3, :3] = rot_z(np.broadcast_to(yaw, lead)) @ rot_y(np.full(lead, math.pi / 2))
     H[..., :3, 3] = p
     H[..., 3, 3] = 1.0
     return H
@@ -78,11 +50,11 @@ def reachable_orientation(H_0_g, mode: str = "nearest") -> tuple:
     ax = R[..., :, 0]
     on_axis = np.hypot(p[..., 0], p[..., 1]) < 1e-9
     psi = np.where(on_axis, np.arctan2(ax[..., 1], ax[..., 0]), np.arctan2(p[..., 1], p[..., 0]))
-    Rp = np.swapaxes(_Rz(psi), -1, -2) @ R                 # target seen from the arm's plane
+    Rp = np.swapaxes(rot_z(psi), -1, -2) @ R                 # target seen from the arm's plane
     beta = np.arctan2(-Rp[..., 2, 0], Rp[..., 0, 0])       # pitch of the projected gripper axis
-    Rpp = np.swapaxes(_Ry(beta), -1, -2) @ Rp
+    Rpp = np.swapaxes(rot_y(beta), -1, -2) @ Rp
     gamma = np.arctan2(Rpp[..., 2, 1] - Rpp[..., 1, 2], Rpp[..., 1, 1] + Rpp[..., 2, 2])
-    Ra = _Rz(psi) @ _Ry(beta) @ _Rx(gamma)
+    Ra = rot_z(psi) @ rot_y(beta) @ rot_x(gamma)
     Hr = H.copy()
     Hr[..., :3, :3] = Ra
-    return Hr, _rot_angle(Ra, R)
+    return Hr, angle_between(Ra, R)

@@ -10,7 +10,12 @@ is converted to ZYX once, here (:func:`rpy_from_rotation`).
 
 from ._rotations import (
     ROTATION_FORMS,
+    angle_between,
     check_euler_order,
+    matrix_from_rotvec,
+    rot_x,
+    rot_y,
+    rot_z,
     rotation_angle,
     rotation_from_rpy,
     rotvec_from_rpy,
@@ -36,7 +41,12 @@ from ._transforms import (
 
 __all__ = [
     "ROTATION_FORMS",
+    "angle_between",
     "check_euler_order",
+    "matrix_from_rotvec",
+    "rot_x",
+    "rot_y",
+    "rot_z",
     "rotation_angle",
     "rotation_from_rpy",
     "rotvec_from_rpy",

@@ -17,7 +17,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 __all__ = ["ROTATION_FORMS", "rpy_from_rotation", "rotation_from_rpy", "rotation_angle",
-           "rotvec_from_rpy", "rpy_from_rotvec", "check_euler_order"]
+           "rotvec_from_rpy", "rpy_from_rotvec", "check_euler_order", "rot_x", "rot_y", "rot_z",
+           "angle_between", "matrix_from_rotvec"]
 
 ROTATION_FORMS = ("euler", "rotvec", "quat")
 
@@ -123,3 +124,42 @@ def rotation_angle(rpy_a, rpy_b=None) -> np.ndarray:
     q = ra.as_quat()
     ang = 2 * np.arctan2(np.linalg.norm(q[:, :3], axis=1), np.abs(q[:, 3]))
     return ang.reshape(a.shape[:-1])
+
+
+def angle_between(Ra, Rb) -> np.ndarray:
+    """Angle [rad] of Ra^T Rb for rotation matrices (..., 3, 3), shape (...): atan2 of the
+    skew part's norm and the trace, accurate near 0 and pi (acos of the trace is not)."""
+    E = np.swapaxes(Ra, -1, -2) @ Rb
+    tr = E[..., 0, 0] + E[..., 1, 1] + E[..., 2, 2]
+    w = np.stack([E[..., 2, 1] - E[..., 1, 2], E[..., 0, 2] - E[..., 2, 0],
+                  E[..., 1, 0] - E[..., 0, 1]], axis=-1)
+    return np.arctan2(0.5 * np.linalg.norm(w, axis=-1), 0.5 * (tr - 1.0))
+
+
+def _elementary(t, i: int, j: int, k: int) -> np.ndarray:
+    """Rotations by t about axis k (i, j, k cyclic), shape t.shape + (3, 3)."""
+    c, s = np.cos(t), np.sin(t)
+    R = np.zeros(np.shape(t) + (3, 3))
+    R[..., i, i], R[..., i, j], R[..., j, i], R[..., j, j], R[..., k, k] = c, -s, s, c, 1.0
+    return R
+
+
+def rot_x(t) -> np.ndarray:
+    """Rotations about x by angles t [rad], shape t.shape + (3, 3)."""
+    return _elementary(t, 1, 2, 0)
+
+
+def rot_y(t) -> np.ndarray:
+    """Rotations about y by angles t [rad], shape t.shape + (3, 3)."""
+    return _elementary(t, 2, 0, 1)
+
+
+def rot_z(t) -> np.ndarray:
+    """Rotations about z by angles t [rad], shape t.shape + (3, 3)."""
+    return _elementary(t, 0, 1, 2)
+
+
+def matrix_from_rotvec(rotvec) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of rotation vectors (..., 3) [rad] (exp of skew)."""
+    v = np.asarray(rotvec, dtype=float)
+    return Rotation.from_rotvec(v.reshape(-1, 3)).as_matrix().reshape(v.shape[:-1] + (3, 3))

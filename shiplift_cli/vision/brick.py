@@ -19,6 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..spatial import rot_z
 from .shapes import BRICK_2X4, STUD_DIAMETER, STUD_HEIGHT
 from .shapes import DUPLO_PITCH as STUD_PITCH
 
@@ -36,10 +37,7 @@ BRICK_LENGTH, BRICK_WIDTH, BRICK_HEIGHT = (float(v) for v in 2 * BRICK_HALF)  # 
 COLOURS = ("red", "green", "blue")  # class ids 0, 1, 2 (the dataset's order)
 
 
-def Rz(yaw: float) -> np.ndarray:
-    """Rotation about z by ``yaw`` [rad], shape (3, 3)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+Rz = rot_z  # rotation about z by yaw [rad], shape (3, 3) (spatial's, under the name used here)
 
 
 def stud_centres_b() -> np.ndarray:
