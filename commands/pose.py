@@ -49,7 +49,8 @@ def estimate_pose(
     detections: Path | None = typer.Option(
         None, "--detections", "--labels",
         help="Boxes: JSON lines from 'shiplift detect' (.jsonl), YOLO labels (.txt), COCO (.json); "
-        "for an MCAP input, optionally a second MCAP with the detections."),
+        "for an MCAP input, optionally the output of 'shiplift detect' (MCAP or JSON lines, "
+        "told apart by their first bytes; '-' reads it from stdin)."),
     output: str = typer.Option("-", "-o", "--output",
                                help="Results: .jsonl (JSON lines) or .mcap; '-' = JSON lines on stdout."),
     method: str = typer.Option("robust", "--method",
@@ -106,6 +107,10 @@ def estimate_pose(
         raise typer.BadParameter("--live takes depth, intrinsics and boxes from the camera and "
                                  "the detector; drop --depth, --detections and --camera",
                                  param_hint="--live")
+    if source is not None and str(source) == "-" and detections is not None and \
+            str(detections) == "-":
+        raise typer.BadParameter("only one of SOURCE and --detections can be stdin ('-')",
+                                 param_hint="--detections")
     stack = contextlib.ExitStack()
     from_mcap = not live and (source.suffix.lower() == ".mcap" or str(source) == "-")
     if live:

@@ -362,6 +362,8 @@ def detect(
                        "detections": [x.to_dict() for x in d]}
                 if item.topic:
                     rec.update({"topic": item.topic, "frame": item.index, "t_ns": item.t_ns})
+                    if item.stamp:  # the image's header stamp: estimate-pose pairs by it
+                        rec["stamp_ns"] = item.stamp["sec"] * 10**9 + item.stamp["nanosec"]
                 sink.write((json.dumps(rec) + "\n").encode())
         if last_src is not None:
             adv()

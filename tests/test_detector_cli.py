@@ -162,7 +162,7 @@ def test_detect_mcap_topics_encodings_and_problems(run, tmp_path):
                 {"header": {"stamp": {"sec": 4, "nanosec": 0}, "frame_id": "c"},
                  "format": "jpeg", "data": jpg.tobytes()}, 4.0)
         m = _image_msg(img, t=5)
-        m["encoding"] = "yuv422"
+        m["encoding"] = "bayer_rggb8"  # yuv422 decodes since issue 25
         w.write("/other/color/image_raw", "sensor_msgs/Image", m, 5.0)
         w.write("/other/color/image_raw", "sensor_msgs/Image", m, 6.0)
         w.write("/camera/camera/depth/image_rect_raw", "sensor_msgs/Image",
@@ -171,7 +171,7 @@ def test_detect_mcap_topics_encodings_and_problems(run, tmp_path):
     r = run_cli("detect", rec, "--model", out / "weights" / "best.onnx", "-o", o, "--conf", 0.0,
                 "--annotate", tmp_path / "ann")
     assert r.code == 0, r.stderr
-    assert r.stderr.count("unsupported encoding 'yuv422'") == 1
+    assert r.stderr.count("unsupported encoding 'bayer_rggb8'") == 1
     assert r.stderr.count("corrupt frame") == 1
     msgs = list(iter_mcap(o))
     topics = [x.topic for x in msgs]

@@ -69,37 +69,19 @@ def image_topics(topics: dict, suffix: str | None = None) -> list[str]:
 
 
 def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
-    """Pixels of a decoded ``sensor_msgs/Image`` or ``CompressedImage``; ValueError if unusable."""
-    if msgtype.endswith("CompressedImage"):
-        cv2 = require("cv2", "vision")
-        im = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_UNCHANGED)
-        if im is None:
-            raise ValueError(f"compressed image ({msg.format}) could not be decoded")
-        return im, str(msg.format)
-    enc = str(msg.encoding).lower()
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    chans = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "8uc1": 1, "8uc3": 3,
-             "mono16": 2, "16uc1": 2, "32fc1": 4}
-    if enc not in chans:
-        raise ValueError(f"unsupported encoding {msg.encoding!r}")
-    bpp = chans[enc]
-    data = np.frombuffer(bytes(msg.data), np.uint8)
-    if h < 1 or w < 1 or step < w * bpp or data.size < h * step:
-        raise ValueError(f"{w}x{h} {enc} image with step {step} has {data.size} bytes")
-    rows = data[: h * step].reshape(h, step)[:, : w * bpp]
-    if bpp == 2:
-        im = rows.copy().view(">u2" if msg.is_bigendian else "<u2").reshape(h, w).astype(np.uint16)
-    elif enc == "32fc1":  # depth in metres
-        im = rows.copy().view(">f4" if msg.is_bigendian else "<f4").reshape(h, w).astype(np.float32)
-    elif bpp == 1:
-        im = rows.reshape(h, w)
-    else:
-        im = rows.reshape(h, w, bpp)
-        if enc.startswith("rgb"):
-            im = im[..., 2::-1]
-        elif bpp == 4:
-            im = im[..., :3]
-    return np.ascontiguousarray(im), enc
+    """Pixels of a decoded ``sensor_msgs/Image`` or ``CompressedImage`` in OpenCV's layout
+    (colour BGR; mono and depth (H, W), 32FC1 float32 [m]) and the encoding; ValueError if
+    unusable. Decoding is :func:`shiplift_cli.io.decode_image`'s."""
+    from ..io import decode_image
+
+    try:
+        im = decode_image(msg, msgtype)
+    except LookupError as exc:
+        raise ValueError(str(exc)) from None
+    if im.ndim == 3:
+        im = np.ascontiguousarray(im[..., ::-1])
+    enc = str(msg.format) if msgtype.endswith("CompressedImage") else str(msg.encoding).lower()
+    return im, enc
 
 
 def mcap_topics(path: str) -> dict:

@@ -135,7 +135,7 @@ def iter_rgbd(item: InputItem, *, color: str | None = None,
     if item.kind != "mcap":
         raise FileFormatError("RGB-D input must be an MCAP recording (colour, aligned depth, "
                               "camera_info), not an image folder")
-    from ..io import McapContents, iter_mcap
+    from ..io import McapContents, camera_info_from_msg, iter_mcap
 
     topics = mcap_topics(item.path)
     col, dep, info, det = pick_rgbd_topics(topics, color, depth, detections)
@@ -199,7 +199,7 @@ def iter_rgbd(item: InputItem, *, color: str | None = None,
     want = [t for t in (col, dep, info, det) if t]
     for m in iter_mcap(item.path, topics=want, contents=contents):
         if m.topic == info:
-            K = np.asarray(m.msg.k, float).reshape(3, 3)
+            K = camera_info_from_msg(m.msg).K
             continue
         stamp = _ns(m.msg.header.stamp)
         if m.topic == col:

@@ -196,10 +196,13 @@ def camera_info_msg(intr: Intrinsics, t: float, frame_id: str) -> dict:
 def intrinsics_from_camera_info(msg) -> Intrinsics:
     """:class:`Intrinsics` from a decoded ``CameraInfo`` (the inverse of
     :func:`camera_info_msg`)."""
-    k = list(msg.k)
-    model = "kannala_brandt4" if msg.distortion_model == "equidistant" else "brown_conrady"
-    d = tuple(float(c) for c in msg.d) + (0.0,) * max(0, 5 - len(msg.d))
-    return Intrinsics(int(msg.width), int(msg.height), k[0], k[4], k[2], k[5], model, d[:5])
+    from ..io import camera_info_from_msg
+
+    ci = camera_info_from_msg(msg)
+    k = ci.K.ravel()
+    model = "kannala_brandt4" if ci.distortion_model == "equidistant" else "brown_conrady"
+    d = tuple(float(c) for c in ci.D) + (0.0,) * max(0, 5 - ci.D.size)
+    return Intrinsics(ci.width, ci.height, k[0], k[4], k[2], k[5], model, d[:5])
 
 
 def _quat_mul(a, b):
@@ -274,18 +277,12 @@ def write_rgbd_mcap(dest, frames: Iterable[RgbdFrame], static: CameraStatic, *,
 
 
 def _array_from_image(msg, name: str) -> np.ndarray:
-    enc = msg.encoding
-    kinds = {"rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "16UC1": (np.uint16, 1),
-             "mono16": (np.uint16, 1)}
-    if enc not in kinds:
-        raise FileFormatError(f"{name}: image encoding {enc!r} is not rgb8/bgr8/16UC1")
-    dtype, ch = kinds[enc]
-    dt = np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
-    row = msg.width * ch * dt.itemsize
-    buf = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(msg.height, msg.step)[:, :row]
-    a = np.ascontiguousarray(buf).view(dt).astype(dtype)
-    a = a.reshape(msg.height, msg.width, ch) if ch > 1 else a.reshape(msg.height, msg.width)
-    return a[..., ::-1].copy() if enc == "bgr8" else a
+    from ..io import decode_image
+
+    try:
+        return decode_image(msg)
+    except (LookupError, ValueError) as exc:
+        raise FileFormatError(f"{name}: {exc}") from None
 
 
 def read_rgbd_mcap(src, *, topics: RosTopics = RosTopics()) -> Iterator[RgbdFrame]:

@@ -5,13 +5,26 @@
 
 from ._atomic import atomic_output, is_stdio, open_input
 from ._figures import save_figure
+from ._image import (
+    DEPTH_ENCODINGS,
+    RAW_ENCODINGS,
+    CameraInfo,
+    camera_info_from_msg,
+    decode_image,
+    depth_m,
+    field,
+    image_kind,
+)
 from ._mcap import (
+    LATCHED_TOPICS,
+    MCAP_MAGIC,
     McapContents,
     McapMessage,
     McapWriter,
     header,
     iter_mcap,
     open_mcap_writer,
+    qos_profiles_yaml,
     stamp,
     stamp_to_s,
 )
@@ -42,6 +55,9 @@ from ._series import (
 
 __all__ = [
     "atomic_output", "is_stdio", "open_input",
+    "DEPTH_ENCODINGS", "RAW_ENCODINGS", "CameraInfo", "camera_info_from_msg", "decode_image",
+    "depth_m", "field", "image_kind",
+    "LATCHED_TOPICS", "MCAP_MAGIC", "qos_profiles_yaml",
     "McapContents", "McapMessage", "McapWriter", "header", "iter_mcap", "open_mcap_writer",
     "stamp", "stamp_to_s", "MSGDEFS", "schema_text", "save_figure",
     "camera_info_msg", "image_msg", "joint_state_msg", "pose_array_msg", "pose_msg",

@@ -10,7 +10,9 @@ the damage, then a :class:`~shiplift_cli.errors.ShipliftWarning` naming the file
 from __future__ import annotations
 
 import contextlib
+import io
 import json
+import re
 import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -22,6 +24,40 @@ from ._msgdefs import canonical, ros2_name, schema_text
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 META_NAME = "shiplift"
+
+# Topics whose ROS 2 publishers latch (transient_local): tf2's static broadcaster, map_server.
+LATCHED_TOPICS = frozenset({"/tf_static", "/map"})
+_INFINITE = "    sec: 9223372036\n    nsec: 854775807"  # RMW_DURATION_INFINITE
+
+
+def qos_profiles_yaml(topic: str) -> str:
+    """The ``offered_qos_profiles`` channel metadata rosbag2 stores for ``topic``: a YAML list
+    of one profile, as ``rosbag2_storage``'s ``serialize_rclcpp_qos_vector`` writes it for
+    bag version 8 (rmw enums as integers, which every rosbag2 since Humble reads).
+
+    Latched topics (:data:`LATCHED_TOPICS`) are keep_last 1, reliable, transient_local, so
+    ``ros2 bag play`` re-offers them to late subscribers (tf2's static listener, RViz's map);
+    every other topic keep_last 10, reliable, volatile. rmw enums: history keep_last = 1,
+    reliability reliable = 1, durability transient_local = 1 / volatile = 2, liveliness
+    automatic = 1; deadline, lifespan and lease infinite.
+    """
+    latched = topic in LATCHED_TOPICS
+    return (f"- history: 1\n  depth: {1 if latched else 10}\n  reliability: 1\n"
+            f"  durability: {1 if latched else 2}\n  deadline:\n{_INFINITE}\n"
+            f"  lifespan:\n{_INFINITE}\n  liveliness: 1\n"
+            f"  liveliness_lease_duration:\n{_INFINITE}\n"
+            "  avoid_ros_namespace_conventions: false")
+
+
+def _header_stamp_ns(msg: dict) -> int | None:
+    """The header stamp [ns] of a message dict (a TFMessage: its first transform's), or None."""
+    hdr = msg.get("header") if isinstance(msg, dict) else None
+    if hdr is None and isinstance(msg, dict) and msg.get("transforms"):
+        hdr = msg["transforms"][0].get("header")
+    st = hdr.get("stamp") if isinstance(hdr, dict) else None
+    if not isinstance(st, dict):
+        return None
+    return int(st["sec"]) * 1_000_000_000 + int(st["nanosec"])
 
 
 def stamp(t_s: float) -> dict:
@@ -91,14 +127,18 @@ class McapWriter:
 
     def write(self, topic: str, msgtype: str, msg: dict, t_s: float, *,
               t_ns: int | None = None) -> None:
-        """Write one message; ``t_s`` [s] is the log and publish time (``t_ns`` [ns], when given,
-        exactly: a float of seconds since the epoch keeps only ~0.2 us)."""
+        """Write one message. Its log and publish time is its header stamp (a TFMessage: its
+        first transform's), the one rule of every shiplift writer; ``t_s`` [s] (``t_ns`` [ns]
+        exactly) only for a message without one."""
         if topic not in self._channels:
             sid = self._schema(msgtype)
-            self._channels[topic] = self._w.register_channel(topic, "cdr", sid)
+            self._channels[topic] = self._w.register_channel(
+                topic, "cdr", sid, metadata={"offered_qos_profiles": qos_profiles_yaml(topic)})
             self._seq[topic] = 0
         data = self._encoders[ros2_name(msgtype)](msg)
-        ns = int(t_ns) if t_ns is not None else int(round(float(t_s) * 1e9))
+        ns = _header_stamp_ns(msg)
+        if ns is None:
+            ns = int(t_ns) if t_ns is not None else int(round(float(t_s) * 1e9))
         self._w.add_message(self._channels[topic], log_time=ns, data=data, publish_time=ns,
                             sequence=self._seq[topic])
         self._seq[topic] += 1
@@ -141,6 +181,49 @@ class McapContents:
 
 def _describe(src) -> str:
     return "stdin" if is_stdio(src) else str(src)
+
+
+_FIELD_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_FIELD_LINE = re.compile(r"^(\s*[^\s#]+\s+)([^\s#]+)")
+
+
+def ros2_field_names(text: str) -> str:
+    """A ``ros2msg`` schema with ROS 1 field names lower-cased (``float64[9] K`` -> ``k``), as a
+    ROS 1 bag converted by rosbags' default type store has them (CameraInfo's ``D``, ``K``,
+    ``R``, ``P``); constants (``NAME=value``) and valid names stay. CDR does not store names,
+    so the bytes decode the same."""
+    out = []
+    for line in text.splitlines():
+        m = _FIELD_LINE.match(line)
+        if m and not _FIELD_NAME.match(m[2]) and _FIELD_NAME.match(m[2].lower()) and \
+                "=" not in line.split("#", 1)[0] and not line.startswith("MSG:"):
+            line = m[1] + m[2].lower() + line[m.end(2):]
+        out.append(line)
+    return "\n".join(out)
+
+
+def _decoder(ch, sch, generate_dynamic):
+    """(CDR decoder, None) for a channel, or (None, why it cannot be decoded).
+
+    A real rosbag2 file holds channels no reader of ours needs and some it cannot parse:
+    service events (``srv`` schemas with ``---`` lines, recorded since Jazzy), messages in
+    another serialisation (a non-``cdr`` ``message_encoding``), ``ros2idl`` schemas, channels
+    without a schema. Each is skipped, never fatal.
+    """
+    if sch is None:
+        return None, "it has no schema"
+    if ch.message_encoding != "cdr":
+        return None, f"message encoding {ch.message_encoding!r} is not CDR"
+    if sch.encoding != "ros2msg":
+        return None, f"schema encoding {sch.encoding!r} of {sch.name} is not ros2msg"
+    text = bytes(sch.data).decode(errors="replace")
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):  # its parser prints before it raises
+            return generate_dynamic(sch.name, ros2_field_names(text))[sch.name], None
+    except Exception as exc:  # noqa: BLE001 - any parser failure: this channel only
+        what = "a service definition ('---' lines)" if "\n---" in text or text.startswith(
+            "---") else "not a parsable ros2msg definition"
+        return None, f"schema {sch.name} is {what} ({type(exc).__name__})"
 
 
 def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContents | None = None,
@@ -208,11 +291,13 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
                     continue
                 dec = decoders.get(ch.id)
                 if dec is None:
-                    sch = schemas.get(ch.schema_id)
-                    if sch is None or sch.encoding != "ros2msg" or ch.message_encoding != "cdr":
-                        continue
-                    dec = generate_dynamic(sch.name, sch.data.decode())[sch.name]
-                    decoders[ch.id] = dec
+                    dec, why = _decoder(ch, schemas.get(ch.schema_id), generate_dynamic)
+                    dec = decoders[ch.id] = dec if dec is not None else False
+                    if why:  # once per channel: the rest of the file is still read
+                        warnings.warn(f"{name}: topic {ch.topic} skipped: {why}",
+                                      ShipliftWarning, stacklevel=2)
+                if dec is False:
+                    continue
                 try:
                     msg = dec(rec.data)
                 except Exception as exc:  # one bad message: report, keep going

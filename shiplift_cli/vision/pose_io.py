@@ -177,20 +177,14 @@ def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection
 
 # ---------------------------------------------------------------------- MCAP input
 def _image(msg, what: str) -> np.ndarray:
-    enc = msg.encoding.lower()
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    buf = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-    if enc in ("rgb8", "bgr8"):
-        a = buf.reshape(h, step)[:, :3 * w].reshape(h, w, 3)
-        return a[..., ::-1].copy() if enc == "bgr8" else a.copy()
-    if enc in ("16uc1", "mono16"):
-        dt = ">u2" if msg.is_bigendian else "<u2"
-        return buf.view(dt).reshape(h, step // 2)[:, :w].astype(float)
-    if enc == "32fc1":
-        dt = ">f4" if msg.is_bigendian else "<f4"
-        return buf.view(dt).reshape(h, step // 4)[:, :w].astype(float)
-    raise FileFormatError(f"{what}: image encoding {msg.encoding!r} is not supported "
-                          "(rgb8, bgr8, 16UC1, 32FC1)")
+    """RGB (H, W, 3) uint8 or depth (H, W) float in the image's units."""
+    from ..io import decode_image
+
+    try:
+        return decode_image(msg).astype(float) if msg.encoding.lower() in (
+            "16uc1", "mono16", "32fc1") else decode_image(msg)
+    except (LookupError, ValueError) as exc:
+        raise FileFormatError(f"{what}: {exc}") from None
 
 
 def _H_from_tf(tr) -> np.ndarray:
@@ -217,6 +211,54 @@ def _lookup(tf: dict, parent: str, child: str) -> np.ndarray | None:
     return H
 
 
+def _boxes_of(msg) -> tuple:
+    """:class:`Detection`\\ s of a decoded ``vision_msgs/Detection2DArray``."""
+    out = []
+    for det in msg.detections:
+        c, sx, sy = det.bbox.center.position, det.bbox.size_x, det.bbox.size_y
+        label = det.results[0].hypothesis.class_id if len(det.results) else ""
+        score = det.results[0].hypothesis.score if len(det.results) else 1.0
+        out.append(Detection((c.x - sx / 2, c.y - sy / 2, c.x + sx / 2, c.y + sy / 2),
+                             str(label), float(score)))
+    return tuple(out)
+
+
+def recorded_detections(src, topic: str | None = None) -> list:
+    """(stamp [s], (Detection, ...)) per image of a detections file or ``-``, sniffed from its
+    first bytes: MCAP (``Detection2DArray`` on ``topic``, or any topic but ``/bricks/...``) or
+    the JSON lines of ``shiplift detect -o -`` (one image per line, matched by the image's
+    header stamp ``stamp_ns``, else its log time ``t_ns``), so
+    ``shiplift detect rec.mcap -o - | shiplift estimate-pose rec.mcap --detections -`` works."""
+    from ..io import MCAP_MAGIC, is_stdio, iter_mcap, open_input, stamp_to_s
+
+    f = open_input(src)
+    name = "stdin" if is_stdio(src) else str(src)
+    try:
+        if f.peek(8)[:8].startswith(MCAP_MAGIC):
+            return [(stamp_to_s(m.msg.header.stamp), _boxes_of(m.msg))
+                    for m in iter_mcap(src, stream=f)
+                    if m.msgtype == "vision_msgs/Detection2DArray" and (
+                        m.topic == topic if topic else not m.topic.startswith("/bricks/"))]
+        out = []
+        for i, line in enumerate(f, 1):
+            if not line.strip():
+                continue
+            try:
+                o = json.loads(line)
+            except ValueError:
+                raise FileFormatError(f"{name}:{i}: neither MCAP nor JSON lines from "
+                                      "'shiplift detect'") from None
+            ns = o.get("stamp_ns", o.get("t_ns")) if isinstance(o, dict) else None
+            if ns is None or "detections" not in o or (topic and o.get("topic") != topic):
+                continue  # an image file's line, or another topic
+            out.append((int(ns) * 1e-9, tuple(_det_from_obj(d, f"{name}:{i}")
+                                              for d in o["detections"])))
+        return out
+    finally:
+        if not is_stdio(src):
+            f.close()
+
+
 def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map",
                      tolerance_s: float = 0.02, color_suffix: str = "color/image_raw",
                      depth_suffix: str = "aligned_depth_to_color/image_raw",
@@ -230,7 +272,7 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
     second MCAP such as ``shiplift detect rec.mcap -o det.mcap`` writes. The recording is read
     once and its images held in memory until matched.
     """
-    from ..io import iter_mcap, stamp_to_s
+    from ..io import camera_info_from_msg, iter_mcap, stamp_to_s
 
     colour, depth, dets, info = [], [], [], {}
     tf: dict = {}
@@ -242,8 +284,8 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
             for tr in m.msg.transforms:
                 tf[tr.child_frame_id] = (tr.header.frame_id, _H_from_tf(tr.transform))
         elif m.msgtype == "sensor_msgs/CameraInfo" and m.topic.endswith("color/camera_info"):
-            info = {"K": np.asarray(m.msg.k, dtype=float).reshape(3, 3),
-                    "D": np.asarray(m.msg.d, dtype=float)}
+            ci = camera_info_from_msg(m.msg)
+            info = {"K": ci.K, "D": ci.D}
         elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(depth_suffix):
             depth.append((stamp_to_s(m.msg.header.stamp), m.msg))
         elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(color_suffix):
@@ -252,13 +294,9 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
         elif m.msgtype == "vision_msgs/Detection2DArray" and detections_path is None and (
                 m.topic == detections_topic if detections_topic else
                 not m.topic.startswith("/bricks/")):
-            dets.append((stamp_to_s(m.msg.header.stamp), m.msg))
+            dets.append((stamp_to_s(m.msg.header.stamp), _boxes_of(m.msg)))
     if detections_path is not None:
-        for m in iter_mcap(detections_path):
-            if m.msgtype == "vision_msgs/Detection2DArray" and (
-                    m.topic == detections_topic if detections_topic else
-                    not m.topic.startswith("/bricks/")):
-                dets.append((stamp_to_s(m.msg.header.stamp), m.msg))
+        dets = recorded_detections(detections_path, detections_topic)
     if not colour:
         raise FileFormatError(f"{path}: no colour image topic ending in {color_suffix!r} "
                               f"(topics: {', '.join(sorted(topics_seen)) or 'none'})")
@@ -282,13 +320,7 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
         dm = depth[i][1]
         d = _image(dm, str(path))
         d = d * depth_scale if dm.encoding.lower() in ("16uc1", "mono16") else d
-        boxes = []
-        for det in dets[j][1].detections:
-            c, sx, sy = det.bbox.center.position, det.bbox.size_x, det.bbox.size_y
-            label = det.results[0].hypothesis.class_id if len(det.results) else ""
-            score = det.results[0].hypothesis.score if len(det.results) else 1.0
-            boxes.append(Detection((c.x - sx / 2, c.y - sy / 2, c.x + sx / 2, c.y + sy / 2),
-                                   str(label), float(score)))
+        boxes = dets[j][1]
         H_m_c = _lookup(tf_snap, map_frame, frame_id) if tf_snap else None
         yield Frame(t, rgb, d, K, tuple(boxes), frame_id or "camera_color_optical_frame", H_m_c,
                     D if D is not None and D.size in (4, 5, 8, 12, 14) else None)
@@ -354,8 +386,9 @@ def write_results(writer, t: float, frame_id: str, results, *, map_frame: str = 
                   topic: str = "/bricks") -> None:
     """Write one frame's estimates: PoseArray, /tf and a Detection2DArray with colour/confidence.
 
-    Poses are in the map when every estimate has ``H_m_b`` (the frame id is ``map_frame``), else
-    in the camera frame ``frame_id``.
+    PoseArray and /tf are in the map when every estimate has ``H_m_b`` (the frame id is
+    ``map_frame``), else in the camera frame ``frame_id``; the Detection2DArray (pixel boxes) is
+    always in ``frame_id``, each hypothesis carrying H_c_b.
     """
     from ..io import header, pose_array_msg, pose_msg, tf_msg
 
@@ -369,20 +402,20 @@ def write_results(writer, t: float, frame_id: str, results, *, map_frame: str = 
         writer.write("/tf", "tf2_msgs/TFMessage",
                      tf_msg(t, [(parent, f"brick_{i}_{r.colour}", H)
                                 for i, (r, H) in enumerate(zip(good, Hs))]), t)
-    dets = []
-    for i, (r, H) in enumerate(zip(good, Hs)):
+    dets = []  # pixel boxes: in the camera's optical frame, with the pose in it (H_c_b)
+    for i, r in enumerate(good):
         x0, y0, x1, y1 = r.box
         dets.append({
-            "header": header(t, parent),
+            "header": header(t, frame_id),
             "results": [{"hypothesis": {"class_id": r.colour, "score": float(r.confidence)},
-                         "pose": {"pose": pose_msg(H), "covariance": [0.0] * 36}}],
+                         "pose": {"pose": pose_msg(r.H_c_b), "covariance": [0.0] * 36}}],
             "bbox": {"center": {"position": {"x": (x0 + x1) / 2, "y": (y0 + y1) / 2},
                                 "theta": 0.0},
                      "size_x": x1 - x0, "size_y": y1 - y0},
             "id": f"brick_{i}_{r.colour}",
         })
     writer.write(f"{topic}/detections", "vision_msgs/Detection2DArray",
-                 {"header": header(t, parent), "detections": dets}, t)
+                 {"header": header(t, frame_id), "detections": dets}, t)
 
 
 def live_pose_frames(rgbd, detector, frame_id: str = "camera_color_optical_frame"

@@ -21,14 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, ShipliftError, require
+from ..errors import FileFormatError, ShipliftError
 from .yolo_data import IMAGE_SUFFIXES
 
 __all__ = ["Frame", "Problem", "iter_frames", "expand_inputs", "detection_array_msg",
            "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames"]
 
 IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
-RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
 
 
 @dataclass(frozen=True)
@@ -90,34 +89,20 @@ def detections_topic(image_topic: str) -> str:
 
 
 def decode_image_msg(msg, msgtype: str) -> np.ndarray:
-    """(H, W, 3) uint8 BGR from a decoded Image or CompressedImage; ValueError with the reason."""
-    cv2 = require("cv2", "vision")
-    if msgtype == IMAGE_TYPES[1]:
-        data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-        im = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    """(H, W, 3) uint8 BGR (the detector's order) from a decoded Image or CompressedImage
+    (:func:`shiplift_cli.io.decode_image`); LookupError for a depth or unknown encoding, ValueError
+    for a corrupt frame."""
+    from ..io import decode_image, image_kind
+
+    if msgtype != IMAGE_TYPES[1] and image_kind(msg.encoding) == "depth":
+        raise LookupError(f"encoding {msg.encoding!r} is a depth image, not colour")
+    im = decode_image(msg, msgtype)
+    if im.ndim == 2:
+        im = np.repeat(im[..., None], 3, axis=2) if im.dtype == np.uint8 else None
         if im is None:
-            raise ValueError(f"compressed image ({msg.format or 'unknown format'}) does not decode")
+            raise LookupError("a 16-bit single-channel image is not colour")
         return im
-    enc = str(msg.encoding).lower()
-    if enc not in RAW_ENCODINGS:
-        raise LookupError(f"unsupported encoding {msg.encoding!r} (supported: "
-                          f"{', '.join(RAW_ENCODINGS)}, or CompressedImage)")
-    ch = RAW_ENCODINGS[enc]
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-    if h < 1 or w < 1 or step < w * ch or data.size < h * step:
-        raise ValueError(f"{h}x{w} {enc} image with step {step} needs {h * max(step, w * ch)} "
-                         f"bytes, has {data.size}")
-    im = data[: h * step].reshape(h, step)[:, : w * ch].reshape(h, w, ch)
-    if enc == "rgb8":
-        im = im[..., ::-1]
-    elif enc == "rgba8":
-        im = im[..., 2::-1]
-    elif enc == "bgra8":
-        im = im[..., :3]
-    elif enc == "mono8":
-        im = np.repeat(im, 3, axis=2)
-    return np.ascontiguousarray(im)
+    return np.ascontiguousarray(im[..., ::-1])
 
 
 def _mcap_topics(path: Path) -> dict | None:
