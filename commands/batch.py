@@ -23,8 +23,9 @@ THREADS = typer.Option(None, "--threads", min=1, help="Intra-op threads per work
 DASK = typer.Option(None, "--dask", help="Run on a dask cluster: its scheduler address "
                     "(tcp://HOST:8786), or 'local' for a LocalCluster here. Needs the "
                     "'cluster' extra.")
-TOPIC = typer.Option(None, "--topic", help="Image topic suffix, e.g. color/image_raw; default: "
-                     "every image topic except depth and infrared.")
+TOPIC = typer.Option(None, "--topic", help="Colour image topic or its trailing segments, e.g. "
+                     "color/image_raw; default: every colour stream (depth never, found by "
+                     "encoding).")
 FORCE = typer.Option(False, "--force", help="Redo every input, even finished ones.")
 RETRY = typer.Option(False, "--retry-failed", help="Also redo inputs that failed before "
                      "(unchanged bad inputs are skipped by default).")
@@ -35,8 +36,11 @@ MODEL = typer.Option(None, "--model", help="Detector model (.onnx, or .safetenso
 BACKEND = typer.Option(None, "--backend", help="Detector backend: onnx, torch or cv2.")
 CONF = typer.Option(0.25, "--conf", min=0.0, max=1.0, help="Detection confidence threshold.")
 METHOD = typer.Option("robust", "--method", help="Pose method: robust or paper (Algorithm 2).")
-DEPTH_TOPIC = typer.Option("aligned_depth_to_color/image_raw", "--depth-topic",
-                           help="Aligned depth topic suffix.")
+DEPTH_TOPIC = typer.Option(None, "--depth-topic", help="Depth image topic or its trailing "
+                           "segments; default: each camera's own (16UC1/mono16/32FC1 in its "
+                           "namespace, aligned_depth_to_color first).")
+INFO_TOPIC = typer.Option(None, "--info-topic", help="Colour camera_info topic or its trailing "
+                          "segments; default: each camera's own.")
 DEPTH_SCALE = typer.Option(0.001, "--depth-scale", help="Metres per depth unit (RealSense "
                            "16UC1: 0.001).")
 
@@ -85,7 +89,8 @@ def detect(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
 def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
                   threads: int | None = THREADS, dask: str | None = DASK,
                   topic: str | None = TOPIC, method: str = METHOD,
-                  depth_topic: str = DEPTH_TOPIC, depth_scale: float = DEPTH_SCALE,
+                  depth_topic: str | None = DEPTH_TOPIC, info_topic: str | None = INFO_TOPIC,
+                  depth_scale: float = DEPTH_SCALE,
                   detections: Path | None = typer.Option(
                       None, "--detections", help="Output folder of a 'shiplift batch detect' "
                       "run to take the boxes from; default: a Detection2DArray topic in each "
@@ -97,7 +102,8 @@ def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = W
     if detections is not None and not detections.is_dir():
         raise typer.BadParameter(f"{detections}: not a folder", param_hint="--detections")
     _run("estimate-pose", inputs, out, {"topic": topic, "method": method,
-                                        "depth_topic": depth_topic, "depth_scale": depth_scale,
+                                        "depth_topic": depth_topic, "info_topic": info_topic,
+                                        "depth_scale": depth_scale,
                                         "detections_dir": str(detections.resolve())
                                         if detections else None},
          workers, threads, dask, force, retry_failed, report)
@@ -107,13 +113,15 @@ def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = W
 def pipeline(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
              threads: int | None = THREADS, dask: str | None = DASK, topic: str | None = TOPIC,
              model: Path | None = MODEL, backend: str | None = BACKEND, conf: float = CONF,
-             method: str = METHOD, depth_topic: str = DEPTH_TOPIC,
+             method: str = METHOD, depth_topic: str | None = DEPTH_TOPIC,
+             info_topic: str | None = INFO_TOPIC,
              depth_scale: float = DEPTH_SCALE, force: bool = FORCE,
              retry_failed: bool = RETRY, report: Path | None = REPORT):
     """Detect bricks and estimate their poses in every RGB-D frame of many recordings."""
     _run("pipeline", inputs, out, {"topic": topic, "model": str(model) if model else None,
                                    "backend": backend, "conf": conf, "method": method,
-                                   "depth_topic": depth_topic, "depth_scale": depth_scale},
+                                   "depth_topic": depth_topic, "info_topic": info_topic,
+                                   "depth_scale": depth_scale},
          workers, threads, dask, force, retry_failed, report)
 
 

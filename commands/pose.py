@@ -21,7 +21,7 @@ from ._common import (
 )
 
 
-def _camera_pose(text: str | None):
+def _camera_pose(text: str | None, option: str = "--camera-pose"):
     if text is None:
         return None
     import numpy as np
@@ -34,7 +34,7 @@ def _camera_pose(text: str | None):
         eta = []
     if len(eta) != 6 or not all(math.isfinite(v) for v in eta):
         raise typer.BadParameter("expected 6 numbers 'x,y,z,roll,pitch,yaw' in m and rad (ZYX)",
-                                 param_hint="--camera-pose")
+                                 param_hint=option)
     return H_from_eta(np.array(eta))
 
 
@@ -61,6 +61,19 @@ def estimate_pose(
         None, "--camera-pose",
         help="H_m_c as 'x,y,z,roll,pitch,yaw' in m and rad (ZYX), for map poses; MCAP: from /tf."),
     map_frame: str = typer.Option("map", "--map-frame", help="The map frame's name in /tf."),
+    topic: str | None = typer.Option(None, "--topic", help="MCAP: the colour image topic (or "
+                                     "its trailing segments); default: every camera."),
+    depth_topic: str | None = typer.Option(None, "--depth-topic", help="MCAP: the depth topic; "
+                                           "default: each camera's own (by encoding and "
+                                           "namespace, aligned_depth_to_color first)."),
+    info_topic: str | None = typer.Option(None, "--info-topic", help="MCAP: the colour "
+                                          "camera_info topic; default: each camera's own."),
+    depth_to_color: str | None = typer.Option(
+        None, "--depth-to-color", help="MCAP with unaligned depth: the depth camera's pose in "
+        "the colour camera as 'x,y,z,roll,pitch,yaw' in m and rad (ZYX); default from /tf."),
+    sync_tolerance: float | None = typer.Option(
+        None, "--sync-tolerance", help="MCAP: largest header-stamp difference of colour, depth "
+        "and detections paired into one frame [s]; default half the slower stream's period."),
     annotate: Path | None = typer.Option(
         None, "--annotate", help="Draw the pose axes: an image file, or a folder for an MCAP."),
     seed: int = typer.Option(0, "--seed", help="Seed of k-means, RANSAC and subsampling."),
@@ -90,6 +103,9 @@ def estimate_pose(
 
     if method not in METHODS:
         raise typer.BadParameter(f"use one of {', '.join(METHODS)}", param_hint="--method")
+    if sync_tolerance is not None and not (math.isfinite(sync_tolerance) and sync_tolerance > 0):
+        raise typer.BadParameter(f"must be > 0 s, got {sync_tolerance}",
+                                 param_hint="--sync-tolerance")
     if not (math.isfinite(depth_scale) and depth_scale > 0):
         raise typer.BadParameter(f"must be > 0, got {depth_scale}", param_hint="--depth-scale")
     out_mcap = output.lower().endswith(".mcap")
@@ -97,6 +113,7 @@ def estimate_pose(
             ".jsonl", ".ndjson", ".json"):
         raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
     H_m_c_opt = _camera_pose(camera_pose)
+    H_c_d = _camera_pose(depth_to_color, "--depth-to-color")
     con = console_for(output)
     if live and source is not None:
         raise typer.BadParameter("give an input or --live, not both", param_hint="SOURCE")
@@ -122,7 +139,10 @@ def estimate_pose(
         source = Path(f"realsense-{cam.static.serial}")
     elif from_mcap:
         frames_it = pose_io.iter_mcap_frames(source, depth_scale=depth_scale,
-                                             map_frame=map_frame, detections_path=detections)
+                                             map_frame=map_frame, detections_path=detections,
+                                             color=topic, depth=depth_topic, info=info_topic,
+                                             tolerance_s=sync_tolerance,
+                                             register=pose_io.depth_registrar(H_c_d))
     else:
         if depth is None or detections is None:
             raise typer.BadParameter("an image input needs --depth and --detections",
@@ -147,6 +167,7 @@ def estimate_pose(
     lines: list[str] = []
     annotated: list = []
     mcap_frames: list = []
+    per_camera: dict[str, int] = {}
     with stack:
         for k, fr in enumerate(frames_it):
             n_frames += 1
@@ -160,14 +181,19 @@ def estimate_pose(
                 else:
                     n_bad += 1
                     reasons[r.reason] = reasons.get(r.reason, 0) + 1
-                lines.append(json.dumps(pose_io.result_record(r, d, frame=k, t=round(fr.t, 9))))
+                extra = {"camera": fr.camera} if fr.camera else {}
+                lines.append(json.dumps(pose_io.result_record(r, d, frame=k, t=round(fr.t, 9),
+                                                              **extra)))
+            if fr.camera:
+                per_camera[fr.camera] = per_camera.get(fr.camera, 0) + 1
             if out_mcap:
                 mcap_frames.append((fr.t, fr.frame_id, res))
             if annotate is not None:
                 annotated.append((k, pose_io.draw_axes(fr.rgb, fr.K, res)))
     if n_frames == 0:
         raise InputError(f"{source}: no frames from the camera" if live else
-                         f"{source}: no frame had colour, depth and detections within 20 ms")
+                         f"{source}: no frame had colour, depth and detections within the sync "
+                         "tolerance (the warnings above say why; --sync-tolerance)")
 
     if out_mcap:
         with open_mcap_writer(output) as w:
@@ -188,6 +214,8 @@ def estimate_pose(
                     raise InputError(f"--annotate {annotate}: use a .png or .jpg name")
                 f.write(buf.tobytes())
     why = ", ".join(f"{n} {r}" for r, n in sorted(reasons.items()))
-    con.print(f"{n_frames} frame(s), {n_ok + n_bad} detection(s): {n_ok} estimated ({method})"
+    cams = f" ({', '.join(f'{c}: {n}' for c, n in per_camera.items())})" if per_camera else ""
+    con.print(f"{n_frames} frame(s){cams}, {n_ok + n_bad} detection(s): {n_ok} estimated "
+              f"({method})"
               + (f", {n_bad} skipped ({why})" if n_bad else "")
               + ("" if is_stdio(output) else f"; wrote {output}"))

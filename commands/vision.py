@@ -265,8 +265,9 @@ def detect(
                                           "image topic)."),
     annotate: Path | None = typer.Option(None, "--annotate", help="Write annotated images "
                                             "to this folder."),
-    topic: str = typer.Option("color/image_raw", "--topic", help="MCAP image topics end with "
-                              "this (…/compressed matches too)."),
+    topic: str | None = typer.Option(None, "--topic", help="MCAP colour image topic, or its "
+                                     "trailing segments (color/image_raw); default: every "
+                                     "colour stream (depth never)."),
     threads: int | None = THREADS,
     live: bool = LIVE,
     frames: int | None = LIVE_FRAMES,

@@ -110,6 +110,9 @@ def test_image_from_msg_encodings():
     out, _ = image_from_msg(msg, "sensor_msgs/Image")
     assert out.dtype == np.uint16 and np.array_equal(out, d)
     with pytest.raises(ValueError, match="unsupported encoding"):
+        image_from_msg(NS(encoding="bayer_rggb8", height=1, width=1, step=2, is_bigendian=0,
+                          data=b"00"), "sensor_msgs/Image")
+    with pytest.raises(ValueError, match="even width"):  # yuv422 decodes since issue 25
         image_from_msg(NS(encoding="yuv422", height=1, width=1, step=2, is_bigendian=0,
                           data=b"00"), "sensor_msgs/Image")
     with pytest.raises(ValueError, match="bytes"):
@@ -345,5 +348,5 @@ def test_topic_suffix_matches_whole_segments():
         "/camera/camera/color/image_raw"]
     assert image_topics(topics) == ["/camera/camera/color/image_raw",
                                     "/camera/camera/color/image_raw/compressed"]
-    assert image_topics(topics, "image_rect_raw") == ["/camera/camera/depth/image_rect_raw",
-                                                      "/camera/camera/infra1/image_rect_raw"]
+    assert image_topics(topics, "image_rect_raw") == [  # depth is never a colour stream
+        "/camera/camera/infra1/image_rect_raw"]

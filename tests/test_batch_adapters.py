@@ -29,11 +29,12 @@ K = [300.0, 0, 16, 0, 300.0, 12, 0, 0, 1]
 
 
 def make_rgbd(path: Path, n: int, *, detections: bool = True, skip_depth=(), depth_dt=0.005,
-              info_late: bool = True) -> Path:
+              info_late: bool = True, cameras=(NS,)) -> Path:
     """Colour rgb8, aligned depth 16UC1 [mm] (stamped ``depth_dt`` later), camera_info and, with
-    ``detections``, a Detection2DArray per frame (one box in the middle)."""
+    ``detections``, a Detection2DArray per frame (one box in the middle), for each camera
+    namespace in ``cameras``."""
     with open_mcap_writer(path) as w:
-        for i in range(n):
+        for i, NS in ((i, ns) for i in range(n) for ns in cameras):  # noqa: N806
             t = 50.0 + i / 15
             im = _frame(3, i)
             hdr = header(t, "camera_color_optical_frame")
@@ -309,3 +310,27 @@ def test_estimate_pose_from_a_detect_batch(tmp_path, stand_ins):
                   options={"detections_dir": str(tmp_path / "det")})
     by = {Path(r.input).name: r for r in s.rows}
     assert by["later.mcap"].status == "failed" and "batch detect" in by["later.mcap"].reason
+
+
+def test_every_camera_of_a_recording_is_paired_with_its_own_depth(tmp_path):
+    """Two realsense-style cameras in one file (as demo.mcap: robot and dock): every camera is
+    processed, each colour frame with its own camera's depth and detections (issue 25)."""
+    (item,) = discover_inputs([make_rgbd(tmp_path / "two.mcap", 3,
+                                         cameras=(NS, "/dock_camera"))])
+    frames = list(iter_rgbd(item, detections=True))
+    assert sorted({f.topic for f in frames}) == ["/camera/camera/color/image_raw",
+                                                 "/dock_camera/color/image_raw"]
+    assert len(frames) == 6 and all(f.error is None for f in frames)
+    only = list(iter_rgbd(item, color="/dock_camera/color/image_raw"))
+    assert {f.topic for f in only} == {"/dock_camera/color/image_raw"} and len(only) == 3
+
+
+def test_batch_pipeline_processes_both_cameras(tmp_path, stand_ins):
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    make_rgbd(rec / "two.mcap", 2, cameras=(NS, "/dock_camera"))
+    s = run_batch("pipeline", [rec], tmp_path / "pipe")
+    assert s.rows[0].status == "ok" and s.rows[0].frames == 4
+    lines = _lines(tmp_path / "pipe" / "two.pipeline.jsonl")
+    assert sorted({x["topic"] for x in lines}) == ["/camera/camera/color/image_raw",
+                                                   "/dock_camera/color/image_raw"]

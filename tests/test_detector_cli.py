@@ -194,7 +194,10 @@ def test_detect_mcap_topics_encodings_and_problems(run, tmp_path):
         w.write("/camera/camera/depth/image_rect_raw", "sensor_msgs/Image",
                 dict(_image_msg(img), encoding="16UC1"), 1.0)
     r = run_cli("detect", empty, "--model", out / "weights" / "best.onnx")
-    assert r.code == 2 and "no image topic ending in 'color/image_raw'" in r.stderr
+    assert r.code == 2 and "no colour image topic" in r.stderr  # depth is never colour
+    r = run_cli("detect", empty, "--model", out / "weights" / "best.onnx", "--topic",
+                "color/image_raw")
+    assert r.code == 2 and "no colour image topic ending in 'color/image_raw'" in r.stderr
 
 
 def test_train_weights_starts_from_a_checkpoint(run, tmp_path):

@@ -111,7 +111,7 @@ def pose_setup(options: dict, threads: int) -> dict:
 
     return {"estimate_poses": pose.estimate_poses, "method": options.get("method", "robust"),
             "topic": options.get("topic"),
-            "depth_topic": options.get("depth_topic", "aligned_depth_to_color/image_raw"),
+            "depth_topic": options.get("depth_topic"), "info_topic": options.get("info_topic"),
             "depth_scale": float(options.get("depth_scale", 0.001)), "detector": None,
             "detections_dir": options.get("detections_dir")}
 
@@ -148,6 +148,7 @@ def _poses_of_frames(state: dict, item, out, progress, recorded: bool) -> TaskOu
     if recorded and state.get("detections_dir"):
         sidecar = detections_from_batch(state["detections_dir"], item)
     for fr in iter_rgbd(item, color=state["topic"], depth=state["depth_topic"],
+                        info=state.get("info_topic"),
                         detections=recorded and sidecar is None,
                         depth_scale=state["depth_scale"]):
         tally.frames += 1

@@ -23,7 +23,7 @@ from ..errors import FileFormatError, require
 from ._inputs import InputItem, list_images
 
 __all__ = ["Frame", "image_topics", "iter_frames", "expected_frames", "image_from_msg",
-           "mcap_topics", "damage_reason", "topic_matches", "DAMAGE_WARNING", "IMAGE_TYPES"]
+           "mcap_topics", "damage_reason", "DAMAGE_WARNING", "IMAGE_TYPES"]
 
 IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
 # iter_mcap's warning on a damaged file; the batch reports it as the input's reason instead
@@ -47,25 +47,13 @@ class Frame:
     error: str | None = None
 
 
-def topic_matches(topic: str, suffix: str) -> bool:
-    """Whether ``topic`` ends with the whole path segments of ``suffix``:
-    ``/camera/camera/color/image_raw`` matches ``color/image_raw``, while
-    ``/camera/camera/aligned_depth_to_color/image_raw`` does not."""
-    suffix = suffix.strip("/")
-    return topic.strip("/") == suffix or topic.endswith("/" + suffix)
+def image_topics(topics: dict, suffix: str | None = None,
+                 encodings: dict | None = None) -> list[str]:
+    """The image topics to process, sorted: :func:`shiplift_cli.io.image_topics` (every colour
+    stream, or those whose names end with the whole segments of ``suffix``; never depth)."""
+    from ..io import image_topics as _image_topics
 
-
-def image_topics(topics: dict, suffix: str | None = None) -> list[str]:
-    """The image topics to process, sorted.
-
-    With ``suffix`` (e.g. ``"color/image_raw"``, since RealSense wrapper versions name the
-    namespace differently), the ``Image``/``CompressedImage`` topics ending with it; without, all
-    of them except depth and infrared streams.
-    """
-    imgs = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
-    if suffix:
-        return [t for t in imgs if topic_matches(t, suffix)]
-    return [t for t in imgs if "depth" not in t and "infra" not in t]
+    return _image_topics(topics, suffix, encodings)
 
 
 def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
@@ -159,11 +147,14 @@ def expected_frames(item: InputItem, suffix: str | None = None) -> int | None:
     try:
         if item.kind == "images":
             return len(list_images(item.path))
+        from ..io import image_encodings
+
         found = _summary_topics(item.path)
         if found is None:
             return None
         topics, counts = found
-        return sum(counts.get(t, 0) for t in image_topics(topics, suffix))
+        return sum(counts.get(t, 0) for t in image_topics(topics, suffix,
+                                                           image_encodings(item.path)))
     except Exception:  # noqa: BLE001 - planning only: unknown is fine
         return None
 
@@ -199,10 +190,10 @@ def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[Frame]:
     if item.kind == "images":
         yield from _iter_folder(item)
         return
-    from ..io import McapContents, iter_mcap
+    from ..io import McapContents, image_encodings, iter_mcap
 
     topics = mcap_topics(item.path)
-    chosen = image_topics(topics, suffix)
+    chosen = image_topics(topics, suffix, image_encodings(item.path))
     if not chosen:
         raise _no_images(topics, suffix)
     contents = McapContents({}, {})

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import FileFormatError
-from ._frames import IMAGE_TYPES, damage_reason, image_from_msg, image_topics, mcap_topics, topic_matches
+from ._frames import damage_reason, image_from_msg, mcap_topics
 from ._inputs import InputItem
 
 __all__ = ["RgbdFrame", "iter_rgbd", "pick_rgbd_topics", "boxes_from_detections"]
@@ -49,43 +49,36 @@ class RgbdFrame:
     error: str | None = None
 
 
-def _namespace(topic: str) -> str:
-    return topic.rsplit("/", 2)[0] if topic.count("/") >= 2 else ""
+def pick_rgbd_topics(topics: dict, color: str | None, depth: str | None, detections: bool,
+                     encodings: dict | None = None, info: str | None = None) -> list:
+    """[(colour, depth, camera_info, detections or None), ...] for every camera with depth
+    (:func:`shiplift_cli.io.find_cameras`), or FileFormatError naming what is missing."""
+    from ..io import find_cameras, nearest_topic
 
-
-def _best(cands: list[str], ns: str) -> str | None:
-    """The candidate sharing the colour topic's namespace, else the first (sorted)."""
-    if not cands:
-        return None
-    same = [c for c in cands if c.startswith(ns + "/")] if ns else []
-    return sorted(same or cands)[0]
-
-
-def pick_rgbd_topics(topics: dict, color: str | None, depth: str, detections: bool):
-    """(colour, depth, camera_info, detections or None) topics, or FileFormatError naming what
-    is missing."""
-    imgs = image_topics(topics, color)
-    if not imgs:
+    cams = find_cameras(topics, encodings, color=color, depth=depth, info=info)
+    if not cams:
         raise FileFormatError("no colour image topic" + (f" ending with {color!r}" if color else "")
                               + f"; topics: {', '.join(sorted(topics)[:6]) or 'none'}")
-    col = _best([t for t in imgs if topic_matches(t, "color/image_raw")], "") or imgs[0]
-    ns = _namespace(col)  # /camera/camera/color/image_raw -> /camera/camera
-    deps = [t for t, ty in topics.items() if ty in IMAGE_TYPES and topic_matches(t, depth)]
-    dep = _best(deps, ns)
-    if dep is None:
-        raise FileFormatError(f"no aligned depth topic ending with {depth!r}; pass --depth-topic")
-    infos = [t for t, ty in topics.items() if ty == INFO_TYPE]
-    info = _best([t for t in infos if t.startswith(col.rsplit("/", 1)[0] + "/")], "") or \
-        _best([t for t in infos if "color" in t], ns) or _best(infos, ns)
-    if info is None:
-        raise FileFormatError("no sensor_msgs/CameraInfo topic for the colour camera's K")
-    det = None
-    if detections:
-        det = _best([t for t, ty in topics.items() if ty == DETECTION_TYPE], ns)
-        if det is None:
-            raise FileFormatError("no vision_msgs/Detection2DArray topic: record detections "
-                                  "first (shiplift detect) or run 'shiplift batch pipeline'")
-    return col, dep, info, det
+    with_depth = [c for c in cams if c.depth is not None]
+    if not with_depth:
+        raise FileFormatError(f"no aligned depth topic for {', '.join(c.color for c in cams)}"
+                              + (f" ending with {depth!r}" if depth else "")
+                              + " (an image in 16UC1, mono16 or 32FC1); pass --depth-topic")
+    out = []
+    dets = [t for t, ty in topics.items() if ty == DETECTION_TYPE and not t.startswith("/bricks/")]
+    for c in with_depth:
+        if c.color_info is None:
+            raise FileFormatError(f"no sensor_msgs/CameraInfo topic for {c.color}'s K; pass "
+                                  "--info-topic")
+        det = None
+        if detections:
+            det = nearest_topic(dets, c.color)
+            if det is None:
+                raise FileFormatError("no vision_msgs/Detection2DArray topic for "
+                                      f"{c.color}: record detections first (shiplift detect) "
+                                      "or run 'shiplift batch pipeline'")
+        out.append((c.color, c.depth, c.color_info, det))
+    return out
 
 
 def boxes_from_detections(msg) -> tuple[np.ndarray, tuple[str, ...], tuple[float, ...]]:
@@ -113,17 +106,18 @@ def _nearest(buf, t: int, tol: int):
     return best
 
 
-def iter_rgbd(item: InputItem, *, color: str | None = None,
-              depth: str = "aligned_depth_to_color/image_raw", detections: bool = False,
+def iter_rgbd(item: InputItem, *, color: str | None = None, depth: str | None = None,
+              info: str | None = None, detections: bool = False,
               depth_scale: float = 0.001, tol_s: float = 0.02,
               max_pending: int = 64) -> Iterator[RgbdFrame]:
     """Stream the RGB-D frames of an MCAP recording (see the module docstring).
 
     Parameters
     ----------
-    color, depth : str
-        Topic suffixes of the colour image (default: ``color/image_raw`` or the first image
-        topic) and of the aligned depth.
+    color, depth, info : str
+        Topics (or their trailing segments) of the colour image, the aligned depth and the
+        colour camera_info; default: every camera of the file
+        (:func:`shiplift_cli.io.find_cameras`), one after the other.
     detections : bool
         Also pair each frame with the boxes of a recorded ``Detection2DArray`` topic.
     depth_scale : float
@@ -135,17 +129,26 @@ def iter_rgbd(item: InputItem, *, color: str | None = None,
     if item.kind != "mcap":
         raise FileFormatError("RGB-D input must be an MCAP recording (colour, aligned depth, "
                               "camera_info), not an image folder")
-    from ..io import McapContents, camera_info_from_msg, iter_mcap
+    from ..io import image_encodings
 
     topics = mcap_topics(item.path)
-    col, dep, info, det = pick_rgbd_topics(topics, color, depth, detections)
+    index = [0]
+    for cam in pick_rgbd_topics(topics, color, depth, detections, image_encodings(item.path),
+                                info):
+        yield from _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index)
+
+
+def _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index):
+    """The frames of one camera (see :func:`iter_rgbd`); ``index`` counts on across cameras."""
+    from ..io import McapContents, camera_info_from_msg, iter_mcap
+
+    col, dep, info, det = cam
     tol = int(round(tol_s * 1e9))
     pending: deque = deque()  # (stamp_ns, log_time_ns, msg, K at arrival)
     depths: deque = deque()   # (stamp_ns, msg)
     dets: deque = deque()     # (stamp_ns, msg)
     seen = {"depth": -1, "det": -1}
     K = None
-    index = [0]
 
     def emit(entry) -> RgbdFrame:
         stamp, log_ns, cmsg, k = entry

@@ -52,6 +52,15 @@ from ._series import (
     write_joint_series,
     write_trajectory,
 )
+from ._streams import (
+    CameraStream,
+    classify_images,
+    find_cameras,
+    image_encodings,
+    image_topics,
+    nearest_topic,
+    topic_matches,
+)
 
 __all__ = [
     "atomic_output", "is_stdio", "open_input",
@@ -60,6 +69,8 @@ __all__ = [
     "LATCHED_TOPICS", "MCAP_MAGIC", "qos_profiles_yaml",
     "McapContents", "McapMessage", "McapWriter", "header", "iter_mcap", "open_mcap_writer",
     "stamp", "stamp_to_s", "MSGDEFS", "schema_text", "save_figure",
+    "CameraStream", "classify_images", "find_cameras", "image_encodings", "image_topics",
+    "nearest_topic", "topic_matches",
     "camera_info_msg", "image_msg", "joint_state_msg", "pose_array_msg", "pose_msg",
     "pose_stamped_msg", "tf_msg", "transform_msg",
     "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",

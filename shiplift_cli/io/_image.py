@@ -99,7 +99,9 @@ def decode_image(msg, msgtype: str = "sensor_msgs/Image") -> np.ndarray:
     else:
         im = rows
     im = im.reshape(h, w, ch) if ch > 1 else im.reshape(h, w)
-    if ch == 2:  # packed 4:2:2
+    if ch == 2:  # packed 4:2:2: two pixels share one U and one V
+        if w % 2:
+            raise ValueError(f"{enc} image of odd width {w}: 4:2:2 needs an even width")
         cv2 = require("cv2", "vision")
         code = cv2.COLOR_YUV2RGB_UYVY if enc in ("yuv422", "uyvy") else cv2.COLOR_YUV2RGB_YUY2
         return cv2.cvtColor(np.ascontiguousarray(im), code)

@@ -62,6 +62,7 @@ class Frame:
     frame_id: str = "camera_color_optical_frame"
     H_m_c: np.ndarray | None = None
     D: np.ndarray | None = None
+    camera: str = ""  # the camera's namespace (MCAP input)
 
 
 def _imread(path, colour: bool, what: str, expect: str) -> np.ndarray:
@@ -224,7 +225,8 @@ def _boxes_of(msg) -> tuple:
 
 
 def recorded_detections(src, topic: str | None = None) -> list:
-    """(stamp [s], (Detection, ...)) per image of a detections file or ``-``, sniffed from its
+    """(topic, stamp [s], (Detection, ...)) per image of a detections file or ``-`` (topic:
+    the Detection2DArray's, or for JSON lines the image's), sniffed from its
     first bytes: MCAP (``Detection2DArray`` on ``topic``, or any topic but ``/bricks/...``) or
     the JSON lines of ``shiplift detect -o -`` (one image per line, matched by the image's
     header stamp ``stamp_ns``, else its log time ``t_ns``), so
@@ -235,7 +237,7 @@ def recorded_detections(src, topic: str | None = None) -> list:
     name = "stdin" if is_stdio(src) else str(src)
     try:
         if f.peek(8)[:8].startswith(MCAP_MAGIC):
-            return [(stamp_to_s(m.msg.header.stamp), _boxes_of(m.msg))
+            return [(m.topic, stamp_to_s(m.msg.header.stamp), _boxes_of(m.msg))
                     for m in iter_mcap(src, stream=f)
                     if m.msgtype == "vision_msgs/Detection2DArray" and (
                         m.topic == topic if topic else not m.topic.startswith("/bricks/"))]
@@ -251,79 +253,196 @@ def recorded_detections(src, topic: str | None = None) -> list:
             ns = o.get("stamp_ns", o.get("t_ns")) if isinstance(o, dict) else None
             if ns is None or "detections" not in o or (topic and o.get("topic") != topic):
                 continue  # an image file's line, or another topic
-            out.append((int(ns) * 1e-9, tuple(_det_from_obj(d, f"{name}:{i}")
-                                              for d in o["detections"])))
+            out.append((str(o.get("topic", "")), int(ns) * 1e-9,
+                        tuple(_det_from_obj(d, f"{name}:{i}") for d in o["detections"])))
         return out
     finally:
         if not is_stdio(src):
             f.close()
 
 
-def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map",
-                     tolerance_s: float = 0.02, color_suffix: str = "color/image_raw",
-                     depth_suffix: str = "aligned_depth_to_color/image_raw",
-                     detections_topic: str | None = None,
-                     detections_path=None) -> Iterator[Frame]:
-    """Frames of a recording: each colour image with the depth and detections of the nearest
-    stamp (within ``tolerance_s``), the latest CameraInfo and H_m_c from the latest /tf.
+def _period(stamps) -> float | None:
+    d = np.diff(np.sort(np.asarray(stamps, dtype=float)))
+    d = d[d > 0]
+    return float(np.median(d)) if d.size else None
 
-    Detections are the ``vision_msgs/Detection2DArray`` messages (any topic but this command's
-    own ``/bricks/...``, or ``detections_topic``) of the recording or of ``detections_path``, a
-    second MCAP such as ``shiplift detect rec.mcap -o det.mcap`` writes. The recording is read
-    once and its images held in memory until matched.
-    """
+
+def sync_tolerance(*streams, fallback: float = 0.02) -> float:
+    """Default pairing tolerance [s]: half the period of the slower stream (median stamp
+    step), ``fallback`` when no stream has two stamps."""
+    periods = [p for p in map(_period, streams) if p is not None]
+    return 0.5 * max(periods) if periods else fallback
+
+
+def _scan(path, detections_path, detections_topic):
+    """One pass over a recording: image messages, camera_infos (latest at each image), /tf
+    snapshots and detections, all by topic."""
     from ..io import camera_info_from_msg, iter_mcap, stamp_to_s
 
-    colour, depth, dets, info = [], [], [], {}
+    images: dict = {}
+    infos: dict = {}
+    dets: dict = {}
     tf: dict = {}
-    topics_seen: dict = {}
-    # the depth suffix first: "aligned_depth_to_color/image_raw" also ends in "color/image_raw"
+    topics: dict = {}
     for m in iter_mcap(path):
-        topics_seen[m.topic] = m.msgtype
+        topics[m.topic] = m.msgtype
         if m.msgtype == "tf2_msgs/TFMessage":
             for tr in m.msg.transforms:
                 tf[tr.child_frame_id] = (tr.header.frame_id, _H_from_tf(tr.transform))
-        elif m.msgtype == "sensor_msgs/CameraInfo" and m.topic.endswith("color/camera_info"):
-            ci = camera_info_from_msg(m.msg)
-            info = {"K": ci.K, "D": ci.D}
-        elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(depth_suffix):
-            depth.append((stamp_to_s(m.msg.header.stamp), m.msg))
-        elif m.msgtype == "sensor_msgs/Image" and m.topic.endswith(color_suffix):
-            colour.append((stamp_to_s(m.msg.header.stamp), m.msg, m.msg.header.frame_id, dict(tf),
-                           info.get("K"), info.get("D")))
+        elif m.msgtype == "sensor_msgs/CameraInfo":
+            infos[m.topic] = camera_info_from_msg(m.msg)
+        elif m.msgtype in ("sensor_msgs/Image", "sensor_msgs/CompressedImage"):
+            images.setdefault(m.topic, []).append(
+                (stamp_to_s(m.msg.header.stamp), m.msg, m.msgtype, str(m.msg.header.frame_id),
+                 dict(tf), dict(infos)))
         elif m.msgtype == "vision_msgs/Detection2DArray" and detections_path is None and (
                 m.topic == detections_topic if detections_topic else
                 not m.topic.startswith("/bricks/")):
-            dets.append((stamp_to_s(m.msg.header.stamp), _boxes_of(m.msg)))
+            dets.setdefault(m.topic, []).append((stamp_to_s(m.msg.header.stamp),
+                                                 _boxes_of(m.msg)))
     if detections_path is not None:
-        dets = recorded_detections(detections_path, detections_topic)
-    if not colour:
-        raise FileFormatError(f"{path}: no colour image topic ending in {color_suffix!r} "
-                              f"(topics: {', '.join(sorted(topics_seen)) or 'none'})")
-    if not depth:
-        raise FileFormatError(f"{path}: no aligned depth topic ending in {depth_suffix!r}")
+        dets = {}
+        for topic, t, boxes in recorded_detections(detections_path, detections_topic):
+            dets.setdefault(topic, []).append((t, boxes))
+    return images, infos, dets, tf, topics
+
+
+def _decode_depth(entry, depth_scale, what) -> np.ndarray:
+    from ..io import decode_image, depth_m
+
+    try:
+        return depth_m(decode_image(entry[1], entry[2]), depth_scale).astype(float)
+    except (LookupError, ValueError) as exc:
+        raise FileFormatError(f"{what}: {exc}") from None
+
+
+def depth_registrar(H_c_d=None):
+    """The ``register`` of :func:`iter_mcap_frames`: depth into the colour camera
+    (:func:`shiplift_cli.vision.register.register_depth`) with the depth-to-colour extrinsic
+    ``H_c_d`` (4, 4), or when None the one /tf (/tf_static) holds between the two cameras'
+    frames."""
+    from .register import register_depth, tf_between
+
+    def register(depth, di, ci, tf, depth_frame, colour_frame):
+        H = H_c_d if H_c_d is not None else tf_between(tf, colour_frame, depth_frame)
+        if H is None:
+            raise FileFormatError(f"depth in {depth_frame!r} is not aligned to colour in "
+                                  f"{colour_frame!r} and /tf does not connect the two; pass "
+                                  "--depth-to-color x,y,z,roll,pitch,yaw")
+        return register_depth(depth, di.K, ci.K, H, (ci.width, ci.height)).astype(float)
+
+    return register
+
+
+def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map",
+                     tolerance_s: float | None = None, color: str | None = None,
+                     depth: str | None = None, info: str | None = None,
+                     detections_topic: str | None = None, detections_path=None,
+                     register=None) -> Iterator[Frame]:
+    """Frames of a recording: for every camera (:func:`shiplift_cli.io.find_cameras`, or the
+    one ``color``/``depth``/``info`` select), each colour image with the depth and detections
+    of the nearest header stamp within ``tolerance_s`` (default :func:`sync_tolerance`), the
+    camera_info and H_m_c from /tf as they were when the image came.
+
+    Detections are the ``vision_msgs/Detection2DArray`` messages of the camera's namespace (any
+    topic but this command's own ``/bricks/...``, or ``detections_topic``) of the recording or
+    of ``detections_path`` (:func:`recorded_detections`). Depth that is not registered to the
+    colour camera (its camera_info differs) goes through ``register`` (default
+    :func:`depth_registrar`: the extrinsic from /tf). A colour frame without a partner is
+    skipped, and a ShipliftWarning per camera says how many and why. The recording is read
+    once and its images held in memory.
+    """
+    import warnings
+
+    from ..errors import ShipliftWarning
+    from ..io import find_cameras, nearest_topic
+
+    images, infos_last, dets, tf_last, topics = _scan(path, detections_path, detections_topic)
+    enc = {t: str(getattr(v[0][1], "encoding", None) or getattr(v[0][1], "format", ""))
+           for t, v in images.items()}
+    cams = [c for c in find_cameras(topics, enc, color=color, depth=depth, info=info)]
+    if not any(c.depth for c in cams):
+        what = "colour image" if not cams else "depth image (16UC1, mono16, 32FC1)"
+        raise FileFormatError(f"{path}: no {what} topic" + (
+            f" for {', '.join(c.color for c in cams)}" if cams else "") +
+            f" (topics: {', '.join(sorted(topics)) or 'none'}); pass --topic / --depth-topic")
     if not dets:
         raise FileFormatError(f"{path}: no vision_msgs/Detection2DArray topic with detections; "
                               "run 'shiplift detect' on it first")
-    dt = np.array([t for t, _ in depth])
-    ct = np.array([t for t, _ in dets])
-    for t, cmsg, frame_id, tf_snap, K, D in colour:
-        if K is None:
-            K, D = info.get("K"), info.get("D")
-        if K is None:
-            raise FileFormatError(f"{path}: no color camera_info before the image at {t:.3f} s")
-        i = int(np.argmin(np.abs(dt - t)))
-        j = int(np.argmin(np.abs(ct - t)))
-        if abs(dt[i] - t) > tolerance_s or abs(ct[j] - t) > tolerance_s:
+    for cam in cams:
+        if cam.depth is None:
+            warnings.warn(f"{path}: camera {cam.color} has no depth stream; skipped",
+                          ShipliftWarning, stacklevel=2)
             continue
-        rgb = _image(cmsg, str(path))
-        dm = depth[i][1]
-        d = _image(dm, str(path))
-        d = d * depth_scale if dm.encoding.lower() in ("16uc1", "mono16") else d
-        boxes = dets[j][1]
+        det_topic = nearest_topic(dets, cam.color)
+        if det_topic is None:
+            warnings.warn(f"{path}: no detections for camera {cam.name}; skipped",
+                          ShipliftWarning, stacklevel=2)
+            continue
+        yield from _camera_frames(path, cam, images, dets[det_topic], depth_scale, map_frame,
+                                  tolerance_s, register, tf_last, infos_last)
+
+
+def _camera_frames(path, cam, images, dets, depth_scale, map_frame, tolerance_s, register,
+                   tf_last, infos_last):
+    import warnings
+
+    from ..errors import ShipliftWarning
+
+    colour, depth = images[cam.color], images[cam.depth]
+    tol = tolerance_s if tolerance_s is not None else sync_tolerance(
+        [e[0] for e in colour], [e[0] for e in depth])
+    dt = np.array([e[0] for e in depth])
+    ct = np.array([t for t, _ in dets])
+    no_depth, no_det, gap = 0, 0, np.inf
+    for t, cmsg, ctype, frame_id, tf_snap, infos in colour:
+        # the camera_info when the image came, else one written after it (same stamp)
+        ci = infos.get(cam.color_info, infos_last.get(cam.color_info)) if cam.color_info else None
+        if ci is None:
+            raise FileFormatError(f"{path}: no camera_info for {cam.color} before the image at "
+                                  f"{t:.3f} s; pass --info-topic")
+        i = int(np.argmin(np.abs(dt - t)))
+        if abs(dt[i] - t) > tol:
+            no_depth += 1
+            gap = min(gap, abs(dt[i] - t))
+            continue
+        j = int(np.argmin(np.abs(ct - t)))
+        if abs(ct[j] - t) > tol:
+            no_det += 1
+            continue
+        rgb = _decode_colour(cmsg, ctype, str(path))
+        d = _decode_depth(depth[i], depth_scale, f"{path}: {cam.depth}")
+        di = depth[i][5].get(cam.depth_info, infos_last.get(cam.depth_info)) \
+            if cam.depth_info else None
+        if not cam.aligned and di is not None and not (
+                di.width == ci.width and di.height == ci.height and np.allclose(di.K, ci.K)):
+            d = (register or depth_registrar())(
+                d, di, ci, depth[i][4] or tf_last, di.frame_id or depth[i][3],
+                ci.frame_id or frame_id)
         H_m_c = _lookup(tf_snap, map_frame, frame_id) if tf_snap else None
-        yield Frame(t, rgb, d, K, tuple(boxes), frame_id or "camera_color_optical_frame", H_m_c,
-                    D if D is not None and D.size in (4, 5, 8, 12, 14) else None)
+        D = ci.D
+        yield Frame(t, rgb, d, ci.K, tuple(dets[j][1]), frame_id or "camera_color_optical_frame",
+                    H_m_c, D if D is not None and D.size in (4, 5, 8, 12, 14) else None,
+                    cam.name)
+    if no_depth or no_det:
+        why = []
+        if no_depth:
+            why.append(f"{no_depth} without depth on {cam.depth} within {tol * 1e3:.0f} ms "
+                       f"(nearest {gap * 1e3:.0f} ms away; --sync-tolerance)")
+        if no_det:
+            why.append(f"{no_det} without detections within {tol * 1e3:.0f} ms")
+        warnings.warn(f"{path}: camera {cam.name}: {len(colour)} colour frames, "
+                      + "; ".join(why) + ": skipped", ShipliftWarning, stacklevel=3)
+
+
+def _decode_colour(msg, msgtype, what) -> np.ndarray:
+    from ..io import decode_image
+
+    try:
+        im = decode_image(msg, msgtype)
+    except (LookupError, ValueError) as exc:
+        raise FileFormatError(f"{what}: {exc}") from None
+    return np.repeat(im[..., None], 3, axis=2) if im.ndim == 2 else im
 
 
 # ---------------------------------------------------------------------- outputs

@@ -7,10 +7,10 @@ topic, an unsupported encoding, a corrupt frame), so a caller reports each probl
 on with the rest. A truncated or damaged recording keeps its frames before the damage and
 raises a ShipliftWarning (from :func:`shiplift_cli.io.iter_mcap`) that the CLI shows.
 
-MCAP image topics are chosen by suffix (``color/image_raw`` matches ``/camera/color/image_raw``
-and ``/camera/camera/color/image_raw``, since RealSense wrapper versions name them differently;
-``.../image_raw/compressed`` matches too). Encodings: ``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``,
-``mono8`` raw images, and CompressedImage (JPEG, PNG).
+MCAP image topics are found by type and encoding (:func:`shiplift_cli.io.image_topics`): every
+colour stream, never depth; a topic name given selects by its trailing path segments
+(``color/image_raw`` matches ``/camera/camera/color/image_raw``, not
+``.../aligned_depth_to_color/image_raw``). Decoding is :func:`shiplift_cli.io.decode_image`'s.
 """
 
 from __future__ import annotations
@@ -67,17 +67,13 @@ def expand_inputs(inputs: Sequence) -> list[Path]:
     return out
 
 
-def image_topics(topics: dict, suffix: str) -> list[str]:
-    """Image topics (of ``topics``: name -> type) whose names end with ``suffix``."""
-    suf = suffix.strip("/")
-    out = []
-    for name, typ in sorted(topics.items()):
-        if typ not in IMAGE_TYPES:
-            continue
-        n = name.rstrip("/")
-        if n.endswith(suf) or (typ == IMAGE_TYPES[1] and n.endswith(suf + "/compressed")):
-            out.append(name)
-    return out
+def image_topics(topics: dict, name: str | None = None, encodings: dict | None = None) -> list:
+    """The colour image topics of ``topics`` (name -> type) to detect on: every colour stream,
+    or those ending with the whole segments of ``name``; never depth
+    (:func:`shiplift_cli.io.image_topics`)."""
+    from ..io import image_topics as _image_topics
+
+    return _image_topics(topics, name, encodings)
 
 
 def detections_topic(image_topic: str) -> str:
@@ -123,16 +119,14 @@ def _mcap_topics(path: Path) -> dict | None:
 
 
 def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
-    from ..io import McapContents, iter_mcap
+    from ..io import McapContents, classify_images, image_encodings, iter_mcap
 
     topics = None if str(path) == "-" else _mcap_topics(path)
     want = None
     if topics is not None:
-        want = image_topics(topics, suffix)
+        want = image_topics(topics, suffix, image_encodings(path))
         if not want:
-            imgs = [t for t, ty in topics.items() if ty in IMAGE_TYPES]
-            hint = f" (image topics: {', '.join(sorted(imgs))}; pass --topic)" if imgs else ""
-            yield Problem(path, f"no image topic ending in '{suffix}'{hint}", True)
+            yield Problem(path, _no_topic(topics, suffix), True)
             return
     contents = McapContents({}, {})
     bad_topics: set[str] = set()
@@ -140,8 +134,11 @@ def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
     picked: dict[str, bool] = {}
     try:
         for m in iter_mcap(path, want, contents=contents):
-            if m.topic not in picked:
-                picked[m.topic] = m.topic in image_topics({m.topic: m.msgtype}, suffix)
+            if m.topic not in picked:  # a stream: the first message tells its kind
+                enc = {m.topic: str(getattr(m.msg, "encoding", None) or
+                                    getattr(m.msg, "format", ""))}
+                picked[m.topic] = m.topic in image_topics({m.topic: m.msgtype}, suffix, enc) \
+                    and classify_images({m.topic: m.msgtype}, enc).get(m.topic) != "depth"
             if not picked[m.topic] or m.topic in bad_topics:
                 continue
             hdr = m.msg.header
@@ -162,12 +159,17 @@ def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
         yield Problem(path, str(exc), True)
         return
     if want is None and not any(picked.values()):
-        imgs = [t for t, ty in contents.topics.items() if ty in IMAGE_TYPES]
-        hint = f" (image topics: {', '.join(sorted(imgs))}; pass --topic)" if imgs else ""
-        yield Problem(path, f"no image topic ending in '{suffix}'{hint}", True)
+        yield Problem(path, _no_topic(contents.topics, suffix), True)
 
 
-def iter_frames(inputs: Sequence, topic_suffix: str = "color/image_raw"
+def _no_topic(topics: dict, name: str | None) -> str:
+    imgs = [t for t, ty in topics.items() if ty in IMAGE_TYPES]
+    hint = f" (image topics: {', '.join(sorted(imgs))}; pass --topic)" if imgs else ""
+    what = f"colour image topic ending in '{name}'" if name else "colour image topic"
+    return f"no {what}{hint}"
+
+
+def iter_frames(inputs: Sequence, topic_suffix: str | None = None
                 ) -> Iterator[Frame | Problem]:
     """Frames of every input (see the module docstring), in order, with problems in between."""
     from .yolo_data import load_image
