@@ -334,3 +334,31 @@ def test_batch_pipeline_processes_both_cameras(tmp_path, stand_ins):
     lines = _lines(tmp_path / "pipe" / "two.pipeline.jsonl")
     assert sorted({x["topic"] for x in lines}) == ["/camera/camera/color/image_raw",
                                                    "/dock_camera/color/image_raw"]
+
+
+def test_unaligned_depth_is_refused_with_the_reason(tmp_path):
+    """realsense-ros without align_depth: depth/image_rect_raw has its own camera_info; the batch
+    does not take it as aligned."""
+    path = tmp_path / "raw.mcap"
+    Kd = [200.0, 0, 16, 0, 200.0, 12, 0, 0, 1]
+    with open_mcap_writer(path) as w:
+        for i in range(2):
+            t = 50.0 + i / 15
+            hdr = header(t, "camera_color_optical_frame")
+            w.write(f"{NS}/color/image_raw", "sensor_msgs/Image",
+                    {"header": hdr, "height": 24, "width": 32, "encoding": "rgb8",
+                     "is_bigendian": 0, "step": 96, "data": _frame(3, i).tobytes()}, t)
+            for topic, k in ((f"{NS}/color/camera_info", K), (f"{NS}/depth/camera_info", Kd)):
+                w.write(topic, "sensor_msgs/CameraInfo",
+                        {"header": hdr, "height": 24, "width": 32, "distortion_model": "plumb_bob",
+                         "d": [0.0] * 5, "k": k, "r": [1.0, 0, 0, 0, 1, 0, 0, 0, 1],
+                         "p": k[:3] + [0.0] + k[3:6] + [0.0] + k[6:] + [0.0], "binning_x": 0,
+                         "binning_y": 0, "roi": {"x_offset": 0, "y_offset": 0, "height": 0,
+                                                 "width": 0, "do_rectify": False}}, t)
+            w.write(f"{NS}/depth/image_rect_raw", "sensor_msgs/Image",
+                    {"header": header(t, "camera_depth_optical_frame"), "height": 24, "width": 32,
+                     "encoding": "16UC1", "is_bigendian": 0, "step": 64,
+                     "data": np.full((24, 32), 600, np.uint16).tobytes()}, t)
+    (item,) = discover_inputs([path])
+    frames = list(iter_rgbd(item))
+    assert len(frames) == 2 and all("not registered to colour" in f.error for f in frames)

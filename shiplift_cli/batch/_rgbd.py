@@ -51,7 +51,8 @@ class RgbdFrame:
 
 def pick_rgbd_topics(topics: dict, color: str | None, depth: str | None, detections: bool,
                      encodings: dict | None = None, info: str | None = None) -> list:
-    """[(colour, depth, camera_info, detections or None), ...] for every camera with depth
+    """[(colour, depth, camera_info, detections or None, depth camera_info of unaligned depth
+    or None), ...] for every camera with depth
     (:func:`shiplift_cli.io.find_cameras`), or FileFormatError naming what is missing."""
     from ..io import find_cameras, nearest_topic
 
@@ -77,7 +78,8 @@ def pick_rgbd_topics(topics: dict, color: str | None, depth: str | None, detecti
                 raise FileFormatError("no vision_msgs/Detection2DArray topic for "
                                       f"{c.color}: record detections first (shiplift detect) "
                                       "or run 'shiplift batch pipeline'")
-        out.append((c.color, c.depth, c.color_info, det))
+        # unaligned depth keeps its own camera_info: frames whose K differs are refused
+        out.append((c.color, c.depth, c.color_info, det, None if c.aligned else c.depth_info))
     return out
 
 
@@ -142,8 +144,9 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index):
     """The frames of one camera (see :func:`iter_rgbd`); ``index`` counts on across cameras."""
     from ..io import McapContents, camera_info_from_msg, iter_mcap
 
-    col, dep, info, det = cam
+    col, dep, info, det, dinfo = cam
     tol = int(round(tol_s * 1e9))
+    K_d = [None]
     pending: deque = deque()  # (stamp_ns, log_time_ns, msg, K at arrival)
     depths: deque = deque()   # (stamp_ns, msg)
     dets: deque = deque()     # (stamp_ns, msg)
@@ -172,6 +175,10 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index):
             dimg, _ = image_from_msg(pair[1], topics[dep])
         except ValueError as exc:
             return RgbdFrame(i, t, col, None, None, k, error=f"{dep} frame {i}: {exc}")
+        if K_d[0] is not None and not np.allclose(K_d[0], k):
+            return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: depth on {dep} is not "
+                             "registered to colour (its camera_info differs); 'shiplift "
+                             "estimate-pose' registers it, or record aligned_depth_to_color")
         if dimg.shape[:2] != bgr.shape[:2]:
             return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: depth {dimg.shape[:2]} "
                              f"is not aligned to colour {bgr.shape[:2]}")
@@ -199,10 +206,13 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index):
                 dets.popleft()
 
     contents = McapContents({}, {})
-    want = [t for t in (col, dep, info, det) if t]
+    want = [t for t in (col, dep, info, det, dinfo) if t]
     for m in iter_mcap(item.path, topics=want, contents=contents):
         if m.topic == info:
             K = camera_info_from_msg(m.msg).K
+            continue
+        if m.topic == dinfo:
+            K_d[0] = camera_info_from_msg(m.msg).K
             continue
         stamp = _ns(m.msg.header.stamp)
         if m.topic == col:

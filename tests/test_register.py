@@ -1,0 +1,125 @@
+"""Unaligned depth registered into the colour camera (issue 25): a RealSense-SDK-layout
+recording made from rendered frames, depth in its own camera (mono16, other intrinsics, a known
+extrinsic). Truth: the renderer's depth seen from the colour camera, and its brick poses."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+from conftest import run_cli
+
+from shiplift_cli.io import camera_info_msg, header, image_msg, open_mcap_writer, tf_msg
+from shiplift_cli.spatial import H_from_eta
+from shiplift_cli.vision import brick_pose_on_floor, load_camera, look_down_pose, make_scene, render
+from shiplift_cli.vision.camera import CameraModel
+from shiplift_cli.vision.pose import pose_error
+from shiplift_cli.vision.register import register_depth
+
+K_D = np.array([[385.0, 0.0, 318.0], [0.0, 385.0, 241.0], [0.0, 0.0, 1.0]])  # D435-like depth
+ETA_C_D = [-0.015, 0.0003, 0.0002, 0.004, -0.003, 0.002]  # depth camera in the colour camera
+COLOR, DEPTH = "/device_0/sensor_1/Color_0", "/device_0/sensor_0/Depth_0"
+
+
+@pytest.fixture(scope="module")
+def rendered():
+    cam = load_camera()
+    dcam = CameraModel(640, 480, K_D, np.zeros(5), "plumb_bob", "depth")
+    H_w_c = look_down_pose(0.55, np.radians(50))
+    H_c_d = H_from_eta(np.array(ETA_C_D))
+    bricks = [(brick_pose_on_floor(0.50, 0.08, 0.3), "red"),
+              (brick_pose_on_floor(0.62, -0.10, 1.4), "green"),
+              (brick_pose_on_floor(0.75, 0.02, -0.8), "blue")]
+    scene = make_scene(bricks)
+    fc = render(scene, cam, H_w_c, np.random.default_rng(0))
+    fd = render(scene, dcam, H_w_c @ H_c_d, np.random.default_rng(0))
+    return cam, fc, fd, H_c_d
+
+
+def _edges(z):
+    gx = np.abs(np.diff(z, axis=1, prepend=z[:, :1]))
+    gy = np.abs(np.diff(z, axis=0, prepend=z[:1]))
+    return (np.maximum(gx, gy) > 0.01) & (z > 0)
+
+
+def test_registered_depth_edges_land_within_one_pixel(rendered):
+    cam, fc, fd, H_c_d = rendered
+    reg = register_depth(fd.depth_mm * 0.001, K_D, cam.K, H_c_d, (cam.width, cam.height))
+    truth = fc.depth_m.astype(np.float32)
+    both = (reg > 0) & (truth > 0)
+    assert both.mean() > 0.97  # the wider depth camera covers the colour image
+    assert np.median(np.abs(reg - truth)[both]) < 0.001  # mm rounding of the depth camera
+    et, er = _edges(truth), _edges(reg)
+    # chessboard distance of each registered edge pixel to the rendered edge
+    dist = cv2.distanceTransform((~et).astype(np.uint8), cv2.DIST_C, 3)
+    assert er.sum() > 100 and np.percentile(dist[er], 95) <= 1.0
+    # without registration (the depth image taken as aligned) the edges are far off
+    raw = fd.depth_mm * 0.001
+    assert np.percentile(dist[_edges(raw.astype(np.float32))], 50) > 3
+
+
+def _sdk_recording(path, cam, fc, fd, H_c_d, *, with_tf=True, t0=1000.0):
+    """Two frames at 30 fps in the SDK's layout; depth stamped 10 ms after colour."""
+    with open_mcap_writer(path) as w:
+        if with_tf:
+            w.write("/tf_static", "tf2_msgs/TFMessage",
+                    tf_msg(t0, [("camera_color_optical_frame", "camera_depth_optical_frame",
+                                 H_c_d)]), t0)
+        for k in range(2):
+            t = t0 + k / 30
+            w.write(f"{COLOR}/info/camera_info", "sensor_msgs/CameraInfo", camera_info_msg(
+                cam.K, np.zeros(5), 640, 480, "plumb_bob", t, "camera_color_optical_frame"), t)
+            w.write(f"{COLOR}/image/data", "sensor_msgs/Image",
+                    image_msg(fc.rgb, "rgb8", t, "camera_color_optical_frame"), t)
+            w.write(f"{DEPTH}/info/camera_info", "sensor_msgs/CameraInfo", camera_info_msg(
+                K_D, np.zeros(5), 640, 480, "plumb_bob", t + 0.01,
+                "camera_depth_optical_frame"), t + 0.01)
+            msg = image_msg(fd.depth_mm, "16UC1", t + 0.01, "camera_depth_optical_frame")
+            msg["encoding"] = "mono16"  # as the SDK writes it
+            w.write(f"{DEPTH}/image/data", "sensor_msgs/Image", msg, t + 0.01)
+            hdr = header(t, "camera_color_optical_frame")
+            w.write(f"{COLOR}/detections", "vision_msgs/Detection2DArray", {
+                "header": hdr, "detections": [{
+                    "header": hdr, "results": [], "id": str(i),
+                    "bbox": {"center": {"position": {"x": (b[0] + b[2]) / 2,
+                                                     "y": (b[1] + b[3]) / 2}, "theta": 0.0},
+                             "size_x": b[2] - b[0], "size_y": b[3] - b[1]}}
+                    for i, b in enumerate(v.bbox for v in fc.objects if v.kind == "brick")]}, t)
+    return path
+
+
+def _errors_mm(out, fc):
+    truth = [v.H_c_o for v in fc.objects if v.kind == "brick"]
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    assert len(recs) == 6 and all(r["ok"] for r in recs), recs
+    return [pose_error(np.array(r["H_c_b"]), truth[i % 3])["position"] * 1000
+            for i, r in enumerate(recs)]
+
+
+def test_estimate_pose_registers_sdk_layout_depth_from_tf_static(rendered, tmp_path):
+    cam, fc, fd, H_c_d = rendered
+    rec = _sdk_recording(tmp_path / "sdk.mcap", cam, fc, fd, H_c_d)
+    out = tmp_path / "p.jsonl"
+    r = run_cli("estimate-pose", rec, "-o", out)
+    assert r.code == 0, r.stderr
+    assert np.median(_errors_mm(out, fc)) <= 3.0
+    assert "/device_0: 2" in r.out  # the summary names the stream
+
+
+def test_depth_to_color_option_and_the_reasons_when_nothing_pairs(rendered, tmp_path):
+    cam, fc, fd, H_c_d = rendered
+    rec = _sdk_recording(tmp_path / "sdk.mcap", cam, fc, fd, H_c_d, with_tf=False)
+    r = run_cli("estimate-pose", rec, "-o", tmp_path / "x.jsonl")
+    assert r.code == 2 and "--depth-to-color" in r.stderr
+    assert not (tmp_path / "x.jsonl").exists()
+    out = tmp_path / "p.jsonl"
+    r = run_cli("estimate-pose", rec, "-o", out, "--depth-to-color",
+                ",".join(str(v) for v in ETA_C_D))
+    assert r.code == 0, r.stderr
+    assert np.median(_errors_mm(out, fc)) <= 3.0
+    # 10 ms apart: a 5 ms tolerance pairs nothing, and the warning says why
+    r = run_cli("estimate-pose", rec, "-o", tmp_path / "y.jsonl", "--sync-tolerance", "0.005",
+                "--depth-to-color", ",".join(str(v) for v in ETA_C_D))
+    assert r.code == 2 and "without depth" in r.stderr and "nearest 10 ms away" in r.stderr
