@@ -273,8 +273,9 @@ def detect(
                                           "image topic)."),
     annotate: Path | None = typer.Option(None, "--annotate", help="Write annotated images "
                                             "to this folder."),
-    topic: str = typer.Option("color/image_raw", "--topic", help="MCAP image topics end with "
-                              "this (…/compressed matches too)."),
+    topic: str | None = typer.Option(None, "--topic", help="MCAP colour image topic, or its "
+                                     "trailing segments (color/image_raw); default: every "
+                                     "colour stream (depth never)."),
     threads: int | None = THREADS,
     live: bool = LIVE,
     frames: int | None = LIVE_FRAMES,
@@ -370,6 +371,8 @@ def detect(
                        "detections": [x.to_dict() for x in d]}
                 if item.topic:
                     rec.update({"topic": item.topic, "frame": item.index, "t_ns": item.t_ns})
+                    if item.stamp:  # the image's header stamp: estimate-pose pairs by it
+                        rec["stamp_ns"] = item.stamp["sec"] * 10**9 + item.stamp["nanosec"]
                 sink.write((json.dumps(rec) + "\n").encode())
         if last_src is not None:
             adv()

@@ -29,11 +29,12 @@ K = [300.0, 0, 16, 0, 300.0, 12, 0, 0, 1]
 
 
 def make_rgbd(path: Path, n: int, *, detections: bool = True, skip_depth=(), depth_dt=0.005,
-              info_late: bool = True) -> Path:
+              info_late: bool = True, cameras=(NS,)) -> Path:
     """Colour rgb8, aligned depth 16UC1 [mm] (stamped ``depth_dt`` later), camera_info and, with
-    ``detections``, a Detection2DArray per frame (one box in the middle)."""
+    ``detections``, a Detection2DArray per frame (one box in the middle), for each camera
+    namespace in ``cameras``."""
     with open_mcap_writer(path) as w:
-        for i in range(n):
+        for i, NS in ((i, ns) for i in range(n) for ns in cameras):  # noqa: N806
             t = 50.0 + i / 15
             im = _frame(3, i)
             hdr = header(t, "camera_color_optical_frame")
@@ -309,3 +310,55 @@ def test_estimate_pose_from_a_detect_batch(tmp_path, stand_ins):
                   options={"detections_dir": str(tmp_path / "det")})
     by = {Path(r.input).name: r for r in s.rows}
     assert by["later.mcap"].status == "failed" and "batch detect" in by["later.mcap"].reason
+
+
+def test_every_camera_of_a_recording_is_paired_with_its_own_depth(tmp_path):
+    """Two realsense-style cameras in one file (as demo.mcap: robot and dock): every camera is
+    processed, each colour frame with its own camera's depth and detections (issue 25)."""
+    (item,) = discover_inputs([make_rgbd(tmp_path / "two.mcap", 3,
+                                         cameras=(NS, "/dock_camera"))])
+    frames = list(iter_rgbd(item, detections=True))
+    assert sorted({f.topic for f in frames}) == ["/camera/camera/color/image_raw",
+                                                 "/dock_camera/color/image_raw"]
+    assert len(frames) == 6 and all(f.error is None for f in frames)
+    only = list(iter_rgbd(item, color="/dock_camera/color/image_raw"))
+    assert {f.topic for f in only} == {"/dock_camera/color/image_raw"} and len(only) == 3
+
+
+def test_batch_pipeline_processes_both_cameras(tmp_path, stand_ins):
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    make_rgbd(rec / "two.mcap", 2, cameras=(NS, "/dock_camera"))
+    s = run_batch("pipeline", [rec], tmp_path / "pipe")
+    assert s.rows[0].status == "ok" and s.rows[0].frames == 4
+    lines = _lines(tmp_path / "pipe" / "two.pipeline.jsonl")
+    assert sorted({x["topic"] for x in lines}) == ["/camera/camera/color/image_raw",
+                                                   "/dock_camera/color/image_raw"]
+
+
+def test_unaligned_depth_is_refused_with_the_reason(tmp_path):
+    """realsense-ros without align_depth: depth/image_rect_raw has its own camera_info; the batch
+    does not take it as aligned."""
+    path = tmp_path / "raw.mcap"
+    Kd = [200.0, 0, 16, 0, 200.0, 12, 0, 0, 1]
+    with open_mcap_writer(path) as w:
+        for i in range(2):
+            t = 50.0 + i / 15
+            hdr = header(t, "camera_color_optical_frame")
+            w.write(f"{NS}/color/image_raw", "sensor_msgs/Image",
+                    {"header": hdr, "height": 24, "width": 32, "encoding": "rgb8",
+                     "is_bigendian": 0, "step": 96, "data": _frame(3, i).tobytes()}, t)
+            for topic, k in ((f"{NS}/color/camera_info", K), (f"{NS}/depth/camera_info", Kd)):
+                w.write(topic, "sensor_msgs/CameraInfo",
+                        {"header": hdr, "height": 24, "width": 32, "distortion_model": "plumb_bob",
+                         "d": [0.0] * 5, "k": k, "r": [1.0, 0, 0, 0, 1, 0, 0, 0, 1],
+                         "p": k[:3] + [0.0] + k[3:6] + [0.0] + k[6:] + [0.0], "binning_x": 0,
+                         "binning_y": 0, "roi": {"x_offset": 0, "y_offset": 0, "height": 0,
+                                                 "width": 0, "do_rectify": False}}, t)
+            w.write(f"{NS}/depth/image_rect_raw", "sensor_msgs/Image",
+                    {"header": header(t, "camera_depth_optical_frame"), "height": 24, "width": 32,
+                     "encoding": "16UC1", "is_bigendian": 0, "step": 64,
+                     "data": np.full((24, 32), 600, np.uint16).tobytes()}, t)
+    (item,) = discover_inputs([path])
+    frames = list(iter_rgbd(item))
+    assert len(frames) == 2 and all("not registered to colour" in f.error for f in frames)

@@ -23,7 +23,7 @@ from ..errors import FileFormatError, require
 from ._inputs import InputItem, list_images
 
 __all__ = ["Frame", "image_topics", "iter_frames", "expected_frames", "image_from_msg",
-           "mcap_topics", "damage_reason", "topic_matches", "DAMAGE_WARNING", "IMAGE_TYPES"]
+           "mcap_topics", "damage_reason", "DAMAGE_WARNING", "IMAGE_TYPES"]
 
 IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
 # iter_mcap's warning on a damaged file; the batch reports it as the input's reason instead
@@ -47,59 +47,29 @@ class Frame:
     error: str | None = None
 
 
-def topic_matches(topic: str, suffix: str) -> bool:
-    """Whether ``topic`` ends with the whole path segments of ``suffix``:
-    ``/camera/camera/color/image_raw`` matches ``color/image_raw``, while
-    ``/camera/camera/aligned_depth_to_color/image_raw`` does not."""
-    suffix = suffix.strip("/")
-    return topic.strip("/") == suffix or topic.endswith("/" + suffix)
+def image_topics(topics: dict, suffix: str | None = None,
+                 encodings: dict | None = None) -> list[str]:
+    """The image topics to process, sorted: :func:`shiplift_cli.io.image_topics` (every colour
+    stream, or those whose names end with the whole segments of ``suffix``; never depth)."""
+    from ..io import image_topics as _image_topics
 
-
-def image_topics(topics: dict, suffix: str | None = None) -> list[str]:
-    """The image topics to process, sorted.
-
-    With ``suffix`` (e.g. ``"color/image_raw"``, since RealSense wrapper versions name the
-    namespace differently), the ``Image``/``CompressedImage`` topics ending with it; without, all
-    of them except depth and infrared streams.
-    """
-    imgs = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
-    if suffix:
-        return [t for t in imgs if topic_matches(t, suffix)]
-    return [t for t in imgs if "depth" not in t and "infra" not in t]
+    return _image_topics(topics, suffix, encodings)
 
 
 def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
-    """Pixels of a decoded ``sensor_msgs/Image`` or ``CompressedImage``; ValueError if unusable."""
-    if msgtype.endswith("CompressedImage"):
-        cv2 = require("cv2", "vision")
-        im = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_UNCHANGED)
-        if im is None:
-            raise ValueError(f"compressed image ({msg.format}) could not be decoded")
-        return im, str(msg.format)
-    enc = str(msg.encoding).lower()
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    chans = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "8uc1": 1, "8uc3": 3,
-             "mono16": 2, "16uc1": 2, "32fc1": 4}
-    if enc not in chans:
-        raise ValueError(f"unsupported encoding {msg.encoding!r}")
-    bpp = chans[enc]
-    data = np.frombuffer(bytes(msg.data), np.uint8)
-    if h < 1 or w < 1 or step < w * bpp or data.size < h * step:
-        raise ValueError(f"{w}x{h} {enc} image with step {step} has {data.size} bytes")
-    rows = data[: h * step].reshape(h, step)[:, : w * bpp]
-    if bpp == 2:
-        im = rows.copy().view(">u2" if msg.is_bigendian else "<u2").reshape(h, w).astype(np.uint16)
-    elif enc == "32fc1":  # depth in metres
-        im = rows.copy().view(">f4" if msg.is_bigendian else "<f4").reshape(h, w).astype(np.float32)
-    elif bpp == 1:
-        im = rows.reshape(h, w)
-    else:
-        im = rows.reshape(h, w, bpp)
-        if enc.startswith("rgb"):
-            im = im[..., 2::-1]
-        elif bpp == 4:
-            im = im[..., :3]
-    return np.ascontiguousarray(im), enc
+    """Pixels of a decoded ``sensor_msgs/Image`` or ``CompressedImage`` in OpenCV's layout
+    (colour BGR; mono and depth (H, W), 32FC1 float32 [m]) and the encoding; ValueError if
+    unusable. Decoding is :func:`shiplift_cli.io.decode_image`'s."""
+    from ..io import decode_image
+
+    try:
+        im = decode_image(msg, msgtype)
+    except LookupError as exc:
+        raise ValueError(str(exc)) from None
+    if im.ndim == 3:
+        im = np.ascontiguousarray(im[..., ::-1])
+    enc = str(msg.format) if msgtype.endswith("CompressedImage") else str(msg.encoding).lower()
+    return im, enc
 
 
 def mcap_topics(path: str) -> dict:
@@ -177,11 +147,14 @@ def expected_frames(item: InputItem, suffix: str | None = None) -> int | None:
     try:
         if item.kind == "images":
             return len(list_images(item.path))
+        from ..io import image_encodings
+
         found = _summary_topics(item.path)
         if found is None:
             return None
         topics, counts = found
-        return sum(counts.get(t, 0) for t in image_topics(topics, suffix))
+        return sum(counts.get(t, 0) for t in image_topics(topics, suffix,
+                                                           image_encodings(item.path)))
     except Exception:  # noqa: BLE001 - planning only: unknown is fine
         return None
 
@@ -217,10 +190,10 @@ def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[Frame]:
     if item.kind == "images":
         yield from _iter_folder(item)
         return
-    from ..io import McapContents, iter_mcap
+    from ..io import McapContents, image_encodings, iter_mcap
 
     topics = mcap_topics(item.path)
-    chosen = image_topics(topics, suffix)
+    chosen = image_topics(topics, suffix, image_encodings(item.path))
     if not chosen:
         raise _no_images(topics, suffix)
     contents = McapContents({}, {})

@@ -5,13 +5,26 @@
 
 from ._atomic import atomic_output, is_stdio, open_input
 from ._figures import save_figure
+from ._image import (
+    DEPTH_ENCODINGS,
+    RAW_ENCODINGS,
+    CameraInfo,
+    camera_info_from_msg,
+    decode_image,
+    depth_m,
+    field,
+    image_kind,
+)
 from ._mcap import (
+    LATCHED_TOPICS,
+    MCAP_MAGIC,
     McapContents,
     McapMessage,
     McapWriter,
     header,
     iter_mcap,
     open_mcap_writer,
+    qos_profiles_yaml,
     stamp,
     stamp_to_s,
 )
@@ -39,11 +52,25 @@ from ._series import (
     write_joint_series,
     write_trajectory,
 )
+from ._streams import (
+    CameraStream,
+    classify_images,
+    find_cameras,
+    image_encodings,
+    image_topics,
+    nearest_topic,
+    topic_matches,
+)
 
 __all__ = [
     "atomic_output", "is_stdio", "open_input",
+    "DEPTH_ENCODINGS", "RAW_ENCODINGS", "CameraInfo", "camera_info_from_msg", "decode_image",
+    "depth_m", "field", "image_kind",
+    "LATCHED_TOPICS", "MCAP_MAGIC", "qos_profiles_yaml",
     "McapContents", "McapMessage", "McapWriter", "header", "iter_mcap", "open_mcap_writer",
     "stamp", "stamp_to_s", "MSGDEFS", "schema_text", "save_figure",
+    "CameraStream", "classify_images", "find_cameras", "image_encodings", "image_topics",
+    "nearest_topic", "topic_matches",
     "camera_info_msg", "image_msg", "joint_state_msg", "pose_array_msg", "pose_msg",
     "pose_stamped_msg", "tf_msg", "transform_msg",
     "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",

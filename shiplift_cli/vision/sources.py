@@ -7,10 +7,10 @@ topic, an unsupported encoding, a corrupt frame), so a caller reports each probl
 on with the rest. A truncated or damaged recording keeps its frames before the damage and
 raises a ShipliftWarning (from :func:`shiplift_cli.io.iter_mcap`) that the CLI shows.
 
-MCAP image topics are chosen by suffix (``color/image_raw`` matches ``/camera/color/image_raw``
-and ``/camera/camera/color/image_raw``, since RealSense wrapper versions name them differently;
-``.../image_raw/compressed`` matches too). Encodings: ``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``,
-``mono8`` raw images, and CompressedImage (JPEG, PNG).
+MCAP image topics are found by type and encoding (:func:`shiplift_cli.io.image_topics`): every
+colour stream, never depth; a topic name given selects by its trailing path segments
+(``color/image_raw`` matches ``/camera/camera/color/image_raw``, not
+``.../aligned_depth_to_color/image_raw``). Decoding is :func:`shiplift_cli.io.decode_image`'s.
 """
 
 from __future__ import annotations
@@ -21,14 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, ShipliftError, require
+from ..errors import FileFormatError, ShipliftError
 from .yolo_data import IMAGE_SUFFIXES
 
 __all__ = ["Frame", "Problem", "iter_frames", "expand_inputs", "detection_array_msg",
            "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames"]
 
 IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
-RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
 
 
 @dataclass(frozen=True)
@@ -68,17 +67,13 @@ def expand_inputs(inputs: Sequence) -> list[Path]:
     return out
 
 
-def image_topics(topics: dict, suffix: str) -> list[str]:
-    """Image topics (of ``topics``: name -> type) whose names end with ``suffix``."""
-    suf = suffix.strip("/")
-    out = []
-    for name, typ in sorted(topics.items()):
-        if typ not in IMAGE_TYPES:
-            continue
-        n = name.rstrip("/")
-        if n.endswith(suf) or (typ == IMAGE_TYPES[1] and n.endswith(suf + "/compressed")):
-            out.append(name)
-    return out
+def image_topics(topics: dict, name: str | None = None, encodings: dict | None = None) -> list:
+    """The colour image topics of ``topics`` (name -> type) to detect on: every colour stream,
+    or those ending with the whole segments of ``name``; never depth
+    (:func:`shiplift_cli.io.image_topics`)."""
+    from ..io import image_topics as _image_topics
+
+    return _image_topics(topics, name, encodings)
 
 
 def detections_topic(image_topic: str) -> str:
@@ -90,34 +85,20 @@ def detections_topic(image_topic: str) -> str:
 
 
 def decode_image_msg(msg, msgtype: str) -> np.ndarray:
-    """(H, W, 3) uint8 BGR from a decoded Image or CompressedImage; ValueError with the reason."""
-    cv2 = require("cv2", "vision")
-    if msgtype == IMAGE_TYPES[1]:
-        data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-        im = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    """(H, W, 3) uint8 BGR (the detector's order) from a decoded Image or CompressedImage
+    (:func:`shiplift_cli.io.decode_image`); LookupError for a depth or unknown encoding, ValueError
+    for a corrupt frame."""
+    from ..io import decode_image, image_kind
+
+    if msgtype != IMAGE_TYPES[1] and image_kind(msg.encoding) == "depth":
+        raise LookupError(f"encoding {msg.encoding!r} is a depth image, not colour")
+    im = decode_image(msg, msgtype)
+    if im.ndim == 2:
+        im = np.repeat(im[..., None], 3, axis=2) if im.dtype == np.uint8 else None
         if im is None:
-            raise ValueError(f"compressed image ({msg.format or 'unknown format'}) does not decode")
+            raise LookupError("a 16-bit single-channel image is not colour")
         return im
-    enc = str(msg.encoding).lower()
-    if enc not in RAW_ENCODINGS:
-        raise LookupError(f"unsupported encoding {msg.encoding!r} (supported: "
-                          f"{', '.join(RAW_ENCODINGS)}, or CompressedImage)")
-    ch = RAW_ENCODINGS[enc]
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-    if h < 1 or w < 1 or step < w * ch or data.size < h * step:
-        raise ValueError(f"{h}x{w} {enc} image with step {step} needs {h * max(step, w * ch)} "
-                         f"bytes, has {data.size}")
-    im = data[: h * step].reshape(h, step)[:, : w * ch].reshape(h, w, ch)
-    if enc == "rgb8":
-        im = im[..., ::-1]
-    elif enc == "rgba8":
-        im = im[..., 2::-1]
-    elif enc == "bgra8":
-        im = im[..., :3]
-    elif enc == "mono8":
-        im = np.repeat(im, 3, axis=2)
-    return np.ascontiguousarray(im)
+    return np.ascontiguousarray(im[..., ::-1])
 
 
 def _mcap_topics(path: Path) -> dict | None:
@@ -138,16 +119,14 @@ def _mcap_topics(path: Path) -> dict | None:
 
 
 def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
-    from ..io import McapContents, iter_mcap
+    from ..io import McapContents, classify_images, image_encodings, iter_mcap
 
     topics = None if str(path) == "-" else _mcap_topics(path)
     want = None
     if topics is not None:
-        want = image_topics(topics, suffix)
+        want = image_topics(topics, suffix, image_encodings(path))
         if not want:
-            imgs = [t for t, ty in topics.items() if ty in IMAGE_TYPES]
-            hint = f" (image topics: {', '.join(sorted(imgs))}; pass --topic)" if imgs else ""
-            yield Problem(path, f"no image topic ending in '{suffix}'{hint}", True)
+            yield Problem(path, _no_topic(topics, suffix), True)
             return
     contents = McapContents({}, {})
     bad_topics: set[str] = set()
@@ -155,8 +134,11 @@ def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
     picked: dict[str, bool] = {}
     try:
         for m in iter_mcap(path, want, contents=contents):
-            if m.topic not in picked:
-                picked[m.topic] = m.topic in image_topics({m.topic: m.msgtype}, suffix)
+            if m.topic not in picked:  # a stream: the first message tells its kind
+                enc = {m.topic: str(getattr(m.msg, "encoding", None) or
+                                    getattr(m.msg, "format", ""))}
+                picked[m.topic] = m.topic in image_topics({m.topic: m.msgtype}, suffix, enc) \
+                    and classify_images({m.topic: m.msgtype}, enc).get(m.topic) != "depth"
             if not picked[m.topic] or m.topic in bad_topics:
                 continue
             hdr = m.msg.header
@@ -177,12 +159,17 @@ def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
         yield Problem(path, str(exc), True)
         return
     if want is None and not any(picked.values()):
-        imgs = [t for t, ty in contents.topics.items() if ty in IMAGE_TYPES]
-        hint = f" (image topics: {', '.join(sorted(imgs))}; pass --topic)" if imgs else ""
-        yield Problem(path, f"no image topic ending in '{suffix}'{hint}", True)
+        yield Problem(path, _no_topic(contents.topics, suffix), True)
 
 
-def iter_frames(inputs: Sequence, topic_suffix: str = "color/image_raw"
+def _no_topic(topics: dict, name: str | None) -> str:
+    imgs = [t for t, ty in topics.items() if ty in IMAGE_TYPES]
+    hint = f" (image topics: {', '.join(sorted(imgs))}; pass --topic)" if imgs else ""
+    what = f"colour image topic ending in '{name}'" if name else "colour image topic"
+    return f"no {what}{hint}"
+
+
+def iter_frames(inputs: Sequence, topic_suffix: str | None = None
                 ) -> Iterator[Frame | Problem]:
     """Frames of every input (see the module docstring), in order, with problems in between."""
     from .yolo_data import load_image
