@@ -112,3 +112,60 @@ def stop_on_ctrl_c(items):
                 return
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+# ---- --live-view: stream to the Foxglove app while the command runs (shiplift_cli/io/live.py)
+LIVE_VIEW = typer.Option(None, "--live-view", metavar="[HOST:]PORT",
+                         help="Stream every message of the recording, as it happens, to the "
+                         "Foxglove app over a WebSocket server on this address (Foxglove's "
+                         "default: 127.0.0.1:8765; extra live); works without -o too.")
+LIVE_WAIT = typer.Option(0.0, "--live-wait", min=0.0, help="With --live-view: wait up to this "
+                         "long [s] for a Foxglove client to subscribe before starting, so it "
+                         "sees the run from its first message.")
+LIVE_SPEED = typer.Option(1.0, "--speed", help="With --live-view: replay the simulated run at "
+                          "this many times real time (without --live-view it runs as fast as "
+                          "it can).")
+
+
+def open_live_view(address: str | None, *, speed: float = 1.0, tab: str | None = None):
+    """Start the live view on ``address`` (None: no live view, returns None) and print how to
+    connect (``tab``: the layout's tab for this command); it stops when the command ends.
+    Errors (port in use, extra missing) exit 2 here, before the command has done any work."""
+    if address is None:
+        if speed != 1.0:
+            raise typer.BadParameter("only with --live-view", param_hint="--speed")
+        return None
+    positive("--speed", speed)
+    import atexit
+
+    from shiplift_cli.io.live import LiveView, parse_address
+
+    view = LiveView(*parse_address(address))
+    ctx = _click_context()
+    def close():
+        err_console.print(view.summary(), highlight=False, soft_wrap=True, markup=False)
+        view.close()
+
+    if ctx is not None:
+        ctx.call_on_close(close)
+    else:  # pragma: no cover - library use outside the CLI
+        atexit.register(close)
+    err_console.print(view.connection_line(tab), highlight=False, soft_wrap=True, markup=False)
+    return view
+
+
+def live_writer(live):
+    """An MCAP writer that only streams to ``live`` (for loops that record after the run):
+    same encoder as the recording; closed when the command ends."""
+    from shiplift_cli.io import open_mcap_writer
+
+    return _click_context().with_resource(open_mcap_writer(None, live=live))
+
+
+def _click_context():
+    """The running command's click context (typer >= 0.22 has its own copy of click)."""
+    try:
+        from typer._click.globals import get_current_context
+    except ImportError:  # pragma: no cover - older typer
+        from click import get_current_context
+    return get_current_context(silent=True)

@@ -7,7 +7,16 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, err_console, positive, progress
+from ._common import (
+    LIVE_SPEED,
+    LIVE_VIEW,
+    LIVE_WAIT,
+    console_for,
+    err_console,
+    open_live_view,
+    positive,
+    progress,
+)
 
 
 def compensate(
@@ -37,6 +46,9 @@ def compensate(
     plot: Path | None = typer.Option(None, "--plot",
                                         help="Figure of the gripper error over time for all "
                                         "three modes (runs each)."),
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
+    speed: float = LIVE_SPEED,
 ):
     """Run the motion-compensation loop of Fig. 12 on the simulated ship and score it.
 
@@ -59,6 +71,7 @@ def compensate(
     positive("--scale-xyz", scale_xyz)
     if output is not None and not str(output).endswith(".mcap"):
         raise typer.BadParameter("the recording is an .mcap file", param_hint="-o")
+    live = open_live_view(live_view, speed=speed, tab="compensate")  # a busy port: exit 2 now
     rig = load_rig(scene)
     traj = _waves(waves, hs, tp, heading_deg, scale_xyz, seed, duration + 20.0)
     modes = list(MODES) if plot is not None else [mode]
@@ -90,8 +103,9 @@ def compensate(
         from shiplift_cli.errors import LimitError
 
         raise LimitError(run.summary["stopped"])
+    if output is not None or live is not None:
+        write_run(output, run, rig, live=live, speed=speed, wait=live_wait)
     if output is not None:
-        write_run(output, run, rig)
         con.print(f"wrote {output} ({run.t.size} cycles; open it in Foxglove, 3D panel, "
                   "display frame 'world')")
     if plot is not None:
@@ -121,16 +135,21 @@ def _waves(path, hs, tp, heading_deg, scale_xyz, seed, duration):
     return Trajectory(m.t, m.pose, m.twist, {"hs": hs, "tp": tp})
 
 
-def write_run(output, run, rig) -> None:
-    """The run as ROS 2 messages: arm and leg JointStates, /tf, gripper error, target pose."""
+def write_run(output, run, rig, *, live=None, speed=1.0, wait=0.0) -> None:
+    """The run as ROS 2 messages: arm and leg JointStates, /tf, gripper error, target pose;
+    with ``live``, also streamed to it at ``speed`` times real time (``output`` may be None)."""
+    from itertools import chain
+
     from shiplift_cli.control.record import run_messages, static_frames
     from shiplift_cli.io import open_mcap_writer, tf_msg
+    from shiplift_cli.io.live import replay
 
-    with open_mcap_writer(output) as w:
+    with open_mcap_writer(output, live=live) as w:
         w.add_meta({"stage": "compensate", "mode": run.mode, "task": run.task,
                     "summary": {k: v for k, v in run.summary.items() if k != "peak_joint_speed"},
                     "frames": "world = {n} (neutral platform tool), n -> t (platform tool), "
                               f"t -> {rig.arm.name}/base_link, base_link -> ee_gripper_link"})
-        w.write("/tf_static", "tf2_msgs/TFMessage", tf_msg(0.0, static_frames(rig)), 0.0)
-        for topic, typ, msg, t in run_messages(run, rig):
+        static = ("/tf_static", "tf2_msgs/TFMessage", tf_msg(0.0, static_frames(rig)), 0.0)
+        for topic, typ, msg, t in replay(chain([static], run_messages(run, rig)), live, speed,
+                                         wait):
             w.write(topic, typ, msg, t)

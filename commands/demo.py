@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, err_console
+from ._common import LIVE_SPEED, LIVE_VIEW, LIVE_WAIT, console_for, err_console, open_live_view
 
 
 def run_demo(
@@ -40,6 +40,9 @@ def run_demo(
                                                "disconnect from request N on)."),
     baud: int | None = typer.Option(None, "--baud", help="With an arm port: Dynamixel bus "
                                        "rate in bit/s (default the layout's, 1000000)."),
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
+    speed: float = LIVE_SPEED,
 ):
     """Run the whole demo: the UiAbot fetches the bricks, the WidowX puts them on the ship.
 
@@ -81,6 +84,7 @@ def run_demo(
     check_ports(ports, hardware)
     if bricks is not None and bricks < 1:
         raise typer.BadParameter("must be >= 1", param_hint="--bricks")
+    live = open_live_view(live_view, speed=speed, tab="run-demo")  # before any device moves
     from shiplift_cli.sim.demo import PHASES, load_scenario
     from shiplift_cli.sim.demo import run_demo as run
 
@@ -102,7 +106,7 @@ def run_demo(
         res = _simulate(sc, detector, run, PHASES)
         hw_reports = [] if hw is None else hw.play(
             res, say=lambda text: err_console.print(text, highlight=False, soft_wrap=True))
-    _report(res, sc, out, record, ports, hw_reports)
+    _report(res, sc, out, record, ports, hw_reports, (live, speed, live_wait))
 
 
 def _simulate(sc, detector, run, phases):
@@ -135,8 +139,9 @@ def _simulate(sc, detector, run, phases):
         return run(sc, detector=detector, progress=progress)
 
 
-def _report(res, sc, out, record, ports, hw_reports) -> None:
-    """Print the run, write demo.mcap and demo.png; exit 3 when a brick was not delivered."""
+def _report(res, sc, out, record, ports, hw_reports, live=(None, 1.0, 0.0)) -> None:
+    """Print the run, write demo.mcap and demo.png (and stream the run to ``live``: view,
+    speed, wait); exit 3 when a brick was not delivered."""
     from rich.table import Table
 
     con = console_for()
@@ -151,8 +156,9 @@ def _report(res, sc, out, record, ports, hw_reports) -> None:
     con.print(times)
     _parts(con, ports, hw_reports)
     out.mkdir(parents=True, exist_ok=True)
+    if record or live[0] is not None:
+        _write(out / "demo.mcap" if record else None, res, ports, hw_reports, live)
     if record:
-        _write(out / "demo.mcap", res, ports, hw_reports)
         con.print(f"wrote {out / 'demo.mcap'} (Foxglove: open it, add a 3D panel with display "
                   "frame 'map' and an Image panel on /camera/camera/color/image_raw)")
     from shiplift_cli.io import save_figure
@@ -206,16 +212,17 @@ def _parts(con, ports, hw_reports) -> None:
     con.print(tab)
 
 
-def _write(path: Path, res, ports=None, hw_reports=()) -> None:
+def _write(path: Path | None, res, ports=None, hw_reports=(), live=(None, 1.0, 0.0)) -> None:
     from shiplift_cli.io import open_mcap_writer
+    from shiplift_cli.io.live import replay
     from shiplift_cli.nav import load_uiabot
     from shiplift_cli.sim.demo_record import demo_messages
 
     robot = load_uiabot()
-    with open_mcap_writer(path) as w:
+    with open_mcap_writer(path, live=live[0]) as w:
         w.add_meta({"stage": "run-demo", "delivered": res.delivered, "bricks": len(res.bricks),
                     "frames": "map (Nav2 map frame), odom, base_link (UiAbot), n (ship neutral), "
                               "t (platform tool), wx250s/base_link, vx300/base_link",
                     "hardware": {r.part: f"{r.port}: {r.text}" for r in hw_reports}})
-        for topic, typ, msg, t in demo_messages(res, robot=robot):
+        for topic, typ, msg, t in replay(demo_messages(res, robot=robot), *live):
             w.write(topic, typ, msg, t)

@@ -132,7 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     except ShipliftError as exc:
         if _state["debug"]:
             err_console.print_exception()
-        msg = str(exc).replace("\n", " ")
+        from rich.markup import escape
+
+        msg = escape(str(exc).replace("\n", " "))  # "pip install 'shiplift[live]'" stays whole
         err_console.print(f"[red]error:[/red] {msg}", markup=True, highlight=False, soft_wrap=True)
         code = exc.exit_code
     except BrokenPipeError:

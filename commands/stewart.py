@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from . import _common
-from ._common import console_for, positive
+from ._common import LIVE_VIEW, LIVE_WAIT, console_for, open_live_view, positive
 
 app = typer.Typer(help="Stewart platform: inverse and forward kinematics (eq. 1-14, Algorithm 3), "
                   "limits, and streaming to the platform over serial.", no_args_is_help=True)
@@ -295,6 +295,8 @@ def play(
                                             "disconnect."),
     sim_fault_after: int = typer.Option(0, "--sim-fault-after", min=0, help="Request number "
                                         "from which --sim-fault applies."),
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
 ):
     """Stream a trajectory to the platform in real time, with FK on the feedback.
 
@@ -332,6 +334,7 @@ def play(
     from shiplift_cli.hw.stewart_play import play_series
     from shiplift_cli.hw.stewart_serial import StewartSerial
 
+    on_sample = _live_samples(open_live_view(live_view, tab="stewart play"), live_wait, geom, ts, eta_cmd)
     sim = None
     if port == "sim":
         from shiplift_cli.hw.stewart_sim import SimFaults, SimStewart
@@ -345,7 +348,7 @@ def play(
         driver = StewartSerial(dev, timeout=timeout_ms * 1e-3, retries=retries,
                                watchdog=watchdog_ms * 1e-3)
         try:
-            res = play_series(driver, geom, q_cmd, rate)
+            res = play_series(driver, geom, q_cmd, rate, on_sample=on_sample)
         finally:
             driver.close()
     finally:
@@ -370,10 +373,54 @@ def play(
                           (f", recording up to the fault in {record}" if record else ""))
 
 
-def _write_recording(path, res, eta_cmd, ts, geom, port, rate):
-    from shiplift_cli.io import base_meta, header, open_mcap_writer
+def _live_samples(live, wait, geom, ts, eta_cmd):
+    """The ``on_sample`` of play_series that streams each cycle's messages to ``live`` (None
+    without a live view), through the same encoder and message builder as the recording."""
+    if live is None:
+        return None
+    import numpy as np
+
+    w = _common.live_writer(live)
+    zero = np.zeros((1, 6))
+    live.advertise_all(_sample_messages(geom, ts[:1], eta_cmd[:1], eta_cmd[:1], zero, zero))
+    if wait > 0:
+        live.wait_for_client(wait)
+
+    def on_sample(k, t, q_cmd, q_meas, eta_meas):
+        for item in _sample_messages(geom, ts[k:k + 1], eta_cmd[k:k + 1], eta_meas[None],
+                                     q_cmd[None], q_meas[None]):
+            w.write(*item)
+    return on_sample
+
+
+def _sample_messages(geom, ts, eta_cmd, eta_meas, q_cmd=None, q_meas=None):
+    """(topic, msgtype, msg, t) of samples: commanded and measured legs and poses in {n}."""
+    from shiplift_cli.io import header
     from shiplift_cli.spatial import quat_from_euler
     from shiplift_cli.stewart import LEG_NAMES
+
+    e_cmd = geom.eta_neutral_from_base(eta_cmd)
+    e_meas = geom.eta_neutral_from_base(eta_meas)
+    qc, qm = quat_from_euler(e_cmd[:, 3:]), quat_from_euler(e_meas[:, 3:])
+    names = list(LEG_NAMES)
+    for k in range(len(ts)):
+        tk = float(ts[k])
+        if q_cmd is not None:
+            for topic, q in (("/stewart/cmd/joint_states", q_cmd[k]),
+                             ("/stewart/joint_states", q_meas[k])):
+                yield topic, "sensor_msgs/JointState", {
+                    "header": header(tk, ""), "name": names, "position": q.tolist(),
+                    "velocity": [], "effort": []}, tk
+        for topic, e, qq in (("/stewart/cmd/pose", e_cmd[k], qc[k]),
+                             ("/stewart/pose", e_meas[k], qm[k])):
+            yield topic, "geometry_msgs/PoseStamped", {
+                "header": header(tk, "n"),
+                "pose": {"position": dict(zip("xyz", e[:3].tolist())),
+                         "orientation": dict(zip("xyzw", qq.tolist()))}}, tk
+
+
+def _write_recording(path, res, eta_cmd, ts, geom, port, rate):
+    from shiplift_cli.io import base_meta, open_mcap_writer
 
     meta = base_meta(stage="stewart play", port=port, rate=rate, geometry=geom.name,
                      fault=res.fault, stopped_cleanly=res.stopped_cleanly,
@@ -381,25 +428,10 @@ def _write_recording(path, res, eta_cmd, ts, geom, port, rate):
                      fk_unconverged_samples=[int(i) for i in
                                              (~res.fk_converged).nonzero()[0][:1000]],
                      frames="poses of tool {t} in the neutral frame {n}")
-    e_cmd = geom.eta_neutral_from_base(eta_cmd)
-    e_meas = geom.eta_neutral_from_base(res.eta_meas)
-    qc, qm = quat_from_euler(e_cmd[:, 3:]), quat_from_euler(e_meas[:, 3:])
-    names = list(LEG_NAMES)
     with open_mcap_writer(path) as w:
         w.add_meta(meta)
-        for k in range(len(res.t)):
-            tk = float(ts[k])
-            for topic, q in (("/stewart/cmd/joint_states", res.q_cmd[k]),
-                             ("/stewart/joint_states", res.q_meas[k])):
-                w.write(topic, "sensor_msgs/JointState", {
-                    "header": header(tk, ""), "name": names, "position": q.tolist(),
-                    "velocity": [], "effort": []}, tk)
-            for topic, e, qq in (("/stewart/cmd/pose", e_cmd[k], qc[k]),
-                                 ("/stewart/pose", e_meas[k], qm[k])):
-                w.write(topic, "geometry_msgs/PoseStamped", {
-                    "header": header(tk, "n"),
-                    "pose": {"position": dict(zip("xyz", e[:3].tolist())),
-                             "orientation": dict(zip("xyzw", qq.tolist()))}}, tk)
+        for item in _sample_messages(geom, ts, eta_cmd, res.eta_meas, res.q_cmd, res.q_meas):
+            w.write(*item)
 
 
 @app.command("sim-device")

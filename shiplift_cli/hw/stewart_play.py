@@ -66,7 +66,7 @@ def preroll(q_from, q_to, rate: float, speed: float) -> np.ndarray:
 
 def play_series(driver, geom: StewartGeometry, q_cmd, rate: float, *,
                 options: LMOptions | None = None, home_first: bool = False,
-                ramp_speed: float | None = None,
+                ramp_speed: float | None = None, on_sample=None,
                 clock=time.monotonic, sleep=time.sleep) -> PlayResult:
     """Stream ``q_cmd`` (K, 6) [m] at ``rate`` [Hz] through ``driver`` (a StewartSerial).
 
@@ -74,6 +74,8 @@ def play_series(driver, geom: StewartGeometry, q_cmd, rate: float, *,
     ``ramp_speed`` (default half the speed limit) with the same pacing; that pre-roll is not
     recorded. Returns a :class:`PlayResult`; it does not raise on a device fault (the fault is
     in ``result.fault`` after motion was stopped). Limits must be checked before calling.
+    ``on_sample(k, t, q_cmd, q_meas, eta_meas)``, when given, is called after each cycle (the
+    live view); it must return quickly, the loop's pacing does not wait for it.
     """
     q_cmd = np.asarray(q_cmd, dtype=float)
     n = q_cmd.shape[0]
@@ -123,6 +125,8 @@ def play_series(driver, geom: StewartGeometry, q_cmd, rate: float, *,
             res[k], conv[k] = r.residual[0], r.converged[0]
             e_m[k] = r.pose[0]
             eta = r.pose[0] if conv[k] else geom.home
+            if on_sample is not None:
+                on_sample(k, t_s[k], q_cmd[k], meas, e_m[k])
         k = n
     except (DeviceError, LimitError) as exc:
         fault = str(exc)

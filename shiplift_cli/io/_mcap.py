@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -64,7 +65,7 @@ class McapWriter:
     Use as a context manager through :func:`open_mcap_writer`, which makes the file atomic.
     """
 
-    def __init__(self, stream: BinaryIO, *, indexed: bool = True):
+    def __init__(self, stream: BinaryIO, *, indexed: bool = True, tee=None):
         from mcap.writer import CompressionType, IndexType, Writer
         from mcap_ros2._dynamic import serialize_dynamic  # the encoder mcap_ros2.writer uses
 
@@ -80,6 +81,7 @@ class McapWriter:
         self._encoders: dict[str, Any] = {}
         self._channels: dict[str, int] = {}
         self._seq: dict[str, int] = {}
+        self._tee, self._texts = tee, {}  # tee(topic, schema, text, cdr, ns): the live view
 
     def _schema(self, msgtype: str) -> int:
         name = ros2_name(msgtype)
@@ -87,6 +89,7 @@ class McapWriter:
             text = schema_text(msgtype)
             self._schemas[name] = self._w.register_schema(name, "ros2msg", text.encode())
             self._encoders[name] = self._serialize_dynamic(name, text)[name]
+            self._texts[name] = text
         return self._schemas[name]
 
     def write(self, topic: str, msgtype: str, msg: dict, t_s: float, *,
@@ -102,6 +105,8 @@ class McapWriter:
         self._w.add_message(self._channels[topic], log_time=ns, data=data, publish_time=ns,
                             sequence=self._seq[topic])
         self._seq[topic] += 1
+        if self._tee is not None:
+            self._tee(topic, ros2_name(msgtype), self._texts[ros2_name(msgtype)], data, ns)
 
     def add_meta(self, meta: dict) -> None:
         """Store shiplift's ``meta`` dict as an MCAP Metadata record named ``shiplift``."""
@@ -112,10 +117,12 @@ class McapWriter:
 
 
 @contextlib.contextmanager
-def open_mcap_writer(path) -> Iterator[McapWriter]:
-    """An :class:`McapWriter` on ``path`` (atomic) or ``-`` (stdout, unindexed stream)."""
-    with atomic_output(path) as f:
-        w = McapWriter(f, indexed=not is_stdio(path))
+def open_mcap_writer(path, *, live=None) -> Iterator[McapWriter]:
+    """An :class:`McapWriter` on ``path`` (atomic) or ``-`` (stdout, unindexed stream); every
+    message also goes to ``live`` (a :class:`~shiplift_cli.io.live.LiveView`), and to it only
+    when ``path`` is None."""
+    with (open(os.devnull, "wb") if path is None else atomic_output(path)) as f:
+        w = McapWriter(f, indexed=path is not None and not is_stdio(path), tee=live)
         yield w
         w.finish()
 

@@ -1,0 +1,268 @@
+"""``--live-view``: a Foxglove WebSocket client (the v1 protocol) watches runs of the commands.
+
+The client below speaks the Foxglove WebSocket protocol v1 with the ``websockets`` package:
+it subscribes to every advertised channel and decodes each binary message with the ros2 CDR
+decoder that shiplift reads MCAP with (``mcap_ros2``); what it got is compared with the MCAP
+written by the same run. Only 127.0.0.1 is used.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import struct
+import threading
+import time
+from collections import Counter
+
+import pytest
+from conftest import run_cli
+
+pytest.importorskip("foxglove")
+websockets = pytest.importorskip("websockets")
+
+from shiplift_cli.io import iter_mcap  # noqa: E402
+from shiplift_cli.io._mcap import open_mcap_writer  # noqa: E402
+
+# foxglove-sdk >= 0.2x names the v1 protocol foxglove.sdk.v1; older servers foxglove.websocket.v1
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Client(threading.Thread):
+    """Connects (retrying until ``timeout``), subscribes to all channels and keeps every
+    message as (topic, log_time, raw CDR, decoded); ends when the server closes. With
+    ``stall_after`` it stops reading after that many messages (a small receive buffer, so the
+    server's queue for it fills)."""
+
+    def __init__(self, port: int, *, stall_after: int | None = None, timeout: float = 30.0):
+        super().__init__(daemon=True)
+        self.port, self.stall_after, self.timeout = port, stall_after, timeout
+        self.messages: list[tuple] = []
+        self.channels: dict[int, dict] = {}
+        self.subscribed = threading.Event()
+        self.error: Exception | None = None
+
+    def run(self):
+        try:
+            asyncio.run(self._main())
+        except Exception as exc:  # reported by the test
+            self.error = exc
+
+    async def _connect(self):
+        t_end = time.monotonic() + self.timeout
+        while True:
+            sock = socket.socket()
+            if self.stall_after is not None:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+            try:
+                sock.connect(("127.0.0.1", self.port))
+                return await websockets.connect(f"ws://127.0.0.1:{self.port}", sock=sock,
+                                                subprotocols=SUBPROTOCOLS, compression=None,
+                                                max_size=None, max_queue=4)
+            except (ConnectionRefusedError, OSError):
+                sock.close()
+                if time.monotonic() > t_end:
+                    raise
+                await asyncio.sleep(0.05)
+
+    @staticmethod
+    async def _subscribe(ws, ids):
+        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+            {"id": i, "channelId": i} for i in ids]}))
+
+    async def _main(self):
+        from mcap_ros2._dynamic import generate_dynamic
+
+        ws = await self._connect()
+        decoders, subs = {}, {}
+        try:
+            async for m in ws:
+                if isinstance(m, str):
+                    j = json.loads(m)
+                    if j["op"] == "advertise":
+                        new = [c for c in j["channels"] if c["id"] not in self.channels]
+                        for c in new:
+                            self.channels[c["id"]] = c
+                            subs[c["id"]] = c["id"]
+                        await self._subscribe(ws, [c["id"] for c in new])
+                        self.subscribed.set()
+                    elif j["op"] == "status" and j["message"].startswith("Unknown channel ID"):
+                        # foxglove-sdk 0.30 can answer a subscription that comes right after its
+                        # advertise so (seen on a loaded machine): ask again, as a client would
+                        await asyncio.sleep(0.05)
+                        await self._subscribe(ws, [int(j["message"].rsplit(":", 1)[1])])
+                    continue
+                assert m[0] == 1  # MessageData
+                sub, log_ns = struct.unpack_from("<IQ", m, 1)
+                ch = self.channels[subs[sub]]
+                assert ch["encoding"] == "cdr" and ch["schemaEncoding"] == "ros2msg"
+                dec = decoders.get(sub)
+                if dec is None:
+                    dec = decoders[sub] = generate_dynamic(ch["schemaName"], ch["schema"])[
+                        ch["schemaName"]]
+                data = bytes(m[13:])
+                self.messages.append((ch["topic"], log_ns, data, dec(data)))
+                if self.stall_after is not None and len(self.messages) >= self.stall_after:
+                    ws.transport.pause_reading()
+                    await asyncio.sleep(self.timeout)
+                    return
+        except websockets.ConnectionClosed:
+            pass
+        finally:
+            await ws.close()
+
+    def counts(self) -> Counter:
+        return Counter(m[0] for m in self.messages)
+
+
+def _raw_mcap(path):
+    """(topic, log_time, raw CDR) of every message of an MCAP file, in file order."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return [(ch.topic, m.log_time, m.data) for _, ch, m in make_reader(f).iter_messages(
+            log_time_order=False)]
+
+
+def _same_stream(client: Client, path):
+    """The client got exactly the file's messages: same topics, counts, times and bytes."""
+    assert client.error is None, client.error
+    raw = _raw_mcap(path)
+    assert client.counts() == Counter(t for t, _, _ in raw)
+    for topic in {t for t, _, _ in raw}:
+        got = [(ns, d) for t, ns, d, _ in client.messages if t == topic]
+        assert got == [(ns, d) for t, ns, d in raw if t == topic], topic
+    # and the decoded values are those iter_mcap reads from the file
+    want = [m for m in iter_mcap(path) if m.topic == "/gripper/error" or m.topic == "/stewart/pose"]
+    got = [m[3] for m in client.messages if m[0] == want[0].topic]
+    assert len(got) == len(want) > 0
+    a, b = want[-1].msg, got[-1]
+    field = "vector" if want[0].topic == "/gripper/error" else "pose"
+    assert repr(getattr(a, field)) == repr(getattr(b, field))
+
+
+def test_compensate_streams_what_it_records(tmp_path):
+    port, out = free_port(), tmp_path / "run.mcap"
+    client = Client(port)
+    client.start()
+    t0 = time.monotonic()
+    r = run_cli("compensate", "--duration", 1, "-o", out, "--live-view", f"127.0.0.1:{port}",
+                "--live-wait", 10, "--speed", 2)
+    wall = time.monotonic() - t0
+    client.join(10)
+    assert r.code == 0, r.stderr
+    assert f"ws://127.0.0.1:{port}" in r.stderr and "shiplift.json" in r.stderr
+    _same_stream(client, out)
+    # paced: 1 s of simulated time (plus the run's settle) at --speed 2 takes >= 0.5 s
+    t = sorted(ns for _, ns, _, _ in client.messages)
+    assert (t[-1] - t[0]) * 1e-9 / 2 <= wall
+
+
+def test_compensate_streams_without_output(tmp_path):
+    port = free_port()
+    client = Client(port)
+    client.start()
+    r = run_cli("compensate", "--duration", 0.5, "--live-view", str(port), "--live-wait", 10,
+                "--speed", 4)
+    client.join(10)
+    assert r.code == 0, r.stderr
+    c = client.counts()
+    assert c["/tf_static"] == 1 and c["/tf"] == c["/gripper/error"] > 40
+    assert f"{sum(c.values())} messages streamed" in r.stderr
+
+
+def test_stewart_play_streams_live_and_a_stuck_client_costs_no_cycles(tmp_path):
+    from test_stewart_cli import _traj
+
+    traj = _traj(tmp_path, duration=0.5)
+    runs = {}
+    for case in ("alone", "stuck"):
+        port, rec = free_port(), tmp_path / f"{case}.mcap"
+        client = Client(port, stall_after=None if case == "alone" else 3)
+        client.start()
+        r = run_cli("stewart", "play", traj, "--port", "sim", "-o", rec, "--live-view",
+                    str(port), "--live-wait", 10)
+        client.join(15)
+        assert r.code == 0, r.stderr
+        assert "sent 51 of 51 goals" in r.out and "overruns" in r.out
+        runs[case] = (client, rec, r)
+    _same_stream(runs["alone"][0], runs["alone"][1])
+    assert len(runs["stuck"][0].messages) == 3  # it stopped reading; the run went on
+    assert len(_raw_mcap(runs["stuck"][1])) == 4 * 51
+
+
+def test_a_late_client_gets_the_latched_topics_and_a_stuck_one_never_blocks():
+    """/tf_static, /map and camera_info reach a client that subscribes after they were sent;
+    logging to a client that reads nothing stays fast and drops (bounded queue)."""
+    from shiplift_cli.io.live import LiveView
+
+    with LiveView("127.0.0.1", 0, backlog=16) as live, open_mcap_writer(None, live=live) as w:
+        w.write("/tf_static", "tf2_msgs/TFMessage", {"transforms": []}, 0.0)
+        w.write("/map", "nav_msgs/OccupancyGrid", {"info": {"width": 2, "height": 1},
+                                                  "data": [0, 100]}, 0.0)
+        w.write("/camera/color/camera_info", "sensor_msgs/CameraInfo", {"width": 640}, 0.0)
+        w.write("/tf", "tf2_msgs/TFMessage", {"transforms": []}, 0.0)
+        late = Client(live.port)
+        late.start()
+        assert late.subscribed.wait(10)
+        t_end = time.monotonic() + 5
+        while len(late.messages) < 3 and time.monotonic() < t_end:
+            time.sleep(0.02)
+        got = late.counts()
+        assert got == Counter({"/tf_static": 1, "/map": 1, "/camera/color/camera_info": 1})
+        assert list(late.messages[[m[0] for m in late.messages].index("/map")][3].data) == [0, 100]
+
+        stuck = Client(live.port, stall_after=1)
+        stuck.start()
+        assert stuck.subscribed.wait(10)
+        time.sleep(0.3)
+        big = {"header": {"frame_id": "x"}, "height": 1, "width": 250_000, "encoding": "rgb8",
+               "step": 750_000, "data": bytes(750_000)}
+        t0 = time.perf_counter()
+        for k in range(200):  # 150 MB to a reader that reads nothing
+            w.write("/camera/color/image_raw", "sensor_msgs/Image", big, k * 0.01)
+        dt = time.perf_counter() - t0
+    assert len(stuck.messages) == 1
+    assert dt < 10.0  # CDR encoding + a copy per message; nothing waited for the client
+
+
+def test_port_in_use_is_one_line_before_any_work(tmp_path):
+    from test_stewart_cli import _traj
+
+    out, traj = tmp_path / "run.mcap", _traj(tmp_path, duration=0.5)
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        for args in (["compensate", "-o", out], ["stewart", "play", traj, "--port", "sim", "-o",
+                                                  out]):
+            r = run_cli(*args, "--live-view", f"127.0.0.1:{port}")
+            lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+            assert r.code == 2 and len(lines) == 1, r.stderr
+            assert "cannot listen" in lines[0] and str(port) in lines[0]
+            assert not out.exists()
+
+
+@pytest.mark.parametrize("addr", ["nohost:12", "127.0.0.1:99999", "127.0.0.1:http"])
+def test_bad_address(addr):
+    r = run_cli("compensate", "--live-view", addr)
+    assert r.code == 2 and "--live-view" in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1
+
+
+def test_speed_needs_live_view_and_the_extra_is_named(monkeypatch):
+    r = run_cli("compensate", "--speed", 2)
+    assert r.code == 2 and "--speed" in r.stderr
+    import sys
+
+    monkeypatch.setitem(sys.modules, "foxglove", None)  # as if the extra were not installed
+    r = run_cli("compensate", "--live-view", str(free_port()))
+    assert r.code == 2 and "shiplift[live]" in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1
