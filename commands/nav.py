@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, finite, positive
+from ._common import LIVE_SPEED, LIVE_VIEW, LIVE_WAIT, console_for, finite, open_live_view, positive
 
 app = typer.Typer(help="Mobile-robot navigation on a Nav2 map (YAML + PGM): costmap inflation, "
                   "global planning, and simulated drives with Regulated Pure Pursuit (III-A).",
@@ -197,11 +197,15 @@ def drive(
         "(repeat for more)."),
     seed: int = typer.Option(0, "--seed", help="Seed for slip, encoder, localisation and laser "
                              "noise."),
-    output: Path = typer.Option(..., "-o", "--output", help="drive.npz (t, pose, est, odom, "
-                                "twist, meta with events), drive.mcap (/map, /tf, /tf_static, "
-                                "/plan, /cmd_vel for Foxglove) or a figure .png/.pdf/.svg."),
+    output: Path | None = typer.Option(None, "-o", "--output", help="drive.npz (t, pose, est, "
+                                          "odom, twist, meta with events), drive.mcap (/map, "
+                                          "/tf, /tf_static, /plan, /cmd_vel for Foxglove) or a "
+                                          "figure .png/.pdf/.svg; needed unless --live-view."),
     max_time: float = typer.Option(300.0, "--max-time", help="Give up after this long [s]."),
     robot: Path | None = ROBOT,
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
+    speed: float = LIVE_SPEED,
 ):
     """Simulate the UiAbot driving to a goal around obstacles the map lacks (Fig. 16 i-j).
 
@@ -212,7 +216,10 @@ def drive(
     from shiplift_cli.io import base_meta
     from shiplift_cli.nav import Circle, DriveParams, RobotState, World, drive_to, load_map, load_uiabot
 
-    suf = _check_output(output, (".npz", ".mcap") + PLOT_SUFFIXES)
+    if output is None and live_view is None:
+        raise typer.BadParameter("give the output file (or --live-view to watch the drive)",
+                                 param_hint="-o")
+    suf = None if output is None else _check_output(output, (".npz", ".mcap") + PLOT_SUFFIXES)
     positive("--max-time", max_time)
     s = _pose(start, start_yaw_deg or 0.0, "--start")
     g = _pose(goal, goal_yaw_deg, "--goal")
@@ -227,6 +234,7 @@ def drive(
             finite("--obstacle", v)
         positive("--obstacle", r)
         obs.append(Circle(x, y, r))
+    live = open_live_view(live_view, speed=speed, tab="run-demo")  # a busy port: exit 2 now
     m = load_map(map_file)
     bot = load_uiabot(robot)
     world = World(m, tuple(obs))
@@ -253,20 +261,15 @@ def drive(
 
         save_npz(output, {"t": res.t, "pose": res.pose, "est": res.est, "odom": res.odom,
                           "twist": res.twist}, meta)
-    elif suf == ".mcap":
+    if suf == ".mcap" or live is not None:
         from shiplift_cli.io import open_mcap_writer
-        from shiplift_cli.nav import drive_messages, static_tf
+        from shiplift_cli.io.live import replay
 
-        with open_mcap_writer(output) as w:
+        with open_mcap_writer(output if suf == ".mcap" else None, live=live) as w:
             w.add_meta(meta)
-            w.write("/map", "nav_msgs/OccupancyGrid", m.to_msg(0.0), 0.0)
-            w.write("/tf_static", "tf2_msgs/TFMessage", static_tf(bot, 0.0), 0.0)
-            for item in drive_messages(res):
+            for item in replay(_drive_items(m, bot, res), live, speed, live_wait):
                 w.write(*item)
-            w.write("/global_costmap/costmap", "nav_msgs/OccupancyGrid",
-                    res.costmap.to_msg(float(res.t[-1]) if res.t.size else 0.0),
-                    float(res.t[-1]) if res.t.size else 0.0)
-    else:
+    if suf in PLOT_SUFFIXES:
         from shiplift_cli.io import save_figure
         from shiplift_cli.nav._plots import map_figure
 
@@ -276,9 +279,21 @@ def drive(
                          obstacles=obs, events=res.events,
                          title=f"{m.name}: simulated drive, seed {seed}")
         save_figure(fig, output)
-    con.print(f"wrote {output}")
+    if output is not None:
+        con.print(f"wrote {output}")
     if not res.success:
         from shiplift_cli.errors import LimitError
 
-        raise LimitError(f"the robot did not reach the goal: {res.reason} (the drive is "
-                         f"recorded in {output})")
+        raise LimitError(f"the robot did not reach the goal: {res.reason}" + (
+            f" (the drive is recorded in {output})" if output is not None else ""))
+
+
+def _drive_items(m, bot, res):
+    """(topic, msgtype, msg, t) of a drive: the map, the static frames, the drive, the costmap."""
+    from shiplift_cli.nav import drive_messages, static_tf
+
+    t_end = float(res.t[-1]) if res.t.size else 0.0
+    yield "/map", "nav_msgs/OccupancyGrid", m.to_msg(0.0), 0.0
+    yield "/tf_static", "tf2_msgs/TFMessage", static_tf(bot, 0.0), 0.0
+    yield from drive_messages(res)
+    yield "/global_costmap/costmap", "nav_msgs/OccupancyGrid", res.costmap.to_msg(t_end), t_end

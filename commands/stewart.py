@@ -334,7 +334,9 @@ def play(
     from shiplift_cli.hw.stewart_play import play_series
     from shiplift_cli.hw.stewart_serial import StewartSerial
 
-    on_sample = _live_samples(open_live_view(live_view, tab="stewart play"), live_wait, geom, ts, eta_cmd)
+    live = open_live_view(live_view, tab="stewart play")
+    on_sample = None if live is None else _live_samples(live, _common.live_writer(live),
+                                                        live_wait, geom, ts, eta_cmd)
     sim = None
     if port == "sim":
         from shiplift_cli.hw.stewart_sim import SimFaults, SimStewart
@@ -373,14 +375,11 @@ def play(
                           (f", recording up to the fault in {record}" if record else ""))
 
 
-def _live_samples(live, wait, geom, ts, eta_cmd):
-    """The ``on_sample`` of play_series that streams each cycle's messages to ``live`` (None
-    without a live view), through the same encoder and message builder as the recording."""
-    if live is None:
-        return None
+def _live_samples(live, w, wait, geom, ts, eta_cmd):
+    """The ``on_sample`` of play_series that streams each cycle's messages to ``live`` through
+    ``w`` (its writer), with the same message builder as the recording."""
     import numpy as np
 
-    w = _common.live_writer(live)
     zero = np.zeros((1, 6))
     live.advertise_all(_sample_messages(geom, ts[:1], eta_cmd[:1], eta_cmd[:1], zero, zero))
     if wait > 0:

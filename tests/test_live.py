@@ -8,11 +8,7 @@ written by the same run. Only 127.0.0.1 is used.
 
 from __future__ import annotations
 
-import asyncio
-import json
 import socket
-import struct
-import threading
 import time
 from collections import Counter
 
@@ -20,106 +16,11 @@ import pytest
 from conftest import run_cli
 
 pytest.importorskip("foxglove")
-websockets = pytest.importorskip("websockets")
+pytest.importorskip("websockets")
+from _foxglove_client import Client, free_port  # noqa: E402
 
 from shiplift_cli.io import iter_mcap  # noqa: E402
 from shiplift_cli.io._mcap import open_mcap_writer  # noqa: E402
-
-# foxglove-sdk >= 0.2x names the v1 protocol foxglove.sdk.v1; older servers foxglove.websocket.v1
-SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Client(threading.Thread):
-    """Connects (retrying until ``timeout``), subscribes to all channels and keeps every
-    message as (topic, log_time, raw CDR, decoded); ends when the server closes. With
-    ``stall_after`` it stops reading after that many messages (a small receive buffer, so the
-    server's queue for it fills)."""
-
-    def __init__(self, port: int, *, stall_after: int | None = None, timeout: float = 30.0):
-        super().__init__(daemon=True)
-        self.port, self.stall_after, self.timeout = port, stall_after, timeout
-        self.messages: list[tuple] = []
-        self.channels: dict[int, dict] = {}
-        self.subscribed = threading.Event()
-        self.error: Exception | None = None
-
-    def run(self):
-        try:
-            asyncio.run(self._main())
-        except Exception as exc:  # reported by the test
-            self.error = exc
-
-    async def _connect(self):
-        t_end = time.monotonic() + self.timeout
-        while True:
-            sock = socket.socket()
-            if self.stall_after is not None:
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
-            try:
-                sock.connect(("127.0.0.1", self.port))
-                return await websockets.connect(f"ws://127.0.0.1:{self.port}", sock=sock,
-                                                subprotocols=SUBPROTOCOLS, compression=None,
-                                                max_size=None, max_queue=4)
-            except (ConnectionRefusedError, OSError):
-                sock.close()
-                if time.monotonic() > t_end:
-                    raise
-                await asyncio.sleep(0.05)
-
-    @staticmethod
-    async def _subscribe(ws, ids):
-        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-            {"id": i, "channelId": i} for i in ids]}))
-
-    async def _main(self):
-        from mcap_ros2._dynamic import generate_dynamic
-
-        ws = await self._connect()
-        decoders, subs = {}, {}
-        try:
-            async for m in ws:
-                if isinstance(m, str):
-                    j = json.loads(m)
-                    if j["op"] == "advertise":
-                        new = [c for c in j["channels"] if c["id"] not in self.channels]
-                        for c in new:
-                            self.channels[c["id"]] = c
-                            subs[c["id"]] = c["id"]
-                        await self._subscribe(ws, [c["id"] for c in new])
-                        self.subscribed.set()
-                    elif j["op"] == "status" and j["message"].startswith("Unknown channel ID"):
-                        # foxglove-sdk 0.30 can answer a subscription that comes right after its
-                        # advertise so (seen on a loaded machine): ask again, as a client would
-                        await asyncio.sleep(0.05)
-                        await self._subscribe(ws, [int(j["message"].rsplit(":", 1)[1])])
-                    continue
-                assert m[0] == 1  # MessageData
-                sub, log_ns = struct.unpack_from("<IQ", m, 1)
-                ch = self.channels[subs[sub]]
-                assert ch["encoding"] == "cdr" and ch["schemaEncoding"] == "ros2msg"
-                dec = decoders.get(sub)
-                if dec is None:
-                    dec = decoders[sub] = generate_dynamic(ch["schemaName"], ch["schema"])[
-                        ch["schemaName"]]
-                data = bytes(m[13:])
-                self.messages.append((ch["topic"], log_ns, data, dec(data)))
-                if self.stall_after is not None and len(self.messages) >= self.stall_after:
-                    ws.transport.pause_reading()
-                    await asyncio.sleep(self.timeout)
-                    return
-        except websockets.ConnectionClosed:
-            pass
-        finally:
-            await ws.close()
-
-    def counts(self) -> Counter:
-        return Counter(m[0] for m in self.messages)
 
 
 def _raw_mcap(path):
@@ -131,21 +32,19 @@ def _raw_mcap(path):
             log_time_order=False)]
 
 
-def _same_stream(client: Client, path):
-    """The client got exactly the file's messages: same topics, counts, times and bytes."""
+def _same_stream(client: Client, path, topic: str, field: str):
+    """The client got exactly the file's messages: same topics, counts, times and bytes, and
+    ``topic``'s ``field`` decodes to what iter_mcap reads from the file."""
     assert client.error is None, client.error
     raw = _raw_mcap(path)
     assert client.counts() == Counter(t for t, _, _ in raw)
-    for topic in {t for t, _, _ in raw}:
-        got = [(ns, d) for t, ns, d, _ in client.messages if t == topic]
-        assert got == [(ns, d) for t, ns, d in raw if t == topic], topic
-    # and the decoded values are those iter_mcap reads from the file
-    want = [m for m in iter_mcap(path) if m.topic == "/gripper/error" or m.topic == "/stewart/pose"]
-    got = [m[3] for m in client.messages if m[0] == want[0].topic]
+    for name in {t for t, _, _ in raw}:
+        got = [(ns, d) for t, ns, d, _ in client.messages if t == name]
+        assert got == [(ns, d) for t, ns, d in raw if t == name], name
+    want = [m.msg for m in iter_mcap(path) if m.topic == topic]
+    got = [m[3] for m in client.messages if m[0] == topic]
     assert len(got) == len(want) > 0
-    a, b = want[-1].msg, got[-1]
-    field = "vector" if want[0].topic == "/gripper/error" else "pose"
-    assert repr(getattr(a, field)) == repr(getattr(b, field))
+    assert [repr(getattr(m, field)) for m in got] == [repr(getattr(m, field)) for m in want]
 
 
 def test_compensate_streams_what_it_records(tmp_path):
@@ -159,7 +58,7 @@ def test_compensate_streams_what_it_records(tmp_path):
     client.join(10)
     assert r.code == 0, r.stderr
     assert f"ws://127.0.0.1:{port}" in r.stderr and "shiplift.json" in r.stderr
-    _same_stream(client, out)
+    _same_stream(client, out, "/gripper/error", "vector")
     # paced: 1 s of simulated time (plus the run's settle) at --speed 2 takes >= 0.5 s
     t = sorted(ns for _, ns, _, _ in client.messages)
     assert (t[-1] - t[0]) * 1e-9 / 2 <= wall
@@ -193,9 +92,28 @@ def test_stewart_play_streams_live_and_a_stuck_client_costs_no_cycles(tmp_path):
         assert r.code == 0, r.stderr
         assert "sent 51 of 51 goals" in r.out and "overruns" in r.out
         runs[case] = (client, rec, r)
-    _same_stream(runs["alone"][0], runs["alone"][1])
+    _same_stream(runs["alone"][0], runs["alone"][1], "/stewart/pose", "pose")
     assert len(runs["stuck"][0].messages) == 3  # it stopped reading; the run went on
     assert len(_raw_mcap(runs["stuck"][1])) == 4 * 51
+
+
+def test_nav_drive_streams_the_map_and_the_drive(tmp_path):
+    from _navmaps import room
+
+    from shiplift_cli.nav import save_map
+
+    save_map(room(w=3.0, h=2.0), tmp_path / "small.yaml")
+    port, out = free_port(), tmp_path / "drive.mcap"
+    client = Client(port)
+    client.start()
+    r = run_cli("nav", "drive", tmp_path / "small.yaml", "--start", 0.5, 1.0, "--goal", 2.5, 1.0,
+                "-o", out, "--live-view", f"127.0.0.1:{port}", "--live-wait", 10, "--speed", 8)
+    client.join(10)
+    assert r.code == 0, r.stderr
+    _same_stream(client, out, "/cmd_vel", "twist")
+    assert client.counts()["/map"] == 1
+    r = run_cli("nav", "drive", tmp_path / "small.yaml", "--start", 0.5, 1.0, "--goal", 2.5, 1.0)
+    assert r.code == 2 and "--live-view" in r.stderr  # no -o and no live view: nothing to do
 
 
 def test_a_late_client_gets_the_latched_topics_and_a_stuck_one_never_blocks():
