@@ -2,8 +2,9 @@
 brackets). A Foxglove client runs in its own process (tests/_foxglove_client.py), on 127.0.0.1.
 
 * compensate at 100 Hz: CPU time of this process (the server's Rust threads included) for the
-  simulation plus the recording, without a live view (anchor) and with one replaying at real
-  time to a reading client [streaming adds <= 5 % CPU]; how late the replay released messages.
+  simulation plus the recording, without a live view (anchor), paced at real time sending
+  nothing, and paced streaming to a reading client [streaming adds <= 5 % CPU]; the least of 3
+  runs each; how late the replay released messages (of the last run).
 * stewart play on the simulated platform at 100 Hz: overruns and the worst cycle (reply time
   minus schedule) without a live view, with a reading client, and with a client that stops
   reading [<= 1 ms added to the worst cycle; a stuck client loses messages, not cycles].
@@ -55,7 +56,7 @@ class _Pacer:
         self.messages += 1
 
 
-def compensate(seconds: float) -> None:
+def compensate(seconds: float, repeat: int) -> None:
     from shiplift_cli.commands.compensate import _waves, write_run
 
     from shiplift_cli.control.compensation import load_rig, simulate
@@ -70,19 +71,22 @@ def compensate(seconds: float) -> None:
     t_sim = time.process_time() - c0
     sim_s = float(run.t[-1] - run.t[0])
     cpu, late = {}, {}
-    for case in ("file", "paced", "live"):
-        port = free_port()
-        live = LiveView("127.0.0.1", port) if case == "live" else _Pacer() if case == "paced" \
-            else None
-        cl = client(port, "read", 60) if case == "live" else None
-        c0, w0 = time.process_time(), time.perf_counter()
-        write_run(out, run, rig, live=live, speed=1.0, wait=20.0 if cl else 0.0)
-        cpu[case] = (time.process_time() - c0, time.perf_counter() - w0)
-        if live is not None:
-            late[case] = (live.late, live.worst_late_s, live.messages)
-        if case == "live":
-            live.close()
-            got = int(cl.communicate(timeout=30)[0].split()[-1])
+    for _ in range(repeat):  # the least CPU of each case: others' load only ever adds
+        for case in ("file", "paced", "live"):
+            port = free_port()
+            live = LiveView("127.0.0.1", port) if case == "live" else _Pacer() \
+                if case == "paced" else None
+            cl = client(port, "read", 60) if case == "live" else None
+            c0, w0 = time.process_time(), time.perf_counter()
+            write_run(out, run, rig, live=live, speed=1.0, wait=20.0 if cl else 0.0)
+            c = (time.process_time() - c0, time.perf_counter() - w0)
+            if case not in cpu or c[0] < cpu[case][0]:
+                cpu[case] = c
+            if live is not None:
+                late[case] = (live.late, live.worst_late_s, live.messages)
+            if case == "live":
+                live.close()
+                got = int(cl.communicate(timeout=30)[0].split()[-1])
     out.unlink(missing_ok=True)
     rows = []
     for case, name in (("file", "anchor: simulate + write MCAP"),
@@ -182,7 +186,7 @@ def demo(speed: float) -> None:
 def main(quick: bool) -> None:
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} "
           f"{os.getloadavg()[2]:.2f} on {os.cpu_count()} cores (a shared machine reads slower)")
-    compensate(5.0 if quick else 20.0)
+    compensate(5.0 if quick else 20.0, 3)
     stewart(3.0 if quick else 10.0)
     demo(4.0 if quick else 1.0)
 

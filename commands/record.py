@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import typer
 
-from ._common import console_for, positive
+from ._common import LIVE_VIEW, LIVE_WAIT, console_for, open_live_view, positive
 
 CAMERAS = ("realsense",)
 
 
 def record(
-    output: str = typer.Option(..., "-o", "--output",
-                               help="MCAP file; '-' streams MCAP to stdout."),
+    output: str | None = typer.Option(None, "-o", "--output", help="MCAP file; '-' streams "
+                                         "MCAP to stdout (needed unless --live-view)."),
     camera: str = typer.Option("realsense", "--camera", help="Camera driver: realsense."),
     duration: float = typer.Option(10.0, "--duration", help="How long to record [s]."),
     frames: int | None = typer.Option(None, "--frames", min=1,
@@ -25,6 +25,8 @@ def record(
                                   help="Topic namespace, as the wrapper's camera_namespace."),
     name: str = typer.Option("camera", "--name",
                              help="Camera name, as the wrapper's camera_name (topics and frames)."),
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
 ):
     """Record colour and depth aligned to colour, with camera_info and /tf_static, exactly as
     realsense2_camera publishes them (rgb8, 16UC1 mm), so the file and a rosbag2 recording are
@@ -37,15 +39,26 @@ def record(
         raise typer.BadParameter(f"use one of {', '.join(CAMERAS)}, got {camera!r}",
                                  param_hint="--camera")
     positive("--duration", duration)
-    if output_format(output, None) != "mcap":
+    if output is None and live_view is None:
+        raise typer.BadParameter("give the recording (or --live-view to watch the camera)",
+                                 param_hint="-o")
+    if output is not None and output_format(output, None) != "mcap":
         raise typer.BadParameter("camera recordings are MCAP: use a .mcap file or '-'",
                                  param_hint="-o")
     topics = RosTopics(namespace, name)
+    live = open_live_view(live_view, tab="run-demo")  # before the camera starts
+    if live is not None and live_wait > 0:
+        img, info = "sensor_msgs/Image", "sensor_msgs/CameraInfo"
+        live.advertise_all([("/tf_static", "tf2_msgs/TFMessage"), (topics.color_image, img),
+                            (topics.color_info, info), (topics.depth_image, img),
+                            (topics.depth_info, info)])
+        live.wait_for_client(live_wait)
     with RealsenseSource(width, height, fps, serial) as cam:
         meta = base_meta(stage="record", camera=cam.static.device, serial=cam.static.serial,
                          depth_scale_m=cam.depth_scale, width=width, height=height, fps=fps,
                          depth_topic_units="mm (16UC1), as realsense-ros")
         n = write_rgbd_mcap(output, cam.frames(frames, duration), cam.static, topics=topics,
-                            meta=meta)
-    console_for(output).print(f"wrote {output}: {n} frames from {cam.static.device} "
-                              f"({cam.static.serial}) on {topics.base}/...", soft_wrap=True)
+                            meta=meta, live=live)
+    console_for(output).print(f"{'wrote ' + output if output else 'streamed'}: {n} frames from "
+                              f"{cam.static.device} ({cam.static.serial}) on {topics.base}/...",
+                              soft_wrap=True)

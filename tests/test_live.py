@@ -116,6 +116,23 @@ def test_nav_drive_streams_the_map_and_the_drive(tmp_path):
     assert r.code == 2 and "--live-view" in r.stderr  # no -o and no live view: nothing to do
 
 
+def test_record_streams_the_camera(monkeypatch, tmp_path):
+    from test_realsense_source import fake_rs
+
+    import shiplift_cli.hw.realsense as mod
+
+    monkeypatch.setattr(mod, "require", lambda name, extra: fake_rs())
+    port, out = free_port(), tmp_path / "frames.mcap"
+    client = Client(port)
+    client.start()
+    r = run_cli("record", "-o", out, "--frames", "3", "--width", "8", "--height", "6",
+                "--live-view", str(port), "--live-wait", 10)
+    client.join(10)
+    assert r.code == 0, r.stderr
+    _same_stream(client, out, "/camera/camera/color/camera_info", "k")
+    assert client.counts()["/camera/camera/color/image_raw"] == 3
+
+
 def test_a_late_client_gets_the_latched_topics_and_a_stuck_one_never_blocks():
     """/tf_static, /map and camera_info reach a client that subscribes after they were sent;
     logging to a client that reads nothing stays fast and drops (bounded queue)."""
@@ -127,6 +144,7 @@ def test_a_late_client_gets_the_latched_topics_and_a_stuck_one_never_blocks():
                                                   "data": [0, 100]}, 0.0)
         w.write("/camera/color/camera_info", "sensor_msgs/CameraInfo", {"width": 640}, 0.0)
         w.write("/tf", "tf2_msgs/TFMessage", {"transforms": []}, 0.0)
+        time.sleep(0.3)  # sent (the view hands its queue to the server every 40 ms)
         late = Client(live.port)
         late.start()
         assert late.subscribed.wait(10)

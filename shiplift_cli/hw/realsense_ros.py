@@ -254,13 +254,14 @@ def frame_messages(frame: RgbdFrame, topics: RosTopics = RosTopics()) -> list:
 
 
 def write_rgbd_mcap(dest, frames: Iterable[RgbdFrame], static: CameraStatic, *,
-                    topics: RosTopics = RosTopics(), meta: dict | None = None) -> int:
+                    topics: RosTopics = RosTopics(), meta: dict | None = None, live=None) -> int:
     """Write frames to an MCAP file (atomic) or ``-``: ``/tf_static`` once, then per frame the
-    four topics of :func:`frame_messages`. Returns the number of frames written."""
+    four topics of :func:`frame_messages`; each also goes to ``live`` (a LiveView; ``dest``
+    None: to it only). Returns the number of frames written."""
     from ..io import open_mcap_writer
 
     n = 0
-    with open_mcap_writer(dest) as w:
+    with open_mcap_writer(dest, live=live) as w:
         if meta:
             w.add_meta(meta)
         for frame in frames:

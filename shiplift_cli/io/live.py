@@ -5,6 +5,8 @@ writer encodes is handed over as (topic, schema name, schema text, CDR bytes, lo
 logged, unchanged, on a ``cdr`` channel with the same ``ros2msg`` schema, so the Foxglove app
 shows live exactly what the recording holds (same topics, frames and payloads).
 
+The caller only appends (channel, bytes, time) to a bounded queue; a thread hands the queue
+to the server every 40 ms (a batch wakes the server's threads once, not once per message).
 The server is foxglove-sdk's (Rust, its own threads): ``log`` copies the bytes into a bounded
 queue per client and returns; a slow or stuck client loses its oldest messages, the caller's
 loop never waits for the network. Latched topics (``/tf_static``, ``/map``, every
@@ -18,8 +20,10 @@ Simulated commands replay their run through :func:`replay`, one message at its l
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import ipaddress
+import threading
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -72,7 +76,7 @@ class LiveView:
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, *, name: str = "shiplift",
-                 backlog: int = 1024):
+                 backlog: int = 1024, flush_s: float = 0.04, queue: int = 100_000):
         fox = require("foxglove", "live")
         fox.set_log_level("CRITICAL")  # a client that drops is not an error of the run
         self._fox = fox
@@ -90,6 +94,14 @@ class LiveView:
         self.subscriptions = 0
         self.messages = 0
         self.late, self.worst_late_s = 0, 0.0  # replay items released > 10 ms after due
+        # the caller only appends to a bounded queue; a thread hands it to the server every
+        # flush_s [s] (waking the server's threads once per batch, not once per message)
+        self._queue: collections.deque = collections.deque(maxlen=queue)
+        self.dropped = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._flush_loop, args=(flush_s,), daemon=True,
+                                        name="shiplift-live-view")
+        self._thread.start()
 
     @property
     def url(self) -> str:
@@ -125,8 +137,20 @@ class LiveView:
         ch = self._channel(topic, schema_name, schema_text)
         if is_latched(topic):
             self._latched[topic] = (data, log_ns)
-        ch.log(data, log_time=log_ns)
+        if len(self._queue) == self._queue.maxlen:
+            self.dropped += 1  # the oldest goes: the caller never waits
+        self._queue.append((ch, data, log_ns))
         self.messages += 1
+
+    def _flush(self) -> None:
+        q = self._queue
+        while q:
+            ch, data, log_ns = q.popleft()
+            ch.log(data, log_time=log_ns)
+
+    def _flush_loop(self, every: float) -> None:
+        while not self._stop.wait(every):
+            self._flush()
 
     # foxglove-sdk ServerListener (called from the server's threads)
     def on_subscribe(self, client, channel) -> None:
@@ -156,6 +180,10 @@ class LiveView:
         return text
 
     def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._flush()
+        time.sleep(0.2)  # the server's threads send what they hold before it stops
         with contextlib.suppress(Exception):
             self._server.stop()
 
