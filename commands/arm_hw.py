@@ -11,7 +11,8 @@ import math
 
 import typer
 
-from ._common import console_for, positive
+from . import _common
+from ._common import LIVE_VIEW, LIVE_WAIT, console_for, open_live_view, positive
 
 MODEL = typer.Option("wx250s", "--model",
                      help="Servo layout: wx250s, vx300, or a YAML file like calib/dynamixel/*.")
@@ -81,6 +82,8 @@ def play(
                                        "layout's; ViperX position, WidowX velocity)."),
     approach_speed: float = typer.Option(0.5, "--approach-speed",
                                          help="Speed of the move to the first sample [rad/s]."),
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
 ):
     """Stream a joint trajectory at its own rate, after checking it against the joint and speed
     limits; any fault turns torque off and exits 2."""
@@ -108,12 +111,16 @@ def play(
         js = JointSeries(js.t, js.q[:, ix], None if js.qd is None else js.qd[:, ix], cfg.names,
                          js.meta)
     check_trajectory(js, limits)  # before any port is opened
+    on_read = _live_joints(open_live_view(live_view, tab="run-demo"), live_wait,
+                           f"/{cfg.model}/joint_states")
     with port_or_sim(port, cfg, q0=None) as (path, bus), \
             DynamixelArm(cfg, path, limits, baudrate=baud,
                                         latency_ms=_latency(bus)) as arm:
         arm.connect()
         arm.configure(mode)
-        rep = play_trajectory(arm, js, approach_speed=approach_speed)
+        rep = play_trajectory(arm, js, approach_speed=approach_speed,
+                              on_read=None if on_read is None else
+                              lambda st: on_read(st.t, cfg.names, st.q, st.qd))
     console_for().print(
         f"played {trajectory} on {cfg.model} ({port}, {rep.mode} mode): {rep.samples} samples "
         f"in {rep.duration:.2f} s ({rep.rate:.1f} Hz, {rep.late} late); approach "
@@ -122,9 +129,10 @@ def play(
 
 
 def record(
-    output: str = typer.Option(..., "-o", "--output",
-                               help="Joint states: .mcap (sensor_msgs/JointState), .npz or "
-                               ".csv; '-' streams MCAP to stdout."),
+    output: str | None = typer.Option(None, "-o", "--output",
+                                         help="Joint states: .mcap (sensor_msgs/JointState), "
+                                         ".npz or .csv; '-' streams MCAP to stdout (needed "
+                                         "unless --live-view)."),
     model: str = MODEL,
     port: str | None = PORT,
     baud: int | None = BAUD,
@@ -133,6 +141,8 @@ def record(
     topic: str | None = typer.Option(None, "--topic",
                                         help="JointState topic (default /<model>/joint_states, "
                                         "as Interbotix publishes)."),
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
 ):
     """Record the arm's joint states (Interbotix joint names, gripper included) without moving
     it; a fault turns torque off and exits 2 with no output file."""
@@ -145,18 +155,44 @@ def record(
     positive("--rate", rate)
     if rate > 1000:
         raise typer.BadParameter(f"must be <= 1000 Hz, got {rate:g}", param_hint="--rate")
-    fmt = output_format(output, None)
+    if output is None and live_view is None:
+        raise typer.BadParameter("give the output file (or --live-view to watch the arm)",
+                                 param_hint="-o")
+    fmt = None if output is None else output_format(output, None)
     cfg, port = _setup(model, port)
+    topic = topic or f"/{cfg.model}/joint_states"
+    on_sample = _live_joints(open_live_view(live_view, tab="run-demo"), live_wait, topic)
     with port_or_sim(port, cfg) as (path, bus), \
             DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:
         arm.connect()
-        js = record_joints(arm, duration, rate,
+        js = record_joints(arm, duration, rate, on_sample=on_sample,
                            meta=base_meta(stage="arm record", model=cfg.model, port=port,
                                           rate=rate, units="rad, rad/s"))
-    write_joint_series(output, js, fmt, topic=topic or f"/{cfg.model}/joint_states")
+    if output is None:
+        console_for().print(f"streamed {len(js)} samples of {len(js.names)} joints at "
+                            f"{rate:g} Hz from {cfg.model} ({port})", soft_wrap=True)
+        return
+    write_joint_series(output, js, fmt, topic=topic)
     console_for(output).print(f"wrote {output} ({fmt}): {len(js)} samples of "
                               f"{len(js.names)} joints at {rate:g} Hz from {cfg.model} ({port})",
                               soft_wrap=True)
+
+
+def _live_joints(live, wait: float, topic: str):
+    """``(t, names, q, qd) -> None`` streaming each reading to ``live`` as the JointState
+    that the recording holds (None without a live view)."""
+    if live is None:
+        return None
+    from shiplift_cli.io import joint_state_msg
+
+    w = _common.live_writer(live)
+    live.advertise_all([(topic, "sensor_msgs/JointState")])
+    if wait > 0:
+        live.wait_for_client(wait)
+
+    def on_sample(t, names, q, qd):
+        w.write(topic, "sensor_msgs/JointState", joint_state_msg(t, names, q, qd), t)
+    return on_sample
 
 
 def register(app: typer.Typer) -> None:

@@ -133,6 +133,27 @@ def test_record_streams_the_camera(monkeypatch, tmp_path):
     assert client.counts()["/camera/camera/color/image_raw"] == 3
 
 
+def test_arm_record_and_play_stream_the_joints(tmp_path):
+    port, out = free_port(), tmp_path / "joints.mcap"
+    client = Client(port)
+    client.start()
+    r = run_cli("arm", "record", "-o", out, "--model", "vx300", "--port", "sim", "--duration",
+                0.3, "--rate", 50, "--live-view", str(port), "--live-wait", 10)
+    client.join(10)
+    assert r.code == 0, r.stderr
+    _same_stream(client, out, "/vx300/joint_states", "position")
+    # play streams what the arm reads each sample (it writes no file)
+    port = free_port()
+    client = Client(port)
+    client.start()
+    r = run_cli("arm", "play", out, "--model", "vx300", "--port", "sim", "--approach-speed", 1,
+                "--live-view", str(port), "--live-wait", 10)
+    client.join(10)
+    assert r.code == 0, r.stderr
+    assert client.counts() == Counter({"/vx300/joint_states": 15})
+    assert [len(m[3].position) for m in client.messages] == [5] * 15
+
+
 def test_a_late_client_gets_the_latched_topics_and_a_stuck_one_never_blocks():
     """/tf_static, /map and camera_info reach a client that subscribes after they were sent;
     logging to a client that reads nothing stays fast and drops (bounded queue)."""

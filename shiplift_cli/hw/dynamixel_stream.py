@@ -117,7 +117,7 @@ def move_to(arm, q0, speed: float, tol: float, sleep, clock, *, what="start") ->
 
 
 def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: float = 0.02,
-                    kp: float = 2.0, actions=(), sleep=time.sleep,
+                    kp: float = 2.0, actions=(), on_read=None, sleep=time.sleep,
                     clock=time.monotonic) -> PlayReport:
     """Stream ``js`` to a configured ``arm`` at the trajectory's own timing.
 
@@ -128,8 +128,9 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
     planned velocity plus ``kp`` [1/s] times the position error (each checked against the
     speed and position limits). ``actions`` are ``(t, fn)`` pairs in the trajectory's time
     base: ``fn(arm)`` runs once, just before the first sample at or after ``t`` is sent (a
-    gripper goal at the plan's grasp moment). A fault raises; the arm's context manager turns
-    torque off.
+    gripper goal at the plan's grasp moment). ``on_read(state)``, when given, gets each
+    sample's reading (the live view; it must return quickly). A fault raises; the arm's
+    context manager turns torque off.
     """
     qd_plan = check_trajectory(js, arm.limits)
     if arm.mode not in ("position", "velocity"):
@@ -154,6 +155,8 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
         while todo and todo[0][0] <= t[i] + 1e-9:
             todo.pop(0)[1](arm)
         state = arm.read()
+        if on_read is not None:
+            on_read(state)
         max_err = max(max_err, float(np.max(np.abs(state.q - q[i]))))
         if arm.mode == "position":
             arm.write_positions(q[i], dt=None if i == 0 else t[i] - t[i - 1])
@@ -178,13 +181,16 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
 
 
 def record_joints(arm, duration: float, rate: float, *, sleep=time.sleep,
-                  clock=time.monotonic, meta: dict | None = None) -> JointSeries:
+                  clock=time.monotonic, meta: dict | None = None,
+                  on_sample=None) -> JointSeries:
     """Sync-read the arm at ``rate`` [Hz] for ``duration`` [s]; returns a :class:`JointSeries`
-    with the Interbotix joint names (plus the gripper's), ``t`` in host time [s since epoch]."""
+    with the Interbotix joint names (plus the gripper's), ``t`` in host time [s since epoch].
+    ``on_sample(t, names, q, qd)``, when given, gets each sample as it is read."""
     if not (duration > 0 and rate > 0):
         raise InputError(f"duration and rate must be > 0, got {duration} s and {rate} Hz")
     n = max(1, int(round(duration * rate)))
     T, Q, QD = [], [], []
+    names = arm.cfg.names + ((arm.cfg.gripper.name,) if arm.cfg.gripper is not None else ())
     start = clock()
     for i in range(n):
         wait = start + i / rate - clock()
@@ -198,5 +204,6 @@ def record_joints(arm, duration: float, rate: float, *, sleep=time.sleep,
         else:
             Q.append(np.append(s.q, s.gripper_q))
             QD.append(np.append(s.qd, s.gripper_qd))
-    names = arm.cfg.names + ((arm.cfg.gripper.name,) if arm.cfg.gripper is not None else ())
+        if on_sample is not None:
+            on_sample(T[-1], names, Q[-1], QD[-1])
     return JointSeries(np.array(T), np.array(Q), np.array(QD), names, dict(meta or {}))
