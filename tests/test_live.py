@@ -11,6 +11,7 @@ from __future__ import annotations
 import socket
 import time
 from collections import Counter
+from pathlib import Path
 
 import pytest
 from conftest import run_cli
@@ -47,6 +48,23 @@ def _same_stream(client: Client, path, topic: str, field: str):
     assert [repr(getattr(m, field)) for m in got] == [repr(getattr(m, field)) for m in want]
 
 
+def _layout_topics(tab: str) -> set:
+    """The topics that the shipped layout's tab for ``tab`` shows."""
+    import json
+    import re
+
+    from shiplift_cli.io.live import layout_path
+
+    lay = json.loads(Path(layout_path()).read_text())
+    tabs = {t["title"].split(" (")[0]: t["layout"] for t in lay["configById"]["Tab!shiplift"]["tabs"]}
+
+    def panels(node):
+        return [node] if isinstance(node, str) else panels(node["first"]) + panels(node["second"])
+
+    text = json.dumps([lay["configById"][p] for p in panels(tabs[tab])])
+    return set(re.findall(r'"(/[A-Za-z0-9_/]+)', text))
+
+
 def test_compensate_streams_what_it_records(tmp_path):
     port, out = free_port(), tmp_path / "run.mcap"
     client = Client(port)
@@ -59,6 +77,7 @@ def test_compensate_streams_what_it_records(tmp_path):
     assert r.code == 0, r.stderr
     assert f"ws://127.0.0.1:{port}" in r.stderr and "shiplift.json" in r.stderr
     _same_stream(client, out, "/gripper/error", "vector")
+    assert _layout_topics("compensate") <= set(client.counts())  # what the layout shows
     # paced: 1 s of simulated time (plus the run's settle) at --speed 2 takes >= 0.5 s
     t = sorted(ns for _, ns, _, _ in client.messages)
     assert (t[-1] - t[0]) * 1e-9 / 2 <= wall
@@ -93,6 +112,7 @@ def test_stewart_play_streams_live_and_a_stuck_client_costs_no_cycles(tmp_path):
         assert "sent 51 of 51 goals" in r.out and "overruns" in r.out
         runs[case] = (client, rec, r)
     _same_stream(runs["alone"][0], runs["alone"][1], "/stewart/pose", "pose")
+    assert _layout_topics("stewart play") <= set(runs["alone"][0].counts())
     assert len(runs["stuck"][0].messages) == 3  # it stopped reading; the run went on
     assert len(_raw_mcap(runs["stuck"][1])) == 4 * 51
 
