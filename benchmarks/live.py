@@ -108,7 +108,9 @@ def compensate(seconds: float, repeat: int) -> None:
               f"{100 * add / sim_s:+.1f} % of one core [<= 5 %]: {'PASS' if pct <= 5 else 'FAIL'}")
 
 
-def stewart(seconds: float) -> None:
+def _play(case, geom, q, ts, eta, rate, seconds):
+    """One stewart play on the simulated platform: (overruns, cycle median, p99, worst [ms],
+    what the client got)."""
     import numpy as np
     from shiplift_cli.commands.stewart import _live_samples
 
@@ -117,6 +119,38 @@ def stewart(seconds: float) -> None:
     from shiplift_cli.hw.stewart_sim import SimStewart
     from shiplift_cli.io import open_mcap_writer
     from shiplift_cli.io.live import LiveView
+
+    live, cl, w = None, None, None
+    if case != "no live view":
+        port = free_port()
+        live = LiveView("127.0.0.1", port)
+        cl = client(port, "read" if case == "reading client" else "stuck", seconds + 30)
+        w = open_mcap_writer(None, live=live)
+        writer = w.__enter__()
+    with SimStewart(geom) as sim:
+        drv = StewartSerial(sim.port, timeout=0.05, retries=2, watchdog=0.25)
+        try:
+            cb = None if live is None else _live_samples(live, writer, 20.0, geom, ts, eta)
+            res = play_series(drv, geom, q, rate, on_sample=cb)
+        finally:
+            drv.close()
+    got = "-"
+    if live is not None:
+        live.drain()
+        w.__exit__(None, None, None)
+        live.close()
+        got = f"{cl.communicate(timeout=40)[0].split()[-1]} of {live.messages}"
+    # a cycle's time: from when it could start (its due time, or the previous reply when that
+    # came later) to its reply; the loop's own work of the cycle before falls in it when there
+    # is no slack left
+    start = np.maximum(res.t, np.concatenate([[-np.inf], res.t_wall[:-1]]))
+    cyc = (res.t_wall - start) * 1e3
+    return res.overruns, np.median(cyc), np.percentile(cyc, 99), cyc.max(), got
+
+
+def stewart(seconds: float, repeat: int) -> None:
+    import numpy as np
+
     from shiplift_cli.stewart import leg_lengths, load_geometry
 
     geom = load_geometry(None)
@@ -125,38 +159,21 @@ def stewart(seconds: float) -> None:
     eta = np.tile(geom.home, (ts.size, 1))
     eta[:, 2] += 0.01 * np.sin(2 * np.pi * 0.5 * ts)  # heave 10 mm at 0.5 Hz
     q = leg_lengths(geom, eta)
+    runs: dict = {}
+    for _ in range(repeat):  # in turn, so that the others' load falls on every case alike
+        for case in ("no live view", "reading client", "stuck client"):
+            runs.setdefault(case, []).append(_play(case, geom, q, ts, eta, rate, seconds))
     rows, worst = [], {}
-    for case in ("no live view", "reading client", "stuck client"):
-        live, cl, w = None, None, None
-        if case != "no live view":
-            port = free_port()
-            live = LiveView("127.0.0.1", port)
-            cl = client(port, "read" if case == "reading client" else "stuck", seconds + 30)
-            w = open_mcap_writer(None, live=live)
-            writer = w.__enter__()
-        with SimStewart(geom) as sim:
-            drv = StewartSerial(sim.port, timeout=0.05, retries=2, watchdog=0.25)
-            try:
-                cb = None if live is None else _live_samples(live, writer, 20.0, geom, ts, eta)
-                res = play_series(drv, geom, q, rate, on_sample=cb)
-            finally:
-                drv.close()
-        got = "-"
-        if live is not None:
-            w.__exit__(None, None, None)
-            live.close()
-            got = f"{cl.communicate(timeout=40)[0].split()[-1]} of {live.messages}"
-        # a cycle's time: from when it could start (its due time, or the previous reply when
-        # that came later) to its reply; the FK and the live view's work of the cycle before
-        # fall in it when there is no slack left
-        start = np.maximum(res.t, np.concatenate([[-np.inf], res.t_wall[:-1]]))
-        cyc = (res.t_wall - start) * 1e3
-        worst[case] = float(cyc.max())
-        rows.append([case, str(len(res.t)), str(res.overruns), f"{np.median(cyc):.2f}",
-                     f"{np.percentile(cyc, 99):.2f}", f"{cyc.max():.2f}", got])
-    print(table(f"stewart play, simulated platform, {seconds:g} s at {rate:g} Hz",
+    for case, rs in runs.items():
+        ov = [r[0] for r in rs]
+        med, p99, mx = (float(np.median([r[i] for r in rs])) for i in (1, 2, 3))
+        worst[case] = mx
+        rows.append([case, str(len(ts)), " ".join(map(str, ov)), f"{med:.2f}", f"{p99:.2f}",
+                     f"{mx:.2f}", rs[-1][4]])
+    print(table(f"stewart play, simulated platform, {seconds:g} s at {rate:g} Hz, {repeat} runs "
+                "each (overruns of each run; cycle times: the median over the runs)",
                 ["case", "cycles", "overruns", "cycle median [ms]", "p99 [ms]", "worst [ms]",
-                 "client got"], rows))
+                 "client got (last run)"], rows))
     for case in ("reading client", "stuck client"):
         d = worst[case] - worst["no live view"]
         print(f"{case}: worst cycle {d:+.2f} ms against no live view [<= 1 ms]: "
@@ -187,7 +204,7 @@ def main(quick: bool) -> None:
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} "
           f"{os.getloadavg()[2]:.2f} on {os.cpu_count()} cores (a shared machine reads slower)")
     compensate(5.0 if quick else 20.0, 3)
-    stewart(3.0 if quick else 10.0)
+    stewart(3.0 if quick else 10.0, 3)
     demo(4.0 if quick else 1.0)
 
 

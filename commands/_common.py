@@ -159,7 +159,10 @@ def live_writer(live):
     same encoder as the recording; closed when the command ends."""
     from shiplift_cli.io import open_mcap_writer
 
-    return _click_context().with_resource(open_mcap_writer(None, live=live))
+    ctx = _click_context()
+    w = ctx.with_resource(open_mcap_writer(None, live=live))
+    ctx.call_on_close(live.drain)  # closes run last first: the deferred work ends before w
+    return w
 
 
 def _click_context():

@@ -190,8 +190,11 @@ def _live_joints(live, wait: float, topic: str):
     if wait > 0:
         live.wait_for_client(wait)
 
-    def on_sample(t, names, q, qd):
+    def send(t, names, q, qd):
         w.write(topic, "sensor_msgs/JointState", joint_state_msg(t, names, q, qd), t)
+
+    def on_sample(t, names, q, qd):  # the loop only queues the reading
+        live.defer(send, t, names, q, qd)
     return on_sample
 
 

@@ -385,10 +385,13 @@ def _live_samples(live, w, wait, geom, ts, eta_cmd):
     if wait > 0:
         live.wait_for_client(wait)
 
-    def on_sample(k, t, q_cmd, q_meas, eta_meas):
+    def send(k, q_cmd, q_meas, eta_meas):
         for item in _sample_messages(geom, ts[k:k + 1], eta_cmd[k:k + 1], eta_meas[None],
                                      q_cmd[None], q_meas[None]):
             w.write(*item)
+
+    def on_sample(k, t, q_cmd, q_meas, eta_meas):  # the loop only queues the cycle
+        live.defer(send, k, q_cmd, q_meas, eta_meas.copy())
     return on_sample
 
 

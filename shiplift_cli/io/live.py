@@ -23,6 +23,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import ipaddress
+import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator
@@ -97,7 +98,12 @@ class LiveView:
         # the caller only appends to a bounded queue; a thread hands it to the server every
         # flush_s [s] (waking the server's threads once per batch, not once per message)
         self._queue: collections.deque = collections.deque(maxlen=queue)
+        self._work: collections.deque = collections.deque(maxlen=queue)
         self.dropped = 0
+        # a real-time loop hands its cycle to defer(); the thread builds and encodes it. While
+        # it does, the GIL goes back to the loop within 1 ms (Python's default: 5 ms)
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch, 0.001))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._flush_loop, args=(flush_s,), daemon=True,
                                         name="shiplift-live-view")
@@ -142,7 +148,18 @@ class LiveView:
         self._queue.append((ch, data, log_ns))
         self.messages += 1
 
+    def defer(self, fn, *args) -> None:
+        """Run ``fn(*args)`` on the view's thread (a control loop's per-cycle messages: built,
+        encoded and sent off the loop). Never waits; the oldest is dropped when full."""
+        if len(self._work) == self._work.maxlen:
+            self.dropped += 1
+        self._work.append((fn, args))
+
     def _flush(self) -> None:
+        w = self._work
+        while w:
+            fn, args = w.popleft()
+            fn(*args)
         q = self._queue
         while q:
             ch, data, log_ns = q.popleft()
@@ -174,15 +191,22 @@ class LiveView:
 
     def summary(self) -> str:
         text = f"live view: {self.messages} messages streamed on {self.url}"
+        if self.dropped:
+            text += f"; {self.dropped} dropped before sending (its queue was full)"
         if self.late:
             text += (f"; {self.late} released more than 10 ms late (worst "
                      f"{self.worst_late_s * 1e3:.0f} ms): the replay did not keep up")
         return text
 
-    def close(self) -> None:
+    def drain(self) -> None:
+        """Stop the thread and do, here, what it had left (before a deferred writer closes)."""
         self._stop.set()
         self._thread.join()
         self._flush()
+
+    def close(self) -> None:
+        self.drain()
+        sys.setswitchinterval(self._switch)
         time.sleep(0.2)  # the server's threads send what they hold before it stops
         with contextlib.suppress(Exception):
             self._server.stop()
