@@ -14,6 +14,14 @@ import typer
 from rich.console import Console
 
 err_console = Console(stderr=True, highlight=False)
+settings = {"verbose": False}  # the root's --verbose
+
+
+def say(text: str) -> None:
+    """A progress line: on stderr when it is a terminal or with --verbose, else nowhere, so a
+    failing run gives a script exactly one stderr line (the error) and stdout stays data."""
+    if settings["verbose"] or err_console.is_terminal:
+        err_console.print(text, highlight=False, soft_wrap=True, markup=False)
 
 
 def console_for(output: str | None = None) -> Console:
@@ -112,3 +120,59 @@ def stop_on_ctrl_c(items):
                 return
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def check_outputs(*specs) -> None:
+    """Check every output of a command before it does any work (see ``io.check_output``).
+
+    Each spec is ``(option, path, kind)`` with kind ``"figure"`` (matplotlib's suffixes),
+    ``"image"`` (png/jpg), ``"binary"`` (no terminal for ``-``), ``"dir"`` (an output folder),
+    a tuple of suffixes, or ``None`` (any file)."""
+    from shiplift_cli.io import IMAGE_SUFFIXES, check_output, check_output_dir
+
+    for option, path, kind in specs:
+        if path is None:
+            continue
+        if kind == "dir":
+            check_output_dir(path, option)
+        elif kind == "figure":
+            check_output(path, option, figure=True)
+        elif kind == "image":
+            check_output(path, option, suffixes=IMAGE_SUFFIXES)
+        elif kind == "binary":
+            check_output(path, option, binary=True)
+        else:
+            check_output(path, option, suffixes=kind)
+
+
+def check_series_output(option: str, path, fmt: str | None = None) -> str:
+    """The format of a series output (npz, mcap or csv, see ``io.output_format``), checked with
+    its path before any work; binary formats are refused on a terminal."""
+    from shiplift_cli.io import output_format
+
+    out_fmt = output_format(path, fmt)
+    check_outputs((option, path, "binary" if out_fmt in ("npz", "mcap") else None))
+    return out_fmt
+
+
+MEMORY_CAP = 2 * 1024**3  # [bytes] the most one array of a command's result may take
+
+
+def check_size(what: str, amount: float, cap: float, unit: str, fix: str) -> None:
+    """Refuse a request whose estimated size (samples x values x bytes, rows, cycles...) is
+    above ``cap`` before anything is allocated, naming the figure and the fix."""
+    if not math.isfinite(amount) or amount > cap:
+        raise typer.BadParameter(f"{what} comes to {amount:.3g} {unit}, above the cap of "
+                                 f"{cap:.3g} {unit}; {fix}")
+
+
+
+DXL_BAUDS = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
+
+
+def dxl_baud(value: int | None) -> int | None:
+    """``--baud``: one of the Dynamixel X-series bus rates [bit/s] (their Baud_Rate table)."""
+    if value is not None and value not in DXL_BAUDS:
+        raise typer.BadParameter(f"{value} is not a Dynamixel bus rate; use one of "
+                                 f"{', '.join(map(str, DXL_BAUDS))} bit/s")
+    return value

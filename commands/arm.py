@@ -6,6 +6,7 @@ import math
 
 import typer
 
+from . import _common
 from ._common import console_for
 
 app = typer.Typer(help="WidowX-250 6DOF / ViperX-300 5DOF kinematics (eq. 15-37) and motions. "
@@ -127,12 +128,12 @@ def fk(
     import numpy as np
 
     from shiplift_cli import arm
-    from shiplift_cli.io import Trajectory, base_meta, output_format, write_trajectory
+    from shiplift_cli.io import Trajectory, base_meta, write_trajectory
     from shiplift_cli.spatial import eta_from_H
 
     m = _model(model)
     if output is not None:
-        output_format(output)
+        _common.check_series_output("-o", output)
     t, qq, qd, single = _joint_input(m, q, joints, topic)
     _warn_limits(m, qq)
     H = arm.fk(m, qq)
@@ -191,13 +192,13 @@ def ik(
     import numpy as np
 
     from shiplift_cli import arm
-    from shiplift_cli.io import JointSeries, base_meta, output_format, write_joint_series
+    from shiplift_cli.io import JointSeries, base_meta, write_joint_series
 
     m = _model(model)
     if orientation not in ("exact", "nearest", "top"):
         raise typer.BadParameter("use exact, nearest or top", param_hint="--orientation")
     if output is not None:
-        output_format(output)
+        _common.check_series_output("-o", output)
     if (pose is None) == (poses is None):
         raise typer.BadParameter("give one target with --pose or a POSES file (not both)",
                                  param_hint="--pose / POSES")
@@ -270,6 +271,7 @@ def jacobian(
         raise typer.BadParameter("use base or tool", param_hint="--frame")
     if output is not None and not (output == "-" or output.lower().endswith(".npz")):
         raise typer.BadParameter("use a .npz file", param_hint="-o")
+    _common.check_outputs(("-o", output, "binary"))
     t, qq, _, single = _joint_input(m, q, joints, topic)
     Jm = arm.jacobian(m, qq, frame)
     w = arm.manipulability(Jm)
@@ -355,7 +357,7 @@ def trajectory(
     import numpy as np
 
     from shiplift_cli import arm
-    from shiplift_cli.io import base_meta, output_format
+    from shiplift_cli.io import base_meta
 
     from ._common import positive
 
@@ -366,7 +368,7 @@ def trajectory(
         raise typer.BadParameter("use task or joint", param_hint="--space")
     if orientation not in ("exact", "nearest", "top"):
         raise typer.BadParameter("use exact, nearest or top", param_hint="--orientation")
-    if output_format(output) not in ("npz", "mcap"):
+    if _common.check_series_output("-o", output) not in ("npz", "mcap"):
         raise typer.BadParameter("use .npz or .mcap (they hold the task and joint series)",
                                  param_hint="-o")
     if duration * rate > 1e6:

@@ -11,7 +11,7 @@ import math
 
 import typer
 
-from ._common import console_for, positive
+from ._common import check_series_output, console_for, dxl_baud, positive, say
 
 MODEL = typer.Option("wx250s", "--model",
                      help="Servo layout: wx250s, vx300, or a YAML file like calib/dynamixel/*.")
@@ -19,7 +19,8 @@ PORT = typer.Option(None, "--port",
                     help="U2D2 serial port (default: the layout's, /dev/ttyDXL); 'sim' starts "
                     "the simulated bus, 'sim:missing=ID,corrupt=N,timeout=N,overload=ID@N,"
                     "offset=ID@TICKS' injects faults.")
-BAUD = typer.Option(None, "--baud", help="Baud rate [bit/s]; default the layout's (1000000).")
+BAUD = typer.Option(None, "--baud", callback=dxl_baud,
+                    help="Baud rate [bit/s]; default the layout's (1000000).")
 
 
 def _setup(model: str, port: str | None):
@@ -113,6 +114,8 @@ def play(
                                         latency_ms=_latency(bus)) as arm:
         arm.connect()
         arm.configure(mode)
+        say(f"playing {trajectory} on {cfg.model} ({port}): {len(js)} samples; Ctrl-C stops "
+            "it and turns torque off")
         rep = play_trajectory(arm, js, approach_speed=approach_speed)
     console_for().print(
         f"played {trajectory} on {cfg.model} ({port}, {rep.mode} mode): {rep.samples} samples "
@@ -139,13 +142,13 @@ def record(
     from shiplift_cli.hw.dynamixel import DynamixelArm
     from shiplift_cli.hw.dynamixel_sim import port_or_sim
     from shiplift_cli.hw.dynamixel_stream import record_joints
-    from shiplift_cli.io import base_meta, output_format, write_joint_series
+    from shiplift_cli.io import base_meta, write_joint_series
 
     positive("--duration", duration)
     positive("--rate", rate)
     if rate > 1000:
         raise typer.BadParameter(f"must be <= 1000 Hz, got {rate:g}", param_hint="--rate")
-    fmt = output_format(output, None)
+    fmt = check_series_output("-o", output)
     cfg, port = _setup(model, port)
     with port_or_sim(port, cfg) as (path, bus), \
             DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:

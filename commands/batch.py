@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, err_console
+from ._common import check_outputs, console_for, err_console, positive
 
 app = typer.Typer(help="Run detection and pose estimation over many recordings (MCAP files or "
                   "image folders): one output per input plus manifest.jsonl, resumable, on "
@@ -44,19 +44,25 @@ DEPTH_SCALE = typer.Option(0.001, "--depth-scale", help="Metres per depth unit (
 def _run(task: str, inputs: list[Path], out: Path, options: dict, workers: int,
          threads: int | None, dask: str | None, force: bool, retry_failed: bool,
          report: Path | None) -> None:
-    from shiplift_cli.batch import get_task, run_batch
+    from shiplift_cli.batch import MANIFEST_NAME, get_task, run_batch
     from shiplift_cli.errors import ShipliftError
 
     from ._batch_view import BatchView, summary_table
 
     spec = get_task(task)
-    if report is not None and report.suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise typer.BadParameter("use a .png, .pdf or .svg file", param_hint="--report")
+    check_outputs(("--out", out, "dir"), ("--report", report, "figure"))
     options = {k: v for k, v in options.items() if v is not None}
-    with BatchView(err_console, spec) as view:
-        summary = run_batch(spec, inputs, out, options=options, workers=workers, threads=threads,
-                            dask=dask, resume=not force, retry_failed=retry_failed,
-                            on_event=view.on_event)
+    if isinstance(options.get("depth_scale"), (int, float)):
+        positive("--depth-scale", options["depth_scale"])
+    before = {p for p in (out, out / MANIFEST_NAME, out / ".manifest.lock") if p.exists()}
+    try:
+        with BatchView(err_console, spec) as view:
+            summary = run_batch(spec, inputs, out, options=options, workers=workers,
+                                threads=threads, dask=dask, resume=not force,
+                                retry_failed=retry_failed, on_event=view.on_event)
+    except BaseException:
+        _undo_setup(out, before)
+        raise
     con = console_for()
     con.print(summary_table(summary, spec))
     if report is not None:
@@ -68,6 +74,23 @@ def _run(task: str, inputs: list[Path], out: Path, options: dict, workers: int,
         con.print(f"wrote {report}")
     if summary.rows and not any(summary.status_of(r) in ("ok", "skipped") for r in summary.rows):
         raise ShipliftError(f"no input could be processed; reasons in {summary.manifest}")
+
+
+def _undo_setup(out: Path, before: set) -> None:
+    """A batch that failed before processing any input (bad backend, model, dask address or
+    option) leaves no manifest, lock or empty --out folder that it created."""
+    import contextlib
+
+    from shiplift_cli.batch import MANIFEST_NAME, read_manifest
+
+    manifest = out / MANIFEST_NAME
+    with contextlib.suppress(OSError):
+        if manifest not in before and manifest.exists() and not read_manifest(manifest):
+            manifest.unlink()
+        if (out / ".manifest.lock") not in before and not manifest.exists():
+            (out / ".manifest.lock").unlink(missing_ok=True)
+        if out not in before:
+            out.rmdir()  # only when empty
 
 
 @app.command()
@@ -127,6 +150,15 @@ def frame_stats(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WOR
          retry_failed, report)
 
 
+# the -O keys of the built-in tasks: what their commands above pass
+TASK_OPTIONS = {"detect": ("topic", "model", "backend", "conf"),
+                "estimate-pose": ("topic", "method", "depth_topic", "depth_scale",
+                                  "detections_dir"),
+                "pipeline": ("topic", "model", "backend", "conf", "method", "depth_topic",
+                             "depth_scale"),
+                "frame-stats": ("topic",)}
+
+
 def _parse_options(pairs: list[str]) -> dict:
     import json
 
@@ -162,5 +194,9 @@ def run_task(task: str = typer.Argument(..., help="A task name (detect, estimate
             raise InputError(f"{task} is not a shiplift.batch TaskSpec")
         register_task(spec, replace=True)
         task = spec.name
-    _run(task, inputs, out, _parse_options(option), workers, threads, dask, force, retry_failed,
-         report)
+    opts = _parse_options(option)
+    if task in TASK_OPTIONS:  # a built-in task: its options are known (a TaskSpec's are not)
+        from shiplift_cli.io import check_keys
+
+        check_keys(opts, TASK_OPTIONS[task], f"batch run {task} -O", error=InputError)
+    _run(task, inputs, out, opts, workers, threads, dask, force, retry_failed, report)

@@ -7,7 +7,16 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, err_console, positive, progress
+from ._common import (
+    MEMORY_CAP,
+    check_outputs,
+    check_size,
+    console_for,
+    err_console,
+    finite,
+    positive,
+    progress,
+)
 
 
 def compensate(
@@ -24,7 +33,7 @@ def compensate(
                              help="hold: hover at the pre-grasp pose over the shore brick; "
                              "pick-place: grasp it from the shore and place it on the deck."),
     duration: float = typer.Option(20.0, "--duration", help="Hold time for --task hold [s]."),
-    seed: int = typer.Option(0, "--seed", help="Seed for the inline waves and sensor noise."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed for the inline waves and sensor noise."),
     hs: float = typer.Option(4.0, "--hs", help="Inline waves: significant wave height [m]."),
     tp: float = typer.Option(8.0, "--tp", help="Inline waves: peak period [s]."),
     heading_deg: float = typer.Option(25.0, "--heading-deg",
@@ -57,8 +66,13 @@ def compensate(
     positive("--hs", hs)
     positive("--tp", tp)
     positive("--scale-xyz", scale_xyz)
+    finite("--heading-deg", heading_deg)
+    check_size(f"--duration {duration:g} at 100 Hz (x 200 values x 8 bytes)",
+               (duration + 20.0) * 100 * 200 * 8, MEMORY_CAP, "bytes", "ask for a shorter "
+               "--duration")
     if output is not None and not str(output).endswith(".mcap"):
         raise typer.BadParameter("the recording is an .mcap file", param_hint="-o")
+    check_outputs(("-o", output, "binary"), ("--plot", plot, "figure"))
     rig = load_rig(scene)
     traj = _waves(waves, hs, tp, heading_deg, scale_xyz, seed, duration + 20.0)
     modes = list(MODES) if plot is not None else [mode]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for
+from ._common import check_outputs, console_for
 
 app = typer.Typer(help="Synthetic RGB-D LEGO Duplo brick datasets (paper IV-A, Fig. 13): "
                   "generate, show.", no_args_is_help=True)
@@ -64,6 +64,7 @@ def generate(
 
     from ._common import progress
 
+    check_outputs(("--out", out, "dir"))
     parts = _split(split) if split is not None else None
     if image_format is not None and image_format not in ("jpg", "png"):
         raise typer.BadParameter(f"expected jpg or png, got {image_format!r}",
@@ -109,6 +110,7 @@ def show(
 
     if output.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise typer.BadParameter("use a .png or .jpg file", param_hint="-o")
+    check_outputs(("-o", output, "image"))
     ds = open_dataset(root)
     sample = ds.load(index)
     write_image(output, draw_preview(sample, with_depth=depth))

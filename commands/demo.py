@@ -7,13 +7,13 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, err_console
+from ._common import check_outputs, console_for, dxl_baud, err_console, say
 
 
 def run_demo(
     out: Path = typer.Option(Path("out/demo"), "--out",
                              help="Folder for demo.mcap (open it in Foxglove) and demo.png."),
-    seed: int | None = typer.Option(None, "--seed", help="Scenario seed (brick poses, "
+    seed: int | None = typer.Option(None, "--seed", min=0, help="Scenario seed (brick poses, "
                                        "sensor noise, waves); default the scenario's."),
     bricks: int | None = typer.Option(None, "--bricks", help="Number of bricks (1-3)."),
     scenario: Path | None = typer.Option(None, "--scenario",
@@ -38,7 +38,7 @@ def run_demo(
                                                "serial port (/dev/ttyACM0), or 'sim' / "
                                                "'sim:KIND@N' (drop, garble, latency, "
                                                "disconnect from request N on)."),
-    baud: int | None = typer.Option(None, "--baud", help="With an arm port: Dynamixel bus "
+    baud: int | None = typer.Option(None, "--baud", callback=dxl_baud, help="With an arm port: Dynamixel bus "
                                        "rate in bit/s (default the layout's, 1000000)."),
 ):
     """Run the whole demo: the UiAbot fetches the bricks, the WidowX puts them on the ship.
@@ -77,6 +77,7 @@ def run_demo(
 
     from shiplift_cli.sim.demo_hw import HwPorts, check_ports
 
+    check_outputs(("--out", out, "dir"))
     ports = HwPorts(vx300_port, wx250s_port, stewart_port, baud)
     check_ports(ports, hardware)
     if bricks is not None and bricks < 1:
@@ -97,11 +98,10 @@ def run_demo(
 
             hw = stack.enter_context(DemoHardware(ports))  # opens and checks every device
             for key, text in hw.info.items():
-                err_console.print(f"{label(key, getattr(ports, key))}: {text}",
-                                  highlight=False, soft_wrap=True)
+                say(f"{label(key, getattr(ports, key))}: {text}")
         res = _simulate(sc, detector, run, PHASES)
         hw_reports = [] if hw is None else hw.play(
-            res, say=lambda text: err_console.print(text, highlight=False, soft_wrap=True))
+            res, say=say)
     _report(res, sc, out, record, ports, hw_reports)
 
 

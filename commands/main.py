@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover
 
 from shiplift_cli import __version__
 
-from . import arm, arm_hw, batch, compensate, dataset, demo, nav, pose, record, stewart, vision, wave
+from . import _common, arm, arm_hw, batch, compensate, dataset, demo, nav, pose, record, stewart, vision, wave
 
 app = typer.Typer(
     name="shiplift",
@@ -84,10 +84,13 @@ def _version(value: bool):
 @app.callback()
 def _root(
     debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
+    verbose: bool = typer.Option(False, "--verbose", help="Print progress lines on stderr even "
+                                 "when it is not a terminal."),
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                  help="Print the version and exit."),
 ):
     _state["debug"] = debug
+    _common.settings["verbose"] = verbose
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
@@ -108,6 +111,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args = sys.argv[1:] if argv is None else list(argv)
     _state["debug"] = "--debug" in args
+    _common.settings["verbose"] = "--verbose" in args
     old_show = warnings.showwarning
     warnings.showwarning = _show_warning
     code = 0
@@ -133,13 +137,28 @@ def main(argv: list[str] | None = None) -> int:
         if _state["debug"]:
             err_console.print_exception()
         msg = str(exc).replace("\n", " ")
-        err_console.print(f"[red]error:[/red] {msg}", markup=True, highlight=False, soft_wrap=True)
+        if exc.exit_code == 130:  # Interrupted: the message says what was stopped
+            err_console.print(msg, markup=False, highlight=False, soft_wrap=True)
+        else:
+            err_console.print(f"[red]error:[/red] {msg}", markup=True, highlight=False,
+                              soft_wrap=True)
         code = exc.exit_code
     except BrokenPipeError:
         code = 0
     except KeyboardInterrupt:
         err_console.print("interrupted")
         code = 130
+    except MemoryError:  # last resort: the commands estimate their sizes before allocating
+        err_console.print("[red]error:[/red] out of memory; ask for less (shorter --duration, "
+                          "lower --rate, fewer --points or --components)", markup=True,
+                          highlight=False, soft_wrap=True)
+        code = 2
+    except OSError as exc:  # last resort: a file or device the commands did not check first
+        where = exc.filename if exc.filename is not None else "a file or device"
+        err_console.print(f"[red]error:[/red] {where}: {exc.strerror or exc}; check the path, "
+                          "its permissions and the free space", markup=True, highlight=False,
+                          soft_wrap=True)
+        code = 2
     except Exception as exc:  # internal failure
         if _state["debug"]:
             err_console.print_exception()
@@ -153,8 +172,40 @@ def main(argv: list[str] | None = None) -> int:
     return code if isinstance(code, int) else 1
 
 
+def _sigterm_as_interrupt() -> None:
+    """SIGTERM stops a run as Ctrl-C does: devices stopped, outputs not left half-written."""
+    import signal
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # pragma: no cover - not the main thread
+        pass
+
+
 def entry() -> None:  # console script
-    sys.exit(main())
+    import os
+
+    _sigterm_as_interrupt()
+    code = main()
+    try:  # data still buffered for stdout (``-o - > /dev/full``) fails here, not at exit
+        sys.stdout.flush()
+    except BrokenPipeError:
+        pass
+    except OSError as exc:
+        if code == 0:
+            from ._common import err_console
+
+            err_console.print(f"error: stdout: cannot be written ({exc.strerror}); nothing "
+                              "complete was written there", highlight=False, soft_wrap=True)
+            code = 2
+    try:  # never a second message from the interpreter's own flush at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+    sys.exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, finite, positive
+from ._common import check_outputs, console_for, finite, positive
 
 app = typer.Typer(help="Mobile-robot navigation on a Nav2 map (YAML + PGM): costmap inflation, "
                   "global planning, and simulated drives with Regulated Pure Pursuit (III-A).",
@@ -38,6 +38,7 @@ def _check_output(output: Path, allowed: tuple) -> str:
     if suf not in allowed:
         raise typer.BadParameter(f"use one of {', '.join(allowed)}, got {output.name!r}",
                                  param_hint="-o")
+    check_outputs(("-o", output, None))
     return suf
 
 
@@ -195,7 +196,7 @@ def drive(
     obstacle: list[str] = typer.Option(
         [], "--obstacle", help="A round obstacle that is not on the map: 'x,y,radius' [m] "
         "(repeat for more)."),
-    seed: int = typer.Option(0, "--seed", help="Seed for slip, encoder, localisation and laser "
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed for slip, encoder, localisation and laser "
                              "noise."),
     output: Path = typer.Option(..., "-o", "--output", help="drive.npz (t, pose, est, odom, "
                                 "twist, meta with events), drive.mcap (/map, /tf, /tf_static, "

@@ -16,6 +16,7 @@ from ._common import (
     LIVE_HEIGHT,
     LIVE_SERIAL,
     LIVE_WIDTH,
+    check_outputs,
     console_for,
     open_live_camera,
 )
@@ -62,7 +63,7 @@ def estimate_pose(
     map_frame: str = typer.Option("map", "--map-frame", help="The map frame's name in /tf."),
     annotate: Path | None = typer.Option(
         None, "--annotate", help="Draw the pose axes: an image file, or a folder for an MCAP."),
-    seed: int = typer.Option(0, "--seed", help="Seed of k-means, RANSAC and subsampling."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of k-means, RANSAC and subsampling."),
     live: bool = LIVE,
     model: Path | None = typer.Option(None, "--model", "-m", help="--live: the detector "
                                          "(default: the shipped bricks.onnx)."),
@@ -106,8 +107,13 @@ def estimate_pose(
         raise typer.BadParameter("--live takes depth, intrinsics and boxes from the camera and "
                                  "the detector; drop --depth, --detections and --camera",
                                  param_hint="--live")
-    stack = contextlib.ExitStack()
     from_mcap = not live and (source.suffix.lower() == ".mcap" or str(source) == "-")
+    if from_mcap and (depth is not None or camera is not None):
+        raise typer.BadParameter("an MCAP input carries its depth and camera_info; drop "
+                                 "--depth and --camera", param_hint="--depth / --camera")
+    check_outputs(("-o", output, "binary" if out_mcap else None),
+                  ("--annotate", annotate, "dir" if from_mcap or live else "image"))
+    stack = contextlib.ExitStack()
     if live:
         from shiplift_cli.vision.infer import load_detector
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from ._common import console_for, positive
+from ._common import check_outputs, console_for, positive
 
 CAMERAS = ("realsense",)
 
@@ -40,6 +40,7 @@ def record(
     if output_format(output, None) != "mcap":
         raise typer.BadParameter("camera recordings are MCAP: use a .mcap file or '-'",
                                  param_hint="-o")
+    check_outputs(("-o", output, "binary"))
     topics = RosTopics(namespace, name)
     with RealsenseSource(width, height, fps, serial) as cam:
         meta = base_meta(stage="record", camera=cam.static.device, serial=cam.static.serial,

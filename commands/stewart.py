@@ -74,10 +74,10 @@ def ik(
     import warnings
 
     from shiplift_cli.errors import ShipliftWarning
-    from shiplift_cli.io import JointSeries, base_meta, output_format, write_joint_series
+    from shiplift_cli.io import JointSeries, base_meta, write_joint_series
     from shiplift_cli.stewart import LEG_NAMES
 
-    out_fmt = output_format(output, fmt)
+    out_fmt = _common.check_series_output("-o", output, fmt)
     traj, geom, eta_b, q, qd, rep, crep = _legs_for(trajectory, geometry, frame, clip, "write")
     meta = base_meta(stage="stewart ik", geometry=geom.name, geometry_source=geom.source,
                      units_q="m", units_qd="m/s", leg_min=geom.leg_min, stroke=geom.stroke,
@@ -130,7 +130,6 @@ def fk(
     from shiplift_cli.io import (
         Trajectory,
         base_meta,
-        output_format,
         read_joint_series,
         save_npz,
         write_trajectory,
@@ -147,7 +146,7 @@ def fk(
     fr = frame.strip().lower()
     if fr not in ("neutral", "base"):
         raise typer.BadParameter("choose neutral or base", param_hint="--frame")
-    out_fmt = output_format(output, fmt)
+    out_fmt = _common.check_series_output("-o", output, fmt)
     opts = LMOptions(lambda0, lambda_up, lambda_down, eps_mm * 1e-3, k_max, i_max)
     geom = load_geometry(geometry)
     js = read_joint_series(legs)
@@ -218,6 +217,7 @@ def workspace(
 
     from shiplift_cli.stewart import DOF_NAMES, fit_scale, load_geometry, reachable_range
 
+    _common.check_outputs(("--plot", plot, "figure"))
     geom = load_geometry(geometry)
     rng = reachable_range(geom)
     con = console_for()
@@ -278,7 +278,8 @@ def play(
     port: str = typer.Option(..., "--port", help="Serial device (/dev/ttyACM0, COM3, a pty from "
                              "'stewart sim-device'), or 'sim' for the simulated platform "
                              "in-process."),
-    rate: float = typer.Option(100.0, "--rate", help="Streaming rate [Hz]."),
+    rate: float = typer.Option(100.0, "--rate", help="Streaming rate [Hz], at most 1000 (the "
+                               "serial link's)."),
     record: str | None = typer.Option(None, "-o", "--record", help="Record commanded and "
                                          "measured legs and poses to this MCAP file."),
     dry_run: bool = typer.Option(False, "--dry-run", help="Check the limits and print what "
@@ -304,8 +305,9 @@ def play(
     """
     import numpy as np
 
-    from shiplift_cli.errors import DeviceError
+    from shiplift_cli.errors import DeviceError, Interrupted
     from shiplift_cli.hw import stewart_protocol as proto
+    from shiplift_cli.hw.stewart_play import INTERRUPTED
 
     positive("--rate", rate)
     positive("--timeout-ms", timeout_ms)
@@ -314,8 +316,14 @@ def play(
         raise typer.BadParameter("only with --port sim", param_hint="--sim-fault")
     if record is not None and not str(record).lower().endswith(".mcap"):
         raise typer.BadParameter("the recording is MCAP: use a .mcap file", param_hint="--record")
+    if rate > 1000:
+        raise typer.BadParameter(f"must be <= 1000 Hz (the serial link's), got {rate:g}",
+                                 param_hint="--rate")
+    _common.check_outputs(("--record", record, "binary"))
     traj, geom, eta_b, q, qd, rep, crep = _legs_for(trajectory, geometry, frame, clip, "play")
     t = traj.t
+    _common.check_size(f"{t[-1] - t[0]:.3g} s at --rate {rate:g}", (t[-1] - t[0]) * rate,
+                       1e7, "goals", "play a shorter trajectory or at a lower --rate")
     ts = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1) / rate
     q_cmd = np.column_stack([np.interp(ts, t, q[:, j]) for j in range(6)])
     eta_cmd = np.column_stack([np.interp(ts, t, eta_b[:, j]) for j in range(6)])
@@ -364,6 +372,10 @@ def play(
     con.print(msg)
     if record is not None:
         con.print(f"wrote {record}")
+    if res.fault == INTERRUPTED:
+        raise Interrupted(f"interrupted: {port} stopped (stop acknowledged: "
+                          f"{'yes' if res.stopped_cleanly else 'no'})" +
+                          (f", recording up to the stop in {record}" if record else ""))
     if res.fault is not None:
         raise DeviceError(f"{port}: {res.fault}; motion stopped (stop acknowledged: "
                           f"{'yes' if res.stopped_cleanly else 'no'})" +
@@ -413,7 +425,7 @@ def sim_device(
     latency_ms: float = typer.Option(0.0, "--latency-ms", help="Extra delay per reply [ms]."),
     disconnect_after: int | None = typer.Option(None, "--disconnect-after", min=0,
                                                    help="Hang up after this many requests."),
-    seed: int = typer.Option(0, "--seed", help="Seed for noise and random faults."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed for noise and random faults."),
 ):
     """Run the simulated platform on a pseudo-terminal and print its port, for 'play --port'."""
     import time

@@ -17,9 +17,11 @@ from ._common import (
     LIVE_HEIGHT,
     LIVE_SERIAL,
     LIVE_WIDTH,
+    check_outputs,
     console_for,
     err_console,
     open_live_camera,
+    positive,
     progress,
 )
 
@@ -31,6 +33,8 @@ BACKEND = typer.Option(None, "--backend",
 CONF = typer.Option(0.25, "--conf", min=0.0, max=1.0, help="Confidence threshold.")
 IOU = typer.Option(0.7, "--iou", min=0.0, max=1.0, help="NMS IoU threshold (lambda_nms; 0.7 "
                    "chosen on the validation split, see the model card).")
+KEEP_GOING = typer.Option(False, "--keep-going", help="Go on past an input that cannot be "
+                          "read, then exit 2 with a summary (default: stop at it, exit 2).")
 THREADS = typer.Option(None, "--threads", min=1, help="Inference threads (default: all cores).")
 
 
@@ -56,7 +60,7 @@ def train(
     resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its "
                                 "last checkpoint."),
     size: str = typer.Option("p", "--size", help="Model size: p (pico), t (tiny), n (nano)."),
-    seed: int = typer.Option(0, "--seed", help="Random seed."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
     lr0: float = typer.Option(0.002, "--lr0", min=0.0, help="Initial learning rate (AdamW)."),
     threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: default)."),
     mosaic: float = typer.Option(1.0, "--mosaic", min=0.0, max=1.0, help="Mosaic probability."),
@@ -88,6 +92,8 @@ def train(
 
     if size not in PRESETS:
         raise typer.BadParameter(f"choose one of {', '.join(PRESETS)}", param_hint="--size")
+    positive("--lr0", lr0, allow_zero=True)
+    check_outputs(("--out", out, "dir"))
     for name, v in (("--imgsz", imgsz), ("--export-imgsz", export_imgsz),
                     ("--load-size", load_size)):
         if v % 32:
@@ -138,13 +144,30 @@ def train(
                       _fmt(m["recall"]))
             con.print(t)
 
-    with bar:
-        res = run_train(cfg, resume=resume, time_limit=time_limit if resume else None,
-                        on_batch=on_batch, on_epoch=on_epoch, on_start=on_start)
+    fresh = not (out / "config.json").exists()
+    try:
+        with bar:
+            res = run_train(cfg, resume=resume, time_limit=time_limit if resume else None,
+                            on_batch=on_batch, on_epoch=on_epoch, on_start=on_start)
+    except Exception:
+        if fresh and "ep" not in state:  # a failed start leaves no run folder behind
+            _remove_failed_start(out)
+        raise
     if res.rank:  # under torchrun, rank 0 alone reports
         return
     con.print(f"done in {res.seconds / 60:.1f} min: {res.best} (best), {res.last} (last), "
               f"{res.onnx} (ONNX, {export_imgsz} px), {res.run / 'results.png'}", soft_wrap=True)
+
+
+def _remove_failed_start(out: Path) -> None:
+    """Remove what a run that failed before its first batch wrote (config.json, empty folders)."""
+    import contextlib
+
+    with contextlib.suppress(OSError):
+        (out / "config.json").unlink()
+    for d in sorted((p for p in [out, *out.rglob("*")] if p.is_dir()), key=lambda p: -len(p.parts)):
+        with contextlib.suppress(OSError):
+            d.rmdir()  # only empty ones
 
 
 # ----------------------------------------------------------------------------- evaluate
@@ -172,6 +195,7 @@ def evaluate(
     from shiplift_cli.vision.metrics import MISS_CAUSES, SWEEP_CONFS, evaluate_split
     from shiplift_cli.vision.yolo_data import find_split
 
+    check_outputs(("-o", output, None))
     det = load_detector(model, backend, threads=threads)
     sp = find_split(data, split)
     con = console_for(str(output) if output else None)
@@ -268,6 +292,7 @@ def detect(
     topic: str = typer.Option("color/image_raw", "--topic", help="MCAP image topics end with "
                               "this (…/compressed matches too)."),
     threads: int | None = THREADS,
+    keep_going: bool = KEEP_GOING,
     live: bool = LIVE,
     frames: int | None = LIVE_FRAMES,
     duration: float = LIVE_DURATION,
@@ -298,6 +323,7 @@ def detect(
     if output is not None and not to_mcap and str(output) != "-" and \
             output.suffix.lower() not in (".jsonl", ".json", ".ndjson"):
         raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
+    check_outputs(("-o", output, "binary" if to_mcap else None), ("--annotate", annotate, "dir"))
     if live and inputs:
         raise typer.BadParameter("give input files or --live, not both", param_hint="INPUTS")
     if not live and not inputs:
@@ -310,7 +336,7 @@ def detect(
     data_on_stdout = output is None or str(output) == "-"
     con = err_console if data_on_stdout else console_for()
     summary: dict = {}
-    problems = 0
+    problems = bad_inputs = 0
     frames_done = 0
     used_names: set = set()
     with contextlib.ExitStack() as stack:
@@ -339,7 +365,11 @@ def detect(
                 last_src = src
             s = summary.setdefault(src, {"frames": 0, "bricks": 0, "problems": 0})
             if isinstance(item, Problem):
+                if item.fatal_for_source and not keep_going:  # a bad input, not a bad frame
+                    raise InputError(f"{src}: {item.message} (--keep-going processes the other "
+                                     "inputs)")
                 problems += 1
+                bad_inputs += item.fatal_for_source
                 s["problems"] += 1
                 err_console.print(f"[yellow]warning:[/yellow] {src}: {item.message}",
                                   markup=True, highlight=False, soft_wrap=True)
@@ -375,3 +405,6 @@ def detect(
                       f"{s['bricks']} brick{'s' if s['bricks'] != 1 else ''}{extra}", soft_wrap=True)
     if not data_on_stdout or to_mcap:
         con.print(f"wrote {output}", soft_wrap=True)
+    if bad_inputs:
+        raise InputError(f"{bad_inputs} of the inputs could not be read (named above); the "
+                         "others were processed")

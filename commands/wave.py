@@ -7,7 +7,16 @@ from pathlib import Path
 
 import typer
 
-from ._common import console_for, err_console, finite, positive
+from ._common import (
+    MEMORY_CAP,
+    check_outputs,
+    check_series_output,
+    check_size,
+    console_for,
+    finite,
+    positive,
+    say,
+)
 
 app = typer.Typer(help="Ocean-wave spectra (PM, JONSWAP) and ship deck motion (eq. 38-41).",
                   no_args_is_help=True)
@@ -45,7 +54,8 @@ def spectrum(
     tp: float = TP,
     gamma: str = GAMMA,
     normalize: str = NORM,
-    points: int = typer.Option(12, "--points", min=2, help="Rows in the printed table."),
+    points: int = typer.Option(12, "--points", min=2, max=10_000,
+                               help="Rows in the printed table (2-10000)."),
     plot: Path | None = typer.Option(None, "--plot", help="Write the figure (png/pdf/svg)."),
     output: Path | None = typer.Option(None, "-o", "--output",
                                           help="Write omega and both spectra (.npz or .csv)."),
@@ -59,8 +69,7 @@ def spectrum(
 
     jon = _sea("jonswap", hs, tp, gamma, normalize)
     pm = SeaState("pm", hs, tp)
-    if output is not None and output.suffix.lower() not in (".npz", ".csv"):
-        raise typer.BadParameter("use a .npz or .csv file", param_hint="-o")
+    check_outputs(("-o", output, (".npz", ".csv")), ("--plot", plot, "figure"))
     w = np.linspace(0.01 * pm.omega_p, 3 * pm.omega_p, 600)
     s_pm, s_j = pm.density(w), jon.density(w)
     con = console_for()
@@ -113,10 +122,11 @@ def generate(
     heading_deg: float = typer.Option(25.0, "--heading-deg",
                                       help="Direction the waves travel toward, from the bow "
                                       "(+x) toward port (+y) [deg]; 0 = following seas."),
-    components: int = typer.Option(200, "--components", help="Number of wave components N."),
+    components: int = typer.Option(200, "--components", min=1, max=20_000,
+                                   help="Number of wave components N (1-20000)."),
     duration: float = typer.Option(60.0, "--duration", help="Length of the series [s]."),
     rate: float = typer.Option(100.0, "--rate", help="Sample rate [Hz]."),
-    seed: int = typer.Option(0, "--seed", help="Seed for phases, jitter and amplitudes."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed for phases, jitter and amplitudes."),
     scale_xyz: float = typer.Option(1e-2, "--scale-xyz",
                                     help="Factor on translations only (surge, sway, heave); "
                                     "rotations keep their true slope. 1e-2 is the paper's."),
@@ -140,16 +150,21 @@ def generate(
     """
     import numpy as np
 
-    from shiplift_cli.io import Trajectory, base_meta, output_format, write_trajectory
+    from shiplift_cli.io import Trajectory, base_meta, write_trajectory
     from shiplift_cli.waves import discretize, synthesize
 
     positive("--duration", duration)
     positive("--rate", rate)
     positive("--scale-xyz", scale_xyz)
     finite("--heading-deg", heading_deg)
-    if components < 1:
-        raise typer.BadParameter(f"must be >= 1, got {components}", param_hint="--components")
-    out_fmt = output_format(output, fmt)
+    check_size(f"--duration {duration:g} x --rate {rate:g} (x 12 values x 8 bytes)",
+               (duration * rate + 1) * 12 * 8, MEMORY_CAP, "bytes",
+               "ask for a shorter --duration or a lower --rate")
+    check_size(f"--duration {duration:g} x --rate {rate:g} x --components {components}",
+               (duration * rate + 1) * components, 2e10, "terms",
+               "ask for fewer --components, a shorter --duration or a lower --rate")
+    out_fmt = check_series_output("-o", output, fmt)
+    check_outputs(("--plot", plot, "figure"))
     sea = _sea(spectrum_, hs, tp, gamma, normalize)
     n = int(round(duration * rate)) + 1
     rng = np.random.default_rng(seed)
@@ -204,6 +219,7 @@ def stats(
     positive("--scale-xyz", scale_xyz)
     positive("--hs", hs)
     positive("--tp", tp)
+    check_outputs(("--plot", plot, "figure"))
     traj = read_trajectory(trajectory)
     meta = traj.meta
     scale = scale_xyz if scale_xyz is not None else float(meta.get("scale_xyz", 1.0))
@@ -233,7 +249,7 @@ def stats(
             curves[f"theoretical {sea.spectrum.upper()}"] = sea.density(st.omega)
             wp = sea.omega_p
         else:
-            err_console.print("no Hs/Tp in the file's meta or options: plotting the estimate only")
+            say("no Hs/Tp in the file's meta or options: plotting the estimate only")
         keep = st.omega <= (3 * wp if wp else np.inf)
         fig = spectrum_figure(st.omega[keep], {k: v[keep] for k, v in curves.items()},
                               title=f"Heave spectrum of {Path(trajectory).name}", omega_p=wp)

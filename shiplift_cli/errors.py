@@ -18,6 +18,7 @@ __all__ = [
     "LimitError",
     "DeviceError",
     "MissingExtraError",
+    "Interrupted",
     "ShipliftWarning",
     "require",
 ]
@@ -43,6 +44,12 @@ class LimitError(ShipliftError):
 
 class DeviceError(ShipliftError):
     """A device that does not answer, answers garbage, or reports a fault."""
+
+
+class Interrupted(ShipliftError):
+    """Ctrl-C or SIGTERM: the devices were stopped; the message confirms how (exit code 130)."""
+
+    exit_code = 130
 
 
 class MissingExtraError(ShipliftError, ImportError):

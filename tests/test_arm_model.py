@@ -55,7 +55,7 @@ def test_user_yaml_path(tmp_path):
 
 @pytest.mark.parametrize("text,msg", [
     ("name: x\n", "missing key"),
-    (": : :", "malformed YAML"),
+    (": : :", "not valid YAML"),
     ("name: x\njoint_names: [a]\nlinks: [{d: __import__}]\nq_min: [0]\nq_max: [1]\n",
      "unknown name"),
 ])

@@ -81,7 +81,7 @@ def test_bad_output_suffix_and_missing_map(maps):
     assert "-o" in _one_line_error(r) and not (maps / "p.txt").exists()
     r = run_cli("nav", "plan", maps / "nope.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0,
                 "-o", maps / "p.npz")
-    assert "no such file" in _one_line_error(r)
+    assert "no such map file" in _one_line_error(r)
     (maps / "junk.yaml").write_text("resolution: 0.05\n")
     r = run_cli("nav", "plan", maps / "junk.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0,
                 "-o", maps / "p.npz")

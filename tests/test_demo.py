@@ -110,8 +110,8 @@ def test_hardware_is_refused_clearly(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("text,needle", [("nonsense_key: 1\n", "unknown scenario keys"),
-                                         ("[1, 2]\n", "YAML mapping"),
+@pytest.mark.parametrize("text,needle", [("nonsense_key: 1\n", "unknown key 'nonsense_key'"),
+                                         ("[1, 2]\n", "expected a mapping"),
                                          ("bricks: 9\n", "bricks must be")])
 def test_bad_scenario(tmp_path, text, needle):
     p = tmp_path / "s.yaml"

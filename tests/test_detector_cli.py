@@ -118,9 +118,14 @@ def test_detect_bad_inputs(run, tmp_path):
     bad = tmp_path / "bad.png"
     bad.write_bytes(b"\x89PNG garbage")
     r = run_cli("detect", bad, "--model", model)
-    assert r.code == 2 and "not a readable image" in r.stderr and "nothing could be processed" in r.stderr
+    assert r.code == 2 and "not a readable image" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
     r = run_cli("detect", bad, data / "images" / "test" / "0000.png", "--model", model)
-    assert r.code == 0 and r.stderr.count("not a readable image") == 1
+    assert r.code == 2 and r.stderr.count("not a readable image") == 1 and "--keep-going" in r.stderr
+    r = run_cli("detect", bad, data / "images" / "test" / "0000.png", "--model", model,
+                "--keep-going")
+    assert r.code == 2 and r.stderr.count("not a readable image") == 1
+    assert "1 of the inputs could not be read" in r.stderr and r.out.count("0000.png") == 1
     evil = tmp_path / "m.safetensors"
     evil.write_bytes(b"\x80\x04garbage-pickle")
     r = run_cli("detect", data / "images" / "test", "--model", evil)

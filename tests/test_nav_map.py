@@ -101,7 +101,7 @@ def test_bad_pgm(tmp_path):
     (tmp_path / "x.pgm").write_bytes(b"GIF89a....")
     with pytest.raises(FileFormatError, match="not a PGM"):
         load_map(tmp_path / "m.yaml")
-    with pytest.raises(FileFormatError, match="no such file"):
+    with pytest.raises(FileFormatError, match="no such map file"):
         load_map(tmp_path / "none.yaml")
 
 

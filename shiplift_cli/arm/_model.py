@@ -155,9 +155,16 @@ def available_arms() -> tuple:
     return _BUILTIN
 
 
+ARM_KEYS = ("name", "description", "joint_names", "parameters", "links", "tool_rpy", "tool_xyz",
+            "q_min", "q_max", "qd_max", "q_home")
+
+
 def _model_from_dict(doc: dict, source: str) -> ArmModel:
     if not isinstance(doc, dict):
         raise FileFormatError(f"{source}: expected a YAML mapping with name, joint_names, links")
+    from ..io import check_keys
+
+    check_keys(doc, ARM_KEYS, source)
     for key in ("name", "joint_names", "links", "q_min", "q_max"):
         if key not in doc:
             raise FileFormatError(f"{source}: missing key {key!r}")
@@ -173,6 +180,7 @@ def _model_from_dict(doc: dict, source: str) -> ArmModel:
     for i, link in enumerate(links):
         if not isinstance(link, dict):
             raise FileFormatError(f"{source}: links[{i}] must be a mapping")
+        check_keys(link, cols, f"{source}: links[{i}]")
         for k in cols:
             cols[k].append(_eval(link.get(k, 1 if k == "sign" else 0), names,
                                  f"{source}: links[{i}].{k}"))
@@ -188,6 +196,8 @@ def _model_from_dict(doc: dict, source: str) -> ArmModel:
         raise FileFormatError(f"{source}: tool_rpy needs [roll, pitch, yaw]")
     rpy = [_eval(x, names, f"{source}: tool_rpy") for x in rpy]
     txyz = doc.get("tool_xyz", [0, 0, 0])
+    if not isinstance(txyz, list) or len(txyz) != 3:
+        raise FileFormatError(f"{source}: tool_xyz needs [x, y, z]")
     txyz = [_eval(x, names, f"{source}: tool_xyz") for x in txyz]
     tool = H_from_Rp(matrix_from_euler(rpy), txyz)
     try:
@@ -238,20 +248,12 @@ def _load_yaml(key: str) -> ArmModel:
     if not p.suffix and not p.exists():
         raise FileFormatError(f"unknown arm model {key!r}: use one of {', '.join(_BUILTIN)} "
                               "or a path to a YAML model file")
-    if not p.is_file():
-        raise FileFormatError(f"{p}: no such arm model file; check the path")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(f"{p}: cannot be read ({exc})") from None
-    return _parse(text, str(p))
+    from ..io import read_yaml
+
+    return _model_from_dict(read_yaml(p, "arm model"), str(p))
 
 
 def _parse(text: str, source: str) -> ArmModel:
-    import yaml
+    from ..io import parse_yaml
 
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise FileFormatError(f"{source}: malformed YAML ({str(exc).splitlines()[0]})") from None
-    return _model_from_dict(doc, source)
+    return _model_from_dict(parse_yaml(text, source), source)

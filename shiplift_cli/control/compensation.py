@@ -34,7 +34,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
@@ -89,22 +88,19 @@ def _H(d: dict, where: str) -> np.ndarray:
 
 
 def load_rig(path=None) -> ShipRig:
-    """Load the ship scene from a YAML file (default: the shipped ``calib/ship.yaml``)."""
-    import yaml
-
+    """Load the ship scene: the shipped ``calib/ship.yaml``, or a YAML file merged over it key
+    by key (a partial ``control: {kp: 5}`` keeps the other defaults; unknown keys are errors)."""
     from ..arm import load_arm
+    from ..io import merge_config, parse_yaml, read_yaml
     from ..stewart import load_geometry
 
-    if path is None:
-        text = resources.files("shiplift_cli.calib").joinpath("ship.yaml").read_text()
-        src = "calib/ship.yaml"
-    else:
-        p = Path(path)
-        if not p.is_file():
-            raise FileFormatError(f"{p}: no such scene file")
-        text, src = p.read_text(), str(p)
+    d = parse_yaml(resources.files("shiplift_cli.calib").joinpath("ship.yaml").read_text(),
+                   "calib/ship.yaml")
+    src = "calib/ship.yaml"
+    if path is not None:
+        src = str(path)
+        d = merge_config(d, read_yaml(path, "scene") or {}, src)
     try:
-        d = yaml.safe_load(text)
         g, c, s = d["grasp"], d["control"], d["servo"]
         stewart = d.get("stewart", "default")
         rig = ShipRig(
@@ -125,7 +121,7 @@ def load_rig(path=None) -> ShipRig:
             fk_eps=float(c.get("fk_eps", 1e-4)),
             q_start=(np.asarray(d["start_q"], dtype=float) if "start_q" in d else None),
             source=src)
-    except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise FileFormatError(f"{src}: malformed scene ({type(exc).__name__}: {exc}); compare "
                               "with the shipped calib/ship.yaml") from exc
     if not (rig.rate > 0 and rig.kp >= 0 and 0 <= rig.twist_filter < 1):

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DeviceError, InputError, LimitError, ShipliftError, require
+from ..errors import DeviceError, InputError, Interrupted, LimitError, ShipliftError, require
 from .dynamixel_config import (
     DxlArmConfig,
     as_joint_limits,
@@ -176,8 +176,12 @@ class DynamixelArm:
         try:
             if exc is not None and self._port is not None:
                 self.safe_stop()
+                if isinstance(exc, KeyboardInterrupt):  # Ctrl-C or SIGTERM: confirm the stop
+                    raise Interrupted(f"interrupted: {self.cfg.model} on {self.port_name} "
+                                      f"stopped, {describe_shutdown(self.shutdown_report)}") \
+                        from None
                 if not isinstance(exc, ShipliftError):
-                    return False  # Ctrl-C or an internal error: stopped, then re-raised as is
+                    return False  # an internal error: stopped, then re-raised as is
                 note = "; " + describe_shutdown(self.shutdown_report)
                 raise type(exc)(f"{exc}{note}") from exc
         finally:

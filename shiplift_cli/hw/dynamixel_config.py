@@ -203,7 +203,7 @@ def load_dxl_config(model_or_path) -> DxlArmConfig:
     FileFormatError
         Unknown model, unreadable or malformed file (the message names the field).
     """
-    import yaml
+    from ..io import read_yaml
 
     path = _calib_path(model_or_path)
     if not path.is_file():
@@ -213,10 +213,7 @@ def load_dxl_config(model_or_path) -> DxlArmConfig:
                        .iterdir() if p.name.endswith(".yaml"))
         raise FileFormatError(f"no Dynamixel layout for {model_or_path!r}: use one of "
                               f"{', '.join(known)} or a YAML file")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise FileFormatError(f"{path}: cannot be read as YAML ({exc})") from exc
+    doc = read_yaml(path, "Dynamixel layout")
     if not isinstance(doc, dict) or not isinstance(doc.get("joints"), list) or not doc["joints"]:
         raise FileFormatError(f"{path}: needs a 'joints' list")
     joints = []

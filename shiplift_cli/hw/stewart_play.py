@@ -19,6 +19,8 @@ import numpy as np
 from ..errors import DeviceError, LimitError
 from ..stewart import LMOptions, StewartGeometry, fk_step
 
+INTERRUPTED = "interrupted by the user"  # PlayResult.fault after Ctrl-C or SIGTERM
+
 __all__ = ["PlayResult", "play_series"]
 
 
@@ -127,7 +129,7 @@ def play_series(driver, geom: StewartGeometry, q_cmd, rate: float, *,
     except (DeviceError, LimitError) as exc:
         fault = str(exc)
     except KeyboardInterrupt:
-        fault = "interrupted by the user"
+        fault = INTERRUPTED
     stopped = driver.safe_stop()
     sl = slice(0, k)
     return PlayResult(t_s[sl], t_w[sl], q_cmd[sl], q_m[sl], e_m[sl], conv[sl], res[sl],

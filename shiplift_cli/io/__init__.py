@@ -3,7 +3,15 @@
 ``io`` and ``hw`` are the only subpackages that touch files, ports and clocks.
 """
 
-from ._atomic import atomic_output, is_stdio, open_input
+from ._atomic import (
+    IMAGE_SUFFIXES,
+    atomic_output,
+    check_output,
+    check_output_dir,
+    figure_suffixes,
+    is_stdio,
+    open_input,
+)
 from ._figures import save_figure
 from ._mcap import (
     McapContents,
@@ -39,13 +47,16 @@ from ._series import (
     write_joint_series,
     write_trajectory,
 )
+from ._yaml import check_keys, config_number, config_vector, merge_config, parse_yaml, read_yaml
 
 __all__ = [
-    "atomic_output", "is_stdio", "open_input",
+    "atomic_output", "is_stdio", "open_input", "check_output", "check_output_dir",
+    "figure_suffixes", "IMAGE_SUFFIXES",
     "McapContents", "McapMessage", "McapWriter", "header", "iter_mcap", "open_mcap_writer",
     "stamp", "stamp_to_s", "MSGDEFS", "schema_text", "save_figure",
     "camera_info_msg", "image_msg", "joint_state_msg", "pose_array_msg", "pose_msg",
     "pose_stamped_msg", "tf_msg", "transform_msg",
     "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",
     "read_trajectory", "save_npz", "sniff", "write_joint_series", "write_trajectory",
+    "read_yaml", "parse_yaml", "check_keys", "merge_config", "config_number", "config_vector",
 ]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import struct
 import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -174,7 +175,7 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
     decoders: dict[int, Any] = {}
     contents = contents if contents is not None else McapContents({}, {})
     records = reader.records
-    good = 0
+    good = yielded = 0
     try:
         while True:
             try:
@@ -183,11 +184,13 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
                 break
             except Exception as exc:  # any parse failure of the library means a damaged file
                 kind = type(exc).__name__
-                if kind == "EndOfFile":
+                if kind == "EndOfFile" or isinstance(exc, struct.error):  # short read at the end
                     why = "truncated"
                 else:
                     why = f"corrupt ({kind}: {exc})" if str(exc) else f"corrupt ({kind})"
                 contents.damaged_at = good
+                if not yielded:  # nothing usable: the damage is the error, in one line
+                    raise FileFormatError(f"{name}: {why} at byte {good}, before any message") from None
                 warnings.warn(
                     f"{name}: {why} at byte {good}; kept the messages before it",
                     ShipliftWarning, stacklevel=2)
@@ -219,6 +222,7 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
                     warnings.warn(f"{name}: message on {ch.topic} at {rec.log_time} ns could "
                                   f"not be decoded ({exc}); skipped", ShipliftWarning, stacklevel=2)
                     continue
+                yielded += 1
                 yield McapMessage(ch.topic, contents.topics[ch.topic], rec.log_time, msg)
     finally:
         if stream is None and not is_stdio(src):

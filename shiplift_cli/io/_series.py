@@ -143,13 +143,16 @@ def sniff(head: bytes) -> str | None:
 
 def output_format(path, fmt: str | None = None, default_stdout: str = "mcap") -> str:
     """Format for an output path: an explicit ``fmt``, the suffix, or ``default_stdout`` for ``-``."""
+    suffix = "" if is_stdio(path) else Path(path).suffix.lower().lstrip(".")
     if fmt:
         if fmt not in FORMATS:
             raise InputError(f"--format {fmt!r}: choose one of {', '.join(FORMATS)}")
+        if suffix in FORMATS and suffix != fmt:
+            raise InputError(f"--format {fmt} with {path}: the name says .{suffix}; make them "
+                             "agree (or drop --format)")
         return fmt
     if is_stdio(path):
         return default_stdout
-    suffix = Path(path).suffix.lower().lstrip(".")
     if suffix not in FORMATS:
         raise InputError(f"{path}: unknown output suffix .{suffix}; use .npz, .mcap or .csv")
     return suffix
@@ -287,12 +290,25 @@ def read_trajectory(src, *, pose_topic: str | None = None,
             f.close()
 
 
+def _numbers(name, **arrays) -> list:
+    """The arrays as float64; a string or object array is a FileFormatError naming it."""
+    out = []
+    for key, a in arrays.items():
+        try:
+            out.append(None if a is None else np.asarray(a, dtype=float))
+        except (TypeError, ValueError):
+            raise FileFormatError(f"{name}: array {key!r} holds {np.asarray(a).dtype} values, "
+                                  "not numbers") from None
+    return out
+
+
 def _traj(name, t, pose, twist, meta) -> Trajectory:
-    t = np.asarray(t, dtype=float)
-    pose = np.asarray(pose, dtype=float)
+    t, pose = _numbers(name, t=t, pose=pose)
     if t.ndim != 1 or pose.ndim != 2 or pose.shape != (t.size, 6):
         raise FileFormatError(f"{name}: expected t (N,) and pose (N, 6), got {t.shape} and "
                               f"{pose.shape}")
+    if t.size == 0:
+        raise FileFormatError(f"{name}: holds no samples (t and pose are empty)")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(pose))):
         raise FileFormatError(f"{name}: contains NaN or infinite values")
     back = np.flatnonzero(np.diff(t) <= 0)
@@ -414,7 +430,8 @@ def read_joint_series(src, *, topic: str | None = None, names=None) -> JointSeri
             arrays, meta = _load_npz(f, name)
             _need(arrays, ("t", "q"), name)
             nm = tuple(str(n) for n in arrays.get("names", ()))
-            js = JointSeries(arrays["t"], arrays["q"], arrays.get("qd"), nm, meta)
+            js = JointSeries(*_numbers(name, t=arrays["t"], q=arrays["q"], qd=arrays.get("qd")),
+                             nm, meta)
         elif kind == "mcap":
             js = _read_joints_mcap(f, src, name, topic)
         elif kind == "csv":
@@ -424,6 +441,8 @@ def read_joint_series(src, *, topic: str | None = None, names=None) -> JointSeri
     finally:
         if not is_stdio(src):
             f.close()
+    if len(js) == 0:
+        raise FileFormatError(f"{name}: holds no samples (t and q are empty)")
     if not np.all(np.isfinite(js.q)):
         raise FileFormatError(f"{name}: joint positions contain NaN or infinite values")
     if names is not None:

@@ -371,6 +371,11 @@ def occupancy_from_image(img: np.ndarray, *, mode: str = "trinary", negate: bool
     return np.flipud(out).copy()
 
 
+# Nav2 map_server's keys, and shiplift's named areas
+MAP_KEYS = ("image", "mode", "resolution", "origin", "negate", "occupied_thresh", "free_thresh",
+            "areas")
+
+
 def load_map(path) -> OccupancyMap:
     """Read a Nav2 map_server YAML (and the image it names) into an :class:`OccupancyMap`.
 
@@ -384,7 +389,7 @@ def load_map(path) -> OccupancyMap:
     FileFormatError
         Missing file or key, bad value, unreadable image; the message names the file and key.
     """
-    import yaml
+    from ..io import check_keys, config_vector, read_yaml
 
     if str(path) == "port":
         from ._port import port_map_path
@@ -393,14 +398,9 @@ def load_map(path) -> OccupancyMap:
     src = Path(path)
     if src.suffix.lower() not in (".yaml", ".yml"):
         raise FileFormatError(f"{src}: expected a Nav2 map YAML (.yaml) that names its image")
-    try:
-        meta = yaml.safe_load(src.read_text())
-    except FileNotFoundError:
-        raise FileFormatError(f"{src}: no such file; check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(f"{src}: cannot be read ({exc})") from exc
-    except yaml.YAMLError as exc:
-        raise FileFormatError(f"{src}: not valid YAML ({str(exc).splitlines()[0]})") from exc
+    meta = read_yaml(src, "map")
+    if isinstance(meta, dict):
+        check_keys(meta, MAP_KEYS, str(src))
     if not isinstance(meta, dict) or "image" not in meta:
         raise FileFormatError(f"{src}: map YAML needs an 'image:' key naming the PGM/PNG")
     res = _num(meta, "resolution", src)
@@ -409,10 +409,7 @@ def load_map(path) -> OccupancyMap:
     origin = meta.get("origin")
     if not (isinstance(origin, list) and len(origin) in (2, 3)):
         raise FileFormatError(f"{src}: 'origin' must be [x, y, yaw], got {origin!r}")
-    try:
-        origin = tuple(float(v) for v in origin) + ((0.0,) if len(origin) == 2 else ())
-    except (TypeError, ValueError):
-        raise FileFormatError(f"{src}: 'origin' must be numbers, got {origin!r}") from None
+    origin = tuple(config_vector(origin, f"{src}: origin")) + ((0.0,) if len(origin) == 2 else ())
     mode = str(meta.get("mode", "trinary")).lower()
     if mode not in MODES:
         raise FileFormatError(f"{src}: mode must be one of {', '.join(MODES)}, got {mode!r}")

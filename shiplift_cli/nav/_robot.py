@@ -115,16 +115,11 @@ def _eta(v, what: str, src) -> np.ndarray:
 
 def load_uiabot(path=None) -> UiAbot:
     """Read a robot file (default: the shipped ``calib/uiabot.yaml``) into a :class:`UiAbot`."""
-    import yaml
+    from ..io import read_yaml
 
     src = Path(path) if path is not None else Path(
         str(resources.files("shiplift_cli.calib") / "uiabot.yaml"))
-    try:
-        d = yaml.safe_load(src.read_text())
-    except FileNotFoundError:
-        raise FileFormatError(f"{src}: no such file; check the path") from None
-    except (OSError, yaml.YAMLError) as exc:
-        raise FileFormatError(f"{src}: cannot be read as YAML ({exc})") from exc
+    d = read_yaml(src, "robot")
     try:
         drv, odo, loc, las, fr = d["drive"], d["odometry"], d["localization"], d["laser"], d["frames"]
         laser = LaserSpec(tuple(_eta(las["mount"], "laser.mount", src)), int(las["beams"]),

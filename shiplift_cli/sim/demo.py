@@ -24,7 +24,6 @@ import math
 import time
 from dataclasses import dataclass, field
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
@@ -54,36 +53,86 @@ class Scenario:
 
 
 def load_scenario(path=None, *, seed: int | None = None, bricks: int | None = None) -> Scenario:
-    """The shipped scenario, or a user's YAML merged over it (keys replace the defaults)."""
-    import yaml
+    """The shipped scenario, or a user's YAML merged over it key by key (a partial block such
+    as ``waves: {hs: 2}`` keeps the other defaults), checked against the shipped one's schema."""
+    from ..io import merge_config, parse_yaml, read_yaml
 
-    base = yaml.safe_load(resources.files("shiplift_cli.calib").joinpath("demo.yaml").read_text())
+    base = parse_yaml(resources.files("shiplift_cli.calib").joinpath("demo.yaml").read_text(),
+                      "calib/demo.yaml")
     src = "calib/demo.yaml"
     if path is not None:
-        p = Path(path)
-        if not p.is_file():
-            raise FileFormatError(f"{p}: no such scenario file")
-        try:
-            over = yaml.safe_load(p.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise FileFormatError(f"{p}: not valid YAML ({exc})") from exc
-        if not isinstance(over, dict):
-            raise FileFormatError(f"{p}: a scenario is a YAML mapping of the keys in "
-                                  "calib/demo.yaml")
-        unknown = sorted(set(over) - set(base) - {"brick_poses"})
-        if unknown:
-            raise FileFormatError(f"{p}: unknown scenario keys {', '.join(unknown)}; see "
-                                  "calib/demo.yaml for the known ones")
-        base.update(over)
-        src = str(p)
+        over = read_yaml(path, "scenario")
+        if over is None:
+            over = {}
+        base = merge_config(base, over, str(path), extra=("brick_poses",))
+        src = str(path)
+    check_scenario(base, src)
     s = int(base.get("seed", 0) if seed is None else seed)
     n = int(base.get("bricks", 3) if bricks is None else bricks)
     if "brick_poses" in base:
         n = len(base["brick_poses"])
-    if not 1 <= n <= len(base["drop_targets"]):
-        raise InputError(f"bricks must be 1..{len(base['drop_targets'])} (the drop targets and "
-                         f"deck slots the scenario has), got {n}")
+    if not 1 <= n <= min(len(base["drop_targets"]), len(base["ship_slots"])):
+        raise InputError(f"bricks must be 1..{min(len(base['drop_targets']), len(base['ship_slots']))}"
+                         f" (the drop targets and deck slots the scenario has), got {n}")
     return Scenario(base, s, n, src)
+
+
+def check_scenario(d: dict, src: str) -> None:
+    """Every value of a scenario within range and of the right length (FileFormatError naming
+    ``src`` and the key)."""
+    from ..io import check_keys, config_number, config_vector
+    from ..vision.brick import COLOURS
+
+    def vec(key, n, value=None):
+        return config_vector(d[key] if value is None else value, f"{src}: {key}", n)
+
+    config_number(d["seed"], f"{src}: seed", 0, integer=True)
+    config_number(d["bricks"], f"{src}: bricks", 1, integer=True)
+    colors = d["colors"]
+    if not isinstance(colors, list) or not colors:
+        raise FileFormatError(f"{src}: colors: expected a list of brick colours "
+                              f"({', '.join(COLOURS)}), got {colors!r}")
+    for c in colors:
+        if c not in COLOURS:
+            raise FileFormatError(f"{src}: colors: unknown brick colour {c!r}; use "
+                                  f"{', '.join(COLOURS)}")
+    x0, y0, x1, y1 = vec("brick_area", 4)
+    if not (x1 > x0 and y1 > y0):
+        raise FileFormatError(f"{src}: brick_area: expected x0 < x1 and y0 < y1")
+    config_number(d["brick_min_gap"], f"{src}: brick_min_gap", 0)
+    for key in ("start", "pickup_pose", "shore_pose"):
+        vec(key, 3)
+    for key, n in (("drop_targets", 3), ("ship_slots", 4)):
+        rows = d[key]
+        if not isinstance(rows, list) or not rows:
+            raise FileFormatError(f"{src}: {key}: expected a non-empty list of [{n} numbers] "
+                                  f"rows, got {rows!r}")
+        for k, row in enumerate(rows):
+            vec(f"{key}[{k}]", n, row)
+    for k, o in enumerate(d["obstacles"] or []):
+        check_keys(o, {"box"}, f"{src}: obstacles[{k}]")
+        vec(f"obstacles[{k}].box", 4, o.get("box"))
+    for key, keys in (("dock", {"xyz", "yaw_deg"}), ("dock_camera", {"xyz", "tilt_deg",
+                                                                     "yaw_deg"})):
+        check_keys(d[key], keys, f"{src}: {key}")
+        vec(f"{key}.xyz", 3, d[key]["xyz"])
+    w = d["waves"]
+    if w["spectrum"] not in ("pm", "jonswap"):
+        raise FileFormatError(f"{src}: waves.spectrum: use pm or jonswap, got {w['spectrum']!r}")
+    for key in ("hs", "tp", "scale_xyz"):
+        config_number(w[key], f"{src}: waves.{key}", 0, open_lo=True)
+    config_number(w["heading_deg"], f"{src}: waves.heading_deg")
+    for key, v in d["vx300"].items():
+        config_number(v, f"{src}: vx300.{key}", 0, open_lo=True)
+    for key in ("detector_conf", "pose_min_confidence"):
+        config_number(d[key], f"{src}: {key}", 0, 1)
+    config_number(d["clutter"], f"{src}: clutter", 0, 50, integer=True)
+    config_number(d["light_intensity"], f"{src}: light_intensity", 0, open_lo=True)
+    for k, row in enumerate(d.get("brick_poses") or []):
+        if not isinstance(row, list) or len(row) != 4 or row[3] not in COLOURS:
+            raise FileFormatError(f"{src}: brick_poses[{k}]: expected [x, y, yaw_deg, colour] "
+                                  f"with a colour of {', '.join(COLOURS)}, got {row!r}")
+        vec(f"brick_poses[{k}]", 3, row[:3])
 
 
 def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarray, str]]:

@@ -40,7 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DeviceError, InputError, LimitError, ShipliftError
+from ..errors import DeviceError, InputError, Interrupted, LimitError, ShipliftError
+from ..hw.stewart_play import INTERRUPTED
 
 __all__ = ["PARTS", "HwPorts", "check_ports", "ArmPlan", "vx_plan", "stewart_plan",
            "check_legs", "PartReport", "DemoHardware"]
@@ -327,6 +328,10 @@ class DemoHardware:
         try:
             if exc is not None:
                 notes = self.stop_all()
+                if isinstance(exc, (KeyboardInterrupt, Interrupted)) or (
+                        isinstance(exc, DeviceError) and INTERRUPTED in str(exc)):
+                    raise Interrupted("interrupted: " + ("; ".join(notes) or "no device had "
+                                                         "been opened")) from None
                 if isinstance(exc, ShipliftError) and notes:
                     raise type(exc)(f"{exc}; {'; '.join(notes)}") from exc
         finally:

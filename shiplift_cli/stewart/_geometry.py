@@ -11,11 +11,10 @@ import math
 import numbers
 from dataclasses import dataclass, field
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, InputError
+from ..errors import InputError
 
 __all__ = ["StewartGeometry", "load_geometry", "geometry_from_dict", "DEFAULT_GEOMETRY"]
 
@@ -135,6 +134,10 @@ def _pair_nearest(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return B[order]
 
 
+GEOMETRY_KEYS = ("name", "base", "base_points", "tool", "tool_points", "leg_min", "stroke",
+                 "speed_max", "home_height", "cond_max", "actuator_tau", "feedback_noise")
+
+
 def geometry_from_dict(d: dict, source: str = "") -> StewartGeometry:
     """Build and validate a :class:`StewartGeometry` from a parsed YAML mapping.
 
@@ -143,6 +146,13 @@ def geometry_from_dict(d: dict, source: str = "") -> StewartGeometry:
     """
     if not isinstance(d, dict):
         raise InputError(f"geometry must be a mapping of fields, got {type(d).__name__}")
+    from ..io import check_keys
+
+    check_keys(d, GEOMETRY_KEYS, "geometry", error=InputError)
+    for ring in ("base", "tool"):
+        if isinstance(d.get(ring), dict):
+            check_keys(d[ring], ("radius", "pair_angles_deg", "half_spread_deg"), ring,
+                       error=InputError)
     if "base_points" in d:
         A = _points("base_points", d["base_points"])
     elif isinstance(d.get("base"), dict):
@@ -193,20 +203,15 @@ def geometry_from_dict(d: dict, source: str = "") -> StewartGeometry:
 
 def load_geometry(path=None) -> StewartGeometry:
     """Load a geometry YAML (``None``: the shipped L16-50 stand-in ``calib/stewart/default.yaml``)."""
-    import yaml
+    from ..io import parse_yaml, read_yaml
 
     if path is None:
         ref = resources.files("shiplift_cli.calib").joinpath(DEFAULT_GEOMETRY)
-        text, name = ref.read_text(encoding="utf-8"), "calib/" + DEFAULT_GEOMETRY
+        name = "calib/" + DEFAULT_GEOMETRY
+        d = parse_yaml(ref.read_text(encoding="utf-8"), name)
     else:
-        p = Path(path)
-        if not p.is_file():
-            raise FileFormatError(f"{p}: no such geometry file; check the --geometry path")
-        text, name = p.read_text(encoding="utf-8", errors="replace"), str(p)
-    try:
-        d = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise FileFormatError(f"{name}: not valid YAML ({str(exc).splitlines()[0]})") from exc
+        name = str(path)
+        d = read_yaml(path, "geometry")
     try:
         return geometry_from_dict(d, source=name)
     except InputError as exc:

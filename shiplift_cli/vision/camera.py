@@ -188,6 +188,12 @@ def _matrix(m, n: int | None) -> np.ndarray:
     return a
 
 
+# the keys of camera_calibration_parsers' YAML (ROS 1 and 2), binning and ROI included
+CAMERA_INFO_KEYS = ("image_width", "image_height", "camera_name", "camera_matrix",
+                    "distortion_model", "distortion_coefficients", "rectification_matrix",
+                    "projection_matrix", "binning_x", "binning_y", "roi")
+
+
 def load_camera(path=None, width: int | None = None) -> CameraModel:
     """Read a ROS camera_info YAML (default: the shipped L515 colour camera), optionally rescaled.
 
@@ -206,5 +212,8 @@ def load_camera(path=None, width: int | None = None) -> CameraModel:
     info = read_yaml(p, "camera")
     if not isinstance(info, dict):
         raise FileFormatError(f"{p}: expected a ROS camera_info YAML mapping")
+    from ..io import check_keys
+
+    check_keys(info, CAMERA_INFO_KEYS, str(p))
     cam = CameraModel.from_camera_info(info, str(p))
     return cam.scaled(width) if width is not None else cam

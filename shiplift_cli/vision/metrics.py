@@ -413,7 +413,7 @@ def split_truth(split) -> tuple[list[ImageTruth], str]:
             h, w = load_image(p).shape[:2]
         else:
             w, h = size
-        y = read_yolo_labels(lab, w, h)
+        y = read_yolo_labels(lab, w, h, len(split.names))
         truths.append(ImageTruth(p.name, w, h, y[:, 1:], y[:, 0].astype(int),
                                  np.zeros(len(y), bool)))
     return truths, "YOLO labels"

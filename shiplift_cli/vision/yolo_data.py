@@ -89,28 +89,41 @@ def find_split(root, split: str | None = "val") -> DataSplit:
                           "YOLO folder")
 
 
-def read_yolo_labels(path: Path | None, width: int, height: int) -> np.ndarray:
-    """(K, 5) float64 rows (class, x1, y1, x2, y2) [px] from a YOLO txt file (None: no boxes)."""
+def read_yolo_labels(path: Path | None, width: int, height: int,
+                     n_classes: int | None = None) -> np.ndarray:
+    """(K, 5) float64 rows (class, x1, y1, x2, y2) [px] from a YOLO txt file (None: no boxes).
+
+    Each row is 'class cx cy w h', normalised: a class id that is not a whole number in
+    [0, n_classes), a NaN, a size <= 0 or a box outside the image is a FileFormatError naming
+    file:line."""
     if path is None:
         return np.zeros((0, 5))
     try:
         txt = path.read_text()
-    except OSError as exc:
-        raise FileFormatError(f"{path}: cannot be read ({exc.strerror})") from None
-    rows = [r.split() for r in txt.splitlines() if r.strip()]
-    try:
-        a = np.array([[float(v) for v in r[:5]] for r in rows], dtype=np.float64).reshape(-1, 5)
-    except ValueError:
-        raise FileFormatError(f"{path}: not a YOLO label file (rows of 'class cx cy w h')") from None
-    if any(len(r) < 5 for r in rows):
-        raise FileFormatError(f"{path}: a row has fewer than 5 numbers ('class cx cy w h')")
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 0]
-    out[:, 1] = (a[:, 1] - a[:, 3] / 2) * width
-    out[:, 2] = (a[:, 2] - a[:, 4] / 2) * height
-    out[:, 3] = (a[:, 1] + a[:, 3] / 2) * width
-    out[:, 4] = (a[:, 2] + a[:, 4] / 2) * height
-    return out
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FileFormatError(f"{path}: cannot be read ({exc})") from None
+    rows = []
+    for ln, line in enumerate(txt.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            c, cx, cy, w, h = (float(v) for v in line.split()[:5])
+        except ValueError:  # too few values, or not numbers
+            raise FileFormatError(f"{path}:{ln}: expected 'class cx cy w h' (5 numbers), got "
+                                  f"{line.strip()[:60]!r}") from None
+        why = ("class id must be a whole number >= 0" if not (c >= 0 and c.is_integer()) else
+               f"class id {c:g} is not one of the {n_classes} classes"
+               if n_classes is not None and c >= n_classes else
+               "cx, cy, w, h must be finite numbers with w, h > 0"
+               if not (np.isfinite([cx, cy, w, h]).all() and w > 0 and h > 0) else
+               "the box lies outside the image (normalised coordinates in [0, 1])"
+               if min(cx - w / 2, cy - h / 2) < -1e-3 or max(cx + w / 2, cy + h / 2) > 1 + 1e-3
+               else None)
+        if why:
+            raise FileFormatError(f"{path}:{ln}: {why}; got {line.strip()[:60]!r}")
+        rows.append((c, (cx - w / 2) * width, (cy - h / 2) * height, (cx + w / 2) * width,
+                     (cy + h / 2) * height))
+    return np.array(rows, dtype=np.float64).reshape(-1, 5)
 
 
 def load_image(path: Path) -> np.ndarray:
@@ -154,7 +167,7 @@ def _resize_long(im: np.ndarray, size: int) -> tuple[np.ndarray, float]:
 def _load(split: DataSplit, i: int, size: int):
     im = load_image(split.images[i])
     h, w = im.shape[:2]
-    lab = read_yolo_labels(split.labels[i], w, h)
+    lab = read_yolo_labels(split.labels[i], w, h, len(split.names))
     im, r = _resize_long(im, size)
     lab[:, 1:] *= r
     return im, lab
@@ -279,7 +292,7 @@ def load_train_sample(split: DataSplit, i: int, size: int, aug: Augment | None,
     if aug is None:
         im = load_image(split.images[i])
         h, w = im.shape[:2]
-        return letterbox_sample(im, read_yolo_labels(split.labels[i], w, h), size)
+        return letterbox_sample(im, read_yolo_labels(split.labels[i], w, h, len(split.names)), size)
     big = load_size is not None and load_size > size
     if use_mosaic and aug.mosaic > 0 and rng.random() < aug.mosaic and len(split.images) >= 4:
         idx = [i] + list(rng.integers(0, len(split.images), 3))

@@ -1,0 +1,398 @@
+"""Bad inputs and outside failures over every subcommand: each is one clear line.
+
+Table-driven: every case runs the CLI in-process as a user would and asserts exit code 2, exactly
+one line on stderr, no traceback or "internal error", and no file left behind in the case's
+folder. Interrupts run the console script in a subprocess and send it SIGINT / SIGTERM.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT, run_cli
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+WX = ["waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate"]
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    """A small set of good and bad input files shared by the cases (read only)."""
+    d = tmp_path_factory.mktemp("inputs")
+    from shiplift_cli.io import JointSeries, write_joint_series
+
+    assert run_cli("wave", "generate", "--duration", "2", "--rate", "20", "-o",
+                   d / "traj.npz").code == 0
+    assert run_cli("wave", "generate", "--duration", "1", "-o", d / "rec.mcap").code == 0
+    t = np.linspace(0, 1, 11)
+    write_joint_series(d / "joints.npz", JointSeries(t, np.zeros((11, 6)), None, WX))
+    (d / "empty.npz").write_bytes(b"")
+    (d / "empty.yaml").write_bytes(b"")
+    rng = np.random.default_rng(0)
+    for suf in ("npz", "mcap", "csv", "yaml", "png"):
+        (d / f"random.{suf}").write_bytes(b"\x93" + rng.bytes(999))
+    (d / "png_as.npz").write_bytes((ROOT / "tests/data/detector_samples/001408.jpg").read_bytes())
+    (d / "npz_as.mcap").write_bytes((d / "traj.npz").read_bytes())
+    np.savez(d / "shape.npz", t=np.arange(5.0), pose=np.zeros((5, 3)))
+    np.savez(d / "nan.npz", t=np.arange(5.0), pose=np.full((5, 6), np.nan))
+    np.savez(d / "zero.npz", t=np.zeros(0), pose=np.zeros((0, 6)))
+    np.savez(d / "strings.npz", t=np.array(["a", "b"]), pose=np.array([["x"] * 6] * 2))
+    (d / "header.csv").write_text("t,x,y,z,roll,pitch,yaw\n")
+    (d / "latin1.yaml").write_bytes("waves: {hs: 2.0}  # caf\xe9\n".encode("latin-1"))
+    (d / "a_file").write_text("x")
+    (d / "folder").mkdir()
+    return d
+
+
+def _files(root: Path) -> set:
+    return {p for p in root.rglob("*")}
+
+
+def _check(tmp_path, args, code=2, words=()):
+    before = _files(tmp_path)
+    r = run_cli(*[str(a).format(tmp=tmp_path) for a in args])
+    lines = r.stderr.strip().splitlines()
+    assert r.code == code, (args, r.code, r.stderr)
+    assert len(lines) == 1, (args, r.stderr)
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    left = _files(tmp_path) - before
+    assert not left, (args, left)
+    for w in words:
+        assert w in r.stderr, (args, r.stderr)
+    return r
+
+
+# (id, args with {i} = the inputs folder and {tmp} = the case's empty folder, words in the line)
+CASES = [
+    # missing, empty, random and renamed files
+    ("stats-missing", ["wave", "stats", "{i}/nope.npz"], ["nope.npz"]),
+    ("stats-empty", ["wave", "stats", "{i}/empty.npz"], ["empty"]),
+    ("stats-random-npz", ["wave", "stats", "{i}/random.npz"], ["random.npz"]),
+    ("stats-random-mcap", ["wave", "stats", "{i}/random.mcap"], ["random.mcap"]),
+    ("stats-random-csv", ["wave", "stats", "{i}/random.csv"], ["random.csv"]),
+    ("stats-renamed-png", ["wave", "stats", "{i}/png_as.npz"], ["png_as.npz"]),
+    ("stats-folder", ["wave", "stats", "{i}/folder"], ["folder"]),
+    ("ik-renamed", ["stewart", "ik", "{i}/png_as.npz", "-o", "{tmp}/legs.npz"], []),
+    ("fk-missing", ["stewart", "fk", "{i}/nope.npz", "-o", "{tmp}/p.npz"], ["nope.npz"]),
+    ("arm-fk-empty", ["arm", "fk", "{i}/empty.npz"], []),
+    ("arm-play-random", ["arm", "play", "{i}/random.npz", "--port", "sim"], []),
+    ("compensate-waves-missing", ["compensate", "--waves", "{i}/nope.npz"], ["nope.npz"]),
+    ("demo-scenario-missing", ["run-demo", "--scenario", "{i}/nope.yaml", "--out", "{tmp}/d"],
+     ["nope.yaml"]),
+    ("demo-scenario-random", ["run-demo", "--scenario", "{i}/random.yaml", "--out", "{tmp}/d"],
+     ["random.yaml"]),
+    ("demo-scenario-latin1", ["run-demo", "--scenario", "{i}/latin1.yaml", "--out", "{tmp}/d"],
+     ["not UTF-8", "offset"]),
+    ("nav-map-missing", ["nav", "map", "{i}/nope.yaml"], ["nope.yaml"]),
+    ("nav-map-random", ["nav", "map", "{i}/random.yaml"], []),
+    ("geometry-empty", ["stewart", "workspace", "--geometry", "{i}/empty.yaml"], []),
+    ("detect-missing", ["detect", "{i}/nope.png"], ["nope.png"]),
+    ("evaluate-missing", ["evaluate", "{i}/nope"], ["nope"]),
+    ("dataset-show-missing", ["dataset", "show", "{i}/nope", "-o", "{tmp}/p.png"], ["nope"]),
+    ("pose-missing", ["estimate-pose", "{i}/nope.png", "--depth", "{i}/nope.png",
+                      "--detections", "{i}/nope.txt"], []),
+    # wrong shapes, NaN, 0 samples, header-only CSV, string arrays
+    ("stats-shape", ["wave", "stats", "{i}/shape.npz"], ["shape.npz"]),
+    ("stats-nan", ["wave", "stats", "{i}/nan.npz"], ["NaN"]),
+    ("stats-zero", ["wave", "stats", "{i}/zero.npz"], ["zero.npz"]),
+    ("stats-header-csv", ["wave", "stats", "{i}/header.csv"], ["header.csv"]),
+    ("stats-strings", ["wave", "stats", "{i}/strings.npz"], ["strings.npz"]),
+    ("ik-zero", ["stewart", "ik", "{i}/zero.npz", "-o", "{tmp}/l.npz"], []),
+    ("play-zero", ["stewart", "play", "{i}/zero.npz", "--port", "sim"], []),
+    ("arm-play-zero", ["arm", "play", "{i}/zero.npz", "--port", "sim"], []),
+    # outputs: unwritable, existing folder or file, unsupported suffix, binary to a terminal
+    ("gen-proc", ["wave", "generate", "--duration", "1", "-o", "/proc/nope/x.npz"], ["/proc"]),
+    ("gen-folder", ["wave", "generate", "--duration", "1", "-o", "{i}/folder"], ["folder"]),
+    ("gen-under-file", ["wave", "generate", "--duration", "1", "-o", "{i}/a_file/x.npz"],
+     ["not a folder"]),
+    ("gen-plot-suffix", ["wave", "generate", "--duration", "1", "-o", "{tmp}/w.npz", "--plot",
+                         "{tmp}/w.xyz"], ["--plot", ".xyz"]),
+    ("spectrum-plot-suffix", ["wave", "spectrum", "--plot", "{tmp}/s.doc"], [".doc"]),
+    ("spectrum-out-folder", ["wave", "spectrum", "-o", "{i}/folder"], []),
+    ("stats-plot-suffix", ["wave", "stats", "{i}/traj.npz", "--plot", "{tmp}/s.gifx"], []),
+    ("workspace-plot-suffix", ["stewart", "workspace", "--plot", "{tmp}/w.bad"], [".bad"]),
+    ("ik-out-folder", ["stewart", "ik", "{i}/traj.npz", "-o", "{i}/folder"], ["folder"]),
+    ("fk-out-proc", ["stewart", "fk", "{i}/joints.npz", "-o", "/proc/x.npz"], []),
+    ("play-record-proc", ["stewart", "play", "{i}/traj.npz", "--port", "sim", "-o",
+                          "/proc/x.mcap"], ["/proc"]),
+    ("compensate-plot-suffix", ["compensate", "--plot", "{tmp}/c.bad"], [".bad"]),
+    ("compensate-out-folder", ["compensate", "-o", "{i}/folder/"], []),
+    ("arm-fk-out-folder", ["arm", "fk", "--q", "0,0,0,0,0,0", "-o", "{i}/folder"], ["folder"]),
+    ("arm-traj-out-proc", ["arm", "trajectory", "--from", "0.3", "0", "0.2", "0", "0.3", "0",
+                           "--to", "0.25", "0.2", "0.15", "0.2", "0.5", "0", "--duration", "1",
+                           "-o", "/proc/t.npz"], []),
+    ("arm-record-proc", ["arm", "record", "--port", "sim", "-o", "/proc/r.mcap"], []),
+    ("demo-out-file", ["run-demo", "--out", "{i}/a_file"], ["a_file"]),
+    ("dataset-out-file", ["dataset", "generate", "--out", "{i}/a_file", "--n", "2"], ["a_file"]),
+    ("dataset-show-suffix", ["dataset", "show", "{i}", "-o", "{tmp}/p.gif"], []),
+    ("nav-map-out-folder", ["nav", "map", "port", "-o", "{i}/folder"], []),
+    ("nav-plan-suffix", ["nav", "plan", "port", "--start", "7", "4.8", "--goal", "1", "4.3",
+                         "-o", "{tmp}/p.txt"], []),
+    ("detect-out-folder", ["detect", str(ROOT / "tests/data/detector_samples/001408.jpg"),
+                           "-o", "{i}/folder"], []),
+    ("detect-annotate-file", ["detect", str(ROOT / "tests/data/detector_samples/001408.jpg"),
+                              "--annotate", "{i}/a_file"], ["a_file"]),
+    ("evaluate-out-folder", ["evaluate", str(ROOT / "tests/data/detector_samples"),
+                             "-o", "{i}/folder"], []),
+    ("batch-report-suffix", ["batch", "frame-stats", "{i}/random.mcap", "--out", "{tmp}/b",
+                             "--report", "{tmp}/r.bad"], [".bad"]),
+    ("batch-out-file", ["batch", "frame-stats", "{i}/random.mcap", "--out", "{i}/a_file"], []),
+    ("train-out-file", ["train", "--data", "{i}/folder", "--out", "{i}/a_file"], []),
+    ("format-mismatch", ["wave", "generate", "--duration", "1", "--format", "csv", "-o",
+                         "{tmp}/w.npz"], ["--format csv"]),
+    # bounds and numbers
+    ("huge-duration", ["wave", "generate", "--duration", "1e12", "-o", "{tmp}/w.npz"],
+     ["cap"]),
+    ("huge-components", ["wave", "generate", "--components", "1000000000", "-o",
+                         "{tmp}/w.npz"], []),
+    ("huge-work", ["wave", "generate", "--components", "20000", "--duration", "1e5", "-o",
+                   "{tmp}/w.npz"], ["cap"]),
+    ("huge-points", ["wave", "spectrum", "--points", "1000000000"], []),
+    ("huge-play-rate", ["stewart", "play", "{i}/traj.npz", "--port", "sim", "--rate", "1e9"],
+     ["--rate"]),
+    ("negative-seed", ["wave", "generate", "--seed", "-1", "-o", "{tmp}/w.npz"], ["--seed"]),
+    ("heading-inf", ["compensate", "--heading-deg", "inf"], ["--heading-deg"]),
+    ("lr0-inf", ["train", "--data", "{i}/folder", "--out", "{tmp}/run", "--lr0", "inf"],
+     ["--lr0"]),
+    ("baud-0", ["arm", "connect", "--port", "sim", "--baud", "0"], ["--baud"]),
+    ("demo-baud-0", ["run-demo", "--hardware", "--vx300-port", "sim", "--baud", "0"],
+     ["--baud"]),
+    ("batch-depth-scale", ["batch", "estimate-pose", "{i}/random.mcap", "--out", "{tmp}/b",
+                           "--depth-scale", "-1"], ["--depth-scale"]),
+    # options for another input kind
+    ("pose-mcap-depth", ["estimate-pose", "{i}/random.mcap", "--depth", "{i}/random.png"],
+     ["--depth"]),
+]
+
+
+@pytest.mark.parametrize("args,words", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_is_one_line(tmp_path, inputs, args, words):
+    _check(tmp_path, [a.replace("{i}", str(inputs)) for a in args], words=words)
+
+
+def _yaml(tmp_path, name, text):
+    p = tmp_path.parent / f"{tmp_path.name}_{name}"  # outside the checked folder
+    p.write_text(text)
+    return p
+
+
+SCENARIOS = [
+    ("typo", "wavs: {hs: 2}\n", ["unknown key 'wavs'", "'waves'"]),
+    ("typo-inner", "waves: {hz: 2}\n", ["'hz'", "'hs'"]),
+    ("empty-slots", "ship_slots: []\n", ["ship_slots"]),
+    ("colour", "colors: [red, purple]\n", ["purple"]),
+    ("short-list", "start: [1.0, 2.0]\n", ["start", "3"]),
+    ("nan", "waves: {hs: .nan}\n", ["waves.hs"]),
+    ("not-mapping", "- 1\n- 2\n", []),
+    ("brick-colour", "brick_poses: [[1.0, 4.9, 0, mauve]]\n", ["mauve"]),
+]
+
+
+@pytest.mark.parametrize("text,words", [c[1:] for c in SCENARIOS], ids=[c[0] for c in SCENARIOS])
+def test_bad_scenario_is_one_line(tmp_path, text, words):
+    p = _yaml(tmp_path, "scenario.yaml", text)
+    _check(tmp_path, ["run-demo", "--scenario", p, "--out", tmp_path / "demo"], words=words)
+
+
+def test_partial_scenario_override_keeps_the_defaults(tmp_path):
+    from shiplift_cli.sim.demo import load_scenario
+
+    p = _yaml(tmp_path, "s.yaml", "waves: {hs: 2.5e0}\nvx300: {approach: 1e-1}\n")
+    sc = load_scenario(p)
+    assert sc.data["waves"]["hs"] == 2.5 and sc.data["waves"]["spectrum"] == "jonswap"
+    assert sc.data["vx300"]["approach"] == 0.1 and sc.data["vx300"]["move_time"] == 2.0
+
+
+def test_yaml_reads_yaml_1_2_numbers():
+    from shiplift_cli.io import parse_yaml
+
+    d = parse_yaml("a: 1e-3\nb: 1.0e6\nc: 1.5\nd: 12\ne: .inf\nf: 1_000.5\ng: '1e3'\n", "x")
+    assert d == {"a": 1e-3, "b": 1e6, "c": 1.5, "d": 12, "e": math.inf, "f": 1000.5, "g": "1e3"}
+    assert isinstance(d["d"], int)
+
+
+@pytest.mark.parametrize("kind,text,words", [
+    ("geometry", "leg_min: 0.1\nstrok: 0.05\n", ["'strok'", "'stroke'"]),
+    ("camera", "image_width: 640\nimage_heigth: 480\n", ["'image_heigth'", "'image_height'"]),
+    ("arm", "name: x\njoint_names: [a]\nlinks: [{d: 0, a: 0, alpa: 0}]\nq_min: [0]\nq_max: [1]\n",
+     ["'alpa'", "'alpha'"]),
+    ("scene", "control: {kpp: 2}\n", ["'kpp'", "'kp'"]),
+    ("map", "image: port.pgm\nresolution: 0.05\norigin: [.nan, 0, 0]\n", ["origin"]),
+])
+def test_bad_config_is_one_line(tmp_path, kind, text, words):
+    p = _yaml(tmp_path, f"{kind}.yaml", text)
+    args = {"geometry": ["stewart", "workspace", "--geometry", p],
+            "camera": ["dataset", "generate", "--out", tmp_path / "ds", "--n", "2", "--calib", p],
+            "arm": ["arm", "fk", "--model", p, "--q", "0"],
+            "scene": ["compensate", "--scene", p],
+            "map": ["nav", "map", p]}[kind]
+    _check(tmp_path, args, words=words)
+
+
+def test_partial_ship_scene_merges(tmp_path):
+    from shiplift_cli.control.compensation import load_rig
+
+    p = _yaml(tmp_path, "scene.yaml", "control: {kp: 5.0}\n")
+    rig = load_rig(p)
+    assert rig.kp == 5.0 and rig.rate == 100
+
+
+@pytest.mark.parametrize("row,words", [
+    ("3 0.5 0.5 0.1 0.1", "class id 3"),
+    ("-1 0.5 0.5 0.1 0.1", "class id"),
+    ("0.5 0.5 0.5 0.1 0.1", "class id"),
+    ("0 nan 0.5 0.1 0.1", "finite"),
+    ("0 0.5 0.5 -0.1 0.1", "w, h > 0"),
+    ("0 0.98 0.5 0.2 0.1", "outside the image"),
+    ("0 0.5 0.5", "5 numbers"),
+])
+def test_bad_yolo_label_names_file_and_line(tmp_path, row, words):
+    from shiplift_cli.errors import FileFormatError
+    from shiplift_cli.vision.yolo_data import read_yolo_labels
+
+    p = tmp_path / "x.txt"
+    p.write_text(f"0 0.5 0.5 0.1 0.1\n\n{row}\n")
+    with pytest.raises(FileFormatError, match=f"x.txt:3: .*{words}"):
+        read_yolo_labels(p, 640, 480, 3)
+    p.write_text("2 0.5 0.5 0.2 0.1\n")
+    assert np.allclose(read_yolo_labels(p, 640, 480, 3), [[2, 256, 216, 384, 264]])
+
+
+def test_one_bad_input_among_several(tmp_path):
+    img = ROOT / "tests/data/detector_samples/001408.jpg"
+    out = tmp_path / "d.jsonl"
+    _check(tmp_path, ["detect", img, tmp_path / "nope.jpg", "-o", out], words=["--keep-going"])
+    r = run_cli("detect", img, ROOT / "tests/data/detector_samples/001408.txt", "-o", out,
+                "--keep-going")
+    assert r.code == 2 and "1 of the inputs" in r.stderr.strip().splitlines()[-1]
+    assert len(out.read_text().splitlines()) == 1  # the good one was processed
+
+
+def test_write_failing_midway_is_one_line_and_leaves_nothing(tmp_path, monkeypatch):
+    import shiplift_cli.io._atomic as atomic
+
+    real = os.replace
+
+    def full(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(atomic.os, "replace", full)
+    _check(tmp_path, ["wave", "generate", "--duration", "1", "-o", tmp_path / "w.npz"],
+           words=["w.npz", "No space left"])
+    monkeypatch.setattr(atomic.os, "replace", real)
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_stdout_to_a_full_disk_is_one_line():
+    p = subprocess.run(f"{Path(sys.executable).parent / 'shiplift'} wave generate --duration 5 "
+                       "-o - > /dev/full", shell=True, capture_output=True, timeout=120)
+    err = p.stderr.decode().strip().splitlines()
+    assert p.returncode == 2 and len(err) == 1 and "No space left" in err[0], p.stderr
+
+
+def _interrupt(args, sig, wait_for: str, timeout=120):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    exe = Path(sys.executable).parent / "shiplift"
+    p = subprocess.Popen([str(exe), "--verbose", *map(str, args)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, env=env, text=True)
+    seen = []
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:  # the progress lines (--verbose) say when it moves
+        line = p.stderr.readline()
+        seen.append(line)
+        if wait_for in line or not line:
+            break
+    time.sleep(0.5)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=60)
+    return p.returncode, "".join(seen) + err
+
+
+def _long_joint_file(tmp_path):
+    from shiplift_cli.io import JointSeries, write_joint_series
+
+    t = np.arange(0, 30, 0.02)
+    q = 0.1 * np.sin(2 * np.pi * t / 10)[:, None] * np.ones(6)
+    p = tmp_path / "long.npz"
+    write_joint_series(p, JointSeries(t, q, None, WX))
+    return p
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupt_arm_play_stops_and_confirms(tmp_path, sig):
+    code, err = _interrupt(["arm", "play", _long_joint_file(tmp_path), "--port", "sim"], sig,
+                           "playing")
+    last = err.strip().splitlines()[-1]
+    assert code == 130, err
+    assert last.startswith("interrupted:") and "torque off, in order" in last, err
+    assert "Traceback" not in err
+
+
+def test_interrupt_run_demo_hardware_stops_and_confirms(tmp_path):
+    code, err = _interrupt(["run-demo", "--hardware", "--vx300-port", "sim", "--stewart-port",
+                            "sim", "--out", tmp_path / "d"], signal.SIGINT, "ViperX-300")
+    last = err.strip().splitlines()[-1]
+    assert code == 130, err
+    assert last.startswith("interrupted:") and "torque off" in last and "stop" in last, err
+    assert not (tmp_path / "d").exists()
+
+
+FLOATS = st.one_of(st.floats(-50, 50), st.sampled_from([math.nan, math.inf, -math.inf, 0.0]))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(hs=FLOATS, tp=FLOATS, duration=FLOATS, heading=FLOATS)
+def test_numeric_options_exit_0_or_one_line(tmp_path, hs, tp, duration, heading):
+    out = tmp_path / "w.npz"
+    r = run_cli("wave", "generate", "--hs", repr(hs), "--tp", repr(tp), "--duration",
+                repr(duration), "--heading-deg", repr(heading), "--rate", "10", "-o", out)
+    assert r.code in (0, 2), r.stderr
+    if r.code == 2:
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    else:
+        assert out.is_file()
+        out.unlink()
+
+
+@pytest.mark.parametrize("args", [
+    ["detect", "{rec}", "--out", "{tmp}/b", "--backend", "bogus"],
+    ["detect", "{rec}", "--out", "{tmp}/b", "--model", "{tmp}/../nope.onnx"],
+    ["run", "detect", "{rec}", "--out", "{tmp}/b", "-O", "conf=abc"],
+    ["run", "detect", "{rec}", "--out", "{tmp}/b", "-O", "cnof=0.3"],
+], ids=["backend", "model", "option-value", "option-key"])
+def test_batch_setup_failure_leaves_nothing(tmp_path, inputs, args):
+    rec = inputs / "rec.mcap"
+    _check(tmp_path, ["batch", *[a.replace("{rec}", str(rec)) for a in args]])
+
+
+def test_truncated_mcap_is_one_line(tmp_path, inputs):
+    src = tmp_path.parent / f"{tmp_path.name}_w.mcap"
+    assert run_cli("wave", "generate", "--duration", "1", "-o", src).code == 0
+    data = src.read_bytes()
+    for n in (12, 700):
+        p = tmp_path.parent / f"{tmp_path.name}_cut{n}.mcap"
+        p.write_bytes(data[:n])
+        _check(tmp_path, ["wave", "stats", p], words=["truncated at byte"])
+
+
+def test_binary_output_to_a_terminal_is_refused(monkeypatch):
+    from shiplift_cli.errors import InputError
+    from shiplift_cli.io import check_output
+
+    class Tty:
+        def isatty(self):
+            return True
+
+    monkeypatch.setattr(sys, "stdout", Tty())
+    with pytest.raises(InputError, match="terminal"):
+        check_output("-", binary=True)
+    check_output("-", binary=False)  # text (JSON lines, CSV) to a terminal is fine
