@@ -81,6 +81,8 @@ def train(
     """Train the brick detector; writes checkpoints, results.png and best.onnx to --out."""
     from shiplift_cli.errors import require
 
+    positive("--lr0", lr0, allow_zero=True)
+    check_outputs(("--out", out, "dir"))
     require("torch", "train")
     require("pycocotools", "train")
     from rich.table import Table
@@ -92,8 +94,6 @@ def train(
 
     if size not in PRESETS:
         raise typer.BadParameter(f"choose one of {', '.join(PRESETS)}", param_hint="--size")
-    positive("--lr0", lr0, allow_zero=True)
-    check_outputs(("--out", out, "dir"))
     for name, v in (("--imgsz", imgsz), ("--export-imgsz", export_imgsz),
                     ("--load-size", load_size)):
         if v % 32:

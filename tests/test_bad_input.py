@@ -396,3 +396,14 @@ def test_binary_output_to_a_terminal_is_refused(monkeypatch):
     with pytest.raises(InputError, match="terminal"):
         check_output("-", binary=True)
     check_output("-", binary=False)  # text (JSON lines, CSV) to a terminal is fine
+
+
+def test_train_failed_start_leaves_no_run_folder(tmp_path):
+    import shutil
+
+    data = tmp_path.parent / f"{tmp_path.name}_ds"
+    shutil.copytree(ROOT / "tests/data/detector_samples", data)
+    for f in data.glob("*.txt"):  # every image has a label outside the 3 classes
+        f.write_text(f.read_text() + "7 0.5 0.5 0.1 0.1\n")
+    _check(tmp_path, ["train", "--data", data, "--out", tmp_path / "run", "--epochs", "1",
+                      "--batch", "2", "--imgsz", "64"], words=["class id 7", ".txt:"])
