@@ -189,8 +189,9 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
                 else:
                     why = f"corrupt ({kind}: {exc})" if str(exc) else f"corrupt ({kind})"
                 contents.damaged_at = good
-                if not yielded:  # nothing usable: the damage is the error, in one line
-                    raise FileFormatError(f"{name}: {why} at byte {good}, before any message") from None
+                if not yielded and why == "truncated":  # nothing usable: one line, the error
+                    raise FileFormatError(f"{name}: truncated at byte {good}, before any "
+                                          "message") from None
                 warnings.warn(
                     f"{name}: {why} at byte {good}; kept the messages before it",
                     ShipliftWarning, stacklevel=2)
