@@ -12,7 +12,16 @@ import math
 import typer
 
 from . import _common
-from ._common import LIVE_VIEW, LIVE_WAIT, console_for, open_live_view, positive
+from ._common import (
+    LIVE_VIEW,
+    LIVE_WAIT,
+    check_series_output,
+    console_for,
+    dxl_baud,
+    open_live_view,
+    positive,
+    say,
+)
 
 MODEL = typer.Option("wx250s", "--model",
                      help="Servo layout: wx250s, vx300, or a YAML file like calib/dynamixel/*.")
@@ -20,7 +29,8 @@ PORT = typer.Option(None, "--port",
                     help="U2D2 serial port (default: the layout's, /dev/ttyDXL); 'sim' starts "
                     "the simulated bus, 'sim:missing=ID,corrupt=N,timeout=N,overload=ID@N,"
                     "offset=ID@TICKS' injects faults.")
-BAUD = typer.Option(None, "--baud", help="Baud rate [bit/s]; default the layout's (1000000).")
+BAUD = typer.Option(None, "--baud", callback=dxl_baud,
+                    help="Baud rate [bit/s]; default the layout's (1000000).")
 
 
 def _setup(model: str, port: str | None):
@@ -118,6 +128,8 @@ def play(
                                         latency_ms=_latency(bus)) as arm:
         arm.connect()
         arm.configure(mode)
+        say(f"playing {trajectory} on {cfg.model} ({port}): {len(js)} samples; Ctrl-C stops "
+            "it and turns torque off")
         rep = play_trajectory(arm, js, approach_speed=approach_speed,
                               on_read=None if on_read is None else
                               lambda st: on_read(st.t, cfg.names, st.q, st.qd))
@@ -149,7 +161,7 @@ def record(
     from shiplift_cli.hw.dynamixel import DynamixelArm
     from shiplift_cli.hw.dynamixel_sim import port_or_sim
     from shiplift_cli.hw.dynamixel_stream import record_joints
-    from shiplift_cli.io import base_meta, output_format, write_joint_series
+    from shiplift_cli.io import base_meta, write_joint_series
 
     positive("--duration", duration)
     positive("--rate", rate)
@@ -158,7 +170,7 @@ def record(
     if output is None and live_view is None:
         raise typer.BadParameter("give the output file (or --live-view to watch the arm)",
                                  param_hint="-o")
-    fmt = None if output is None else output_format(output, None)
+    fmt = None if output is None else check_series_output("-o", output)
     cfg, port = _setup(model, port)
     topic = topic or f"/{cfg.model}/joint_states"
     on_sample = _live_joints(open_live_view(live_view, tab="run-demo"), live_wait, topic)

@@ -11,8 +11,12 @@ from ._common import (
     LIVE_SPEED,
     LIVE_VIEW,
     LIVE_WAIT,
+    MEMORY_CAP,
+    check_outputs,
+    check_size,
     console_for,
     err_console,
+    finite,
     open_live_view,
     positive,
     progress,
@@ -33,7 +37,7 @@ def compensate(
                              help="hold: hover at the pre-grasp pose over the shore brick; "
                              "pick-place: grasp it from the shore and place it on the deck."),
     duration: float = typer.Option(20.0, "--duration", help="Hold time for --task hold [s]."),
-    seed: int = typer.Option(0, "--seed", help="Seed for the inline waves and sensor noise."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed for the inline waves and sensor noise."),
     hs: float = typer.Option(4.0, "--hs", help="Inline waves: significant wave height [m]."),
     tp: float = typer.Option(8.0, "--tp", help="Inline waves: peak period [s]."),
     heading_deg: float = typer.Option(25.0, "--heading-deg",
@@ -69,8 +73,13 @@ def compensate(
     positive("--hs", hs)
     positive("--tp", tp)
     positive("--scale-xyz", scale_xyz)
+    finite("--heading-deg", heading_deg)
+    check_size(f"--duration {duration:g} at 100 Hz (x 200 values x 8 bytes)",
+               (duration + 20.0) * 100 * 200 * 8, MEMORY_CAP, "bytes", "ask for a shorter "
+               "--duration")
     if output is not None and not str(output).endswith(".mcap"):
         raise typer.BadParameter("the recording is an .mcap file", param_hint="-o")
+    check_outputs(("-o", output, "binary"), ("--plot", plot, "figure"))
     live = open_live_view(live_view, speed=speed, tab="compensate")  # a busy port: exit 2 now
     rig = load_rig(scene)
     traj = _waves(waves, hs, tp, heading_deg, scale_xyz, seed, duration + 20.0)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from ._common import LIVE_VIEW, LIVE_WAIT, console_for, open_live_view, positive
+from ._common import LIVE_VIEW, LIVE_WAIT, check_outputs, console_for, open_live_view, positive
 
 CAMERAS = ("realsense",)
 
@@ -45,6 +45,7 @@ def record(
     if output is not None and output_format(output, None) != "mcap":
         raise typer.BadParameter("camera recordings are MCAP: use a .mcap file or '-'",
                                  param_hint="-o")
+    check_outputs(("-o", output, "binary"))
     topics = RosTopics(namespace, name)
     live = open_live_view(live_view, tab="run-demo")  # before the camera starts
     if live is not None and live_wait > 0:

@@ -3,7 +3,15 @@
 ``io`` and ``hw`` are the only subpackages that touch files, ports and clocks.
 """
 
-from ._atomic import atomic_output, is_stdio, open_input
+from ._atomic import (
+    IMAGE_SUFFIXES,
+    atomic_output,
+    check_output,
+    check_output_dir,
+    figure_suffixes,
+    is_stdio,
+    open_input,
+)
 from ._figures import save_figure
 from ._image import (
     DEPTH_ENCODINGS,
@@ -61,9 +69,11 @@ from ._streams import (
     nearest_topic,
     topic_matches,
 )
+from ._yaml import check_keys, config_number, config_vector, merge_config, parse_yaml, read_yaml
 
 __all__ = [
-    "atomic_output", "is_stdio", "open_input",
+    "atomic_output", "is_stdio", "open_input", "check_output", "check_output_dir",
+    "figure_suffixes", "IMAGE_SUFFIXES",
     "DEPTH_ENCODINGS", "RAW_ENCODINGS", "CameraInfo", "camera_info_from_msg", "decode_image",
     "depth_m", "field", "image_kind",
     "LATCHED_TOPICS", "MCAP_MAGIC", "qos_profiles_yaml",
@@ -75,4 +85,5 @@ __all__ = [
     "pose_stamped_msg", "tf_msg", "transform_msg",
     "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",
     "read_trajectory", "save_npz", "sniff", "write_joint_series", "write_trajectory",
+    "read_yaml", "parse_yaml", "check_keys", "merge_config", "config_number", "config_vector",
 ]
