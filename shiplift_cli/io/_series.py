@@ -431,7 +431,7 @@ def _npz_pose(name, pose, meta):
     x, y, z, as in eta; the order says how they compose); of an order that repeats an axis
     ("ZXZ"), in the order's sequence."""
     declared = _meta_rotation(name, meta)
-    pose = np.asarray(pose, dtype=float)
+    (pose,) = _numbers(name, pose=pose)
     if declared is None:
         if pose.ndim == 2 and pose.shape[1] == 7:
             declared = ("quat", None, False)
