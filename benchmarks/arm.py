@@ -9,13 +9,17 @@ errors and the time ratios (anchor / shiplift).
     python benchmarks/arm.py --full             # anchors on the whole batch too (slow)
 
 Anchors (pip install 'shiplift[bench]'):
-* roboticstoolbox-python ``DHRobot.ik_LM`` (C++ Levenberg-Marquardt), a DHRobot built from the
-  same DH numbers (q_rtb = S q_interbotix, the same tool rotation), started at home, its default
-  100 searches / 30 iterations / tol 1e-6, joint limits on.
+* roboticstoolbox-python ``robot.ets().ik_LM(T)`` and ``ik_NR(T)`` (C++ Levenberg-Marquardt
+  and Newton-Raphson) as rtb's users call them, on a DHRobot built from the same DH numbers
+  (q_rtb = S q_interbotix, the same tool rotation; FK checked against ours off home): rtb's
+  defaults, random restarts, 100 searches / 30 iterations / tol 1e-6 on E = e'e / 2, joint
+  limits on.
 * modern_robotics ``IKinSpace`` as Interbotix's SDK uses it (``set_ee_pose_matrix``): the
   PoE model of reference/interbotix_arms.md, eomg = ev = 1e-3, the initial guesses home,
   waist -120 deg, waist +120 deg, each solution wrapped and checked against the joint limits.
-An anchor that does not install or import is reported and skipped; the rest still runs.
+Every anchor is checked before it is timed, and its timed answers after: each success it reports
+must reproduce the target within its own tolerance (FK of its q by our model), or the script
+stops and says so. An anchor that does not install or import is reported and skipped.
 Batch times of the anchors are their per-pose medians x N unless --full.
 """
 
@@ -25,10 +29,14 @@ import argparse
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from shiplift_cli.arm import fk, ik, ik_batch, load_arm
+sys.path.insert(0, str(Path(__file__).parent))
+from _util import check_anchor, load_line, verdict  # noqa: E402
+
+from shiplift_cli.arm import fk, ik, ik_batch, load_arm  # noqa: E402
 
 POE = {
     "wx250s": ((0.458325, 0.36065), [(0, 0, 1, 0, 0, 0), (0, 1, 0, -0.11065, 0, 0),
@@ -62,30 +70,48 @@ def per_call(fn, items):
     return out, statistics.median(times) * 1e-9
 
 
-def run_rtb(m, H, args):
-    try:
-        import roboticstoolbox as rtb
-        from spatialmath import SE3
-    except Exception as exc:  # noqa: BLE001 - any import failure: report and skip
-        return None, f"roboticstoolbox not available ({type(exc).__name__}: {exc})"
+def rtb_robot(m):
+    """The rtb DHRobot of the same DH numbers (q_rtb = S q_interbotix, the same tool)."""
+    import roboticstoolbox as rtb
+    from spatialmath import SE3
+
     links = []
     for j in range(m.dof):
         lo, hi = sorted((m.sign[j] * m.q_min[j], m.sign[j] * m.q_max[j]))
         links.append(rtb.RevoluteDH(d=m.d[j], a=m.a[j], alpha=m.alpha[j], offset=m.offset[j],
                                     qlim=[lo, hi]))
-    robot = rtb.DHRobot(links, name=m.name, tool=SE3(m.tool, check=False))
-    q0 = np.zeros(m.dof)                                  # home (q_rtb = S q = 0)
-    assert np.allclose(robot.fkine(q0).A, fk(m, q0), atol=1e-12)
+    return rtb.DHRobot(links, name=m.name, tool=SE3(m.tool, check=False))
+
+
+def run_rtb(m, H, args, method):
+    """``robot.ets().ik_LM(T)`` / ``ik_NR(T)`` with rtb's defaults, as its users call them
+    (random restarts, 30 iterations x 100 searches, tol 1e-6 on E = e'e / 2, joint limits on)."""
+    try:
+        robot = rtb_robot(m)
+    except Exception as exc:  # noqa: BLE001 - any import failure: report and skip
+        return None, f"roboticstoolbox not available ({type(exc).__name__}: {exc})"
+    ets = robot.ets()
+    rng = np.random.default_rng(1)
+    for q in rng.uniform(m.q_min, m.q_max, size=(50, m.dof)):   # the model, checked off home
+        assert np.allclose(ets.fkine(m.sign * q).A, fk(m, q), atol=1e-12)
+    tol = 1e-6
+    solver = getattr(ets, method)
 
     def solve(T):
-        s = robot.ik_LM(T, q0=q0, joint_limits=True)
-        return (m.sign * np.asarray(s[0]), bool(s[1])) if isinstance(s, tuple) else \
-            (m.sign * np.asarray(s.q), bool(s.success))
+        sol = solver(T)                       # rtb >= 1.1: an IKSolution; older: a tuple
+        q, success = (sol.q, sol.success) if hasattr(sol, "success") else sol[:2]
+        return m.sign * np.asarray(q), bool(success)
 
-    solve(H[0])
+    def check(H_part, res):
+        q, ok = np.array([r[0] for r in res]), np.array([r[1] for r in res])
+        pe, re = pose_error(m, q, H_part)
+        check_anchor(f"roboticstoolbox ets().{method}", ok, 0.5 * (pe**2 + re**2) <= tol * 1.001,
+                     f"E = (|dp|^2 + |dtheta|^2) / 2 < {tol:g}")
+        return q, ok
+
+    check(H[:100], [solve(T) for T in H[:100]])       # before it is timed
     res, t1 = per_call(solve, list(H))
-    q = np.array([r[0] for r in res])
-    ok = np.array([r[1] for r in res])
+    q, ok = check(H, res)
     return (q, ok, t1), ""
 
 
@@ -110,8 +136,18 @@ def run_mr(m, H, args):
                     return th, True
         return np.full(m.dof, np.nan), False
 
+    def check(H_part, res):
+        q, ok = np.array([r[0] for r in res]), np.array([r[1] for r in res])
+        pe, re = pose_error(m, q, H_part)
+        # IKinSpace stops at |omega_b| <= eomg and |v_b| <= ev; |dp| = |v_b| (1 + O(|omega_b|))
+        check_anchor("modern_robotics IKinSpace", ok, (re <= 1e-3 * 1.001) & (pe <= 1e-3 * 1.01),
+                     "eomg = ev = 1e-3: rotation <= 1e-3 rad, position <= 1e-3 m (+1 %)")
+        return q, ok
+
+    check(H[:50], [solve(T) for T in H[:50]])         # before it is timed
     res, t1 = per_call(solve, list(H))
-    return (np.array([r[0] for r in res]), np.array([r[1] for r in res]), t1), ""
+    q, ok = check(H, res)
+    return (q, ok, t1), ""
 
 
 def main(argv=None) -> int:
@@ -154,8 +190,10 @@ def main(argv=None) -> int:
     rows = [("shiplift analytic (ik / ik_batch)", t_single, t_batch, False,
              100 * rb.success.mean(), 100 * np.mean(ok_b), float(np.median(peb[rb.success])))]
     print(f"shiplift: single median {t_single * 1e6:.1f} us over {args.single_n:,} poses "
-          f"(target < 50 us); batch of {args.n:,} median {t_batch:.3f} s over {args.repeats} "
-          f"runs, {t_batch / args.n * 1e9:.0f} ns/pose (target < 1 s)")
+          f"(target < 50 us: {verdict(t_single < 50e-6)}); batch of {args.n:,} median "
+          f"{t_batch:.3f} s over {args.repeats} runs, {t_batch / args.n * 1e9:.0f} ns/pose "
+          f"(target < 1 s for 100,000: {verdict(t_batch < 1) if args.n == 100_000 else 'n/a'})"
+          f"; wall-clock times")
     print(f"  success {100 * rb.success.mean():.2f} %; every returned branch within 1e-9 m / "
           f"1e-9 rad: {bool((pa[all_ok] < 1e-9).all() and (ra[all_ok] < 1e-9).all())} "
           f"(max {pa[all_ok].max():.1e} m, {ra[all_ok].max():.1e} rad); a branch equals the "
@@ -163,7 +201,9 @@ def main(argv=None) -> int:
           f"{all_ok.sum(1).mean():.2f}; single-pose success "
           f"{100 * np.mean((pe1 < 1e-9) & (re1 < 1e-9)):.2f} %")
 
-    for label, runner in (("roboticstoolbox ik_LM (C++ LM)", run_rtb),
+    for label, runner in (("rtb ets().ik_LM (C++ LM)", lambda *a: run_rtb(*a, "ik_LM")),
+                          ("rtb ets().ik_NR (C++ Newton-Raphson)",
+                           lambda *a: run_rtb(*a, "ik_NR")),
                           ("modern_robotics IKinSpace (Interbotix)", run_mr)):
         out, why = runner(m, H[:na], args)
         if out is None:
@@ -194,11 +234,16 @@ def main(argv=None) -> int:
             print(f"{label:40s} {'not installed':>12s}")
             continue
         bs = f"{tbat:.3f}" + (" (est.)" if extrap else "")
+        # a batch ratio only between batches: the anchors solve one pose per call
+        ratio_b = f"{tbat / t_batch:10.1f}" if label.startswith("shiplift") else f"{'-':>10s}"
         print(f"{label:40s} {t1 * 1e6:12.1f} {t1 / t_single:10.1f} {bs:>18s} "
-              f"{tbat / t_batch:10.1f} {succ:11.2f} {exact:9.2f} {perr:18.1e}")
+              f"{ratio_b} {succ:11.2f} {exact:9.2f} {perr:18.1e}")
     print("success: a solution inside the joint limits that the solver accepts (its own "
           "tolerance: rtb E < 1e-6, IKinSpace 1e-3); <1e-9: pose reproduced within 1e-9 m and "
-          "1e-9 rad; x shiplift: anchor time / shiplift time; (est.) = per-pose median x N.")
+          "1e-9 rad; x shiplift: anchor time / shiplift time, single pose against single pose "
+          "(no anchor has a batch call: its batch time is the per-pose median x N, (est.), and "
+          "gets no ratio).")
+    print(load_line())
     return 0
 
 

@@ -5,9 +5,9 @@
   [full <= 2 mm, >= 95 % below none, >= 5 x below feedback].
 * The same for other K_p, because the feedback-only figure depends on the gain.
 * Pick and place with ``full`` over 20 seeds (waves and sensor noise) [20 of 20].
-* Loop speed: simulated seconds per second of this process's CPU time [>= 20 x real time]
-  (CPU time, so other work on the machine does not count; wall time is printed too); the anchor
-  is the 100 Hz real-time budget of the paper's loop.
+* Loop speed: simulated seconds per wall-clock second [>= 20 x real time] (real time is wall
+  time; the CPU-time factor is printed beside it, and the load average with every table); the
+  anchor is the 100 Hz real-time budget of the paper's loop.
 
 Run: ``python benchmarks/compensate.py [--quick]``.
 """
@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _util import table  # noqa: E402
+from _util import load_line, table, verdict  # noqa: E402
 
 from shiplift_cli.control.compensation import load_rig, simulate  # noqa: E402
 from shiplift_cli.io import Trajectory  # noqa: E402
@@ -38,20 +38,21 @@ def main(quick: bool = False) -> None:
     rig = load_rig()
     waves = paper_waves(0, 40.0)
     simulate(rig, waves, "full", "hold", 1.0)  # warm-up: imports, caches
-    rows, wall = [], {}
+    rows, wall, cpu = [], {}, {}
     res = {}
     for mode in ("none", "feedback", "full"):
-        t0 = time.process_time()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = simulate(rig, waves, mode, "hold", 20.0, seed=0)
-        wall[mode] = time.process_time() - t0
+        wall[mode], cpu[mode] = time.perf_counter() - t0, time.process_time() - c0
         res[mode] = r.summary
     full = res["full"]["rms_pos_mm"]
     for mode, s in res.items():
         rows.append([mode, f"{s['rms_pos_mm']:.3f}", f"{s['max_pos_mm']:.2f}",
                      f"{s['rms_rot_deg']:.3f}", f"{s['rms_pos_mm'] / full:.1f}",
-                     f"{s['duration_s'] / wall[mode]:.1f}"])  # CPU-time real-time factor
+                     f"{s['duration_s'] / wall[mode]:.1f}", f"{s['duration_s'] / cpu[mode]:.1f}"])
     print(table(f"20 s hold, paper's case, K_p = {rig.kp:g} 1/s", ["mode", "RMS pos [mm]",
-                "max pos [mm]", "RMS rot [deg]", "x full", "x real time (CPU)"], rows))
+                "max pos [mm]", "RMS rot [deg]", "x full", "x real time (wall)",
+                "x real time (CPU)"], rows))
     n, f = res["none"]["rms_pos_mm"], res["feedback"]["rms_pos_mm"]
     print(f"targets: full <= 2 mm: {full:.2f} {'PASS' if full <= 2 else 'FAIL'}; "
           f"below none by {100 * (1 - full / n):.1f} % {'PASS' if full <= 0.05 * n else 'FAIL'}; "
@@ -81,9 +82,10 @@ def main(quick: bool = False) -> None:
             fails.append((s, r.summary["grasp"], r.summary["stopped"]))
     speed.sort()
     wspeed.sort()
+    w_med, c_med = wspeed[len(wspeed) // 2], speed[len(speed) // 2]
     print(f"pick and place with full: {ok} of {len(seeds)} seeds succeed; median loop speed "
-          f"{speed[len(speed) // 2]:.1f} x real time in CPU time (target 20 x), "
-          f"{wspeed[len(wspeed) // 2]:.1f} x in wall time")
+          f"{w_med:.1f} x real time in wall-clock time ({c_med:.1f} x in CPU time); "
+          f"target >= 20 x real time (wall clock): {verdict(w_med >= 20)}; {load_line()}")
     for s, g, why in fails:
         print(f"  seed {s}: grasp {g}, {why}")
 

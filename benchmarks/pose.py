@@ -11,9 +11,9 @@ Data, either
 Reported per method and by camera distance (range to the brick centre): position error median
 and 95th percentile, yaw error (about the brick's vertical axis, modulo the half-turn symmetry),
 full 3D rotation error, colour accuracy, failure rate, and ms per brick on one core (OpenMP and
-OpenCV limited to one thread; process CPU time, so other jobs on a shared machine do not count,
-and wall time beside it). Targets for the default: median <= 3 mm, p95 <= 8 mm, median yaw
-<= 2 deg, colour >= 99 %, <= 30 ms per brick. Run::
+OpenCV limited to one thread; wall-clock time, which the per-frame budget is about, and process
+CPU time beside it). Targets for the default (``robust``, its row): median <= 3 mm, p95 <= 8 mm,
+median yaw <= 2 deg, colour >= 99 %, <= 30 ms per brick in wall-clock time. Run::
 
     python benchmarks/pose.py                                  # analytic scenes
     shiplift dataset generate --n 200 --split 0,0,1 --seed 7 --out /tmp/pose_ds
@@ -36,7 +36,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _util import table  # noqa: E402
+from _util import load_line, table, verdict  # noqa: E402
 
 from shiplift_cli.vision.brick import synthetic_scene  # noqa: E402
 from shiplift_cli.vision.pose import estimate_poses, pose_error  # noqa: E402
@@ -162,12 +162,20 @@ def main(argv=None):
         def q(a, p):
             return np.percentile(a, p) if a else float("nan")
 
-        print(f"{m}: {np.median(t[:, 1]):.1f} ms CPU per brick on one thread "
-              f"({np.median(t[:, 0]):.1f} ms wall; medians over frames), "
+        print(f"{m}: {np.median(t[:, 0]):.1f} ms wall per brick on one thread "
+              f"({np.median(t[:, 1]):.1f} ms CPU; medians over frames), "
               f"failures {reasons or 'none'}; confidence >= 0.5: {len(hi_c)} bricks, position "
               f"error median {q(hi_c, 50):.2f} / p95 {q(hi_c, 95):.2f} / max "
               f"{max(hi_c, default=float('nan')):.1f} mm; < 0.5: {len(lo_c)} bricks, median "
               f"{q(lo_c, 50):.2f} / p95 {q(lo_c, 95):.2f} mm")
+    s = summarise(rows["robust"])
+    if s:
+        t = np.array(times["robust"]).reshape(-1, 2) * 1000
+        med, p95, yaw, col = float(s[1]), float(s[2]), float(s[3]), float(s[7])
+        print(f"targets on the robust (all) row: median {verdict(med <= 3)}, p95 "
+              f"{verdict(p95 <= 8)}, yaw {verdict(yaw <= 2)}, colour {verdict(col >= 99)}, "
+              f"<= 30 ms per brick in wall-clock time {verdict(np.median(t[:, 0]) <= 30)}; "
+              f"{load_line()}")
 
 
 if __name__ == "__main__":
