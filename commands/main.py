@@ -102,6 +102,8 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns (and, as a console script, exits with) the exit code."""
+    from rich.markup import escape
+
     from shiplift_cli.errors import ShipliftError
 
     from ._common import err_console
@@ -126,13 +128,13 @@ def main(argv: list[str] | None = None) -> int:
     except ClickException as exc:  # usage errors: bad option, missing argument
         ctx = getattr(exc, "ctx", None)
         where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
-        err_console.print(f"[red]error:[/red] {exc.format_message()}{where}", markup=True,
+        err_console.print(f"[red]error:[/red] {escape(exc.format_message())}{where}", markup=True,
                           highlight=False, soft_wrap=True)
         code = 2
     except ShipliftError as exc:
         if _state["debug"]:
             err_console.print_exception()
-        msg = str(exc).replace("\n", " ")
+        msg = escape(str(exc).replace("\n", " "))  # "pip install 'shiplift[vision]'" is no markup
         err_console.print(f"[red]error:[/red] {msg}", markup=True, highlight=False, soft_wrap=True)
         code = exc.exit_code
     except BrokenPipeError:
@@ -144,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         if _state["debug"]:
             err_console.print_exception()
         else:
-            err_console.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc} "
+            err_console.print(f"[red]internal error:[/red] {type(exc).__name__}: {escape(str(exc))} "
                               "(rerun with --debug for the traceback, and please report it)",
                               markup=True, highlight=False, soft_wrap=True)
         code = 1

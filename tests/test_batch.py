@@ -237,13 +237,18 @@ def test_image_folder_input(tmp_path):
     assert run_batch("frame-stats", [d], tmp_path / "out").ran == ()
 
 
-def test_real_tasks_say_what_is_missing(tmp_path, recordings):
-    import importlib.util
+@pytest.mark.parametrize("task, hidden, extra", [
+    ("detect", "onnxruntime", "vision"), ("estimate-pose", "cv2", "vision"),
+    ("pipeline", "onnxruntime", "vision")])
+def test_real_tasks_say_what_is_missing(tmp_path, recordings, monkeypatch, task, hidden, extra):
+    """The extra's module hidden (None in sys.modules: import and find_spec fail as when it is
+    not installed): one error naming it and the pip command, and no output folder."""
+    import sys
 
-    if importlib.util.find_spec("shiplift_cli.vision.infer") is not None:
-        pytest.skip("the detector is installed; see test_batch_adapters.py")
-    with pytest.raises(MissingExtraError, match="shiplift_cli.vision.infer"):
-        run_batch("detect", [recordings], tmp_path / "out")
+    monkeypatch.setitem(sys.modules, hidden, None)
+    with pytest.raises(MissingExtraError, match=rf"the {task} task needs {hidden}; install it "
+                       rf"with: pip install 'shiplift\[{extra}\]'"):
+        run_batch(task, [recordings], tmp_path / "out")
     assert not (tmp_path / "out").exists()
 
 

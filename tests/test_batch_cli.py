@@ -48,14 +48,18 @@ def test_cli_bad_input_one_line(tmp_path, recordings, args, msg):  # noqa: F811
     assert "Traceback" not in r.stderr
 
 
-def test_cli_detect_without_detector_says_what_is_missing(tmp_path, recordings):  # noqa: F811
-    import importlib.util
+def test_cli_detect_without_detector_says_what_is_missing(tmp_path, recordings,  # noqa: F811
+                                                         monkeypatch):
+    """onnxruntime hidden as if the vision extra were not installed."""
+    import sys
 
-    if importlib.util.find_spec("shiplift_cli.vision.infer") is not None:
-        pytest.skip("the detector is installed")
+    monkeypatch.setitem(sys.modules, "onnxruntime", None)
     r = run_cli("batch", "detect", recordings, "--out", tmp_path / "out")
-    assert r.code == 2 and "shiplift_cli.vision.infer" in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    assert r.code == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "error: the detect task needs onnxruntime; install it with: pip install "
+        "'shiplift[vision]'"], r.stderr
+    assert not (tmp_path / "out").exists()
 
 
 def test_cli_dask_in_process_cluster(tmp_path, recordings):  # noqa: F811

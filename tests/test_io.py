@@ -22,6 +22,7 @@ from shiplift_cli.io import (
     write_joint_series,
     write_trajectory,
 )
+from shiplift_cli.io._series import POSE_TOPIC, TWIST_TOPIC
 
 
 def _traj(n=50, seed=0):
@@ -135,13 +136,40 @@ def test_corrupt_bytes_inside_mcap(tmp_path):
     tr = _traj(n=20_000)
     p = tmp_path / "c.mcap"
     write_trajectory(p, tr)
-    data = bytearray(p.read_bytes())
+    import io
+    import itertools
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    intact_bytes = p.read_bytes()
+    summary = make_reader(io.BytesIO(intact_bytes)).get_summary()
+    data = bytearray(intact_bytes)
     mid = len(data) // 2
-    data[mid: mid + 64] = os.urandom(64)
+    data[mid: mid + 64] = np.random.default_rng(0).bytes(64)
     p.write_bytes(bytes(data))
     with pytest.warns(ShipliftWarning, match="c.mcap"):
-        n = sum(1 for _ in iter_mcap(p))
-    assert n < 40_000
+        got = [(m.topic, m.log_time_ns, _fields(m.msg)) for m in iter_mcap(p)]
+    # the intact file through the mcap library's own indexed reader and ROS 2 decoder: every
+    # message of the chunks that end before the damage comes back, field for field and in
+    # order, and nothing from behind the damage
+    reader = make_reader(io.BytesIO(intact_bytes), decoder_factories=[DecoderFactory()])
+    intact = [(c.topic, m.log_time, _fields(d)) for _, c, m, d in itertools.islice(
+        reader.iter_decoded_messages(log_time_order=False), len(got) + 1)]
+    assert got == intact[:len(got)]
+    before = max(c.message_end_time for c in summary.chunk_indexes
+                 if c.chunk_start_offset + c.chunk_length <= mid)
+    assert sum(t < before for _, t, _ in intact) <= len(got) < summary.statistics.message_count
+    assert summary.statistics.message_count == 40_000
+    assert {t for t, _, _ in got} == {POSE_TOPIC, TWIST_TOPIC}
+
+def _fields(msg):
+    """Every field of a decoded ROS 2 message, nested, as plain tuples (exact floats)."""
+    if hasattr(msg, "__slots__"):
+        return tuple((k, _fields(getattr(msg, k))) for k in msg.__slots__)
+    if isinstance(msg, (list, tuple)):
+        return tuple(_fields(x) for x in msg)
+    return msg
 
 
 @pytest.mark.parametrize("content", [os.urandom(4096), b"", b"hello world\n"])
