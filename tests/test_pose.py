@@ -94,12 +94,16 @@ def test_both_methods_recover_the_pose_on_clean_depth(clean_scenes, method):
     yaw = np.degrees([e["yaw"] for e in errs])
     rot = np.degrees([e["rotation"] for e in errs])
     assert all(cols)
+    # truth: the ray-cast scene's H_c_b. Bounds ~1.2-2x what each method gives here (measured
+    # when written: robust max 0.05 mm / 0.01 deg; paper median 4.2 mm, max 7.0 mm, median yaw
+    # 1.5 deg, median rotation 6.8 deg), so a sign or axis slip (yaw errors of 2 yaw or 90 deg,
+    # a centre off by a half-size) fails them
     if method == "robust":  # the targets: median 3 mm / p95 8 mm / yaw 2 deg
-        assert np.median(pos) < 0.001 and pos.max() < 0.003
-        assert np.median(yaw) < 0.5 and rot.max() < 2.0
+        assert np.median(pos) < 1e-4 and pos.max() < 5e-4
+        assert yaw.max() < 0.1 and rot.max() < 0.1
     else:  # Algorithm 2 as written is coarser (see benchmarks/pose.py); it must still find it
-        assert np.median(pos) < 0.006 and pos.max() < 0.03
-        assert np.median(yaw) < 12 and np.median(rot) < 15
+        assert np.median(pos) < 0.005 and pos.max() < 0.009
+        assert np.median(yaw) < 2.5 and np.median(rot) < 8.5 and yaw.max() < 20
 
 
 def test_robust_meets_the_targets_with_depth_noise(noisy_scenes):
