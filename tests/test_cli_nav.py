@@ -20,6 +20,31 @@ def maps(tmp_path):
     return tmp_path
 
 
+def _assert_reaches_without_collision(map_path, xy, start, goal, radius=0.22):
+    """The polyline ``xy`` goes from start to goal and, sampled every 5 mm, keeps the robot's
+    footprint (radius, calib/uiabot.yaml) off every occupied or unknown cell: distances from a
+    Euclidean distance transform of the map itself, not the planner's costmap (to one cell)."""
+    from scipy.ndimage import distance_transform_edt
+
+    from shiplift_cli.nav import load_map
+
+    m = load_map(map_path)
+    blocked = m.occupied() | m.unknown
+    clearance = distance_transform_edt(~blocked) * m.resolution          # [m] to a blocked cell
+    xy = np.asarray(xy, float)
+    np.testing.assert_allclose(xy[[0, -1]], [start, goal], atol=1e-9)
+    seg = np.diff(xy, axis=0)
+    n = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) / 0.005)).astype(int)
+    pts = np.concatenate([a + np.linspace(0, 1, k, endpoint=False)[:, None] * d
+                          for a, d, k in zip(xy[:-1], seg, n)] + [xy[-1:]])
+    rc = m.grid.cell_from_world(pts)
+    assert (rc >= 0).all() and (rc < m.shape).all(), "the path leaves the map"
+    # cell-centre distances: the footprint is clear to within one cell
+    worst = clearance[rc[:, 0], rc[:, 1]].min()
+    assert worst >= radius - m.resolution, f"the footprint hits an obstacle: {worst:.3f} m"
+    return pts
+
+
 def _one_line_error(r):
     lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
     assert r.code == 2 and len(lines) == 1 and lines[0].startswith("error:"), r.stderr
@@ -35,7 +60,8 @@ def test_plan_npz(maps):
     with np.load(out) as z:
         xy, yaw, meta = z["xy"], z["yaw"], json.loads(str(z["meta"]))
     assert xy.shape[1] == 2 and len(yaw) == len(xy)
-    np.testing.assert_allclose(xy[[0, -1]], [[0.8, 1.0], [3.2, 2.0]])
+    pts = _assert_reaches_without_collision(maps / "door.yaml", xy, (0.8, 1.0), (3.2, 2.0))
+    assert (pts[:, 0] > 2.0).any() and (pts[:, 0] < 2.0).any()   # through the door
     assert yaw[-1] == pytest.approx(np.pi / 2)
     assert meta["stage"] == "nav plan" and meta["frame_id"] == "map" and meta["length_m"] > 2.6
 
@@ -52,6 +78,8 @@ def test_plan_png_and_mcap(maps):
 def test_plan_on_the_shipped_port(tmp_path):
     r = run_cli("nav", "plan", "port", "--start", 7.0, 4.8, "--goal", 1.0, 4.3, "-o", tmp_path / "p.npz")
     assert r.code == 0, r.stderr
+    with np.load(tmp_path / "p.npz") as z:
+        _assert_reaches_without_collision("port", z["xy"], (7.0, 4.8), (1.0, 4.3))
 
 
 def test_no_path_exit_2_no_file(maps):

@@ -27,6 +27,36 @@ def test_generate_formats(tmp_path, fmt):
     assert tr.meta["seed"] == 3 and tr.meta["scale_xyz"] == 0.01
 
 
+def test_generate_mcap_has_the_topics_counts_and_the_npz_values(tmp_path):
+    """Read back with the mcap library itself: one pose and one twist per sample at 20 Hz, and
+    the same motion as the npz written by the same command."""
+    from mcap.reader import make_reader
+
+    from shiplift_cli.io._series import POSE_TOPIC, TWIST_TOPIC
+
+    for fmt in ("npz", "mcap"):
+        assert run_cli("wave", "generate", "--duration", 5, "--rate", 20, "--seed", 3, "-o",
+                       tmp_path / f"d.{fmt}").code == 0
+    with open(tmp_path / "d.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        times = {POSE_TOPIC: [], TWIST_TOPIC: []}
+        for _, ch, msg in reader.iter_messages():
+            times[ch.topic].append(msg.log_time)
+    ch = summary.channels
+    assert {ch[c].topic: n for c, n in summary.statistics.channel_message_counts.items()} == \
+        {POSE_TOPIC: 101, TWIST_TOPIC: 101}
+    assert {ch[c].topic: summary.schemas[ch[c].schema_id].name for c in ch} == {
+        POSE_TOPIC: "geometry_msgs/msg/PoseStamped", TWIST_TOPIC: "geometry_msgs/msg/TwistStamped"}
+    for t in times.values():
+        np.testing.assert_array_equal(t, np.arange(101) * 50_000_000)
+    a, b = read_trajectory(tmp_path / "d.npz"), read_trajectory(tmp_path / "d.mcap")
+    np.testing.assert_allclose(b.t, a.t, atol=1e-9)
+    np.testing.assert_allclose(b.pose, a.pose, atol=1e-9)
+    np.testing.assert_allclose(b.twist, a.twist, atol=1e-9)
+    assert np.ptp(a.pose[:, 2]) > 0.005      # it moves (heave of Hs 4 m x 1e-2)
+
+
 def test_generate_same_seed_same_bytes(tmp_path):
     for name in ("a", "b"):
         assert run_cli("wave", "generate", "--duration", 3, "--seed", 7, "-o",
@@ -37,7 +67,13 @@ def test_generate_same_seed_same_bytes(tmp_path):
 def test_generate_plot(tmp_path):
     r = run_cli("wave", "generate", "--duration", 5, "-o", tmp_path / "d.npz",
                 "--plot", tmp_path / "d.png")
-    assert r.code == 0 and (tmp_path / "d.png").stat().st_size > 10_000
+    assert r.code == 0, r.stderr
+    import cv2
+
+    im = cv2.imread(str(tmp_path / "d.png"))
+    assert im is not None and im.shape[0] > 300 and im.shape[1] > 300
+    # curves drawn: some pixels neither white nor the few axis greys
+    assert len(np.unique(im.reshape(-1, 3), axis=0)) > 20
 
 
 def test_stats_recovers_hs(tmp_path):
