@@ -150,19 +150,29 @@ def test_carry_to_a_slot_beside_the_arm_is_smooth(rig, waves, x, y, yaw_deg, slo
 
 
 
-def test_the_plant_interface_left_the_simulation_unchanged(waves):
-    """Numbers of the loop before the plant refactor (same seeds): the simulated plant is the
-    old inline simulation, bit for bit on the machine that recorded them."""
+def test_the_simulated_plant_is_deterministic_and_its_record_consistent(waves):
+    """In place of a snapshot of sums of the loop's own earlier output: the same seed gives the
+    same run bit for bit, another seed other sensor noise; every sample of the record is the
+    FK chain of the recorded truth (arm FK, Stewart IK of the tool pose, the error it scores);
+    and the pick and place meets the paper's 2 mm."""
+    from shiplift_cli.arm import fk
+    from shiplift_cli.spatial import H_inv, eta_from_H
+    from shiplift_cli.stewart import leg_lengths
+
     rig = load_rig()
     r = simulate(rig, waves, "full", "pick-place", 5.0, seed=3)
-    assert r.q.shape == (1651, 6)
-    np.testing.assert_allclose([r.q.sum(), np.abs(r.qd).sum(), r.legs.sum(),
-                                r.summary["rms_pos_mm"]],
-                               [814.4725608139449, 992.2325803525824, 272.63369484555824,
-                                1.197948497236113], rtol=1e-7)
+    again = simulate(rig, waves, "full", "pick-place", 5.0, seed=3)
+    for k in ("q", "qd", "legs", "H_n_g", "pos_err"):
+        np.testing.assert_array_equal(getattr(again, k), getattr(r, k), err_msg=k)
+    other = simulate(rig, waves, "full", "pick-place", 5.0, seed=4)
+    assert np.abs(other.H_n_t_meas - r.H_n_t_meas).max() > 1e-6      # other leg noise
+    assert r.q.shape == (1651, 6) and r.summary["success"] and not r.summary["stopped"]
+    assert r.summary["rms_pos_mm"] <= 2.0 and r.summary["scored_against"] == "truth"
+    np.testing.assert_allclose(r.H_n_g, r.H_n_t @ rig.H_t_0 @ fk(rig.arm, r.q), atol=1e-12)
+    eta_b = eta_from_H(H_inv(rig.H_n_b) @ r.H_n_t)
+    np.testing.assert_allclose(leg_lengths(rig.geom, eta_b), r.legs, atol=1e-9)
+    track = r.compensating
+    np.testing.assert_allclose(r.pos_err[track], np.linalg.norm(
+        r.H_n_g[track, :3, 3] - r.H_n_gd[track, :3, 3], axis=-1), atol=1e-12)
     h = simulate(rig, waves, "feedback", "hold", 5.0, seed=3)
-    np.testing.assert_allclose([h.q.sum(), np.abs(h.qd).sum(), h.legs.sum(),
-                                h.summary["rms_pos_mm"]],
-                               [-101.85922391804618, 370.53420543271096, 130.9530276534732,
-                                3.7065857004309346], rtol=1e-7)
-    assert r.summary["scored_against"] == "truth"
+    assert 2 * r.summary["rms_pos_mm"] < h.summary["rms_pos_mm"]
