@@ -7,13 +7,18 @@ from scipy.spatial.transform import Rotation
 
 from shiplift_cli.spatial import (
     H_from_eta,
+    H_from_Rp,
     H_inv,
+    cross3,
     eta_from_H,
     euler_from_matrix,
+    euler_from_quat,
     euler_rates_from_omega,
     matrix_from_euler,
     omega_from_euler_rates,
+    quat_from_euler,
     skew,
+    wrap_angle,
 )
 
 angles = st.tuples(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(-3.1, 3.1))
@@ -54,3 +59,59 @@ def test_euler_rate_map_inverts_and_matches_finite_difference(rpy, rates):
     Rd = (matrix_from_euler(rpy + h * rates) - matrix_from_euler(rpy - h * rates)) / (2 * h)
     W = Rd @ matrix_from_euler(rpy).T  # skew(omega) in the fixed frame
     np.testing.assert_allclose(W, skew(w), atol=1e-6)
+
+
+def _quat_zyx(r, p, y):
+    """q = q_z(yaw) q_y(pitch) q_x(roll) written out (x, y, z, w): the textbook closed form."""
+    cr, sr, cp, sp, cy, sy = (np.cos(r / 2), np.sin(r / 2), np.cos(p / 2), np.sin(p / 2),
+                              np.cos(y / 2), np.sin(y / 2))
+    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+@given(rpy=angles)
+@settings(max_examples=100)
+def test_quaternions_against_the_closed_form_and_back(rpy):
+    q = quat_from_euler(rpy)
+    ref = _quat_zyx(*rpy)
+    # the same rotation: equal up to the sign of the whole quaternion
+    np.testing.assert_allclose(q * np.sign(q @ ref), ref, atol=1e-12)
+    np.testing.assert_allclose(euler_from_quat(ref), rpy, atol=1e-9)
+    np.testing.assert_allclose(euler_from_quat(np.stack([ref, -ref]))[1], rpy, atol=1e-9)
+    assert quat_from_euler(np.array([rpy, rpy])).shape == (2, 4)
+
+
+def test_cross3_is_the_cross_product_and_broadcasts():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
+    np.testing.assert_allclose(cross3(a, b), np.cross(a, b), atol=1e-15)
+    np.testing.assert_allclose(cross3(a, b[0]), np.cross(a, b[0]), atol=1e-15)
+    np.testing.assert_array_equal(cross3([1, 0, 0], [0, 1, 0]), [0, 0, 1])
+    np.testing.assert_allclose(cross3(a[:, None], b[None]).shape, (5, 5, 3))
+
+
+def test_wrap_angle():
+    a = np.array([-7.0, -np.pi, -1.0, 0.0, 1.0, np.pi, 4.0, 100.0])
+    w = wrap_angle(a)
+    assert np.all((w >= -np.pi) & (w < np.pi))
+    np.testing.assert_allclose(np.round((a - w) / (2 * np.pi)), (a - w) / (2 * np.pi),
+                               atol=1e-12)
+    np.testing.assert_array_equal(w[2:5], [-1.0, 0.0, 1.0])
+    assert wrap_angle(np.pi) == -np.pi and wrap_angle(3 * np.pi / 2) == -np.pi / 2
+
+
+def test_H_from_Rp_and_the_inverse_of_a_batch():
+    rng = np.random.default_rng(1)
+    R = Rotation.random(4, random_state=2).as_matrix()
+    p = rng.normal(size=(4, 3))
+    H = H_from_Rp(R, p)
+    assert H.shape == (4, 4, 4)
+    np.testing.assert_array_equal(H[:, :3, :3], R)
+    np.testing.assert_array_equal(H[:, :3, 3], p)
+    np.testing.assert_array_equal(H[:, 3], np.tile([0, 0, 0, 1.0], (4, 1)))
+    np.testing.assert_allclose(H_inv(H), np.linalg.inv(H), atol=1e-12)
+    np.testing.assert_allclose(H_inv(H[0]), np.linalg.inv(H[0]), atol=1e-12)
+    eta = eta_from_H(H)
+    assert eta.shape == (4, 6)
+    np.testing.assert_allclose(H_from_eta(eta), H, atol=1e-12)
+    np.testing.assert_allclose(euler_from_matrix(R), eta[:, 3:], atol=1e-12)
