@@ -1,9 +1,10 @@
 """The real tasks' adapters (detect, estimate-pose, pipeline) and the RGB-D pairing.
 
-The detector (issue 6) and the pose estimator (issue 7) are not on this branch yet: the adapters
-are run here on stand-ins with their signatures (``load_detector``, ``Detections`` of
-``Detection.to_dict()``; ``estimate_poses`` -> ``PoseEstimate`` / ``PoseFailure``), injected as
-``shiplift_cli.vision.infer`` / ``.pose``; the last test runs the real ones once installed.
+Most tests run the adapters on stand-ins with the real signatures (``load_detector``,
+``Detections`` of ``Detection.to_dict()``; ``estimate_poses`` -> ``PoseEstimate`` /
+``PoseFailure``), injected as ``shiplift_cli.vision.infer`` / ``.pose``, to test the adapters'
+own logic quickly; the ``real`` tests run the shipped detector and the pose estimator on
+rendered frames and check what they found against the scene's truth.
 """
 
 from __future__ import annotations
@@ -225,9 +226,9 @@ def test_estimate_pose_and_pipeline_adapters(tmp_path, stand_ins):
     assert by["a.mcap"].status == "ok"
 
 
-@pytest.mark.skipif(importlib.util.find_spec("shiplift_cli.vision.infer") is None,
-                    reason="the detector (issue 6) is not on this branch yet")
-def test_detect_real_detector(tmp_path):  # pragma: no cover - runs once the detector lands
+@pytest.mark.skipif(importlib.util.find_spec("onnxruntime") is None,
+                    reason="the vision extra (onnxruntime) is not installed")
+def test_detect_real_detector(tmp_path):
     make_recording(tmp_path / "r0.mcap", 3)
     s = run_batch("detect", [tmp_path], tmp_path / "out", workers=1)
     assert s.rows[0].status == "ok" and s.rows[0].frames == 3
@@ -273,10 +274,9 @@ def write_rgbd_scenes(path: Path, scenes, K) -> list:
     return truth
 
 
-@pytest.mark.skipif(importlib.util.find_spec("shiplift_cli.vision.pose") is None
-                    or importlib.util.find_spec("shiplift_cli.vision.brick") is None,
-                    reason="the pose estimator (issue 7) is not on this branch yet")
-def test_estimate_pose_real_estimator(tmp_path):  # pragma: no cover - runs once pose lands
+@pytest.mark.skipif(importlib.util.find_spec("cv2") is None,
+                    reason="the vision extra (OpenCV) is not installed")
+def test_estimate_pose_real_estimator(tmp_path):
     from shiplift_cli.vision.brick import synthetic_scene
 
     K = [[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]]
@@ -290,6 +290,42 @@ def test_estimate_pose_real_estimator(tmp_path):  # pragma: no cover - runs once
     for (_, colour, pos), p in zip(truth, poses):
         assert p["colour"] == colour
         assert np.linalg.norm(np.asarray(p["position_m"]) - pos) < 0.01
+
+
+@pytest.mark.skipif(importlib.util.find_spec("onnxruntime") is None
+                    or importlib.util.find_spec("open3d") is None,
+                    reason="the vision extra (onnxruntime, open3d) is not installed")
+def test_pipeline_real_detector_and_pose_on_a_rendered_frame(tmp_path):
+    """The shipped detector, then the pose estimator, on a ray-cast RGB-D frame of three
+    bricks (no recorded detections): each brick found once, its colour, its position within
+    1 cm of the scene's truth."""
+    from shiplift_cli.vision import (
+        brick_pose_on_floor,
+        load_camera,
+        look_down_pose,
+        make_scene,
+        render,
+    )
+
+    cam = load_camera(width=640)
+    bricks = [(brick_pose_on_floor(0.50, 0.08, 0.3), "red"),
+              (brick_pose_on_floor(0.62, -0.10, 1.4), "green"),
+              (brick_pose_on_floor(0.75, 0.02, -0.8), "blue")]
+    fr = render(make_scene(bricks), cam, look_down_pose(0.55, np.radians(50)),
+                np.random.default_rng(0), nthreads=1)
+    scene = {"rgb": fr.rgb, "depth": fr.depth_m, "bricks": [
+        {"box": o.bbox, "colour": o.color, "H_c_b": o.H_c_o} for o in fr.objects]}
+    truth = write_rgbd_scenes(tmp_path / "scene.mcap", [scene], cam.K)
+    src = tmp_path / "scene.mcap"          # its recorded (true) boxes are not used: the
+    s = run_batch("pipeline", [src], tmp_path / "out")  # pipeline runs the shipped detector
+    (row,) = s.rows
+    assert row.status == "ok" and row.frames == 1, row
+    poses = [p for ln in _lines(tmp_path / "out" / f"{src.stem}.pipeline.jsonl")
+             for p in ln["poses"]]
+    assert sorted(p["colour"] for p in poses) == ["blue", "green", "red"], poses
+    for _, colour, pos in truth:
+        (p,) = [p for p in poses if p["colour"] == colour]
+        assert np.linalg.norm(np.asarray(p["position_m"]) - pos) < 0.01, (colour, p)
 
 
 def test_estimate_pose_from_a_detect_batch(tmp_path, stand_ins):
