@@ -73,6 +73,11 @@ def require(module: str, extra: str) -> ModuleType:
     try:
         return importlib.import_module(module)
     except ImportError as exc:  # pragma: no cover - depends on the environment
+        # Ctrl-C while a compiled module initialises: pybind11 reports it as an ImportError
+        # ("initialization failed") caused by the KeyboardInterrupt; it is an interrupt, not a
+        # missing extra
+        if isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            raise KeyboardInterrupt from None
         raise MissingExtraError(
             f"{module} is not installed ({exc}); install it with: pip install 'shiplift[{extra}]'"
         ) from exc

@@ -407,3 +407,30 @@ def test_train_failed_start_leaves_no_run_folder(tmp_path):
         f.write_text(f.read_text() + "7 0.5 0.5 0.1 0.1\n")
     _check(tmp_path, ["train", "--data", data, "--out", tmp_path / "run", "--epochs", "1",
                       "--batch", "2", "--imgsz", "64"], words=["class id 7", ".txt:"])
+
+
+def test_ctrl_c_while_an_extra_initialises_is_an_interrupt(monkeypatch):
+    """A Ctrl-C that lands while a compiled module initialises comes out of pybind11 as
+    ImportError('initialization failed') caused by the KeyboardInterrupt (seen with
+    onnxruntime under run-demo --hardware): it must stay an interrupt (exit 130, devices
+    stopped), not become 'onnxruntime is not installed'."""
+    import importlib
+
+    from shiplift_cli.errors import MissingExtraError, require
+
+    def interrupted(name):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise ImportError("initialization failed") from ki
+
+    monkeypatch.setattr(importlib, "import_module", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        require("onnxruntime", "vision")
+
+    def missing(name):
+        raise ImportError(f"No module named {name!r}")
+
+    monkeypatch.setattr(importlib, "import_module", missing)
+    with pytest.raises(MissingExtraError, match="shiplift\\[vision\\]"):
+        require("onnxruntime", "vision")
