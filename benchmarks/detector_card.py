@@ -103,7 +103,7 @@ def _cell(x) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--models", default="shipped", help="comma-separated: 'shipped' or paths")
-    ap.add_argument("--sets", default="bricks1600,wide_s31,wrist_topdown,desk_negatives")
+    ap.add_argument("--sets", default="bricks1600,wide2_s31,wrist_topdown,desk_negatives")
     ap.add_argument("--cache", type=Path, default=Path("/tmp/shiplift_card"))
     ap.add_argument("--conf", type=float, default=0.25)
     ap.add_argument("--threads", type=int, default=2)

@@ -75,6 +75,12 @@ def train(
                                 "[1 - scale, 1 + scale]."),
     close_mosaic: int = typer.Option(2, "--close-mosaic", min=0, help="Last epochs without "
                                      "mosaic."),
+    zoom: float = typer.Option(0.0, "--zoom", min=0.0, max=1.0, help="Probability of a "
+                               "close-up sample: magnified about one load, as a camera a few "
+                               "cm above it sees it (wrist cameras; 0: off)."),
+    zoom_max: float = typer.Option(0.8, "--zoom-max", min=0.15, max=1.0, help="Largest "
+                                   "side of the load a close-up makes, over the sample's "
+                                   "side (from 0.15, log-uniform)."),
     time_limit: float | None = typer.Option(None, "--time", min=0.0, help="Wall-time budget "
                                                "of the run [min]: fewer epochs if needed "
                                                "(the cosine schedule follows)."),
@@ -111,7 +117,8 @@ def train(
                       size=size, device=device, workers=workers, seed=seed, lr0=lr0,
                       threads=threads, close_mosaic=close_mosaic, export_imgsz=export_imgsz,
                       time_limit=time_limit or 0.0, weights=str(weights or ""),
-                      augment=Augment(mosaic=mosaic, scale=scale))
+                      augment=Augment(mosaic=mosaic, scale=scale, zoom=zoom,
+                                      zoom_max=zoom_max))
     con = console_for()
     state = {}
 

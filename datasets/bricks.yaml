@@ -25,6 +25,8 @@ bricks:                           # LEGO Duplo 2x4, the three classes
   brightness: [0.8, 1.15]
   specular: [0.05, 0.3]           # Blinn-Phong lobe of the glossy ABS
   shininess: [40, 200]
+  hollow_stud_prob: 0.0           # tube studs (a ring seen from above) as on real Duplo; 0 keeps
+                                  # the paper's closed studs
   max_distance_m: 2.0             # farthest brick centre from the camera, along the floor
   border_margin: 0.08             # centres may fall this fraction of the size beyond the border
   touch_prob: 0.3                 # a brick is put against an earlier one, aligned or crossed
@@ -36,6 +38,7 @@ distractors:                      # anything that is not a 2x4 brick of the thre
   colors: [yellow, orange, white, black, grey, purple, brown, pink, tan]
   class_color_prob: 0.0           # a distractor that cannot be the load (not a 2x4) takes a
                                   # class colour: red/green/blue 2x2 Duplo, jars, boxes
+  hollow_stud_prob: 0.0           # the Duplo distractors' studs, as bricks.hollow_stud_prob
   near_brick_prob: 0.5            # put between the camera and a brick, to occlude it partly
   cylinder_radius_m: [0.01, 0.04]
   cylinder_height_m: [0.02, 0.12]

@@ -15,12 +15,14 @@ bricks:
   count: [0, 6]                   # an image without the load now and then: hard negatives
   touch_prob: 0.4
   border_margin: 0.0              # centres inside the image
+  hollow_stud_prob: 0.7           # real Duplo studs are tubes; some closed ones keep the paper's
 
 distractors:
   count: [1, 7]
   shapes: {duplo_2x2: 0.35, duplo_2x3: 0.1, duplo_1x4: 0.1, duplo_2x4: 0.1, cylinder: 0.2,
            box: 0.15}
   class_color_prob: 0.5           # half of them red, green or blue
+  hollow_stud_prob: 0.7
   near_brick_prob: 0.6
 
 ground:

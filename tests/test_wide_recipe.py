@@ -101,7 +101,7 @@ def test_class_colours_go_only_to_shapes_that_cannot_be_the_load():
         for o in sc.objects:
             if o.kind != "distractor":
                 continue
-            if o.shape is BRICK_2X4:
+            if o.shape.name == BRICK_2X4.name:   # closed or hollow studs
                 assert o.color not in BRICK_COLORS
                 seen["2x4"] += 1
             else:
@@ -227,12 +227,13 @@ def test_fine_tune_on_your_own_photos(tmp_path):
     out = tmp_path / "run"
     r = run_cli("train", "--data", mine, "--data", synth, "--negatives", NEG,
                 "--weights", shipped, "--epochs", 1, "--imgsz", 64, "--batch", 4,
-                "--export-imgsz", 64, "--threads", 1, "--out", out)
+                "--export-imgsz", 64, "--threads", 1, "--zoom", 0.5, "--out", out)
     assert r.code == 0, r.stderr
     assert "on 14 images (val 6)" in r.out
     _, mcfg, meta = read_checkpoint(out / "weights" / "last.safetensors")
     assert meta["train"]["negatives"] == [str(NEG)]
     assert meta["train"]["extra_data"] == [str(synth)]
+    assert meta["train"]["augment"]["zoom"] == 0.5
     r = run_cli("train", "--data", mine, "--negatives", tmp_path / "none", "--epochs", 1,
                 "--out", tmp_path / "r2")
     assert r.code == 2 and "no such folder of negative photos" in r.stderr

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .shapes import BRICK_2X4, Shape, box, cylinder, duplo
+from .shapes import BRICK_2X4, BRICK_2X4_HOLLOW, Shape, box, cylinder, duplo
 from .textures import make_texture, photo_files, photo_texture, srgb_to_linear
 
 __all__ = ["BRICK_COLORS", "DISTRACTOR_COLORS", "CLASS_NAMES", "SceneObject", "Light", "Ground",
@@ -31,6 +31,19 @@ DUPLO_2X2 = duplo(2, 2)
 # Duplo that is not the load: other sizes (any colour) and the 2x4 in a non-class colour
 DUPLO_DISTRACTORS = {"duplo_2x2": DUPLO_2X2, "duplo_2x3": duplo(3, 2), "duplo_1x4": duplo(4, 1),
                      "duplo_2x4": BRICK_2X4}
+HOLLOW = {"duplo_2x2": duplo(2, 2, 24, hollow=True), "duplo_2x3": duplo(3, 2, 24, hollow=True),
+          "duplo_1x4": duplo(4, 1, 24, hollow=True), "duplo_2x4": BRICK_2X4_HOLLOW}
+
+
+def hollow_studs(rng, section, shape: Shape) -> Shape:
+    """``shape``, or with probability ``hollow_stud_prob`` of the recipe section its twin with
+    tube studs, as real Duplo has (a ring seen from above). No draw at probability 0, so
+    recipes without the knob render as before."""
+    p = section.get("hollow_stud_prob", 0.0)
+    if p > 0 and shape.name in HOLLOW and rng.random() < p:
+        return HOLLOW[shape.name]
+    return shape
+
 
 
 @dataclass(frozen=True)
@@ -259,7 +272,7 @@ def distractor_color(rng, r, shape: Shape, color: str) -> str:
     The 2x4 Duplo never takes a class colour: it would be the load. No draw at probability 0,
     so recipes without the knob render as before."""
     p = r["class_color_prob"]
-    if p > 0 and shape is not BRICK_2X4 and rng.random() < p:
+    if p > 0 and shape.name != BRICK_2X4.name and rng.random() < p:
         return str(rng.choice(list(BRICK_COLORS)))
     return color
 
@@ -307,8 +320,9 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
     for _ in range(n_bricks):
         color = str(rng.choice(rb["colors"]))
         alb, spec, shin = plastic_material(rng, color, rb)
+        shape = hollow_studs(rng, rb, BRICK_2X4)
 
-        def new_brick(color=color, alb=alb, spec=spec, shin=shin):
+        def new_brick(color=color, alb=alb, spec=spec, shin=shin, shape=shape):
             bricks = [o for o in placed if o.kind == "brick"]
             if bricks and rng.random() < rb["touch_prob"]:
                 other = bricks[int(rng.integers(len(bricks)))]
@@ -330,7 +344,7 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
                 yaw = float(rng.uniform(-np.pi, np.pi))
             if xy is None:
                 return None
-            return SceneObject(BRICK_2X4, brick_pose_on_floor(xy[0], xy[1], yaw), alb, color,
+            return SceneObject(shape, brick_pose_on_floor(xy[0], xy[1], yaw), alb, color,
                                "brick", spec, shin)
 
         _place(rng, placed, new_brick, clearance=0.0002)
@@ -339,7 +353,7 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
     for _ in range(n_dis):
         color = str(rng.choice(rd["colors"]))
         alb, spec, shin = plastic_material(rng, color, rd)
-        shape = distractor_shape(rng, rd)
+        shape = hollow_studs(rng, rd, distractor_shape(rng, rd))
         recolor = distractor_color(rng, rd, shape, color)
         if recolor != color:
             color = recolor

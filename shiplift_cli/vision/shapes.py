@@ -13,14 +13,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Shape", "DUPLO_PITCH", "DUPLO_HEIGHT", "STUD_DIAMETER", "STUD_HEIGHT", "duplo",
-           "box", "cylinder", "BRICK_2X4", "brick_corners_b"]
+__all__ = ["Shape", "DUPLO_PITCH", "DUPLO_HEIGHT", "STUD_DIAMETER", "STUD_HEIGHT", "STUD_BORE",
+           "STUD_BORE_DEPTH", "duplo",
+           "box", "cylinder", "BRICK_2X4", "BRICK_2X4_HOLLOW", "brick_corners_b"]
 
 DUPLO_PITCH = 0.016      # stud pitch [m]; a 2x4 body is 4 x 16 - 0.2 mm long
 DUPLO_PLAY = 0.0002      # clearance taken off each side length [m]
 DUPLO_HEIGHT = 0.0192    # body height without studs [m]
 STUD_DIAMETER = 0.0094   # [m]
 STUD_HEIGHT = 0.0045     # [m]
+STUD_BORE = 0.0066       # inner diameter of a real Duplo stud's hollow [m]
+STUD_BORE_DEPTH = 0.003  # depth of that hollow below the stud's top [m]
 
 
 @dataclass(frozen=True)
@@ -90,17 +93,51 @@ def _merge(parts) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack(vs), np.vstack(fs)
 
 
-def duplo(nx: int = 4, ny: int = 2, segments: int = 16) -> Shape:
-    """A LEGO Duplo brick of nx x ny studs (2x4: 63.8 x 31.8 x 19.2 mm plus 8 studs)."""
+def _tube_mesh(r_out: float, r_in: float, h: float, depth: float, segments: int, z0: float,
+               cx: float, cy: float):
+    """A hollow stud: outer wall, the ring on top, the inner wall (facing the axis) and the
+    bore's floor ``depth`` below the top."""
+    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    c, s = np.cos(a), np.sin(a)
+    zt, zb = z0 + h, z0 + h - depth
+
+    def ring(r, z):
+        return np.column_stack([cx + r * c, cy + r * s, np.full(segments, z)])
+
+    # rings: 0 outer bottom, 1 outer top, 2 inner top, 3 inner bottom; then the bore's centre
+    v = np.vstack([ring(r_out, z0), ring(r_out, zt), ring(r_in, zt), ring(r_in, zb),
+                   [[cx, cy, zb]]])
+    i = np.arange(segments)
+    j = (i + 1) % segments
+    o_b, o_t, n_t, n_b = (k * segments for k in range(4))
+    faces = [np.column_stack([o_b + i, o_b + j, o_t + j]),    # outer wall, facing out
+             np.column_stack([o_b + i, o_t + j, o_t + i]),
+             np.column_stack([o_t + i, o_t + j, n_t + j]),    # top ring, facing up
+             np.column_stack([o_t + i, n_t + j, n_t + i]),
+             np.column_stack([n_b + i, n_t + j, n_b + j]),    # inner wall, facing the axis
+             np.column_stack([n_b + i, n_t + i, n_t + j]),
+             np.column_stack([np.full(segments, 4 * segments), n_b + i, n_b + j])]  # floor
+    return v, np.vstack(faces)
+
+
+def duplo(nx: int = 4, ny: int = 2, segments: int = 16, hollow: bool = False) -> Shape:
+    """A LEGO Duplo brick of nx x ny studs (2x4: 63.8 x 31.8 x 19.2 mm plus 8 studs).
+
+    ``hollow``: the studs are tubes, as on a real Duplo brick (a ring seen from above, bore
+    6.6 mm wide and 3 mm deep); otherwise closed cylinders. The body, frame and name are the
+    same either way."""
     half = np.array([nx * DUPLO_PITCH - DUPLO_PLAY, ny * DUPLO_PITCH - DUPLO_PLAY,
                      DUPLO_HEIGHT]) / 2
     parts = [_box_mesh(half)]
     for ix in range(nx):
         for iy in range(ny):
-            parts.append(_cylinder_mesh(STUD_DIAMETER / 2, STUD_HEIGHT, segments, z0=half[2],
-                                        cx=(ix - (nx - 1) / 2) * DUPLO_PITCH,
-                                        cy=(iy - (ny - 1) / 2) * DUPLO_PITCH,
-                                        caps=(False, True)))
+            cx, cy = (ix - (nx - 1) / 2) * DUPLO_PITCH, (iy - (ny - 1) / 2) * DUPLO_PITCH
+            if hollow:
+                parts.append(_tube_mesh(STUD_DIAMETER / 2, STUD_BORE / 2, STUD_HEIGHT,
+                                        STUD_BORE_DEPTH, segments, half[2], cx, cy))
+            else:
+                parts.append(_cylinder_mesh(STUD_DIAMETER / 2, STUD_HEIGHT, segments,
+                                            z0=half[2], cx=cx, cy=cy, caps=(False, True)))
     v, f = _merge(parts)
     return Shape(f"duplo_{ny}x{nx}", v, f.astype(np.uint32), half)
 
@@ -119,6 +156,7 @@ def cylinder(radius: float, height: float, segments: int = 32) -> Shape:
 
 
 BRICK_2X4 = duplo(4, 2)
+BRICK_2X4_HOLLOW = duplo(4, 2, segments=24, hollow=True)
 
 
 def brick_corners_b(shape: Shape = BRICK_2X4) -> np.ndarray:

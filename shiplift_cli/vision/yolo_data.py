@@ -20,7 +20,7 @@ horizontal flip.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -205,6 +205,10 @@ class Augment:
     hsv_v: float = 0.4
     fliplr: float = 0.5
     flipud: float = 0.0
+    zoom: float = 0.0          # probability of a close-up (not Ultralytics'): the sample is
+    zoom_max: float = 0.8      # magnified about a random load until that load's long side is
+                               # 0.15 .. zoom_max of the sample (log-uniform), as a camera a
+                               # few cm above it sees it; boxes cut to < 60 % are dropped
 
 
 def _resize_long(im: np.ndarray, size: int) -> tuple[np.ndarray, float]:
@@ -272,9 +276,11 @@ def _mosaic(split: DataSplit, idx: list[int], size: int, rng: np.random.Generato
     return canvas, lab
 
 
-def _affine(im, lab, out: int, aug: Augment, rng: np.random.Generator, center=None):
+def _affine(im, lab, out: int, aug: Augment, rng: np.random.Generator, center=None,
+            gain: float = 1.0, min_area: float = 0.2):
     """Random scale/translate (and rotation) about ``center`` (default: the image centre) into
-    an (out, out) image."""
+    an (out, out) image; the random scale is multiplied by ``gain``. Boxes keeping less than
+    ``min_area`` of their area inside the image are dropped."""
     cv2 = require("cv2", "vision")
     h, w = im.shape[:2]
     C = np.eye(3)
@@ -282,7 +288,7 @@ def _affine(im, lab, out: int, aug: Augment, rng: np.random.Generator, center=No
     C[0, 2], C[1, 2] = -cx, -cy
     R = np.eye(3)
     a = rng.uniform(-aug.degrees, aug.degrees)
-    sc = rng.uniform(1 - aug.scale, 1 + aug.scale)
+    sc = rng.uniform(1 - aug.scale, 1 + aug.scale) * gain
     R[:2] = cv2.getRotationMatrix2D((0, 0), a, sc)
     T = np.eye(3)
     T[0, 2] = rng.uniform(0.5 - aug.translate, 0.5 + aug.translate) * out
@@ -293,7 +299,9 @@ def _affine(im, lab, out: int, aug: Augment, rng: np.random.Generator, center=No
         n = len(lab)
         xy = np.ones((n * 4, 3))
         xy[:, :2] = lab[:, [1, 2, 3, 4, 1, 4, 3, 2]].reshape(n * 4, 2)
-        xy = (xy @ M.T)[:, :2].reshape(n, 8)
+        # boxes are in pixel edges, warpAffine in pixel centres: move by half a pixel around M
+        xy[:, :2] -= 0.5
+        xy = (xy @ M.T)[:, :2].reshape(n, 8) + 0.5
         x, y = xy[:, [0, 2, 4, 6]], xy[:, [1, 3, 5, 7]]
         new = np.stack((x.min(1), y.min(1), x.max(1), y.max(1)), 1)
         new[:, [0, 2]] = new[:, [0, 2]].clip(0, out)
@@ -301,7 +309,7 @@ def _affine(im, lab, out: int, aug: Augment, rng: np.random.Generator, center=No
         w0 = (lab[:, 3] - lab[:, 1]) * sc
         h0 = (lab[:, 4] - lab[:, 2]) * sc
         w1, h1 = new[:, 2] - new[:, 0], new[:, 3] - new[:, 1]
-        ok = (w1 > 2) & (h1 > 2) & (w1 * h1 / (w0 * h0 + 1e-9) > 0.2)
+        ok = (w1 > 2) & (h1 > 2) & (w1 * h1 / (w0 * h0 + 1e-9) > min_area)
         lab = np.concatenate((lab[ok, :1], new[ok]), 1)
     return im2, lab
 
@@ -347,6 +355,8 @@ def load_train_sample(split: DataSplit, i: int, size: int, aug: Augment | None,
         h, w = im.shape[:2]
         return letterbox_sample(im, read_yolo_labels(split.labels[i], w, h, len(split.names)), size)
     big = load_size is not None and load_size > size
+    if aug.zoom > 0 and rng.random() < aug.zoom:
+        return _finish(*_zoom_sample(split, i, size, aug, rng, load_size), size, aug, rng)
     if use_mosaic and aug.mosaic > 0 and rng.random() < aug.mosaic and len(split.images) >= 4:
         idx = [i] + list(rng.integers(0, len(split.images), 3))
         im, lab = _mosaic(split, idx, size, rng, load_size)
@@ -361,6 +371,34 @@ def load_train_sample(split: DataSplit, i: int, size: int, aug: Augment | None,
         im, lab = _load(split, i, size)
         im, lab = letterbox_sample(im, lab, size)
         im, lab = _affine(im, lab, size, aug, rng)
+    return _finish(im, lab, size, aug, rng)
+
+
+def _zoom_sample(split: DataSplit, i: int, size: int, aug: Augment, rng: np.random.Generator,
+                 load_size: int | None):
+    """A close-up: the image magnified about one of its loads until the load's long side is
+    0.15 .. zoom_max of the sample (at most 8x; an image without a load: 1 .. 3x), so the
+    training sizes reach the near views of a wrist camera."""
+    im, lab = _load(split, i, max(size, load_size or size))
+    h, w = im.shape[:2]
+    fit = size / max(h, w)                       # gain that fits the image into the sample
+    lo = min(0.15, aug.zoom_max)
+    if len(lab):
+        b = lab[int(rng.integers(len(lab)))]
+        bw, bh = b[3] - b[1], b[4] - b[2]
+        ctr = ((b[1] + b[3]) / 2 + rng.uniform(-0.5, 0.5) * bw,
+               (b[2] + b[4]) / 2 + rng.uniform(-0.5, 0.5) * bh)
+        target = np.exp(rng.uniform(np.log(lo), np.log(aug.zoom_max))) * size
+        gain = float(np.clip(target / max(bw, bh, 1.0), fit, 8.0))
+    else:
+        ctr = (rng.uniform(0, w), rng.uniform(0, h))
+        gain = fit * float(np.exp(rng.uniform(0, np.log(3.0))))
+    return _affine(im, lab, size, replace(aug, scale=0.0), rng, center=ctr, gain=gain,
+                   min_area=0.6)
+
+
+def _finish(im, lab, size: int, aug: Augment, rng: np.random.Generator):
+    """Colour jitter and flips, the last steps of every training sample."""
     im = _hsv(im, aug, rng)
     if aug.fliplr and rng.random() < aug.fliplr:
         im = im[:, ::-1]
