@@ -3,7 +3,8 @@
 Targets: >= 300 RGB-D frames/s read and decoded on one core; <= 5 ms per 640x480 registration.
 Anchors, run side by side in this process: the mcap library's own decoded-message reader
 (mcap_ros2's DecoderFactory, no pairing: the floor any reader of this file pays) and, for the
-registration, one cv2.remap of the same image (a machine-speed yardstick for a per-pixel warp).
+registration, one cv2.remap of the same image (a machine-speed yardstick for a per-pixel warp)
+and the footprint splat shiplift used before.
 
     python benchmarks/rgbd_io.py [--frames 120]
 """
@@ -54,6 +55,83 @@ def shiplift_read(path: Path) -> int:
     return sum(f.error is None for f in iter_rgbd(item))
 
 
+# The registration shiplift used until 2026-12-20, kept as the anchor it is measured against:
+# each depth pixel's footprint splatted (librealsense align_images' way) with a z-buffer.
+_MAX_SPAN = 4  # colour pixels one depth pixel may cover per axis (a bounded upsampling)
+
+
+def _project(u, v, z, K_d, R, t, K_c):
+    """Depth pixel (u, v) at z [m] -> colour pixel coordinates and colour-frame z."""
+    x = (u - K_d[0, 2]) / K_d[0, 0] * z
+    y = (v - K_d[1, 2]) / K_d[1, 1] * z
+    X = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z + t[0]
+    Y = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z + t[1]
+    Z = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z + t[2]
+    return K_c[0, 0] * X / Z + K_c[0, 2], K_c[1, 1] * Y / Z + K_c[1, 2], Z
+
+
+def footprint_splat(depth_m, K_d, K_c, H_c_d, size_c) -> np.ndarray:
+    """Depth of the depth camera, as z-depth in the colour camera's pixels.
+
+    Parameters
+    ----------
+    depth_m : array (h_d, w_d)  Depth [m] in the depth camera (0 = no return).
+    K_d, K_c : array (3, 3)  Intrinsics [px] of the depth and colour cameras.
+    H_c_d : array (4, 4)  Pose of the depth camera's optical frame in the colour camera's
+        (maps depth-frame points into the colour frame) [m].
+    size_c : (width, height)  Colour image size [px].
+
+    Returns
+    -------
+    float32 (height, width)  z [m] of the nearest surface seen by each colour pixel; 0 where no
+    depth pixel lands.
+    """
+    d = np.asarray(depth_m, dtype=np.float32)
+    # float32 throughout: the z-buffer compares what it stored
+    K_d, K_c, H = (np.asarray(a, dtype=np.float32) for a in (K_d, K_c, H_c_d))
+    R, t = H[:3, :3], H[:3, 3]
+    W, Hh = int(size_c[0]), int(size_c[1])
+    v, u = np.nonzero(d > 0)
+    z = d[v, u]
+    u = u.astype(np.float32)
+    v = v.astype(np.float32)
+    # both corners of each depth pixel; the colour-frame z of its centre
+    ua, va, _ = _project(u - 0.5, v - 0.5, z, K_d, R, t, K_c)
+    ub, vb, _ = _project(u + 0.5, v + 0.5, z, K_d, R, t, K_c)
+    _, _, zc = _project(u, v, z, K_d, R, t, K_c)
+    x0 = np.floor(np.minimum(ua, ub) + 0.5).astype(np.int32)
+    x1 = np.floor(np.maximum(ua, ub) + 0.5).astype(np.int32)
+    y0 = np.floor(np.minimum(va, vb) + 0.5).astype(np.int32)
+    y1 = np.floor(np.maximum(va, vb) + 0.5).astype(np.int32)
+    x1 = np.minimum(x1, x0 + _MAX_SPAN - 1)
+    y1 = np.minimum(y1, y0 + _MAX_SPAN - 1)
+    keep = (zc > 0) & (x1 >= 0) & (y1 >= 0) & (x0 < W) & (y0 < Hh)
+    x0, x1, y0, y1, zc = x0[keep], x1[keep], y0[keep], y1[keep], zc[keep]
+    idx_parts, z_parts = [], []
+    for dy in range(int((y1 - y0).max(initial=-1)) + 1):
+        for dx in range(int((x1 - x0).max(initial=-1)) + 1):
+            m = (x0 + dx <= x1) & (y0 + dy <= y1)
+            xx, yy = x0[m] + dx, y0[m] + dy
+            inb = (xx >= 0) & (xx < W) & (yy >= 0) & (yy < Hh)
+            idx_parts.append(yy[inb] * W + xx[inb])
+            z_parts.append(zc[m][inb])
+    out = np.full(W * Hh, np.inf, dtype=np.float32)
+    if idx_parts:
+        idx = np.concatenate(idx_parts)
+        zz = np.concatenate(z_parts).astype(np.float32, copy=False)
+        # z-buffer: write every candidate (one wins per pixel), then again those nearer than
+        # the winner, until none is: each round lowers the pixels it writes, and a pixel has
+        # only a few candidates, so a few rounds end it (far cheaper than np.minimum.at)
+        for _ in range(4 * _MAX_SPAN * _MAX_SPAN):
+            out[idx] = zz
+            nearer = zz < out[idx]
+            if not nearer.any():
+                break
+            idx, zz = idx[nearer], zz[nearer]
+    out[~np.isfinite(out)] = 0.0
+    return out.reshape(Hh, W)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=120)
@@ -81,12 +159,15 @@ def main() -> None:
     yy, xx = np.mgrid[0:480, 0:640].astype(np.float32)
     depth = (0.6 + 0.2 * yy / 480 + 0.05 * (np.hypot(xx - 320, yy - 240) < 60)).astype(np.float32)
     cv2.setNumThreads(1)
-    t_reg = median_time(lambda: register_depth(depth, K_d, K_c, H, (640, 480)), repeat=5)
+    t_reg = median_time(lambda: register_depth(depth, K_d, K_c, H, (640, 480)), repeat=9)
+    t_old = median_time(lambda: footprint_splat(depth, K_d, K_c, H, (640, 480)), repeat=5)
     t_remap = median_time(lambda: cv2.remap(depth, xx + 0.3, yy + 0.2, cv2.INTER_NEAREST),
                           repeat=5)
     print(table("Depth registration, 640x480 (target <= 5 ms)", ["step", "ms/frame", "vs remap"],
                 [["cv2.remap, nearest (anchor)", f"{t_remap * 1e3:.2f}", "1.0"],
-                 ["register_depth (z-buffered)", f"{t_reg * 1e3:.2f}",
+                 ["footprint splat (until 2026-12-20)", f"{t_old * 1e3:.2f}",
+                  f"{t_old / t_remap:.1f}"],
+                 ["register_depth (z-buffer + opening)", f"{t_reg * 1e3:.2f}",
                   f"{t_reg / t_remap:.1f}"]]))
 
 

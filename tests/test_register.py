@@ -60,6 +60,35 @@ def test_registered_depth_edges_land_within_one_pixel(rendered):
     assert np.percentile(dist[_edges(raw.astype(np.float32))], 50) > 3
 
 
+@pytest.mark.parametrize("depth_size,color_width,edge_px", [((848, 480), 640, 1.0),
+                                                            ((640, 480), 1280, 3.8)],
+                         ids=["d435-848x480-into-640", "640-into-1280x960"])
+def test_registration_at_other_resolutions(depth_size, color_width, edge_px):
+    """A D435's 848x480 depth into 640x480 colour (depth larger than colour: OpenCV's
+    registerDepth corrupts the heap on this): edges within 1 px. Depth into a colour camera
+    3.8x as fine: no hole, and edges within one depth pixel (3.8 colour px; the depth image
+    cannot place them closer)."""
+    w, h = depth_size
+    K = np.array([[425.0 * w / 848, 0.0, w / 2 - 0.7], [0.0, 425.0 * w / 848, h / 2 + 0.4],
+                  [0.0, 0.0, 1.0]])
+    cam = load_camera(width=color_width)
+    dcam = CameraModel(w, h, K, np.zeros(5), "plumb_bob", "depth")
+    H_w_c = look_down_pose(0.5, np.radians(60))
+    H_c_d = H_from_eta(np.array(ETA_C_D))
+    scene = make_scene([(brick_pose_on_floor(0.45, 0.03, 0.5), "red"),
+                        (brick_pose_on_floor(0.52, -0.06, -1.0), "blue")])
+    fc = render(scene, cam, H_w_c, np.random.default_rng(1))
+    fd = render(scene, dcam, H_w_c @ H_c_d, np.random.default_rng(1))
+    reg = register_depth(fd.depth_mm * 0.001, K, cam.K, H_c_d, (cam.width, cam.height))
+    truth = fc.depth_m.astype(np.float32)
+    both = (reg > 0) & (truth > 0)
+    assert both.mean() > 0.97
+    assert np.median(np.abs(reg - truth)[both]) < 0.001
+    et, er = _edges(truth), _edges(reg)
+    dist = cv2.distanceTransform((~et).astype(np.uint8), cv2.DIST_C, 3)
+    assert er.sum() > 100 and np.percentile(dist[er], 95) <= edge_px
+
+
 def _sdk_recording(path, cam, fc, fd, H_c_d, *, with_tf=True, t0=1000.0):
     """Two frames at 30 fps in the SDK's layout; depth stamped 10 ms after colour."""
     with open_mcap_writer(path) as w:
