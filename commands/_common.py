@@ -182,6 +182,21 @@ def _click_context():
     return get_current_context(silent=True)
 
 
+def pose6(text: str, option: str):
+    """x,y,z,roll,pitch,yaw [m, rad] from an option (commas or spaces), shape (6,); a
+    BadParameter naming ``option`` unless it is six finite numbers."""
+    import numpy as np
+
+    try:
+        v = np.array([float(x) for x in text.replace(",", " ").split()])
+    except ValueError:
+        v = np.zeros(0)
+    if v.shape != (6,) or not np.all(np.isfinite(v)):
+        raise typer.BadParameter(f"give six numbers x,y,z,roll,pitch,yaw [m, rad], got "
+                                 f"{text!r}", param_hint=option)
+    return v
+
+
 def check_outputs(*specs) -> None:
     """Check every output of a command before it does any work (see ``io.check_output``).
 

@@ -41,6 +41,12 @@ DEPTH_TOPIC = typer.Option(None, "--depth-topic", help="Depth image topic or its
                            "namespace, aligned_depth_to_color first).")
 INFO_TOPIC = typer.Option(None, "--info-topic", help="Colour camera_info topic or its trailing "
                           "segments; default: each camera's own.")
+SYNC_TOL = typer.Option(None, "--sync-tolerance", help="Largest header-stamp difference of a "
+                        "colour and a depth frame that pair [s]; default: half the slower "
+                        "stream's period.")
+DEPTH_TO_COLOR = typer.Option(None, "--depth-to-color", help="Unaligned depth: the depth "
+                              "camera's pose in the colour camera as 'x,y,z,roll,pitch,yaw' in "
+                              "m and rad (ZYX); default from /tf_static.")
 DEPTH_SCALE = typer.Option(0.001, "--depth-scale", help="Metres per depth unit (RealSense "
                            "16UC1: 0.001).")
 
@@ -97,6 +103,20 @@ def _undo_setup(out: Path, before: set) -> None:
             out.rmdir()  # only when empty
 
 
+def _rgbd_sync(sync_tolerance: float | None, depth_to_color: str | None) -> dict:
+    """The pairing and registration options of the RGB-D tasks, checked, as JSON-ready values."""
+    import math
+
+    from ._common import pose6
+
+    if sync_tolerance is not None and not (math.isfinite(sync_tolerance) and sync_tolerance > 0):
+        raise typer.BadParameter(f"must be > 0 s, got {sync_tolerance}",
+                                 param_hint="--sync-tolerance")
+    eta = None if depth_to_color is None else [float(v) for v in
+                                               pose6(depth_to_color, "--depth-to-color")]
+    return {"sync_tolerance": sync_tolerance, "depth_to_color": eta}
+
+
 @app.command()
 def detect(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
            threads: int | None = THREADS, dask: str | None = DASK, topic: str | None = TOPIC,
@@ -114,6 +134,8 @@ def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = W
                   topic: str | None = TOPIC, method: str = METHOD,
                   depth_topic: str | None = DEPTH_TOPIC, info_topic: str | None = INFO_TOPIC,
                   depth_scale: float = DEPTH_SCALE,
+                  sync_tolerance: float | None = SYNC_TOL,
+                  depth_to_color: str | None = DEPTH_TO_COLOR,
                   detections: Path | None = typer.Option(
                       None, "--detections", help="Output folder of a 'shiplift batch detect' "
                       "run to take the boxes from; default: a Detection2DArray topic in each "
@@ -127,6 +149,7 @@ def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = W
     _run("estimate-pose", inputs, out, {"topic": topic, "method": method,
                                         "depth_topic": depth_topic, "info_topic": info_topic,
                                         "depth_scale": depth_scale,
+                                        **_rgbd_sync(sync_tolerance, depth_to_color),
                                         "detections_dir": str(detections.resolve())
                                         if detections else None},
          workers, threads, dask, force, retry_failed, report)
@@ -138,13 +161,15 @@ def pipeline(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKER
              model: Path | None = MODEL, backend: str | None = BACKEND, conf: float = CONF,
              method: str = METHOD, depth_topic: str | None = DEPTH_TOPIC,
              info_topic: str | None = INFO_TOPIC,
-             depth_scale: float = DEPTH_SCALE, force: bool = FORCE,
+             depth_scale: float = DEPTH_SCALE, sync_tolerance: float | None = SYNC_TOL,
+             depth_to_color: str | None = DEPTH_TO_COLOR, force: bool = FORCE,
              retry_failed: bool = RETRY, report: Path | None = REPORT):
     """Detect bricks and estimate their poses in every RGB-D frame of many recordings."""
     _run("pipeline", inputs, out, {"topic": topic, "model": str(model) if model else None,
                                    "backend": backend, "conf": conf, "method": method,
                                    "depth_topic": depth_topic, "info_topic": info_topic,
-                                   "depth_scale": depth_scale},
+                                   "depth_scale": depth_scale,
+                                   **_rgbd_sync(sync_tolerance, depth_to_color)},
          workers, threads, dask, force, retry_failed, report)
 
 
@@ -161,9 +186,9 @@ def frame_stats(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WOR
 # the -O keys of the built-in tasks: what their commands above pass
 TASK_OPTIONS = {"detect": ("topic", "model", "backend", "conf"),
                 "estimate-pose": ("topic", "method", "depth_topic", "depth_scale",
-                                  "detections_dir"),
+                                  "detections_dir", "sync_tolerance", "depth_to_color"),
                 "pipeline": ("topic", "model", "backend", "conf", "method", "depth_topic",
-                             "depth_scale"),
+                             "depth_scale", "sync_tolerance", "depth_to_color"),
                 "frame-stats": ("topic",)}
 
 

@@ -19,24 +19,17 @@ from ._common import (
     check_outputs,
     console_for,
     open_live_camera,
+    pose6,
 )
 
 
 def _camera_pose(text: str | None, option: str = "--camera-pose"):
+    """H (4, 4) from 'x,y,z,roll,pitch,yaw' (ZYX) of an option; None when not given."""
     if text is None:
         return None
-    import numpy as np
-
     from shiplift_cli.spatial import H_from_eta
 
-    try:
-        eta = [float(v) for v in text.replace(",", " ").split()]
-    except ValueError:
-        eta = []
-    if len(eta) != 6 or not all(math.isfinite(v) for v in eta):
-        raise typer.BadParameter("expected 6 numbers 'x,y,z,roll,pitch,yaw' in m and rad (ZYX)",
-                                 param_hint=option)
-    return H_from_eta(np.array(eta))
+    return H_from_eta(pose6(text, option))
 
 
 def estimate_pose(

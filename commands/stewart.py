@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from . import _common
-from ._common import LIVE_VIEW, LIVE_WAIT, console_for, open_live_view, positive
+from ._common import LIVE_VIEW, LIVE_WAIT, console_for, open_live_view, pose6, positive
 
 app = typer.Typer(help="Stewart platform: inverse and forward kinematics (eq. 1-14, Algorithm 3), "
                   "limits, and streaming to the platform over serial.", no_args_is_help=True)
@@ -173,7 +173,7 @@ def fk(
     geom = load_geometry(geometry)
     eta0 = None
     if initial_pose is not None:
-        e = _pose_option(initial_pose, "--initial-pose")
+        e = pose6(initial_pose, "--initial-pose")
         eta0 = e if fr == "base" else geom.eta_base_from_neutral(e)
     js = read_joint_series(legs)
     name = "stdin" if legs == "-" else legs
@@ -217,20 +217,6 @@ def fk(
                          (hint + "; " if hint else "") +
                          "try --initial-pose near the motion, raise --k-max, or pass "
                          "--allow-unconverged to write every sample with a 'converged' mask")
-
-
-def _pose_option(text: str, hint: str):
-    """x,y,z,roll,pitch,yaw from an option [m, rad]."""
-    import numpy as np
-
-    try:
-        v = np.array([float(x) for x in text.replace(" ", "").split(",")])
-    except ValueError:
-        v = np.zeros(0)
-    if v.shape != (6,) or not np.all(np.isfinite(v)):
-        raise typer.BadParameter(f"give six numbers x,y,z,roll,pitch,yaw [m, rad], got "
-                                 f"{text!r}", param_hint=hint)
-    return v
 
 
 def _legs_hint(geom, q, name) -> str | None:

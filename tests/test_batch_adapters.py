@@ -161,7 +161,8 @@ def test_iter_rgbd_pairs_by_stamp(tmp_path):
     (item,) = discover_inputs([make_rgbd(tmp_path / "a.mcap", 5, skip_depth=(2,))])
     frames = list(iter_rgbd(item, detections=True))
     assert [f.index for f in frames] == [0, 1, 2, 3, 4]
-    assert "no depth frame within 20 ms" in frames[2].error
+    # 15 fps: the default tolerance is half the period, 33 ms; frame 2's depth is missing
+    assert "no depth frame within 33 ms (nearest" in frames[2].error
     ok = [f for f in frames if f.error is None]
     assert len(ok) == 4
     f3 = frames[3]
@@ -170,8 +171,9 @@ def test_iter_rgbd_pairs_by_stamp(tmp_path):
     assert np.allclose(f3.boxes, [[16 - 6.5, 9, 16 + 6.5, 15]]) and f3.classes == ("red",)
     assert np.array_equal(f3.color_bgr, _frame(3, 3)[..., ::-1])
     # depth outside the tolerance is no partner
-    (item,) = discover_inputs([make_rgbd(tmp_path / "b.mcap", 2, depth_dt=0.03)])
-    assert all("no depth" in f.error for f in iter_rgbd(item))
+    (item,) = discover_inputs([make_rgbd(tmp_path / "b.mcap", 3, depth_dt=0.03)])
+    assert all(f.error is None for f in iter_rgbd(item))            # 30 ms < 33 ms
+    assert all("no depth" in f.error for f in iter_rgbd(item, tol_s=0.02))
 
 
 def test_iter_rgbd_missing_topics(tmp_path):
@@ -372,9 +374,12 @@ def test_batch_pipeline_processes_both_cameras(tmp_path, stand_ins):
                                                    "/dock_camera/color/image_raw"]
 
 
-def test_unaligned_depth_is_refused_with_the_reason(tmp_path):
+def test_unaligned_depth_is_registered_or_refused_with_the_reason(tmp_path):
     """realsense-ros without align_depth: depth/image_rect_raw has its own camera_info; the batch
-    does not take it as aligned."""
+    does not take it as aligned: it registers it with the extrinsic given (no /tf_static here),
+    and without one says which option gives it."""
+    from shiplift_cli.errors import FileFormatError
+
     path = tmp_path / "raw.mcap"
     Kd = [200.0, 0, 16, 0, 200.0, 12, 0, 0, 1]
     with open_mcap_writer(path) as w:
@@ -384,9 +389,10 @@ def test_unaligned_depth_is_refused_with_the_reason(tmp_path):
             w.write(f"{NS}/color/image_raw", "sensor_msgs/Image",
                     {"header": hdr, "height": 24, "width": 32, "encoding": "rgb8",
                      "is_bigendian": 0, "step": 96, "data": _frame(3, i).tobytes()}, t)
-            for topic, k in ((f"{NS}/color/camera_info", K), (f"{NS}/depth/camera_info", Kd)):
+            for topic, k, fr in ((f"{NS}/color/camera_info", K, "camera_color_optical_frame"),
+                                 (f"{NS}/depth/camera_info", Kd, "camera_depth_optical_frame")):
                 w.write(topic, "sensor_msgs/CameraInfo",
-                        {"header": hdr, "height": 24, "width": 32, "distortion_model": "plumb_bob",
+                        {"header": header(t, fr), "height": 24, "width": 32, "distortion_model": "plumb_bob",
                          "d": [0.0] * 5, "k": k, "r": [1.0, 0, 0, 0, 1, 0, 0, 0, 1],
                          "p": k[:3] + [0.0] + k[3:6] + [0.0] + k[6:] + [0.0], "binning_x": 0,
                          "binning_y": 0, "roi": {"x_offset": 0, "y_offset": 0, "height": 0,
@@ -396,5 +402,10 @@ def test_unaligned_depth_is_refused_with_the_reason(tmp_path):
                      "encoding": "16UC1", "is_bigendian": 0, "step": 64,
                      "data": np.full((24, 32), 600, np.uint16).tobytes()}, t)
     (item,) = discover_inputs([path])
-    frames = list(iter_rgbd(item))
-    assert len(frames) == 2 and all("not registered to colour" in f.error for f in frames)
+    with pytest.raises(FileFormatError, match="--depth-to-color"):
+        list(iter_rgbd(item))
+    frames = list(iter_rgbd(item, H_c_d=np.eye(4)))
+    assert len(frames) == 2 and all(f.error is None for f in frames)
+    # the depth camera's 200 px focal length against the colour's: registered, not copied
+    d = frames[0].depth_m
+    assert d.shape == (24, 32) and np.median(d[d > 0]) == pytest.approx(0.6)

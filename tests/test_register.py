@@ -152,3 +152,35 @@ def test_depth_to_color_option_and_the_reasons_when_nothing_pairs(rendered, tmp_
     r = run_cli("estimate-pose", rec, "-o", tmp_path / "y.jsonl", "--sync-tolerance", "0.005",
                 "--depth-to-color", ",".join(str(v) for v in ETA_C_D))
     assert r.code == 2 and "without depth" in r.stderr and "nearest 10 ms away" in r.stderr
+
+
+def _batch_errors_mm(path, fc):
+    truth = [v.H_c_o[:3, 3] for v in fc.objects if v.kind == "brick"]
+    recs = [json.loads(x) for x in path.read_text().splitlines()]
+    assert len(recs) == 2 and all("error" not in r for r in recs), recs
+    poses = [p for r in recs for p in r["poses"]]
+    assert len(poses) == 6 and all(p.get("ok", True) for p in poses), poses
+    return [np.linalg.norm(np.array(p["position_m"]) - truth[i % 3]) * 1000
+            for i, p in enumerate(poses)]
+
+
+def test_batch_registers_sdk_layout_depth(rendered, tmp_path):
+    """batch estimate-pose on the SDK layout: depth registered with /tf_static's extrinsic,
+    paired 10 ms apart by the default tolerance (half of 33 ms); without /tf_static the input
+    fails with the one line naming --depth-to-color, and with it the poses come back."""
+    cam, fc, fd, H_c_d = rendered
+    rec = _sdk_recording(tmp_path / "sdk.mcap", cam, fc, fd, H_c_d)
+    r = run_cli("batch", "estimate-pose", rec, "-o", tmp_path / "b1")
+    assert r.code == 0, r.stderr + r.out
+    assert np.median(_batch_errors_mm(tmp_path / "b1" / "sdk.poses.jsonl", fc)) <= 3.0
+    bare = _sdk_recording(tmp_path / "bare.mcap", cam, fc, fd, H_c_d, with_tf=False)
+    r = run_cli("batch", "estimate-pose", bare, "-o", tmp_path / "b2")
+    assert r.code == 2 and "--depth-to-color x,y,z,roll,pitch,yaw" in r.stderr
+    r = run_cli("batch", "estimate-pose", bare, "-o", tmp_path / "b3", "--depth-to-color",
+                ",".join(str(v) for v in ETA_C_D))
+    assert r.code == 0, r.stderr + r.out
+    assert np.median(_batch_errors_mm(tmp_path / "b3" / "bare.poses.jsonl", fc)) <= 3.0
+    r = run_cli("batch", "estimate-pose", rec, "-o", tmp_path / "b4", "--sync-tolerance",
+                "0.005")
+    assert r.code == 2 and "no depth frame within 5 ms (nearest 10 ms away)" in r.stderr
+    assert "--sync-tolerance" in r.stderr

@@ -107,13 +107,17 @@ def pose_record(res) -> dict:
 
 def pose_setup(options: dict, threads: int) -> dict:
     """Import the pose estimator once per worker; its options are the state."""
+    from shiplift_cli.spatial import H_from_eta
     from shiplift_cli.vision import pose
 
     return {"estimate_poses": pose.estimate_poses, "method": options.get("method", "robust"),
             "topic": options.get("topic"),
             "depth_topic": options.get("depth_topic"), "info_topic": options.get("info_topic"),
             "depth_scale": float(options.get("depth_scale", 0.001)), "detector": None,
-            "detections_dir": options.get("detections_dir")}
+            "detections_dir": options.get("detections_dir"),
+            "sync_tolerance": options.get("sync_tolerance"),
+            "H_c_d": None if options.get("depth_to_color") is None else
+            H_from_eta(np.asarray(options["depth_to_color"], float))}
 
 
 def detections_from_batch(folder, item) -> dict:
@@ -150,7 +154,8 @@ def _poses_of_frames(state: dict, item, out, progress, recorded: bool) -> TaskOu
     for fr in iter_rgbd(item, color=state["topic"], depth=state["depth_topic"],
                         info=state.get("info_topic"),
                         detections=recorded and sidecar is None,
-                        depth_scale=state["depth_scale"]):
+                        depth_scale=state["depth_scale"], tol_s=state.get("sync_tolerance"),
+                        H_c_d=state.get("H_c_d")):
         tally.frames += 1
         rec = {"frame": fr.index, "t": round(fr.t_s, 6), "topic": fr.topic}
         if fr.error is not None:

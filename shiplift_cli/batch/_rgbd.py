@@ -1,11 +1,15 @@
-"""RGB-D frames of a RealSense-style recording: colour, aligned depth, intrinsics, detections.
+"""RGB-D frames of a RealSense-style recording: colour, depth, intrinsics, detections.
 
-Pose estimation needs, per colour frame, the aligned depth image taken with it, the colour
-camera's K and (for ``estimate-pose``) the boxes that ``shiplift detect`` recorded for it. The
-streams are matched by ``header.stamp`` in one pass over the file: a colour frame is paired with
-the depth frame nearest in time within ``tol_s`` and with the ``Detection2DArray`` of the same
-stamp (nearest within ``tol_s``), using the latest ``CameraInfo``. Only a few frames are buffered,
-so recordings of any length stream. A colour frame without a partner is yielded with ``error``
+Pose estimation needs, per colour frame, the depth image taken with it in the colour camera's
+pixels, the colour camera's K and (for ``estimate-pose``) the boxes that ``shiplift detect``
+recorded for it. The streams are matched by ``header.stamp`` in one pass over the file: a colour
+frame is paired with the depth frame nearest in time within ``tol_s`` (default: half the slower
+stream's period, from their first stamps) and with the ``Detection2DArray`` of the same stamp
+(nearest within ``tol_s``), using the latest ``CameraInfo``. Depth that is not aligned to colour
+(its own camera_info: realsense-ros ``depth/image_rect_raw``, the SDK's ``Depth_0``) is
+registered into the colour camera (:func:`shiplift_cli.vision.pose_io.depth_registrar`: the
+extrinsic from /tf_static, or ``H_c_d``). Only a few frames are buffered, so recordings of any
+length stream. A colour frame without a partner is yielded with ``error``
 set (a per-frame failure); a recording without one of the needed topics raises
 :class:`~shiplift_cli.errors.FileFormatError`.
 """
@@ -110,7 +114,7 @@ def _nearest(buf, t: int, tol: int):
 
 def iter_rgbd(item: InputItem, *, color: str | None = None, depth: str | None = None,
               info: str | None = None, detections: bool = False,
-              depth_scale: float = 0.001, tol_s: float = 0.02,
+              depth_scale: float = 0.001, tol_s: float | None = None, H_c_d=None,
               max_pending: int = 64) -> Iterator[RgbdFrame]:
     """Stream the RGB-D frames of an MCAP recording (see the module docstring).
 
@@ -125,8 +129,12 @@ def iter_rgbd(item: InputItem, *, color: str | None = None, depth: str | None = 
     depth_scale : float
         Metres per unit of an integer depth image (RealSense 16UC1: 0.001) [m]; 32FC1 is
         already in metres.
-    tol_s : float
-        Largest stamp difference for a pair [s].
+    tol_s : float or None
+        Largest stamp difference for a pair [s]; None: half the period of the slower of the
+        colour and depth streams (:func:`shiplift_cli.vision.pose_io.sync_tolerance` of their
+        first stamps).
+    H_c_d : (4, 4) array or None
+        Pose of an unaligned depth camera in the colour camera; None: from /tf (/tf_static).
     """
     if item.kind != "mcap":
         raise FileFormatError("RGB-D input must be an MCAP recording (colour, aligned depth, "
@@ -137,25 +145,43 @@ def iter_rgbd(item: InputItem, *, color: str | None = None, depth: str | None = 
     index = [0]
     for cam in pick_rgbd_topics(topics, color, depth, detections, image_encodings(item.path),
                                 info):
-        yield from _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index)
+        yield from _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, max_pending,
+                                index)
 
 
-def _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index):
+def _aligned(di, ci) -> bool:
+    return di.width == ci.width and di.height == ci.height and np.allclose(di.K, ci.K)
+
+
+def _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, max_pending, index):
     """The frames of one camera (see :func:`iter_rgbd`); ``index`` counts on across cameras."""
     from ..io import McapContents, camera_info_from_msg, iter_mcap
+    from ..vision.pose_io import depth_registrar, sync_tolerance, tf_entries
 
     col, dep, info, det, dinfo = cam
-    tol = int(round(tol_s * 1e9))
-    K_d = [None]
-    pending: deque = deque()  # (stamp_ns, log_time_ns, msg, K at arrival)
+    tf_topics = [t for t, ty in topics.items() if ty == "tf2_msgs/TFMessage"]
+    tf: dict = {}                       # child -> (parent, H_parent_child), as /tf came
+    register = depth_registrar(H_c_d)
+    tol_box = [None if tol_s is None else int(round(tol_s * 1e9))]
+    first = {"colour": [], "depth": []}  # the first stamps, for the default tolerance
+    info_d = [None]
+    pending: deque = deque()  # (stamp_ns, log_time_ns, msg, CameraInfo at arrival)
     depths: deque = deque()   # (stamp_ns, msg)
     dets: deque = deque()     # (stamp_ns, msg)
     seen = {"depth": -1, "det": -1}
-    K = None
+    ci_now = None
+
+    def tolerance(final: bool) -> int | None:
+        if tol_box[0] is None and (final or min(map(len, first.values())) >= 6):
+            tol_box[0] = int(round(sync_tolerance(*(np.array(v) * 1e-9 for v in
+                                                    first.values())) * 1e9))
+        return tol_box[0]
 
     def emit(entry) -> RgbdFrame:
-        stamp, log_ns, cmsg, k = entry
-        k = K if k is None else k  # a camera_info that came after the frame, same stamp
+        stamp, log_ns, cmsg, ci = entry
+        ci = ci_now if ci is None else ci  # a camera_info that came after the frame, same stamp
+        k = None if ci is None else ci.K
+        tol = tolerance(True)
         i = index[0]
         index[0] += 1
         t = log_ns * 1e-9
@@ -169,21 +195,25 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index):
             return RgbdFrame(i, t, col, None, None, None, error=f"frame {i}: no camera_info yet")
         pair = _nearest(depths, stamp, tol)
         if pair is None:
+            gap = min((abs(s_ - stamp) for s_, _ in depths), default=None)
             return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: no depth frame within "
-                             f"{tol_s * 1e3:.0f} ms")
+                             f"{tol * 1e-6:.0f} ms" + ("" if gap is None else
+                                                       f" (nearest {gap * 1e-6:.0f} ms away)") +
+                             "; --sync-tolerance")
         try:
             dimg, _ = image_from_msg(pair[1], topics[dep])
         except ValueError as exc:
             return RgbdFrame(i, t, col, None, None, k, error=f"{dep} frame {i}: {exc}")
-        if K_d[0] is not None and not np.allclose(K_d[0], k):
-            return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: depth on {dep} is not "
-                             "registered to colour (its camera_info differs); 'shiplift "
-                             "estimate-pose' registers it, or record aligned_depth_to_color")
-        if dimg.shape[:2] != bgr.shape[:2]:
-            return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: depth {dimg.shape[:2]} "
-                             f"is not aligned to colour {bgr.shape[:2]}")
         dm = dimg.astype(np.float32) if dimg.dtype == np.float32 else \
             dimg.astype(np.float32) * np.float32(depth_scale)
+        di = info_d[0]
+        if di is not None and not _aligned(di, ci):   # raises naming the fix if no extrinsic
+            dm = register(dm, di, ci, tf, di.frame_id or str(pair[1].header.frame_id),
+                          ci.frame_id or str(cmsg.header.frame_id)).astype(np.float32)
+        if dm.shape[:2] != bgr.shape[:2]:
+            return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: depth {dm.shape[:2]} "
+                             f"is not aligned to colour {bgr.shape[:2]} and {dep} has no "
+                             "camera_info to register it with")
         if det is None:
             return RgbdFrame(i, t, col, bgr, dm, k)
         dpair = _nearest(dets, stamp, tol)
@@ -195,9 +225,12 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index):
     def ready(final: bool) -> Iterator[RgbdFrame]:
         while pending:
             s = pending[0][0]
-            waiting = seen["depth"] < s + tol or (det is not None and seen["det"] < s + tol)
+            tol = tolerance(final or len(pending) > max_pending)
+            waiting = tol is None or seen["depth"] < s + tol or (
+                det is not None and seen["det"] < s + tol)
             if waiting and not final and len(pending) <= max_pending:
                 return
+            tol = tolerance(True)
             yield emit(pending.popleft())
             head = pending[0][0] if pending else s
             while len(depths) > 1 and depths[0][0] < head - tol:
@@ -206,20 +239,27 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, max_pending, index):
                 dets.popleft()
 
     contents = McapContents({}, {})
-    want = [t for t in (col, dep, info, det, dinfo) if t]
+    want = [t for t in (col, dep, info, det, dinfo) if t] + (tf_topics if dinfo else [])
     for m in iter_mcap(item.path, topics=want, contents=contents):
         if m.topic == info:
-            K = camera_info_from_msg(m.msg).K
+            ci_now = camera_info_from_msg(m.msg)
             continue
         if m.topic == dinfo:
-            K_d[0] = camera_info_from_msg(m.msg).K
+            info_d[0] = camera_info_from_msg(m.msg)
+            continue
+        if m.topic in tf_topics:
+            tf.update(tf_entries(m.msg))
             continue
         stamp = _ns(m.msg.header.stamp)
         if m.topic == col:
-            pending.append((stamp, m.log_time_ns, m.msg, K))
+            pending.append((stamp, m.log_time_ns, m.msg, ci_now))
+            if len(first["colour"]) < 8:
+                first["colour"].append(stamp)
         elif m.topic == dep:
             depths.append((stamp, m.msg))
             seen["depth"] = max(seen["depth"], stamp)
+            if len(first["depth"]) < 8:
+                first["depth"].append(stamp)
         elif m.topic == det:
             dets.append((stamp, m.msg))
             seen["det"] = max(seen["det"], stamp)

@@ -37,7 +37,7 @@ from ..errors import FileFormatError
 from .brick import COLOURS
 
 __all__ = ["Detection", "Frame", "read_rgb", "read_depth", "read_boxes",
-           "iter_mcap_frames", "live_pose_frames", "result_record", "draw_axes",
+           "iter_mcap_frames", "live_pose_frames", "tf_entries", "result_record", "draw_axes",
            "write_results"]
 
 
@@ -198,6 +198,12 @@ def _H_from_tf(tr) -> np.ndarray:
     return H
 
 
+def tf_entries(msg) -> dict:
+    """{child frame: (parent frame, H_parent_child)} of a decoded tf2_msgs/TFMessage."""
+    return {tr.child_frame_id: (tr.header.frame_id, _H_from_tf(tr.transform))
+            for tr in msg.transforms}
+
+
 def _lookup(tf: dict, parent: str, child: str) -> np.ndarray | None:
     """H_parent_child by walking child -> parent links of the latest /tf transforms."""
     H = np.eye(4)
@@ -287,8 +293,7 @@ def _scan(path, detections_path, detections_topic):
     for m in iter_mcap(path):
         topics[m.topic] = m.msgtype
         if m.msgtype == "tf2_msgs/TFMessage":
-            for tr in m.msg.transforms:
-                tf[tr.child_frame_id] = (tr.header.frame_id, _H_from_tf(tr.transform))
+            tf.update(tf_entries(m.msg))
         elif m.msgtype == "sensor_msgs/CameraInfo":
             infos[m.topic] = camera_info_from_msg(m.msg)
         elif m.msgtype in ("sensor_msgs/Image", "sensor_msgs/CompressedImage"):
