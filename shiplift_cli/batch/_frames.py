@@ -60,14 +60,14 @@ def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
     """Pixels of a decoded ``sensor_msgs/Image`` or ``CompressedImage`` in OpenCV's layout
     (colour BGR; mono and depth (H, W), 32FC1 float32 [m]) and the encoding; ValueError if
     unusable. Decoding is :func:`shiplift_cli.io.decode_image`'s."""
-    from ..io import decode_image
+    from ..io._image import decode_image, swap_rb
 
     try:
         im = decode_image(msg, msgtype)
     except LookupError as exc:
         raise ValueError(str(exc)) from None
     if im.ndim == 3:
-        im = np.ascontiguousarray(im[..., ::-1])
+        im = swap_rb(im)
     enc = str(msg.format) if msgtype.endswith("CompressedImage") else str(msg.encoding).lower()
     return im, enc
 

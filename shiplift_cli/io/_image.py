@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import require
 
-__all__ = ["RAW_ENCODINGS", "DEPTH_ENCODINGS", "decode_image", "image_kind", "depth_m",
+__all__ = ["RAW_ENCODINGS", "DEPTH_ENCODINGS", "decode_image", "swap_rb", "image_kind", "depth_m",
            "CameraInfo", "camera_info_from_msg", "field"]
 
 # encoding -> (numpy dtype of one channel, channels)
@@ -56,6 +56,19 @@ def image_kind(encoding: str) -> str:
     if enc in ("mono8", "8uc1"):
         return "mono"
     return "color" if enc in RAW_ENCODINGS else "unknown"
+
+
+def swap_rb(im: np.ndarray) -> np.ndarray:
+    """RGB <-> BGR of an (H, W, 3+) uint8 image, a new contiguous (H, W, 3) array: OpenCV's
+    SIMD swap when OpenCV is installed (5x faster than numpy's reversed-axis copy), else numpy."""
+    try:
+        import cv2
+    except ImportError:
+        return np.ascontiguousarray(im[..., 2::-1])
+    if im.dtype != np.uint8:
+        return np.ascontiguousarray(im[..., 2::-1])
+    return cv2.cvtColor(np.ascontiguousarray(im) if im.shape[2] == 3 else
+                        np.ascontiguousarray(im[..., :3]), cv2.COLOR_RGB2BGR)
 
 
 def _decode_compressed(msg) -> np.ndarray:
@@ -105,12 +118,10 @@ def decode_image(msg, msgtype: str = "sensor_msgs/Image") -> np.ndarray:
         cv2 = require("cv2", "vision")
         code = cv2.COLOR_YUV2RGB_UYVY if enc in ("yuv422", "uyvy") else cv2.COLOR_YUV2RGB_YUY2
         return cv2.cvtColor(np.ascontiguousarray(im), code)
-    if enc in ("bgr8", "8uc3"):
-        im = im[..., ::-1]
-    elif enc == "rgba8":
+    if enc in ("bgr8", "8uc3", "bgra8"):
+        return swap_rb(im)
+    if enc == "rgba8":
         im = im[..., :3]
-    elif enc == "bgra8":
-        im = im[..., 2::-1]
     return np.ascontiguousarray(im)
 
 

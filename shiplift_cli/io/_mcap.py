@@ -234,6 +234,18 @@ def _decoder(ch, sch, generate_dynamic):
         return None, f"schema {sch.name} is {what} ({type(exc).__name__})"
 
 
+def _unchunked(records):
+    """The records of an MCAP stream with each chunk's records in its place, its CRC checked."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import breakup_chunk
+
+    for rec in records:
+        if isinstance(rec, Chunk):
+            yield from breakup_chunk(rec, validate_crc=True)
+        else:
+            yield rec
+
+
 def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContents | None = None,
               stream: BinaryIO | None = None) -> Iterator[McapMessage]:
     """Stream the decoded messages of an MCAP file (or ``-``) in file order.
@@ -259,12 +271,15 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
     f = stream if stream is not None else open_input(src)
     if not f.peek(8)[:8].startswith(MCAP_MAGIC):
         raise FileFormatError(f"{name}: not an MCAP file (bad magic bytes)")
-    reader = StreamReader(f, validate_crcs=True, record_size_limit=1 << 31)
+    # chunk CRCs are checked (the uncompressed bytes: what damage would corrupt); the running
+    # CRC of the whole data section is not: it read every byte twice more, 30 % of the time
+    # of a 640x480 RGB-D recording, for damage that the chunk CRCs and the parser catch
+    reader = StreamReader(f, validate_crcs=False, emit_chunks=True, record_size_limit=1 << 31)
     schemas: dict[int, Any] = {}
     channels: dict[int, Any] = {}
     decoders: dict[int, Any] = {}
     contents = contents if contents is not None else McapContents({}, {})
-    records = reader.records
+    records = _unchunked(reader.records)
     good = yielded = 0
     try:
         while True:
