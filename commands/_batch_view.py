@@ -14,6 +14,8 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
+from ._common import settings
+
 MAX_ROWS = 40
 
 
@@ -53,7 +55,9 @@ class _Count(ProgressColumn):
 
 class BatchView:
     """Context manager whose ``on_event`` drives a files bar and a frames bar on ``console``
-    (hidden when it is not a terminal); failures are printed as they happen."""
+    (hidden when it is not a terminal); failures are printed as they happen, like every
+    progress line only on a terminal or with ``shiplift --verbose`` (a script sees the one
+    error line; the summary table on stdout lists every input's reason)."""
 
     def __init__(self, console: Console, spec):
         self.console, self.spec = console, spec
@@ -73,7 +77,7 @@ class BatchView:
     def on_event(self, ev) -> None:
         p = self.progress
         if ev.kind == "plan":
-            if ev.skipped:
+            if ev.skipped and (self.console.is_terminal or settings["verbose"]):
                 p.console.print(f"{ev.skipped} input(s) already done: skipped (--force redoes "
                                 "them)")
             self._files = p.add_task("files", total=ev.files, unit="files")
@@ -83,7 +87,7 @@ class BatchView:
         elif ev.kind == "done" and self._files is not None:
             p.advance(self._files, 1)
             row = ev.row
-            if row.status != "ok":
+            if row.status != "ok" and (self.console.is_terminal or settings["verbose"]):
                 p.console.print(f"[yellow]{row.status}:[/yellow] {ev.item.label}: {row.reason}",
                                 markup=True, highlight=False, soft_wrap=True)
 

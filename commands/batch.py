@@ -27,6 +27,8 @@ TOPIC = typer.Option(None, "--topic", help="Colour image topic or its trailing s
                      "color/image_raw; default: every colour stream (depth never, found by "
                      "encoding).")
 FORCE = typer.Option(False, "--force", help="Redo every input, even finished ones.")
+KEEP_GOING = typer.Option(False, "--keep-going", help="Go on past an input that fails and "
+                          "run the rest (the exit code is still 2); default: stop at it.")
 RETRY = typer.Option(False, "--retry-failed", help="Also redo inputs that failed before "
                      "(unchanged bad inputs are skipped by default).")
 REPORT = typer.Option(None, "--report", help="Write a figure (png/pdf/svg) of each input's "
@@ -53,9 +55,8 @@ DEPTH_SCALE = typer.Option(0.001, "--depth-scale", help="Metres per depth unit (
 
 def _run(task: str, inputs: list[Path], out: Path, options: dict, workers: int,
          threads: int | None, dask: str | None, force: bool, retry_failed: bool,
-         report: Path | None) -> None:
+         report: Path | None, keep_going: bool = False) -> None:
     from shiplift_cli.batch import MANIFEST_NAME, get_task, run_batch
-    from shiplift_cli.errors import ShipliftError
 
     from ._batch_view import BatchView, summary_table
 
@@ -69,7 +70,8 @@ def _run(task: str, inputs: list[Path], out: Path, options: dict, workers: int,
         with BatchView(err_console, spec) as view:
             summary = run_batch(spec, inputs, out, options=options, workers=workers,
                                 threads=threads, dask=dask, resume=not force,
-                                retry_failed=retry_failed, on_event=view.on_event)
+                                retry_failed=retry_failed, keep_going=keep_going,
+                                on_event=view.on_event)
     except BaseException:
         _undo_setup(out, before)
         raise
@@ -82,8 +84,26 @@ def _run(task: str, inputs: list[Path], out: Path, options: dict, workers: int,
         save_figure(report_figure(summary, spec.counts if spec.counts != "-" else "mean level"),
                     report)
         con.print(f"wrote {report}")
+    _exit_status(summary)
+
+
+def _exit_status(summary) -> None:
+    """Exit 2 with one line when an input failed: the one the batch stopped at, or how many."""
+    from shiplift_cli.errors import ShipliftError
+
+    bad = [r for r in summary.rows if summary.status_of(r) in ("failed", "error")]
+    if summary.stopped_at is not None:
+        row = next(r for r in bad if r.input == summary.stopped_at)
+        left = summary.not_run
+        raise ShipliftError(f"{Path(row.input).name}: {row.reason}; stopped there"
+                            + (f", {left} inputs not run" if left else "")
+                            + " (--keep-going runs the others)")
     if summary.rows and not any(summary.status_of(r) in ("ok", "skipped") for r in summary.rows):
         raise ShipliftError(f"no input could be processed; reasons in {summary.manifest}")
+    if bad:
+        raise ShipliftError(f"{len(bad)} of {len(summary.rows)} inputs failed "
+                            f"({', '.join(Path(r.input).name for r in bad[:3])}"
+                            f"{', ...' if len(bad) > 3 else ''}); reasons in {summary.manifest}")
 
 
 def _undo_setup(out: Path, before: set) -> None:
@@ -121,11 +141,12 @@ def _rgbd_sync(sync_tolerance: float | None, depth_to_color: str | None) -> dict
 def detect(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
            threads: int | None = THREADS, dask: str | None = DASK, topic: str | None = TOPIC,
            model: Path | None = MODEL, backend: str | None = BACKEND, conf: float = CONF,
-           force: bool = FORCE, retry_failed: bool = RETRY, report: Path | None = REPORT):
+           force: bool = FORCE, keep_going: bool = KEEP_GOING,
+           retry_failed: bool = RETRY, report: Path | None = REPORT):
     """Detect bricks in every colour frame of many recordings (JSON lines per input)."""
     _run("detect", inputs, out, {"topic": topic, "model": str(model) if model else None,
                                  "backend": backend, "conf": conf},
-         workers, threads, dask, force, retry_failed, report)
+         workers, threads, dask, force, retry_failed, report, keep_going)
 
 
 @app.command("estimate-pose")
@@ -140,7 +161,7 @@ def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = W
                       None, "--detections", help="Output folder of a 'shiplift batch detect' "
                       "run to take the boxes from; default: a Detection2DArray topic in each "
                       "recording."),
-                  force: bool = FORCE, retry_failed: bool = RETRY,
+                  force: bool = FORCE, keep_going: bool = KEEP_GOING, retry_failed: bool = RETRY,
                   report: Path | None = REPORT):
     """Estimate brick poses from RGB-D recordings and their detections (recorded, or from a
     batch detect run)."""
@@ -152,7 +173,7 @@ def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = W
                                         **_rgbd_sync(sync_tolerance, depth_to_color),
                                         "detections_dir": str(detections.resolve())
                                         if detections else None},
-         workers, threads, dask, force, retry_failed, report)
+         workers, threads, dask, force, retry_failed, report, keep_going)
 
 
 @app.command()
@@ -163,6 +184,7 @@ def pipeline(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKER
              info_topic: str | None = INFO_TOPIC,
              depth_scale: float = DEPTH_SCALE, sync_tolerance: float | None = SYNC_TOL,
              depth_to_color: str | None = DEPTH_TO_COLOR, force: bool = FORCE,
+             keep_going: bool = KEEP_GOING,
              retry_failed: bool = RETRY, report: Path | None = REPORT):
     """Detect bricks and estimate their poses in every RGB-D frame of many recordings."""
     _run("pipeline", inputs, out, {"topic": topic, "model": str(model) if model else None,
@@ -170,17 +192,18 @@ def pipeline(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKER
                                    "depth_topic": depth_topic, "info_topic": info_topic,
                                    "depth_scale": depth_scale,
                                    **_rgbd_sync(sync_tolerance, depth_to_color)},
-         workers, threads, dask, force, retry_failed, report)
+         workers, threads, dask, force, retry_failed, report, keep_going)
 
 
 @app.command("frame-stats")
 def frame_stats(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
                 threads: int | None = THREADS, dask: str | None = DASK,
-                topic: str | None = TOPIC, force: bool = FORCE, retry_failed: bool = RETRY,
+                topic: str | None = TOPIC, force: bool = FORCE, keep_going: bool = KEEP_GOING,
+                retry_failed: bool = RETRY,
                 report: Path | None = REPORT):
     """Per-frame size and channel statistics of every image stream (a health check, no model)."""
     _run("frame-stats", inputs, out, {"topic": topic}, workers, threads, dask, force,
-         retry_failed, report)
+         retry_failed, report, keep_going)
 
 
 # the -O keys of the built-in tasks: what their commands above pass
@@ -215,7 +238,8 @@ def run_task(task: str = typer.Argument(..., help="A task name (detect, estimate
              threads: int | None = THREADS, dask: str | None = DASK,
              option: list[str] = typer.Option([], "--option", "-O", help="Task option KEY=VALUE "
                                               "(VALUE as JSON when it parses), repeatable."),
-             force: bool = FORCE, retry_failed: bool = RETRY, report: Path | None = REPORT):
+             force: bool = FORCE, keep_going: bool = KEEP_GOING,
+           retry_failed: bool = RETRY, report: Path | None = REPORT):
     """Run any registered task, or your own TaskSpec given by import path, over many inputs."""
     from shiplift_cli.batch import TaskSpec, register_task
     from shiplift_cli.batch._tasks import resolve
@@ -232,4 +256,4 @@ def run_task(task: str = typer.Argument(..., help="A task name (detect, estimate
         from shiplift_cli.io import check_keys
 
         check_keys(opts, TASK_OPTIONS[task], f"batch run {task} -O", error=InputError)
-    _run(task, inputs, out, opts, workers, threads, dask, force, retry_failed, report)
+    _run(task, inputs, out, opts, workers, threads, dask, force, retry_failed, report, keep_going)

@@ -10,24 +10,44 @@ from test_batch import make_recording, recordings  # noqa: F401 - the fixture
 
 
 def test_cli_frame_stats_batch(tmp_path, recordings):  # noqa: F811
+    """--keep-going: every input runs, the run still exits 2, and the one stderr line says how
+    many failed (with --verbose, each failure is also printed as it happens); run again, the
+    finished inputs are skipped."""
     out = tmp_path / "out"
-    r = run_cli("batch", "frame-stats", recordings, "--out", out, "--workers", "2",
-                "--report", tmp_path / "report.png")
-    assert r.code == 0, r.stderr
+    r = run_cli("--verbose", "batch", "frame-stats", recordings, "--out", out, "--workers", "2",
+                "--report", tmp_path / "report.png", "--keep-going")
+    assert r.code == 2, r.stderr
     rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
     assert [x["status"] for x in rows] == ["failed", "ok", "ok", "ok", "failed"]
     assert "truncated" in rows[0]["reason"] and "no image topics" in rows[4]["reason"]
     assert "5 inputs: 3 ok, 0 skipped, 2 failed" in r.out.replace("\n", " ")
-    assert "cut.mcap" in r.stderr and "failed" in r.stderr  # reported as they happen
+    assert r.stderr.count("failed:") == 2                  # reported as they happen
+    assert r.stderr.strip().splitlines()[-1].startswith("error: 2 of 5 inputs failed (cut.mcap")
     assert (tmp_path / "report.png").stat().st_size > 1000
-    r2 = run_cli("batch", "frame-stats", recordings, "-o", out)
+    r2 = run_cli("--verbose", "batch", "frame-stats", recordings, "-o", out)
     assert r2.code == 0 and "5 input(s) already done" in r2.stderr
     assert "0 ok, 5 skipped" in r2.out.replace("\n", " ")
 
 
+def test_cli_batch_stops_at_the_first_failed_input(tmp_path, recordings):  # noqa: F811
+    """Without --keep-going the batch stops at the first input that fails: exit 2, one stderr
+    line naming it and the way on, the inputs after it not run (the manifest resumes)."""
+    out = tmp_path / "out"
+    r = run_cli("batch", "frame-stats", recordings, "--out", out)
+    assert r.code == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cut.mcap" in lines[0] and "truncated" in lines[0]
+    assert "4 inputs not run" in lines[0] and "--keep-going" in lines[0]
+    rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
+    assert [x["status"] for x in rows] == ["failed"]
+    r = run_cli("batch", "frame-stats", recordings, "--out", out, "--keep-going")
+    rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
+    assert r.code == 2 and [x["status"] for x in rows] == ["failed", "ok", "ok", "ok", "failed"]
+
+
 def test_cli_all_inputs_bad_exit_2(tmp_path, recordings):  # noqa: F811
     r = run_cli("batch", "frame-stats", recordings / "cut.mcap", recordings / "noimg.mcap",
-                "--out", tmp_path / "out")
+                "--out", tmp_path / "out", "--keep-going")
     assert r.code == 2
     assert "no input could be processed" in r.stderr
 
@@ -67,8 +87,8 @@ def test_cli_dask_in_process_cluster(tmp_path, recordings):  # noqa: F811
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
         r = run_cli("batch", "frame-stats", recordings, "--out", tmp_path / "out", "--dask",
-                    cluster.scheduler_address)
-    assert r.code == 0, r.stderr
+                    cluster.scheduler_address, "--keep-going")
+    assert r.code == 2 and "2 of 5 inputs failed" in r.stderr
     assert "dask, 2 workers" in r.out.replace("\n", " ")
     rows = [json.loads(x) for x in (tmp_path / "out" / "manifest.jsonl").read_text().splitlines()]
     assert [x["status"] for x in rows] == ["failed", "ok", "ok", "ok", "failed"]
@@ -87,8 +107,8 @@ def test_cli_dask_unreachable(tmp_path, recordings, monkeypatch):  # noqa: F811
 def test_cli_run_any_task_by_import_path(tmp_path, recordings):  # noqa: F811
     out = tmp_path / "out"
     r = run_cli("batch", "run", "_batch_tasks:COUNT_BY_PATH", recordings, "--out", out,
-                "-O", "fail_on=good2", "-O", "scale=2")
-    assert r.code == 0, r.stderr
+                "-O", "fail_on=good2", "-O", "scale=2", "--keep-going")
+    assert r.code == 2 and "inputs failed (cut.mcap, good2.mcap" in r.stderr, r.stderr
     rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
     by = {x["input"].rsplit("/", 1)[-1]: x for x in rows}
     assert by["good2.mcap"]["status"] == "failed" and "refused" in by["good2.mcap"]["reason"]

@@ -82,6 +82,8 @@ class BatchSummary:
     threads: int
     seconds: float
     ran: tuple[str, ...] = field(default=())
+    stopped_at: str | None = None     # the failed input the batch stopped at (keep_going off)
+    not_run: int = 0                  # inputs left after it
 
     def status_of(self, row: ManifestRow) -> str:
         return "skipped" if row.input in self.skipped else row.status
@@ -331,6 +333,37 @@ def _run_pool(spec, options, todo, out_dir, config, workers, threads, emit, done
         q.close()
 
 
+class _Stop(Exception):  # noqa: N818 - control flow, not an error
+    """The first failed input of a batch that does not keep going."""
+
+    def __init__(self, path: str):
+        super().__init__(path)
+        self.path = path
+        self.engine = ("serial", 1, 1)   # set by _dispatch on the way out
+
+
+def _dispatch(spec, options, todo, out, config, dask, workers, threads, emit, done):
+    """Run ``todo`` on the engine the options name: (engine, workers, threads per worker)."""
+    engine, nworkers, threads_used = "serial", 1, plan_threads(1, threads)
+    try:
+        if dask is not None:
+            from ._dask import run_on_dask
+
+            engine = "dask"
+            nworkers, threads_used = run_on_dask(spec, options, todo, out, config, dask,
+                                                 workers, threads, emit, done)
+        elif todo and workers > 1 and len(todo) > 1:
+            engine, nworkers = "processes", min(workers, len(todo))
+            threads_used = plan_threads(nworkers, threads)
+            _run_pool(spec, options, todo, out, config, nworkers, threads_used, emit, done)
+        elif todo:
+            _run_serial(spec, options, todo, out, config, threads_used, emit, done)
+    except _Stop as stop:
+        stop.engine = (engine, nworkers, threads_used)
+        raise
+    return engine, nworkers, threads_used
+
+
 def _run_serial(spec, options, todo, out_dir, config, threads, emit, done_cb):
     try:
         state = resolve(spec.setup)(dict(options), threads)
@@ -348,6 +381,7 @@ def _run_serial(spec, options, todo, out_dir, config, threads, emit, done_cb):
 def run_batch(task: str | TaskSpec, inputs: Iterable | Sequence[InputItem], out_dir, *,
               options: Mapping | None = None, workers: int = 1, threads: int | None = None,
               dask=None, resume: bool = True, retry_failed: bool = False,
+              keep_going: bool = True,
               on_event: Callable[[BatchEvent], None] | None = None) -> BatchSummary:
     """Run ``task`` over ``inputs``, one output per input in ``out_dir`` plus the manifest.
 
@@ -374,6 +408,9 @@ def run_batch(task: str | TaskSpec, inputs: Iterable | Sequence[InputItem], out_
         Skip inputs whose work is finished (see :func:`is_complete`); False redoes everything.
     retry_failed : bool
         Also redo inputs that failed on the same input before.
+    keep_going : bool
+        False: stop at the first input that fails (inputs not started yet are not run; the
+        summary's ``stopped_at`` names it); True: run every input.
     on_event : callable, optional
         Receives :class:`BatchEvent` s in the calling thread.
 
@@ -415,24 +452,17 @@ def run_batch(task: str | TaskSpec, inputs: Iterable | Sequence[InputItem], out_
             new[row.input] = row
             append_row(manifest, row)
             emit(BatchEvent("done", item=by_path[row.input], row=row))
+            if not keep_going and row.status in ("failed", "error"):
+                raise _Stop(row.input)
 
         t0 = time.perf_counter()
-        engine, nworkers = "serial", 1
-        threads_used = plan_threads(1, threads)
+        stopped = None
         try:
-            if dask is not None:
-                from ._dask import run_on_dask
-
-                engine = "dask"
-                nworkers, threads_used = run_on_dask(spec, options, todo, out, config, dask,
-                                                     workers, threads, emit, done)
-            elif todo and workers > 1 and len(todo) > 1:
-                engine = "processes"
-                nworkers = min(workers, len(todo))
-                threads_used = plan_threads(nworkers, threads)
-                _run_pool(spec, options, todo, out, config, nworkers, threads_used, emit, done)
-            elif todo:
-                _run_serial(spec, options, todo, out, config, threads_used, emit, done)
+            engine, nworkers, threads_used = _dispatch(spec, options, todo, out, config, dask,
+                                                       workers, threads, emit, done)
+        except _Stop as stop:
+            stopped = stop.path
+            engine, nworkers, threads_used = stop.engine
         finally:
             # compact: one row per (task, input), this batch's inputs first in input order
             rows = {**old, **{(spec.name, p): r for p, r in new.items()}}
@@ -447,4 +477,6 @@ def run_batch(task: str | TaskSpec, inputs: Iterable | Sequence[InputItem], out_
                         rows=mine_rows,
                         skipped=skipped, engine=engine, workers=nworkers, threads=threads_used,
                         seconds=time.perf_counter() - t0,
-                        ran=tuple(it.path for it in items if it.path in new))
+                        ran=tuple(it.path for it in items if it.path in new), stopped_at=stopped,
+                        not_run=sum(1 for it in items if it.path not in new and
+                                    it.path not in skipped))
