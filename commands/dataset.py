@@ -9,8 +9,8 @@ import typer
 
 from ._common import check_outputs, console_for
 
-app = typer.Typer(help="Synthetic RGB-D LEGO Duplo brick datasets (paper IV-A, Fig. 13): "
-                  "generate, show.", no_args_is_help=True)
+app = typer.Typer(help="LEGO Duplo brick datasets: generate synthetic RGB-D scenes (paper IV-A, "
+                  "Fig. 13), label real RGB-D recordings, show either.", no_args_is_help=True)
 
 
 def _split(text: str) -> list[float]:
@@ -98,7 +98,8 @@ def generate(
 
 @app.command()
 def show(
-    root: Path = typer.Argument(..., help="Dataset folder."),
+    root: Path = typer.Argument(..., help="Dataset folder, or a YOLO folder (data.yaml, "
+                                "images/, labels/)."),
     index: int = typer.Option(0, "--index", "-k", min=0, help="Image index (file stem)."),
     output: Path = typer.Option(Path("preview.png"), "-o", "--output",
                                 help="Preview image (png or jpg)."),
@@ -108,7 +109,8 @@ def show(
     """Draw one image with its boxes, classes and pose axes, for a person to check by eye.
 
     Boxes of the visible pixels in the class colour (grey: ignored), visible fraction.
-    The brick's outline and x/y/z axes from its true pose; the depth image beside it.
+    The brick's outline and x/y/z axes from its true pose; the depth image beside it. A YOLO
+    folder (what 'dataset label' writes): its label boxes in the class colours.
     """
     from shiplift_cli.vision.dataset import open_dataset
     from shiplift_cli.vision.preview import draw_preview, write_image
@@ -116,6 +118,9 @@ def show(
     if output.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise typer.BadParameter("use a .png or .jpg file", param_hint="-o")
     check_outputs(("-o", output, "image"))
+    if not (root / "dataset.json").exists() and (root / "data.yaml").exists():
+        _show_yolo(root, index, output)   # a YOLO folder: e.g. what 'dataset label' wrote
+        return
     ds = open_dataset(root)
     sample = ds.load(index)
     write_image(output, draw_preview(sample, with_depth=depth))
@@ -123,3 +128,133 @@ def show(
     ign = sum(b.ignore for b in bricks)
     console_for().print(f"wrote {output}: image {index} ({sample.split}), {len(bricks)} bricks "
                         f"({ign} ignored), {len(sample.objects) - len(bricks)} distractors")
+
+
+def _show_yolo(root: Path, index: int, output: Path) -> None:
+    from shiplift_cli.errors import InputError
+    from shiplift_cli.vision.preview import draw_yolo_preview, write_image
+    from shiplift_cli.vision.yolo_data import find_split
+
+    split = find_split(root, "train")
+    if index >= len(split.images):
+        raise InputError(f"{root}: no image {index} (it has {len(split.images)}, 0.."
+                         f"{len(split.images) - 1}); pick -k")
+    write_image(output, draw_yolo_preview(split, index))
+    n = len(split.labels[index].read_text().splitlines()) if split.labels[index] else 0
+    console_for().print(f"wrote {output}: {split.images[index].name}, {n} boxes")
+
+
+def _label_frames(source: Path, split: str, every: int, limit: int | None, rgbd: dict):
+    """(name, rgb, depth [m], K) of the frames to label: an MCAP recording's RGB-D frames (every
+    camera, or the one the topic options select) or a shiplift dataset folder's split."""
+    from shiplift_cli.errors import InputError
+
+    if source.is_dir():
+        from shiplift_cli.vision.dataset import open_dataset
+
+        ds = open_dataset(source)
+        if split not in ds.indices or not ds.indices[split]:
+            raise InputError(f"{source}: no {split} images; pick --split train, val or test")
+        idx = ds.indices[split][::every][:limit]
+        total = len(idx)
+
+        def gen():
+            for i in idx:
+                smp = ds.load(i)
+                yield f"{i:06d}", smp.rgb, smp.depth_mm * 0.001, smp.camera.K
+        return gen(), total
+    from shiplift_cli.batch import discover_inputs
+    from shiplift_cli.batch._rgbd import iter_rgbd
+
+    (item,) = discover_inputs([source])
+
+    def gen():
+        n = 0
+        for fr in iter_rgbd(item, **rgbd):
+            if fr.error is not None or fr.index % every:
+                continue
+            if limit is not None and n >= limit:
+                return
+            n += 1
+            yield f"{source.stem}_{fr.index:06d}", fr.color_bgr[..., ::-1], fr.depth_m, fr.K
+    return gen(), limit
+
+
+@app.command()
+def label(
+    source: Path = typer.Argument(..., help="RGB-D recording (.mcap: colour, depth, "
+                                  "camera_info; unaligned depth is registered) or a shiplift "
+                                  "dataset folder (rendered RGB-D: a check against its truth)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Folder to write (must not exist): "
+                             "Ultralytics layout, COCO annotations, proposals.jsonl."),
+    every: int = typer.Option(1, "--every", min=1, help="Label every N-th frame."),
+    limit: int | None = typer.Option(None, "--limit", min=1, help="At most this many frames."),
+    split: str = typer.Option("test", "--split", help="Dataset folder input: the split to "
+                              "label."),
+    topic: str | None = typer.Option(None, "--topic", help="MCAP: colour image topic (or its "
+                                     "trailing segments); default every camera."),
+    depth_topic: str | None = typer.Option(None, "--depth-topic", help="MCAP: depth topic."),
+    info_topic: str | None = typer.Option(None, "--info-topic", help="MCAP: colour "
+                                          "camera_info topic."),
+    depth_to_color: str | None = typer.Option(None, "--depth-to-color", help="MCAP, unaligned "
+                                              "depth: x,y,z,roll,pitch,yaw of the depth camera "
+                                              "in the colour camera; default from /tf_static."),
+    pose_check: bool = typer.Option(True, "--pose-check/--no-pose-check", help="Keep a box "
+                                    "only when the robust pose fit agrees (slower, fewer wrong "
+                                    "boxes)."),
+    min_confidence: float = typer.Option(0.5, "--min-confidence", min=0.0, max=1.0,
+                                         help="Lowest pose-fit confidence kept."),
+):
+    """Label real RGB-D frames with boxes of the loads, proposed from depth.
+
+    Things standing on the floor plane with a Duplo 2x4's footprint (63.8 x 31.8 mm) and height
+    (about 24 mm), in red, green or blue, each checked by the robust pose fit. Bricks touching
+    one of the same colour, on end, stacked or with the top partly hidden are left out (missed,
+    not mislabelled). Review with 'shiplift dataset show OUT -k N', then fine-tune:
+    'shiplift train --data OUT --data <renders> --weights shiplift_cli/models/bricks.safetensors'.
+    """
+    import shutil
+
+    from shiplift_cli.errors import FileFormatError, InputError
+    from shiplift_cli.spatial import H_from_eta
+    from shiplift_cli.vision.autolabel import propose_loads, write_labelled
+
+    from ._common import pose6, progress
+
+    if out.exists():
+        raise InputError(f"{out}: exists; give a new folder to --out")
+    check_outputs(("--out", out, "dir"))
+    if not source.exists():
+        raise InputError(f"{source}: no such file or folder")
+    rgbd = {"color": topic, "depth": depth_topic, "info": info_topic,
+            "H_c_d": None if depth_to_color is None else
+            H_from_eta(pose6(depth_to_color, "--depth-to-color"))}
+    frames, total = _label_frames(source, split, every, limit, rgbd)
+    tmp = out.with_name(out.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    def named(frames):  # a recording's trouble names the recording
+        try:
+            yield from frames
+        except FileFormatError as exc:
+            if str(source) in str(exc):
+                raise
+            raise FileFormatError(f"{source}: {exc}") from None
+
+    try:
+        with progress("labelling frames", total) as advance:
+            def samples():
+                for k, (name, rgb, depth, K) in enumerate(named(frames)):
+                    props = propose_loads(rgb, depth, K, seed=k, pose_check=pose_check,
+                                          min_confidence=min_confidence)
+                    advance()
+                    yield name, rgb, props
+            counts = write_labelled(tmp, samples())
+        if not counts["images"]:
+            raise InputError(f"{source}: no RGB-D frame to label")
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    console_for().print(f"wrote {out}: {counts['images']} images, {counts['labels']} boxes "
+                        f"({counts['rejected']} proposals refused; proposals.jsonl says why); "
+                        f"review with 'shiplift dataset show {out} -k 0'")

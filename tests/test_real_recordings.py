@@ -28,6 +28,7 @@ COMMANDS = {
     "stewart fk": lambda f, o: ["stewart", "fk", f, "-o", o / "s.npz"],
     "wave stats": lambda f, o: ["wave", "stats", f],
     "compensate --waves": lambda f, o: ["compensate", "--waves", f, "-o", o / "c.mcap"],
+    "dataset label": lambda f, o: ["dataset", "label", f, "-o", o / "lab"],
 }
 
 

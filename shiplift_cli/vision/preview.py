@@ -73,6 +73,25 @@ def draw_preview(sample, *, with_depth: bool = True) -> np.ndarray:
     return img
 
 
+def draw_yolo_preview(split, index: int) -> np.ndarray:
+    """BGR preview of image ``index`` of a YOLO folder (:class:`~shiplift_cli.vision.yolo_data.
+    DataSplit`): its label boxes in the class colours, with the class names."""
+    cv2 = require("cv2", "vision")
+    from .yolo_data import load_image, read_yolo_labels
+
+    img = np.ascontiguousarray(load_image(split.images[index]))
+    h, w = img.shape[:2]
+    for c, x0, y0, x1, y1 in read_yolo_labels(split.labels[index], w, h, len(split.names)):
+        col = _CLASS_BGR.get(int(c), (255, 255, 255))
+        p0, p1 = (int(round(x0)), int(round(y0))), (int(round(x1)) - 1, int(round(y1)) - 1)
+        cv2.rectangle(img, p0, p1, col, 2)
+        name = split.names[int(c)]
+        for colour, width in (((0, 0, 0), 3), (col, 1)):
+            cv2.putText(img, name, (p0[0], max(10, p0[1] - 3)), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                        colour, width, cv2.LINE_AA)
+    return img
+
+
 def write_image(path, img_bgr: np.ndarray) -> None:
     """Write a BGR image as PNG or JPEG (by suffix), atomically."""
     cv2 = require("cv2", "vision")

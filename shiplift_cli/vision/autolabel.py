@@ -1,0 +1,239 @@
+"""Cheap real labels: boxes of loads proposed from depth alone, checked by the robust pose fit.
+
+For one RGB-D frame (colour, depth in the colour camera's pixels, K):
+
+1. The floor is the dominant plane of the depth points (seeded RANSAC,
+   :func:`~shiplift_cli.vision.pose.segment_plane`, on a 4-pixel grid), normal toward the
+   camera; every pixel gets its height above it.
+2. Objects are the pixels 4-45 mm above the floor, opened by a 3x3 square (depth noise), split
+   into connected regions (``cv2.connectedComponentsWithStats``).
+3. A region is a Duplo 2x4 standing flat when its top-face points (>= 13 mm high: the depth
+   camera's flying pixels at the edges stay lower), projected into the floor plane, fill a
+   minimum-area rectangle of 63.8 x 31.8 mm (+- 20 %, 25 %) and its 95th height percentile is a
+   brick's, 16-30 mm (the top face is at 19.2 mm, the studs at 23.7 mm).
+   Regions are taken per colour (each pixel's nearest reference hue, red, orange, yellow, green
+   or blue, where it is saturated enough), so touching bricks of two colours, or a brick and a
+   jar, come apart; only the load colours (red, green, blue) are labelled.
+4. The robust pose fit (:func:`~shiplift_cli.vision.pose.estimate_poses`, the ``robust``
+   method) runs on the region's box; the label is kept when the fit is ``ok``, its colour agrees
+   and its confidence is at least ``min_confidence`` (a box cut by the image border, which the
+   fit refuses, keeps the size rules' verdict).
+
+Not proposed: bricks on end, stacked or touching a brick of the same colour (one region, not
+one brick's footprint), and bricks whose top face is partly hidden. Those are missed, not
+mislabelled: the label set is for training, where a missed box costs less than a wrong one.
+
+The measurement rules are a few array passes per frame, hand-written because no library
+segments "things of one size standing on a plane"; the plane fit and the pose check are the
+project's own (:mod:`~shiplift_cli.vision.pose`, :mod:`~shiplift_cli.vision.pose_robust`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import require
+from .brick import BRICK_HALF, COLOURS
+
+__all__ = ["Proposal", "floor_height", "hue_classes", "propose_loads", "write_labelled"]
+
+OBJECT_MIN_H, OBJECT_MAX_H = 0.004, 0.045   # [m] above the floor: an object's pixels
+TOP_H = (0.016, 0.030)                        # [m] 95th height percentile of a flat 2x4
+TOP_FACE_H = 0.013                            # [m] its top face and studs
+LENGTH_TOL, WIDTH_TOL = 0.20, 0.25            # relative footprint tolerances
+MIN_PIXELS = 60
+# reference hues (OpenCV's 0-180 circle) of the load colours and of the Duplo that is not a load
+_HUES = {"red": 0.0, "orange": 12.0, "yellow": 27.0, "green": 62.0, "blue": 110.0}
+MIN_SATURATION = 0.30
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """One proposed load: box (x0, y0, x1, y1) [px, edges], colour (class name), the footprint
+    (length, width) and 95th height percentile [m], and the pose check's confidence (None when
+    not run). ``ok``: every rule held."""
+
+    box: tuple
+    colour: str
+    footprint_m: tuple
+    height_m: float
+    confidence: float | None
+    ok: bool
+    why: str = ""
+
+
+def floor_height(depth_m, K, seed: int = 0, stride: int = 4):
+    """Height [m] of every pixel above the floor plane (NaN without depth), the plane (n, d)
+    and the back-projected points (H, W, 3); None when no plane is found."""
+    from .pose import plane_tolerance, points_from_depth, segment_plane
+
+    d = np.asarray(depth_m, dtype=float)
+    h, w = d.shape
+    v, u = np.mgrid[0:h, 0:w]
+    P = points_from_depth(d.ravel(), K, u.ravel(), v.ravel()).reshape(h, w, 3)
+    grid = P[::stride, ::stride].reshape(-1, 3)
+    grid = grid[grid[:, 2] > 0]
+    if len(grid) < 50:
+        return None
+    tol = plane_tolerance(0.004, float(np.median(grid[:, 2])))
+    pl = segment_plane(grid, tol, 300, seed)
+    if pl is None:
+        return None
+    n, dd, _ = pl
+    height = P @ n + dd
+    height[d <= 0] = np.nan
+    return height, (n, dd), P
+
+
+def hue_classes(rgb) -> np.ndarray:
+    """Per pixel, the index into ``_HUES`` of the nearest reference hue (OpenCV's 0-180 hue
+    circle), or -1 where the pixel is too grey or too dark to have one; (H, W) int8."""
+    cv2 = require("cv2", "vision")
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2HSV)
+    hue = hsv[..., 0].astype(np.int16)
+    refs = np.array(list(_HUES.values()), dtype=np.int16)
+    dist = np.abs(hue[..., None] - refs)
+    dist = np.minimum(dist, 180 - dist)
+    out = np.argmin(dist, axis=-1).astype(np.int8)
+    out[(hsv[..., 1] < MIN_SATURATION * 255) | (hsv[..., 2] < 0.12 * 255)] = -1
+    return out
+
+
+def _footprint(P: np.ndarray, n: np.ndarray) -> tuple[float, float]:
+    """Sides (long, short) [m] of the minimum-area rectangle of points P (N, 3) in the plane."""
+    cv2 = require("cv2", "vision")
+    from .pose_robust import _plane_basis
+
+    e1, e2 = _plane_basis(n)
+    xy = np.stack([P @ e1, P @ e2], axis=1).astype(np.float32)
+    (_, _), (a, b), _ = cv2.minAreaRect(xy)
+    return max(a, b), min(a, b)
+
+
+def _objects(height: np.ndarray) -> np.ndarray:
+    """Pixels of things standing on the floor: 4-45 mm above it, opened by a 3x3 square."""
+    cv2 = require("cv2", "vision")
+    obj = ((height > OBJECT_MIN_H) & (height < OBJECT_MAX_H)).astype(np.uint8)
+    return cv2.morphologyEx(obj, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
+
+
+def _judge(rgb, depth_m, K, height, P, n, lab, stat, k, colour, seed, pose_check,
+           min_confidence) -> Proposal | None:
+    """The proposal of region ``k`` of ``lab`` (one colour), or None when it is not a brick's
+    size."""
+    x, y, w, h, area = (int(v) for v in stat)
+    if area < MIN_PIXELS:
+        return None
+    m = lab[y:y + h, x:x + w] == k
+    hk = height[y:y + h, x:x + w]
+    face = m & (hk >= TOP_FACE_H)        # the top face: no flying pixels of the edges
+    if face.sum() < MIN_PIXELS // 2:
+        return None
+    length, width = _footprint(P[y:y + h, x:x + w][face], n)
+    top = float(np.percentile(hk[m], 95))
+    L, W = 2 * BRICK_HALF[0], 2 * BRICK_HALF[1]
+    if abs(length - L) > LENGTH_TOL * L or abs(width - W) > WIDTH_TOL * W:
+        return None
+    if not TOP_H[0] <= top <= TOP_H[1]:
+        return None
+    box = (float(x), float(y), float(x + w), float(y + h))
+    why, conf = "", None
+    if pose_check:
+        from .pose import estimate_poses
+
+        (res,) = estimate_poses(rgb, depth_m, K, [box], method="robust", seed=seed + k)
+        ok = bool(getattr(res, "ok", False))
+        conf = float(res.confidence) if ok else 0.0
+        if not ok and getattr(res, "reason", "") == "box_at_border":
+            conf = None          # the fit refuses boxes cut by the border; the size rules held
+        elif not ok:
+            why = f"pose fit: {getattr(res, 'reason', 'failed')}"
+        elif res.colour != colour:
+            why = f"pose fit says {res.colour}"
+        elif conf < min_confidence:
+            why = f"pose confidence {conf:.2f}"
+    return Proposal(box, colour, (length, width), top, conf, not why, why)
+
+
+def propose_loads(rgb, depth_m, K, *, seed: int = 0, pose_check: bool = True,
+                  min_confidence: float = 0.5) -> list[Proposal]:
+    """Loads (red, green, blue Duplo 2x4 standing flat) in one RGB-D frame, by the rules of the
+    module docstring; every region that looked like a brick is returned, ``ok`` says whether it
+    passed them all (``why`` says which failed)."""
+    fh = floor_height(depth_m, K, seed)
+    if fh is None:
+        return []
+    height, (n, _), P = fh
+    cv2 = require("cv2", "vision")
+    cls = hue_classes(rgb)
+    obj = _objects(height)
+    out: list[Proposal] = []
+    # objects of one colour: touching bricks of two colours (or a brick and a jar) come apart
+    for c, name in enumerate(_HUES):
+        if name not in COLOURS:
+            continue
+        count, lab, stats, _ = cv2.connectedComponentsWithStats(
+            (obj & (cls == c)).astype(np.uint8), connectivity=8)
+        for k in range(1, count):
+            p = _judge(rgb, depth_m, K, height, P, n, lab, stats[k], k, name, seed,
+                       pose_check, min_confidence)
+            if p is not None:
+                out.append(p)
+    return out
+
+
+# ---------------------------------------------------------------------- the labelled folder
+def write_labelled(root, samples, names=COLOURS, image_format: str = "jpg") -> dict:
+    """Write an Ultralytics-format folder of labelled frames, plus COCO annotations.
+
+    ``samples`` yields (name, rgb (H, W, 3) uint8, proposals); only the ``ok`` proposals become
+    labels. Layout: ``images/train/NAME.jpg``, ``labels/train/NAME.txt`` (class cx cy w h,
+    normalised), ``data.yaml`` (names), ``annotations/instances_train.json`` (category id = class
+    + 1, bbox x y w h [px]) and ``proposals.jsonl`` (every proposal with its verdict, for review).
+    Returns counts: images, labels, rejected.
+    """
+    import json
+    from pathlib import Path
+
+    cv2 = require("cv2", "vision")
+    root = Path(root)
+    for sub in ("images/train", "labels/train", "annotations"):
+        (root / sub).mkdir(parents=True, exist_ok=True)
+    images, anns, n_lab, n_rej = [], [], 0, 0
+    with open(root / "proposals.jsonl", "w", encoding="utf-8") as log:
+        for i, (name, rgb, props) in enumerate(samples):
+            h, w = rgb.shape[:2]
+            rel = f"images/train/{name}.{image_format}"
+            cv2.imwrite(str(root / rel), np.ascontiguousarray(rgb[..., ::-1]))
+            lines = []
+            for p in props:
+                log.write(json.dumps({"image": rel, "box": [round(v, 1) for v in p.box],
+                                      "colour": p.colour, "ok": p.ok, "why": p.why,
+                                      "footprint_mm": [round(v * 1e3, 1) for v in p.footprint_m],
+                                      "height_mm": round(p.height_m * 1e3, 1),
+                                      "confidence": p.confidence}) + "\n")
+                if not p.ok:
+                    n_rej += 1
+                    continue
+                c = names.index(p.colour)
+                x0, y0, x1, y1 = p.box
+                lines.append(f"{c} {(x0 + x1) / 2 / w:.6f} {(y0 + y1) / 2 / h:.6f} "
+                             f"{(x1 - x0) / w:.6f} {(y1 - y0) / h:.6f}")
+                anns.append({"id": len(anns) + 1, "image_id": i, "category_id": c + 1,
+                             "bbox": [x0, y0, x1 - x0, y1 - y0], "area": (x1 - x0) * (y1 - y0),
+                             "iscrowd": 0})
+            n_lab += len(lines)
+            (root / f"labels/train/{name}.txt").write_text("".join(x + "\n" for x in lines))
+            images.append({"id": i, "file_name": rel, "width": w, "height": h})
+    cats = [{"id": k + 1, "name": n, "supercategory": "duplo_2x4"} for k, n in enumerate(names)]
+    (root / "annotations/instances_train.json").write_text(json.dumps(
+        {"info": {"description": "shiplift dataset label: boxes proposed from depth"},
+         "images": images, "annotations": anns, "categories": cats}) + "\n")
+    listed = "".join(f"  {k}: {n}\n" for k, n in enumerate(names))
+    (root / "data.yaml").write_text(
+        "# Ultralytics dataset file, written by 'shiplift dataset label' (review the boxes with\n"
+        "# 'shiplift dataset show' before training on them)\ntrain: images/train\n"
+        f"val: images/train\nnc: {len(names)}\nnames:\n{listed}")
+    return {"images": len(images), "labels": n_lab, "rejected": n_rej}

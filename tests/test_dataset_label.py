@@ -1,0 +1,121 @@
+"""``shiplift dataset label`` (issue 26 item 4): boxes of the loads proposed from depth on
+RGB-D frames, checked against rendered truth (the shipped sample dataset, and a RealSense
+SDK-layout recording whose unaligned depth is registered first)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+pytest.importorskip("open3d")
+
+from conftest import ROOT, run_cli  # noqa: E402
+
+SAMPLE = ROOT / "datasets" / "sample"
+
+
+def _iou(a, b) -> float:
+    x0, y0, x1, y1 = max(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), min(a[3], b[3])
+    inter = max(0.0, x1 - x0) * max(0.0, y1 - y0)
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def _yolo_boxes(folder, stem, w, h):
+    out = []
+    for line in (folder / "labels" / "train" / f"{stem}.txt").read_text().splitlines():
+        c, cx, cy, bw, bh = (float(v) for v in line.split())
+        out.append((int(c), ((cx - bw / 2) * w, (cy - bh / 2) * h, (cx + bw / 2) * w,
+                             (cy + bh / 2) * h)))
+    return out
+
+
+def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
+    """Every box written is a load of the right colour (IoU >= 0.5 with a true box): no wrong
+    box on the sample's 14 train images, and more than half of the loads found at IoU >= 0.7
+    (measured 31 of 54: touching same-colour and half-hidden loads are left out by design).
+    The YOLO file, the COCO file and the review image agree."""
+    from shiplift_cli.vision.dataset import open_dataset
+
+    out = tmp_path / "lab"
+    r = run_cli("dataset", "label", SAMPLE, "--split", "train", "-o", out)
+    assert r.code == 0, r.stderr
+    ds = open_dataset(SAMPLE)
+    names = ("red", "green", "blue")
+    loads = found = written = wrong = 0
+    for i in ds.indices["train"]:
+        s = ds.load(i)
+        h, w = s.rgb.shape[:2]
+        truth = [(names.index(b.color), (b.bbox_xywh[0], b.bbox_xywh[1],
+                                         b.bbox_xywh[0] + b.bbox_xywh[2],
+                                         b.bbox_xywh[1] + b.bbox_xywh[3]), b.ignore)
+                 for b in s.bricks if b.bbox_xywh]
+        got = _yolo_boxes(out, f"{i:06d}", w, h)
+        written += len(got)
+        wrong += sum(not any(c == tc and _iou(b, tb) >= 0.5 for tc, tb, _ in truth)
+                     for c, b in got)
+        for tc, tb, ign in truth:
+            if not ign:
+                loads += 1
+                found += any(c == tc and _iou(b, tb) >= 0.7 for c, b in got)
+    assert written > 20 and wrong == 0
+    assert found / loads > 0.5
+    coco = json.loads((out / "annotations" / "instances_train.json").read_text())
+    assert len(coco["annotations"]) == written and len(coco["images"]) == 14
+    assert [c["name"] for c in coco["categories"]] == list(names)
+    props = [json.loads(x) for x in (out / "proposals.jsonl").read_text().splitlines()]
+    assert sum(p["ok"] for p in props) == written
+    ok = [p for p in props if p["ok"]]
+    assert all(abs(p["footprint_mm"][0] - 63.8) < 13 and abs(p["height_mm"] - 24) < 6
+               for p in ok)
+    r = run_cli("dataset", "show", out, "-k", 0, "-o", tmp_path / "look.png")
+    assert r.code == 0 and cv2.imread(str(tmp_path / "look.png")).shape == (240, 320, 3)
+
+
+def test_labels_an_sdk_recording_with_unaligned_depth(tmp_path):
+    """An MCAP in the RealSense SDK's layout (depth in its own camera, mono16): depth is
+    registered with /tf_static's extrinsic, then the three loads of the rendered scene are
+    labelled in both frames at IoU >= 0.7 with their true boxes."""
+    import test_register as tr
+
+    from shiplift_cli.spatial import H_from_eta
+    from shiplift_cli.vision import brick_pose_on_floor, load_camera, look_down_pose
+    from shiplift_cli.vision import make_scene, render
+    from shiplift_cli.vision.camera import CameraModel
+
+    cam = load_camera()
+    dcam = CameraModel(640, 480, tr.K_D, np.zeros(5), "plumb_bob", "depth")
+    H_w_c = look_down_pose(0.55, np.radians(50))
+    H_c_d = H_from_eta(np.array(tr.ETA_C_D))
+    scene = make_scene([(brick_pose_on_floor(0.50, 0.08, 0.3), "red"),
+                        (brick_pose_on_floor(0.62, -0.10, 1.4), "green"),
+                        (brick_pose_on_floor(0.75, 0.02, -0.8), "blue")])
+    fc = render(scene, cam, H_w_c, np.random.default_rng(0))
+    fd = render(scene, dcam, H_w_c @ H_c_d, np.random.default_rng(0))
+    rec = tr._sdk_recording(tmp_path / "sdk.mcap", cam, fc, fd, H_c_d)
+    out = tmp_path / "lab"
+    r = run_cli("dataset", "label", rec, "-o", out)
+    assert r.code == 0, r.stderr
+    assert "2 images, 6 boxes" in " ".join(r.out.split())
+    truth = {("red", "green", "blue").index(v.color): v.bbox for v in fc.objects
+             if v.kind == "brick"}
+    for stem in ("sdk_000000", "sdk_000001"):
+        got = dict(_yolo_boxes(out, stem, 640, 480))
+        assert sorted(got) == [0, 1, 2]
+        assert all(_iou(got[c], truth[c]) >= 0.7 for c in got), (got, truth)
+
+
+def test_label_bad_inputs_leave_nothing(tmp_path):
+    out = tmp_path / "lab"
+    out.mkdir()
+    r = run_cli("dataset", "label", SAMPLE, "-o", out)
+    assert r.code == 2 and "exists" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = run_cli("dataset", "label", tmp_path / "nope.mcap", "-o", tmp_path / "x")
+    assert r.code == 2 and "nope.mcap" in r.stderr and not (tmp_path / "x").exists()
+    r = run_cli("dataset", "label", SAMPLE, "--split", "val", "--limit", 1, "-o",
+                tmp_path / "y", "--depth-to-color", "1,2")
+    assert r.code == 2 and "--depth-to-color" in r.stderr and not (tmp_path / "y").exists()
+    assert not list(tmp_path.glob("*.partial"))
