@@ -58,3 +58,17 @@ def run_shell(cmd: str, cwd=None, timeout=300) -> subprocess.CompletedProcess:
 @pytest.fixture
 def cli():
     return run_cli
+
+
+def boxes_msg(boxes, stamp: dict | None = None, t: float | None = None,
+              frame_id: str = "camera_color_optical_frame") -> dict:
+    """A ``vision_msgs/Detection2DArray`` dict of pixel boxes (x0, y0, x1, y1), no class
+    hypotheses: the recorded detections the pose tests feed ``estimate-pose``."""
+    from shiplift_cli.io import header
+
+    hdr = header(t, frame_id) if stamp is None else {"stamp": stamp, "frame_id": frame_id}
+    return {"header": hdr, "detections": [{
+        "header": hdr, "results": [], "id": str(i),
+        "bbox": {"center": {"position": {"x": (b[0] + b[2]) / 2, "y": (b[1] + b[3]) / 2},
+                            "theta": 0.0},
+                 "size_x": b[2] - b[0], "size_y": b[3] - b[1]}} for i, b in enumerate(boxes)]}

@@ -121,3 +121,22 @@ def test_cli_run_any_task_by_import_path(tmp_path, recordings):  # noqa: F811
     assert r.code == 2 and "unknown batch task" in r.stderr
     r = run_cli("batch", "run", "json:dumps", recordings, "--out", out)
     assert r.code == 2 and "not a shiplift.batch TaskSpec" in r.stderr
+
+
+def test_cli_dask_with_worker_processes(tmp_path, recordings):  # noqa: F811
+    """A LocalCluster of worker processes: the task and its inputs are serialised to other
+    processes (an in-process cluster never pickles them) and the outputs come back the same."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        r = run_cli("batch", "frame-stats", recordings, "--out", tmp_path / "out", "--dask",
+                    cluster.scheduler_address, "--keep-going")
+    assert r.code == 2 and "2 of 5 inputs failed" in r.stderr, r.stderr
+    rows = [json.loads(x) for x in (tmp_path / "out" / "manifest.jsonl").read_text().splitlines()]
+    assert [x["status"] for x in rows] == ["failed", "ok", "ok", "ok", "failed"]
+    serial = tmp_path / "serial"
+    run_cli("batch", "frame-stats", recordings, "--out", serial, "--keep-going")
+    for x in rows:
+        if x["status"] == "ok":
+            assert (tmp_path / "out" / x["output"]).read_bytes() == \
+                (serial / x["output"]).read_bytes()

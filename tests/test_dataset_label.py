@@ -82,8 +82,7 @@ def test_labels_an_sdk_recording_with_unaligned_depth(tmp_path):
     import test_register as tr
 
     from shiplift_cli.spatial import H_from_eta
-    from shiplift_cli.vision import brick_pose_on_floor, load_camera, look_down_pose
-    from shiplift_cli.vision import make_scene, render
+    from shiplift_cli.vision import brick_pose_on_floor, load_camera, look_down_pose, make_scene, render
     from shiplift_cli.vision.camera import CameraModel
 
     cam = load_camera()

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import run_cli, run_shell
+from conftest import boxes_msg, run_cli, run_shell
 from mcap.reader import make_reader
 
 ROSBAG2 = Path(__file__).parent / "data" / "rosbag2" / "talker__talker.mcap"
@@ -93,20 +93,14 @@ def _recording(tmp_path, n_frames=2):
 
 
 def test_estimate_pose_mcap_detections_are_in_the_camera_frame(tmp_path):
-    from shiplift_cli.io import header, open_mcap_writer
+    from shiplift_cli.io import open_mcap_writer
 
     rec, scene = _recording(tmp_path)
     det = tmp_path / "det.mcap"
     with open_mcap_writer(det) as w:
         for t in (100.0, 100.1):
-            hdr = header(t, "camera_color_optical_frame")
-            w.write("/camera/camera/color/detections", "vision_msgs/Detection2DArray", {
-                "header": hdr, "detections": [{
-                    "header": hdr, "results": [], "id": str(i),
-                    "bbox": {"center": {"position": {"x": (b[0] + b[2]) / 2,
-                                                     "y": (b[1] + b[3]) / 2}, "theta": 0.0},
-                             "size_x": b[2] - b[0], "size_y": b[3] - b[1]}}
-                    for i, b in enumerate(x["box"] for x in scene["bricks"])]}, t)
+            w.write("/camera/camera/color/detections", "vision_msgs/Detection2DArray",
+                    boxes_msg([x["box"] for x in scene["bricks"]], t=t), t)
     out = tmp_path / "poses.mcap"
     r = run_cli("estimate-pose", rec, "--detections", det, "--camera-pose", "0,0,1,0,0,0",
                 "-o", out)

@@ -12,7 +12,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from conftest import run_cli
+from conftest import boxes_msg, run_cli
 
 DATA = Path(__file__).parent / "data" / "rosbag2"
 BAGS = sorted(DATA.glob("*.mcap"))
@@ -144,7 +144,7 @@ def test_ros1_camera_info_names_are_read_like_ros2_ones(tmp_path):
     import numpy as np
 
     from shiplift_cli.hw.realsense_ros import CameraStatic, Intrinsics, RgbdFrame, write_rgbd_mcap
-    from shiplift_cli.io import camera_info_from_msg, header, iter_mcap, open_mcap_writer
+    from shiplift_cli.io import camera_info_from_msg, iter_mcap, open_mcap_writer
     from shiplift_cli.vision.brick import synthetic_scene
 
     K = np.array([[604.5, 0.0, 321.4], [0.0, 604.6, 246.2], [0.0, 0.0, 1.0]])
@@ -156,14 +156,8 @@ def test_ros1_camera_info_names_are_read_like_ros2_ones(tmp_path):
     rec, ros1 = tmp_path / "rs.mcap", tmp_path / "rs_ros1.mcap"
     write_rgbd_mcap(rec, [fr], CameraStatic())
     with open_mcap_writer(tmp_path / "det.mcap") as w:
-        hdr = header(fr.t, "camera_color_optical_frame")
-        w.write("/camera/camera/color/detections", "vision_msgs/Detection2DArray", {
-            "header": hdr, "detections": [{
-                "header": hdr, "results": [], "id": str(i),
-                "bbox": {"center": {"position": {"x": (b[0] + b[2]) / 2,
-                                                 "y": (b[1] + b[3]) / 2}, "theta": 0.0},
-                         "size_x": b[2] - b[0], "size_y": b[3] - b[1]}}
-                for i, b in enumerate(b["box"] for b in scene["bricks"])]}, fr.t)
+        w.write("/camera/camera/color/detections", "vision_msgs/Detection2DArray",
+                boxes_msg([b["box"] for b in scene["bricks"]], t=fr.t), fr.t)
     assert with_ros1_camera_info(rec, ros1) == 2
     infos = [camera_info_from_msg(m.msg) for m in iter_mcap(ros1)
              if m.msgtype == "sensor_msgs/CameraInfo"]

@@ -9,9 +9,9 @@ import json
 import cv2
 import numpy as np
 import pytest
-from conftest import run_cli
+from conftest import boxes_msg, run_cli
 
-from shiplift_cli.io import camera_info_msg, header, image_msg, open_mcap_writer, tf_msg
+from shiplift_cli.io import camera_info_msg, image_msg, open_mcap_writer, tf_msg
 from shiplift_cli.spatial import H_from_eta
 from shiplift_cli.vision import brick_pose_on_floor, load_camera, look_down_pose, make_scene, render
 from shiplift_cli.vision.camera import CameraModel
@@ -108,14 +108,8 @@ def _sdk_recording(path, cam, fc, fd, H_c_d, *, with_tf=True, t0=1000.0):
             msg = image_msg(fd.depth_mm, "16UC1", t + 0.01, "camera_depth_optical_frame")
             msg["encoding"] = "mono16"  # as the SDK writes it
             w.write(f"{DEPTH}/image/data", "sensor_msgs/Image", msg, t + 0.01)
-            hdr = header(t, "camera_color_optical_frame")
-            w.write(f"{COLOR}/detections", "vision_msgs/Detection2DArray", {
-                "header": hdr, "detections": [{
-                    "header": hdr, "results": [], "id": str(i),
-                    "bbox": {"center": {"position": {"x": (b[0] + b[2]) / 2,
-                                                     "y": (b[1] + b[3]) / 2}, "theta": 0.0},
-                             "size_x": b[2] - b[0], "size_y": b[3] - b[1]}}
-                    for i, b in enumerate(v.bbox for v in fc.objects if v.kind == "brick")]}, t)
+            w.write(f"{COLOR}/detections", "vision_msgs/Detection2DArray",
+                    boxes_msg([v.bbox for v in fc.objects if v.kind == "brick"], t=t), t)
     return path
 
 
