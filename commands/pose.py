@@ -140,8 +140,7 @@ def estimate_pose(
         frames_it = pose_io.iter_mcap_frames(source, depth_scale=depth_scale,
                                              map_frame=map_frame, detections_path=detections,
                                              color=topic, depth=depth_topic, info=info_topic,
-                                             tolerance_s=sync_tolerance,
-                                             register=pose_io.depth_registrar(H_c_d))
+                                             tolerance_s=sync_tolerance, H_c_d=H_c_d)
     else:
         if depth is None or detections is None:
             raise typer.BadParameter("an image input needs --depth and --detections",

@@ -51,12 +51,18 @@ class RgbdFrame:
     classes: tuple[str, ...] = ()
     scores: tuple[float, ...] = ()
     error: str | None = None
+    stamp_s: float = 0.0                  # the colour image's header stamp [s]
+    frame_id: str = ""                    # its optical frame
+    D: np.ndarray | None = None           # the colour camera's distortion coefficients
+    camera: str = ""                      # the camera's namespace
+    H_m_c: np.ndarray | None = None       # camera pose in map_frame from /tf, when asked for
+    gap_s: float | None = None            # no depth partner: the nearest depth's distance [s]
 
 
 def pick_rgbd_topics(topics: dict, color: str | None, depth: str | None, detections: bool,
                      encodings: dict | None = None, info: str | None = None) -> list:
     """[(colour, depth, camera_info, detections or None, depth camera_info of unaligned depth
-    or None), ...] for every camera with depth
+    or None, camera name), ...] for every camera with depth
     (:func:`shiplift_cli.io.find_cameras`), or FileFormatError naming what is missing."""
     from ..io import find_cameras, nearest_topic
 
@@ -83,7 +89,8 @@ def pick_rgbd_topics(topics: dict, color: str | None, depth: str | None, detecti
                                       f"{c.color}: record detections first (shiplift detect) "
                                       "or run 'shiplift batch pipeline'")
         # unaligned depth keeps its own camera_info: frames whose K differs are refused
-        out.append((c.color, c.depth, c.color_info, det, None if c.aligned else c.depth_info))
+        out.append((c.color, c.depth, c.color_info, det, None if c.aligned else c.depth_info,
+                    c.name))
     return out
 
 
@@ -115,7 +122,7 @@ def _nearest(buf, t: int, tol: int):
 def iter_rgbd(item: InputItem, *, color: str | None = None, depth: str | None = None,
               info: str | None = None, detections: bool = False,
               depth_scale: float = 0.001, tol_s: float | None = None, H_c_d=None,
-              max_pending: int = 64) -> Iterator[RgbdFrame]:
+              map_frame: str | None = None, max_pending: int = 64) -> Iterator[RgbdFrame]:
     """Stream the RGB-D frames of an MCAP recording (see the module docstring).
 
     Parameters
@@ -135,6 +142,9 @@ def iter_rgbd(item: InputItem, *, color: str | None = None, depth: str | None = 
         first stamps).
     H_c_d : (4, 4) array or None
         Pose of an unaligned depth camera in the colour camera; None: from /tf (/tf_static).
+    map_frame : str or None
+        Also give each frame ``H_m_c``, the camera's pose in this frame from /tf as it was
+        when the frame was paired (None where /tf does not connect them).
     """
     if item.kind != "mcap":
         raise FileFormatError("RGB-D input must be an MCAP recording (colour, aligned depth, "
@@ -145,20 +155,20 @@ def iter_rgbd(item: InputItem, *, color: str | None = None, depth: str | None = 
     index = [0]
     for cam in pick_rgbd_topics(topics, color, depth, detections, image_encodings(item.path),
                                 info):
-        yield from _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, max_pending,
-                                index)
+        yield from _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, map_frame,
+                                max_pending, index)
 
 
 def _aligned(di, ci) -> bool:
     return di.width == ci.width and di.height == ci.height and np.allclose(di.K, ci.K)
 
 
-def _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, max_pending, index):
+def _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, map_frame, max_pending, index):
     """The frames of one camera (see :func:`iter_rgbd`); ``index`` counts on across cameras."""
     from ..io import McapContents, camera_info_from_msg, iter_mcap
-    from ..vision.pose_io import depth_registrar, sync_tolerance, tf_entries
+    from ..vision.pose_io import depth_registrar, lookup_tf, sync_tolerance, tf_entries
 
-    col, dep, info, det, dinfo = cam
+    col, dep, info, det, dinfo, name = cam
     tf_topics = [t for t, ty in topics.items() if ty == "tf2_msgs/TFMessage"]
     tf: dict = {}                       # child -> (parent, H_parent_child), as /tf came
     register = depth_registrar(H_c_d)
@@ -199,7 +209,8 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, max_pending, inde
             return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: no depth frame within "
                              f"{tol * 1e-6:.0f} ms" + ("" if gap is None else
                                                        f" (nearest {gap * 1e-6:.0f} ms away)") +
-                             "; --sync-tolerance")
+                             "; --sync-tolerance", camera=name,
+                             gap_s=None if gap is None else gap * 1e-9)
         try:
             dimg, _ = image_from_msg(pair[1], topics[dep])
         except ValueError as exc:
@@ -214,13 +225,17 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, max_pending, inde
             return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: depth {dm.shape[:2]} "
                              f"is not aligned to colour {bgr.shape[:2]} and {dep} has no "
                              "camera_info to register it with")
+        fid = str(cmsg.header.frame_id)
+        more = {"stamp_s": stamp * 1e-9, "frame_id": fid, "camera": name,
+                "D": ci.D if ci.D is not None and ci.D.size in (4, 5, 8, 12, 14) else None,
+                "H_m_c": lookup_tf(tf, map_frame, fid) if map_frame and tf else None}
         if det is None:
-            return RgbdFrame(i, t, col, bgr, dm, k)
+            return RgbdFrame(i, t, col, bgr, dm, k, **more)
         dpair = _nearest(dets, stamp, tol)
         if dpair is None:
             return RgbdFrame(i, t, col, None, None, k, error=f"frame {i}: no recorded detections")
         boxes, classes, scores = boxes_from_detections(dpair[1])
-        return RgbdFrame(i, t, col, bgr, dm, k, boxes, classes, scores)
+        return RgbdFrame(i, t, col, bgr, dm, k, boxes, classes, scores, **more)
 
     def ready(final: bool) -> Iterator[RgbdFrame]:
         while pending:
@@ -239,7 +254,8 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, max_pending, inde
                 dets.popleft()
 
     contents = McapContents({}, {})
-    want = [t for t in (col, dep, info, det, dinfo) if t] + (tf_topics if dinfo else [])
+    want = [t for t in (col, dep, info, det, dinfo) if t] + (
+        tf_topics if dinfo or map_frame else [])
     for m in iter_mcap(item.path, topics=want, contents=contents):
         if m.topic == info:
             ci_now = camera_info_from_msg(m.msg)

@@ -37,7 +37,7 @@ from ..errors import FileFormatError
 from .brick import COLOURS
 
 __all__ = ["Detection", "Frame", "read_rgb", "read_depth", "read_boxes",
-           "iter_mcap_frames", "live_pose_frames", "tf_entries", "result_record", "draw_axes",
+           "iter_mcap_frames", "live_pose_frames", "tf_entries", "lookup_tf", "result_record", "draw_axes",
            "write_results"]
 
 
@@ -177,17 +177,6 @@ def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection
 
 
 # ---------------------------------------------------------------------- MCAP input
-def _image(msg, what: str) -> np.ndarray:
-    """RGB (H, W, 3) uint8 or depth (H, W) float in the image's units."""
-    from ..io import decode_image
-
-    try:
-        return decode_image(msg).astype(float) if msg.encoding.lower() in (
-            "16uc1", "mono16", "32fc1") else decode_image(msg)
-    except (LookupError, ValueError) as exc:
-        raise FileFormatError(f"{what}: {exc}") from None
-
-
 def _H_from_tf(tr) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
@@ -204,7 +193,7 @@ def tf_entries(msg) -> dict:
             for tr in msg.transforms}
 
 
-def _lookup(tf: dict, parent: str, child: str) -> np.ndarray | None:
+def lookup_tf(tf: dict, parent: str, child: str) -> np.ndarray | None:
     """H_parent_child by walking child -> parent links of the latest /tf transforms."""
     H = np.eye(4)
     frame, seen = child, set()
@@ -280,45 +269,24 @@ def sync_tolerance(*streams, fallback: float = 0.02) -> float:
     return 0.5 * max(periods) if periods else fallback
 
 
-def _scan(path, detections_path, detections_topic):
-    """One pass over a recording: image messages, camera_infos (latest at each image), /tf
-    snapshots and detections, all by topic."""
-    from ..io import camera_info_from_msg, iter_mcap, stamp_to_s
+def _recorded_in(path, topic: str | None) -> dict:
+    """{topic: [(stamp [s], (Detection, ...)), ...]} of the Detection2DArray messages of a
+    recording (``topic``, or any topic but this command's own ``/bricks/...``): one pass that
+    decodes only those topics."""
+    from ..batch._frames import mcap_topics
+    from ..io import iter_mcap, stamp_to_s
 
-    images: dict = {}
-    infos: dict = {}
+    types = mcap_topics(str(path))
+    want = [t for t, ty in types.items() if ty == "vision_msgs/Detection2DArray" and (
+        t == topic if topic else not t.startswith("/bricks/"))]
     dets: dict = {}
-    tf: dict = {}
-    topics: dict = {}
-    for m in iter_mcap(path):
-        topics[m.topic] = m.msgtype
-        if m.msgtype == "tf2_msgs/TFMessage":
-            tf.update(tf_entries(m.msg))
-        elif m.msgtype == "sensor_msgs/CameraInfo":
-            infos[m.topic] = camera_info_from_msg(m.msg)
-        elif m.msgtype in ("sensor_msgs/Image", "sensor_msgs/CompressedImage"):
-            images.setdefault(m.topic, []).append(
-                (stamp_to_s(m.msg.header.stamp), m.msg, m.msgtype, str(m.msg.header.frame_id),
-                 dict(tf), dict(infos)))
-        elif m.msgtype == "vision_msgs/Detection2DArray" and detections_path is None and (
-                m.topic == detections_topic if detections_topic else
-                not m.topic.startswith("/bricks/")):
+    # none recorded: read everything once, so the warnings name the topics that were skipped
+    # (a service-event channel may be where the user expected them)
+    for m in iter_mcap(path, topics=want or None):
+        if m.topic in want:
             dets.setdefault(m.topic, []).append((stamp_to_s(m.msg.header.stamp),
                                                  _boxes_of(m.msg)))
-    if detections_path is not None:
-        dets = {}
-        for topic, t, boxes in recorded_detections(detections_path, detections_topic):
-            dets.setdefault(topic, []).append((t, boxes))
-    return images, infos, dets, tf, topics
-
-
-def _decode_depth(entry, depth_scale, what) -> np.ndarray:
-    from ..io import decode_image, depth_m
-
-    try:
-        return depth_m(decode_image(entry[1], entry[2]), depth_scale).astype(float)
-    except (LookupError, ValueError) as exc:
-        raise FileFormatError(f"{what}: {exc}") from None
+    return dets
 
 
 def depth_registrar(H_c_d=None):
@@ -343,111 +311,101 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
                      tolerance_s: float | None = None, color: str | None = None,
                      depth: str | None = None, info: str | None = None,
                      detections_topic: str | None = None, detections_path=None,
-                     register=None) -> Iterator[Frame]:
+                     H_c_d=None) -> Iterator[Frame]:
     """Frames of a recording: for every camera (:func:`shiplift_cli.io.find_cameras`, or the
-    one ``color``/``depth``/``info`` select), each colour image with the depth and detections
-    of the nearest header stamp within ``tolerance_s`` (default :func:`sync_tolerance`), the
-    camera_info and H_m_c from /tf as they were when the image came.
+    one ``color``/``depth``/``info`` select), each colour image with the depth of the nearest
+    header stamp within ``tolerance_s`` (default: half the slower stream's period) and the
+    detections of the same stamp, the camera_info and H_m_c from /tf.
 
-    Detections are the ``vision_msgs/Detection2DArray`` messages of the camera's namespace (any
-    topic but this command's own ``/bricks/...``, or ``detections_topic``) of the recording or
-    of ``detections_path`` (:func:`recorded_detections`). Depth that is not registered to the
-    colour camera (its camera_info differs) goes through ``register`` (default
-    :func:`depth_registrar`: the extrinsic from /tf). A colour frame without a partner is
-    skipped, and a ShipliftWarning per camera says how many and why. The recording is read
-    once and its images held in memory.
+    The frames come from the one RGB-D reader (:func:`shiplift_cli.batch._rgbd.iter_rgbd`:
+    streamed, unaligned depth registered with ``H_c_d`` or /tf_static). Detections are the
+    ``vision_msgs/Detection2DArray`` messages of the camera's namespace (any topic but this
+    command's own ``/bricks/...``, or ``detections_topic``) of the recording or of
+    ``detections_path`` (:func:`recorded_detections`). A colour frame without a partner is
+    skipped, and a ShipliftWarning per camera says how many and why. ``-`` (stdin) is spooled
+    to a temporary file first (the reader finds the streams in the file's summary).
     """
+    import contextlib
+    import shutil
+    import tempfile
+
+    from ..batch import discover_inputs
+    from ..batch._rgbd import iter_rgbd
+    from ..io import is_stdio, open_input
+
+    with contextlib.ExitStack() as stack:
+        if is_stdio(path):
+            tmp = stack.enter_context(tempfile.TemporaryDirectory())
+            path = Path(tmp) / "stdin.mcap"
+            with open(path, "wb") as f:
+                shutil.copyfileobj(open_input("-"), f)
+        if detections_path is not None:
+            dets: dict = {}
+            for topic, t, boxes in recorded_detections(detections_path, detections_topic):
+                dets.setdefault(topic, []).append((t, boxes))
+        else:
+            dets = _recorded_in(path, detections_topic)
+        if not dets:
+            raise FileFormatError(f"{path}: no vision_msgs/Detection2DArray topic with "
+                                  "detections; run 'shiplift detect' on it first")
+        (item,) = discover_inputs([path])
+        frames = iter_rgbd(item, color=color, depth=depth, info=info, depth_scale=depth_scale,
+                           tol_s=tolerance_s, H_c_d=H_c_d, map_frame=map_frame)
+        yield from _with_detections(path, frames, dets, tolerance_s)
+
+
+def _with_detections(path, frames, dets: dict, tolerance_s: float | None):
+    r""":class:`Frame`\ s of paired RGB-D frames with the detections of their camera's topic at
+    the nearest stamp; the per-camera warning of what was skipped."""
     import warnings
 
     from ..errors import ShipliftWarning
-    from ..io import find_cameras, nearest_topic
+    from ..io import nearest_topic
 
-    images, infos_last, dets, tf_last, topics = _scan(path, detections_path, detections_topic)
-    enc = {t: str(getattr(v[0][1], "encoding", None) or getattr(v[0][1], "format", ""))
-           for t, v in images.items()}
-    cams = [c for c in find_cameras(topics, enc, color=color, depth=depth, info=info)]
-    if not any(c.depth for c in cams):
-        what = "colour image" if not cams else "depth image (16UC1, mono16, 32FC1)"
-        raise FileFormatError(f"{path}: no {what} topic" + (
-            f" for {', '.join(c.color for c in cams)}" if cams else "") +
-            f" (topics: {', '.join(sorted(topics)) or 'none'}); pass --topic / --depth-topic")
-    if not dets:
-        raise FileFormatError(f"{path}: no vision_msgs/Detection2DArray topic with detections; "
-                              "run 'shiplift detect' on it first")
-    for cam in cams:
-        if cam.depth is None:
-            warnings.warn(f"{path}: camera {cam.color} has no depth stream; skipped",
-                          ShipliftWarning, stacklevel=2)
+    stamps = {t: np.array([x[0] for x in v]) for t, v in dets.items()}
+    det_of: dict = {}
+    tally: dict = {}   # camera -> [frames, no depth, no detections, nearest gap, tol, topic]
+    for fr in frames:
+        tt = tally.setdefault(fr.camera or fr.topic, [0, 0, 0, np.inf, None, fr.topic])
+        tt[0] += 1
+        if fr.error is not None:
+            if fr.gap_s is not None or "no depth" in fr.error:
+                tt[1] += 1
+                tt[3] = min(tt[3], fr.gap_s if fr.gap_s is not None else np.inf)
+                tt[4] = fr.error.split("within ", 1)[-1].split(" ms", 1)[0]
+                continue
+            raise FileFormatError(f"{path}: {fr.error}")
+        if fr.topic not in det_of:
+            det_of[fr.topic] = nearest_topic(dets, fr.topic)
+            if det_of[fr.topic] is None:
+                warnings.warn(f"{path}: no detections for camera {fr.camera}; skipped",
+                              ShipliftWarning, stacklevel=3)
+        topic = det_of[fr.topic]
+        if topic is None:
             continue
-        det_topic = nearest_topic(dets, cam.color)
-        if det_topic is None:
-            warnings.warn(f"{path}: no detections for camera {cam.name}; skipped",
-                          ShipliftWarning, stacklevel=2)
+        j = int(np.argmin(np.abs(stamps[topic] - fr.stamp_s)))
+        tol = tolerance_s if tolerance_s is not None else 0.5 * _period_of(stamps[topic])
+        if abs(stamps[topic][j] - fr.stamp_s) > tol:
+            tt[2] += 1
             continue
-        yield from _camera_frames(path, cam, images, dets[det_topic], depth_scale, map_frame,
-                                  tolerance_s, register, tf_last, infos_last)
+        yield Frame(fr.stamp_s, np.ascontiguousarray(fr.color_bgr[..., ::-1]),
+                    fr.depth_m.astype(float), fr.K, tuple(dets[topic][j][1]),
+                    fr.frame_id or "camera_color_optical_frame", fr.H_m_c, fr.D, fr.camera)
+    for cam, (n, no_depth, no_det, gap, tol_ms, _) in tally.items():
+        if no_depth or no_det:
+            why = []
+            if no_depth:
+                why.append(f"{no_depth} without depth within {tol_ms} ms (nearest "
+                           f"{gap * 1e3:.0f} ms away; --sync-tolerance)")
+            if no_det:
+                why.append(f"{no_det} without detections")
+            warnings.warn(f"{path}: camera {cam}: {n} colour frames, " + "; ".join(why) +
+                          ": skipped", ShipliftWarning, stacklevel=3)
 
 
-def _camera_frames(path, cam, images, dets, depth_scale, map_frame, tolerance_s, register,
-                   tf_last, infos_last):
-    import warnings
-
-    from ..errors import ShipliftWarning
-
-    colour, depth = images[cam.color], images[cam.depth]
-    tol = tolerance_s if tolerance_s is not None else sync_tolerance(
-        [e[0] for e in colour], [e[0] for e in depth])
-    dt = np.array([e[0] for e in depth])
-    ct = np.array([t for t, _ in dets])
-    no_depth, no_det, gap = 0, 0, np.inf
-    for t, cmsg, ctype, frame_id, tf_snap, infos in colour:
-        # the camera_info when the image came, else one written after it (same stamp)
-        ci = infos.get(cam.color_info, infos_last.get(cam.color_info)) if cam.color_info else None
-        if ci is None:
-            raise FileFormatError(f"{path}: no camera_info for {cam.color} before the image at "
-                                  f"{t:.3f} s; pass --info-topic")
-        i = int(np.argmin(np.abs(dt - t)))
-        if abs(dt[i] - t) > tol:
-            no_depth += 1
-            gap = min(gap, abs(dt[i] - t))
-            continue
-        j = int(np.argmin(np.abs(ct - t)))
-        if abs(ct[j] - t) > tol:
-            no_det += 1
-            continue
-        rgb = _decode_colour(cmsg, ctype, str(path))
-        d = _decode_depth(depth[i], depth_scale, f"{path}: {cam.depth}")
-        di = depth[i][5].get(cam.depth_info, infos_last.get(cam.depth_info)) \
-            if cam.depth_info else None
-        if not cam.aligned and di is not None and not (
-                di.width == ci.width and di.height == ci.height and np.allclose(di.K, ci.K)):
-            d = (register or depth_registrar())(
-                d, di, ci, depth[i][4] or tf_last, di.frame_id or depth[i][3],
-                ci.frame_id or frame_id)
-        H_m_c = _lookup(tf_snap, map_frame, frame_id) if tf_snap else None
-        D = ci.D
-        yield Frame(t, rgb, d, ci.K, tuple(dets[j][1]), frame_id or "camera_color_optical_frame",
-                    H_m_c, D if D is not None and D.size in (4, 5, 8, 12, 14) else None,
-                    cam.name)
-    if no_depth or no_det:
-        why = []
-        if no_depth:
-            why.append(f"{no_depth} without depth on {cam.depth} within {tol * 1e3:.0f} ms "
-                       f"(nearest {gap * 1e3:.0f} ms away; --sync-tolerance)")
-        if no_det:
-            why.append(f"{no_det} without detections within {tol * 1e3:.0f} ms")
-        warnings.warn(f"{path}: camera {cam.name}: {len(colour)} colour frames, "
-                      + "; ".join(why) + ": skipped", ShipliftWarning, stacklevel=3)
-
-
-def _decode_colour(msg, msgtype, what) -> np.ndarray:
-    from ..io import decode_image
-
-    try:
-        im = decode_image(msg, msgtype)
-    except (LookupError, ValueError) as exc:
-        raise FileFormatError(f"{what}: {exc}") from None
-    return np.repeat(im[..., None], 3, axis=2) if im.ndim == 2 else im
+def _period_of(stamps) -> float:
+    p = _period(stamps)
+    return p if p is not None else 0.04
 
 
 # ---------------------------------------------------------------------- outputs
