@@ -31,7 +31,6 @@ Run: ``python benchmarks/stewart.py`` (``--quick`` for a shorter run).
 from __future__ import annotations
 
 import math
-import os
 import statistics
 import sys
 import time
@@ -283,10 +282,6 @@ def main(quick: bool = False) -> None:
                      "met" if med < 1 else "MISSED"])
     print(table("IK on 1,000,000 poses (target < 1 s wall)",
                 ["function", "median wall s", "best wall s", "median CPU s", "target"], rows))
-    try:
-        print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
-    except (AttributeError, OSError):  # pragma: no cover
-        pass
 
 
 if __name__ == "__main__":
