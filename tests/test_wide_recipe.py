@@ -264,3 +264,12 @@ def test_evaluation_sets_keep_their_pinned_digests():
     for s in RENDERED_SETS:
         assert set_recipe(s, ROOT / "datasets").digest == s.digest, s.name
         assert f"--seed {s.seed}" in s.command("X") and s.recipe in s.command("X")
+
+
+def test_a_data_yaml_that_is_not_utf8_is_one_line(tmp_path):
+    """Ultralytics data.yaml goes through the one YAML loader: bad bytes are named, exit 2."""
+    folder = _yolo_folder(tmp_path / "mine", 2, 1, ultralytics=True)
+    (folder / "data.yaml").write_bytes(b"names: [red, gr\xffeen, blue]\n")
+    r = run_cli("evaluate", folder, "--split", "val")
+    assert r.code == 2 and "data.yaml" in r.stderr and "UTF-8" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

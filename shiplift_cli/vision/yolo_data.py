@@ -48,15 +48,12 @@ class DataSplit:
 
 
 def _data_yaml(root: Path) -> dict:
+    from ..io._yaml import read_yaml  # the one YAML loader (1.2 numbers, UTF-8, one line)
+
     y = root / "data.yaml"
     if not y.is_file():
         return {}
-    import yaml
-
-    try:
-        d = yaml.safe_load(y.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise FileFormatError(f"{y}: not valid YAML ({exc})") from None
+    d = read_yaml(y, "Ultralytics data.yaml") or {}
     if not isinstance(d, dict):
         raise FileFormatError(f"{y}: expected a mapping with names (and train/val paths)")
     return d
