@@ -22,7 +22,8 @@ app = typer.Typer(help="Ocean-wave spectra (PM, JONSWAP) and ship deck motion (e
                   no_args_is_help=True)
 
 HS = typer.Option(4.0, "--hs", help="Significant wave height Hs [m].")
-TP = typer.Option(8.0, "--tp", help="Peak period Tp [s].")
+TP = typer.Option(8.0, "--tp", min=0.1, max=100.0, help="Peak period Tp [s] (0.1-100: wind "
+                  "seas and swell are 1-25 s; scaled rigs go lower).")
 GAMMA = typer.Option("3.3", "--gamma",
                      help="JONSWAP peak enhancement; 'auto' applies DNV's rule from Tp/sqrt(Hs).")
 NORM = typer.Option("dnv", "--normalize",
@@ -202,7 +203,8 @@ def stats(
                                               "file's meta, else 1."),
     hs: float | None = typer.Option(None, "--hs", help="Hs for the theoretical overlay [m]; "
                                        "default from the file's meta."),
-    tp: float | None = typer.Option(None, "--tp", help="Tp for the overlay [s]."),
+    tp: float | None = typer.Option(None, "--tp", min=0.1, max=100.0,
+                                    help="Tp for the overlay [s] (0.1-100)."),
     spectrum_: str | None = typer.Option(None, "--spectrum", help="pm or jonswap overlay."),
     gamma: str | None = typer.Option(None, "--gamma", help="JONSWAP gamma for the overlay."),
     plot: Path | None = typer.Option(None, "--plot",
