@@ -57,6 +57,7 @@ class RgbdFrame:
     camera: str = ""                      # the camera's namespace
     H_m_c: np.ndarray | None = None       # camera pose in map_frame from /tf, when asked for
     gap_s: float | None = None            # no depth partner: the nearest depth's distance [s]
+    tol_s: float | None = None            # ... and the tolerance it was outside of [s]
 
 
 def pick_rgbd_topics(topics: dict, color: str | None, depth: str | None, detections: bool,
@@ -210,7 +211,7 @@ def _iter_camera(item, topics, cam, depth_scale, tol_s, H_c_d, map_frame, max_pe
                              f"{tol * 1e-6:.0f} ms" + ("" if gap is None else
                                                        f" (nearest {gap * 1e-6:.0f} ms away)") +
                              "; --sync-tolerance", camera=name,
-                             gap_s=None if gap is None else gap * 1e-9)
+                             gap_s=None if gap is None else gap * 1e-9, tol_s=tol * 1e-9)
         try:
             dimg, _ = image_from_msg(pair[1], topics[dep])
         except ValueError as exc:

@@ -369,10 +369,10 @@ def _with_detections(path, frames, dets: dict, tolerance_s: float | None):
         tt = tally.setdefault(fr.camera or fr.topic, [0, 0, 0, np.inf, None, fr.topic])
         tt[0] += 1
         if fr.error is not None:
-            if fr.gap_s is not None or "no depth" in fr.error:
+            if fr.tol_s is not None:           # no depth partner within the tolerance
                 tt[1] += 1
                 tt[3] = min(tt[3], fr.gap_s if fr.gap_s is not None else np.inf)
-                tt[4] = fr.error.split("within ", 1)[-1].split(" ms", 1)[0]
+                tt[4] = f"{fr.tol_s * 1e3:.0f}"
                 continue
             raise FileFormatError(f"{path}: {fr.error}")
         if fr.topic not in det_of:
