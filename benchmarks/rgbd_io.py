@@ -23,13 +23,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def write_recording(path: Path, n: int) -> None:
-    from shiplift_cli.hw.realsense_ros import CameraStatic, Intrinsics, RgbdFrame, write_rgbd_mcap
+    from shiplift_cli.hw.realsense_ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
 
     rng = np.random.default_rng(0)
     intr = Intrinsics(640, 480, 604.5, 604.6, 321.4, 246.2)
     rgb = rng.integers(0, 256, (480, 640, 3), dtype=np.uint8)
     dep = rng.integers(300, 3000, (480, 640), dtype=np.uint16)
-    write_rgbd_mcap(path, (RgbdFrame(100.0 + k / 30, rgb, dep, 0.001, intr, k) for k in range(n)),
+    write_rgbd_mcap(path, (CameraFrame(100.0 + k / 30, rgb, dep, 0.001, intr, k) for k in range(n)),
                     CameraStatic())
 
 
@@ -49,10 +49,10 @@ def anchor_read(path: Path) -> int:
 
 def shiplift_read(path: Path) -> int:
     from shiplift_cli.batch import discover_inputs
-    from shiplift_cli.batch._rgbd import iter_rgbd
+    from shiplift_cli.io.rgbd import iter_rgbd
 
     (item,) = discover_inputs([path])
-    return sum(f.error is None for f in iter_rgbd(item))
+    return sum(f.error is None for f in iter_rgbd(item.path))
 
 
 # The registration shiplift used until 2026-12-20, kept as the anchor it is measured against:
@@ -150,8 +150,8 @@ def main() -> None:
 
     import cv2
 
+    from shiplift_cli.io.register import register_depth
     from shiplift_cli.spatial import H_from_eta
-    from shiplift_cli.vision.register import register_depth
 
     K_c = np.array([[604.5, 0, 321.4], [0, 604.6, 246.2], [0, 0, 1.0]])
     K_d = np.array([[385.0, 0, 318.0], [0, 385.0, 241.0], [0, 0, 1.0]])

@@ -163,14 +163,11 @@ def _label_frames(source: Path, split: str, every: int, limit: int | None, rgbd:
                 smp = ds.load(i)
                 yield f"{i:06d}", smp.rgb, smp.depth_mm * 0.001, smp.camera.K
         return gen(), total
-    from shiplift_cli.batch import discover_inputs
-    from shiplift_cli.batch._rgbd import iter_rgbd
-
-    (item,) = discover_inputs([source])
+    from shiplift_cli.io.rgbd import iter_rgbd
 
     def gen():
         n = 0
-        for fr in iter_rgbd(item, **rgbd):
+        for fr in iter_rgbd(source, **rgbd):
             if fr.error is not None or fr.index % every:
                 continue
             if limit is not None and n >= limit:

@@ -90,10 +90,63 @@ def estimate_pose(
     """
     import contextlib
 
-    from shiplift_cli.errors import InputError
-    from shiplift_cli.io import atomic_output, is_stdio, open_mcap_writer
-    from shiplift_cli.vision import pose_io
-    from shiplift_cli.vision.pose import METHODS, estimate_poses
+    from shiplift_cli.io import is_stdio
+
+    _check_options(method, sync_tolerance, depth_scale, output, live, source, depth,
+                   detections, camera)
+    out_mcap = output.lower().endswith(".mcap")
+    H_m_c = _camera_pose(camera_pose)
+    H_c_d = _camera_pose(depth_to_color, "--depth-to-color")
+    con = console_for(output)
+    from_mcap = not live and (source.suffix.lower() == ".mcap" or str(source) == "-")
+    if from_mcap and (depth is not None or camera is not None):
+        raise typer.BadParameter("an MCAP input carries its depth and camera_info; drop "
+                                 "--depth and --camera", param_hint="--depth / --camera")
+    check_outputs(("-o", output, "binary" if out_mcap else None),
+                  ("--annotate", annotate, "dir" if from_mcap or live else "image"))
+    stack = contextlib.ExitStack()
+    detector = None
+    if live:
+        from shiplift_cli.vision.infer import load_detector
+
+        detector = load_detector(model, conf=conf)
+        cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
+        frames_it = (f.rgbd() for f in rgbd)
+        source = Path(f"realsense-{cam.static.serial}")
+    elif from_mcap:
+        from shiplift_cli.vision import pose_io
+
+        frames_it = pose_io.iter_mcap_frames(source, depth_scale=depth_scale,
+                                             map_frame=map_frame, detections_path=detections,
+                                             color=topic, depth=depth_topic, info=info_topic,
+                                             tolerance_s=sync_tolerance, H_c_d=H_c_d)
+    else:
+        frames_it = iter([_image_frame(source, depth, detections, camera, depth_scale)])
+    with stack:
+        run = _estimate_frames(frames_it, detector, method=method, H_m_c=H_m_c, seed=seed,
+                               keep_frames=out_mcap, keep_images=annotate is not None)
+    if run["frames"] == 0:
+        from shiplift_cli.errors import InputError
+
+        raise InputError(f"{source}: no frames from the camera" if live else
+                         f"{source}: no frame had colour, depth and detections within the sync "
+                         "tolerance (the warnings above say why; --sync-tolerance)")
+    _write_outputs(run, output, out_mcap, map_frame, annotate, single=not (from_mcap or live))
+    n_ok, n_bad = run["ok"], run["bad"]
+    why = ", ".join(f"{n} {r}" for r, n in sorted(run["reasons"].items()))
+    per_camera = run["per_camera"]
+    cams = f" ({', '.join(f'{c}: {n}' for c, n in per_camera.items())})" if per_camera else ""
+    con.print(f"{run['frames']} frame(s){cams}, {n_ok + n_bad} detection(s): {n_ok} estimated "
+              f"({method})"
+              + (f", {n_bad} skipped ({why})" if n_bad else "")
+              + ("" if is_stdio(output) else f"; wrote {output}"))
+
+
+def _check_options(method, sync_tolerance, depth_scale, output, live, source, depth,
+                   detections, camera) -> None:
+    """Refuse option values and combinations that cannot work, naming the option."""
+    from shiplift_cli.io import is_stdio
+    from shiplift_cli.vision.pose import METHODS
 
     if method not in METHODS:
         raise typer.BadParameter(f"use one of {', '.join(METHODS)}", param_hint="--method")
@@ -102,13 +155,9 @@ def estimate_pose(
                                  param_hint="--sync-tolerance")
     if not (math.isfinite(depth_scale) and depth_scale > 0):
         raise typer.BadParameter(f"must be > 0, got {depth_scale}", param_hint="--depth-scale")
-    out_mcap = output.lower().endswith(".mcap")
-    if not is_stdio(output) and not out_mcap and Path(output).suffix.lower() not in (
-            ".jsonl", ".ndjson", ".json"):
+    if not is_stdio(output) and not output.lower().endswith(".mcap") and \
+            Path(output).suffix.lower() not in (".jsonl", ".ndjson", ".json"):
         raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
-    H_m_c_opt = _camera_pose(camera_pose)
-    H_c_d = _camera_pose(depth_to_color, "--depth-to-color")
-    con = console_for(output)
     if live and source is not None:
         raise typer.BadParameter("give an input or --live, not both", param_hint="SOURCE")
     if not live and source is None:
@@ -122,98 +171,89 @@ def estimate_pose(
             str(detections) == "-":
         raise typer.BadParameter("only one of SOURCE and --detections can be stdin ('-')",
                                  param_hint="--detections")
-    from_mcap = not live and (source.suffix.lower() == ".mcap" or str(source) == "-")
-    if from_mcap and (depth is not None or camera is not None):
-        raise typer.BadParameter("an MCAP input carries its depth and camera_info; drop "
-                                 "--depth and --camera", param_hint="--depth / --camera")
-    check_outputs(("-o", output, "binary" if out_mcap else None),
-                  ("--annotate", annotate, "dir" if from_mcap or live else "image"))
-    stack = contextlib.ExitStack()
-    if live:
-        from shiplift_cli.vision.infer import load_detector
 
-        det = load_detector(model, conf=conf)
-        cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
-        frames_it = pose_io.live_pose_frames(rgbd, det)
-        source = Path(f"realsense-{cam.static.serial}")
-    elif from_mcap:
-        frames_it = pose_io.iter_mcap_frames(source, depth_scale=depth_scale,
-                                             map_frame=map_frame, detections_path=detections,
-                                             color=topic, depth=depth_topic, info=info_topic,
-                                             tolerance_s=sync_tolerance, H_c_d=H_c_d)
-    else:
-        if depth is None or detections is None:
-            raise typer.BadParameter("an image input needs --depth and --detections",
-                                     param_hint="SOURCE")
-        rgb = pose_io.read_rgb(source)
-        dm = pose_io.read_depth(depth, depth_scale)
-        from shiplift_cli.vision.camera import load_camera
 
-        cam = load_camera(camera)
-        K, w, h, D = cam.K, cam.width, cam.height, cam.D
-        if dm.shape != rgb.shape[:2]:
-            raise InputError(f"{depth}: depth is {dm.shape[1]}x{dm.shape[0]} but {source} is "
-                             f"{rgb.shape[1]}x{rgb.shape[0]}; give depth aligned to colour")
-        if (w, h) != (rgb.shape[1], rgb.shape[0]):
-            raise InputError(f"{camera or 'the shipped camera'}: camera is {w}x{h} but {source} is "
-                             f"{rgb.shape[1]}x{rgb.shape[0]}; use the colour stream's camera_info")
-        dets = pose_io.read_boxes(detections, source.name, rgb.shape[1], rgb.shape[0])
-        frames_it = iter([pose_io.Frame(0.0, rgb, dm, K, tuple(dets), D=D if D.size else None)])
+def _image_frame(source: Path, depth, detections, camera, depth_scale: float):
+    """The one RGB-D frame of an image input: colour file, aligned depth file, boxes, camera."""
+    import numpy as np
 
-    n_ok = n_bad = n_frames = 0
-    reasons: dict[str, int] = {}
-    lines: list[str] = []
-    annotated: list = []
-    mcap_frames: list = []
-    per_camera: dict[str, int] = {}
-    with stack:
-        for k, fr in enumerate(frames_it):
-            n_frames += 1
-            H_m_c = H_m_c_opt if H_m_c_opt is not None else fr.H_m_c
-            res = estimate_poses(fr.rgb, fr.depth, fr.K, [d.box for d in fr.detections],
-                                 method=method, H_m_c=H_m_c, seed=seed,
-                                 labels=[d.label for d in fr.detections], D=fr.D)
-            for d, r in zip(fr.detections, res):
-                if r.ok:
-                    n_ok += 1
-                else:
-                    n_bad += 1
-                    reasons[r.reason] = reasons.get(r.reason, 0) + 1
-                extra = {"camera": fr.camera} if fr.camera else {}
-                lines.append(json.dumps(pose_io.result_record(r, d, frame=k, t=round(fr.t, 9),
-                                                              **extra)))
-            if fr.camera:
-                per_camera[fr.camera] = per_camera.get(fr.camera, 0) + 1
-            if out_mcap:
-                mcap_frames.append((fr.t, fr.frame_id, res))
-            if annotate is not None:
-                annotated.append((k, pose_io.draw_axes(fr.rgb, fr.K, res)))
-    if n_frames == 0:
-        raise InputError(f"{source}: no frames from the camera" if live else
-                         f"{source}: no frame had colour, depth and detections within the sync "
-                         "tolerance (the warnings above say why; --sync-tolerance)")
+    from shiplift_cli.errors import InputError
+    from shiplift_cli.io.rgbd import RgbdFrame
+    from shiplift_cli.vision import pose_io
+    from shiplift_cli.vision.camera import load_camera
+
+    if depth is None or detections is None:
+        raise typer.BadParameter("an image input needs --depth and --detections",
+                                 param_hint="SOURCE")
+    rgb = pose_io.read_rgb(source)
+    dm = pose_io.read_depth(depth, depth_scale)
+    cam = load_camera(camera)
+    w, h, D = cam.width, cam.height, cam.D
+    if dm.shape != rgb.shape[:2]:
+        raise InputError(f"{depth}: depth is {dm.shape[1]}x{dm.shape[0]} but {source} is "
+                         f"{rgb.shape[1]}x{rgb.shape[0]}; give depth aligned to colour")
+    if (w, h) != (rgb.shape[1], rgb.shape[0]):
+        raise InputError(f"{camera or 'the shipped camera'}: camera is {w}x{h} but {source} is "
+                         f"{rgb.shape[1]}x{rgb.shape[0]}; use the colour stream's camera_info")
+    dets = pose_io.read_boxes(detections, source.name, rgb.shape[1], rgb.shape[0])
+    return RgbdFrame(0, 0.0, source.name, np.ascontiguousarray(rgb[..., ::-1]),
+                     dm.astype(np.float32), cam.K,
+                     np.asarray([d.box for d in dets], float).reshape(-1, 4),
+                     tuple(d.label for d in dets), tuple(d.score for d in dets),
+                     D=D if D.size else None)
+
+
+def _estimate_frames(frames_it, detector, *, method, H_m_c, seed, keep_frames, keep_images):
+    """Run detect-then-pose on every frame; counts, JSON lines and what the outputs need."""
+    from shiplift_cli.vision import pose_io
+    from shiplift_cli.vision.perception import detect_and_estimate, pose_record
+
+    run = {"frames": 0, "ok": 0, "bad": 0, "reasons": {}, "lines": [], "images": [],
+           "mcap": [], "per_camera": {}}
+    for k, fr in enumerate(frames_it):
+        run["frames"] += 1
+        fp = detect_and_estimate(fr, detector, method=method, H_m_c=H_m_c, seed=seed)
+        extra = {"camera": fr.camera} if fr.camera else {}
+        for r, label, score in zip(fp.results, fp.labels, fp.scores):
+            if r.ok:
+                run["ok"] += 1
+            else:
+                run["bad"] += 1
+                run["reasons"][r.reason] = run["reasons"].get(r.reason, 0) + 1
+            run["lines"].append(json.dumps(pose_record(r, label, score, frame=k,
+                                                       t=round(fr.stamp_s, 9), **extra)))
+        if fr.camera:
+            run["per_camera"][fr.camera] = run["per_camera"].get(fr.camera, 0) + 1
+        if keep_frames:
+            run["mcap"].append((fr.stamp_s, fr.frame_id or "camera_color_optical_frame",
+                                fp.results))
+        if keep_images:
+            run["images"].append((k, pose_io.draw_axes(fr.color_bgr[..., ::-1], fr.K,
+                                                       fp.results)))
+    return run
+
+
+def _write_outputs(run, output, out_mcap, map_frame, annotate, single: bool) -> None:
+    """The results file (JSON lines or MCAP) and the annotated images, each atomically."""
+    from shiplift_cli.errors import InputError
+    from shiplift_cli.io import atomic_output, open_mcap_writer
+    from shiplift_cli.vision import pose_io
 
     if out_mcap:
         with open_mcap_writer(output) as w:
-            for t, frame_id, res in mcap_frames:
+            for t, frame_id, res in run["mcap"]:
                 pose_io.write_results(w, t, frame_id, res, map_frame=map_frame)
     else:
+        lines = run["lines"]
         with atomic_output(output) as f:
             f.write(("\n".join(lines) + ("\n" if lines else "")).encode())
     if annotate is not None:
         import cv2
 
-        single = not from_mcap
-        for k, img in annotated:
+        for k, img in run["images"]:
             dest = annotate if single else annotate / f"frame_{k:06d}.png"
             with atomic_output(dest) as f:
                 ok, buf = cv2.imencode(dest.suffix or ".png", img[..., ::-1])
                 if not ok:
                     raise InputError(f"--annotate {annotate}: use a .png or .jpg name")
                 f.write(buf.tobytes())
-    why = ", ".join(f"{n} {r}" for r, n in sorted(reasons.items()))
-    cams = f" ({', '.join(f'{c}: {n}' for c, n in per_camera.items())})" if per_camera else ""
-    con.print(f"{n_frames} frame(s){cams}, {n_ok + n_bad} detection(s): {n_ok} estimated "
-              f"({method})"
-              + (f", {n_bad} skipped ({why})" if n_bad else "")
-              + ("" if is_stdio(output) else f"; wrote {output}"))

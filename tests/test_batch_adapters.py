@@ -22,8 +22,8 @@ import pytest
 from test_batch import TOPIC, _frame, make_recording
 
 from shiplift_cli.batch import discover_inputs, run_batch
-from shiplift_cli.batch._rgbd import iter_rgbd
 from shiplift_cli.io import header, open_mcap_writer
+from shiplift_cli.io.rgbd import iter_rgbd
 
 NS = "/camera/camera"
 K = [300.0, 0, 16, 0, 300.0, 12, 0, 0, 1]
@@ -102,6 +102,9 @@ class _Est:
     residual: float
     box: tuple
     ok: bool = field(default=True)
+    n_points: int = 100
+    method: str = "robust"
+    H_m_b: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -110,12 +113,14 @@ class _Fail:
     detail: str
     box: tuple
     ok: bool = field(default=False)
+    method: str = "robust"
 
 
 CALLS: list = []
 
 
-def _estimate_poses(rgb, depth, K, boxes, *, method="robust", seed=0):
+def _estimate_poses(rgb, depth, K, boxes, *, method="robust", H_m_c=None, seed=0, labels=None,
+                    D=None):
     CALLS.append((rgb.shape, depth.dtype, float(depth[0, 0]), K[0, 0], method))
     out = []
     for b in boxes:
@@ -159,7 +164,7 @@ def _lines(p: Path) -> list[dict]:
 # ----------------------------------------------------------------------------- RGB-D pairing
 def test_iter_rgbd_pairs_by_stamp(tmp_path):
     (item,) = discover_inputs([make_rgbd(tmp_path / "a.mcap", 5, skip_depth=(2,))])
-    frames = list(iter_rgbd(item, detections=True))
+    frames = list(iter_rgbd(item.path, detections=True))
     assert [f.index for f in frames] == [0, 1, 2, 3, 4]
     # 15 fps: the default tolerance is half the period, 33 ms; frame 2's depth is missing
     assert "no depth frame within 33 ms (nearest" in frames[2].error
@@ -172,22 +177,22 @@ def test_iter_rgbd_pairs_by_stamp(tmp_path):
     assert np.array_equal(f3.color_bgr, _frame(3, 3)[..., ::-1])
     # depth outside the tolerance is no partner
     (item,) = discover_inputs([make_rgbd(tmp_path / "b.mcap", 3, depth_dt=0.03)])
-    assert all(f.error is None for f in iter_rgbd(item))            # 30 ms < 33 ms
-    assert all("no depth" in f.error for f in iter_rgbd(item, tol_s=0.02))
+    assert all(f.error is None for f in iter_rgbd(item.path))            # 30 ms < 33 ms
+    assert all("no depth" in f.error for f in iter_rgbd(item.path, tol_s=0.02))
 
 
 def test_iter_rgbd_missing_topics(tmp_path):
     from shiplift_cli.errors import FileFormatError
 
     (item,) = discover_inputs([make_rgbd(tmp_path / "a.mcap", 2, detections=False)])
-    assert all(f.error is None for f in iter_rgbd(item))
+    assert all(f.error is None for f in iter_rgbd(item.path))
     with pytest.raises(FileFormatError, match="Detection2DArray"):
-        list(iter_rgbd(item, detections=True))
+        list(iter_rgbd(item.path, detections=True))
     with pytest.raises(FileFormatError, match="aligned depth"):
-        list(iter_rgbd(item, depth="nope/image_raw"))
+        list(iter_rgbd(item.path, depth="nope/image_raw"))
     (plain,) = discover_inputs([make_recording(tmp_path / "plain.mcap", 2)])
     with pytest.raises(FileFormatError, match="aligned depth"):
-        list(iter_rgbd(plain))
+        list(iter_rgbd(plain.path))
 
 
 # ----------------------------------------------------------------------------- adapters
@@ -216,8 +221,8 @@ def test_estimate_pose_and_pipeline_adapters(tmp_path, stand_ins):
     lines = _lines(tmp_path / "pose" / "a.poses.jsonl")
     assert "no depth" in lines[1]["error"]
     p = lines[0]["poses"][0]
-    assert p["position_m"] == [0.01, 0.02, pytest.approx(0.5)] and p["colour"] == "red"
-    assert p["quaternion_xyzw"] == [0.0, 0.0, 0.0, 1.0]
+    assert p["position_c_b"] == [0.01, 0.02, pytest.approx(0.5)] and p["colour"] == "red"
+    assert p["quaternion_c_b"] == [0.0, 0.0, 0.0, 1.0]
     assert CALLS[0][0] == (24, 32, 3) and CALLS[0][3] == 300.0 and CALLS[0][4] == "paper"
     # pipeline: the detector's boxes (one at the border: a per-box failure, input still ok)
     s = run_batch("pipeline", [rec], tmp_path / "pipe")
@@ -292,7 +297,7 @@ def test_estimate_pose_real_estimator(tmp_path):
     poses = [p for ln in _lines(tmp_path / "out" / "scene.poses.jsonl") for p in ln["poses"]]
     for (_, colour, pos), p in zip(truth, poses):
         assert p["colour"] == colour
-        assert np.linalg.norm(np.asarray(p["position_m"]) - pos) < 0.01
+        assert np.linalg.norm(np.asarray(p["position_c_b"]) - pos) < 0.01
 
 
 @pytest.mark.skipif(importlib.util.find_spec("onnxruntime") is None
@@ -328,7 +333,7 @@ def test_pipeline_real_detector_and_pose_on_a_rendered_frame(tmp_path):
     assert sorted(p["colour"] for p in poses) == ["blue", "green", "red"], poses
     for _, colour, pos in truth:
         (p,) = [p for p in poses if p["colour"] == colour]
-        assert np.linalg.norm(np.asarray(p["position_m"]) - pos) < 0.01, (colour, p)
+        assert np.linalg.norm(np.asarray(p["position_c_b"]) - pos) < 0.01, (colour, p)
 
 
 def test_estimate_pose_from_a_detect_batch(tmp_path, stand_ins):
@@ -355,11 +360,11 @@ def test_every_camera_of_a_recording_is_paired_with_its_own_depth(tmp_path):
     processed, each colour frame with its own camera's depth and detections (issue 25)."""
     (item,) = discover_inputs([make_rgbd(tmp_path / "two.mcap", 3,
                                          cameras=(NS, "/dock_camera"))])
-    frames = list(iter_rgbd(item, detections=True))
+    frames = list(iter_rgbd(item.path, detections=True))
     assert sorted({f.topic for f in frames}) == ["/camera/camera/color/image_raw",
                                                  "/dock_camera/color/image_raw"]
     assert len(frames) == 6 and all(f.error is None for f in frames)
-    only = list(iter_rgbd(item, color="/dock_camera/color/image_raw"))
+    only = list(iter_rgbd(item.path, color="/dock_camera/color/image_raw"))
     assert {f.topic for f in only} == {"/dock_camera/color/image_raw"} and len(only) == 3
 
 
@@ -403,8 +408,8 @@ def test_unaligned_depth_is_registered_or_refused_with_the_reason(tmp_path):
                      "data": np.full((24, 32), 600, np.uint16).tobytes()}, t)
     (item,) = discover_inputs([path])
     with pytest.raises(FileFormatError, match="--depth-to-color"):
-        list(iter_rgbd(item))
-    frames = list(iter_rgbd(item, H_c_d=np.eye(4)))
+        list(iter_rgbd(item.path))
+    frames = list(iter_rgbd(item.path, H_c_d=np.eye(4)))
     assert len(frames) == 2 and all(f.error is None for f in frames)
     # the depth camera's 200 px focal length against the colour's: registered, not copied
     d = frames[0].depth_m

@@ -78,13 +78,13 @@ def test_every_channel_has_rosbag2_qos_yaml_and_log_time_is_the_header_stamp(tmp
 
 
 def _recording(tmp_path, n_frames=2):
-    from shiplift_cli.hw.realsense_ros import CameraStatic, Intrinsics, RgbdFrame, write_rgbd_mcap
+    from shiplift_cli.hw.realsense_ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
     from shiplift_cli.vision.brick import synthetic_scene
 
     K = np.array([[604.5, 0.0, 321.4], [0.0, 604.6, 246.2], [0.0, 0.0, 1.0]])
     scene = synthetic_scene(np.random.default_rng(21), K, 640, 480, n_bricks=3, max_range_m=1.0)
     intr = Intrinsics(640, 480, K[0, 0], K[1, 1], K[0, 2], K[1, 2])
-    frames = [RgbdFrame(100.0 + 0.1 * i, scene["rgb"],
+    frames = [CameraFrame(100.0 + 0.1 * i, scene["rgb"],
                         np.round(scene["depth"] * 1000).astype(np.uint16), 0.001, intr, i)
               for i in range(n_frames)]
     rec = tmp_path / "rec.mcap"

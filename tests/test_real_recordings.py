@@ -143,7 +143,7 @@ def test_ros1_camera_info_names_are_read_like_ros2_ones(tmp_path):
 
     import numpy as np
 
-    from shiplift_cli.hw.realsense_ros import CameraStatic, Intrinsics, RgbdFrame, write_rgbd_mcap
+    from shiplift_cli.hw.realsense_ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
     from shiplift_cli.io import camera_info_from_msg, iter_mcap, open_mcap_writer
     from shiplift_cli.vision.brick import synthetic_scene
 
@@ -151,7 +151,7 @@ def test_ros1_camera_info_names_are_read_like_ros2_ones(tmp_path):
     scene = synthetic_scene(np.random.default_rng(21), K, 640, 480, n_bricks=2, max_range_m=1.0)
     intr = Intrinsics(640, 480, K[0, 0], K[1, 1], K[0, 2], K[1, 2],
                       coeffs=(0.01, -0.02, 0.0, 0.0, 0.0))
-    fr = RgbdFrame(100.0, scene["rgb"], np.round(scene["depth"] * 1000).astype(np.uint16),
+    fr = CameraFrame(100.0, scene["rgb"], np.round(scene["depth"] * 1000).astype(np.uint16),
                    0.001, intr, 0)
     rec, ros1 = tmp_path / "rs.mcap", tmp_path / "rs_ros1.mcap"
     write_rgbd_mcap(rec, [fr], CameraStatic())

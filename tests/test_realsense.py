@@ -8,18 +8,18 @@ import pytest
 from conftest import run_cli
 
 from shiplift_cli.hw.realsense_ros import (
+    CameraFrame,
     CameraStatic,
     Extrinsics,
     Intrinsics,
-    RgbdFrame,
     RosTopics,
     camera_info_msg,
     depth_mm_from_raw,
     frame_messages,
-    read_rgbd_mcap,
     tf_static_msg,
     write_rgbd_mcap,
 )
+from shiplift_cli.io.rgbd import iter_rgbd
 
 L515_SCALE = 0.0002500000118743628  # what an L515 reports (float32 0.00025)
 
@@ -35,7 +35,7 @@ def _frames(n=3, h=6, w=8, scale=L515_SCALE, t0=1_700_000_000.0):
         depth_m = 0.5 + 0.1 * xx + 0.01 * k
         depth = np.rint(depth_m / scale).astype(np.uint16)
         depth[0, 0] = 0  # no data
-        out.append(RgbdFrame(t0 + k / 30, color, depth, scale, intr, k))
+        out.append(CameraFrame(t0 + k / 30, color, depth, scale, intr, k))
     return out
 
 
@@ -129,23 +129,23 @@ def test_mcap_round_trip_and_rosbag_layout(tmp_path):
         "/camera/camera/aligned_depth_to_color/image_raw": "sensor_msgs/Image",
         "/camera/camera/aligned_depth_to_color/camera_info": "sensor_msgs/CameraInfo"}
     assert [m.topic for m in msgs].count("/tf_static") == 1 and len(msgs) == 13
-    back = list(read_rgbd_mcap(out))
+    back = list(iter_rgbd(out))  # the one RGB-D reader: BGR, depth [m] float32
     assert len(back) == 3
     for a, b in zip(frames, back, strict=True):
-        assert b.t == pytest.approx(a.t, abs=1e-9)
-        assert np.array_equal(a.color, b.color)
-        assert np.array_equal(b.depth, depth_mm_from_raw(a.depth, a.depth_scale))
-        assert b.depth_scale == 0.001
+        assert b.error is None and b.stamp_s == pytest.approx(a.t, abs=1e-9)
+        assert np.array_equal(a.color, b.color_bgr[..., ::-1])
+        mm = depth_mm_from_raw(a.depth, a.depth_scale)
+        assert np.array_equal(np.rint(b.depth_m * 1000).astype(np.uint16), mm)  # 16UC1 in mm
         assert np.allclose(b.depth_m, a.depth_m, atol=1e-3)  # mm truncation
-        assert b.intrinsics.fx == a.intrinsics.fx and b.intrinsics.coeffs == a.intrinsics.coeffs
+        assert b.K[0, 0] == a.intrinsics.fx and tuple(b.D) == a.intrinsics.coeffs
 
 
 def test_bad_frames_rejected():
     f = _frames(1)[0]
     with pytest.raises(ValueError, match="uint16"):
-        RgbdFrame(0.0, f.color, f.depth.astype(np.float32), f.depth_scale, f.intrinsics)
+        CameraFrame(0.0, f.color, f.depth.astype(np.float32), f.depth_scale, f.intrinsics)
     with pytest.raises(ValueError, match="depth scale"):
-        RgbdFrame(0.0, f.color, f.depth, 0.0, f.intrinsics)
+        CameraFrame(0.0, f.color, f.depth, 0.0, f.intrinsics)
 
 
 def test_record_without_a_camera_exits_2(tmp_path):

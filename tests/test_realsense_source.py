@@ -169,15 +169,16 @@ def test_frames_stop_on_a_camera_timeout(rs):
 
 
 def test_record_command_end_to_end(rs, tmp_path):
-    from shiplift_cli.hw.realsense_ros import read_rgbd_mcap
+    from shiplift_cli.io.rgbd import iter_rgbd
 
     out = tmp_path / "frames.mcap"
     r = run_cli("record", "--camera", "realsense", "-o", out, "--frames", "3", "--width", "8",
                 "--height", "6")
     assert r.code == 0, r.stderr
     assert "wrote" in r.out and "3 frames from Intel RealSense L515" in r.out
-    back = list(read_rgbd_mcap(out))
-    assert len(back) == 3 and back[0].depth[0, 0] == 999  # 4000 x 0.25 mm, as realsense-ros
+    back = list(iter_rgbd(out))
+    assert len(back) == 3 and back[0].error is None
+    assert np.rint(back[0].depth_m[0, 0] * 1000) == 999  # 4000 x 0.25 mm, as realsense-ros
 
 
 def test_record_camera_dies_mid_stream_leaves_no_file(rs, tmp_path):

@@ -12,11 +12,11 @@ import pytest
 from conftest import boxes_msg, run_cli
 
 from shiplift_cli.io import camera_info_msg, image_msg, open_mcap_writer, tf_msg
+from shiplift_cli.io.register import register_depth
 from shiplift_cli.spatial import H_from_eta
 from shiplift_cli.vision import brick_pose_on_floor, load_camera, look_down_pose, make_scene, render
 from shiplift_cli.vision.camera import CameraModel
 from shiplift_cli.vision.pose import pose_error
-from shiplift_cli.vision.register import register_depth
 
 K_D = np.array([[385.0, 0.0, 318.0], [0.0, 385.0, 241.0], [0.0, 0.0, 1.0]])  # D435-like depth
 ETA_C_D = [-0.015, 0.0003, 0.0002, 0.004, -0.003, 0.002]  # depth camera in the colour camera
@@ -154,7 +154,7 @@ def _batch_errors_mm(path, fc):
     assert len(recs) == 2 and all("error" not in r for r in recs), recs
     poses = [p for r in recs for p in r["poses"]]
     assert len(poses) == 6 and all(p.get("ok", True) for p in poses), poses
-    return [np.linalg.norm(np.array(p["position_m"]) - truth[i % 3]) * 1000
+    return [np.linalg.norm(np.array(p["position_c_b"]) - truth[i % 3]) * 1000
             for i, p in enumerate(poses)]
 
 

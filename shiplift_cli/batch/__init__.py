@@ -7,6 +7,7 @@ where it stopped, reports bad inputs with their reason and goes on. The task cod
 import path and imported in the workers only (``_tasks.py`` describes the contract).
 """
 
+from ..io._image import image_from_msg
 from ._engine import (
     BatchEvent,
     BatchSummary,
@@ -16,7 +17,7 @@ from ._engine import (
     process_input,
     run_batch,
 )
-from ._frames import Frame, expected_frames, image_from_msg, image_topics, iter_frames
+from ._frames import Frame, expected_frames, image_topics, iter_frames
 from ._inputs import InputItem, discover_inputs
 from ._manifest import MANIFEST_NAME, ManifestRow, is_complete, read_manifest
 from ._tasks import TaskOutcome, TaskSpec, get_task, options_digest, register_task, task_names, timeline_bins

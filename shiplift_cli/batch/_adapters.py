@@ -1,24 +1,22 @@
 """Batch adapters of the real per-frame work: ``detect``, ``estimate-pose`` and ``pipeline``.
 
-ADAPTERS, WRITTEN AGAINST CODE THAT IS NOT ON THIS BRANCH YET. They call, by import inside the
-functions (so this module imports without them):
+They import, inside the functions (so this module imports without the ``vision`` extra):
 
 * ``shiplift_cli.vision.infer.load_detector(model, backend, threads=, conf=)`` -> a detector whose
-  ``detect(image_bgr)`` returns ``Detections`` (iterating gives ``Detection`` with ``to_dict()``),
-  as in the detector issue's branch (issue 6);
-* ``shiplift_cli.vision.pose.estimate_poses(rgb, depth, K, boxes, method=, seed=)`` -> one
-  ``PoseEstimate`` (``ok`` True: ``H_c_b``, ``colour``, ``confidence``, ``inlier_ratio``,
-  ``residual``) or ``PoseFailure`` (``ok`` False: ``reason``, ``detail``) per box, as in the pose
-  issue's branch (issue 7).
+  ``detect(image_bgr)`` returns ``Detections`` (iterating gives ``Detection`` with ``to_dict()``);
+* ``shiplift_cli.vision.perception``: the one detect-then-pose step of a frame
+  (:func:`~shiplift_cli.vision.perception.detect_and_estimate`, the same as ``estimate-pose``
+  and ``run-demo``) and the one pose record (:func:`~shiplift_cli.vision.perception.pose_record`).
 
 The registry (``shiplift_cli.batch.BUILTIN_TASKS``) checks that those modules exist before a batch
-starts, and ``tests/test_batch_adapters.py`` runs these adapters on stand-ins with the same
-signatures, and on the real modules once they are installed.
+starts, and ``tests/test_batch_adapters.py`` runs these adapters on stand-ins of the detector and
+the estimator with the same signatures, and on the real modules.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 
@@ -26,7 +24,7 @@ from ._frames import iter_frames
 from ._tasks import TaskOutcome, timeline_bins
 
 __all__ = ["detect_setup", "detect_process", "pose_setup", "pose_process", "pipeline_setup",
-           "pipeline_process", "pose_record", "detections_from_batch"]
+           "pipeline_process", "detections_from_batch"]
 
 _MAX_NOTES = 5
 
@@ -88,29 +86,11 @@ def detect_process(state: dict, item, out, progress) -> TaskOutcome:
 
 
 # ----------------------------------------------------------------------------- pose
-def pose_record(res) -> dict:
-    """JSON of a ``PoseEstimate`` or ``PoseFailure`` (position [m], quaternion [x, y, z, w])."""
-    if not getattr(res, "ok", False):
-        return {"box": [round(float(v), 2) for v in res.box], "reason": res.reason,
-                "detail": getattr(res, "detail", "")}
-    from scipy.spatial.transform import Rotation
-
-    H = np.asarray(res.H_c_b, float)
-    q = Rotation.from_matrix(H[:3, :3]).as_quat()
-    return {"box": [round(float(v), 2) for v in res.box], "colour": res.colour,
-            "confidence": round(float(res.confidence), 4),
-            "inlier_ratio": round(float(res.inlier_ratio), 4),
-            "residual_m": round(float(res.residual), 6),
-            "position_m": [round(float(v), 5) for v in H[:3, 3]],
-            "quaternion_xyzw": [round(float(v), 6) for v in q]}
-
-
 def pose_setup(options: dict, threads: int) -> dict:
-    """Import the pose estimator once per worker; its options are the state."""
+    """The pose task's options, parsed once per worker, are its state."""
     from shiplift_cli.spatial import H_from_eta
-    from shiplift_cli.vision import pose
 
-    return {"estimate_poses": pose.estimate_poses, "method": options.get("method", "robust"),
+    return {"method": options.get("method", "robust"),
             "topic": options.get("topic"),
             "depth_topic": options.get("depth_topic"), "info_topic": options.get("info_topic"),
             "depth_scale": float(options.get("depth_scale", 0.001)), "detector": None,
@@ -144,50 +124,46 @@ def detections_from_batch(folder, item) -> dict:
 
 
 def _poses_of_frames(state: dict, item, out, progress, recorded: bool) -> TaskOutcome:
-    from ._rgbd import iter_rgbd
+    from ..io.rgbd import iter_rgbd
+    from ..vision.perception import detect_and_estimate, pose_record
 
     tally = _Tally()
-    estimate = state["estimate_poses"]
     sidecar = None
     if recorded and state.get("detections_dir"):
         sidecar = detections_from_batch(state["detections_dir"], item)
-    for fr in iter_rgbd(item, color=state["topic"], depth=state["depth_topic"],
+    for fr in iter_rgbd(item.path, color=state["topic"], depth=state["depth_topic"],
                         info=state.get("info_topic"),
                         detections=recorded and sidecar is None,
                         depth_scale=state["depth_scale"], tol_s=state.get("sync_tolerance"),
                         H_c_d=state.get("H_c_d")):
         tally.frames += 1
         rec = {"frame": fr.index, "t": round(fr.t_s, 6), "topic": fr.topic}
-        if fr.error is not None:
-            tally.fail(fr.error)
-            rec["error"] = fr.error
-            _line(out, rec)
-            progress(1)
-            continue
-        if sidecar is not None:
+        if fr.error is None and sidecar is not None:
             boxes = sidecar.get((fr.topic, round(fr.t_s, 6)))
             if boxes is None:
                 tally.fail(f"frame {fr.index}: not in the detect batch's output")
                 rec["error"] = "no detections for this frame in the detect batch's output"
-                _line(out, rec)
-                progress(1)
-                continue
-        elif recorded:
-            boxes = fr.boxes
-        else:
-            dets = state["detector"].detect(fr.color_bgr)
-            rec["detections"] = [d.to_dict() for d in dets]
-            boxes = np.asarray([d.box for d in dets], float).reshape(-1, 4)
-        results = estimate(fr.color_bgr[..., ::-1], fr.depth_m, fr.K, list(boxes),
-                           method=state["method"], seed=fr.index) if len(boxes) else []
-        rec["poses"] = [pose_record(r) for r in results]
-        good = sum(1 for r in results if getattr(r, "ok", False))
-        for r in results:
-            if not getattr(r, "ok", False):
+            else:
+                fr = replace(fr, boxes=boxes, classes=(), scores=())
+        elif fr.error is not None:
+            tally.fail(fr.error)
+            rec["error"] = fr.error
+        if "error" in rec:
+            _line(out, rec)
+            progress(1)
+            continue
+        fp = detect_and_estimate(fr, None if recorded else state["detector"],
+                                 method=state["method"], seed=fr.index)
+        if fp.detections is not None:
+            rec["detections"] = [d.to_dict() for d in fp.detections]
+        rec["poses"] = [pose_record(r, label or None, score)
+                       for r, label, score in zip(fp.results, fp.labels, fp.scores)]
+        for r in fp.results:
+            if not r.ok:
                 tally.fail(f"frame {fr.index}: {r.reason}", frame=False)
-        tally.found += good
+        tally.found += len(fp.good)
         tally.t.append(fr.t_s)
-        tally.v.append(good)
+        tally.v.append(len(fp.good))
         _line(out, rec)
         progress(1)
     return tally.outcome()

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from ..errors import InputError, ShipliftError
 from ..io import atomic_output
-from ._frames import DAMAGE_WARNING, expected_frames
+from ..io._summary import DAMAGE_WARNING
+from ._frames import expected_frames
 from ._inputs import InputItem, discover_inputs
 from ._manifest import (
     MANIFEST_NAME,

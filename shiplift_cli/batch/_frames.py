@@ -11,24 +11,19 @@ manifest's reason.
 
 from __future__ import annotations
 
-import os
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from ..errors import FileFormatError, require
+from ..io._image import image_from_msg
+from ..io._summary import damage_reason, mcap_topics, summary_topics
 from ._inputs import InputItem, list_images
 
-__all__ = ["Frame", "image_topics", "iter_frames", "expected_frames", "image_from_msg",
-           "mcap_topics", "damage_reason", "DAMAGE_WARNING", "IMAGE_TYPES"]
+__all__ = ["Frame", "image_topics", "iter_frames", "expected_frames", "IMAGE_TYPES"]
 
 IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
-# iter_mcap's warning on a damaged file; the batch reports it as the input's reason instead
-DAMAGE_WARNING = r".*: (truncated|corrupt).* at byte \d+"
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 @dataclass(frozen=True)
@@ -56,82 +51,6 @@ def image_topics(topics: dict, suffix: str | None = None,
     return _image_topics(topics, suffix, encodings)
 
 
-def image_from_msg(msg: Any, msgtype: str) -> tuple[np.ndarray, str]:
-    """Pixels of a decoded ``sensor_msgs/Image`` or ``CompressedImage`` in OpenCV's layout
-    (colour BGR; mono and depth (H, W), 32FC1 float32 [m]) and the encoding; ValueError if
-    unusable. Decoding is :func:`shiplift_cli.io.decode_image`'s."""
-    from ..io._image import decode_image, swap_rb
-
-    try:
-        im = decode_image(msg, msgtype)
-    except LookupError as exc:
-        raise ValueError(str(exc)) from None
-    if im.ndim == 3:
-        im = swap_rb(im)
-    enc = str(msg.format) if msgtype.endswith("CompressedImage") else str(msg.encoding).lower()
-    return im, enc
-
-
-def mcap_topics(path: str) -> dict:
-    """Topic -> canonical message type of a recording: from its summary when it has one, else
-    from one pass that decodes nothing. Raises FileFormatError on a damaged file."""
-    found = _summary_topics(path)
-    return found[0] if found is not None else _scan(path)
-
-
-def _summary_topics(path: str):
-    """(topics, image message counts) from an indexed file's summary, or None."""
-    from mcap.reader import make_reader
-
-    from ..io._msgdefs import canonical
-
-    try:
-        with open(path, "rb") as f:
-            f.seek(-8, os.SEEK_END)
-            if f.read(8) != _MCAP_MAGIC:
-                return None  # truncated or unindexed stream: no footer to trust
-            f.seek(0)
-            summary = make_reader(f).get_summary()
-    except Exception:  # noqa: BLE001 - any reader failure: fall back to a stream scan
-        return None
-    if summary is None or not summary.channels:
-        return None
-    topics = {}
-    for ch in summary.channels.values():
-        sch = summary.schemas.get(ch.schema_id)
-        topics[ch.topic] = canonical(sch.name) if sch else "?"
-    counts = {}
-    if summary.statistics is not None:
-        for cid, n in summary.statistics.channel_message_counts.items():
-            ch = summary.channels.get(cid)
-            if ch is not None:
-                counts[ch.topic] = counts.get(ch.topic, 0) + int(n)
-    return topics, counts
-
-
-def damage_reason(path: str, at: int) -> str:
-    size = os.path.getsize(path)
-    with open(path, "rb") as f:
-        f.seek(max(0, size - 8))
-        complete = f.read(8) == _MCAP_MAGIC
-    what = "corrupt" if complete else "truncated"
-    return f"{what} at byte {at} of {size}"
-
-
-def _scan(path: str) -> dict:
-    """Topics of a file without a usable summary: one pass that decodes nothing."""
-    from ..io import McapContents, iter_mcap
-
-    contents = McapContents({}, {})
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=DAMAGE_WARNING)
-        for _ in iter_mcap(path, topics=(), contents=contents):
-            pass
-    if contents.damaged_at is not None:
-        raise FileFormatError(damage_reason(path, contents.damaged_at))
-    return contents.topics
-
-
 def _no_images(topics: dict, suffix: str | None) -> FileFormatError:
     imgs = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
     if imgs:
@@ -149,7 +68,7 @@ def expected_frames(item: InputItem, suffix: str | None = None) -> int | None:
             return len(list_images(item.path))
         from ..io import image_encodings
 
-        found = _summary_topics(item.path)
+        found = summary_topics(item.path)
         if found is None:
             return None
         topics, counts = found

@@ -2,7 +2,7 @@
 
 :class:`RealsenseSource` starts colour (rgb8) and depth (z16) streams, aligns depth to colour
 with ``rs.align``, reads the depth scale (0.25 mm per unit on an L515) and the colour
-intrinsics and colour-to-depth extrinsics, and yields :class:`RgbdFrame`s with host-clock
+intrinsics and colour-to-depth extrinsics, and yields :class:`CameraFrame`s with host-clock
 timestamps. ``pyrealsense2`` is imported when a source is opened; without a camera the source
 raises :class:`DeviceError` saying so. Conversion to ROS messages is in :mod:`realsense_ros`.
 
@@ -17,7 +17,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from ..errors import DeviceError, InputError, require
-from .realsense_ros import CameraStatic, Extrinsics, Intrinsics, RgbdFrame
+from .realsense_ros import CameraFrame, CameraStatic, Extrinsics, Intrinsics
 
 __all__ = ["RealsenseSource", "list_cameras"]
 
@@ -118,7 +118,7 @@ class RealsenseSource:
         return self._t_base[0] + ts - self._t_base[1]
 
     def frames(self, count: int | None = None, duration: float | None = None
-               ) -> Iterator[RgbdFrame]:
+               ) -> Iterator[CameraFrame]:
         """Yield aligned frames until ``count`` frames or ``duration`` [s] (or forever)."""
         if self._pipe is None:
             raise DeviceError("the camera is not started; use RealsenseSource as a context")
@@ -134,7 +134,7 @@ class RealsenseSource:
             c, d = fs.get_color_frame(), fs.get_depth_frame()
             if not c or not d:
                 continue
-            yield RgbdFrame(self._time(c), np.asanyarray(c.get_data()).copy(),
+            yield CameraFrame(self._time(c), np.asanyarray(c.get_data()).copy(),
                             np.asanyarray(d.get_data()).copy(), self.depth_scale,
                             self.intrinsics, int(c.get_frame_number()))
             n += 1

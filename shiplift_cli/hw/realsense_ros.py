@@ -33,20 +33,20 @@ colour-to-depth extrinsics, rotated from optical to ROS axes; each ``*_frame`` -
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import FileFormatError, InputError
+from ..errors import InputError
 from ..io import camera_info_msg as _camera_info
 from ..io import header
 from ..io import image_msg as image_msg
 
 __all__ = [
-    "Intrinsics", "Extrinsics", "RgbdFrame", "CameraStatic", "RosTopics",
+    "Intrinsics", "Extrinsics", "CameraFrame", "CameraStatic", "RosTopics",
     "depth_mm_from_raw", "image_msg", "camera_info_msg", "tf_static_msg", "frame_messages",
-    "write_rgbd_mcap", "read_rgbd_mcap", "intrinsics_from_camera_info",
+    "write_rgbd_mcap",
 ]
 
 MM = np.float32(0.001)  # the wrapper's meter_to_mm constant, single precision
@@ -104,8 +104,12 @@ class CameraStatic:
 
 
 @dataclass(frozen=True)
-class RgbdFrame:
-    """One colour frame with the depth aligned to it.
+class CameraFrame:
+    """One capture of the device, in its own units: colour with the depth aligned to it.
+
+    This is what the camera hands over and the recorder writes (depth in device units, as the
+    wrapper's ``fix_depth_scale`` needs them); every reader gets it as the one RGB-D frame type,
+    :meth:`rgbd` (:class:`shiplift_cli.io.rgbd.RgbdFrame`: BGR, depth [m]).
 
     Attributes
     ----------
@@ -139,6 +143,24 @@ class RgbdFrame:
     def depth_m(self) -> np.ndarray:
         """Depth [m], float32 (0 where there is no data)."""
         return self.depth.astype(np.float32) * np.float32(self.depth_scale)
+
+    def rgbd(self, topic: str = "", frame_id: str = "camera_color_optical_frame"):
+        """This capture as :class:`shiplift_cli.io.rgbd.RgbdFrame` (stamp and log time: ``t``).
+
+        The five coefficients become OpenCV's plumb_bob D, as the RealSense ROS wrapper
+        publishes them (None when all zero). For ``brown_conrady`` that is exact:
+        librealsense's ``rs2_deproject_pixel_to_point`` (rsutil.h) runs the same fixed-point
+        undistortion as ``cv2.undistortPoints``; for ``inverse_brown_conrady`` it evaluates the
+        tangential terms at the radially scaled point, a second-order difference for the small
+        p1, p2 of these cameras.
+        """
+        from ..io._image import swap_rb
+        from ..io.rgbd import RgbdFrame
+
+        D = np.asarray(self.intrinsics.coeffs, dtype=float)
+        return RgbdFrame(int(self.frame_number), float(self.t), topic, swap_rb(self.color),
+                         self.depth_m, self.intrinsics.K, stamp_s=float(self.t),
+                         frame_id=frame_id, D=D if np.any(D) else None)
 
 
 @dataclass(frozen=True)
@@ -193,18 +215,6 @@ def camera_info_msg(intr: Intrinsics, t: float, frame_id: str) -> dict:
     return _camera_info(intr.K, intr.coeffs, intr.width, intr.height, model, t, frame_id)
 
 
-def intrinsics_from_camera_info(msg) -> Intrinsics:
-    """:class:`Intrinsics` from a decoded ``CameraInfo`` (the inverse of
-    :func:`camera_info_msg`)."""
-    from ..io import camera_info_from_msg
-
-    ci = camera_info_from_msg(msg)
-    k = ci.K.ravel()
-    model = "kannala_brandt4" if ci.distortion_model == "equidistant" else "brown_conrady"
-    d = tuple(float(c) for c in ci.D) + (0.0,) * max(0, 5 - ci.D.size)
-    return Intrinsics(ci.width, ci.height, k[0], k[4], k[2], k[5], model, d[:5])
-
-
 def _quat_mul(a, b):
     ax, ay, az, aw = a
     bx, by, bz, bw = b
@@ -242,7 +252,7 @@ def tf_static_msg(static: CameraStatic, t: float, topics: RosTopics = RosTopics(
     ]}
 
 
-def frame_messages(frame: RgbdFrame, topics: RosTopics = RosTopics()) -> list:
+def frame_messages(frame: CameraFrame, topics: RosTopics = RosTopics()) -> list:
     """``[(topic, msgtype, msg dict), ...]`` for one frame: colour image and info, aligned
     depth (16UC1 mm) and its info, all stamped with the frame's time."""
     fid = topics.frame("color_optical_frame")
@@ -256,7 +266,7 @@ def frame_messages(frame: RgbdFrame, topics: RosTopics = RosTopics()) -> list:
     ]
 
 
-def write_rgbd_mcap(dest, frames: Iterable[RgbdFrame], static: CameraStatic, *,
+def write_rgbd_mcap(dest, frames: Iterable[CameraFrame], static: CameraStatic, *,
                     topics: RosTopics = RosTopics(), meta: dict | None = None, live=None) -> int:
     """Write frames to an MCAP file (atomic) or ``-``: ``/tf_static`` once, then per frame the
     four topics of :func:`frame_messages`; each also goes to ``live`` (a LiveView; ``dest``
@@ -275,39 +285,3 @@ def write_rgbd_mcap(dest, frames: Iterable[RgbdFrame], static: CameraStatic, *,
                 w.write(topic, msgtype, msg, frame.t)
             n += 1
     return n
-
-
-def _array_from_image(msg, name: str) -> np.ndarray:
-    from ..io import decode_image
-
-    try:
-        return decode_image(msg)
-    except (LookupError, ValueError) as exc:
-        raise FileFormatError(f"{name}: {exc}") from None
-
-
-def read_rgbd_mcap(src, *, topics: RosTopics = RosTopics()) -> Iterator[RgbdFrame]:
-    """Frames from a shiplift or rosbag2 (MCAP) recording: colour and aligned depth paired by
-    header stamp, depth in mm (``depth_scale`` 0.001), intrinsics from the colour camera_info."""
-    from ..io import iter_mcap
-
-    want = (topics.color_image, topics.color_info, topics.depth_image)
-    colors: dict = {}
-    depths: dict = {}
-    intr = None
-    n = 0
-    for m in iter_mcap(src, want):
-        st = m.msg.header.stamp
-        key = (st.sec, st.nanosec)
-        if m.topic == topics.color_info:
-            intr = intrinsics_from_camera_info(m.msg)
-            continue
-        target = colors if m.topic == topics.color_image else depths
-        target[key] = _array_from_image(m.msg, str(src))
-        if key in colors and key in depths and intr is not None:
-            yield RgbdFrame(key[0] + key[1] * 1e-9, colors.pop(key), depths.pop(key), 0.001,
-                            intr, n)
-            n += 1
-    if n == 0:
-        raise FileFormatError(f"{src}: no colour + aligned depth pairs on {topics.color_image} "
-                              f"and {topics.depth_image}")

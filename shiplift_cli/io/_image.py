@@ -4,7 +4,8 @@ Every reader of camera data (detect, estimate-pose, the batch tasks, the RealSen
 decodes through :func:`decode_image`, so they agree on channel order and units:
 
 * colour (``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``, ``8UC3``, ``yuv422``/``uyvy``,
-  ``yuv422_yuy2``/``yuyv``, JPEG/PNG): (H, W, 3) uint8 **RGB**;
+  ``yuv422_yuy2``/``yuyv``, JPEG/PNG): (H, W, 3) uint8 **RGB**, or BGR when asked (the
+  detector's and OpenCV's order: :func:`image_from_msg`), converted once;
 * ``mono8`` / ``8UC1``: (H, W) uint8;
 * depth: ``16UC1`` / ``mono16`` (H, W) uint16 in device units, ``32FC1`` (H, W) float32 [m];
   :func:`depth_m` turns either into metres.
@@ -22,8 +23,8 @@ import numpy as np
 
 from ..errors import require
 
-__all__ = ["RAW_ENCODINGS", "DEPTH_ENCODINGS", "decode_image", "swap_rb", "image_kind", "depth_m",
-           "CameraInfo", "camera_info_from_msg", "field"]
+__all__ = ["RAW_ENCODINGS", "DEPTH_ENCODINGS", "decode_image", "image_from_msg", "swap_rb",
+           "image_kind", "depth_m", "CameraInfo", "camera_info_from_msg", "field"]
 
 # encoding -> (numpy dtype of one channel, channels)
 RAW_ENCODINGS = {
@@ -71,7 +72,7 @@ def swap_rb(im: np.ndarray) -> np.ndarray:
                         np.ascontiguousarray(im[..., :3]), cv2.COLOR_RGB2BGR)
 
 
-def _decode_compressed(msg) -> np.ndarray:
+def _decode_compressed(msg, bgr: bool = False) -> np.ndarray:
     cv2 = require("cv2", "vision")
     data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
     fmt = str(msg.format or "")
@@ -80,19 +81,22 @@ def _decode_compressed(msg) -> np.ndarray:
     im = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if im is None:
         raise ValueError(f"compressed image ({fmt or 'unknown format'}) does not decode")
-    if im.ndim == 3:
-        im = cv2.cvtColor(im, cv2.COLOR_BGRA2RGB if im.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+    if im.ndim == 3 and (im.shape[2] == 4 or not bgr):
+        im = cv2.cvtColor(im, (cv2.COLOR_BGRA2BGR if bgr else cv2.COLOR_BGRA2RGB)
+                          if im.shape[2] == 4 else cv2.COLOR_BGR2RGB)
     return im
 
 
-def decode_image(msg, msgtype: str = "sensor_msgs/Image") -> np.ndarray:
-    """Pixels of a decoded ``Image`` or ``CompressedImage`` (see the module docstring).
+def decode_image(msg, msgtype: str = "sensor_msgs/Image", order: str = "rgb") -> np.ndarray:
+    """Pixels of a decoded ``Image`` or ``CompressedImage`` (see the module docstring); colour
+    in ``order`` ``"rgb"`` or ``"bgr"`` (OpenCV's, converted once from what the message holds).
 
     Raises LookupError for an encoding this codec does not know (the whole topic has it) and
     ValueError for a frame whose size and data disagree (this frame only).
     """
+    bgr = order == "bgr"
     if msgtype.endswith("CompressedImage"):
-        return _decode_compressed(msg)
+        return _decode_compressed(msg, bgr)
     enc = str(msg.encoding).lower()
     if enc not in RAW_ENCODINGS:
         raise LookupError(f"unsupported encoding {msg.encoding!r} (supported: "
@@ -117,12 +121,24 @@ def decode_image(msg, msgtype: str = "sensor_msgs/Image") -> np.ndarray:
             raise ValueError(f"{enc} image of odd width {w}: 4:2:2 needs an even width")
         cv2 = require("cv2", "vision")
         code = cv2.COLOR_YUV2RGB_UYVY if enc in ("yuv422", "uyvy") else cv2.COLOR_YUV2RGB_YUY2
-        return cv2.cvtColor(np.ascontiguousarray(im), code)
-    if enc in ("bgr8", "8uc3", "bgra8"):
+        return swap_rb(cv2.cvtColor(np.ascontiguousarray(im), code)) if bgr else \
+            cv2.cvtColor(np.ascontiguousarray(im), code)
+    if im.ndim == 3 and (enc in ("bgr8", "8uc3", "bgra8")) != bgr:
         return swap_rb(im)
-    if enc == "rgba8":
+    if im.ndim == 3 and im.shape[2] == 4:
         im = im[..., :3]
     return np.ascontiguousarray(im)
+
+
+def image_from_msg(msg, msgtype: str) -> tuple[np.ndarray, str]:
+    """Pixels of a decoded ``Image`` or ``CompressedImage`` in OpenCV's layout (colour BGR;
+    mono and depth (H, W), 32FC1 float32 [m]) and the encoding; ValueError if unusable."""
+    try:
+        im = decode_image(msg, msgtype, order="bgr")
+    except LookupError as exc:
+        raise ValueError(str(exc)) from None
+    enc = str(msg.format) if msgtype.endswith("CompressedImage") else str(msg.encoding).lower()
+    return im, enc
 
 
 def depth_m(depth: np.ndarray, depth_scale: float = 0.001) -> np.ndarray:

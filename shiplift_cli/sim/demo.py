@@ -306,20 +306,19 @@ def _miss_note(view, camera, dets, ests, min_conf: float) -> str:
 
 
 def _perceive(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf, seed):
-    """Render, detect (Algorithm 1), estimate (Algorithm 2, robust): estimates in the map."""
+    """Render, then the one detect-then-pose step (Algorithm 1, then 2 robust): estimates in
+    the map."""
+    from ..io.rgbd import RgbdFrame
     from ..vision import render, sample_sensors
-    from ..vision.pose import estimate_poses
+    from ..vision.perception import detect_and_estimate
     from ..vision.recipe import load_recipe
 
     cs, ds = sample_sensors(load_recipe())
     frame = render(scene, camera, H_m_c_true, rng, cs, ds)
-    bgr = np.ascontiguousarray(frame.rgb[..., ::-1])
-    dets = detector.detect(bgr, conf=conf)
-    boxes = [d.box for d in dets]
-    depth = frame.depth_mm.astype(np.float32) * 1e-3
-    ests = estimate_poses(frame.rgb, depth, camera.K, boxes, H_m_c=H_m_c_est, seed=seed,
-                          labels=[d.name for d in dets]) if boxes else []
-    return frame, dets, ests
+    rgbd = RgbdFrame(0, 0.0, "", np.ascontiguousarray(frame.rgb[..., ::-1]),
+                     frame.depth_mm.astype(np.float32) * np.float32(1e-3), camera.K)
+    fp = detect_and_estimate(rgbd, detector, conf=conf, H_m_c=H_m_c_est, seed=seed)
+    return frame, fp.detections, list(fp.results)
 
 
 def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:

@@ -163,3 +163,16 @@ def matrix_from_rotvec(rotvec) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of rotation vectors (..., 3) [rad] (exp of skew)."""
     v = np.asarray(rotvec, dtype=float)
     return Rotation.from_rotvec(v.reshape(-1, 3)).as_matrix().reshape(v.shape[:-1] + (3, 3))
+
+
+def matrix_from_quat(q) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4), scalar-last [x, y, z, w] (normalised
+    first, as ROS messages carry them)."""
+    v = np.asarray(q, dtype=float)
+    return Rotation.from_quat(v.reshape(-1, 4)).as_matrix().reshape(v.shape[:-1] + (3, 3))
+
+
+def quat_from_matrix(R) -> np.ndarray:
+    """Unit quaternions (..., 4), scalar-last [x, y, z, w], of rotation matrices (..., 3, 3)."""
+    m = np.asarray(R, dtype=float)
+    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat().reshape(m.shape[:-2] + (4,))

@@ -1,4 +1,4 @@
-"""Inputs and outputs of ``shiplift estimate-pose``: images, depth, camera YAML, boxes, MCAP frames.
+r"""Inputs and outputs of ``shiplift estimate-pose``: images, depth, camera YAML, boxes, MCAP frames.
 
 Inputs
 ------
@@ -13,11 +13,13 @@ Inputs
   skipped); ``.txt`` YOLO labels (``class cx cy w h``,
   normalised); ``.json`` COCO (``images`` + ``annotations`` with ``bbox`` = [x, y, w, h] px, the
   image matched by file name, ``iscrowd`` ones skipped).
-* MCAP: ``sensor_msgs/Image`` colour (rgb8/bgr8) and aligned depth (16UC1 mm or 32FC1 m), a
-  ``CameraInfo``, ``vision_msgs/Detection2DArray`` detections and ``/tf``; topics chosen by
-  suffix (RealSense wrapper names), matched by header stamp within a tolerance.
+* MCAP: the frames of the one RGB-D reader (:func:`shiplift_cli.io.rgbd.iter_rgbd`: every
+  camera, found by type and encoding; unaligned depth registered) with the
+  ``vision_msgs/Detection2DArray`` detections of the same stamp, as
+  :class:`shiplift_cli.io.rgbd.RgbdFrame`\ s.
 
-Outputs: one JSON object per detection (:func:`result_record`), or MCAP (:func:`write_results`):
+Outputs: one JSON object per detection
+(:func:`shiplift_cli.vision.perception.pose_record`), or MCAP (:func:`write_results`):
 ``geometry_msgs/PoseArray`` of the estimated bricks, a ``/tf`` entry per brick (child frame
 ``brick_<i>_<colour>``) and a ``vision_msgs/Detection2DArray`` whose hypotheses carry colour,
 confidence and pose.
@@ -28,7 +30,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -36,9 +38,8 @@ import numpy as np
 from ..errors import FileFormatError
 from .brick import COLOURS
 
-__all__ = ["Detection", "Frame", "read_rgb", "read_depth", "read_boxes",
-           "iter_mcap_frames", "live_pose_frames", "tf_entries", "lookup_tf", "result_record", "draw_axes",
-           "write_results"]
+__all__ = ["Detection", "read_rgb", "read_depth", "read_boxes", "iter_mcap_frames",
+           "draw_axes", "write_results"]
 
 
 @dataclass(frozen=True)
@@ -48,21 +49,6 @@ class Detection:
     box: tuple
     label: str = ""
     score: float = 1.0
-
-
-@dataclass(frozen=True)
-class Frame:
-    """One RGB-D frame to estimate: rgb (H, W, 3) uint8, depth (H, W) [m], K (3, 3), boxes."""
-
-    t: float
-    rgb: np.ndarray
-    depth: np.ndarray
-    K: np.ndarray
-    detections: tuple
-    frame_id: str = "camera_color_optical_frame"
-    H_m_c: np.ndarray | None = None
-    D: np.ndarray | None = None
-    camera: str = ""  # the camera's namespace (MCAP input)
 
 
 def _imread(path, colour: bool, what: str, expect: str) -> np.ndarray:
@@ -177,46 +163,12 @@ def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection
 
 
 # ---------------------------------------------------------------------- MCAP input
-def _H_from_tf(tr) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    q = tr.rotation
-    H = np.eye(4)
-    H[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
-    H[:3, 3] = [tr.translation.x, tr.translation.y, tr.translation.z]
-    return H
-
-
-def tf_entries(msg) -> dict:
-    """{child frame: (parent frame, H_parent_child)} of a decoded tf2_msgs/TFMessage."""
-    return {tr.child_frame_id: (tr.header.frame_id, _H_from_tf(tr.transform))
-            for tr in msg.transforms}
-
-
-def lookup_tf(tf: dict, parent: str, child: str) -> np.ndarray | None:
-    """H_parent_child by walking child -> parent links of the latest /tf transforms."""
-    H = np.eye(4)
-    frame, seen = child, set()
-    while frame != parent:
-        if frame in seen or frame not in tf:
-            return None
-        seen.add(frame)
-        up, H_up = tf[frame]
-        H = H_up @ H
-        frame = up
-    return H
-
-
 def _boxes_of(msg) -> tuple:
     """:class:`Detection`\\ s of a decoded ``vision_msgs/Detection2DArray``."""
-    out = []
-    for det in msg.detections:
-        c, sx, sy = det.bbox.center.position, det.bbox.size_x, det.bbox.size_y
-        label = det.results[0].hypothesis.class_id if len(det.results) else ""
-        score = det.results[0].hypothesis.score if len(det.results) else 1.0
-        out.append(Detection((c.x - sx / 2, c.y - sy / 2, c.x + sx / 2, c.y + sy / 2),
-                             str(label), float(score)))
-    return tuple(out)
+    from ..io.rgbd import boxes_from_detections
+
+    boxes, classes, scores = boxes_from_detections(msg)
+    return tuple(Detection(tuple(map(float, b)), c, s) for b, c, s in zip(boxes, classes, scores))
 
 
 def recorded_detections(src, topic: str | None = None) -> list:
@@ -256,25 +208,12 @@ def recorded_detections(src, topic: str | None = None) -> list:
             f.close()
 
 
-def _period(stamps) -> float | None:
-    d = np.diff(np.sort(np.asarray(stamps, dtype=float)))
-    d = d[d > 0]
-    return float(np.median(d)) if d.size else None
-
-
-def sync_tolerance(*streams, fallback: float = 0.02) -> float:
-    """Default pairing tolerance [s]: half the period of the slower stream (median stamp
-    step), ``fallback`` when no stream has two stamps."""
-    periods = [p for p in map(_period, streams) if p is not None]
-    return 0.5 * max(periods) if periods else fallback
-
-
 def _recorded_in(path, topic: str | None) -> dict:
     """{topic: [(stamp [s], (Detection, ...)), ...]} of the Detection2DArray messages of a
     recording (``topic``, or any topic but this command's own ``/bricks/...``): one pass that
     decodes only those topics."""
-    from ..batch._frames import mcap_topics
     from ..io import iter_mcap, stamp_to_s
+    from ..io._summary import mcap_topics
 
     types = mcap_topics(str(path))
     want = [t for t, ty in types.items() if ty == "vision_msgs/Detection2DArray" and (
@@ -289,35 +228,17 @@ def _recorded_in(path, topic: str | None) -> dict:
     return dets
 
 
-def depth_registrar(H_c_d=None):
-    """The ``register`` of :func:`iter_mcap_frames`: depth into the colour camera
-    (:func:`shiplift_cli.vision.register.register_depth`) with the depth-to-colour extrinsic
-    ``H_c_d`` (4, 4), or when None the one /tf (/tf_static) holds between the two cameras'
-    frames."""
-    from .register import register_depth, tf_between
-
-    def register(depth, di, ci, tf, depth_frame, colour_frame):
-        H = H_c_d if H_c_d is not None else tf_between(tf, colour_frame, depth_frame)
-        if H is None:
-            raise FileFormatError(f"depth in {depth_frame!r} is not aligned to colour in "
-                                  f"{colour_frame!r} and /tf does not connect the two; pass "
-                                  "--depth-to-color x,y,z,roll,pitch,yaw")
-        return register_depth(depth, di.K, ci.K, H, (ci.width, ci.height)).astype(float)
-
-    return register
-
-
 def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map",
                      tolerance_s: float | None = None, color: str | None = None,
                      depth: str | None = None, info: str | None = None,
                      detections_topic: str | None = None, detections_path=None,
-                     H_c_d=None) -> Iterator[Frame]:
+                     H_c_d=None) -> Iterator:
     """Frames of a recording: for every camera (:func:`shiplift_cli.io.find_cameras`, or the
     one ``color``/``depth``/``info`` select), each colour image with the depth of the nearest
     header stamp within ``tolerance_s`` (default: half the slower stream's period) and the
     detections of the same stamp, the camera_info and H_m_c from /tf.
 
-    The frames come from the one RGB-D reader (:func:`shiplift_cli.batch._rgbd.iter_rgbd`:
+    The frames come from the one RGB-D reader (:func:`shiplift_cli.io.rgbd.iter_rgbd`:
     streamed, unaligned depth registered with ``H_c_d`` or /tf_static). Detections are the
     ``vision_msgs/Detection2DArray`` messages of the camera's namespace (any topic but this
     command's own ``/bricks/...``, or ``detections_topic``) of the recording or of
@@ -329,9 +250,8 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
     import shutil
     import tempfile
 
-    from ..batch import discover_inputs
-    from ..batch._rgbd import iter_rgbd
     from ..io import is_stdio, open_input
+    from ..io.rgbd import iter_rgbd
 
     with contextlib.ExitStack() as stack:
         if is_stdio(path):
@@ -348,15 +268,14 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
         if not dets:
             raise FileFormatError(f"{path}: no vision_msgs/Detection2DArray topic with "
                                   "detections; run 'shiplift detect' on it first")
-        (item,) = discover_inputs([path])
-        frames = iter_rgbd(item, color=color, depth=depth, info=info, depth_scale=depth_scale,
+        frames = iter_rgbd(path, color=color, depth=depth, info=info, depth_scale=depth_scale,
                            tol_s=tolerance_s, H_c_d=H_c_d, map_frame=map_frame)
         yield from _with_detections(path, frames, dets, tolerance_s)
 
 
 def _with_detections(path, frames, dets: dict, tolerance_s: float | None):
-    r""":class:`Frame`\ s of paired RGB-D frames with the detections of their camera's topic at
-    the nearest stamp; the per-camera warning of what was skipped."""
+    """The paired RGB-D frames with the detections of their camera's topic at the nearest stamp
+    (``boxes``, ``classes``, ``scores`` set); the per-camera warning of what was skipped."""
     import warnings
 
     from ..errors import ShipliftWarning
@@ -388,9 +307,10 @@ def _with_detections(path, frames, dets: dict, tolerance_s: float | None):
         if abs(stamps[topic][j] - fr.stamp_s) > tol:
             tt[2] += 1
             continue
-        yield Frame(fr.stamp_s, np.ascontiguousarray(fr.color_bgr[..., ::-1]),
-                    fr.depth_m.astype(float), fr.K, tuple(dets[topic][j][1]),
-                    fr.frame_id or "camera_color_optical_frame", fr.H_m_c, fr.D, fr.camera)
+        found = dets[topic][j][1]
+        yield replace(fr, boxes=np.asarray([d.box for d in found], float).reshape(-1, 4),
+                      classes=tuple(d.label for d in found),
+                      scores=tuple(d.score for d in found))
     for cam, (n, no_depth, no_det, gap, tol_ms, _) in tally.items():
         if no_depth or no_det:
             why = []
@@ -404,39 +324,13 @@ def _with_detections(path, frames, dets: dict, tolerance_s: float | None):
 
 
 def _period_of(stamps) -> float:
-    p = _period(stamps)
+    from ..io.rgbd import stream_period
+
+    p = stream_period(stamps)
     return p if p is not None else 0.04
 
 
 # ---------------------------------------------------------------------- outputs
-def result_record(res, det: Detection | None = None, **extra) -> dict:
-    """A JSON-ready dict of a PoseEstimate or PoseFailure (poses as 4x4 lists [m])."""
-    from scipy.spatial.transform import Rotation
-
-    rec = dict(extra)
-    rec["box"] = [round(float(v), 2) for v in res.box]
-    if det is not None:
-        rec["class"], rec["score"] = det.label, round(det.score, 4)
-    rec["method"] = res.method
-    rec["ok"] = bool(res.ok)
-    if not res.ok:
-        rec["reason"], rec["detail"] = res.reason, res.detail
-        return rec
-    rec["colour"] = res.colour
-    rec["confidence"] = round(res.confidence, 4)
-    rec["inlier_ratio"] = round(res.inlier_ratio, 4)
-    rec["residual_m"] = float(f"{res.residual:.6g}")
-    rec["n_points"] = res.n_points
-    for name, H in (("c_b", res.H_c_b), ("m_b", res.H_m_b)):
-        if H is None:
-            continue
-        rec[f"position_{name}"] = [float(f"{v:.6g}") for v in H[:3, 3]]
-        rec[f"quaternion_{name}"] = [float(f"{v:.6g}") for v in
-                                     Rotation.from_matrix(H[:3, :3]).as_quat()]
-        rec[f"H_{name}"] = [[float(f"{v:.8g}") for v in row] for row in H]
-    return rec
-
-
 def draw_axes(rgb, K, results, length: float = 0.04) -> np.ndarray:
     """A copy of rgb (H, W, 3) with each estimate's x (red), y (green), z (blue) axes and box."""
     import cv2
@@ -498,27 +392,3 @@ def write_results(writer, t: float, frame_id: str, results, *, map_frame: str = 
         })
     writer.write(f"{topic}/detections", "vision_msgs/Detection2DArray",
                  {"header": header(t, frame_id), "detections": dets}, t)
-
-
-def live_pose_frames(rgbd, detector, frame_id: str = "camera_color_optical_frame"
-                     ) -> Iterator[Frame]:
-    """:class:`Frame`\\ s of live RGB-D frames with the detector's boxes (``estimate-pose --live``).
-
-    ``rgbd`` yields :class:`shiplift_cli.hw.realsense_ros.RgbdFrame`-like objects (``t``, RGB
-    ``color``, ``depth`` in device units, ``depth_scale`` [m/unit], ``intrinsics`` with ``K`` and
-    ``coeffs``); ``detector.detect(bgr)`` gives the boxes.
-
-    The five coefficients go to the estimator as OpenCV's plumb_bob D, as the RealSense ROS
-    wrapper publishes them. For ``brown_conrady`` that is exact: librealsense's
-    ``rs2_deproject_pixel_to_point`` (rsutil.h) runs the same fixed-point undistortion as
-    ``cv2.undistortPoints``; for ``inverse_brown_conrady`` it evaluates the tangential terms at
-    the radially scaled point, a second-order difference for the small p1, p2 of these
-    cameras.
-    """
-    for f in rgbd:
-        dets = tuple(Detection(tuple(float(v) for v in d.box), d.name, float(d.score))
-                     for d in detector.detect(np.ascontiguousarray(f.color[..., ::-1])))
-        depth_m = f.depth.astype(np.float32) * np.float32(f.depth_scale)
-        D = np.asarray(f.intrinsics.coeffs, dtype=float)
-        yield Frame(float(f.t), f.color, depth_m, f.intrinsics.K, dets, frame_id,
-                    D=D if np.any(D) else None)

@@ -92,36 +92,20 @@ def decode_image_msg(msg, msgtype: str) -> np.ndarray:
 
     if msgtype != IMAGE_TYPES[1] and image_kind(msg.encoding) == "depth":
         raise LookupError(f"encoding {msg.encoding!r} is a depth image, not colour")
-    im = decode_image(msg, msgtype)
+    im = decode_image(msg, msgtype, order="bgr")
     if im.ndim == 2:
         im = np.repeat(im[..., None], 3, axis=2) if im.dtype == np.uint8 else None
         if im is None:
             raise LookupError("a 16-bit single-channel image is not colour")
-        return im
-    return np.ascontiguousarray(im[..., ::-1])
-
-
-def _mcap_topics(path: Path) -> dict | None:
-    """Topic -> canonical type from the summary of an indexed MCAP (None if it has none)."""
-    from mcap.reader import make_reader
-
-    from ..io._msgdefs import canonical
-
-    try:
-        with open(path, "rb") as f:
-            s = make_reader(f).get_summary()
-    except Exception:  # unindexed, truncated: fall back to streaming
-        return None
-    if s is None:
-        return None
-    return {ch.topic: canonical(s.schemas[ch.schema_id].name) if ch.schema_id in s.schemas
-            else "?" for ch in s.channels.values()}
+    return im
 
 
 def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
     from ..io import McapContents, classify_images, image_encodings, iter_mcap
+    from ..io._summary import summary_topics
 
-    topics = None if str(path) == "-" else _mcap_topics(path)
+    found = None if str(path) == "-" else summary_topics(str(path))
+    topics = None if found is None else found[0]
     want = None
     if topics is not None:
         want = image_topics(topics, suffix, image_encodings(path))
@@ -216,7 +200,7 @@ def live_frames(rgbd, source: str, topic: str, frame_id: str = "camera_color_opt
     """:class:`Frame`\\ s (BGR) of live RGB-D frames, for ``detect --live``.
 
     ``rgbd`` yields objects with ``t`` [s since the epoch], ``color`` (H, W, 3) uint8 RGB and
-    ``frame_number`` (:class:`shiplift_cli.hw.realsense_ros.RgbdFrame`).
+    ``frame_number`` (:class:`shiplift_cli.hw.realsense_ros.CameraFrame`).
     """
     src = Path(source)
     for f in rgbd:

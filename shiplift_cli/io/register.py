@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import require
 
-__all__ = ["register_depth", "tf_between"]
+__all__ = ["register_depth"]
 
 
 @lru_cache(maxsize=4)
@@ -111,23 +111,3 @@ def register_depth(depth_m, K_d, K_c, H_c_d, size_c) -> np.ndarray:
     out[none | ~np.isfinite(out)] = 0.0
     out = np.ascontiguousarray(out[r:r + Hh, r:r + W])
     return out
-
-
-def tf_between(tf: dict, target: str, source: str) -> np.ndarray | None:
-    """H_target_source from a /tf snapshot ``{child: (parent, H_parent_child)}``, through their
-    common root; None when the two frames are not connected."""
-    def chain(frame):  # (root, H_root_frame)
-        H = np.eye(4)
-        for _ in range(64):  # a tree is never this deep; a loop ends here
-            if frame not in tf:
-                break
-            parent, H_p_c = tf[frame]
-            H = H_p_c @ H
-            frame = parent
-        return frame, H
-
-    root_t, H_r_t = chain(target)
-    root_s, H_r_s = chain(source)
-    if root_t != root_s:
-        return None
-    return np.linalg.inv(H_r_t) @ H_r_s
