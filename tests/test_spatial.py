@@ -166,3 +166,79 @@ def test_H_from_Rp_and_the_inverse_of_a_batch():
     assert eta.shape == (4, 6)
     np.testing.assert_allclose(H_from_eta(eta), H, atol=1e-12)
     np.testing.assert_allclose(euler_from_matrix(R), eta[:, 3:], atol=1e-12)
+
+
+# ---------------------------------------------------------------- every rotation form, one module
+rotvecs = st.tuples(*[st.floats(-3.0, 3.0)] * 3).map(np.array)
+
+
+@given(v=rotvecs, scale=st.sampled_from([1.0, 1e-3, 1e-7, 1e-12, 0.0]))
+@settings(max_examples=200)
+def test_rotvec_matrix_and_quaternion_forms_match_scipy(v, scale):
+    from shiplift_cli.spatial import (
+        matrix_from_quat,
+        matrix_from_rotvec,
+        quat_from_matrix,
+        rotvec_from_matrix,
+    )
+
+    w = v * scale                      # also the Taylor branch of Rodrigues below 1e-6 rad
+    ref = Rotation.from_rotvec(w)
+    R = matrix_from_rotvec(w)
+    np.testing.assert_allclose(R, ref.as_matrix(), atol=2e-15)
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=2e-15)
+    np.testing.assert_allclose(matrix_from_rotvec(rotvec_from_matrix(R)), R, atol=1e-12)
+    q = quat_from_matrix(R)
+    assert abs(np.linalg.norm(q) - 1) < 1e-12
+    np.testing.assert_allclose(matrix_from_quat(q), R, atol=1e-12)
+    np.testing.assert_allclose(matrix_from_quat(-3 * q), R, atol=1e-12)  # normalised first
+
+
+def test_quat_multiply_slerp_and_align_vectors_match_scipy():
+    from scipy.spatial.transform import Slerp
+
+    from shiplift_cli.spatial import align_vectors, quat_multiply, slerp
+
+    rng = np.random.default_rng(8)
+    a, b = Rotation.random(50, random_state=1), Rotation.random(50, random_state=2)
+    prod = quat_multiply(a.as_quat(), b.as_quat())
+    np.testing.assert_allclose(Rotation.from_quat(prod).as_matrix(), (a * b).as_matrix(),
+                               atol=1e-12)
+    s = np.linspace(0, 1, 11)
+    for i in range(5):
+        ref = Slerp([0.0, 1.0], Rotation.concatenate([a[i], b[i]]))(s).as_matrix()
+        np.testing.assert_allclose(slerp(a[i].as_matrix(), b[i].as_matrix(), s), ref,
+                                   atol=1e-12)
+    x = rng.normal(size=(20, 3))
+    R = a[0].as_matrix()
+    np.testing.assert_allclose(align_vectors(x @ R.T, x), R, atol=1e-10)
+
+
+def test_no_module_outside_spatial_imports_scipy_rotations():
+    """The one rotation module (issue 29, Build 5): ruff's TID251 bans it too; this holds
+    without ruff."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    bad = []
+    for p in [*root.joinpath("shiplift_cli").rglob("*.py"), *root.joinpath("commands").rglob("*.py")]:
+        if "spatial" in p.parts:
+            continue
+        for node in ast.walk(ast.parse(p.read_text())):
+            mods = [node.module or ""] if isinstance(node, ast.ImportFrom) else \
+                [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            bad += [f"{p.relative_to(root)}:{node.lineno}" for m in mods
+                    if m.startswith("scipy.spatial.transform")]
+    assert not bad, bad
+
+
+@given(v=rotvecs, scale=st.sampled_from([1.0, 1e-3, 1e-7, 0.0]))
+@settings(max_examples=100)
+def test_one_rotvec_scalar_path_is_the_batched_one(v, scale):
+    from shiplift_cli.spatial import matrix_from_rotvec
+
+    w = v * scale
+    np.testing.assert_allclose(matrix_from_rotvec(w), matrix_from_rotvec(w[None])[0], atol=1e-15)
+    np.testing.assert_allclose(matrix_from_rotvec(w), Rotation.from_rotvec(w).as_matrix(),
+                               atol=2e-15)

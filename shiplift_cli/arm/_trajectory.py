@@ -1,7 +1,7 @@
 """Point-to-point arm motions (paper III-E3): cubic polynomials, SLERP, joint-space cubics.
 
 * Task space: a third-order polynomial per axis for the gripper position with zero end
-  velocities, and SLERP (scipy's :class:`~scipy.spatial.transform.Slerp`) for the orientation,
+  velocities, and SLERP (:func:`shiplift_cli.spatial.slerp`) for the orientation,
   driven by the same cubic time scaling s(t) = 3 tau^2 - 2 tau^3 (tau = t / T), so both start and
   stop at rest. Each sample is mapped to joints by the analytic IK, keeping the branch
   continuous, and to joint velocities by the pseudo-inverse of the Jacobian (eq. 22).
@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, LimitError
-from ..spatial import eta_from_H
+from ..spatial import eta_from_H, rotvec_from_matrix, slerp
 from ._ik import ik_batch, ik_path, top_grasp_pose
 from ._kinematics import fk, jacobian, pinv
 from ._model import ArmModel
@@ -130,8 +130,6 @@ def task_trajectory(model: ArmModel, H_from, H_to, duration: float, rate: float 
     OutOfReachError, JointLimitError, OrientationError  For the first sample without a solution.
     LimitError  A joint speed over its limit (with the duration that would do).
     """
-    from scipy.spatial.transform import Rotation, Slerp
-
     H0, H1 = np.asarray(H_from, dtype=float), np.asarray(H_to, dtype=float)
     if H0.shape != (4, 4) or H1.shape != (4, 4):
         raise InputError(f"start and goal must be (4, 4) poses, got {H0.shape}, {H1.shape}")
@@ -144,9 +142,8 @@ def task_trajectory(model: ArmModel, H_from, H_to, duration: float, rate: float 
     p0, p1 = H0[:3, 3], H1[:3, 3]
     p = p0 + s[:, None] * (p1 - p0)                       # cubic per axis, zero end velocity
     v = sd[:, None] * (p1 - p0)
-    rots = Rotation.from_matrix(np.stack([H0[:3, :3], H1[:3, :3]]))
-    R = Slerp([0.0, 1.0], rots)(s).as_matrix()            # SLERP at the cubic scaling
-    axis_angle = (rots[0].inv() * rots[1]).as_rotvec()    # in the start frame
+    R = slerp(H0[:3, :3], H1[:3, :3], s)                  # SLERP at the cubic scaling
+    axis_angle = rotvec_from_matrix(H0[:3, :3].T @ H1[:3, :3])  # in the start frame
     w = sd[:, None] * (H0[:3, :3] @ axis_angle)           # omega in the base frame (constant axis)
     H = np.zeros((t.size, 4, 4))
     H[:, :3, :3], H[:, :3, 3], H[:, 3, 3] = R, p, 1.0

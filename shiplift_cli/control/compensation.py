@@ -39,7 +39,16 @@ import numpy as np
 
 from ..errors import FileFormatError, InputError, LimitError
 from ..sim.servo import ServoModel, quantise, servo_init, servo_step
-from ..spatial import H_from_eta, H_from_Rp, H_inv, euler_from_matrix, matrix_from_euler
+from ..spatial import (
+    H_from_eta,
+    H_from_Rp,
+    H_inv,
+    angle_between,
+    euler_from_matrix,
+    matrix_from_euler,
+    matrix_from_rotvec,
+    rotvec_from_matrix,
+)
 from .feedforward import base_twist_at_gripper
 
 MODES = ("none", "feedback", "full")
@@ -179,31 +188,16 @@ def _scaling(tau: float, T: float) -> tuple[float, float]:
     return 3 * r * r - 2 * r**3, (6 * r - 6 * r * r) / T
 
 
-def _rodrigues(w) -> np.ndarray:
-    """Rotation matrix of a rotation vector w [rad] (exp of skew(w))."""
-    th = math.sqrt(float(w @ w))
-    if th < 1e-12:
-        return np.eye(3)
-    k = w / th
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * (K @ K)
-
-
 def _reference(H0, H1, rotvec, s, sd):
     """Pose and twist [v; omega] (in the segment frame) at scaling s, s_dot.
 
     SLERP between R0 and R1 is R0 exp(s [r]) with r the rotation vector of R0^T R1.
     """
     p = H0[:3, 3] + s * (H1[:3, 3] - H0[:3, 3])
-    R = H0[:3, :3] @ _rodrigues(s * rotvec)  # SLERP
+    R = H0[:3, :3] @ matrix_from_rotvec(s * rotvec)  # SLERP
     v = sd * (H1[:3, 3] - H0[:3, 3])
     w = sd * (H0[:3, :3] @ rotvec)
     return H_from_Rp(R, p), np.r_[v, w]
-
-
-def _rot_angle(Ra, Rb) -> float:
-    c = (np.trace(Ra.T @ Rb) - 1) / 2
-    return math.acos(max(-1.0, min(1.0, c)))
 
 
 # ---------------------------------------------------------------- the run
@@ -451,7 +445,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             else:
                 H_seg0 = rig.H_t_0 @ H_0_g_meas
             seg_goal = seg.H_to if seg.H_to is not None else rig.H_t_0 @ fk(arm, q_start)
-            rotvec = _rotvec(H_seg0[:3, :3].T @ seg_goal[:3, :3])
+            rotvec = rotvec_from_matrix(H_seg0[:3, :3].T @ seg_goal[:3, :3])
             events.append((t, f"segment {seg.name} ({'shore' if seg.frame == 'n' else 'ship'})"))
         s, sd = _scaling(tau, seg.duration)
         shore = seg.frame == "n"
@@ -509,7 +503,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             _, H_n_g = truth_gripper(legs, plant.q_true, eta_b_goal[k])
             H_err = H_inv(H_brick0 @ rig.H_brick_g) @ H_n_g
             e_m = float(np.linalg.norm(H_err[:3, 3]))
-            e_r = _rot_angle(np.eye(3), H_err[:3, :3])
+            e_r = float(angle_between(np.eye(3), H_err[:3, :3]))
             ok = bool(e_m <= rig.grasp_tol_m and e_r <= rig.grasp_tol_rad)
             grasp.update(attempted=True, error_m=e_m, error_deg=math.degrees(e_r), success=ok)
             if ok:
@@ -548,8 +542,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     H_n_gd = rec_Hfgd[:m].copy()
     H_n_gd[ship] = H_n_t[ship] @ rec_Hfgd[:m][ship]
     pe = np.linalg.norm(H_n_g[:, :3, 3] - H_n_gd[:, :3, 3], axis=1)
-    c = (np.einsum("nij,nij->n", H_n_g[:, :3, :3], H_n_gd[:, :3, :3]) - 1) / 2
-    re = np.arccos(np.clip(c, -1, 1))
+    re = angle_between(H_n_g[:, :3, :3], H_n_gd[:, :3, :3])
     # the brick: on the shore, then in the gripper, then on the deck
     H_n_brick = np.broadcast_to(H_brick0, (m, 4, 4)).copy()
     marks = sorted(attach.items())
@@ -580,12 +573,6 @@ def _pinv_solve(J, rhs, pinv) -> np.ndarray:
         except np.linalg.LinAlgError:
             pass
     return pinv(J) @ rhs
-
-
-def _rotvec(R) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(R).as_rotvec()
 
 
 def _exact_fk(geom, q, eta, tol: float = 1e-10, max_iter: int = 8) -> np.ndarray:

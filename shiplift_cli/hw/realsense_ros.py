@@ -42,6 +42,7 @@ from ..errors import InputError
 from ..io import camera_info_msg as _camera_info
 from ..io import header
 from ..io import image_msg as image_msg
+from ..spatial import quat_from_matrix, quat_multiply
 
 __all__ = [
     "Intrinsics", "Extrinsics", "CameraFrame", "CameraStatic", "RosTopics",
@@ -215,19 +216,6 @@ def camera_info_msg(intr: Intrinsics, t: float, frame_id: str) -> dict:
     return _camera_info(intr.K, intr.coeffs, intr.width, intr.height, model, t, frame_id)
 
 
-def _quat_mul(a, b):
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
-
-
-def _quat_from_matrix(R) -> tuple:
-    from scipy.spatial.transform import Rotation
-
-    return tuple(float(v) for v in Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat())
-
-
 def _tf(t, parent, child, xyz, q) -> dict:
     return {"header": header(t, parent), "child_frame_id": child,
             "transform": {"translation": dict(zip("xyz", (float(v) for v in xyz), strict=True)),
@@ -239,7 +227,7 @@ def tf_static_msg(static: CameraStatic, t: float, topics: RosTopics = RosTopics(
     ex = static.color_to_depth
     q_opt = OPTICAL_Q
     q_inv = (-q_opt[0], -q_opt[1], -q_opt[2], q_opt[3])
-    q = _quat_mul(_quat_mul(q_opt, _quat_from_matrix(ex.rotation)), q_inv)
+    q = quat_multiply(quat_multiply(q_opt, quat_from_matrix(ex.rotation)), q_inv)
     tx, ty, tz = (float(v) for v in ex.translation)
     link = topics.frame("link")
     return {"transforms": [

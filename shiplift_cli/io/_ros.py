@@ -7,13 +7,13 @@ They take SI values and 4x4 transforms and return plain dicts in the field layou
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from ..spatial import quat_from_matrix
 from ._mcap import header
 
 
 def _quat(R) -> dict:
-    x, y, z, w = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
+    x, y, z, w = quat_from_matrix(R)
     return {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}
 
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..spatial import wrap_angle
 from ._costmap import Costmap
 from ._robot import integrate_pose
 
@@ -74,10 +75,6 @@ def _rotate(err: float, p: RPPParams) -> float:
                              math.sqrt(2 * p.max_angular_accel * abs(err))), err)
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def rpp_command(path_xy, pose, v_now: float, params: RPPParams = RPPParams(), *,
                 index_hint: int = 0, goal_yaw: float | None = None,
                 obstacle_distance: float = math.inf) -> RPPCommand:
@@ -108,7 +105,7 @@ def rpp_command(path_xy, pose, v_now: float, params: RPPParams = RPPParams(), *,
     if to_goal <= p.xy_goal_tolerance:
         if goal_yaw is None:
             return RPPCommand(0.0, 0.0, "arrived", goal.copy(), 0.0, len(path) - 1, to_goal)
-        err = _wrap(goal_yaw - th)
+        err = float(wrap_angle(goal_yaw - th))
         if abs(err) <= p.yaw_goal_tolerance:
             return RPPCommand(0.0, 0.0, "arrived", goal.copy(), 0.0, len(path) - 1, to_goal)
         return RPPCommand(0.0, _rotate(err, p), "goal_rotate", goal.copy(), 0.0, len(path) - 1,

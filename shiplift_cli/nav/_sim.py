@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..spatial import wrap_angle
 from ._costmap import INSCRIBED, Costmap, add_lethal, inflate
 from ._map import OccupancyMap
 from ._planner import NoPathError, Path, plan
@@ -41,10 +42,6 @@ from ._rpp import RPPParams, arc_collides, arc_collision, rpp_command
 from ._sensor import mark_and_clear, scan
 
 __all__ = ["World", "RobotState", "DriveParams", "NavEvent", "DriveResult", "drive_to"]
-
-
-def _wrap(a):
-    return (np.asarray(a, float) + np.pi) % (2 * np.pi) - np.pi
 
 
 @dataclass(frozen=True)
@@ -112,7 +109,7 @@ class RobotState:
     def est(self) -> np.ndarray:
         """The pose the robot believes (map -> base_link from localisation), [x, y, yaw]."""
         e = self.pose + self.loc_error
-        e[2] = _wrap(e[2])
+        e[2] = wrap_angle(e[2])
         return e
 
     @property
@@ -270,7 +267,7 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
 
     def est_now():
         e = pose + err
-        e[2] = _wrap(e[2])
+        e[2] = wrap_angle(e[2])
         return e
 
     def event(kind, detail=""):

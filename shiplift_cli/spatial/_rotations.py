@@ -11,6 +11,7 @@ R = Rz(yaw) Ry(pitch) Rx(roll) (intrinsic ``"ZYX"``), and :func:`rotation_from_r
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -18,7 +19,8 @@ from scipy.spatial.transform import Rotation
 
 __all__ = ["ROTATION_FORMS", "rpy_from_rotation", "rotation_from_rpy", "rotation_angle",
            "rotvec_from_rpy", "rpy_from_rotvec", "check_euler_order", "rot_x", "rot_y", "rot_z",
-           "angle_between", "matrix_from_rotvec"]
+           "angle_between", "matrix_from_rotvec", "rotvec_from_matrix", "matrix_from_quat",
+           "quat_from_matrix", "quat_multiply", "slerp", "align_vectors"]
 
 ROTATION_FORMS = ("euler", "rotvec", "quat")
 
@@ -160,9 +162,69 @@ def rot_z(t) -> np.ndarray:
 
 
 def matrix_from_rotvec(rotvec) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of rotation vectors (..., 3) [rad] (exp of skew)."""
+    """Rotation matrices (..., 3, 3) of rotation vectors (..., 3) [rad] (exp of skew).
+
+    Rodrigues' formula R = I + sin(th) K + (1 - cos(th)) K^2 (K the skew matrix of the unit
+    axis), written out because the control loop calls it once per 2 ms cycle on one vector,
+    where scipy's Rotation costs 5x more; a Taylor series below 1e-6 rad keeps it exact."""
     v = np.asarray(rotvec, dtype=float)
-    return Rotation.from_rotvec(v.reshape(-1, 3)).as_matrix().reshape(v.shape[:-1] + (3, 3))
+    if v.shape == (3,):
+        return _rodrigues_one(float(v[0]), float(v[1]), float(v[2]))
+    th2 = np.einsum("...i,...i->...", v, v)
+    th = np.sqrt(th2)
+    small = th < 1e-6
+    safe = np.where(small, 1.0, th)
+    a = np.where(small, 1.0 - th2 / 6.0, np.sin(safe) / safe)               # sin(th) / th
+    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))  # (1-cos)/th^2
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -z, y, -x
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = z, -y, x
+    return np.eye(3) + a[..., None, None] * S + b[..., None, None] * (S @ S)
+
+
+def _rodrigues_one(x: float, y: float, z: float) -> np.ndarray:
+    """:func:`matrix_from_rotvec` of one vector in scalar arithmetic (the loop's call)."""
+    th2 = x * x + y * y + z * z
+    if th2 < 1e-12:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    return np.array([[1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
+                     [b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x],
+                     [b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)]])
+
+
+def rotvec_from_matrix(R) -> np.ndarray:
+    """Rotation vectors (..., 3) [rad], angle in [0, pi], of rotation matrices (..., 3, 3)."""
+    m = np.asarray(R, dtype=float)
+    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_rotvec().reshape(m.shape[:-2] + (3,))
+
+
+def slerp(R0, R1, s) -> np.ndarray:
+    """Spherical linear interpolation R0 exp(s log(R0^T R1)) at fractions s (n,): (n, 3, 3)."""
+    R0 = np.asarray(R0, dtype=float)
+    r = rotvec_from_matrix(R0.T @ np.asarray(R1, dtype=float))
+    return R0 @ matrix_from_rotvec(np.asarray(s, dtype=float)[..., None] * r)
+
+
+def quat_multiply(a, b) -> np.ndarray:
+    """Hamilton products a b of quaternions (..., 4), scalar-last [x, y, z, w] (the rotation
+    b, then a), without renormalising."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz],
+                    axis=-1)
+
+
+def align_vectors(a, b, weights=None) -> np.ndarray:
+    """The rotation R (3, 3) that minimises sum w_i |a_i - R b_i|^2 over (N, 3) directions
+    (Kabsch/Wahba; scipy ``Rotation.align_vectors``)."""
+    rot, _ = Rotation.align_vectors(np.asarray(a, float), np.asarray(b, float), weights=weights)
+    return rot.as_matrix()
 
 
 def matrix_from_quat(q) -> np.ndarray:

@@ -245,14 +245,13 @@ def kabsch_rotation(vectors_c, vectors_b, weights=None) -> np.ndarray:
     -------
     ndarray (3, 3)  Minimises sum w_i |a_i - R b_i|^2 (scipy ``Rotation.align_vectors``).
     """
-    from scipy.spatial.transform import Rotation
+    from ..spatial import align_vectors
 
     a = np.asarray(vectors_c, dtype=float).reshape(-1, 3)
     b = np.asarray(vectors_b, dtype=float).reshape(-1, 3)
     if a.shape != b.shape:
         raise InputError(f"kabsch_rotation needs matching (N, 3) arrays, got {a.shape} and {b.shape}")
-    rot, _ = Rotation.align_vectors(a, b, weights=weights)
-    return rot.as_matrix()
+    return align_vectors(a, b, weights)
 
 
 def colour_from_pixels(pixels) -> str:
