@@ -39,17 +39,19 @@ import numpy as np
 
 from ..errors import FileFormatError, InputError, LimitError
 from ..sim.servo import ServoModel, quantise, servo_init, servo_step
-from ..spatial import (
-    H_from_eta,
-    H_from_Rp,
-    H_inv,
-    angle_between,
-    euler_from_matrix,
-    matrix_from_euler,
-    matrix_from_rotvec,
-    rotvec_from_matrix,
+from ..spatial import H_from_eta, H_from_Rp, H_inv, euler_from_matrix, matrix_from_euler
+from ._loop import (
+    Hand,
+    PlatformEstimator,
+    Recorder,
+    SegmentRunner,
+    check_jump,
+    desired_joints,
+    exact_fk,
+    fig12_command,
+    saturate,
+    truth_of_run,
 )
-from .feedforward import base_twist_at_gripper
 
 MODES = ("none", "feedback", "full")
 TASKS = ("hold", "pick-place")
@@ -178,26 +180,6 @@ def segments_for(task: str, rig: ShipRig, duration: float) -> list[Segment]:
             Segment("lower", "t", H_above, H_place, 1.5, "open"),
             Segment("retreat", "t", H_place, H_above, 1.5),
             Segment("return", "t", None, H_home_t, 3.0, joint=True)]
-
-
-def _scaling(tau: float, T: float) -> tuple[float, float]:
-    """Cubic time scaling s = 3 r^2 - 2 r^3 and its rate, r = tau/T clipped to [0, 1] (III-E3)."""
-    if T <= 0:
-        return 1.0, 0.0
-    r = min(max(tau / T, 0.0), 1.0)
-    return 3 * r * r - 2 * r**3, (6 * r - 6 * r * r) / T
-
-
-def _reference(H0, H1, rotvec, s, sd):
-    """Pose and twist [v; omega] (in the segment frame) at scaling s, s_dot.
-
-    SLERP between R0 and R1 is R0 exp(s [r]) with r the rotation vector of R0^T R1.
-    """
-    p = H0[:3, 3] + s * (H1[:3, 3] - H0[:3, 3])
-    R = H0[:3, :3] @ matrix_from_rotvec(s * rotvec)  # SLERP
-    v = sd * (H1[:3, 3] - H0[:3, 3])
-    w = sd * (H0[:3, :3] @ rotvec)
-    return H_from_Rp(R, p), np.r_[v, w]
 
 
 # ---------------------------------------------------------------- the run
@@ -333,10 +315,10 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
 
     The loop only sees what the real system would (noisy leg feedback through Algorithm 3,
     quantised joint encoders); the truth is computed for scoring, after the loop where it
-    does not matter when.
+    does not matter when. The parts of each cycle are in :mod:`shiplift_cli.control._loop`.
     """
-    from ..arm import fk, ik, jacobian, pinv
-    from ..stewart import LMOptions, fk_step, leg_lengths, twist_from_leg_rates
+    from ..arm import fk
+    from ..stewart import LMOptions, leg_lengths
 
     if mode not in MODES:
         raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -344,8 +326,6 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
         raise InputError(f"duration must be > 0 s, got {duration}")
     rng = np.random.default_rng(seed)
     arm, geom = rig.arm, rig.geom
-    # Algorithm 3 as the paper writes it, its defaults but for eps (the pinned loop numbers)
-    lm = LMOptions(eps=rig.fk_eps, method="paper")
     dt = 1.0 / rig.rate
     H_n_b, H_b_n = rig.H_n_b, H_inv(rig.H_n_b)
     H_0_t = H_inv(rig.H_t_0)
@@ -368,228 +348,80 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     legs = plant.start(legs_goal[0])
     if not plant.scores_truth:
         q_start = np.asarray(plant.arm_q(), dtype=float)
-    eta_meas = _exact_fk(geom, legs, eta_b_goal[0])
-    legs_meas_prev = legs.copy()
-    eta_rate = np.zeros(6)
-    twist_f = np.zeros(6)
+    # Algorithm 3 as the paper writes it, its defaults but for eps (the pinned loop numbers)
+    est = PlatformEstimator(geom, LMOptions(eps=rig.fk_eps, method="paper"), dt,
+                            rig.twist_filter, exact_fk(geom, legs, eta_b_goal[0]), legs.copy())
     q_d_prev = q_start.copy()
-
-    rec_legs = np.empty((n, 6))
-    rec_q = np.empty((n, arm.dof))
-    rec_v = np.empty((n, arm.dof))
-    rec_u = np.empty((n, arm.dof))
-    rec_eta_meas = np.empty((n, 6))
-    rec_Hfgd = np.empty((n, 4, 4))
-    rec_ph = np.empty(n, dtype=int)
-    rec_comp = np.zeros(n, dtype=bool)
+    rec = Recorder(n, arm.dof)
     events: list = []
-    grasp = {"attempted": False, "success": False, "error_m": math.nan, "error_deg": math.nan}
-    place = {"done": False, "error_m": math.nan}
-    attach: dict = {}   # sample index -> H_g_brick when grasped; detach index -> H_t_brick
-
-    def truth_gripper(i_legs, q_true, eta_guess):
-        eta = _exact_fk(geom, i_legs, eta_guess)
-        H_n_t = H_n_b @ H_from_eta(eta)
-        return H_n_t, H_n_t @ rig.H_t_0 @ fk(arm, q_true)
-
     H_brick0 = rig.H_n_brick if H_n_brick_true is None else np.asarray(H_n_brick_true, float)
-    seg_i, seg_t0 = 0, 0.0
-    seg = segs[0]
-    H_seg0 = seg_goal = rotvec = None
-    holding, H_g_brick = False, None
+    hand = Hand(rig, H_brick0, events)
+    runner = SegmentRunner(segs, rig, q_start)
     stop_reason = ""
     k = 0
     while k < n:
         t = k * dt
         # ---- platform: actuators toward the goal legs; Algorithm 3 on noisy feedback; eq. 14
         legs, legs_meas = plant.platform(k, legs_goal[k])
-        # Algorithm 3 warm-started where the platform is heading (the last pose plus the last
-        # rate): one LM iteration instead of two on most cycles
-        guess = eta_meas + eta_rate * dt if k > 1 else eta_meas
-        r_meas = fk_step(geom, legs_meas, guess, lm)
-        if r_meas.converged[0]:
-            eta_rate = (r_meas.pose[0] - eta_meas) / dt
-            eta_meas = r_meas.pose[0]
-        qd_legs = (legs_meas - legs_meas_prev) / dt if k else np.zeros(6)
-        legs_meas_prev = legs_meas
-        tw = twist_from_leg_rates(geom, eta_meas, qd_legs)
-        twist_f = rig.twist_filter * twist_f + (1 - rig.twist_filter) * tw
-        H_n_t_meas = H_n_b @ H_from_eta(eta_meas)
-
-        # ---- which segment, and its reference
-        tau = t - seg_t0
-        seg_len = seg.duration + (rig.gripper_time if seg.action else 0.0)
-        if tau >= seg_len - 1e-9 and seg_i + 1 < len(segs):
-            seg_i += 1
-            seg_t0, tau = t, 0.0
-            seg = segs[seg_i]
-            H_seg0 = None
+        H_n_t_meas = H_n_b @ H_from_eta(est.update(k, legs_meas))
+        # ---- which segment, its reference, the desired joints
+        tau = runner.advance(t)
+        seg = runner.seg
         q_meas = plant.arm_q()
         H_0_g_meas = fk(arm, q_meas)
-        if H_seg0 is None and seg.joint:  # a joint-space move: from the last goal to the IK
-            q_seg0 = q_d_prev.copy()
-            try:
-                q_seg1 = (q_start.copy() if seg.H_to is None
-                          else ik(arm, H_0_t @ seg.H_to, q_seg0).q)
-            except LimitError as exc:
-                stop_reason = f"t = {t:.2f} s, segment {seg.name}: {exc}; arm stopped"
-                events.append((t, stop_reason))
-                break
-            H_seg0 = rig.H_t_0 @ fk(arm, q_seg0)
-            events.append((t, f"segment {seg.name} (ship, joint space)"))
-        if H_seg0 is None:  # start of a segment: fix its start and goal in its frame
-            if seg.H_from is not None:
-                H_seg0 = seg.H_from
-            elif seg.frame == "n":
-                H_seg0 = H_n_t_meas @ rig.H_t_0 @ H_0_g_meas
-            else:
-                H_seg0 = rig.H_t_0 @ H_0_g_meas
-            seg_goal = seg.H_to if seg.H_to is not None else rig.H_t_0 @ fk(arm, q_start)
-            rotvec = rotvec_from_matrix(H_seg0[:3, :3].T @ seg_goal[:3, :3])
-            events.append((t, f"segment {seg.name} ({'shore' if seg.frame == 'n' else 'ship'})"))
-        s, sd = _scaling(tau, seg.duration)
         shore = seg.frame == "n"
-        if seg.joint:  # cubic per joint (III-E3's scaling): q_d and its rate directly
-            q_d = q_seg0 + s * (q_seg1 - q_seg0)
-            H_f_gd = rig.H_t_0 @ fk(arm, q_d)
-            u = sd * (q_seg1 - q_seg0) + rig.kp * (q_d - q_meas)
-            comp = False
-        else:
-            H_f_gd, nu_f = _reference(H_seg0, seg_goal, rotvec, s, sd)
-
-        # ---- desired pose in the arm base, IK, the Fig. 12 law
-        if not seg.joint:
-            if shore:
-                H_0_n = H_inv(H_n_0_home if mode == "none" else H_n_t_meas @ rig.H_t_0)
-                H_0_gd = H_0_n @ H_f_gd
-                R_0_f = H_0_n[:3, :3]
+        try:
+            runner.begin(t, q_d_prev, H_n_t_meas, H_0_g_meas, events)
+            if seg.joint:
+                q_d, qd_ref = runner.joint_reference(tau)
+                H_f_gd = rig.H_t_0 @ fk(arm, q_d)
+                u = qd_ref + rig.kp * (q_d - q_meas)
+                comp = False
             else:
-                H_0_gd = H_0_t @ H_f_gd
-                R_0_f = H_0_t[:3, :3]
-            try:
-                q_d = ik(arm, H_0_gd, q_d_prev).q
-            except LimitError as exc:
-                stop_reason = f"t = {t:.2f} s, segment {seg.name}: {exc}; arm stopped"
-                events.append((t, stop_reason))
-                break
-        if k and np.any(np.abs(q_d - q_d_prev) > 10 * arm.qd_max * dt):
-            j = int(np.argmax(np.abs(q_d - q_d_prev)))
-            stop_reason = (f"t = {t:.2f} s, segment {seg.name}: the IK solution jumps "
-                           f"{abs(q_d[j] - q_d_prev[j]):.2f} rad on {arm.joint_names[j]} (branch "
-                           "change); arm stopped")
+                H_f_gd, nu_f = runner.pose_reference(tau)
+                q_d, R_0_f = desired_joints(rig, mode, shore, H_f_gd, q_d_prev, H_n_t_meas,
+                                            H_n_0_home, H_0_t)
+            if k:
+                check_jump(arm, q_d, q_d_prev, dt)
+        except LimitError as exc:
+            stop_reason = f"t = {t:.2f} s, segment {seg.name}: {exc}; arm stopped"
             events.append((t, stop_reason))
             break
         q_d_prev = q_d
+        # ---- the Fig. 12 law
         if not seg.joint:
-            nu_d0 = np.concatenate([R_0_f @ nu_f[:3], R_0_f @ nu_f[3:]])
             comp = shore and mode == "full"
-            rhs = np.column_stack([nu_d0, base_twist_at_gripper(
-                H_n_t_meas, twist_f, rig.H_t_0, H_0_g_meas) if comp else np.zeros(6)])
-            qd_ff = _pinv_solve(jacobian(arm, q_meas), rhs, pinv)  # eq. 22 for both twists
-            u = qd_ff[:, 0] + rig.kp * (q_d - q_meas)
-            if comp:  # subtract J^+ nu_t^0 (Fig. 12)
-                u = u - qd_ff[:, 1]
-        over = np.max(np.abs(u) / arm.qd_max)
-        if over > 1:
-            u = u / over  # saturate, keeping the direction
+            u = fig12_command(rig, comp, nu_f, R_0_f, q_meas, q_d, H_n_t_meas, est.twist_f,
+                              H_0_g_meas)
+        u = saturate(u, arm.qd_max)
         plant.arm_command(u)
-
-        rec_legs[k], rec_q[k], rec_v[k], rec_u[k] = legs, plant.q_true, plant.qd_true, u
-        rec_eta_meas[k], rec_Hfgd[k], rec_ph[k], rec_comp[k] = eta_meas, H_f_gd, seg_i, comp
+        rec.put(k, legs, plant.q_true, plant.qd_true, u, est.eta_meas, H_f_gd, runner.i, comp)
 
         # ---- gripper actions at the end of the motion part of a segment (truth decides)
-        if seg.action == "close" and tau >= seg.duration and not grasp["attempted"]:
-            plant.gripper("close")
-            _, H_n_g = truth_gripper(legs, plant.q_true, eta_b_goal[k])
-            H_err = H_inv(H_brick0 @ rig.H_brick_g) @ H_n_g
-            e_m = float(np.linalg.norm(H_err[:3, 3]))
-            e_r = float(angle_between(np.eye(3), H_err[:3, :3]))
-            ok = bool(e_m <= rig.grasp_tol_m and e_r <= rig.grasp_tol_rad)
-            grasp.update(attempted=True, error_m=e_m, error_deg=math.degrees(e_r), success=ok)
-            if ok:
-                holding, H_g_brick = True, H_inv(H_n_g) @ H_brick0
-                attach[k] = ("grasp", H_g_brick)
-            events.append((t, f"gripper closes {e_m * 1e3:.1f} mm / {math.degrees(e_r):.1f} deg "
-                              f"from the grasp pose: {'grasped' if ok else 'missed'}"))
-        if seg.action == "open" and tau >= seg.duration and not place["done"]:
-            plant.gripper("open")
-            place["done"] = True
-            if holding:
-                H_n_t, H_n_g = truth_gripper(legs, plant.q_true, eta_b_goal[k])
-                H_t_brick = H_inv(H_n_t) @ H_n_g @ H_g_brick
-                e = float(np.linalg.norm(H_t_brick[:3, 3] - rig.H_t_slot[:3, 3]))
-                place["error_m"] = e
-                holding = False
-                attach[k] = ("place", H_t_brick)
-                events.append((t, f"gripper opens: brick on the deck {e * 1e3:.1f} mm from "
-                                  "the slot"))
-            else:
-                events.append((t, "gripper opens with nothing in it"))
+        def truth(legs=legs, k=k):
+            H_n_t = H_n_b @ H_from_eta(exact_fk(geom, legs, eta_b_goal[k]))
+            return H_n_t, H_n_t @ rig.H_t_0 @ fk(arm, plant.q_true)
+
+        hand.act(k, t, seg, tau, plant, truth)
         plant.tick(k)
         k += 1
         if progress is not None and k % 100 == 0:
             progress(k / n)
 
     m = k
-    t_arr = t_all[:m]
-    legs_a, q_a = rec_legs[:m], rec_q[:m]
-    # ---- truth, all at once: exact FK of the true legs, FK of the true joints
-    eta_true = _exact_fk(geom, legs_a, eta_b_goal[:m])
-    H_n_t = H_n_b @ H_from_eta(eta_true)
-    H_n_t_meas = H_n_b @ H_from_eta(rec_eta_meas[:m])
-    H_n_g = H_n_t @ rig.H_t_0 @ fk(arm, q_a)
-    ship = np.array([segs[i].frame == "t" for i in rec_ph[:m]], dtype=bool)
-    H_n_gd = rec_Hfgd[:m].copy()
-    H_n_gd[ship] = H_n_t[ship] @ rec_Hfgd[:m][ship]
-    pe = np.linalg.norm(H_n_g[:, :3, 3] - H_n_gd[:, :3, 3], axis=1)
-    re = angle_between(H_n_g[:, :3, :3], H_n_gd[:, :3, :3])
-    # the brick: on the shore, then in the gripper, then on the deck
-    H_n_brick = np.broadcast_to(H_brick0, (m, 4, 4)).copy()
-    marks = sorted(attach.items())
-    for i, (kind, H) in marks:
-        if kind == "grasp":
-            H_n_brick[i:] = H_n_g[i:] @ H
-        else:
-            H_n_brick[i:] = H_n_t[i:] @ H
-    summary = _summarise(rig, segs, t_arr, rec_ph[:m], rec_comp[:m], pe, re, rec_v[:m],
-                         legs_a, grasp, place, task, stop_reason, mode)
+    tr = truth_of_run(rig, segs, rec, m, eta_b_goal, H_brick0, hand.attach)
+    legs_a = rec.legs[:m]
+    summary = _summarise(rig, segs, t_all[:m], rec.phase[:m], rec.comp[:m], tr["pos_err"],
+                         tr["rot_err"], rec.v[:m], legs_a, hand.grasp, hand.place, task,
+                         stop_reason, mode)
     # a hardware plant has no truth: errors are of the measurements, the grasp is scored
     # against the estimate the arm acted on
     summary["scored_against"] = "truth" if plant.scores_truth else "measurements"
-    return CompensationRun(mode, task, t_arr, q_a, rec_v[:m], rec_u[:m], legs_a, H_n_t,
-                           H_n_t_meas, H_n_g, H_n_gd, H_n_brick, pe, re, rec_ph[:m],
-                           rec_comp[:m], tuple(s.name for s in segs), events, summary,
+    return CompensationRun(mode, task, t_all[:m], rec.q[:m], rec.v[:m], rec.u[:m], legs_a,
+                           tr["H_n_t"], tr["H_n_t_meas"], tr["H_n_g"], tr["H_n_gd"],
+                           tr["H_n_brick"], tr["pos_err"], tr["rot_err"], rec.phase[:m],
+                           rec.comp[:m], tuple(s.name for s in segs), events, summary,
                            arm.joint_names, legs_goal[:m].copy())
-
-
-def _pinv_solve(J, rhs, pinv) -> np.ndarray:
-    """J^+ rhs (eq. 22): for a square, well-conditioned J that is J^-1 rhs, which an LU solve
-    gives 5x faster than an SVD; near a singularity (or for a 5-DOF arm) the pseudo-inverse."""
-    if J.shape[0] == J.shape[1]:
-        try:
-            x = np.linalg.solve(J, rhs)
-            if np.all(np.abs(x) < 1e3):
-                return x
-        except np.linalg.LinAlgError:
-            pass
-    return pinv(J) @ rhs
-
-
-def _exact_fk(geom, q, eta, tol: float = 1e-10, max_iter: int = 8) -> np.ndarray:
-    """Newton's method on q(eta) = q from a close guess: the plant's true pose (scoring only).
-
-    The measured pose goes through Algorithm 3 like on the real platform; the truth only needs
-    to be exact, and from the previous cycle's pose two Newton steps reach 1e-10 m.
-    """
-    from ..stewart import leg_lengths, pose_jacobian
-
-    eta = np.array(eta, dtype=float)
-    for _ in range(max_iter):
-        r = q - leg_lengths(geom, eta)
-        if float(np.max(np.abs(r))) < tol:
-            break
-        eta = eta + np.linalg.solve(pose_jacobian(geom, eta), r[..., None])[..., 0]
-    return eta
 
 
 def euler_pose_in_b(H_b_n, eta_n) -> np.ndarray:
