@@ -5,7 +5,8 @@ the scenes harder: 4 distractor objects among the bricks, the lamp at 40 %, and 
 blocked completely (the robot must find the long way round). Each row reports runs where all
 bricks reached the ship, bricks delivered, and the causes of the failures.
 
-Run: ``python benchmarks/demo.py [--seeds 20]``.
+Run: ``python benchmarks/demo.py [--seeds 20] [--model other.onnx]`` (default: the shipped
+detector).
 """
 
 from __future__ import annotations
@@ -28,10 +29,10 @@ obstacles:
 """
 
 
-def sweep(seeds, scenario=None):
+def sweep(seeds, scenario=None, model=None):
     from shiplift_cli.vision.infer import load_detector
 
-    det = load_detector()
+    det = load_detector(model)
     ok = delivered = total = 0
     causes = collections.Counter()
     failures = []
@@ -54,18 +55,19 @@ def sweep(seeds, scenario=None):
 
 def main() -> None:
     n = int(sys.argv[sys.argv.index("--seeds") + 1]) if "--seeds" in sys.argv else 20
+    model = sys.argv[sys.argv.index("--model") + 1] if "--model" in sys.argv else None
     rows, notes = [], []
     with tempfile.TemporaryDirectory() as d:
         hard = Path(d) / "hard.yaml"
         hard.write_text(HARD)
         for name, scen in (("nominal", None), ("harder scenes", hard)):
-            ok, dl, tot, causes, wall, fails = sweep(range(n), scen)
+            ok, dl, tot, causes, wall, fails = sweep(range(n), scen, model)
             rows.append([name, f"{ok} / {n}", f"{dl} / {tot}", f"{wall:.1f}"])
             for c, k in causes.most_common():
                 notes.append(f"  {name}: {k} x {c}")
             notes += [f"    {name}, {f}" for f in fails]
-    print(table(f"run-demo over {n} seeds, 3 bricks each", ["scenes", "all delivered",
-                "bricks delivered", "median run [s]"], rows))
+    print(table(f"run-demo over {n} seeds, 3 bricks each, detector {model or 'shipped'}",
+                ["scenes", "all delivered", "bricks delivered", "median run [s]"], rows))
     print("failures:" if notes else "failures: none")
     for line in notes:
         print(line)

@@ -96,6 +96,14 @@ def score(det, name: str, folder: Path, split, conf: float) -> dict:
     return m
 
 
+def _label(spec: str) -> str:
+    """'shipped', or the run folder of a training output (run18/weights/best.onnx -> run18)."""
+    if spec == "shipped":
+        return spec
+    p = Path(spec)
+    return p.parent.parent.name if p.parent.name == "weights" else p.name
+
+
 def _cell(x) -> str:
     return f"{x:.3f}" if isinstance(x, float) else str(x)
 
@@ -131,7 +139,7 @@ def main() -> None:
             m = score(det, k, *folders[k], a.conf)
             tgt, ok = TARGETS.get(k, ("", None))
             met = "" if ok is None else ("met" if ok(m) else "not met")
-            rows.append([k, spec if spec == "shipped" else Path(spec).name,
+            rows.append([k, _label(spec),
                          *(_cell(m.get(c, "")) for c in ("images", "boxes", "AP", "AP50", "P", "R",
                                                       "false/img", "on non-load")), met, tgt])
             out.append({"set": k, "model": str(path), **m, "target": tgt, "met": met})

@@ -6,6 +6,7 @@ exceptions become one line on stderr here (``main.run``), never in the commands 
 
 from __future__ import annotations
 
+import io
 import math
 import sys
 from contextlib import contextmanager
@@ -24,11 +25,30 @@ def say(text: str) -> None:
         err_console.print(text, highlight=False, soft_wrap=True, markup=False)
 
 
+_held: list[Console] = []  # reports of commands whose data goes to stdout
+
+
 def console_for(output: str | None = None) -> Console:
-    """Where human-readable text goes: stdout, or stderr when stdout carries data (``-o -``)."""
+    """Where human-readable text goes: stdout, or stderr when stdout carries data (``-o -``).
+
+    On stderr the report is held until the command has succeeded (:func:`release_reports`), so
+    that a run whose data cannot be written (``-o - > /dev/full``) gives a script exactly one
+    stderr line, the error."""
     if output is not None and str(output) == "-":
-        return err_console
+        c = Console(file=io.StringIO(), highlight=False, width=err_console.width,
+                    force_terminal=err_console.is_terminal, color_system=err_console.color_system)
+        _held.append(c)
+        return c
     return Console(highlight=False)
+
+
+def release_reports(ok: bool) -> None:
+    """Write the held reports to stderr when the command succeeded; drop them when it failed."""
+    for c in _held:
+        if ok:
+            sys.stderr.write(c.file.getvalue())
+    _held.clear()
+    sys.stderr.flush()
 
 
 def positive(name: str, value: float | None, *, allow_zero: bool = False) -> float | None:

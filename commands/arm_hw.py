@@ -148,7 +148,8 @@ def record(
     model: str = MODEL,
     port: str | None = PORT,
     baud: int | None = BAUD,
-    duration: float = typer.Option(5.0, "--duration", help="How long to record [s]."),
+    duration: float = typer.Option(5.0, "--duration", max=86_400.0,
+                                  help="How long to record [s] (at most 24 h)."),
     rate: float = typer.Option(50.0, "--rate", help="Sample rate [Hz]."),
     topic: str | None = typer.Option(None, "--topic",
                                         help="JointState topic (default /<model>/joint_states, "

@@ -29,7 +29,7 @@ def _split(text: str) -> list[float]:
 def generate(
     out: Path = typer.Option(..., "--out", "-o", help="Dataset folder (created; resumed if it "
                              "holds an unfinished dataset of the same settings)."),
-    n: int | None = typer.Option(None, "--n", min=1, help="Number of images (recipe "
+    n: int | None = typer.Option(None, "--n", min=1, max=1_000_000, help="Number of images (recipe "
                                     "default: 6030, the paper's)."),
     split: str | None = typer.Option(None, "--split", help="Train, val, test fractions "
                                         "(recipe default 0.78,0.20,0.02)."),

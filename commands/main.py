@@ -131,6 +131,14 @@ def main(argv: list[str] | None = None) -> int:
         code = 130
     except ClickException as exc:  # usage errors: bad option, missing argument
         ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
+            # a group without its command: the help on stdout, one line on stderr
+            sys.stdout.write(ctx.get_help() + "\n")
+            cmds = ", ".join(sorted(getattr(ctx.command, "commands", {}) or ()))
+            err_console.print(f"[red]error:[/red] '{ctx.command_path}' needs a command"
+                              + (f": {escape(cmds)}" if cmds else ""), markup=True,
+                              highlight=False, soft_wrap=True)
+            return 2
         where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
         err_console.print(f"[red]error:[/red] {escape(exc.format_message())}{where}", markup=True,
                           highlight=False, soft_wrap=True)
@@ -173,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         code = 1
     finally:
         warnings.showwarning = old_show
+        _common.release_reports(code == 0)
     return code if isinstance(code, int) else 1
 
 

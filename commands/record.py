@@ -13,7 +13,8 @@ def record(
     output: str | None = typer.Option(None, "-o", "--output", help="MCAP file; '-' streams "
                                          "MCAP to stdout (needed unless --live-view)."),
     camera: str = typer.Option("realsense", "--camera", help="Camera driver: realsense."),
-    duration: float = typer.Option(10.0, "--duration", help="How long to record [s]."),
+    duration: float = typer.Option(10.0, "--duration", max=86_400.0,
+                                  help="How long to record [s] (at most 24 h)."),
     frames: int | None = typer.Option(None, "--frames", min=1,
                                          help="Stop after this many frames (before --duration)."),
     width: int = typer.Option(1280, "--width", min=1, help="Colour width [px]."),

@@ -133,8 +133,10 @@ def fk(
                                       "accepted step (> 1)."),
     eps_mm: float = typer.Option(0.1, "--eps-mm", help="Accuracy threshold on ||q - q(eta)|| "
                                  "[mm]."),
-    k_max: int = typer.Option(20, "--k-max", help="Maximum LM iterations per sample."),
-    i_max: int = typer.Option(5, "--i-max", help="Maximum damping adjustments per iteration."),
+    k_max: int = typer.Option(20, "--k-max", min=1, max=10_000,
+                              help="Maximum LM iterations per sample (1-10000)."),
+    i_max: int = typer.Option(5, "--i-max", min=1, max=100,
+                              help="Maximum damping adjustments per iteration (1-100)."),
     frame: str = typer.Option("neutral", "--frame", help="Frame of the output poses: 'neutral' "
                               "({n}) or 'base' ({b})."),
     warm_start: bool = typer.Option(True, "--warm-start/--cold-start", help="Start each sample "

@@ -68,7 +68,8 @@ def train(
                                 "last checkpoint."),
     size: str = typer.Option("p", "--size", help="Model size: p (pico), t (tiny), n (nano)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
-    lr0: float = typer.Option(0.002, "--lr0", min=0.0, help="Initial learning rate (AdamW)."),
+    lr0: float = typer.Option(0.002, "--lr0", min=0.0, max=1.0,
+                              help="Initial learning rate (AdamW), > 0 and at most 1."),
     threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: default)."),
     mosaic: float = typer.Option(1.0, "--mosaic", min=0.0, max=1.0, help="Mosaic probability."),
     scale: float = typer.Option(0.5, "--scale", min=0.0, max=0.9, help="Random scale range "

@@ -21,7 +21,8 @@ from ._common import (
 app = typer.Typer(help="Ocean-wave spectra (PM, JONSWAP) and ship deck motion (eq. 38-41).",
                   no_args_is_help=True)
 
-HS = typer.Option(4.0, "--hs", help="Significant wave height Hs [m].")
+HS = typer.Option(4.0, "--hs", max=100.0, help="Significant wave height Hs [m] (> 0, at most "
+                  "100: the highest measured seas are ~20 m; scaled rigs go far lower).")
 TP = typer.Option(8.0, "--tp", min=0.1, max=100.0, help="Peak period Tp [s] (0.1-100: wind "
                   "seas and swell are 1-25 s; scaled rigs go lower).")
 GAMMA = typer.Option("3.3", "--gamma",
@@ -201,7 +202,8 @@ def stats(
     scale_xyz: float | None = typer.Option(None, "--scale-xyz",
                                               help="Translation scale to undo; default from the "
                                               "file's meta, else 1."),
-    hs: float | None = typer.Option(None, "--hs", help="Hs for the theoretical overlay [m]; "
+    hs: float | None = typer.Option(None, "--hs", max=100.0,
+                                    help="Hs for the theoretical overlay [m] (> 0, at most 100); "
                                        "default from the file's meta."),
     tp: float | None = typer.Option(None, "--tp", min=0.1, max=100.0,
                                     help="Tp for the overlay [s] (0.1-100)."),

@@ -102,7 +102,7 @@ def load_rig(path=None) -> ShipRig:
     """Load the ship scene: the shipped ``calib/ship.yaml``, or a YAML file merged over it key
     by key (a partial ``control: {kp: 5}`` keeps the other defaults; unknown keys are errors)."""
     from ..arm import load_arm
-    from ..io import merge_config, parse_yaml, read_yaml
+    from ..io import merge_config, parse_yaml, read_override
     from ..stewart import load_geometry
 
     d = parse_yaml(resources.files("shiplift_cli.calib").joinpath("ship.yaml").read_text(),
@@ -110,7 +110,7 @@ def load_rig(path=None) -> ShipRig:
     src = "calib/ship.yaml"
     if path is not None:
         src = str(path)
-        d = merge_config(d, read_yaml(path, "scene") or {}, src)
+        d = merge_config(d, read_override(path, "scene"), src)
     try:
         g, c, s = d["grasp"], d["control"], d["servo"]
         stewart = d.get("stewart", "default")

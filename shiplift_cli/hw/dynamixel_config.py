@@ -195,6 +195,10 @@ def _sign(entry: dict, where: str) -> int:
     return int(s)
 
 
+_TOP_KEYS = ("model", "port", "baudrate", "arm_mode", "shadow_tolerance", "qd_max", "joints",
+             "shadows", "gripper")
+
+
 def load_dxl_config(model_or_path) -> DxlArmConfig:
     """Load ``calib/dynamixel/<model>.yaml`` (``wx250s``, ``vx300``) or a YAML file path.
 
@@ -203,7 +207,7 @@ def load_dxl_config(model_or_path) -> DxlArmConfig:
     FileFormatError
         Unknown model, unreadable or malformed file (the message names the field).
     """
-    from ..io import read_yaml
+    from ..io import check_keys, config_number, read_yaml
 
     path = _calib_path(model_or_path)
     if not path.is_file():
@@ -216,6 +220,7 @@ def load_dxl_config(model_or_path) -> DxlArmConfig:
     doc = read_yaml(path, "Dynamixel layout")
     if not isinstance(doc, dict) or not isinstance(doc.get("joints"), list) or not doc["joints"]:
         raise FileFormatError(f"{path}: needs a 'joints' list")
+    check_keys(doc, _TOP_KEYS, str(path))
     joints = []
     for k, e in enumerate(doc["joints"]):
         where = f"{path}: joints[{k}]"
@@ -257,9 +262,15 @@ def load_dxl_config(model_or_path) -> DxlArmConfig:
     if arm_mode not in ARM_MODES:
         raise FileFormatError(f"{path}: 'arm_mode' must be one of {', '.join(ARM_MODES)}")
     cfg = DxlArmConfig(str(doc.get("model", path.stem)), tuple(joints), tuple(shadows), gripper,
-                       float(doc.get("qd_max", math.pi)), arm_mode,
-                       int(doc.get("shadow_tolerance", 20)), str(doc.get("port", "/dev/ttyDXL")),
-                       int(doc.get("baudrate", 1_000_000)))
+                       config_number(doc.get("qd_max", math.pi), f"{path}: qd_max [rad/s]", 0,
+                                     open_lo=True), arm_mode,
+                       int(config_number(doc.get("shadow_tolerance", 20),
+                                         f"{path}: shadow_tolerance [ticks]", 0, 4095,
+                                         integer=True)),
+                       str(doc.get("port", "/dev/ttyDXL")),
+                       int(config_number(doc.get("baudrate", 1_000_000),
+                                         f"{path}: baudrate [bit/s]", 9600, 10_500_000,
+                                         integer=True)))
     ids = [*cfg.ids, *(s.dxl_id for s in shadows), *([] if gripper is None else [gripper.dxl_id])]
     if len(set(ids)) != len(ids):
         raise FileFormatError(f"{path}: servo IDs repeat ({ids})")

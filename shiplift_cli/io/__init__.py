@@ -69,7 +69,15 @@ from ._streams import (
     nearest_topic,
     topic_matches,
 )
-from ._yaml import check_keys, config_number, config_vector, merge_config, parse_yaml, read_yaml
+from ._yaml import (
+    check_keys,
+    config_number,
+    config_vector,
+    merge_config,
+    parse_yaml,
+    read_override,
+    read_yaml,
+)
 
 __all__ = [
     "atomic_output", "is_stdio", "open_input", "check_output", "check_output_dir",
@@ -85,5 +93,6 @@ __all__ = [
     "pose_stamped_msg", "tf_msg", "transform_msg",
     "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",
     "read_trajectory", "save_npz", "sniff", "write_joint_series", "write_trajectory",
-    "read_yaml", "parse_yaml", "check_keys", "merge_config", "config_number", "config_vector",
+    "read_yaml", "read_override", "parse_yaml", "check_keys", "merge_config", "config_number",
+    "config_vector",
 ]

@@ -75,6 +75,16 @@ def read_yaml(path, what: str = "YAML"):
     return parse_yaml(text, str(p))
 
 
+def read_override(path, what: str) -> dict:
+    """A user's YAML of keys to merge over shipped defaults (:func:`read_yaml`); an empty file is
+    an error (it changes nothing: most likely the wrong file)."""
+    d = read_yaml(path, what)
+    if d is None:
+        raise FileFormatError(f"{path}: empty {what} file; give the keys to change, or drop the "
+                              "option to use the shipped one")
+    return d
+
+
 def check_keys(d, valid, where: str, *, error=FileFormatError) -> dict:
     """``d`` must be a mapping whose keys are all in ``valid``; an unknown key is an ``error``
     that names the nearest valid one."""

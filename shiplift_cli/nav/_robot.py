@@ -115,11 +115,13 @@ def _eta(v, what: str, src) -> np.ndarray:
 
 def load_uiabot(path=None) -> UiAbot:
     """Read a robot file (default: the shipped ``calib/uiabot.yaml``) into a :class:`UiAbot`."""
-    from ..io import read_yaml
+    from ..io import merge_config, read_yaml
 
-    src = Path(path) if path is not None else Path(
-        str(resources.files("shiplift_cli.calib") / "uiabot.yaml"))
+    shipped = Path(str(resources.files("shiplift_cli.calib") / "uiabot.yaml"))
+    src = Path(path) if path is not None else shipped
     d = read_yaml(src, "robot")
+    if path is not None:  # a user's file: unknown keys are errors, missing ones the shipped
+        d = merge_config(read_yaml(shipped, "robot"), d, str(src))
     try:
         drv, odo, loc, las, fr = d["drive"], d["odometry"], d["localization"], d["laser"], d["frames"]
         laser = LaserSpec(tuple(_eta(las["mount"], "laser.mount", src)), int(las["beams"]),

@@ -55,15 +55,13 @@ class Scenario:
 def load_scenario(path=None, *, seed: int | None = None, bricks: int | None = None) -> Scenario:
     """The shipped scenario, or a user's YAML merged over it key by key (a partial block such
     as ``waves: {hs: 2}`` keeps the other defaults), checked against the shipped one's schema."""
-    from ..io import merge_config, parse_yaml, read_yaml
+    from ..io import merge_config, parse_yaml, read_override
 
     base = parse_yaml(resources.files("shiplift_cli.calib").joinpath("demo.yaml").read_text(),
                       "calib/demo.yaml")
     src = "calib/demo.yaml"
     if path is not None:
-        over = read_yaml(path, "scenario")
-        if over is None:
-            over = {}
+        over = read_override(path, "scenario")
         base = merge_config(base, over, str(path), extra=("brick_poses",))
         src = str(path)
     check_scenario(base, src)

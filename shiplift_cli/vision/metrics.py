@@ -389,7 +389,15 @@ def split_truth(split) -> tuple[list[ImageTruth], str]:
             cat_index = {cid: k for k, cid in enumerate(cat_ids)}
             by_name = {Path(im["file_name"]).name: im for im in d["images"]}
             per_img: dict = {}
-            for a in d["annotations"]:
+            for i, a in enumerate(d["annotations"]):
+                bb = np.asarray(a["bbox"], float)
+                if a["category_id"] not in cat_index:
+                    raise FileFormatError(f"{coco_file}: annotations[{i}]: category_id "
+                                          f"{a['category_id']!r} is not one of the categories' "
+                                          f"ids {cat_ids}")
+                if bb.shape != (4,) or not np.all(np.isfinite(bb)) or np.any(bb[2:] < 0):
+                    raise FileFormatError(f"{coco_file}: annotations[{i}]: bbox must be 4 "
+                                          f"finite numbers x, y, w >= 0, h >= 0; got {a['bbox']}")
                 per_img.setdefault(a["image_id"], []).append(a)
         except (ValueError, KeyError, TypeError) as exc:
             raise FileFormatError(f"{coco_file}: not a COCO detection file ({exc})") from None

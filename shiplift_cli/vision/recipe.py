@@ -149,7 +149,10 @@ def load_recipe(path=None) -> Recipe:
         over = _read_yaml(p)
         source = str(p)
         if over is None:
-            over = {}
+            from ..errors import FileFormatError
+
+            raise FileFormatError(f"{p}: empty recipe file; give the keys to change, or drop "
+                                  "--recipe to use the shipped one")
         data = _merge(base, over, "", source)
     _check_dataset(data["dataset"], source)
     from .scene import BRICK_COLORS, DISTRACTOR_COLORS
