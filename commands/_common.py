@@ -51,6 +51,33 @@ def release_reports(ok: bool) -> None:
     sys.stderr.flush()
 
 
+def only_with(condition: bool, when: str, *names: str) -> None:
+    """Refuse options the user gave (on the command line) that apply only ``when`` (e.g. "with
+    --live"), when ``condition`` does not hold: a silently ignored option is a wrong result the
+    user does not see. ``names`` are the parameters' Python names."""
+    try:  # typer >= 0.29 carries its own copy of click
+        from typer._click.core import ParameterSource
+        from typer._click.globals import get_current_context
+    except ImportError:  # pragma: no cover - older typer on the click package
+        from click import get_current_context
+        from click.core import ParameterSource
+
+    ctx = get_current_context(silent=True)
+    if ctx is None or condition:
+        return
+    given = [p.opts[0] for p in ctx.command.params if p.name in names and
+             ctx.get_parameter_source(p.name) in (ParameterSource.COMMANDLINE,
+                                                   ParameterSource.ENVIRONMENT)]
+    if given:
+        from shiplift_cli.errors import InputError
+
+        raise InputError(f"{' and '.join(given)} {'apply' if len(given) > 1 else 'applies'} only "
+                         f"{when}; drop {'them' if len(given) > 1 else 'it'}")
+
+
+LIVE_NAMES = ("frames", "duration", "width", "height", "fps", "serial")
+
+
 def positive(name: str, value: float | None, *, allow_zero: bool = False) -> float | None:
     """Check a numeric option: finite and > 0 (or >= 0), else a BadParameter naming it."""
     if value is None:

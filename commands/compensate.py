@@ -17,6 +17,7 @@ from ._common import (
     console_for,
     err_console,
     finite,
+    only_with,
     open_live_view,
     positive,
     progress,
@@ -66,6 +67,10 @@ def compensate(
 
     from shiplift_cli.control.compensation import MODES, TASKS, load_rig, simulate
 
+    only_with(waves is None, "to the inline waves (without --waves)", "hs", "tp",
+              "heading_deg", "scale_xyz")
+    only_with(task == "hold", "to --task hold (pick-place runs its own plan)", "duration")
+    only_with(live_view is not None, "with --live-view", "live_wait", "speed")
     if mode not in MODES:
         raise typer.BadParameter(f"choose one of {', '.join(MODES)}", param_hint="--mode")
     if task not in TASKS:

@@ -14,10 +14,12 @@ from ._common import (
     LIVE_FPS,
     LIVE_FRAMES,
     LIVE_HEIGHT,
+    LIVE_NAMES,
     LIVE_SERIAL,
     LIVE_WIDTH,
     check_outputs,
     console_for,
+    only_with,
     open_live_camera,
     pose6,
 )
@@ -94,6 +96,10 @@ def estimate_pose(
 
     _check_options(method, sync_tolerance, depth_scale, output, live, source, depth,
                    detections, camera)
+    only_with(live, "with --live", "model", "conf", *LIVE_NAMES)
+    only_with(live or str(source) == "-" or source.suffix.lower() == ".mcap", "to MCAP inputs",
+              "topic", "depth_topic", "info_topic", "sync_tolerance", "depth_to_color",
+              "map_frame")
     out_mcap = output.lower().endswith(".mcap")
     H_m_c = _camera_pose(camera_pose)
     H_c_d = _camera_pose(depth_to_color, "--depth-to-color")

@@ -15,11 +15,13 @@ from ._common import (
     LIVE_FPS,
     LIVE_FRAMES,
     LIVE_HEIGHT,
+    LIVE_NAMES,
     LIVE_SERIAL,
     LIVE_WIDTH,
     check_outputs,
     console_for,
     err_console,
+    only_with,
     open_live_camera,
     positive,
     progress,
@@ -336,6 +338,9 @@ def detect(
         iter_frames,
     )
 
+    only_with(live, "with --live", *LIVE_NAMES)
+    only_with(live or any(str(p) == "-" or Path(p).is_dir() or Path(p).suffix.lower() == ".mcap"
+                          for p in inputs or ()), "to MCAP inputs", "topic")
     to_mcap = output is not None and output.suffix.lower() == ".mcap"
     if output is not None and not to_mcap and str(output) != "-" and \
             output.suffix.lower() not in (".jsonl", ".json", ".ndjson"):

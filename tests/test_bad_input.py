@@ -171,6 +171,35 @@ CASES = [
     # options for another input kind
     ("pose-mcap-depth", ["estimate-pose", "{i}/random.mcap", "--depth", "{i}/random.png"],
      ["--depth"]),
+    ("pose-image-sync", ["estimate-pose", "{i}/random.png", "--sync-tolerance", "0.1"],
+     ["--sync-tolerance", "MCAP"]),
+    ("pose-not-live-conf", ["estimate-pose", "{i}/random.mcap", "--conf", "0.9"],
+     ["--conf", "--live"]),
+    ("detect-image-topic", ["detect", "{i}/random.png", "--topic", "color/image_raw"],
+     ["--topic", "MCAP"]),
+    ("detect-not-live", ["detect", "{i}/random.png", "--frames", "5", "--width", "1280"],
+     ["--frames and --width", "--live"]),
+    ("compensate-waves-hs", ["compensate", "--waves", "{i}/traj.npz", "--hs", "2"],
+     ["--hs", "--waves"]),
+    ("compensate-pick-duration", ["compensate", "--task", "pick-place", "--duration", "5"],
+     ["--duration"]),
+    ("compensate-live-wait", ["compensate", "--live-wait", "2"], ["--live-wait", "--live-view"]),
+    # values whose size overflowed or hung (2026-12-20 campaign)
+    ("hs-huge", ["wave", "spectrum", "--hs", "1e300"], ["--hs"]),
+    ("lr0-huge", ["train", "--data", "{i}/folder", "--out", "{tmp}/run", "--lr0", "1e300"],
+     ["--lr0"]),
+    ("k-max-huge", ["stewart", "fk", "{i}/joints.npz", "--k-max", "1000000000"], ["--k-max"]),
+    ("n-huge", ["dataset", "generate", "--out", "{tmp}/ds", "--n", "1000000000"], ["--n"]),
+    ("record-duration", ["arm", "record", "--port", "sim", "--duration", "1e9", "-o",
+                         "{tmp}/r.mcap"], ["--duration"]),
+    # empty override files change nothing: refused
+    ("empty-scene", ["compensate", "--scene", "{i}/empty.yaml"], ["empty"]),
+    ("empty-scenario", ["run-demo", "--scenario", "{i}/empty.yaml", "--out", "{tmp}/d"],
+     ["empty"]),
+    ("empty-recipe", ["dataset", "generate", "--recipe", "{i}/empty.yaml", "--out", "{tmp}/ds",
+                      "--n", "2"], ["empty"]),
+    # a group without its command: the help goes to stdout
+    ("group-alone", ["wave"], ["needs a command", "spectrum"]),
 ]
 
 
@@ -227,6 +256,12 @@ def test_yaml_reads_yaml_1_2_numbers():
      ["'alpa'", "'alpha'"]),
     ("scene", "control: {kpp: 2}\n", ["'kpp'", "'kp'"]),
     ("map", "image: port.pgm\nresolution: 0.05\norigin: [.nan, 0, 0]\n", ["origin"]),
+    ("robot", "drive: {wheel_radius: 0.05}\nbogus_key: 1\n", ["'bogus_key'"]),
+    ("robot-inner", "drive: {wheel_radus: 0.05}\n", ["'wheel_radus'", "'wheel_radius'"]),
+    ("dynamixel", "model: wx250s\nbaudrate: fast\njoints: [{name: waist, id: 1, servo: "
+     "XM430-W350, q_min: -3, q_max: 3}]\n", ["baudrate"]),
+    ("dynamixel-key", "model: wx250s\nbaud: 1000000\njoints: [{name: waist, id: 1, servo: "
+     "XM430-W350, q_min: -3, q_max: 3}]\n", ["'baud'", "'baudrate'"]),
 ])
 def test_bad_config_is_one_line(tmp_path, kind, text, words):
     p = _yaml(tmp_path, f"{kind}.yaml", text)
@@ -234,7 +269,11 @@ def test_bad_config_is_one_line(tmp_path, kind, text, words):
             "camera": ["dataset", "generate", "--out", tmp_path / "ds", "--n", "2", "--calib", p],
             "arm": ["arm", "fk", "--model", p, "--q", "0"],
             "scene": ["compensate", "--scene", p],
-            "map": ["nav", "map", p]}[kind]
+            "map": ["nav", "map", p],
+            "robot": ["nav", "map", "port", "--robot", p],
+            "robot-inner": ["nav", "map", "port", "--robot", p],
+            "dynamixel": ["arm", "connect", "--port", "sim", "--model", p],
+            "dynamixel-key": ["arm", "connect", "--port", "sim", "--model", p]}[kind]
     _check(tmp_path, args, words=words)
 
 
@@ -292,11 +331,34 @@ def test_write_failing_midway_is_one_line_and_leaves_nothing(tmp_path, monkeypat
 
 
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
-def test_stdout_to_a_full_disk_is_one_line():
-    p = subprocess.run(f"{Path(sys.executable).parent / 'shiplift'} wave generate --duration 5 "
-                       "-o - > /dev/full", shell=True, capture_output=True, timeout=120)
+@pytest.mark.parametrize("args", ["wave generate --duration 5", "arm fk --q '0 0 0 0 0 0'"])
+def test_stdout_to_a_full_disk_is_one_line(args):
+    """The command's report (held while stdout carries data) does not come before the error."""
+    p = subprocess.run(f"{Path(sys.executable).parent / 'shiplift'} {args} -o - > /dev/full",
+                       shell=True, capture_output=True, timeout=120)
     err = p.stderr.decode().strip().splitlines()
     assert p.returncode == 2 and len(err) == 1 and "No space left" in err[0], p.stderr
+    ok = subprocess.run(f"{Path(sys.executable).parent / 'shiplift'} {args} -o - > /dev/null",
+                        shell=True, capture_output=True, timeout=120)
+    assert ok.returncode == 0 and ok.stderr.strip(), ok.stderr  # the report, after the data
+
+
+def test_coco_with_an_unknown_category_or_a_nan_box_names_the_annotation(tmp_path):
+    import json
+
+    ds = tmp_path.parent / f"{tmp_path.name}_coco"
+    (ds / "images" / "test").mkdir(parents=True)
+    (ds / "annotations").mkdir()
+    src = ROOT / "tests/data/detector_samples/001408.jpg"
+    (ds / "images" / "test" / "a.jpg").write_bytes(src.read_bytes())
+    for ann, words in (({"category_id": 77, "bbox": [1, 1, 5, 5]}, ["annotations[0]", "77"]),
+                       ({"category_id": 1, "bbox": [1, float("nan"), 5, 5]}, ["bbox"])):
+        doc = {"images": [{"id": 1, "file_name": "a.jpg", "width": 640, "height": 480}],
+               "categories": [{"id": i + 1, "name": n} for i, n in
+                              enumerate(("red", "green", "blue"))],
+               "annotations": [{"id": 1, "image_id": 1, "iscrowd": 0, **ann}]}
+        (ds / "annotations" / "instances_test.json").write_text(json.dumps(doc))
+        _check(tmp_path, ["evaluate", ds, "--split", "test"], words=words)
 
 
 def _interrupt(args, sig, wait_for: str, timeout=120):

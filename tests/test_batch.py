@@ -130,9 +130,9 @@ def test_batch_processes_good_reports_bad_and_resumes(tmp_path, recordings):
     assert by["cut.mcap"].status == "failed" and "truncated at byte" in by["cut.mcap"].reason
     assert by["noimg.mcap"].status == "failed" and "no image topics" in by["noimg.mcap"].reason
     assert "/robot/pose" in by["noimg.mcap"].reason
-    # outputs only for the good ones, no temporary files left behind
+    # outputs only for the good ones, no temporary or lock files left behind
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        [MANIFEST_NAME, ".manifest.lock"] + [f"good{k}.frames.jsonl" for k in range(3)])
+        [MANIFEST_NAME] + [f"good{k}.frames.jsonl" for k in range(3)])
     lines = (out / "good1.frames.jsonl").read_text().splitlines()
     rec = json.loads(lines[2])
     im = _frame(1, 2)

@@ -109,7 +109,9 @@ def manifest_lock(out_dir) -> Iterator[None]:
                              "for it or pass another --out") from None
         try:
             yield
-        finally:
+        finally:  # the lock file goes with the run: a finished batch leaves only its outputs
+            with contextlib.suppress(OSError):
+                os.unlink(Path(out_dir) / ".manifest.lock")
             fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
 
