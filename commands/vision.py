@@ -200,7 +200,8 @@ def evaluate(
     threads: int | None = THREADS,
     sweep: bool = typer.Option(False, "--sweep", help="Also tabulate P, R and F1 at confidences "
                                "0.05-0.7, to choose the operating --conf (on the val split)."),
-    output: Path | None = typer.Option(None, "-o", "--output", help="Write the metrics as JSON."),
+    output: Path | None = typer.Option(None, "-o", "--output",
+                                       help="Write the metrics as JSON (.json, '-' = stdout)."),
 ):
     """Score a detector on a dataset split: COCO AP@0.5:0.95, AP@0.5, AR@100, P and R per class,
     recall by visible fraction and box area, to show which bricks it misses, and why it misses
@@ -213,7 +214,7 @@ def evaluate(
     from shiplift_cli.vision.metrics import MISS_CAUSES, SWEEP_CONFS, evaluate_split
     from shiplift_cli.vision.yolo_data import find_split
 
-    check_outputs(("-o", output, None))
+    check_outputs(("-o", output, (".json",)))
     det = load_detector(model, backend, threads=threads)
     sp = find_split(data, split)
     con = console_for(str(output) if output else None)

@@ -143,6 +143,8 @@ CASES = [
                               "--annotate", "{i}/a_file"], ["a_file"]),
     ("evaluate-out-folder", ["evaluate", str(ROOT / "tests/data/detector_samples"),
                              "-o", "{i}/folder"], []),
+    ("evaluate-out-suffix", ["evaluate", str(ROOT / "tests/data/detector_samples"),
+                             "-o", "{tmp}/metrics.xyz"], [".xyz", ".json"]),
     ("batch-report-suffix", ["batch", "frame-stats", "{i}/random.mcap", "--out", "{tmp}/b",
                              "--report", "{tmp}/r.bad"], [".bad"]),
     ("batch-out-file", ["batch", "frame-stats", "{i}/random.mcap", "--out", "{i}/a_file"], []),
