@@ -75,6 +75,11 @@ def only_with(condition: bool, when: str, *names: str) -> None:
                          f"{when}; drop {'them' if len(given) > 1 else 'it'}")
 
 
+DEPTH_SCALE = typer.Option(0.001, "--depth-scale", max=1.0,
+                           help="Metres per unit of integer depth (RealSense 16UC1: 0.001; "
+                           "> 0, at most 1); 32FC1 depth is in metres already.")
+
+
 LIVE_NAMES = ("frames", "duration", "width", "height", "fps", "serial")
 
 

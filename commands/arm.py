@@ -78,6 +78,8 @@ def _joint_input(model, q: str | None, joints: str | None, topic: str | None):
     if (q is None) == (joints is None):
         raise typer.BadParameter("give joint angles with --q or a JOINTS file (not both)",
                                  param_hint="--q / JOINTS")
+    _common.only_with(joints is not None and (joints == "-" or joints.lower().endswith(".mcap")),
+                      "with an MCAP JOINTS recording", "topic")
     if q is not None:
         return np.zeros(1), _parse_q(q, model)[None], None, True
     from shiplift_cli.io import read_joint_series
@@ -214,6 +216,10 @@ def ik(
     if (pose is None) == (poses is None):
         raise typer.BadParameter("give one target with --pose or a POSES file (not both)",
                                  param_hint="--pose / POSES")
+    _common.only_with(poses is not None, "with a POSES file", "skip_unreachable")
+    _common.only_with(orientation == "exact" and m.dof == 5,
+                      "with --orientation exact on a 5-DOF arm (a 6-DOF arm reaches every "
+                      "orientation)", "orientation_tol")
     qr = None if q_ref is None else _parse_q(q_ref, m, "--q-ref")
     names = arm.branch_names(m)
     if branch is not None and branch not in names and not (
@@ -397,6 +403,9 @@ def trajectory(
         raise typer.BadParameter("use task or joint", param_hint="--space")
     if orientation not in ("exact", "nearest", "top"):
         raise typer.BadParameter("use exact, nearest or top", param_hint="--orientation")
+    _common.only_with(orientation == "exact" and m.dof == 5,
+                      "with --orientation exact on a 5-DOF arm (a 6-DOF arm reaches every "
+                      "orientation)", "orientation_tol")
     if _common.check_series_output("-o", output) not in ("npz", "mcap"):
         raise typer.BadParameter("use .npz or .mcap (they hold the task and joint series)",
                                  param_hint="-o")

@@ -99,6 +99,7 @@ def play(
     limits; any fault turns torque off and exits 2."""
     import numpy as np
 
+    from shiplift_cli.arm import available_arms
     from shiplift_cli.hw.dynamixel import DynamixelArm
     from shiplift_cli.hw.dynamixel_sim import port_or_sim
     from shiplift_cli.hw.dynamixel_stream import check_trajectory, play_trajectory
@@ -113,6 +114,12 @@ def play(
         raise typer.BadParameter(f"must be <= {float(np.min(limits.qd_max)):g} rad/s",
                                  param_hint="--approach-speed")
     js = read_joint_series(trajectory)
+    made_for = js.meta.get("model")
+    if made_for in available_arms() and made_for != cfg.model:
+        from shiplift_cli.errors import InputError
+
+        raise InputError(f"{trajectory}: solved for the {made_for} (its meta), not the "
+                         f"{cfg.model}; pass --model {made_for} or solve it for the {cfg.model}")
     default_names = tuple(f"j{i + 1}" for i in range(js.q.shape[1]))
     if js.names == default_names and len(js.names) == len(cfg.names):
         js = JointSeries(js.t, js.q, js.qd, cfg.names, js.meta)  # unnamed: joint order
@@ -121,6 +128,7 @@ def play(
         js = JointSeries(js.t, js.q[:, ix], None if js.qd is None else js.qd[:, ix], cfg.names,
                          js.meta)
     check_trajectory(js, limits)  # before any port is opened
+    _common.only_with(live_view is not None, "with --live-view", "live_wait")
     on_read = _live_joints(open_live_view(live_view, tab="run-demo"), live_wait,
                            f"/{cfg.model}/joint_states")
     with port_or_sim(port, cfg, q0=None) as (path, bus), \
@@ -174,6 +182,7 @@ def record(
     fmt = None if output is None else check_series_output("-o", output)
     cfg, port = _setup(model, port)
     topic = topic or f"/{cfg.model}/joint_states"
+    _common.only_with(live_view is not None, "with --live-view", "live_wait")
     on_sample = _live_joints(open_live_view(live_view, tab="run-demo"), live_wait, topic)
     with port_or_sim(port, cfg) as (path, bus), \
             DynamixelArm(cfg, path, baudrate=baud, latency_ms=_latency(bus)) as arm:

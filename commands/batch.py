@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import check_outputs, console_for, err_console, positive
+from ._common import DEPTH_SCALE, check_outputs, console_for, err_console, positive
 
 app = typer.Typer(help="Run detection and pose estimation over many recordings (MCAP files or "
                   "image folders): one output per input plus manifest.jsonl, resumable, on "
@@ -37,7 +37,17 @@ MODEL = typer.Option(None, "--model", help="Detector model (.onnx, or .safetenso
                      "--backend torch); default the shipped one.")
 BACKEND = typer.Option(None, "--backend", help="Detector backend: onnx, torch or cv2.")
 CONF = typer.Option(0.25, "--conf", min=0.0, max=1.0, help="Detection confidence threshold.")
-METHOD = typer.Option("robust", "--method", help="Pose method: robust or paper (Algorithm 2).")
+def _pose_method(value: str) -> str:
+    """--method checked when the command line is read, before any input runs."""
+    from shiplift_cli.vision.pose import METHODS
+
+    if value not in METHODS:
+        raise typer.BadParameter(f"use one of {', '.join(METHODS)}, got {value!r}")
+    return value
+
+
+METHOD = typer.Option("robust", "--method", callback=_pose_method,
+                      help="Pose method: robust or paper (Algorithm 2).")
 DEPTH_TOPIC = typer.Option(None, "--depth-topic", help="Depth image topic or its trailing "
                            "segments; default: each camera's own (16UC1/mono16/32FC1 in its "
                            "namespace, aligned_depth_to_color first).")
@@ -49,8 +59,6 @@ SYNC_TOL = typer.Option(None, "--sync-tolerance", help="Largest header-stamp dif
 DEPTH_TO_COLOR = typer.Option(None, "--depth-to-color", help="Unaligned depth: the depth "
                               "camera's pose in the colour camera as 'x,y,z,roll,pitch,yaw' in "
                               "m and rad (ZYX); default from /tf_static.")
-DEPTH_SCALE = typer.Option(0.001, "--depth-scale", help="Metres per depth unit (RealSense "
-                           "16UC1: 0.001).")
 
 
 def _run(task: str, inputs: list[Path], out: Path, options: dict, workers: int,
@@ -230,6 +238,36 @@ def _parse_options(pairs: list[str]) -> dict:
     return opts
 
 
+def _check_values(task: str, opts: dict) -> None:
+    """-O values of a built-in task through the parameters of 'batch TASK' itself: the same
+    types, ranges and choices as its own options (conf=5 is refused as --conf 5 is)."""
+    import json
+    import math
+
+    from typer.main import get_command
+
+    from shiplift_cli.errors import InputError
+
+    try:  # typer >= 0.29 carries its own copy of click
+        from typer._click.core import Context
+    except ImportError:  # pragma: no cover - older typer on the click package
+        from click.core import Context
+
+    cmd = get_command(app).commands[task]
+    ctx = Context(cmd)
+    params = {p.name: p for p in cmd.params}
+    for key, val in opts.items():
+        p = params.get(key)
+        if p is None or val is None:
+            continue
+        try:
+            v = p.process_value(ctx, json.dumps(val) if isinstance(val, (list, dict)) else val)
+        except Exception as exc:  # click's BadParameter (typer's copy), with its message
+            raise InputError(f"-O {key}={val!r}: {getattr(exc, 'message', exc)}") from None
+        if isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"-O {key}={val!r}: must be a finite number")
+
+
 @app.command("run")
 def run_task(task: str = typer.Argument(..., help="A task name (detect, estimate-pose, pipeline, "
                                         "frame-stats) or 'package.module:SPEC', a TaskSpec of "
@@ -256,4 +294,5 @@ def run_task(task: str = typer.Argument(..., help="A task name (detect, estimate
         from shiplift_cli.io import check_keys
 
         check_keys(opts, TASK_OPTIONS[task], f"batch run {task} -O", error=InputError)
+        _check_values(task, opts)
     _run(task, inputs, out, opts, workers, threads, dask, force, retry_failed, report, keep_going)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import check_outputs, console_for
+from ._common import check_outputs, console_for, only_with
 
 app = typer.Typer(help="LEGO Duplo brick datasets: generate synthetic RGB-D scenes (paper IV-A, "
                   "Fig. 13), label real RGB-D recordings, show either.", no_args_is_help=True)
@@ -223,6 +223,9 @@ def label(
     check_outputs(("--out", out, "dir"))
     if not source.exists():
         raise InputError(f"{source}: no such file or folder")
+    only_with(source.is_dir(), "with a dataset folder", "split")
+    only_with(not source.is_dir(), "with an MCAP recording", "topic", "depth_topic",
+              "info_topic", "depth_to_color")
     rgbd = {"color": topic, "depth": depth_topic, "info": info_topic,
             "H_c_d": None if depth_to_color is None else
             H_from_eta(pose6(depth_to_color, "--depth-to-color"))}

@@ -9,6 +9,7 @@ from pathlib import Path
 import typer
 
 from ._common import (
+    DEPTH_SCALE,
     LIVE,
     LIVE_DURATION,
     LIVE_FPS,
@@ -51,8 +52,7 @@ def estimate_pose(
                                help="Results: .jsonl (JSON lines) or .mcap; '-' = JSON lines on stdout."),
     method: str = typer.Option("robust", "--method",
                                help="robust (floor plane, footprint, ICP) or paper (Algorithm 2)."),
-    depth_scale: float = typer.Option(0.001, "--depth-scale",
-                                      help="Metres per depth unit (RealSense 16UC1: 0.001)."),
+    depth_scale: float = DEPTH_SCALE,
     camera_pose: str | None = typer.Option(
         None, "--camera-pose",
         help="H_m_c as 'x,y,z,roll,pitch,yaw' in m and rad (ZYX), for map poses; MCAP: from /tf."),

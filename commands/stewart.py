@@ -185,8 +185,6 @@ def fk(
         raise FileFormatError(f"{name}: expected joints leg1..leg6, found "
                               f"{', '.join(js.names)}")
     hint = _legs_hint(geom, js.q, name)
-    if hint:
-        warnings.warn(hint, ShipliftWarning, stacklevel=1)
     res = fk_series(geom, js.q, eta0, options=opts, warm_start=warm_start)
     s = res.summary()
     con = console_for(output)
@@ -202,6 +200,8 @@ def fk(
                 initial_pose_b=None if eta0 is None else np.asarray(eta0).tolist())
     if s["failed"]:
         meta["failed_samples"] = sample_ranges(res.failed, limit=1000)
+    if hint and (allow_unconverged or not s["failed"]):  # else the error carries it: one line
+        warnings.warn(hint, ShipliftWarning, stacklevel=1)
     if keep.any():
         _write_fk(output, out_fmt, geom, js, res, keep, fr, meta, con)
     if s["failed"] and allow_unconverged:
@@ -313,6 +313,8 @@ def workspace(
     from shiplift_cli.stewart import DOF_NAMES, fit_scale, load_geometry, reachable_range
 
     _common.check_outputs(("--plot", plot, "figure"))
+    _common.only_with(trajectory is not None, "with --trajectory (the frame of its poses)",
+                      "frame")
     geom = load_geometry(geometry)
     rng = reachable_range(geom)
     con = console_for()
@@ -411,6 +413,10 @@ def play(
     positive("--watchdog-ms", watchdog_ms)
     if sim_fault is not None and port != "sim":
         raise typer.BadParameter("only with --port sim", param_hint="--sim-fault")
+    _common.only_with(sim_fault is not None, "with --sim-fault", "sim_fault_after")
+    _common.only_with(live_view is not None, "with --live-view", "live_wait")
+    _common.only_with(not dry_run, "when the trajectory is played (a --dry-run records "
+                      "nothing)", "record")
     if record is not None and not str(record).lower().endswith(".mcap"):
         raise typer.BadParameter("the recording is MCAP: use a .mcap file", param_hint="--record")
     if rate > 1000:

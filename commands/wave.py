@@ -14,6 +14,7 @@ from ._common import (
     check_size,
     console_for,
     finite,
+    only_with,
     positive,
     say,
 )
@@ -167,6 +168,7 @@ def generate(
                "ask for fewer --components, a shorter --duration or a lower --rate")
     out_fmt = check_series_output("-o", output, fmt)
     check_outputs(("--plot", plot, "figure"))
+    only_with(spectrum_.strip().lower() != "pm", "with --spectrum jonswap", "gamma", "normalize")
     sea = _sea(spectrum_, hs, tp, gamma, normalize)
     n = int(round(duration * rate)) + 1
     rng = np.random.default_rng(seed)
@@ -224,6 +226,11 @@ def stats(
     positive("--hs", hs)
     positive("--tp", tp)
     check_outputs(("--plot", plot, "figure"))
+    only_with(plot is not None, "with --plot (they shape its theoretical overlay)",
+              "hs", "tp", "spectrum_", "gamma")
+    if spectrum_ is not None and spectrum_.strip().lower() not in ("pm", "jonswap"):
+        raise typer.BadParameter(f"expected pm or jonswap, got {spectrum_!r}",
+                                 param_hint="--spectrum")
     traj = read_trajectory(trajectory)
     meta = traj.meta
     scale = scale_xyz if scale_xyz is not None else float(meta.get("scale_xyz", 1.0))

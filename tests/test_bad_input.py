@@ -50,7 +50,40 @@ def inputs(tmp_path_factory):
     (d / "latin1.yaml").write_bytes("waves: {hs: 2.0}  # caf\xe9\n".encode("latin-1"))
     (d / "a_file").write_text("x")
     (d / "folder").mkdir()
+    _campaign_files(d)
     return d
+
+
+def _campaign_files(d: Path) -> None:
+    """Careless inputs of the 2026-12-20 campaign: a depth PNG given as a photo, a PNG cut
+    short, detections with a box given as x, y, w, h, labels with NaN or a 4th class, joint
+    times that go back, damaged meta and a map origin of 2 numbers."""
+    import cv2
+
+    cv2.imwrite(str(d / "depth16.png"), np.full((480, 640), 900, np.uint16))
+    photo = ROOT / "tests/data/detector_samples/001408.jpg"
+    ok, png = cv2.imencode(".png", cv2.imread(str(photo)))
+    (d / "photo.png").write_bytes(png.tobytes())
+    (d / "cut.png").write_bytes(png.tobytes()[: len(png) // 2])
+    (d / "cam.yaml").write_text("image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, "
+                                "cols: 3, data: [604.5, 0, 321.4, 0, 604.6, 246.2, 0, 0, 1]}\n")
+    (d / "bg_bad").mkdir()
+    (d / "bg_bad" / "cut.png").write_bytes(png.tobytes()[: len(png) // 2])
+    (d / "det_xywh.jsonl").write_text('{"image": "photo.png", "box": [10, 10, 5, 5], '
+                                      '"class": "red"}\n')
+    (d / "labels_nan.txt").write_text("0 0.5 0.5 nan 0.1\n")
+    (d / "labels_class7.txt").write_text("7 0.5 0.5 0.2 0.1\n")
+    from shiplift_cli.io import JointSeries, write_joint_series
+
+    write_joint_series(d / "joints_arm.npz", JointSeries(np.linspace(0, 1, 11), np.zeros((11, 6)),
+                                                         None, WX, {"model": "wx250s"}))
+    write_joint_series(d / "joints_back.npz",
+                       JointSeries(np.array([0.0, 0.2, 0.1]), np.zeros((3, 6)), None, WX))
+    with np.load(d / "traj.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    np.savez(d / "badmeta.npz", **{**arrays, "meta": np.array("{not json")})
+    (d / "map2.yaml").write_text("image: map.pgm\nresolution: 0.05\norigin: [0.0, 0.0]\n")
+    (d / "map.pgm").write_bytes(b"P5\n4 4\n255\n" + bytes(16))
 
 
 def _files(root: Path) -> set:
@@ -200,6 +233,61 @@ CASES = [
      ["empty"]),
     ("empty-recipe", ["dataset", "generate", "--recipe", "{i}/empty.yaml", "--out", "{tmp}/ds",
                       "--n", "2"], ["empty"]),
+    # 2026-12-20 campaign, second pass: options that do not apply to the input or mode
+    ("gen-pm-gamma", ["wave", "generate", "-o", "{tmp}/g.npz", "--spectrum", "pm", "--gamma",
+                      "5"], ["--gamma", "jonswap"]),
+    ("stats-spectrum-no-plot", ["wave", "stats", "{i}/traj.npz", "--spectrum", "foo"],
+     ["--spectrum", "--plot"]),
+    ("arm-fk-topic-q", ["arm", "fk", "--q", "0 0 0 0 0 0", "--topic", "/joint_states"],
+     ["--topic", "MCAP"]),
+    ("arm-jacobian-topic-npz", ["arm", "jacobian", "{i}/joints.npz", "--topic", "/x"],
+     ["--topic"]),
+    ("arm-ik-skip-one-pose", ["arm", "ik", "--pose", "0.3", "0", "0.2", "0", "1.0", "0",
+                              "--skip-unreachable"], ["--skip-unreachable", "POSES"]),
+    ("arm-ik-otol-6dof", ["arm", "ik", "--pose", "0.3", "0", "0.2", "0", "1.0", "0",
+                          "--orientation-tol", "0.1"], ["--orientation-tol", "5-DOF"]),
+    ("arm-play-other-model", ["arm", "play", "{i}/joints_arm.npz", "--port", "sim", "--model",
+                              "vx300"], ["wx250s", "--model"]),
+    ("arm-play-live-wait", ["arm", "play", "{i}/joints_arm.npz", "--port", "sim",
+                            "--live-wait", "3"], ["--live-wait", "--live-view"]),
+    ("play-live-wait", ["stewart", "play", "{i}/traj.npz", "--port", "sim", "--live-wait",
+                        "5"], ["--live-wait", "--live-view"]),
+    ("play-dry-run-record", ["stewart", "play", "{i}/traj.npz", "--port", "sim", "--dry-run",
+                             "-o", "{tmp}/p.mcap"], ["-o applies", "--dry-run"]),
+    ("play-fault-after-alone", ["stewart", "play", "{i}/traj.npz", "--port", "sim",
+                                "--sim-fault-after", "5"], ["--sim-fault-after"]),
+    ("workspace-frame-alone", ["stewart", "workspace", "--frame", "base"], ["--frame"]),
+    ("label-split-mcap", ["dataset", "label", "{i}/rec.mcap", "-o", "{tmp}/lab", "--split",
+                          "test"], ["--split", "folder"]),
+    ("label-topic-folder", ["dataset", "label", str(ROOT / "datasets/sample"), "-o",
+                            "{tmp}/lab", "--topic", "color/image_raw"], ["--topic", "MCAP"]),
+    # ... and values that were accepted
+    ("batch-run-conf-5", ["batch", "run", "detect", "{i}/rec.mcap", "-o", "{tmp}/b", "-O",
+                          "conf=5"], ["conf=5"]),
+    ("batch-run-conf-nan", ["batch", "run", "detect", "{i}/rec.mcap", "-o", "{tmp}/b", "-O",
+                            "conf=nan"], ["conf="]),
+    ("pose-depth-scale-huge", ["estimate-pose", "{i}/photo.png", "--depth", "{i}/depth16.png",
+                               "--camera", "{i}/cam.yaml", "--depth-scale", "1e300"],
+     ["--depth-scale"]),
+    ("detect-depth-png", ["detect", "{i}/depth16.png"], ["depth16.png", "uint16"]),
+    ("detect-cut-png", ["detect", "{i}/cut.png"], ["cut.png", "truncated"]),
+    ("pose-cut-png", ["estimate-pose", "{i}/cut.png", "--depth", "{i}/depth16.png",
+                      "--camera", "{i}/cam.yaml", "--detections", "{i}/det_xywh.jsonl"],
+     ["cut.png", "truncated"]),
+    ("pose-box-xywh", ["estimate-pose", "{i}/photo.png", "--depth", "{i}/depth16.png",
+                       "--camera", "{i}/cam.yaml", "--detections", "{i}/det_xywh.jsonl"],
+     ["det_xywh.jsonl:1", "bbox"]),
+    ("pose-labels-nan", ["estimate-pose", "{i}/photo.png", "--depth", "{i}/depth16.png",
+                         "--camera", "{i}/cam.yaml", "--labels", "{i}/labels_nan.txt"],
+     ["labels_nan.txt:1"]),
+    ("pose-labels-class7", ["estimate-pose", "{i}/photo.png", "--depth", "{i}/depth16.png",
+                            "--camera", "{i}/cam.yaml", "--labels", "{i}/labels_class7.txt"],
+     ["labels_class7.txt:1", "class id 7"]),
+    ("arm-fk-time-back", ["arm", "fk", "{i}/joints_back.npz"], ["sample 2", "increase"]),
+    ("stats-bad-meta", ["wave", "stats", "{i}/badmeta.npz"], ["badmeta.npz", "meta"]),
+    ("map-origin-2", ["nav", "map", "{i}/map2.yaml"], ["origin", "3 numbers"]),
+    ("dataset-bad-background", ["dataset", "generate", "--out", "{tmp}/ds", "--n", "2",
+                                "--imgsz", "64", "--backgrounds", "{i}/bg_bad"], ["cut.png"]),
     # a group without its command: the help goes to stdout
     ("group-alone", ["wave"], ["needs a command", "spectrum"]),
 ]

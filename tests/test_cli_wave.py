@@ -121,6 +121,35 @@ def test_stats_bad_file(tmp_path):
     assert r.code == 2 and "junk.mcap" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+def test_options_that_do_not_apply_are_refused(tmp_path):
+    """gamma and the normalisation shape JONSWAP only; the overlay options need --plot."""
+    r = run_cli("wave", "generate", "-o", tmp_path / "g.npz", "--spectrum", "pm", "--gamma", "5")
+    assert r.code == 2 and "--gamma" in r.stderr and "jonswap" in r.stderr
+    assert list(tmp_path.iterdir()) == []
+    src = tmp_path / "d.npz"
+    assert run_cli("wave", "generate", "-o", src, "--duration", "5", "--rate", "10").code == 0
+    for args in (["--spectrum", "foo"], ["--gamma", "2"], ["--hs", "2"]):
+        r = run_cli("wave", "stats", src, *args)
+        assert r.code == 2 and args[0] in r.stderr and "--plot" in r.stderr, args
+        assert len(r.stderr.strip().splitlines()) == 1
+    r = run_cli("wave", "stats", src, "--spectrum", "foo", "--plot", tmp_path / "s.png")
+    assert r.code == 2 and "pm or jonswap" in r.stderr and not (tmp_path / "s.png").exists()
+
+
+def test_stats_refuses_damaged_meta(tmp_path):
+    """Meta that is not JSON would silently drop scale_xyz (translations 100x off)."""
+    src = tmp_path / "d.npz"
+    assert run_cli("wave", "generate", "-o", src, "--duration", "5", "--rate", "10").code == 0
+    with np.load(src) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["meta"] = np.array("{not json")
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **arrays)
+    r = run_cli("wave", "stats", bad)
+    assert r.code == 2 and "bad.npz" in r.stderr and "meta" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
 def test_pipe_generate_to_stats():
     """generate -o - | stats - : MCAP through a real pipe (subprocesses, as a shell runs it)."""
     p = run_shell("shiplift wave generate --duration 120 --rate 20 -o - | shiplift wave stats -")

@@ -79,3 +79,32 @@ def test_camera_info_ros1_and_ros2_names():
     a, b = camera_info_from_msg(ros2), camera_info_from_msg(ros1)
     assert np.array_equal(a.K, b.K) and np.array_equal(a.D, b.D) and a.frame_id == "cam_optical"
     assert a.K[0, 0] == 600 and a.P.shape == (3, 4)
+
+
+def test_load_image_reads_files_as_stored_or_as_8_bit_bgr(tmp_path):
+    """The one image-file reader: colour as 8-bit BGR (grey widened), depth as stored; a
+    16-bit image is not a photo, and a PNG cut short is refused before libpng speaks."""
+    from shiplift_cli.errors import FileFormatError
+    from shiplift_cli.io._image import load_image
+
+    rng = np.random.default_rng(3)
+    bgr = rng.integers(0, 256, (20, 30, 3), dtype=np.uint8)
+    depth = rng.integers(0, 65535, (20, 30), dtype=np.uint16)
+    cv2.imwrite(str(tmp_path / "c.png"), bgr)
+    cv2.imwrite(str(tmp_path / "g.png"), bgr[..., 1])
+    cv2.imwrite(str(tmp_path / "d.png"), depth)
+    np.testing.assert_array_equal(load_image(tmp_path / "c.png"), bgr)  # lossless round trip
+    g = load_image(tmp_path / "g.png")
+    assert g.shape == (20, 30, 3) and (g == bgr[..., 1:2]).all()
+    np.testing.assert_array_equal(load_image(tmp_path / "d.png", depth=True), depth)
+    with pytest.raises(FileFormatError, match="uint16"):
+        load_image(tmp_path / "d.png")
+    data = (tmp_path / "c.png").read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[: len(data) - 20])
+    with pytest.raises(FileFormatError, match="truncated PNG"):
+        load_image(tmp_path / "cut.png")
+    (tmp_path / "junk.jpg").write_bytes(b"\xff\xd8" + rng.bytes(100))
+    with pytest.raises(FileFormatError, match="junk.jpg"):
+        load_image(tmp_path / "junk.jpg")
+    with pytest.raises(FileFormatError, match="no such image"):
+        load_image(tmp_path / "nope.png")

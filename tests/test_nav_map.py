@@ -82,6 +82,7 @@ def test_ascii_pgm_and_png(tmp_path):
     ("image: x.pgm\nresolution: -1\norigin: [0, 0, 0]\n", "resolution must be > 0"),
     ("image: x.pgm\nresolution: 0.05\norigin: 3\n", "origin"),
     ("image: x.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nmode: fancy\n", "mode"),
+    ("image: x.pgm\nresolution: 0.05\norigin: [0, 0]\n", "3 numbers"),
     ("image: missing.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n", "no such file"),
     ("image: [unclosed\n", "not valid YAML"),
     ("image: x.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: maybe\n", "negate"),

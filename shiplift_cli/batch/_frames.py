@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import FileFormatError, require
-from ..io._image import image_from_msg
+from ..errors import FileFormatError
+from ..io._image import image_from_msg, load_image
 from ..io._summary import damage_reason, mcap_topics, summary_topics
 from ._inputs import InputItem, list_images
 
@@ -79,15 +79,13 @@ def expected_frames(item: InputItem, suffix: str | None = None) -> int | None:
 
 
 def _iter_folder(item: InputItem) -> Iterator[Frame]:
-    cv2 = require("cv2", "vision")
     for i, p in enumerate(list_images(item.path)):
-        im = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-        if im is None:
-            yield Frame(i, float(i), p.name, None, error=f"{p.name}: not a readable image")
+        try:
+            im = load_image(p)
+        except FileFormatError as exc:
+            yield Frame(i, float(i), p.name, None, error=f"{p.name}: {str(exc).split(': ', 1)[-1]}")
             continue
-        if im.ndim == 3 and im.shape[2] == 4:
-            im = im[..., :3]
-        yield Frame(i, float(i), p.name, np.ascontiguousarray(im), p.suffix.lower().lstrip("."))
+        yield Frame(i, float(i), p.name, im, p.suffix.lower().lstrip("."))
 
 
 def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[Frame]:

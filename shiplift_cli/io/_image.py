@@ -21,9 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import require
+from ..errors import FileFormatError, require
 
 __all__ = ["RAW_ENCODINGS", "DEPTH_ENCODINGS", "decode_image", "image_from_msg", "swap_rb",
+           "load_image",
            "image_kind", "depth_m", "CameraInfo", "camera_info_from_msg", "field"]
 
 # encoding -> (numpy dtype of one channel, channels)
@@ -84,6 +85,34 @@ def _decode_compressed(msg, bgr: bool = False) -> np.ndarray:
     if im.ndim == 3 and (im.shape[2] == 4 or not bgr):
         im = cv2.cvtColor(im, (cv2.COLOR_BGRA2BGR if bgr else cv2.COLOR_BGRA2RGB)
                           if im.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+    return im
+
+
+def load_image(path, *, depth: bool = False) -> np.ndarray:
+    """An image file, the one reader of image files (photos, dataset images, depth PNGs).
+
+    Colour (default): (H, W, 3) uint8 BGR, grey and alpha images converted, JPEG EXIF
+    orientation applied (``cv2.IMREAD_COLOR``); a 16-bit or float image is refused, since
+    reading it as colour would quietly shift it to 8 bits (a depth PNG is not a photo).
+    ``depth=True``: the pixels as stored (``cv2.IMREAD_UNCHANGED``: uint16 device units, float).
+    Raises a FileFormatError naming the file when it is missing, empty, truncated or not an
+    image; a PNG without its IEND chunk is refused before libpng prints its own line.
+    """
+    from pathlib import Path
+
+    cv2 = require("cv2", "vision")
+    if not Path(path).is_file():
+        raise FileFormatError(f"{path}: no such image; check the path")
+    data = np.fromfile(str(path), dtype=np.uint8)
+    if data[:8].tobytes() == b"\x89PNG\r\n\x1a\n" and b"IEND" not in data[-65536:].tobytes():
+        raise FileFormatError(f"{path}: truncated PNG (no IEND chunk); copy the file again")
+    flags = cv2.IMREAD_UNCHANGED if depth else cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH
+    im = cv2.imdecode(data, flags) if data.size else None
+    if im is None:
+        raise FileFormatError(f"{path}: not a readable image (corrupt or unsupported format)")
+    if not depth and im.dtype != np.uint8:
+        raise FileFormatError(f"{path}: a {im.dtype} image, not an 8-bit colour photo (a depth "
+                              "image? give it as depth, e.g. estimate-pose --depth)")
     return im
 
 

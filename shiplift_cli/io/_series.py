@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import io
 import json
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -180,13 +179,21 @@ def _load_npz(f, name) -> tuple[dict, dict]:
             arrays = {k: z[k] for k in z.files}
     except Exception as exc:
         raise FileFormatError(f"{name}: damaged .npz ({type(exc).__name__}: {exc})") from exc
-    meta = {}
-    if "meta" in arrays:
-        try:
-            meta = json.loads(str(arrays.pop("meta")))
-        except ValueError:
-            warnings.warn(f"{name}: meta is not valid JSON; ignored", stacklevel=3)
+    meta = _parse_meta(str(arrays.pop("meta")), name) if "meta" in arrays else {}
     return arrays, meta
+
+
+def _parse_meta(text: str, name) -> dict:
+    """The JSON object of a file's meta (units, scale, sea state). Damaged meta is refused: read
+    as empty, a paper-scaled deck would be measured 100 times too small without a word."""
+    try:
+        meta = json.loads(text)
+    except ValueError:
+        meta = None
+    if not isinstance(meta, dict):
+        raise FileFormatError(f"{name}: its meta is not a JSON object ({text[:40]!r}); repair "
+                              "it or rewrite the file with the command that made it")
+    return meta
 
 
 def save_npz(dest, arrays: dict, meta: dict) -> None:
@@ -302,6 +309,17 @@ def _numbers(name, **arrays) -> list:
     return out
 
 
+def _check_time(name, t: np.ndarray) -> None:
+    """Samples of a series must come at strictly increasing times (rates, twists and
+    resampling divide by the steps)."""
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise FileFormatError(f"{name}: time does not increase at sample {k} (t = {t[k]:.9g} s "
+                              f"after {t[k - 1]:.9g} s); sort the samples and drop repeated "
+                              "times")
+
+
 def _traj(name, t, pose, twist, meta) -> Trajectory:
     t, pose = _numbers(name, t=t, pose=pose)
     if t.ndim != 1 or pose.ndim != 2 or pose.shape != (t.size, 6):
@@ -311,12 +329,7 @@ def _traj(name, t, pose, twist, meta) -> Trajectory:
         raise FileFormatError(f"{name}: holds no samples (t and pose are empty)")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(pose))):
         raise FileFormatError(f"{name}: contains NaN or infinite values")
-    back = np.flatnonzero(np.diff(t) <= 0)
-    if back.size:
-        k = int(back[0]) + 1
-        raise FileFormatError(f"{name}: time does not increase at sample {k} (t = {t[k]:.9g} s "
-                              f"after {t[k - 1]:.9g} s); sort the samples and drop repeated "
-                              "times")
+    _check_time(name, t)
     if twist is not None and np.shape(twist) != pose.shape:
         raise FileFormatError(f"{name}: twist has shape {np.shape(twist)}, expected {pose.shape}")
     return Trajectory(t, pose, twist, meta, meta.get("frame_id", "n"),
@@ -454,10 +467,7 @@ def _read_traj_csv(f, name) -> Trajectory:
     lines = text.splitlines()
     meta = {}
     if lines and lines[0].startswith("# meta:"):
-        try:
-            meta = json.loads(lines[0][len("# meta:"):])
-        except ValueError:
-            pass
+        meta = _parse_meta(lines[0][len("# meta:"):], name)
         lines = lines[1:]
     lines = [ln for ln in lines if ln.strip() and not ln.startswith("#")]
     if not lines:
@@ -576,6 +586,7 @@ def read_joint_series(src, *, topic: str | None = None, names=None) -> JointSeri
         raise FileFormatError(f"{name}: holds no samples (t and q are empty)")
     if not np.all(np.isfinite(js.q)):
         raise FileFormatError(f"{name}: joint positions contain NaN or infinite values")
+    _check_time(name, np.asarray(js.t, dtype=float))
     if names is not None:
         names = tuple(names)
         missing = [n for n in names if n not in js.names]
@@ -620,10 +631,7 @@ def _read_joints_csv(f, name) -> JointSeries:
     text = f.read().decode("utf-8", errors="replace").splitlines()
     meta = {}
     if text and text[0].startswith("# meta:"):
-        try:
-            meta = json.loads(text[0][len("# meta:"):])
-        except ValueError:
-            pass
+        meta = _parse_meta(text[0][len("# meta:"):], name)
         text = text[1:]
     cols = [c.strip() for c in text[0].split(",")]
     if cols[0] != "t":

@@ -407,9 +407,10 @@ def load_map(path) -> OccupancyMap:
     if res <= 0:
         raise FileFormatError(f"{src}: resolution must be > 0 m/cell, got {res}")
     origin = meta.get("origin")
-    if not (isinstance(origin, list) and len(origin) in (2, 3)):
-        raise FileFormatError(f"{src}: 'origin' must be [x, y, yaw], got {origin!r}")
-    origin = tuple(config_vector(origin, f"{src}: origin")) + ((0.0,) if len(origin) == 2 else ())
+    if not (isinstance(origin, list) and len(origin) == 3):  # as nav2's map_io requires
+        raise FileFormatError(f"{src}: 'origin' must be [x, y, yaw] (3 numbers, as nav2's "
+                              f"map_server reads it), got {origin!r}")
+    origin = tuple(config_vector(origin, f"{src}: origin"))
     mode = str(meta.get("mode", "trinary")).lower()
     if mode not in MODES:
         raise FileFormatError(f"{src}: mode must be one of {', '.join(MODES)}, got {mode!r}")

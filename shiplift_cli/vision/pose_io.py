@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError
+from ..io._image import load_image, swap_rb
 from .brick import COLOURS
 
 __all__ = ["Detection", "read_rgb", "read_depth", "read_boxes", "iter_mcap_frames",
@@ -51,27 +52,15 @@ class Detection:
     score: float = 1.0
 
 
-def _imread(path, colour: bool, what: str, expect: str) -> np.ndarray:
-    import cv2
-
-    p = Path(path)
-    if not p.is_file():
-        raise FileFormatError(f"{p}: no such {what}; check the path")
-    img = cv2.imread(str(p), cv2.IMREAD_COLOR if colour else cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise FileFormatError(f"{p}: not an image OpenCV can read ({expect})")
-    return img
-
-
 def read_rgb(path) -> np.ndarray:
     """A colour image as (H, W, 3) uint8 RGB."""
-    return np.ascontiguousarray(_imread(path, True, "image", "PNG, JPEG, ...")[..., ::-1])
+    return swap_rb(load_image(path))
 
 
 def read_depth(path, depth_scale: float = 0.001) -> np.ndarray:
     """Aligned depth [m]: integer images times ``depth_scale`` [m per unit], floats as metres."""
     p = Path(path)
-    d = _imread(p, False, "depth image", "16-bit PNG in mm expected")
+    d = load_image(p, depth=True)
     if d.ndim != 2:
         raise FileFormatError(f"{p}: depth must be one channel (16UC1), got {d.shape[2]} channels")
     if np.issubdtype(d.dtype, np.integer):
@@ -96,6 +85,9 @@ def _det_from_obj(o: dict, where: str) -> Detection:
         box = ()
     if len(box) != 4 or not all(math.isfinite(v) for v in box):
         raise FileFormatError(f"{where}: box must be 4 finite numbers, got {b!r}")
+    if not (box[2] > box[0] and box[3] > box[1]):
+        raise FileFormatError(f"{where}: box {list(b)!r} is [x0, y0, x1, y1] with x1 > x0 and "
+                              "y1 > y0; for x, y, width, height use the key 'bbox'")
     label = next((o[k] for k in ("class", "label", "class_name", "name") if k in o),
                  o.get("class_id", ""))
     if isinstance(label, int) and 0 <= label < len(COLOURS):
@@ -111,19 +103,11 @@ def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection
     text = p.read_text(errors="replace")
     suf = p.suffix.lower()
     out: list[Detection] = []
-    if suf == ".txt":
-        for i, line in enumerate(text.splitlines(), 1):
-            if not line.strip():
-                continue
-            f = line.split()
-            try:
-                c, cx, cy, w, h = int(f[0]), *map(float, f[1:5])
-            except (ValueError, IndexError):
-                raise FileFormatError(f"{p}:{i}: not a YOLO label line 'class cx cy w h'") from None
-            label = COLOURS[c] if 0 <= c < len(COLOURS) else str(c)
-            out.append(Detection(((cx - w / 2) * width, (cy - h / 2) * height,
-                                  (cx + w / 2) * width, (cy + h / 2) * height), label))
-        return out
+    if suf == ".txt":  # the training labels' reader: class ids, NaN and sizes checked
+        from .yolo_data import read_yolo_labels
+
+        return [Detection(tuple(r[1:]), COLOURS[int(r[0])])
+                for r in read_yolo_labels(p, width, height, len(COLOURS))]
     if suf == ".json":
         try:
             coco = json.loads(text)

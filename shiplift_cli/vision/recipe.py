@@ -57,9 +57,11 @@ class Recipe:
         folders = [str(f) for f in folders]
         if not folders:
             return self
-        from .textures import photo_files
+        from .textures import _photo_linear, photo_files
 
-        photo_files(folders)  # a missing or empty folder is an error naming it
+        for f in photo_files(folders):  # a missing or empty folder is an error naming it,
+            _photo_linear(f)            # and so is a photo that does not decode (now, not in
+                                        # a render worker that happens to draw it)
         d = copy.deepcopy(self.data)
         d["ground"]["photos"] = list(d["ground"]["photos"]) + folders
         return Recipe(d, self.source)

@@ -199,11 +199,12 @@ def live_frames(rgbd, source: str, topic: str, frame_id: str = "camera_color_opt
                 ) -> Iterator[Frame]:
     """:class:`Frame`\\ s (BGR) of live RGB-D frames, for ``detect --live``.
 
-    ``rgbd`` yields objects with ``t`` [s since the epoch], ``color`` (H, W, 3) uint8 RGB and
-    ``frame_number`` (:class:`shiplift_cli.hw.realsense_ros.CameraFrame`).
+    ``rgbd`` yields :class:`shiplift_cli.hw.realsense_ros.CameraFrame`\\ s; each goes through
+    ``CameraFrame.rgbd``, the one conversion to :class:`shiplift_cli.io.rgbd.RgbdFrame`.
     """
     src = Path(source)
     for f in rgbd:
-        t_ns = int(round(f.t * 1e9))
-        yield Frame(src, int(f.frame_number), np.ascontiguousarray(f.color[..., ::-1]), topic,
-                    t_ns, frame_id, {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9})
+        fr = f.rgbd(topic, frame_id)  # the one conversion of a camera frame (RGB -> BGR)
+        t_ns = int(round(fr.t_s * 1e9))
+        yield Frame(src, fr.index, fr.color_bgr, topic, t_ns, fr.frame_id,
+                    {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9})

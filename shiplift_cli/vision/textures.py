@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import FileFormatError, InputError
 
 __all__ = ["TEXTURE_KINDS", "make_texture", "fft_noise", "srgb_to_linear", "linear_to_srgb8",
            "photo_texture", "photo_files", "SKIMAGE_PHOTOS"]
@@ -205,7 +205,7 @@ def _photo_files(sources: tuple[str, ...]) -> tuple[str, ...]:
 @lru_cache(maxsize=64)
 def _photo_linear(path: str, max_side: int = 1024) -> np.ndarray:
     """A photo as linear RGB float32, its long side at most ``max_side``. PNGs are decoded by
-    Pillow, not by the project's one decoder (``yolo_data.load_image``, OpenCV): OpenCV's
+    Pillow, not by the project's one decoder (``io._image.load_image``, OpenCV): OpenCV's
     libpng prints a warning on stderr for every PNG with an odd colour profile (scikit-image's
     page.png), in every render worker; PNG is lossless, so both give the same pixels (checked
     on every PNG of :data:`SKIMAGE_PHOTOS`)."""
@@ -214,10 +214,13 @@ def _photo_linear(path: str, max_side: int = 1024) -> np.ndarray:
     if path.lower().endswith(".png"):
         from PIL import Image
 
-        with Image.open(path) as im:
-            bgr = np.asarray(im.convert("RGB"))[..., ::-1]
+        try:
+            with Image.open(path) as im:
+                bgr = np.asarray(im.convert("RGB"))[..., ::-1]
+        except (OSError, ValueError) as exc:  # Pillow's UnidentifiedImageError is an OSError
+            raise FileFormatError(f"{path}: not a readable image ({exc})") from None
     else:
-        from .yolo_data import load_image
+        from ..io._image import load_image
 
         bgr = load_image(Path(path))
     r = max_side / max(bgr.shape[:2])

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, require
+from ..io._image import load_image  # the one image-file reader; re-exported
 
 __all__ = [
     "IMAGE_SUFFIXES", "DataSplit", "find_split", "read_yolo_labels", "read_names", "load_image",
@@ -174,18 +175,6 @@ def read_yolo_labels(path: Path | None, width: int, height: int,
         rows.append((c, (cx - w / 2) * width, (cy - h / 2) * height, (cx + w / 2) * width,
                      (cy + h / 2) * height))
     return np.array(rows, dtype=np.float64).reshape(-1, 5)
-
-
-def load_image(path: Path) -> np.ndarray:
-    """(H, W, 3) uint8 BGR; a clear FileFormatError for an unreadable or corrupt file."""
-    cv2 = require("cv2", "vision")
-    data = np.fromfile(str(path), dtype=np.uint8) if Path(path).is_file() else None
-    if data is None:
-        raise FileFormatError(f"{path}: no such image; check the path")
-    im = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
-    if im is None:
-        raise FileFormatError(f"{path}: not a readable image (corrupt or unsupported format)")
-    return im
 
 
 # ----------------------------------------------------------------------------- augmentation
