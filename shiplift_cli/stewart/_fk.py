@@ -412,55 +412,63 @@ def _solve_batch(geom, q, guess, opt: LMOptions, cold=None):
 class _Single:
     """Algorithm 3 for one sample with minimal overhead (the live loop and ``lanes=1``).
 
-    The same iteration as :func:`_lm_batch`, with the pose as Python floats and the legs as
-    (3, 6) arrays: about a third of the batched core's cost at B = 1. Each pose is evaluated
-    once (legs, residual, and the Jacobian from the same legs when it is needed). A failed
-    robust solve is retried by the batched multi-start.
+    The same iteration as :func:`_lm_batch`. Why the legs and the Jacobian are plain Python
+    floats here: for one pose, six legs are about a hundred multiplications, and numpy's cost
+    per call (a few microseconds for each of a dozen small-array operations) is most of the
+    time; the loops over the six legs are three to four times faster (``benchmarks/stewart.py``,
+    fk_step). The linear solves stay in LAPACK. Each pose is evaluated once (legs, residual,
+    and the Jacobian from the same legs when it is needed). A failed robust solve is retried by
+    the batched multi-start.
     """
 
     def __init__(self, geom: StewartGeometry):
         self.geom = geom
-        self.Bt = np.ascontiguousarray(geom.tool_points.T)  # (3, 6)
-        self.At = np.ascontiguousarray(geom.base_points.T)
-        self.leg_min = geom.leg_min
+        self.legs = tuple(zip((tuple(map(float, p)) for p in geom.tool_points),
+                              (tuple(map(float, p)) for p in geom.base_points), strict=True))
+        self.leg_min = float(geom.leg_min)
 
     def eval(self, e, q):
-        """Legs at pose e: (r = q - q(e), ||r||, state for :meth:`jac`)."""
-        cr, sr = math.cos(e[3]), math.sin(e[3])
-        cp, sp = math.cos(e[4]), math.sin(e[4])
-        cy, sy = math.cos(e[5]), math.sin(e[5])
-        R = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                      [-sp, cp * sr, cp * cr]])
-        rb = R @ self.Bt  # R p_Bi^t, (3, 6)
-        lv = rb - self.At  # eq. 1-2
-        lv[0] += e[0]
-        lv[1] += e[1]
-        lv[2] += e[2]
-        L = np.sqrt(np.einsum("ij,ij->j", lv, lv))  # eq. 3
-        r = q - (L - self.leg_min)  # eq. 10
-        return r, math.sqrt(r @ r), (lv, rb, L, cp, sp, cy, sy)
+        """Legs at pose e (6 floats) for legs q (6 floats): (r = q - q(e) as an array, ||r||,
+        state for :meth:`jac`)."""
+        x, y, z, ro, pi, ya = e
+        cr, sr = math.cos(ro), math.sin(ro)
+        cp, sp = math.cos(pi), math.sin(pi)
+        cy, sy = math.cos(ya), math.sin(ya)
+        r00, r01, r02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr  # R_ZYX
+        r10, r11, r12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+        r20, r21, r22 = -sp, cp * sr, cp * cr
+        r, legs, ss = [], [], 0.0
+        for ((bx, by, bz), (ax, ay, az)), qj in zip(self.legs, q, strict=True):
+            rbx = r00 * bx + r01 * by + r02 * bz  # R p_Bi^t
+            rby = r10 * bx + r11 * by + r12 * bz
+            rbz = r20 * bx + r21 * by + r22 * bz
+            lx, ly, lz = rbx + x - ax, rby + y - ay, rbz + z - az  # eq. 1-2
+            L = math.sqrt(lx * lx + ly * ly + lz * lz)  # eq. 3
+            rj = qj - (L - self.leg_min)  # eq. 10
+            r.append(rj)
+            ss += rj * rj
+            legs.append((lx / L, ly / L, lz / L, rbx, rby, rbz))  # u (eq. 4) and R p_B
+        return np.array(r), math.sqrt(ss), (legs, cp, sp, cy, sy)
 
     @staticmethod
     def jac(state):
         """dq/d(eta) (6, 6) from :meth:`eval`'s state (eq. 4, 8 times E(Theta))."""
-        lv, rb, L, cp, sp, cy, sy = state
-        u = lv / L  # eq. 4
-        c0 = rb[1] * u[2] - rb[2] * u[1]  # (R p_B) x u, eq. 8
-        c1 = rb[2] * u[0] - rb[0] * u[2]
-        c2 = rb[0] * u[1] - rb[1] * u[0]
-        J = np.empty((6, 6))
-        J[:, :3] = u.T
-        J[:, 3] = c0 * (cy * cp) + c1 * (sy * cp) - c2 * sp  # times E(Theta)
-        J[:, 4] = c1 * cy - c0 * sy
-        J[:, 5] = c2
-        return J
+        legs, cp, sp, cy, sy = state
+        a, b = cy * cp, sy * cp
+        rows = []
+        for ux, uy, uz, rbx, rby, rbz in legs:
+            c0 = rby * uz - rbz * uy  # (R p_B) x u, eq. 8
+            c1 = rbz * ux - rbx * uz
+            c2 = rbx * uy - rby * ux
+            rows.append((ux, uy, uz, c0 * a + c1 * b - c2 * sp, c1 * cy - c0 * sy, c2))
+        return np.array(rows)
 
     def solve(self, q, eta0, opt: LMOptions, cold: bool = False):
         """(pose, err, iterations, start) of one sample (``cold``: see :func:`_solve_batch`)."""
-        eta = np.array(eta0, dtype=float)
+        qs = [float(v) for v in q]
+        eta = [float(v) for v in eta0]
         lam = float(opt.lambda0)
-        r, err, st = self.eval(eta, q)
+        r, err, st = self.eval(eta, qs)
         it = 0
         robust = opt.robust
         tol = opt.eps * opt.polish if robust else opt.eps
@@ -470,42 +478,51 @@ class _Single:
             it += 1
             J = self.jac(st)
             if robust:  # Newton first (see _lm_batch)
-                step = _solve1(J, r)
-                cand = eta + step
-                cand[3:] = _wrap(cand[3:])
-                r_c, e_c, st_c = self.eval(cand, q)
-                if e_c < err and np.abs(step).max() <= _NEWTON_MAX:
+                step = _solve1(J, r).tolist()
+                cand = [a + s for a, s in zip(eta, step, strict=True)]
+                cand[3:] = [math.pi - (math.pi - a) % (2 * math.pi) for a in cand[3:]]  # _wrap
+                r_c, e_c, st_c = self.eval(cand, qs)
+                if e_c < err and max(map(abs, step)) <= _NEWTON_MAX:
                     eta, r, err, st = cand, r_c, e_c, st_c
                     lam /= opt.lambda_down
                     continue
             before = err
-            JtJ = J.T @ J
-            g = J.T @ r
-            d = JtJ.diagonal().copy()
-            if robust:
-                np.maximum(d, opt.damping_floor * d.max(), out=d)
-            for _i in range(opt.i_max):
-                A = JtJ.copy()
-                A[_DIAG] += lam * d  # eq. 11
-                cand = eta + _solve1(A, g)  # eq. 12-13
-                if robust:
-                    cand[3:] = _wrap(cand[3:])
-                r_c, e_c, st_c = self.eval(cand, q)
-                if e_c < err:
-                    eta, r, err, st = cand, r_c, e_c, st_c
-                    lam /= opt.lambda_down
-                    break
-                lam *= opt.lambda_up
+            lam, accepted = self._damped(J, r, err, eta, qs, lam, opt)
+            if accepted is not None:
+                eta, r, err, st = accepted
             if robust:
                 lam = min(max(lam, _LAM_MIN), _LAM_MAX)
                 if before < opt.eps and not err < before:
                     break  # below eps and no step lowers the residual: as far as it goes
+        eta = np.array(eta)
         start = 0
         if robust and (cold or not err < opt.eps):
             e2, r2, i2, s2 = _retry(self.geom, q[None], np.asarray(eta0, dtype=float)[None],
                                     (eta[None], np.array([err]), np.array([it])), opt)
             eta, err, it, start = e2[0], float(r2[0]), int(i2[0]), int(s2[0])
         return eta, err, it, start
+
+    def _damped(self, J, r, err, eta, qs, lam, opt: LMOptions):
+        """The inner damping loop (eq. 11-13): (lambda, (eta, r, err, state) of the accepted
+        step, or None when none of i_max tries lowers the residual)."""
+        JtJ = J.T @ J
+        g = J.T @ r
+        d = JtJ.diagonal().copy()
+        if opt.robust:
+            np.maximum(d, opt.damping_floor * d.max(), out=d)
+        eta_a = np.array(eta)
+        for _i in range(opt.i_max):
+            A = JtJ.copy()
+            A[_DIAG] += lam * d  # eq. 11
+            cand = eta_a + _solve1(A, g)  # eq. 12-13
+            if opt.robust:
+                cand[3:] = _wrap(cand[3:])
+            cand = cand.tolist()
+            r_c, e_c, st_c = self.eval(cand, qs)
+            if e_c < err:
+                return lam / opt.lambda_down, (cand, r_c, e_c, st_c)
+            lam *= opt.lambda_up
+        return lam, None
 
 
 _DEFAULT = LMOptions()
@@ -581,9 +598,11 @@ def fk_step(geom: StewartGeometry, q, eta_prev, options: LMOptions | None = None
     FKResult  with shapes (1, 6) and (1,).
     """
     opt = options or _DEFAULT
-    q = _as_q(np.asarray(q, dtype=float).reshape(6))
+    q = np.asarray(q, dtype=float)
+    if q.size != 6 or not all(map(math.isfinite, q.flat)):  # _as_q's checks, at a tenth of the cost
+        _as_q(q.reshape(-1) if q.size != 6 else q.reshape(6))
     eta, err, it, start = _single_for(geom).solve(
-        q, np.asarray(eta_prev, dtype=float).reshape(6), opt)
+        q.reshape(6), np.asarray(eta_prev, dtype=float).reshape(6), opt)
     return FKResult(eta[None], np.array([err]), np.array([it]), np.array([err < opt.eps]),
                     opt.eps, np.array([start]))
 
