@@ -6,8 +6,9 @@ photos kept in ../shared/real (scored when present).
     python benchmarks/detector_card.py --models shipped,/tmp/run16/weights/best.onnx
     python benchmarks/detector_card.py --cache /tmp/shiplift_card --threads 2
 
-Per set and model: AP@0.5:0.95, AP@0.5, P and R at the operating confidence (0.25, not tuned on
-any of these sets), and false boxes: on the brick-free photos per photo, and on wrist_topdown
+Per set and model: AP@0.5:0.95, AP@0.5, P and R at the model's operating confidence (chosen on
+its own validation split by 'shiplift train'; 0.25 for the shipped model; never tuned on any of
+these sets), and false boxes: on the brick-free photos per photo, and on wrist_topdown
 the boxes above the confidence that sit on a brick that is not the load (its others.json: 2x2
 Duplo in the load's colours, yellow and orange bricks) at IoU >= 0.5. The targets of issue 26
 are printed beside the rows they name.
@@ -113,7 +114,8 @@ def main() -> None:
     ap.add_argument("--models", default="shipped", help="comma-separated: 'shipped' or paths")
     ap.add_argument("--sets", default="bricks1600,wide2_s31,wrist_topdown,desk_negatives")
     ap.add_argument("--cache", type=Path, default=Path("/tmp/shiplift_card"))
-    ap.add_argument("--conf", type=float, default=0.25)
+    ap.add_argument("--conf", type=float, default=None,
+                    help="default: each model's own operating confidence (0.25 for the shipped)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--json", type=Path, help="write the rows as JSON")
     a = ap.parse_args()
@@ -136,15 +138,16 @@ def main() -> None:
         for k in names:
             if k not in folders:
                 continue
-            m = score(det, k, *folders[k], a.conf)
+            m = score(det, k, *folders[k], det.conf if a.conf is None else a.conf)
             tgt, ok = TARGETS.get(k, ("", None))
             met = "" if ok is None else ("met" if ok(m) else "not met")
-            rows.append([k, _label(spec),
+            rows.append([k, f"{_label(spec)} @ {det.conf if a.conf is None else a.conf:g}",
                          *(_cell(m.get(c, "")) for c in ("images", "boxes", "AP", "AP50", "P", "R",
                                                       "false/img", "on non-load")), met, tgt])
             out.append({"set": k, "model": str(path), **m, "target": tgt, "met": met})
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    print(table(f"detector on the card's sets at conf {a.conf:g} (load average {load})",
+    at = "each model's operating conf" if a.conf is None else f"conf {a.conf:g}"
+    print(table(f"detector on the card's sets at {at} (load average {load})",
                 ["set", "model", "images", "boxes", "AP@.5:.95", "AP@.5", "P", "R",
                  "false/photo", "on non-load", "target", "(issue 26)"], rows))
     if a.json:

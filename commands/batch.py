@@ -36,7 +36,9 @@ REPORT = typer.Option(None, "--report", help="Write a figure (png/pdf/svg) of ea
 MODEL = typer.Option(None, "--model", help="Detector model (.onnx, or .safetensors with "
                      "--backend torch); default the shipped one.")
 BACKEND = typer.Option(None, "--backend", help="Detector backend: onnx, torch or cv2.")
-CONF = typer.Option(0.25, "--conf", min=0.0, max=1.0, help="Detection confidence threshold.")
+CONF = typer.Option(None, "--conf", min=0.0, max=1.0, show_default=False,
+                    help="Detection confidence threshold; default: the model's operating "
+                    "confidence (see 'shiplift detect --help'), 0.25 for the shipped model.")
 def _pose_method(value: str) -> str:
     """--method checked when the command line is read, before any input runs."""
     from shiplift_cli.vision.pose import METHODS
@@ -148,7 +150,7 @@ def _rgbd_sync(sync_tolerance: float | None, depth_to_color: str | None) -> dict
 @app.command()
 def detect(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
            threads: int | None = THREADS, dask: str | None = DASK, topic: str | None = TOPIC,
-           model: Path | None = MODEL, backend: str | None = BACKEND, conf: float = CONF,
+           model: Path | None = MODEL, backend: str | None = BACKEND, conf: float | None = CONF,
            force: bool = FORCE, keep_going: bool = KEEP_GOING,
            retry_failed: bool = RETRY, report: Path | None = REPORT):
     """Detect bricks in every colour frame of many recordings (JSON lines per input)."""
@@ -187,7 +189,7 @@ def estimate_pose(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = W
 @app.command()
 def pipeline(inputs: list[Path] = INPUTS, out: Path = OUT, workers: int = WORKERS,
              threads: int | None = THREADS, dask: str | None = DASK, topic: str | None = TOPIC,
-             model: Path | None = MODEL, backend: str | None = BACKEND, conf: float = CONF,
+             model: Path | None = MODEL, backend: str | None = BACKEND, conf: float | None = CONF,
              method: str = METHOD, depth_topic: str | None = DEPTH_TOPIC,
              info_topic: str | None = INFO_TOPIC,
              depth_scale: float = DEPTH_SCALE, sync_tolerance: float | None = SYNC_TOL,

@@ -76,8 +76,9 @@ def estimate_pose(
     live: bool = LIVE,
     model: Path | None = typer.Option(None, "--model", "-m", help="--live: the detector "
                                          "(default: the shipped bricks.onnx)."),
-    conf: float = typer.Option(0.25, "--conf", min=0.0, max=1.0,
-                               help="--live: detector confidence threshold."),
+    conf: float | None = typer.Option(None, "--conf", min=0.0, max=1.0, show_default=False,
+                                      help="--live: detector confidence threshold; default: "
+                                      "the model's (see 'shiplift detect --help')."),
     frames: int | None = LIVE_FRAMES,
     duration: float = LIVE_DURATION,
     width: int = LIVE_WIDTH,

@@ -32,7 +32,10 @@ MODEL = typer.Option(None, "--model", "-m",
                      "bricks.onnx, or bricks.safetensors with --backend torch).")
 BACKEND = typer.Option(None, "--backend",
                        help="onnx (onnxruntime, the default for .onnx), torch, or cv2 (cv2.dnn).")
-CONF = typer.Option(0.25, "--conf", min=0.0, max=1.0, help="Confidence threshold.")
+CONF = typer.Option(None, "--conf", min=0.0, max=1.0, show_default=False,
+                    help="Confidence threshold; default: the model's operating confidence (best "
+                    "F1 on its validation split, chosen by 'shiplift train'), 0.25 for a model "
+                    "without one (the shipped one).")
 IOU = typer.Option(0.7, "--iou", min=0.0, max=1.0, help="NMS IoU threshold (lambda_nms; 0.7 "
                    "chosen on the validation split, see the model card).")
 KEEP_GOING = typer.Option(False, "--keep-going", help="Go on past an input that cannot be "
@@ -155,11 +158,12 @@ def train(
         con.print(line, soft_wrap=True)
         if r.metrics:
             t = Table(show_header=True, box=None, pad_edge=False)
-            for c in ("AP@0.5", "AP@0.5:0.95", "P", "R"):
+            for c in ("AP@0.5", "AP@0.5:0.95", "P", "R", "best-F1 conf"):
                 t.add_column(c, justify="right")
             m = r.metrics
+            oc = m.get("operating_conf")
             t.add_row(_fmt(m["ap50"]), _fmt(m["ap50_95"]), _fmt(m["precision"]),
-                      _fmt(m["recall"]))
+                      _fmt(m["recall"]), "-" if oc is None else f"{oc:g}")
             con.print(t)
 
     fresh = not (out / "config.json").exists()
@@ -194,8 +198,9 @@ def evaluate(
     split: str = typer.Option("test", "--split", help="Split to score (train, val, test)."),
     model: Path | None = MODEL,
     backend: str | None = BACKEND,
-    conf: float = typer.Option(0.25, "--conf", min=0.0, max=1.0,
-                               help="Operating confidence of precision and recall."),
+    conf: float | None = typer.Option(None, "--conf", min=0.0, max=1.0, show_default=False,
+                                      help="Operating confidence of precision and recall; "
+                                      "default: the model's (see 'detect --help')."),
     iou: float = IOU,
     threads: int | None = THREADS,
     sweep: bool = typer.Option(False, "--sweep", help="Also tabulate P, R and F1 at confidences "
@@ -211,11 +216,12 @@ def evaluate(
 
     from shiplift_cli.io import atomic_output
     from shiplift_cli.vision.infer import load_detector
-    from shiplift_cli.vision.metrics import MISS_CAUSES, SWEEP_CONFS, evaluate_split
+    from shiplift_cli.vision.metrics import MISS_CAUSES, SWEEP_CONFS, best_f1, evaluate_split
     from shiplift_cli.vision.yolo_data import find_split
 
     check_outputs(("-o", output, (".json",)))
-    det = load_detector(model, backend, threads=threads)
+    det = load_detector(model, backend, threads=threads, conf=conf)
+    conf = det.conf
     sp = find_split(data, split)
     con = console_for(str(output) if output else None)
     with progress(f"evaluating {len(sp.images)} images", len(sp.images)) as adv:
@@ -250,7 +256,7 @@ def evaluate(
             t.add_row(k, str(getattr(m, k)), f"{getattr(m, k) / m.n_missed:.0%}", meaning)
         con.print(t)
     if res.sweep:
-        best = max(res.sweep, key=lambda o: -1.0 if math.isnan(o.f1) else o.f1)
+        best = best_f1(res.sweep)
         con.print("precision, recall and F1 of all classes by confidence (* the best F1):")
         t = Table()
         for c in ("conf", "P", "R", "F1"):
@@ -300,7 +306,7 @@ def detect(
                                                "recordings ('-': an MCAP stream on stdin)."),
     model: Path | None = MODEL,
     backend: str | None = BACKEND,
-    conf: float = CONF,
+    conf: float | None = CONF,
     iou: float = IOU,
     output: Path | None = typer.Option(None, "-o", "--output",
                                           help="JSON lines (.jsonl, '-' = stdout, the default) "

@@ -138,3 +138,31 @@ def test_time_limit_cuts_the_planned_epochs():
     assert planned_epochs(TrainConfig(data=".", epochs=30, time_limit=10), h) == 10
     assert planned_epochs(TrainConfig(data=".", epochs=30, time_limit=0.5), h) == 1
     assert planned_epochs(TrainConfig(data=".", epochs=5, time_limit=100), h) == 5
+
+
+def test_the_model_carries_its_operating_confidence(tmp_path):
+    """The checkpoint's best-F1 confidence (chosen on its val split by 'shiplift train') goes
+    into the ONNX metadata and becomes the detector's threshold; an explicit conf wins; a model
+    without one (the shipped run 14) keeps DEFAULT_CONF; a broken value is refused."""
+    import onnx
+
+    from shiplift_cli.errors import FileFormatError
+    from shiplift_cli.vision.infer import DEFAULT_CONF, default_model_path, export_onnx
+
+    net = _net(1).eval()
+    ck = tmp_path / "m.safetensors"
+    save_checkpoint(ck, net.state_dict(), net.cfg, {"metrics": {"operating_conf": 0.4}})
+    path = export_onnx(ck, tmp_path / "m.onnx", imgsz=128)
+    assert load_detector(path, threads=1).conf == 0.4
+    assert load_detector(ck, threads=1).conf == 0.4           # the torch backend reads it too
+    assert load_detector(path, threads=1, conf=0.1).conf == 0.1
+    assert export_onnx(ck, tmp_path / "m2.onnx", imgsz=128, conf=0.3) and \
+        load_detector(tmp_path / "m2.onnx", threads=1).conf == 0.3
+    assert load_detector(default_model_path(), threads=1).conf == DEFAULT_CONF == 0.25
+    m = onnx.load(str(path))
+    for p in m.metadata_props:
+        if p.key == "conf":
+            p.value = "1.5"
+    onnx.save(m, str(tmp_path / "bad.onnx"))
+    with pytest.raises(FileFormatError, match="operating confidence"):
+        load_detector(tmp_path / "bad.onnx", threads=1)

@@ -51,6 +51,14 @@ def test_train_writes_checkpoints_curves_and_onnx_and_resumes(run):
     _, mcfg, meta = read_checkpoint(w / "last.safetensors")
     assert meta["epoch"] == 2 and len(meta["history"]) == 2 and mcfg.names == ("red", "green",
                                                                               "blue")
+    # the operating confidence: best F1 on the val split, carried by the exported model
+    from shiplift_cli.vision.infer import DEFAULT_CONF, load_detector
+    from shiplift_cli.vision.metrics import SWEEP_CONFS
+
+    best = read_checkpoint(w / "best.safetensors")[2]["metrics"]["operating_conf"]
+    assert best is None or best in SWEEP_CONFS
+    assert load_detector(w / "best.onnx", threads=1).conf == (DEFAULT_CONF if best is None
+                                                              else best)
 
 
 def test_train_errors_are_one_line(tmp_path):

@@ -60,7 +60,7 @@ def detect_setup(options: dict, threads: int) -> dict:
     from shiplift_cli.vision.infer import load_detector
 
     det = load_detector(options.get("model"), options.get("backend"), threads=threads,
-                        conf=float(options.get("conf", 0.25)))
+                        conf=None if options.get("conf") is None else float(options["conf"]))
     return {"detector": det, "topic": options.get("topic")}
 
 

@@ -37,6 +37,10 @@ __all__ = [
 #: AP@0.5 0.830 at 0.45, 0.854 at 0.6, 0.869 at 0.7, 0.864 at 0.75): bricks that touch give
 #: boxes overlapping by 0.45-0.7, which a lower threshold suppresses.
 NMS_IOU = 0.7
+#: The confidence threshold of a model that carries no operating confidence of its own (the
+#: shipped run 14, and Ultralytics' predict default); models trained by 'shiplift train' carry
+#: the best-F1 confidence of their validation split in their metadata (``conf``).
+DEFAULT_CONF = 0.25
 
 BACKENDS = ("onnx", "torch", "cv2")
 PAD_VALUE = 114
@@ -161,7 +165,7 @@ def nms(boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray | None = None
 
 
 def postprocess(pred: np.ndarray, lb: Letterbox, image_size: tuple[int, int], names,
-                conf: float = 0.25, iou: float = NMS_IOU, max_det: int = 300,
+                conf: float = DEFAULT_CONF, iou: float = NMS_IOU, max_det: int = 300,
                 max_candidates: int = 1000) -> Detections:
     """Detections of one image from the network output (N, 4 + nc) in letterboxed pixels.
 
@@ -192,14 +196,29 @@ def default_model_path() -> Path:
     return Path(str(resources.files("shiplift_cli.models").joinpath("bricks.onnx")))
 
 
-def _onnx_meta(props: dict, path) -> tuple[tuple[str, ...], int]:
+def _onnx_meta(props: dict, path) -> tuple[tuple[str, ...], int, float | None]:
+    """Class names, input size and the operating confidence (None when the model has none)."""
     try:
         names = tuple(json.loads(props["names"]))
         imgsz = int(props["imgsz"])
     except (KeyError, ValueError, TypeError):
         raise FileFormatError(f"{path}: ONNX model without shiplift metadata (names, imgsz); "
                               "export it with 'shiplift train' or vision.infer.export_onnx") from None
-    return names, imgsz
+    return names, imgsz, _operating_conf(props.get("conf"), path)
+
+
+def _operating_conf(value, path) -> float | None:
+    """A model's own operating confidence (metadata ``conf``, chosen on its validation split)."""
+    if value is None:
+        return None
+    try:
+        c = float(value)
+    except (TypeError, ValueError):
+        c = float("nan")
+    if not 0 < c < 1:
+        raise FileFormatError(f"{path}: operating confidence {value!r} in the model's metadata is "
+                              "not in (0, 1); export the model again")
+    return c
 
 
 class _OnnxRuntime:
@@ -215,7 +234,7 @@ class _OnnxRuntime:
             raise FileFormatError(f"{path}: not a readable ONNX model ({type(exc).__name__}); "
                                   "pass a .onnx file exported by shiplift") from None
         props = self.sess.get_modelmeta().custom_metadata_map
-        self.names, self.imgsz = _onnx_meta(props, path)
+        self.names, self.imgsz, self.conf = _onnx_meta(props, path)
         self.input = self.sess.get_inputs()[0].name
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -231,7 +250,8 @@ class _Cv2Dnn:
             m = onnx.load(str(path), load_external_data=False)
         except Exception:
             raise FileFormatError(f"{path}: not a readable ONNX model") from None
-        self.names, self.imgsz = _onnx_meta({p.key: p.value for p in m.metadata_props}, path)
+        self.names, self.imgsz, self.conf = _onnx_meta({p.key: p.value for p in m.metadata_props},
+                                                       path)
         if threads:
             cv2.setNumThreads(int(threads))
         try:
@@ -256,9 +276,10 @@ class _Torch:
 
         if threads:
             torch.set_num_threads(int(threads))
-        net, _ = load_checkpoint(path)
+        net, meta = load_checkpoint(path)
         self.model = ExportModel(net).eval()
         self.names, self.imgsz = net.cfg.names, net.cfg.imgsz
+        self.conf = _operating_conf((meta.get("metrics") or {}).get("operating_conf"), path)
         self._torch = torch
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -324,7 +345,7 @@ def _as_bgr(im) -> np.ndarray:
 
 
 def load_detector(model=None, backend: str | None = None, *, threads: int | None = None,
-                  conf: float = 0.25, iou: float = NMS_IOU) -> BrickDetector:
+                  conf: float | None = None, iou: float = NMS_IOU) -> BrickDetector:
     """Load a detector.
 
     Parameters
@@ -337,7 +358,9 @@ def load_detector(model=None, backend: str | None = None, *, threads: int | None
     threads : int, optional
         Intra-op threads; default all cores.
     conf, iou : float
-        Default confidence threshold and lambda_nms of :meth:`BrickDetector.detect`.
+        Default confidence threshold and lambda_nms of :meth:`BrickDetector.detect`; ``conf``
+        None takes the model's operating confidence (chosen on its validation split by
+        ``shiplift train``), or :data:`DEFAULT_CONF` for a model without one.
     """
     if backend is not None and backend not in BACKENDS:
         raise InputError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
@@ -359,16 +382,21 @@ def load_detector(model=None, backend: str | None = None, *, threads: int | None
     if backend in ("onnx", "cv2") and path.suffix.lower() == ".safetensors":
         raise InputError(f"{path}: the {backend} backend needs an .onnx model; export the "
                          "checkpoint or use --backend torch")
-    return BrickDetector(_KINDS[backend](path, threads), backend, path, conf, iou)
+    runner = _KINDS[backend](path, threads)
+    if conf is None:
+        conf = DEFAULT_CONF if runner.conf is None else runner.conf
+    return BrickDetector(runner, backend, path, conf, iou)
 
 
 # ----------------------------------------------------------------------------- export
-def export_onnx(checkpoint_or_net, out, imgsz: int | None = None, opset: int = 17) -> Path:
+def export_onnx(checkpoint_or_net, out, imgsz: int | None = None, opset: int = 17,
+                conf: float | None = None) -> Path:
     """Export a checkpoint (path) or a :class:`~.model.Detector` to ONNX, static shape.
 
     Input ``images`` (1, 3, S, S) float32 RGB in [0, 1]; output ``output`` (1, N, 4 + nc): boxes
-    x1 y1 x2 y2 in input pixels and class probabilities. Class names, image size and the config
-    go in the model's metadata. Written atomically.
+    x1 y1 x2 y2 in input pixels and class probabilities. Class names, image size, the config and
+    the operating confidence (``conf``; default: the checkpoint's, chosen on its validation
+    split) go in the model's metadata. Written atomically.
     """
     require("torch", "train")
     onnx = require("onnx", "train")
@@ -382,7 +410,9 @@ def export_onnx(checkpoint_or_net, out, imgsz: int | None = None, opset: int = 1
     if isinstance(checkpoint_or_net, Detector):
         net = checkpoint_or_net
     else:
-        net, _ = load_checkpoint(checkpoint_or_net)
+        net, meta = load_checkpoint(checkpoint_or_net)
+        if conf is None:
+            conf = (meta.get("metrics") or {}).get("operating_conf")
     cfg = net.cfg
     s = int(imgsz or cfg.imgsz)
     if s % 32:
@@ -400,6 +430,8 @@ def export_onnx(checkpoint_or_net, out, imgsz: int | None = None, opset: int = 1
     meta = {"names": json.dumps(list(cfg.names)), "imgsz": str(s),
             "strides": json.dumps(list(cfg.strides)), "config": cfg.with_(imgsz=s).to_json(),
             "producer": "shiplift"}
+    if conf is not None:
+        meta["conf"] = repr(float(_operating_conf(conf, out)))
     for k, v in meta.items():
         p = m.metadata_props.add()
         p.key, p.value = k, v

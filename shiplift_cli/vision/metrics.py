@@ -280,6 +280,13 @@ def operating_points(truths: Sequence[ImageTruth], preds, nc: int,
     return tuple(out)
 
 
+def best_f1(points: Sequence[OperatingPoint]) -> OperatingPoint | None:
+    """The operating point of highest F1 (the first of equals; None when no F1 is above 0):
+    the operating confidence 'shiplift train' chooses on the validation split."""
+    ok = [o for o in points if o.f1 > 0]
+    return max(ok, key=lambda o: o.f1) if ok else None
+
+
 def _ratio(a, b) -> float:
     return float(a / b) if b > 0 else float("nan")
 
@@ -450,12 +457,12 @@ def _image_size(path: Path):
     return None
 
 
-def evaluate_split(detector, split, conf: float = 0.25, iou: float | None = None,
+def evaluate_split(detector, split, conf: float | None = None, iou: float | None = None,
                    on_image: Callable[[int], None] | None = None,
                    sweep: Sequence[float] = ()) -> tuple[EvalResult, str]:
     """Run ``detector`` (a :class:`~.infer.BrickDetector`) on every image of ``split`` and score
-    it (``sweep`` as for :func:`coco_evaluate`); returns the metrics and where the ground truth
-    came from."""
+    it, P and R at ``conf`` (default the detector's own; ``sweep`` as for :func:`coco_evaluate`);
+    returns the metrics and where the ground truth came from."""
     from .yolo_data import load_image
 
     truths, source = split_truth(split)
@@ -466,4 +473,5 @@ def evaluate_split(detector, split, conf: float = 0.25, iou: float | None = None
         if on_image:
             on_image(1)
     names = split.names if len(split.names) == len(detector.names) else detector.names
+    conf = detector.conf if conf is None else conf
     return coco_evaluate(truths, preds, names, conf, sweep), source

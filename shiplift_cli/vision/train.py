@@ -246,9 +246,11 @@ def train_steps(net: Detector, images: torch.Tensor, targets: torch.Tensor, step
 @torch.no_grad()
 def validate(net: Detector, split: DataSplit, imgsz: int, conf: float, batch: int = 16,
              device="cpu") -> dict:
-    """AP@0.5, AP@0.5:0.95 (pycocotools), P and R at ``conf`` of ``net`` on ``split``."""
+    """AP@0.5, AP@0.5:0.95 (pycocotools), P and R at ``conf`` of ``net`` on ``split``, and
+    ``operating_conf``: the confidence of best F1 on ``split`` (:data:`.metrics.SWEEP_CONFS`),
+    which the exported model carries as its default threshold."""
     from .infer import NMS_IOU, letterbox, postprocess
-    from .metrics import coco_evaluate, split_truth
+    from .metrics import SWEEP_CONFS, best_f1, coco_evaluate, split_truth
     from .model import ExportModel
     from .yolo_data import load_image
 
@@ -267,10 +269,11 @@ def validate(net: Detector, split: DataSplit, imgsz: int, conf: float, batch: in
         for o, (lb, size) in zip(out, lbs):
             d = postprocess(o, lb, size, net.cfg.names, conf=0.001, iou=NMS_IOU)
             preds.append((d.boxes, d.scores, d.class_ids))
-    ev = coco_evaluate(truths, preds, net.cfg.names, conf)
+    ev = coco_evaluate(truths, preds, net.cfg.names, conf, sweep=SWEEP_CONFS)
     o = ev.overall
+    best = best_f1(ev.sweep)
     return {"ap50": o.ap50, "ap50_95": o.ap50_95, "precision": o.precision, "recall": o.recall,
-            "ar100": o.ar100}
+            "ar100": o.ar100, "operating_conf": None if best is None else best.conf}
 
 
 def _fitness(m: dict | None) -> float:
