@@ -27,9 +27,9 @@ import uuid
 from pathlib import Path
 
 from ..errors import DeviceError, InputError, require
-from ._engine import BatchEvent, SetupFailed, _describe, available_cores, process_input
 from ._manifest import ManifestRow
 from ._tasks import resolve
+from ._work import BatchEvent, SetupFailed, _describe, available_cores, process_input
 
 __all__ = ["TaskPlugin", "run_on_dask", "connect", "CONNECT_TIMEOUT_S"]
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -376,6 +377,11 @@ MAP_KEYS = ("image", "mode", "resolution", "origin", "negate", "occupied_thresh"
             "areas")
 
 
+def port_map_path() -> Path:
+    """The shipped ``port.yaml`` (package data of ``shiplift_cli.datasets``)."""
+    return Path(str(resources.files("shiplift_cli.datasets") / "maps" / "port.yaml"))
+
+
 def load_map(path) -> OccupancyMap:
     """Read a Nav2 map_server YAML (and the image it names) into an :class:`OccupancyMap`.
 
@@ -392,8 +398,6 @@ def load_map(path) -> OccupancyMap:
     from ..io import check_keys, config_vector, read_yaml
 
     if str(path) == "port":
-        from ._port import port_map_path
-
         path = port_map_path()
     src = Path(path)
     if src.suffix.lower() not in (".yaml", ".yml"):

@@ -18,12 +18,10 @@ Layout (metres), from the pick-up room in the north-west to the dock in the sout
 from __future__ import annotations
 
 import math
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
-from ._map import OCCUPIED, Area, Box, GridGeometry, OccupancyMap
+from ._map import OCCUPIED, Area, Box, GridGeometry, OccupancyMap, port_map_path
 
 __all__ = ["build_port_map", "port_map_path", "PORT_AREAS", "PORT_OBSTACLE_SPOTS"]
 
@@ -82,7 +80,3 @@ def build_port_map(resolution: float = 0.02) -> OccupancyMap:
     data[data > 0] = OCCUPIED
     return OccupancyMap(data, grid, dict(PORT_AREAS), "port")
 
-
-def port_map_path() -> Path:
-    """The shipped ``port.yaml`` (package data of ``shiplift_cli.datasets``)."""
-    return Path(str(resources.files("shiplift_cli.datasets") / "maps" / "port.yaml"))

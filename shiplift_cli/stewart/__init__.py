@@ -14,14 +14,9 @@ Poses are eta = [x, y, z, roll, pitch, yaw] of the tool {t} in the base {b} [m, 
 """
 
 from ._actuator import ActuatorModel, actuator_step, simulate_actuators
+from ._config import DEFAULT_GEOMETRY, geometry_from_dict, load_geometry, singularity_note
 from ._fk import METHODS, START_NAMES, FKResult, LMOptions, fk, fk_series, fk_step
-from ._geometry import (
-    DEFAULT_GEOMETRY,
-    StewartGeometry,
-    geometry_from_dict,
-    load_geometry,
-    singularity_note,
-)
+from ._geometry import StewartGeometry
 from ._kinematics import (
     IKResult,
     ik,

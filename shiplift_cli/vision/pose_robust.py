@@ -52,8 +52,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .brick import BRICK_HALF, COLOURS, model_points
-from .pose import (
+from ._pose_parts import (
     PoseEstimate,
     PoseParams,
     box_iou,
@@ -68,6 +67,7 @@ from .pose import (
     segment_plane,
     subsample,
 )
+from .brick import BRICK_HALF, COLOURS, model_points
 
 __all__ = ["robust_one", "footprint_candidates", "icp_refine"]
 
