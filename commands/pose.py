@@ -212,6 +212,7 @@ def _image_frame(source: Path, depth, detections, camera, depth_scale: float):
 
 def _estimate_frames(frames_it, detector, *, method, H_m_c, seed, keep_frames, keep_images):
     """Run detect-then-pose on every frame; counts, JSON lines and what the outputs need."""
+    from shiplift_cli.io import stamp_ns
     from shiplift_cli.vision import pose_io
     from shiplift_cli.vision.perception import detect_and_estimate, pose_record
 
@@ -228,7 +229,9 @@ def _estimate_frames(frames_it, detector, *, method, H_m_c, seed, keep_frames, k
                 run["bad"] += 1
                 run["reasons"][r.reason] = run["reasons"].get(r.reason, 0) + 1
             run["lines"].append(json.dumps(pose_record(r, label, score, frame=k,
-                                                       t=round(fr.stamp_s, 9), **extra)))
+                                                       t=round(fr.stamp_s, 9),
+                                                       stamp_ns=stamp_ns(fr.stamp_s),
+                                                       **extra)))
         if fr.camera:
             run["per_camera"][fr.camera] = run["per_camera"].get(fr.camera, 0) + 1
         if keep_frames:

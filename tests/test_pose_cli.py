@@ -137,15 +137,13 @@ def test_detect_style_json_lines(tmp_path, files, scene):
     assert [x["class"] for x in recs] == [b["colour"] for b in scene["bricks"]]
 
 
-def test_mcap_in_mcap_out_with_tf(tmp_path, scene):
-    from shiplift_cli.io import header, iter_mcap, open_mcap_writer, tf_msg
+def _write_recording(src, scene, H_m_c, times):
+    """A realsense2_camera-style recording of ``scene`` at ``times`` [s]: /tf, camera_info,
+    colour, aligned depth (stamped 1 ms later) and the bricks' Detection2DArray."""
+    from shiplift_cli.io import header, open_mcap_writer, tf_msg
 
-    src = tmp_path / "rec.mcap"
-    H_m_c = np.eye(4)
-    H_m_c[:3, 3] = [2.0, 1.0, 0.3]
     with open_mcap_writer(src) as w:
-        for k in range(2):
-            t = 10.0 + 0.1 * k
+        for t in times:
             w.write("/tf", "tf2_msgs/TFMessage",
                     tf_msg(t, [("map", "camera_link", H_m_c),
                                ("camera_link", "camera_color_optical_frame", np.eye(4))]), t)
@@ -177,6 +175,15 @@ def test_mcap_in_mcap_out_with_tf(tmp_path, scene):
                     for i, b in enumerate(scene["bricks"])]
             w.write("/camera/color/detections", "vision_msgs/Detection2DArray",
                     {"header": header(t, "camera_color_optical_frame"), "detections": dets}, t)
+
+
+def test_mcap_in_mcap_out_with_tf(tmp_path, scene):
+    from shiplift_cli.io import iter_mcap, open_mcap_writer, tf_msg
+
+    src = tmp_path / "rec.mcap"
+    H_m_c = np.eye(4)
+    H_m_c[:3, 3] = [2.0, 1.0, 0.3]
+    _write_recording(src, scene, H_m_c, [10.0 + 0.1 * k for k in range(2)])
     out = tmp_path / "poses.mcap"
     r = run_cli("estimate-pose", src, "-o", out, "--annotate", tmp_path / "ann")
     assert r.code == 0, r.stderr
@@ -212,6 +219,30 @@ def test_mcap_in_mcap_out_with_tf(tmp_path, scene):
     out2 = tmp_path / "o2.mcap"
     r = run_cli("estimate-pose", bare, "-o", out2)
     assert r.code == 2 and len(r.stderr.strip().splitlines()) == 1 and not out2.exists()
+
+
+def test_outputs_carry_the_image_s_exact_stamp(tmp_path, scene):
+    """Poses and detections are stamped with their image's header to the nanosecond (float
+    seconds alone would move a 2026 stamp by up to 120 ns and break exact-time pairing)."""
+    from shiplift_cli.io import RosTime, iter_mcap
+
+    src = tmp_path / "rec.mcap"
+    ns = [1_766_000_000_123_456_789 + k * 33_333_333 for k in range(3)]
+    _write_recording(src, scene, np.eye(4), [RosTime(n) for n in ns])
+    images = [m for m in iter_mcap(src) if m.topic == "/camera/color/image_raw"]
+    got = [m.msg.header.stamp.sec * 10**9 + m.msg.header.stamp.nanosec for m in images]
+    assert got == ns  # the recording itself holds the exact stamps
+    out = tmp_path / "poses.mcap"
+    assert run_cli("estimate-pose", src, "-o", out).code == 0
+    outs = [m for m in iter_mcap(out) if m.topic in ("/bricks/poses", "/bricks/detections")]
+    assert len(outs) == 6
+    for m in outs:
+        st = m.msg.header.stamp
+        assert st.sec * 10**9 + st.nanosec in ns and m.log_time_ns in ns, m.topic
+    lines = tmp_path / "poses.jsonl"
+    assert run_cli("estimate-pose", src, "-o", lines).code == 0
+    recs = [json.loads(x) for x in lines.read_text().splitlines()]
+    assert {r["stamp_ns"] for r in recs} == set(ns)  # as detect's JSON lines name it
 
 
 def test_reads_a_realsense_style_recording_and_fails_cleanly_without_bricks(tmp_path, scene):

@@ -29,11 +29,13 @@ from ._mcap import (
     McapContents,
     McapMessage,
     McapWriter,
+    RosTime,
     header,
     iter_mcap,
     open_mcap_writer,
     qos_profiles_yaml,
     stamp,
+    stamp_ns,
     stamp_to_s,
 )
 from ._msgdefs import MSGDEFS, schema_text
@@ -86,7 +88,7 @@ __all__ = [
     "depth_m", "field", "image_kind",
     "LATCHED_TOPICS", "MCAP_MAGIC", "qos_profiles_yaml",
     "McapContents", "McapMessage", "McapWriter", "header", "iter_mcap", "open_mcap_writer",
-    "stamp", "stamp_to_s", "MSGDEFS", "schema_text", "save_figure",
+    "stamp", "stamp_ns", "stamp_to_s", "RosTime", "MSGDEFS", "schema_text", "save_figure",
     "CameraStream", "classify_images", "find_cameras", "image_encodings", "image_topics",
     "nearest_topic", "topic_matches",
     "camera_info_msg", "image_msg", "joint_state_msg", "pose_array_msg", "pose_msg",

@@ -62,15 +62,39 @@ def _header_stamp_ns(msg: dict) -> int | None:
     return int(st["sec"]) * 1_000_000_000 + int(st["nanosec"])
 
 
+class RosTime(float):
+    """Seconds [s] that keep the exact ROS stamp they were read from.
+
+    A float64 holds a present-day stamp only to about 240 ns, so a header read from a recording
+    and written back through seconds would come out up to 120 ns off, and a consumer that
+    matches stamps exactly (message_filters' ExactTime, a tf lookup at the image's stamp) would
+    not pair the outputs with their image. :func:`stamp_to_s` returns this type, :func:`stamp`
+    writes its ``ns`` back bit for bit; arithmetic on it gives a plain float.
+    """
+
+    def __new__(cls, ns: int):
+        obj = super().__new__(cls, int(ns) * 1e-9)
+        obj.ns = int(ns)
+        return obj
+
+    def __reduce__(self):  # pickled (batch workers) with its exact stamp
+        return RosTime, (self.ns,)
+
+
+def stamp_ns(t_s: float) -> int:
+    """Nanoseconds of a time in seconds (exactly those of a :class:`RosTime`)."""
+    return t_s.ns if isinstance(t_s, RosTime) else int(round(float(t_s) * 1e9))
+
+
 def stamp(t_s: float) -> dict:
-    """A ``builtin_interfaces/Time`` dict from seconds."""
-    ns = int(round(float(t_s) * 1e9))
+    """A ``builtin_interfaces/Time`` dict from seconds (exactly from a :class:`RosTime`)."""
+    ns = stamp_ns(t_s)
     return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
 
 
-def stamp_to_s(stamp_obj) -> float:
-    """Seconds from a decoded ``builtin_interfaces/Time``."""
-    return stamp_obj.sec + stamp_obj.nanosec * 1e-9
+def stamp_to_s(stamp_obj) -> RosTime:
+    """Seconds from a decoded ``builtin_interfaces/Time``, keeping the exact stamp."""
+    return RosTime(int(stamp_obj.sec) * 1_000_000_000 + int(stamp_obj.nanosec))
 
 
 def header(t_s: float, frame_id: str) -> dict:
@@ -142,7 +166,7 @@ class McapWriter:
         data = self._encoders[ros2_name(msgtype)](msg)
         ns = _header_stamp_ns(msg)
         if ns is None:
-            ns = int(t_ns) if t_ns is not None else int(round(float(t_s) * 1e9))
+            ns = int(t_ns) if t_ns is not None else stamp_ns(t_s)
         self._w.add_message(self._channels[topic], log_time=ns, data=data, publish_time=ns,
                             sequence=self._seq[topic])
         self._seq[topic] += 1

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import FileFormatError
 from ._image import camera_info_from_msg, image_from_msg
-from ._mcap import McapContents, iter_mcap
+from ._mcap import McapContents, RosTime, iter_mcap
 from ._streams import find_cameras, image_encodings, nearest_topic
 from ._summary import damage_reason, mcap_topics
 from ._tf import tf_between, tf_entries
@@ -56,7 +56,7 @@ class RgbdFrame:
     classes: tuple[str, ...] = ()
     scores: tuple[float, ...] = ()
     error: str | None = None
-    stamp_s: float = 0.0                  # the colour image's header stamp [s]
+    stamp_s: float = 0.0                  # the colour image's header stamp [s] (a RosTime: exact)
     frame_id: str = ""                    # its optical frame
     D: np.ndarray | None = None           # the colour camera's distortion coefficients
     camera: str = ""                      # the camera's namespace
@@ -319,7 +319,7 @@ class _Pairing:
             return bad(f"frame {i}: depth {dm.shape[:2]} is not aligned to colour "
                        f"{bgr.shape[:2]} and {self.dep} has no camera_info to register it with")
         fid = str(cmsg.header.frame_id)
-        more = {"stamp_s": stamp * 1e-9, "frame_id": fid, "camera": self.name,
+        more = {"stamp_s": RosTime(stamp), "frame_id": fid, "camera": self.name,
                 "D": ci.D if ci.D is not None and ci.D.size in (4, 5, 8, 12, 14) else None,
                 "H_m_c": tf_between(self.tf, self.map_frame, fid)
                 if self.map_frame and self.tf else None}
