@@ -225,67 +225,213 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
     NoPathError  The goal cannot be reached on the map itself (before any obstacle is sensed).
     """
     robot = robot or load_uiabot()
-    p = params
     if not isinstance(rng, np.random.Generator):
         raise InputError("rng must be a numpy.random.Generator (np.random.default_rng(seed))")
     g = np.asarray(goal, dtype=float).ravel()
     if g.size not in (2, 3) or not np.isfinite(g).all():
         raise InputError(f"goal must be finite (x, y) or (x, y, yaw), got {goal!r}")
-    goal_xy, goal_yaw = g[:2], (float(g[2]) if g.size == 3 else None)
-    known, grid = world.known, world.known.grid
-    infl = dict(inflation_radius=p.inflation_radius, cost_scaling_factor=p.cost_scaling_factor)
-    r_fp = robot.footprint_radius
-    cm_static = inflate(known, r_fp, **infl)
-    static_dist = cm_static.distance
-    sensed = np.zeros(known.shape, bool) if sensed is None else np.array(sensed, dtype=bool)
-    cm = add_lethal(cm_static, sensed)
-    occ_true = world.truth.occupied()
-    keepout = np.zeros(known.shape, bool)
-    laser = robot.laser
+    d = _Drive(world, state, g, rng, robot, params, sensed)
+    for k in range(int(math.ceil(params.max_time / params.dt)) + 1):
+        if d.step(k):
+            break
+    return d.result()
 
-    pose, odom, err = state.pose.copy(), state.odom.copy(), state.loc_error.copy()
-    v, w, t = float(state.v), float(state.w), float(state.t)
-    dt = p.dt
-    a_loc = math.exp(-dt / robot.loc_tau) if robot.loc_tau > 0 else 0.0
-    loc_std = np.asarray(robot.loc_std, float)
-    sensor_every = max(1, int(round(1.0 / (laser.rate * dt))))
-    n_check = int(p.path_check_dist / known.resolution) + 1
 
-    T, P, E, O, TW = [], [], [], [], []
-    events: list[NavEvent] = []
-    paths: list = []
-    path: Path | None = None
-    idx, need_plan, first_plan = 0, True, True
-    last_plan_t, plan_after = -math.inf, -math.inf
-    plan_reason = "start"
-    mode, backed = "nav", 0.0
-    recoveries = 0
-    replanned_for_block = False
-    block_pose = None
-    prog_pose, prog_t = pose[:2].copy(), t
-    success, reason = False, f"time limit {p.max_time:g} s"
+class _Drive:
+    """The state of one drive and the steps of its loop (module docstring, 1-4).
 
-    def est_now():
-        e = pose + err
+    Why a mutable object rather than pure functions: the loop's dozen pieces of state (pose,
+    odometry, localisation error, costmap, path, mode, recovery counters) change together at
+    every step, and the steps read like the module docstring's list; the random draws keep the
+    order they had in one function (scan, slip, encoders, localisation), so seeds replay.
+    """
+
+    def __init__(self, world: World, state: RobotState, g: np.ndarray, rng, robot: UiAbot,
+                 p: DriveParams, sensed):
+        self.world, self.state0, self.rng, self.robot, self.p = world, state, rng, robot, p
+        self.g, self.goal_xy = g, g[:2]
+        self.goal_yaw = float(g[2]) if g.size == 3 else None
+        known = world.known
+        self.known, self.grid = known, known.grid
+        self.cm_static = inflate(known, robot.footprint_radius, inflation_radius=p.inflation_radius,
+                                 cost_scaling_factor=p.cost_scaling_factor)
+        self.static_dist = self.cm_static.distance
+        self.sensed = np.zeros(known.shape, bool) if sensed is None else np.array(sensed, dtype=bool)
+        self.cm = add_lethal(self.cm_static, self.sensed)
+        self.occ_true = world.truth.occupied()
+        self.keepout = np.zeros(known.shape, bool)
+        self.pose, self.odom = state.pose.copy(), state.odom.copy()
+        self.err = state.loc_error.copy()
+        self.v, self.w, self.t = float(state.v), float(state.w), float(state.t)
+        self.a_loc = math.exp(-p.dt / robot.loc_tau) if robot.loc_tau > 0 else 0.0
+        self.loc_std = np.asarray(robot.loc_std, float)
+        self.sensor_every = max(1, int(round(1.0 / (robot.laser.rate * p.dt))))
+        self.n_check = int(p.path_check_dist / known.resolution) + 1
+        self.T, self.P, self.E, self.O, self.TW = [], [], [], [], []
+        self.events: list[NavEvent] = []
+        self.paths: list = []
+        self.path: Path | None = None
+        self.idx, self.need_plan, self.first_plan = 0, True, True
+        self.last_plan_t, self.plan_after = -math.inf, -math.inf
+        self.plan_reason = "start"
+        self.mode, self.backed = "nav", 0.0
+        self.recoveries = 0
+        self.replanned_for_block, self.block_pose = False, None
+        self.prog_pose, self.prog_t = self.pose[:2].copy(), self.t
+        self.success, self.reason = False, f"time limit {p.max_time:g} s"
+
+    def est_now(self) -> np.ndarray:
+        e = self.pose + self.err
         e[2] = wrap_angle(e[2])
         return e
 
-    def event(kind, detail=""):
-        e = est_now()
-        events.append(NavEvent(round(t, 6), kind, float(e[0]), float(e[1]), detail))
+    def event(self, kind: str, detail: str = "") -> None:
+        e = self.est_now()
+        self.events.append(NavEvent(round(self.t, 6), kind, float(e[0]), float(e[1]), detail))
 
-    def start_recovery(why, *, clear: bool, keep_out=None):
-        # Nav2's recoveries: clear the costmap (after a failed plan: stale marks may block it),
-        # then back up. After a second block at the same gap the gap is marked impassable
-        # (a small lethal keep-out disc where the arc hit; inflation closes the gap), so the
-        # replan takes another way instead of trying the same squeeze again.
-        nonlocal mode, backed, recoveries, path, cm
-        recoveries += 1
-        if recoveries > p.max_recoveries:
+    def stop(self, reason: str) -> bool:
+        self.reason = reason
+        return True
+
+    def step(self, k: int) -> bool:
+        """One controller cycle; True when the drive ends (arrived or gave up)."""
+        est = self.est_now()
+        if k % self.sensor_every == 0:
+            self.sense(est)
+        if self.need_plan and self.mode == "nav" and self.t >= self.plan_after - 1e-9:
+            why = self.replan(est)
+            if why is not None:
+                return self.stop(why)
+        cmd_v = cmd_w = 0.0
+        if self.mode == "backup":
+            cmd_v = self.back_up(est)
+        elif self.path is not None:
+            out = self.follow(est)
+            if isinstance(out, str):
+                return out == "arrived" or self.stop(out)
+            cmd_v, cmd_w = out
+        if self.replanned_for_block and self.block_pose is not None and \
+                math.hypot(*(self.pose[:2] - self.block_pose)) > 0.15:
+            self.replanned_for_block = False
+        self.move(cmd_v, cmd_w)
+        why = self.check_progress()
+        return why is not None and self.stop(why)
+
+    def sense(self, est) -> None:
+        """1-2: scan the true world, mark what the map lacks, replan if it is on the path."""
+        ranges = scan(self.occ_true, self.grid, self.pose, self.robot.laser, self.rng)
+        if mark_and_clear(self.sensed, self.static_dist, self.grid, est, ranges,
+                          self.robot.laser):
+            self.cm = add_lethal(self.cm_static, self.sensed | self.keepout)
+            if self.path is not None and self.mode == "nav":
+                ahead = self.path.xy[self.idx: self.idx + self.n_check]
+                if not self.need_plan and (self.cm.cost_at(ahead) >= INSCRIBED).any():
+                    self.event("obstacle", "an obstacle not on the map lies on the path ahead")
+                    self.need_plan, self.plan_reason = True, "path blocked by a sensed obstacle"
+                    self.plan_after = self.last_plan_t + self.p.replan_period
+
+    def replan(self, est) -> str | None:
+        """The global plan (Fig. 16 i-j); a failure starts a recovery. The reason to stop when
+        no recovery is left."""
+        try:
+            self.path = plan(self.cm, est, self.g, cost_penalty=self.p.cost_penalty)
+        except NoPathError as exc:
+            if self.first_plan and not self.sensed.any():
+                raise
+            if not self.start_recovery(f"no path ({exc})", clear=True):
+                return f"gave up after {self.p.max_recoveries} recoveries: {exc}"
+            return None
+        self.idx, self.need_plan, self.last_plan_t, self.plan_after = 0, False, self.t, -math.inf
+        self.paths.append((round(self.t, 6), self.path))
+        self.event("plan" if self.first_plan else "replan",
+                   f"{self.plan_reason}: {self.path.length:.2f} m")
+        self.first_plan = False
+        return None
+
+    def back_up(self, est) -> float:
+        """The recovery's back-up: its speed, or 0 and a replan once it has gone far enough."""
+        p = self.p
+        if self.backed >= p.backup_distance or arc_collides(self.cm, est, -p.backup_speed, 0.0,
+                                                            0.5):
+            self.mode, self.need_plan, self.plan_reason = "nav", True, "after recovery"
+            self.prog_pose, self.prog_t = self.pose[:2].copy(), self.t
+            return 0.0
+        return -p.backup_speed
+
+    def follow(self, est):
+        """3: Regulated Pure Pursuit's (v, w), stopped before an arc into an obstacle; or
+        'arrived', or the reason to give up."""
+        p = self.p
+        cmd = rpp_command(self.path.xy, est, self.v, p.rpp, index_hint=self.idx,
+                          goal_yaw=self.goal_yaw,
+                          obstacle_distance=float(self.cm.distance_at(est[:2])))
+        self.idx = cmd.index
+        if cmd.mode == "arrived":
+            self.success, self.reason = True, "arrived"
+            self.event("arrived", f"{math.hypot(*(est[:2] - self.goal_xy)):.3f} m from the goal")
+            return "arrived"
+        cmd_v, cmd_w = cmd.v, cmd.w
+        hit = arc_collision(self.cm, est, cmd_v, cmd_w, p.rpp.max_allowed_time_to_collision) \
+            if cmd_v != 0.0 else None
+        if hit is not None:
+            cmd_v = cmd_w = 0.0
+            if not self.replanned_for_block:
+                self.event("blocked", "the arc ahead meets an obstacle; replanning")
+                self.need_plan, self.plan_reason = True, "blocked ahead"
+                self.replanned_for_block, self.block_pose = True, self.pose[:2].copy()
+            elif not self.start_recovery("blocked again after replanning", clear=False,
+                                         keep_out=hit):
+                return f"gave up after {p.max_recoveries} recoveries: blocked"
+        return cmd_v, cmd_w
+
+    def move(self, cmd_v: float, cmd_w: float) -> None:
+        """4: acceleration and wheel limits, slip on the true pose, encoder noise on odometry,
+        the AR(1) localisation error; the step is recorded."""
+        robot, dt, rng = self.robot, self.p.dt, self.rng
+        self.v, self.w = limit_twist(cmd_v, cmd_w, self.v, self.w, dt, robot)
+        wl, wr = wheel_speeds_from_twist(self.v, self.w, robot)
+        slip = 1.0 + rng.normal(0.0, robot.slip_std, 2)
+        vt, wt = twist_from_wheel_speeds(wl * slip[0], wr * slip[1], robot)
+        self.pose = integrate_pose(self.pose, float(vt), float(wt), dt)
+        enc = rng.normal(0.0, robot.encoder_std, 2)
+        vo, wo = twist_from_wheel_speeds(wl + enc[0], wr + enc[1], robot)
+        self.odom = integrate_pose(self.odom, float(vo), float(wo), dt)
+        self.err = self.a_loc * self.err + math.sqrt(1 - self.a_loc * self.a_loc) * \
+            self.loc_std * rng.normal(size=3)
+        if self.mode == "backup":
+            self.backed += abs(float(vt)) * dt
+        self.t += dt
+        self.T.append(self.t)
+        self.P.append(self.pose)
+        self.E.append(self.est_now())
+        self.O.append(self.odom)
+        self.TW.append((self.v, self.w))
+
+    def check_progress(self) -> str | None:
+        """Nav2's progress checker: no progress for progress_time starts a recovery."""
+        p = self.p
+        if self.mode != "nav" or self.path is None:
+            return None
+        if math.hypot(*(self.pose[:2] - self.prog_pose)) > p.progress_radius:
+            self.prog_pose, self.prog_t = self.pose[:2].copy(), self.t
+        elif self.t - self.prog_t > p.progress_time:
+            if not self.start_recovery(f"no progress for {p.progress_time:g} s", clear=True):
+                return f"gave up after {p.max_recoveries} recoveries: no progress"
+            self.prog_t = self.t
+        return None
+
+    def start_recovery(self, why: str, *, clear: bool, keep_out=None) -> bool:
+        """Nav2's recoveries: clear the costmap (after a failed plan: stale marks may block it),
+        then back up. After a second block at the same gap the gap is marked impassable (a
+        small lethal keep-out disc where the arc hit; inflation closes the gap), so the replan
+        takes another way instead of trying the same squeeze again. False when none is left."""
+        p, grid = self.p, self.grid
+        self.recoveries += 1
+        if self.recoveries > p.max_recoveries:
             return False
         what = []
         if clear:
-            sensed[:] = False
+            self.sensed[:] = False
             what.append("clearing the obstacle layer")
         if keep_out is not None:
             rc = grid.cell_from_world(keep_out)
@@ -294,105 +440,24 @@ def drive_to(world: World, state: RobotState, goal, rng: np.random.Generator, *,
             disc = rr ** 2 + cc ** 2 <= k * k
             cells = np.stack([rr[disc] + rc[0], cc[disc] + rc[1]], -1)
             cells = cells[grid.inside(cells)]
-            keepout[cells[:, 0], cells[:, 1]] = True
+            self.keepout[cells[:, 0], cells[:, 1]] = True
             what.append(f"marking the gap at ({keep_out[0]:.2f}, {keep_out[1]:.2f}) impassable")
-        cm = add_lethal(cm_static, sensed | keepout)
+        self.cm = add_lethal(self.cm_static, self.sensed | self.keepout)
         what.append(f"backing up {p.backup_distance:g} m")
-        event("recovery", f"{why}; {', '.join(what)} ({recoveries}/{p.max_recoveries})")
-        mode, backed, path = "backup", 0.0, None
+        self.event("recovery", f"{why}; {', '.join(what)} ({self.recoveries}/{p.max_recoveries})")
+        self.mode, self.backed, self.path = "backup", 0.0, None
         return True
 
-    steps = int(math.ceil(p.max_time / dt))
-    for k in range(steps + 1):
-        est = est_now()
-        if k % sensor_every == 0:
-            ranges = scan(occ_true, grid, pose, laser, rng)
-            if mark_and_clear(sensed, static_dist, grid, est, ranges, laser):
-                cm = add_lethal(cm_static, sensed | keepout)
-                if path is not None and mode == "nav":
-                    ahead = path.xy[idx: idx + n_check]
-                    if not need_plan and (cm.cost_at(ahead) >= INSCRIBED).any():
-                        event("obstacle", "an obstacle not on the map lies on the path ahead")
-                        need_plan, plan_reason = True, "path blocked by a sensed obstacle"
-                        plan_after = last_plan_t + p.replan_period
-        if need_plan and mode == "nav" and t >= plan_after - 1e-9:
-            try:
-                path = plan(cm, est, g, cost_penalty=p.cost_penalty)
-                idx, need_plan, last_plan_t, plan_after = 0, False, t, -math.inf
-                paths.append((round(t, 6), path))
-                event("plan" if first_plan else "replan",
-                      f"{plan_reason}: {path.length:.2f} m")
-                first_plan = False
-            except NoPathError as exc:
-                if first_plan and not sensed.any():
-                    raise
-                if not start_recovery(f"no path ({exc})", clear=True):
-                    reason = f"gave up after {p.max_recoveries} recoveries: {exc}"
-                    break
-        cmd_v = cmd_w = 0.0
-        if mode == "backup":
-            if backed >= p.backup_distance or arc_collides(cm, est, -p.backup_speed, 0.0, 0.5):
-                mode, need_plan, plan_reason = "nav", True, "after recovery"
-                prog_pose, prog_t = pose[:2].copy(), t
-            else:
-                cmd_v = -p.backup_speed
-        elif path is not None:
-            cmd = rpp_command(path.xy, est, v, p.rpp, index_hint=idx, goal_yaw=goal_yaw,
-                              obstacle_distance=float(cm.distance_at(est[:2])))
-            idx = cmd.index
-            if cmd.mode == "arrived":
-                success, reason = True, "arrived"
-                event("arrived", f"{math.hypot(*(est[:2] - goal_xy)):.3f} m from the goal")
-                break
-            cmd_v, cmd_w = cmd.v, cmd.w
-            hit = arc_collision(cm, est, cmd_v, cmd_w, p.rpp.max_allowed_time_to_collision) \
-                if cmd_v != 0.0 else None
-            if hit is not None:
-                cmd_v = cmd_w = 0.0
-                if not replanned_for_block:
-                    event("blocked", "the arc ahead meets an obstacle; replanning")
-                    need_plan, plan_reason = True, "blocked ahead"
-                    replanned_for_block, block_pose = True, pose[:2].copy()
-                elif not start_recovery("blocked again after replanning", clear=False,
-                                        keep_out=hit):
-                    reason = f"gave up after {p.max_recoveries} recoveries: blocked"
-                    break
-        if replanned_for_block and block_pose is not None and \
-                math.hypot(*(pose[:2] - block_pose)) > 0.15:
-            replanned_for_block = False
-        v, w = limit_twist(cmd_v, cmd_w, v, w, dt, robot)
-        wl, wr = wheel_speeds_from_twist(v, w, robot)
-        slip = 1.0 + rng.normal(0.0, robot.slip_std, 2)
-        vt, wt = twist_from_wheel_speeds(wl * slip[0], wr * slip[1], robot)
-        pose = integrate_pose(pose, float(vt), float(wt), dt)
-        enc = rng.normal(0.0, robot.encoder_std, 2)
-        vo, wo = twist_from_wheel_speeds(wl + enc[0], wr + enc[1], robot)
-        odom = integrate_pose(odom, float(vo), float(wo), dt)
-        err = a_loc * err + math.sqrt(1 - a_loc * a_loc) * loc_std * rng.normal(size=3)
-        if mode == "backup":
-            backed += abs(float(vt)) * dt
-        t += dt
-        T.append(t)
-        P.append(pose)
-        E.append(est_now())
-        O.append(odom)
-        TW.append((v, w))
-        if mode == "nav" and path is not None:
-            if math.hypot(*(pose[:2] - prog_pose)) > p.progress_radius:
-                prog_pose, prog_t = pose[:2].copy(), t
-            elif t - prog_t > p.progress_time:
-                if not start_recovery(f"no progress for {p.progress_time:g} s", clear=True):
-                    reason = f"gave up after {p.max_recoveries} recoveries: no progress"
-                    break
-                prog_t = t
-    if not success:
-        event("failed", reason)
-    T = np.array(T) if T else np.zeros(0)
-    P = np.array(P).reshape(-1, 3)
-    trace = np.vstack([state.pose[None], P])
-    clear = grid.lookup(world.truth_distance, trace[:, :2], 0.0)
-    final = RobotState(pose, odom, err, v, w, t)
-    return DriveResult(success, reason, T, P, np.array(E).reshape(-1, 3),
-                       np.array(O).reshape(-1, 3), np.array(TW).reshape(-1, 2), tuple(events),
-                       tuple(paths), final, sensed, keepout, cm, float(clear.min()),
-                       float(np.hypot(*np.diff(trace[:, :2], axis=0).T).sum()))
+    def result(self) -> DriveResult:
+        if not self.success:
+            self.event("failed", self.reason)
+        T = np.array(self.T) if self.T else np.zeros(0)
+        P = np.array(self.P).reshape(-1, 3)
+        trace = np.vstack([self.state0.pose[None], P])
+        clear = self.grid.lookup(self.world.truth_distance, trace[:, :2], 0.0)
+        final = RobotState(self.pose, self.odom, self.err, self.v, self.w, self.t)
+        return DriveResult(self.success, self.reason, T, P, np.array(self.E).reshape(-1, 3),
+                           np.array(self.O).reshape(-1, 3), np.array(self.TW).reshape(-1, 2),
+                           tuple(self.events), tuple(self.paths), final, self.sensed,
+                           self.keepout, self.cm, float(clear.min()),
+                           float(np.hypot(*np.diff(trace[:, :2], axis=0).T).sum()))
