@@ -225,6 +225,23 @@ def live_writer(live):
     return w
 
 
+def live_camera_writer(view, wait: float, extra=()):
+    """The live-only writer of a ``--live`` command's ``--live-view`` (None without a view),
+    after waiting up to ``wait`` s for a client to subscribe to the camera's colour topics and
+    the ``extra`` (topic, type) pairs the command adds."""
+    if view is None:
+        return None
+    from shiplift_cli.hw.realsense_ros import RosTopics
+
+    t = RosTopics()
+    if wait > 0:
+        view.advertise_all([("/tf_static", "tf2_msgs/TFMessage"),
+                            (t.color_image, "sensor_msgs/Image"),
+                            (t.color_info, "sensor_msgs/CameraInfo"), *extra])
+        view.wait_for_client(wait)
+    return live_writer(view)
+
+
 def _click_context():
     """The running command's click context (typer >= 0.22 has its own copy of click)."""
     try:

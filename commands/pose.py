@@ -17,11 +17,15 @@ from ._common import (
     LIVE_HEIGHT,
     LIVE_NAMES,
     LIVE_SERIAL,
+    LIVE_VIEW,
+    LIVE_WAIT,
     LIVE_WIDTH,
     check_outputs,
     console_for,
+    live_camera_writer,
     only_with,
     open_live_camera,
+    open_live_view,
     pose6,
 )
 
@@ -85,11 +89,14 @@ def estimate_pose(
     height: int = LIVE_HEIGHT,
     fps: int = LIVE_FPS,
     serial: str | None = LIVE_SERIAL,
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
 ):
     """Estimate the pose and colour of every detected brick from colour, aligned depth and boxes.
 
     With --live the colour, aligned depth, intrinsics and depth scale come from a RealSense
-    camera and the boxes from the detector (--model); --camera-pose gives map poses.
+    camera and the boxes from the detector (--model); --camera-pose gives map poses;
+    --live-view streams the colour image and each frame's poses, /tf and detections.
     """
     import contextlib
 
@@ -97,7 +104,8 @@ def estimate_pose(
 
     _check_options(method, sync_tolerance, depth_scale, output, live, source, depth,
                    detections, camera)
-    only_with(live, "with --live", "model", "conf", *LIVE_NAMES)
+    only_with(live, "with --live", "model", "conf", "live_view", *LIVE_NAMES)
+    only_with(live_view is not None, "with --live-view", "live_wait")
     only_with(live or str(source) == "-" or source.suffix.lower() == ".mcap", "to MCAP inputs",
               "topic", "depth_topic", "info_topic", "sync_tolerance", "depth_to_color",
               "map_frame")
@@ -112,12 +120,14 @@ def estimate_pose(
     check_outputs(("-o", output, "binary" if out_mcap else None),
                   ("--annotate", annotate, "dir" if from_mcap or live else "image"))
     stack = contextlib.ExitStack()
-    detector = None
+    detector = on_frame = None
     if live:
         from shiplift_cli.vision.infer import load_detector
 
         detector = load_detector(model, conf=conf)
+        view = open_live_view(live_view, tab="run-demo")  # a busy port: exit 2 before the camera
         cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
+        rgbd, on_frame = _live_pose_view(view, live_wait, cam, rgbd, map_frame)
         frames_it = (f.rgbd() for f in rgbd)
         source = Path(f"realsense-{cam.static.serial}")
     elif from_mcap:
@@ -131,7 +141,8 @@ def estimate_pose(
         frames_it = iter([_image_frame(source, depth, detections, camera, depth_scale)])
     with stack:
         run = _estimate_frames(frames_it, detector, method=method, H_m_c=H_m_c, seed=seed,
-                               keep_frames=out_mcap, keep_images=annotate is not None)
+                               keep_frames=out_mcap, keep_images=annotate is not None,
+                               on_frame=on_frame)
     if run["frames"] == 0:
         from shiplift_cli.errors import InputError
 
@@ -210,8 +221,29 @@ def _image_frame(source: Path, depth, detections, camera, depth_scale: float):
                      D=D if D.size else None)
 
 
-def _estimate_frames(frames_it, detector, *, method, H_m_c, seed, keep_frames, keep_images):
-    """Run detect-then-pose on every frame; counts, JSON lines and what the outputs need."""
+def _live_pose_view(view, wait: float, cam, rgbd, map_frame: str):
+    """(camera frames, on_frame) of ``estimate-pose --live``: without a view, as they are;
+    with one, the frames' colour image goes to it on the way and ``on_frame(frame, results)``
+    sends each frame's poses as the MCAP output writes them (``pose_io.write_results``)."""
+    lw = live_camera_writer(view, wait, [("/bricks/poses", "geometry_msgs/PoseArray"),
+                                         ("/bricks/detections", "vision_msgs/Detection2DArray"),
+                                         ("/tf", "tf2_msgs/TFMessage")])
+    if lw is None:
+        return rgbd, None
+    from shiplift_cli.hw.realsense_ros import stream_colour
+    from shiplift_cli.vision import pose_io
+
+    def on_frame(fr, results):
+        pose_io.write_results(lw, fr.stamp_s, fr.frame_id or "camera_color_optical_frame",
+                              results, map_frame=map_frame)
+
+    return stream_colour(rgbd, lw, cam.static), on_frame
+
+
+def _estimate_frames(frames_it, detector, *, method, H_m_c, seed, keep_frames, keep_images,
+                     on_frame=None):
+    """Run detect-then-pose on every frame; counts, JSON lines and what the outputs need
+    (``on_frame(frame, results)``, when given, as each frame is done)."""
     from shiplift_cli.io import stamp_ns
     from shiplift_cli.vision import pose_io
     from shiplift_cli.vision.perception import detect_and_estimate, pose_record
@@ -232,6 +264,8 @@ def _estimate_frames(frames_it, detector, *, method, H_m_c, seed, keep_frames, k
                                                        t=round(fr.stamp_s, 9),
                                                        stamp_ns=stamp_ns(fr.stamp_s),
                                                        **extra)))
+        if on_frame is not None:
+            on_frame(fr, fp.results)
         if fr.camera:
             run["per_camera"][fr.camera] = run["per_camera"].get(fr.camera, 0) + 1
         if keep_frames:

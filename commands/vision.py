@@ -17,12 +17,16 @@ from ._common import (
     LIVE_HEIGHT,
     LIVE_NAMES,
     LIVE_SERIAL,
+    LIVE_VIEW,
+    LIVE_WAIT,
     LIVE_WIDTH,
     check_outputs,
     console_for,
     err_console,
+    live_camera_writer,
     only_with,
     open_live_camera,
+    open_live_view,
     positive,
     progress,
 )
@@ -326,11 +330,14 @@ def detect(
     height: int = LIVE_HEIGHT,
     fps: int = LIVE_FPS,
     serial: str | None = LIVE_SERIAL,
+    live_view: str | None = LIVE_VIEW,
+    live_wait: float = LIVE_WAIT,
 ):
     """Detect bricks (Algorithm 1) in images, folders, MCAP recordings or a live camera.
 
     With --live the frames come from a RealSense camera; -o x.mcap then writes the detections
-    on /camera/camera/color/detections, as for a recording of that camera.
+    on /camera/camera/color/detections, as for a recording of that camera. --live-view streams
+    the camera's colour image, its camera_info and the detections to Foxglove as they happen.
     """
     import contextlib
 
@@ -345,7 +352,8 @@ def detect(
         iter_frames,
     )
 
-    only_with(live, "with --live", *LIVE_NAMES)
+    only_with(live, "with --live", *LIVE_NAMES, "live_view")
+    only_with(live_view is not None, "with --live-view", "live_wait")
     only_with(live or any(str(p) == "-" or Path(p).is_dir() or Path(p).suffix.lower() == ".mcap"
                           for p in inputs or ()), "to MCAP inputs", "topic")
     to_mcap = output is not None and output.suffix.lower() == ".mcap"
@@ -362,6 +370,7 @@ def detect(
     if not live and not files:
         raise InputError("no images or MCAP files found in the given folders")
     det = load_detector(model, backend, threads=threads, conf=conf, iou=iou)
+    view = open_live_view(live_view, tab="run-demo")  # a busy port: exit 2 before the camera
     data_on_stdout = output is None or str(output) == "-"
     con = err_console if data_on_stdout else console_for()
     summary: dict = {}
@@ -380,9 +389,16 @@ def detect(
             from shiplift_cli.vision.sources import live_frames
 
             cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
+            lw = live_camera_writer(view, live_wait, [(
+                detections_topic(RosTopics().color_image), "vision_msgs/Detection2DArray")])
+            if lw is not None:
+                from shiplift_cli.hw.realsense_ros import stream_colour
+
+                rgbd = stream_colour(rgbd, lw, cam.static)
             items = live_frames(rgbd, f"realsense-{cam.static.serial}", RosTopics().color_image)
             adv = stack.enter_context(progress("detecting live", None))
         else:
+            lw = None
             items = iter_frames(files, topic)
             adv = stack.enter_context(progress(f"detecting in {len(files)} inputs", len(files)))
         last_src = None
@@ -409,14 +425,16 @@ def detect(
             s["bricks"] += len(d)
             if annotate is not None:
                 _annotate(item, d, annotate, used_names)
-            if writer is not None:
+            if writer is not None or lw is not None:
                 t_s = (item.t_ns or 0) * 1e-9 if item.topic else float(frames_done - 1)
                 stamp = item.stamp or {"sec": int(t_s), "nanosec": int((t_s % 1) * 1e9)}
                 tp = detections_topic(item.topic) if item.topic else "/detections"
-                writer.write(tp, "vision_msgs/Detection2DArray",
-                             detection_array_msg(d, stamp, item.frame_id or src.stem), t_s,
-                             t_ns=item.t_ns if item.topic else None)
-            else:
+                msg = detection_array_msg(d, stamp, item.frame_id or src.stem)
+                for w in (writer, lw):
+                    if w is not None:
+                        w.write(tp, "vision_msgs/Detection2DArray", msg, t_s,
+                                t_ns=item.t_ns if item.topic else None)
+            if writer is None:
                 rec = {"source": str(src), "width": d.image_size[0], "height": d.image_size[1],
                        "detections": [x.to_dict() for x in d]}
                 if item.topic:

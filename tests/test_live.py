@@ -243,3 +243,60 @@ def test_speed_needs_live_view_and_the_extra_is_named(monkeypatch):
     r = run_cli("compensate", "--live-view", str(free_port()))
     assert r.code == 2 and "shiplift[live]" in r.stderr
     assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1
+
+
+def test_detect_live_streams_the_camera_and_its_detections(monkeypatch, tmp_path):
+    """detect --live --live-view: the client gets each frame's colour image and camera_info
+    and exactly the Detection2DArray messages that -o writes (same times, same bytes)."""
+    pytest.importorskip("onnxruntime")
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+    from test_realsense_source import SAMPLE, fake_rs
+
+    import shiplift_cli.hw.realsense as mod
+
+    rgb = cv2.imread(str(SAMPLE))[..., ::-1].copy()
+    fake = fake_rs(n_frames=5, color=rgb, depth=np.zeros(rgb.shape[:2], np.uint16),
+                   K=[[604.5, 0, 321.4], [0, 604.6, 246.2], [0, 0, 1]])
+    monkeypatch.setattr(mod, "require", lambda name, extra: fake)
+    port, out = free_port(), tmp_path / "det.mcap"
+    client = Client(port)
+    client.start()
+    r = run_cli("detect", "--live", "--frames", 3, "-o", out, "--live-view", str(port),
+                "--live-wait", 10)
+    client.join(10)
+    assert r.code == 0, r.stderr
+    assert client.error is None, client.error
+    counts = client.counts()
+    assert counts["/camera/camera/color/image_raw"] == 3
+    assert counts["/camera/camera/color/camera_info"] == 3 and counts["/tf_static"] == 1
+    topic = "/camera/camera/color/detections"
+    raw = [(ns, d) for t, ns, d in _raw_mcap(out) if t == topic]
+    assert len(raw) == 3
+    assert [(ns, d) for t, ns, d, _ in client.messages if t == topic] == raw
+    got = [m[3] for m in client.messages if m[0] == topic]
+    assert all(len(m.detections) >= 2 for m in got)  # the sample's two bricks
+    r = run_cli("detect", str(SAMPLE), "--live-view", str(port))
+    assert r.code == 2 and "--live-view" in r.stderr and "--live" in r.stderr
+
+
+def test_estimate_pose_live_streams_the_camera_and_each_frame_s_poses(monkeypatch, tmp_path):
+    """estimate-pose --live --live-view: each frame's colour image, and its PoseArray and
+    Detection2DArray exactly as -o writes them to the MCAP."""
+    pytest.importorskip("onnxruntime")
+    from test_realsense_source import _live
+
+    _live(monkeypatch, n_frames=3)
+    port, out = free_port(), tmp_path / "poses.mcap"
+    client = Client(port)
+    client.start()
+    r = run_cli("estimate-pose", "--live", "--frames", 2, "-o", out, "--live-view", str(port),
+                "--live-wait", 10)
+    client.join(10)
+    assert r.code == 0, r.stderr
+    assert client.error is None, client.error
+    assert client.counts()["/camera/camera/color/image_raw"] == 2
+    for topic in ("/bricks/poses", "/bricks/detections"):
+        raw = [(ns, d) for t, ns, d in _raw_mcap(out) if t == topic]
+        assert len(raw) == 2, topic
+        assert [(ns, d) for t, ns, d, _ in client.messages if t == topic] == raw, topic

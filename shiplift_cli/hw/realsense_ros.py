@@ -254,6 +254,20 @@ def frame_messages(frame: CameraFrame, topics: RosTopics = RosTopics()) -> list:
     ]
 
 
+def stream_colour(frames: Iterable[CameraFrame], writer, static: CameraStatic,
+                  topics: RosTopics = RosTopics()):
+    """Pass ``frames`` through, writing ``/tf_static`` once and each frame's colour image and
+    camera_info to ``writer`` on the way (``detect --live --live-view``: the view shows the
+    camera beside the detections)."""
+    for k, frame in enumerate(frames):
+        if k == 0:
+            writer.write("/tf_static", "tf2_msgs/TFMessage", tf_static_msg(static, frame.t, topics),
+                         frame.t)
+        for topic, msgtype, msg in frame_messages(frame, topics)[:2]:  # colour image and info
+            writer.write(topic, msgtype, msg, frame.t)
+        yield frame
+
+
 def write_rgbd_mcap(dest, frames: Iterable[CameraFrame], static: CameraStatic, *,
                     topics: RosTopics = RosTopics(), meta: dict | None = None, live=None) -> int:
     """Write frames to an MCAP file (atomic) or ``-``: ``/tf_static`` once, then per frame the
