@@ -85,6 +85,9 @@ def _run(task: str, inputs: list[Path], out: Path, options: dict, workers: int,
     except BaseException:
         _undo_setup(out, before)
         raise
+    if summary.stopped_at is not None and not any(summary.status_of(r) == "ok"
+                                                  for r in summary.rows):
+        _undo_setup(out, before, nothing_done=True)  # the error line says it all
     con = console_for()
     con.print(summary_table(summary, spec))
     if report is not None:
@@ -116,16 +119,19 @@ def _exit_status(summary) -> None:
                             f"{', ...' if len(bad) > 3 else ''}); reasons in {summary.manifest}")
 
 
-def _undo_setup(out: Path, before: set) -> None:
+def _undo_setup(out: Path, before: set, *, nothing_done: bool = False) -> None:
     """A batch that failed before processing any input (bad backend, model, dask address or
-    option) leaves no manifest, lock or empty --out folder that it created."""
+    option) leaves no manifest, lock or empty --out folder that it created; nor does one that
+    stopped at its first input (``nothing_done``: its manifest would hold only that failure,
+    which the error line names, and nothing to resume)."""
     import contextlib
 
     from shiplift_cli.batch import MANIFEST_NAME, read_manifest
 
     manifest = out / MANIFEST_NAME
     with contextlib.suppress(OSError):
-        if manifest not in before and manifest.exists() and not read_manifest(manifest):
+        if manifest not in before and manifest.exists() and (nothing_done or
+                                                             not read_manifest(manifest)):
             manifest.unlink()
         if (out / ".manifest.lock") not in before and not manifest.exists():
             (out / ".manifest.lock").unlink(missing_ok=True)

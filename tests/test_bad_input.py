@@ -454,8 +454,11 @@ def test_coco_with_an_unknown_category_or_a_nan_box_names_the_annotation(tmp_pat
 def _interrupt(args, sig, wait_for: str, timeout=120):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     exe = Path(sys.executable).parent / "shiplift"
+    # a test run started in the background (cmd &) ignores SIGINT, and a child inherits
+    # that: give the command the default Ctrl-C a terminal would
     p = subprocess.Popen([str(exe), "--verbose", *map(str, args)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, env=env, text=True)
+                         stderr=subprocess.PIPE, env=env, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = []
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:  # the progress lines (--verbose) say when it moves

@@ -31,15 +31,19 @@ def test_cli_frame_stats_batch(tmp_path, recordings):  # noqa: F811
 
 def test_cli_batch_stops_at_the_first_failed_input(tmp_path, recordings):  # noqa: F811
     """Without --keep-going the batch stops at the first input that fails: exit 2, one stderr
-    line naming it and the way on, the inputs after it not run (the manifest resumes)."""
+    line naming it and the way on, the inputs after it not run. Stopped at its first input, it
+    leaves no --out folder it made (nothing was done); stopped later, the manifest resumes."""
     out = tmp_path / "out"
     r = run_cli("batch", "frame-stats", recordings, "--out", out)
     assert r.code == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "cut.mcap" in lines[0] and "truncated" in lines[0]
     assert "4 inputs not run" in lines[0] and "--keep-going" in lines[0]
+    assert not out.exists()
+    r = run_cli("batch", "frame-stats", *(recordings / f for f in ("good0.mcap", "good1.mcap",
+                                                                  "noimg.mcap")), "--out", out)
     rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
-    assert [x["status"] for x in rows] == ["failed"]
+    assert r.code == 2 and [x["status"] for x in rows] == ["ok", "ok", "failed"]
     r = run_cli("batch", "frame-stats", recordings, "--out", out, "--keep-going")
     rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
     assert r.code == 2 and [x["status"] for x in rows] == ["failed", "ok", "ok", "ok", "failed"]

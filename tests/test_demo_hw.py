@@ -278,3 +278,29 @@ def test_the_loop_stops_when_it_falls_behind_real_time():
     now[0] = 0.100
     with pytest.raises(DeviceError, match="fell 70 ms behind real time at cycle 2"):
         plant.tick(2)
+
+
+def test_the_platform_plan_is_clamped_and_held_to_the_speed_limit_before_the_check():
+    """What run-demo --hardware sends the platform passes its own check_legs: the default run
+    asked leg 4 for 32.1 of 32 mm/s for one step (18.5 s) and stopped the demo there. Over
+    random walks that overshoot the stroke and the speed here and there, clip_legs with the
+    sample times gives a series check_legs accepts, equal to the input where it kept to both."""
+    from shiplift_cli.sim.demo_hw import check_legs
+    from shiplift_cli.stewart import clip_legs, load_geometry
+
+    geom = load_geometry(None)
+    rate = 100.0
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        steps = rng.normal(0.0, 0.6 * geom.speed_max / rate, (600, 6))
+        steps[rng.integers(0, 600, 5)] *= 3.0                # a few steps too fast
+        legs = np.clip(geom.stroke / 2 + np.cumsum(steps, axis=0), -0.002, geom.stroke + 0.002)
+        with pytest.raises(Exception, match="above the limit|outside the stroke"):
+            check_legs(geom, legs, rate)
+        clipped, _, rep = clip_legs(geom, legs, t=np.arange(len(legs)) / rate)
+        check_legs(geom, clipped, rate)                      # raises if anything is left
+        assert rep.speed_samples > 0
+        bad = ((legs < 0) | (legs > geom.stroke)).any(1)
+        bad[1:] |= (np.abs(np.diff(legs, axis=0)) * rate > geom.speed_max).any(1)
+        first = int(np.argmax(bad))                          # up to there the input is kept
+        np.testing.assert_array_equal(clipped[:first], legs[:first])

@@ -358,9 +358,11 @@ class DemoHardware:
 
             with _named("stewart", self.ports.stewart):
                 t0, legs, rate = stewart_plan(res)
-                # the goals where the deck motion leaves the stroke are clamped to it, as the
-                # simulated actuators were (a device refuses a goal outside its stroke)
-                legs, _, crep = clip_legs(self.geom, legs)
+                # the goals where the deck motion leaves the stroke are clamped to it and held
+                # to the actuators' speed, as the simulated actuators were (a device refuses a
+                # goal outside its stroke, and the default run's leg 4 asks for 32.1 of 32 mm/s
+                # for one step at 18.5 s)
+                legs, _, crep = clip_legs(self.geom, legs, t=np.arange(len(legs)) / rate)
                 check_legs(self.geom, legs, rate)
                 leg_plan = (t0, legs, rate, crep)
         out = []
@@ -435,6 +437,10 @@ class DemoHardware:
         if crep.stroke_samples:
             text += (f"; {crep.stroke_samples} goals clamped to the stroke (by up to "
                      f"{crep.stroke_max * 1e3:.1f} mm, as the simulated actuators were)")
+        if crep.speed_samples:
+            text += (f"; {crep.speed_samples} goals held to the speed limit (by up to "
+                     f"{crep.speed_max * 1e3:.2f} mm/s, lagging by up to "
+                     f"{crep.lag_max * 1e3:.2f} mm)")
         if not math.isfinite(float(err.max())):
             raise DeviceError("the platform's feedback was not finite")
         return PartReport("stewart", self.ports.stewart, text)
