@@ -96,6 +96,11 @@ def train(
                                                "(the cosine schedule follows)."),
     export_imgsz: int = typer.Option(640, "--export-imgsz", min=32, help="Input size of the "
                                      "exported ONNX model [px] (Algorithm 1: 640)."),
+    operating_recall: float | None = typer.Option(
+        None, "--operating-recall", min=0.0, max=1.0, show_default=False,
+        help="The exported model's default threshold: the highest confidence whose val recall "
+        "meets this (e.g. 0.95 for the demo, whose pose check refuses false boxes); default: "
+        "the best val F1."),
     weights: Path | None = typer.Option(None, "--weights", help="Start from the weights of "
                                         "this .safetensors checkpoint (same --size and classes) "
                                         "with a fresh schedule: fine-tuning, e.g. the shipped "
@@ -127,6 +132,7 @@ def train(
                       size=size, device=device, workers=workers, seed=seed, lr0=lr0,
                       threads=threads, close_mosaic=close_mosaic, export_imgsz=export_imgsz,
                       time_limit=time_limit or 0.0, weights=str(weights or ""),
+                      operating_recall=operating_recall,
                       augment=Augment(mosaic=mosaic, scale=scale, zoom=zoom,
                                       zoom_max=zoom_max))
     con = console_for()

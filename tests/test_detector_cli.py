@@ -27,7 +27,7 @@ def run(tmp_path_factory):
     data = write_tiny_dataset(root / "data", 8, 3, 3)
     out = root / "run"
     r = run_cli("train", "--data", data, "--epochs", 1, "--imgsz", 64, "--batch", 4,
-                "--out", out, "--export-imgsz", 64, "--threads", 1)
+                "--out", out, "--export-imgsz", 64, "--threads", 1, "--operating-recall", 0)
     assert r.code == 0, r.stderr
     assert "AP@0.5" in r.out and "epoch 1/1" in r.out
     r2 = run_cli("train", "--data", data, "--epochs", 2, "--out", out, "--resume")
@@ -51,14 +51,14 @@ def test_train_writes_checkpoints_curves_and_onnx_and_resumes(run):
     _, mcfg, meta = read_checkpoint(w / "last.safetensors")
     assert meta["epoch"] == 2 and len(meta["history"]) == 2 and mcfg.names == ("red", "green",
                                                                               "blue")
-    # the operating confidence: best F1 on the val split, carried by the exported model
-    from shiplift_cli.vision.infer import DEFAULT_CONF, load_detector
+    # the operating confidence, carried by the exported model: --operating-recall 0 is met
+    # by every confidence, so it is the highest of the sweep (kept on --resume)
+    from shiplift_cli.vision.infer import load_detector
     from shiplift_cli.vision.metrics import SWEEP_CONFS
 
     best = read_checkpoint(w / "best.safetensors")[2]["metrics"]["operating_conf"]
-    assert best is None or best in SWEEP_CONFS
-    assert load_detector(w / "best.onnx", threads=1).conf == (DEFAULT_CONF if best is None
-                                                              else best)
+    assert best == max(SWEEP_CONFS) and cfg["train"]["operating_recall"] == 0
+    assert load_detector(w / "best.onnx", threads=1).conf == best
 
 
 def test_train_errors_are_one_line(tmp_path):
@@ -74,8 +74,10 @@ def test_train_errors_are_one_line(tmp_path):
 def test_evaluate_split_and_yolo_folder(run, tmp_path):
     data, out = run
     o = tmp_path / "m.json"
+    r = run_cli("evaluate", data, "--split", "test", "--model", out / "weights" / "best.onnx")
+    assert r.code == 0 and "P/R at conf 0.7" in " ".join(r.out.split())  # the model's own
     r = run_cli("evaluate", data, "--split", "test", "--model", out / "weights" / "best.onnx",
-                "-o", o, "--sweep")
+                "-o", o, "--sweep", "--conf", "0.25")
     assert r.code == 0, r.stderr
     assert "AP@0.5:0.95" in r.out and "all" in r.out
     m = json.loads(o.read_text())

@@ -257,3 +257,28 @@ def test_split_truth_reads_visible_fractions():
     coco = json.loads((root / "annotations" / "instances_test.json").read_text())
     want = sorted(a["visible_fraction"] for a in coco["annotations"])
     assert sorted(np.concatenate([t.visible for t in truths]).tolist()) == pytest.approx(want)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0)), min_size=1, max_size=10),
+       st.one_of(st.none(), st.floats(0.0, 1.0)))
+def test_the_stored_operating_point_is_the_best_f1_or_the_highest_conf_meeting_the_recall(
+        pr, target):
+    """train's choice, by its definition: with a recall target, the point meets it and no
+    higher confidence does; without, no point has a higher F1 (ties: the lowest confidence)."""
+    from shiplift_cli.vision.metrics import OperatingPoint, operating_point
+
+    pts = [OperatingPoint(0.05 * (k + 1), p, r) for k, (p, r) in enumerate(pr)]
+    got = operating_point(pts, target)
+    if target is None:
+        f1 = [o.f1 for o in pts]
+        if max(f1) <= 0:
+            assert got is None
+        else:
+            assert got.f1 == max(f1) and got is pts[f1.index(max(f1))]
+    else:
+        meet = [o for o in pts if o.recall >= target]
+        assert (got is None) == (not meet)
+        if meet:
+            assert got.recall >= target and all(o.recall < target for o in pts
+                                                if o.conf > got.conf)

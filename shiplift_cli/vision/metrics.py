@@ -282,9 +282,20 @@ def operating_points(truths: Sequence[ImageTruth], preds, nc: int,
 
 def best_f1(points: Sequence[OperatingPoint]) -> OperatingPoint | None:
     """The operating point of highest F1 (the first of equals; None when no F1 is above 0):
-    the operating confidence 'shiplift train' chooses on the validation split."""
+    the operating confidence 'shiplift train' chooses on the validation split by default."""
     ok = [o for o in points if o.f1 > 0]
     return max(ok, key=lambda o: o.f1) if ok else None
+
+
+def operating_point(points: Sequence[OperatingPoint],
+                    recall: float | None = None) -> OperatingPoint | None:
+    """The operating point 'shiplift train' stores: the best F1 (:func:`best_f1`), or with a
+    ``recall`` target the highest confidence whose recall meets it (None when none does:
+    the model then keeps the default threshold)."""
+    if recall is None:
+        return best_f1(points)
+    ok = [o for o in points if not math.isnan(o.recall) and o.recall >= recall]
+    return max(ok, key=lambda o: o.conf) if ok else None
 
 
 def _ratio(a, b) -> float:

@@ -71,6 +71,8 @@ class TrainConfig:
     close_mosaic: int = 2        # last epochs without mosaic
     val_every: int = 1
     conf: float = 0.25           # operating confidence of the validation P and R
+    operating_recall: float | None = None  # the exported threshold: the highest confidence
+                                 # whose val recall meets this; None: the best val F1
     threads: int = 0             # torch CPU threads (0: torch's default)
     export_imgsz: int = 640      # size of the exported ONNX model
     time_limit: float = 0.0      # >0: wall-time budget of the whole run [min]; the number of
@@ -245,12 +247,13 @@ def train_steps(net: Detector, images: torch.Tensor, targets: torch.Tensor, step
 # ----------------------------------------------------------------------------- validation
 @torch.no_grad()
 def validate(net: Detector, split: DataSplit, imgsz: int, conf: float, batch: int = 16,
-             device="cpu") -> dict:
+             device="cpu", operating_recall: float | None = None) -> dict:
     """AP@0.5, AP@0.5:0.95 (pycocotools), P and R at ``conf`` of ``net`` on ``split``, and
     ``operating_conf``: the confidence of best F1 on ``split`` (:data:`.metrics.SWEEP_CONFS`),
-    which the exported model carries as its default threshold."""
+    or the highest meeting ``operating_recall``, which the exported model carries as its
+    default threshold."""
     from .infer import NMS_IOU, letterbox, postprocess
-    from .metrics import SWEEP_CONFS, best_f1, coco_evaluate, split_truth
+    from .metrics import SWEEP_CONFS, coco_evaluate, operating_point, split_truth
     from .model import ExportModel
     from .yolo_data import load_image
 
@@ -271,7 +274,7 @@ def validate(net: Detector, split: DataSplit, imgsz: int, conf: float, batch: in
             preds.append((d.boxes, d.scores, d.class_ids))
     ev = coco_evaluate(truths, preds, net.cfg.names, conf, sweep=SWEEP_CONFS)
     o = ev.overall
-    best = best_f1(ev.sweep)
+    best = operating_point(ev.sweep, operating_recall)
     return {"ap50": o.ap50, "ap50_95": o.ap50_95, "precision": o.precision, "recall": o.recall,
             "ar100": o.ar100, "operating_conf": None if best is None else best.conf}
 
@@ -489,7 +492,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
         metrics = None
         t1 = time.perf_counter()
         if main_proc and ((epoch + 1) % cfg.val_every == 0 or epoch + 1 == epochs):
-            metrics = validate(ema.ema, va_split, val_imgsz, cfg.conf, device=device)
+            metrics = validate(ema.ema, va_split, val_imgsz, cfg.conf, device=device,
+                               operating_recall=cfg.operating_recall)
         lb = acc / max(seen, 1)
         res = EpochResult(epoch + 1, epochs, float(lb[0]), float(lb[1]), float(lb[2]), lr,
                           secs, seen * world / max(secs, 1e-9), metrics,
@@ -528,8 +532,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
         from .infer import export_onnx
         from .model import load_checkpoint
 
-        bnet, _ = load_checkpoint(best if best.is_file() else last)
-        onnx_path = export_onnx(bnet, run / "weights" / "best.onnx", cfg.export_imgsz)
+        bnet, bmeta = load_checkpoint(best if best.is_file() else last)
+        onnx_path = export_onnx(bnet, run / "weights" / "best.onnx", cfg.export_imgsz,
+                                conf=(bmeta.get("metrics") or {}).get("operating_conf"))
     if ddp:
         import torch.distributed as dist
 
