@@ -134,14 +134,14 @@ def main() -> None:
     rows, out = [], []
     for spec in a.models.split(","):
         path = default_model_path() if spec == "shipped" else Path(spec)
-        det = load_detector(path, "onnx", threads=a.threads)
+        det = load_detector(path, "onnx", threads=a.threads, conf=a.conf)
         for k in names:
             if k not in folders:
                 continue
-            m = score(det, k, *folders[k], det.conf if a.conf is None else a.conf)
+            m = score(det, k, *folders[k], det.conf)
             tgt, ok = TARGETS.get(k, ("", None))
             met = "" if ok is None else ("met" if ok(m) else "not met")
-            rows.append([k, f"{_label(spec)} @ {det.conf if a.conf is None else a.conf:g}",
+            rows.append([k, f"{_label(spec)} @ {det.conf:g}",
                          *(_cell(m.get(c, "")) for c in ("images", "boxes", "AP", "AP50", "P", "R",
                                                       "false/img", "on non-load")), met, tgt])
             out.append({"set": k, "model": str(path), **m, "target": tgt, "met": met})

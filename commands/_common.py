@@ -14,6 +14,13 @@ from contextlib import contextmanager
 import typer
 from rich.console import Console
 
+try:  # typer >= 0.29 carries its own copy of click; the click package has its context
+    from typer._click import core as click_core
+    from typer._click import globals as click_globals
+except ImportError:  # pragma: no cover - older typer on the click package
+    from click import core as click_core
+    from click import globals as click_globals
+
 err_console = Console(stderr=True, highlight=False)
 settings = {"verbose": False}  # the root's --verbose
 
@@ -55,14 +62,8 @@ def only_with(condition: bool, when: str, *names: str) -> None:
     """Refuse options the user gave (on the command line) that apply only ``when`` (e.g. "with
     --live"), when ``condition`` does not hold: a silently ignored option is a wrong result the
     user does not see. ``names`` are the parameters' Python names."""
-    try:  # typer >= 0.29 carries its own copy of click
-        from typer._click.core import ParameterSource
-        from typer._click.globals import get_current_context
-    except ImportError:  # pragma: no cover - older typer on the click package
-        from click import get_current_context
-        from click.core import ParameterSource
-
-    ctx = get_current_context(silent=True)
+    ParameterSource = click_core.ParameterSource
+    ctx = click_globals.get_current_context(silent=True)
     if ctx is None or condition:
         return
     given = [p.opts[0] for p in ctx.command.params if p.name in names and
@@ -244,11 +245,7 @@ def live_camera_writer(view, wait: float, extra=()):
 
 def _click_context():
     """The running command's click context (typer >= 0.22 has its own copy of click)."""
-    try:
-        from typer._click.globals import get_current_context
-    except ImportError:  # pragma: no cover - older typer
-        from click import get_current_context
-    return get_current_context(silent=True)
+    return click_globals.get_current_context(silent=True)
 
 
 def pose6(text: str, option: str):

@@ -256,13 +256,10 @@ def _check_values(task: str, opts: dict) -> None:
 
     from shiplift_cli.errors import InputError
 
-    try:  # typer >= 0.29 carries its own copy of click
-        from typer._click.core import Context
-    except ImportError:  # pragma: no cover - older typer on the click package
-        from click.core import Context
+    from ._common import click_core
 
     cmd = get_command(app).commands[task]
-    ctx = Context(cmd)
+    ctx = click_core.Context(cmd)
     params = {p.name: p for p in cmd.params}
     for key, val in opts.items():
         p = params.get(key)

@@ -251,29 +251,18 @@ def test_detect_live_streams_the_camera_and_its_detections(monkeypatch, tmp_path
     pytest.importorskip("onnxruntime")
     cv2 = pytest.importorskip("cv2")
     import numpy as np
-    from test_realsense_source import SAMPLE, fake_rs
-
-    import shiplift_cli.hw.realsense as mod
+    from test_realsense_source import SAMPLE, _live
 
     rgb = cv2.imread(str(SAMPLE))[..., ::-1].copy()
-    fake = fake_rs(n_frames=5, color=rgb, depth=np.zeros(rgb.shape[:2], np.uint16),
-                   K=[[604.5, 0, 321.4], [0, 604.6, 246.2], [0, 0, 1]])
-    monkeypatch.setattr(mod, "require", lambda name, extra: fake)
-    port, out = free_port(), tmp_path / "det.mcap"
-    client = Client(port)
-    client.start()
-    r = run_cli("detect", "--live", "--frames", 3, "-o", out, "--live-view", str(port),
-                "--live-wait", 10)
-    client.join(10)
-    assert r.code == 0, r.stderr
-    assert client.error is None, client.error
+    _live(monkeypatch, n_frames=5, color=rgb, depth=np.zeros(rgb.shape[:2], np.uint16),
+          K=[[604.5, 0, 321.4], [0, 604.6, 246.2], [0, 0, 1]])
+    out = tmp_path / "det.mcap"
+    client, port = _watch("detect", "--live", "--frames", 3, "-o", out)
     counts = client.counts()
     assert counts["/camera/camera/color/image_raw"] == 3
     assert counts["/camera/camera/color/camera_info"] == 3 and counts["/tf_static"] == 1
     topic = "/camera/camera/color/detections"
-    raw = [(ns, d) for t, ns, d in _raw_mcap(out) if t == topic]
-    assert len(raw) == 3
-    assert [(ns, d) for t, ns, d, _ in client.messages if t == topic] == raw
+    _same_messages(client, out, topic, 3)
     got = [m[3] for m in client.messages if m[0] == topic]
     assert all(len(m.detections) >= 2 for m in got)  # the sample's two bricks
     r = run_cli("detect", str(SAMPLE), "--live-view", str(port))
@@ -287,16 +276,27 @@ def test_estimate_pose_live_streams_the_camera_and_each_frame_s_poses(monkeypatc
     from test_realsense_source import _live
 
     _live(monkeypatch, n_frames=3)
-    port, out = free_port(), tmp_path / "poses.mcap"
+    out = tmp_path / "poses.mcap"
+    client, _ = _watch("estimate-pose", "--live", "--frames", 2, "-o", out)
+    assert client.counts()["/camera/camera/color/image_raw"] == 2
+    for topic in ("/bricks/poses", "/bricks/detections"):
+        _same_messages(client, out, topic, 2)
+
+
+def _watch(*args):
+    """Run a command with --live-view (waiting for the client); (the client, its port)."""
+    port = free_port()
     client = Client(port)
     client.start()
-    r = run_cli("estimate-pose", "--live", "--frames", 2, "-o", out, "--live-view", str(port),
-                "--live-wait", 10)
+    r = run_cli(*args, "--live-view", str(port), "--live-wait", 10)
     client.join(10)
     assert r.code == 0, r.stderr
     assert client.error is None, client.error
-    assert client.counts()["/camera/camera/color/image_raw"] == 2
-    for topic in ("/bricks/poses", "/bricks/detections"):
-        raw = [(ns, d) for t, ns, d in _raw_mcap(out) if t == topic]
-        assert len(raw) == 2, topic
-        assert [(ns, d) for t, ns, d, _ in client.messages if t == topic] == raw, topic
+    return client, port
+
+
+def _same_messages(client, path, topic: str, n: int) -> None:
+    """The client got ``topic``'s n messages exactly as the file holds them (times, bytes)."""
+    raw = [(ns, d) for t, ns, d in _raw_mcap(path) if t == topic]
+    assert len(raw) == n, topic
+    assert [(ns, d) for t, ns, d, _ in client.messages if t == topic] == raw, topic

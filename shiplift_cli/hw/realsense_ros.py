@@ -240,17 +240,25 @@ def tf_static_msg(static: CameraStatic, t: float, topics: RosTopics = RosTopics(
     ]}
 
 
+def colour_messages(frame: CameraFrame, topics: RosTopics = RosTopics()) -> list:
+    """``[(topic, msgtype, msg dict), ...]``: one frame's colour image and its camera_info."""
+    fid = topics.frame("color_optical_frame")
+    return [
+        (topics.color_image, "sensor_msgs/Image", image_msg(frame.color, "rgb8", frame.t, fid)),
+        (topics.color_info, "sensor_msgs/CameraInfo",
+         camera_info_msg(frame.intrinsics, frame.t, fid)),
+    ]
+
+
 def frame_messages(frame: CameraFrame, topics: RosTopics = RosTopics()) -> list:
     """``[(topic, msgtype, msg dict), ...]`` for one frame: colour image and info, aligned
     depth (16UC1 mm) and its info, all stamped with the frame's time."""
-    fid = topics.frame("color_optical_frame")
-    info = camera_info_msg(frame.intrinsics, frame.t, fid)
-    return [
-        (topics.color_image, "sensor_msgs/Image", image_msg(frame.color, "rgb8", frame.t, fid)),
-        (topics.color_info, "sensor_msgs/CameraInfo", info),
+    colour = colour_messages(frame, topics)
+    return colour + [
         (topics.depth_image, "sensor_msgs/Image",
-         image_msg(depth_mm_from_raw(frame.depth, frame.depth_scale), "16UC1", frame.t, fid)),
-        (topics.depth_info, "sensor_msgs/CameraInfo", info),
+         image_msg(depth_mm_from_raw(frame.depth, frame.depth_scale), "16UC1", frame.t,
+                   topics.frame("color_optical_frame"))),
+        (topics.depth_info, "sensor_msgs/CameraInfo", colour[1][2]),
     ]
 
 
@@ -263,7 +271,7 @@ def stream_colour(frames: Iterable[CameraFrame], writer, static: CameraStatic,
         if k == 0:
             writer.write("/tf_static", "tf2_msgs/TFMessage", tf_static_msg(static, frame.t, topics),
                          frame.t)
-        for topic, msgtype, msg in frame_messages(frame, topics)[:2]:  # colour image and info
+        for topic, msgtype, msg in colour_messages(frame, topics):  # no depth: detect needs none
             writer.write(topic, msgtype, msg, frame.t)
         yield frame
 

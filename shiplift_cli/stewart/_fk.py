@@ -598,11 +598,11 @@ def fk_step(geom: StewartGeometry, q, eta_prev, options: LMOptions | None = None
     FKResult  with shapes (1, 6) and (1,).
     """
     opt = options or _DEFAULT
-    q = np.asarray(q, dtype=float)
-    if q.size != 6 or not all(map(math.isfinite, q.flat)):  # _as_q's checks, at a tenth of the cost
-        _as_q(q.reshape(-1) if q.size != 6 else q.reshape(6))
+    q = np.asarray(q, dtype=float).reshape(-1)
+    if q.size != 6 or not all(map(math.isfinite, q)):  # _as_q's checks, at a tenth of the cost
+        _as_q(q)  # raises, naming the shape or the NaN
     eta, err, it, start = _single_for(geom).solve(
-        q.reshape(6), np.asarray(eta_prev, dtype=float).reshape(6), opt)
+        q, np.asarray(eta_prev, dtype=float).reshape(6), opt)
     return FKResult(eta[None], np.array([err]), np.array([it]), np.array([err < opt.eps]),
                     opt.eps, np.array([start]))
 
