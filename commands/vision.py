@@ -113,8 +113,6 @@ def train(
     check_outputs(("--out", out, "dir"))
     require("torch", "train")
     require("pycocotools", "train")
-    from rich.table import Table
-
     from shiplift_cli.vision.model import PRESETS
     from shiplift_cli.vision.train import TrainConfig
     from shiplift_cli.vision.train import train as run_train
@@ -136,36 +134,61 @@ def train(
                       augment=Augment(mosaic=mosaic, scale=scale, zoom=zoom,
                                       zoom_max=zoom_max))
     con = console_for()
-    state = {}
+    rep = _TrainReport(con, cfg.epochs)
+    fresh = not (out / "config.json").exists()
+    try:
+        with rep.bar:
+            res = run_train(cfg, resume=resume, time_limit=time_limit if resume else None,
+                            on_batch=rep.on_batch, on_epoch=rep.on_epoch, on_start=rep.on_start)
+    except Exception:
+        if fresh and rep.epoch is None:  # a failed start leaves no run folder behind
+            _remove_failed_start(out)
+        raise
+    if res.rank:  # under torchrun, rank 0 alone reports
+        return
+    con.print(f"done in {res.seconds / 60:.1f} min: {res.best} (best), {res.last} (last), "
+              f"{res.onnx} (ONNX, {export_imgsz} px), {res.run / 'results.png'}", soft_wrap=True)
 
-    def on_start(info):
-        con.print(f"training {info['params'] / 1e6:.2f} M parameters on {info['train_images']} "
-                  f"images (val {info['val_images']}), classes {', '.join(info['names'])}, "
-                  f"{info['device']}"
-                  + (f" x {info['world']} processes (DDP)" if info["world"] > 1 else "")
-                  + (f", from epoch {info['start_epoch'] + 1}" if info["start_epoch"] else ""),
-                  soft_wrap=True)
 
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+class _TrainReport:
+    """What ``train`` prints: the run at its start, a progress bar per epoch (on a terminal),
+    and each epoch's losses and validation metrics."""
 
-    bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/"
-                   "{task.total}"), TextColumn("{task.fields[loss]}"), TimeElapsedColumn(),
-                   console=err_console, transient=True, disable=not err_console.is_terminal)
+    def __init__(self, con, epochs: int):
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    def on_batch(ep, i, n, losses):
-        if "task" not in state or state.get("ep") != ep:
-            if "task" in state:
-                bar.remove_task(state["task"])
-            state["task"] = bar.add_task(f"epoch {ep}/{cfg.epochs}", total=n, loss="")
-            state["ep"] = ep
-        bar.update(state["task"], completed=i,
-                   loss=f"box {losses[0]:.3f} cls {losses[1]:.3f} dfl {losses[2]:.3f}")
+        self.con, self.epochs = con, epochs
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(),
+                            TextColumn("{task.completed}/{task.total}"),
+                            TextColumn("{task.fields[loss]}"), TimeElapsedColumn(),
+                            console=err_console, transient=True,
+                            disable=not err_console.is_terminal)
+        self.task = self.epoch = None
 
-    def on_epoch(r):
-        line = (f"epoch {r.epoch}/{r.epochs}  box {r.loss_box:.3f} cls {r.loss_cls:.3f} "
-                f"dfl {r.loss_dfl:.3f}  lr {r.lr:.2e}  {r.seconds:.0f} s, "
-                f"{r.images_per_s:.1f} img/s")
-        con.print(line, soft_wrap=True)
+    def on_start(self, info) -> None:
+        self.con.print(
+            f"training {info['params'] / 1e6:.2f} M parameters on {info['train_images']} "
+            f"images (val {info['val_images']}), classes {', '.join(info['names'])}, "
+            f"{info['device']}"
+            + (f" x {info['world']} processes (DDP)" if info["world"] > 1 else "")
+            + (f", from epoch {info['start_epoch'] + 1}" if info["start_epoch"] else ""),
+            soft_wrap=True)
+
+    def on_batch(self, ep, i, n, losses) -> None:
+        if self.task is None or self.epoch != ep:
+            if self.task is not None:
+                self.bar.remove_task(self.task)
+            self.task = self.bar.add_task(f"epoch {ep}/{self.epochs}", total=n, loss="")
+            self.epoch = ep
+        self.bar.update(self.task, completed=i,
+                        loss=f"box {losses[0]:.3f} cls {losses[1]:.3f} dfl {losses[2]:.3f}")
+
+    def on_epoch(self, r) -> None:
+        from rich.table import Table
+
+        self.con.print(f"epoch {r.epoch}/{r.epochs}  box {r.loss_box:.3f} cls {r.loss_cls:.3f} "
+                       f"dfl {r.loss_dfl:.3f}  lr {r.lr:.2e}  {r.seconds:.0f} s, "
+                       f"{r.images_per_s:.1f} img/s", soft_wrap=True)
         if r.metrics:
             t = Table(show_header=True, box=None, pad_edge=False)
             for c in ("AP@0.5", "AP@0.5:0.95", "P", "R", "best-F1 conf"):
@@ -174,21 +197,7 @@ def train(
             oc = m.get("operating_conf")
             t.add_row(_fmt(m["ap50"]), _fmt(m["ap50_95"]), _fmt(m["precision"]),
                       _fmt(m["recall"]), "-" if oc is None else f"{oc:g}")
-            con.print(t)
-
-    fresh = not (out / "config.json").exists()
-    try:
-        with bar:
-            res = run_train(cfg, resume=resume, time_limit=time_limit if resume else None,
-                            on_batch=on_batch, on_epoch=on_epoch, on_start=on_start)
-    except Exception:
-        if fresh and "ep" not in state:  # a failed start leaves no run folder behind
-            _remove_failed_start(out)
-        raise
-    if res.rank:  # under torchrun, rank 0 alone reports
-        return
-    con.print(f"done in {res.seconds / 60:.1f} min: {res.best} (best), {res.last} (last), "
-              f"{res.onnx} (ONNX, {export_imgsz} px), {res.run / 'results.png'}", soft_wrap=True)
+            self.con.print(t)
 
 
 def _remove_failed_start(out: Path) -> None:
@@ -348,25 +357,14 @@ def detect(
     import contextlib
 
     from shiplift_cli.errors import InputError
-    from shiplift_cli.io import atomic_output, open_mcap_writer
     from shiplift_cli.vision.infer import load_detector
-    from shiplift_cli.vision.sources import (
-        Problem,
-        detection_array_msg,
-        detections_topic,
-        expand_inputs,
-        iter_frames,
-    )
+    from shiplift_cli.vision.sources import Problem, expand_inputs
 
     only_with(live, "with --live", *LIVE_NAMES, "live_view")
     only_with(live_view is not None, "with --live-view", "live_wait")
     only_with(live or any(str(p) == "-" or Path(p).is_dir() or Path(p).suffix.lower() == ".mcap"
                           for p in inputs or ()), "to MCAP inputs", "topic")
-    to_mcap = output is not None and output.suffix.lower() == ".mcap"
-    if output is not None and not to_mcap and str(output) != "-" and \
-            output.suffix.lower() not in (".jsonl", ".json", ".ndjson"):
-        raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
-    check_outputs(("-o", output, "binary" if to_mcap else None), ("--annotate", annotate, "dir"))
+    to_mcap = _detect_output_kind(output, annotate)
     if live and inputs:
         raise typer.BadParameter("give input files or --live, not both", param_hint="INPUTS")
     if not live and not inputs:
@@ -378,88 +376,152 @@ def detect(
     det = load_detector(model, backend, threads=threads, conf=conf, iou=iou)
     view = open_live_view(live_view, tab="run-demo")  # a busy port: exit 2 before the camera
     data_on_stdout = output is None or str(output) == "-"
-    con = err_console if data_on_stdout else console_for()
-    summary: dict = {}
-    problems = bad_inputs = 0
-    frames_done = 0
+    tally = _Tally(keep_going)
     used_names: set = set()
     with contextlib.ExitStack() as stack:
-        if to_mcap:
-            writer = stack.enter_context(open_mcap_writer(output))
-            sink = None
-        else:
-            writer = None
-            sink = stack.enter_context(atomic_output("-" if data_on_stdout else output))
+        out = _DetectionSink(stack, output, to_mcap, data_on_stdout)
         if live:
-            from shiplift_cli.hw.realsense_ros import RosTopics
-            from shiplift_cli.vision.sources import live_frames
-
-            cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
-            lw = live_camera_writer(view, live_wait, [(
-                detections_topic(RosTopics().color_image), "vision_msgs/Detection2DArray")])
-            if lw is not None:
-                from shiplift_cli.hw.realsense_ros import stream_colour
-
-                rgbd = stream_colour(rgbd, lw, cam.static)
-            items = live_frames(rgbd, f"realsense-{cam.static.serial}", RosTopics().color_image)
-            adv = stack.enter_context(progress("detecting live", None))
+            items, adv = _live_items(stack, out, view, live_wait, width, height, fps, serial,
+                                     frames, duration)
         else:
-            lw = None
+            from shiplift_cli.vision.sources import iter_frames
+
             items = iter_frames(files, topic)
             adv = stack.enter_context(progress(f"detecting in {len(files)} inputs", len(files)))
         last_src = None
         for item in items:
-            src = item.source
-            if src != last_src:
+            if item.source != last_src:
                 if last_src is not None:
                     adv()
-                last_src = src
-            s = summary.setdefault(src, {"frames": 0, "bricks": 0, "problems": 0})
+                last_src = item.source
             if isinstance(item, Problem):
-                if item.fatal_for_source and not keep_going:  # a bad input, not a bad frame
-                    raise InputError(f"{src}: {item.message} (--keep-going processes the other "
-                                     "inputs)")
-                problems += 1
-                bad_inputs += item.fatal_for_source
-                s["problems"] += 1
-                err_console.print(f"[yellow]warning:[/yellow] {src}: {item.message}",
-                                  markup=True, highlight=False, soft_wrap=True)
+                tally.problem(item)
                 continue
             d = det.detect(item.image)
-            frames_done += 1
-            s["frames"] += 1
-            s["bricks"] += len(d)
+            tally.frame(item.source, len(d))
             if annotate is not None:
                 _annotate(item, d, annotate, used_names)
-            if writer is not None or lw is not None:
-                t_s = (item.t_ns or 0) * 1e-9 if item.topic else float(frames_done - 1)
-                stamp = item.stamp or {"sec": int(t_s), "nanosec": int((t_s % 1) * 1e9)}
-                tp = detections_topic(item.topic) if item.topic else "/detections"
-                msg = detection_array_msg(d, stamp, item.frame_id or src.stem)
-                for w in (writer, lw):
-                    if w is not None:
-                        w.write(tp, "vision_msgs/Detection2DArray", msg, t_s,
-                                t_ns=item.t_ns if item.topic else None)
-            if writer is None:
-                rec = {"source": str(src), "width": d.image_size[0], "height": d.image_size[1],
-                       "detections": [x.to_dict() for x in d]}
-                if item.topic:
-                    rec.update({"topic": item.topic, "frame": item.index, "t_ns": item.t_ns})
-                    if item.stamp:  # the image's header stamp: estimate-pose pairs by it
-                        rec["stamp_ns"] = item.stamp["sec"] * 10**9 + item.stamp["nanosec"]
-                sink.write((json.dumps(rec) + "\n").encode())
+            out.write(item, d, tally.frames_done)
         if last_src is not None:
             adv()
-        if frames_done == 0:
-            raise InputError(f"nothing could be processed ({problems} problem"
-                             f"{'s' if problems != 1 else ''} above)")
-    for src, s in summary.items():
-        if s["frames"] or not s["problems"]:
-            extra = f", {s['problems']} problems" if s["problems"] else ""
-            con.print(f"{src}: {s['frames']} frame{'s' if s['frames'] != 1 else ''}, "
-                      f"{s['bricks']} brick{'s' if s['bricks'] != 1 else ''}{extra}", soft_wrap=True)
+        tally.check_any()
+    con = err_console if data_on_stdout else console_for()
+    tally.report(con)
     if not data_on_stdout or to_mcap:
         con.print(f"wrote {output}", soft_wrap=True)
-    if bad_inputs:
-        raise InputError(f"{bad_inputs} of the inputs could not be read (named above); the "
-                         "others were processed")
+    tally.check_inputs()
+
+
+def _detect_output_kind(output: Path | None, annotate: Path | None) -> bool:
+    """Whether ``-o`` is an MCAP (else JSON lines); both outputs checked before any work."""
+    to_mcap = output is not None and output.suffix.lower() == ".mcap"
+    if output is not None and not to_mcap and str(output) != "-" and \
+            output.suffix.lower() not in (".jsonl", ".json", ".ndjson"):
+        raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
+    check_outputs(("-o", output, "binary" if to_mcap else None), ("--annotate", annotate, "dir"))
+    return to_mcap
+
+
+def _live_items(stack, out, view, live_wait, width, height, fps, serial, frames, duration):
+    """The live camera's colour frames and a progress bar; with --live-view the camera's
+    colour stream and the detections go to ``view`` too (``out.live``)."""
+    from shiplift_cli.hw.realsense_ros import RosTopics
+    from shiplift_cli.vision.sources import detections_topic, live_frames
+
+    cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
+    out.live = live_camera_writer(view, live_wait, [(
+        detections_topic(RosTopics().color_image), "vision_msgs/Detection2DArray")])
+    if out.live is not None:
+        from shiplift_cli.hw.realsense_ros import stream_colour
+
+        rgbd = stream_colour(rgbd, out.live, cam.static)
+    items = live_frames(rgbd, f"realsense-{cam.static.serial}", RosTopics().color_image)
+    return items, stack.enter_context(progress("detecting live", None))
+
+
+class _DetectionSink:
+    """Where ``detect`` puts each frame's detections: an MCAP (Detection2DArray next to each
+    image topic) or JSON lines, and the live view when there is one."""
+
+    def __init__(self, stack, output, to_mcap: bool, data_on_stdout: bool):
+        from shiplift_cli.io import atomic_output, open_mcap_writer
+
+        self.writer = stack.enter_context(open_mcap_writer(output)) if to_mcap else None
+        self.lines = (None if to_mcap else
+                      stack.enter_context(atomic_output("-" if data_on_stdout else output)))
+        self.live = None
+
+    def write(self, item, d, frames_done: int) -> None:
+        from shiplift_cli.vision.sources import detection_array_msg, detections_topic
+
+        src = item.source
+        if self.writer is not None or self.live is not None:
+            t_s = (item.t_ns or 0) * 1e-9 if item.topic else float(frames_done - 1)
+            stamp = item.stamp or {"sec": int(t_s), "nanosec": int((t_s % 1) * 1e9)}
+            tp = detections_topic(item.topic) if item.topic else "/detections"
+            msg = detection_array_msg(d, stamp, item.frame_id or src.stem)
+            for w in (self.writer, self.live):
+                if w is not None:
+                    w.write(tp, "vision_msgs/Detection2DArray", msg, t_s,
+                            t_ns=item.t_ns if item.topic else None)
+        if self.writer is None:
+            rec = {"source": str(src), "width": d.image_size[0], "height": d.image_size[1],
+                   "detections": [x.to_dict() for x in d]}
+            if item.topic:
+                rec.update({"topic": item.topic, "frame": item.index, "t_ns": item.t_ns})
+                if item.stamp:  # the image's header stamp: estimate-pose pairs by it
+                    rec["stamp_ns"] = item.stamp["sec"] * 10**9 + item.stamp["nanosec"]
+            self.lines.write((json.dumps(rec) + "\n").encode())
+
+
+class _Tally:
+    """Frames, bricks and problems per input of a ``detect`` run, and the exits they call for."""
+
+    def __init__(self, keep_going: bool):
+        self.keep_going = keep_going
+        self.summary: dict = {}
+        self.problems = self.bad_inputs = self.frames_done = 0
+
+    def _of(self, src) -> dict:
+        return self.summary.setdefault(src, {"frames": 0, "bricks": 0, "problems": 0})
+
+    def problem(self, item) -> None:
+        from shiplift_cli.errors import InputError
+
+        s = self._of(item.source)
+        if item.fatal_for_source and not self.keep_going:  # a bad input, not a bad frame
+            raise InputError(f"{item.source}: {item.message} (--keep-going processes the other "
+                             "inputs)")
+        self.problems += 1
+        self.bad_inputs += item.fatal_for_source
+        s["problems"] += 1
+        err_console.print(f"[yellow]warning:[/yellow] {item.source}: {item.message}",
+                          markup=True, highlight=False, soft_wrap=True)
+
+    def frame(self, src, n_bricks: int) -> None:
+        s = self._of(src)
+        self.frames_done += 1
+        s["frames"] += 1
+        s["bricks"] += n_bricks
+
+    def check_any(self) -> None:
+        from shiplift_cli.errors import InputError
+
+        if self.frames_done == 0:
+            raise InputError(f"nothing could be processed ({self.problems} problem"
+                             f"{'s' if self.problems != 1 else ''} above)")
+
+    def report(self, con) -> None:
+        for src, s in self.summary.items():
+            if s["frames"] or not s["problems"]:
+                extra = f", {s['problems']} problems" if s["problems"] else ""
+                con.print(f"{src}: {s['frames']} frame{'s' if s['frames'] != 1 else ''}, "
+                          f"{s['bricks']} brick{'s' if s['bricks'] != 1 else ''}{extra}",
+                          soft_wrap=True)
+
+    def check_inputs(self) -> None:
+        from shiplift_cli.errors import InputError
+
+        if self.bad_inputs:
+            raise InputError(f"{self.bad_inputs} of the inputs could not be read (named above); "
+                             "the others were processed")

@@ -15,12 +15,12 @@ from shiplift_cli.sim.demo import load_scenario, place_bricks
 def test_bricks_placed_apart_inside_the_area(seed, n):
     sc = load_scenario(seed=seed, bricks=n)
     bricks = place_bricks(sc, np.random.default_rng(seed))
-    x0, y0, x1, y1 = sc.get("brick_area")
+    x0, y0, x1, y1 = sc.brick_area
     xy = np.array([H[:2, 3] for H, _ in bricks])
     assert len(bricks) == n
     assert np.all((xy >= [x0, y0]) & (xy <= [x1, y1]))
     d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(n)
-    assert d.min() >= sc.get("brick_min_gap") - 1e-12
+    assert d.min() >= sc.brick_min_gap - 1e-12
     again = place_bricks(sc, np.random.default_rng(seed))
     assert all(np.array_equal(a[0], b[0]) for a, b in zip(bricks, again))
 
@@ -33,19 +33,18 @@ def test_shipped_brick_area_is_seen_whole_and_reached():
 
     from shiplift_cli.arm import ik_top_grasp, load_arm
     from shiplift_cli.nav import load_uiabot
-    from shiplift_cli.sim.demo import H_planar, _grasp_yaw, _yaw
+    from shiplift_cli.sim.mission import H_planar, _grasp_yaw, _yaw
     from shiplift_cli.spatial import H_inv
     from shiplift_cli.vision import load_camera
 
     sc = load_scenario()
     robot, cam, vx = load_uiabot(), load_camera(), load_arm("vx300")
-    vxc = sc.get("vx300")
-    gh, ap = float(vxc["grasp_height"]), float(vxc["approach"])
+    gh, ap = sc.vx300.grasp_height, sc.vx300.approach
     L, W, Hb = 0.0638, 0.0318, 0.0192
     corners = np.array([[sx * L / 2, sy * W / 2, sz, 1.0] for sx in (-1, 1) for sy in (-1, 1)
                         for sz in (-Hb / 2, Hb / 2)])
-    x0, y0, x1, y1 = sc.get("brick_area")
-    px, py, pyaw = sc.get("pickup_pose")
+    x0, y0, x1, y1 = sc.brick_area
+    px, py, pyaw = sc.pickup_pose.x, sc.pickup_pose.y, sc.pickup_pose.yaw_deg
     for dx, dy, dyaw in [(0, 0, 0), (0.02, 0, 2), (-0.02, 0, -2), (0, 0.02, 0), (0, -0.02, 0)]:
         H_m_base = H_planar(px + dx, py + dy, math.radians(pyaw + dyaw))
         H_c_m = H_inv(H_m_base @ robot.H_base_optical)
@@ -69,7 +68,7 @@ def test_shipped_brick_area_is_seen_whole_and_reached():
 def test_grasp_yaw_is_the_brick_yaw_modulo_pi_nearest_the_arm_azimuth():
     import math
 
-    from shiplift_cli.sim.demo import _grasp_yaw
+    from shiplift_cli.sim.mission import _grasp_yaw
 
     rng = np.random.default_rng(0)
     for _ in range(200):
@@ -130,7 +129,7 @@ def test_miss_notes_say_why_a_brick_got_no_pose():
     """Report only: out of view, hidden, detected but refused, or missed by the detector."""
     import types
 
-    from shiplift_cli.sim.demo import _miss_note
+    from shiplift_cli.sim.mission import _miss_note
     from shiplift_cli.vision import load_camera
 
     cam = load_camera()
@@ -154,7 +153,7 @@ def test_miss_notes_say_why_a_brick_got_no_pose():
 def test_one_target_per_brick_keeps_the_most_confident():
     import types
 
-    from shiplift_cli.sim.demo import H_planar, _one_per_brick
+    from shiplift_cli.sim.mission import H_planar, _one_per_brick
 
     def est(x, y, c):
         return types.SimpleNamespace(H_m_b=H_planar(x, y, 0.0), confidence=c)
@@ -170,12 +169,13 @@ def test_a_false_detection_is_tried_and_closes_on_nothing(monkeypatch):
     import dataclasses
 
     import shiplift_cli.sim.demo as demo
+    import shiplift_cli.sim.mission as mission
     from shiplift_cli.sim.demo import H_planar
 
-    real = demo._perceive
+    real = mission._perceive
 
-    def with_ghost(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf, seed):
-        frame, dets, ests = real(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf, seed)
+    def with_ghost(m, scene, H_m_c_true, H_m_c_est, seed):
+        frame, dets, ests = real(m, scene, H_m_c_true, H_m_c_est, seed)
         if "/dock" in str(seed) or not ests or len(ests) > 1 or H_m_c_true[2, 3] > 0.5:
             return frame, dets, ests
         e = ests[0]
@@ -184,7 +184,7 @@ def test_a_false_detection_is_tried_and_closes_on_nothing(monkeypatch):
                                     H_c_b=np.linalg.inv(H_m_c_est) @ H_m_ghost)
         return frame, dets, [*ests, ghost]
 
-    monkeypatch.setattr(demo, "_perceive", with_ghost)
+    monkeypatch.setattr(mission, "_perceive", with_ghost)
     res = demo.run_demo(load_scenario(seed=1, bricks=1))
     texts = [t for _, t in res.events]
     assert any("closed on nothing" in t for t in texts), texts

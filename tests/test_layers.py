@@ -63,3 +63,32 @@ def test_no_import_circles():
     circles = [sorted(n for n, lab in zip(names, label, strict=True) if lab == c)
                for c in np.flatnonzero(np.bincount(label) > 1)]
     assert not circles, f"import circles: {circles}"
+
+
+MAX_LINES = 120
+
+
+def long_functions(roots) -> list[tuple[int, str]]:
+    """Functions over MAX_LINES lines (``def`` to last line) in the .py files under ``roots``,
+    except one whose ``def`` line carries a ``# long: <reason>`` comment."""
+    out = []
+    for root in roots:
+        for p in sorted(Path(root).rglob("*.py")):
+            lines = p.read_text().splitlines()
+            for node in ast.walk(ast.parse("\n".join(lines))):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    n = node.end_lineno - node.lineno + 1
+                    if n > MAX_LINES and "# long:" not in lines[node.lineno - 1]:
+                        out.append((n, f"{p.name}:{node.lineno} {node.name}"))
+    return out
+
+
+def test_the_length_check_sees_a_long_function(tmp_path):
+    body = "\n".join(f"    x{i} = {i}" for i in range(MAX_LINES))
+    (tmp_path / "m.py").write_text(f"def f():\n{body}\n\n\ndef g():  # long: a table\n{body}\n")
+    assert [name for _, name in long_functions([tmp_path])] == ["m.py:1 f"]
+
+
+def test_no_function_over_120_lines():
+    """Issue 29: a function a reader can hold in their head, or a written reason."""
+    assert long_functions([PKG, PKG.parent / "commands"]) == []

@@ -318,7 +318,7 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     does not matter when. The parts of each cycle are in :mod:`shiplift_cli.control._loop`.
     """
     from ..arm import fk
-    from ..stewart import LMOptions, leg_lengths
+    from ..stewart import LMOptions
 
     if mode not in MODES:
         raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -327,27 +327,13 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     rng = np.random.default_rng(seed)
     arm, geom = rig.arm, rig.geom
     dt = 1.0 / rig.rate
-    H_n_b, H_b_n = rig.H_n_b, H_inv(rig.H_n_b)
+    H_n_b = rig.H_n_b
     H_0_t = H_inv(rig.H_t_0)
     H_n_0_home = H_n_b @ H_from_eta(geom.home) @ rig.H_t_0
-
     segs = segments_for(task, rig, duration)
-    total = sum(s.duration + (rig.gripper_time if s.action else 0.0) for s in segs)
-    n = int(math.floor(total * rig.rate)) + 1
-    t_all = np.arange(n) * dt
-    # the platform's goals do not depend on feedback: all of them at once (eq. 1-5)
-    H_b_t_goal = H_b_n @ H_from_eta(_deck_poses(waves, t_all + t0))
-    eta_b_goal = np.concatenate([H_b_t_goal[:, :3, 3], euler_from_matrix(H_b_t_goal[:, :3, :3])],
-                                axis=-1)
-    legs_goal = leg_lengths(geom, eta_b_goal)
-
-    if plant is None:
-        q_start = np.asarray(q0 if q0 is not None else (
-            rig.q_start if rig.q_start is not None else arm.q_home), dtype=float)
-        plant = SimPlant(rig, q_start, rng)
-    legs = plant.start(legs_goal[0])
-    if not plant.scores_truth:
-        q_start = np.asarray(plant.arm_q(), dtype=float)
+    t_all, eta_b_goal, legs_goal = _platform_goals(rig, waves, segs, t0)
+    n = t_all.size
+    plant, q_start, legs = _start_plant(rig, plant, q0, rng, legs_goal[0])
     # Algorithm 3 as the paper writes it, its defaults but for eps (the pinned loop numbers)
     est = PlatformEstimator(geom, LMOptions(eps=rig.fk_eps, method="paper"), dt,
                             rig.twist_filter, exact_fk(geom, legs, eta_b_goal[0]), legs.copy())
@@ -375,8 +361,6 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             if seg.joint:
                 q_d, qd_ref = runner.joint_reference(tau)
                 H_f_gd = rig.H_t_0 @ fk(arm, q_d)
-                u = qd_ref + rig.kp * (q_d - q_meas)
-                comp = False
             else:
                 H_f_gd, nu_f = runner.pose_reference(tau)
                 q_d, R_0_f = desired_joints(rig, mode, shore, H_f_gd, q_d_prev, H_n_t_meas,
@@ -388,9 +372,11 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
             events.append((t, stop_reason))
             break
         q_d_prev = q_d
-        # ---- the Fig. 12 law
-        if not seg.joint:
-            comp = shore and mode == "full"
+        # ---- the command: joint feedback on a joint segment, else the Fig. 12 law
+        comp = not seg.joint and shore and mode == "full"
+        if seg.joint:
+            u = qd_ref + rig.kp * (q_d - q_meas)
+        else:
             u = fig12_command(rig, comp, nu_f, R_0_f, q_meas, q_d, H_n_t_meas, est.twist_f,
                               H_0_g_meas)
         u = saturate(u, arm.qd_max)
@@ -408,7 +394,41 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
         if progress is not None and k % 100 == 0:
             progress(k / n)
 
-    m = k
+    return _run_of(rig, mode, task, segs, rec, k, t_all, eta_b_goal, legs_goal, H_brick0, hand,
+                   events, stop_reason, plant.scores_truth)
+
+
+def _platform_goals(rig: ShipRig, waves, segs, t0: float):
+    """The run's times, and the platform's goal poses (eta in {b}) and legs for each cycle:
+    they do not depend on feedback, so all of them at once (eq. 1-5)."""
+    from ..stewart import leg_lengths
+
+    total = sum(s.duration + (rig.gripper_time if s.action else 0.0) for s in segs)
+    n = int(math.floor(total * rig.rate)) + 1
+    t_all = np.arange(n) * (1.0 / rig.rate)
+    H_b_t_goal = H_inv(rig.H_n_b) @ H_from_eta(_deck_poses(waves, t_all + t0))
+    eta_b_goal = np.concatenate([H_b_t_goal[:, :3, 3], euler_from_matrix(H_b_t_goal[:, :3, :3])],
+                                axis=-1)
+    return t_all, eta_b_goal, leg_lengths(rig.geom, eta_b_goal)
+
+
+def _start_plant(rig: ShipRig, plant, q0, rng, legs0):
+    """The plant (a SimPlant at ``q0`` unless one is given) started at the first goal legs;
+    (plant, the arm's start, the legs): a hardware plant's start is its measured joints."""
+    q_start = None
+    if plant is None:
+        q_start = np.asarray(q0 if q0 is not None else (
+            rig.q_start if rig.q_start is not None else rig.arm.q_home), dtype=float)
+        plant = SimPlant(rig, q_start, rng)
+    legs = plant.start(legs0)
+    if not plant.scores_truth:
+        q_start = np.asarray(plant.arm_q(), dtype=float)
+    return plant, q_start, legs
+
+
+def _run_of(rig: ShipRig, mode, task, segs, rec, m: int, t_all, eta_b_goal, legs_goal, H_brick0,
+            hand, events, stop_reason: str, scores_truth: bool) -> CompensationRun:
+    """The CompensationRun of the first ``m`` cycles: the record, the truth and the summary."""
     tr = truth_of_run(rig, segs, rec, m, eta_b_goal, H_brick0, hand.attach)
     legs_a = rec.legs[:m]
     summary = _summarise(rig, segs, t_all[:m], rec.phase[:m], rec.comp[:m], tr["pos_err"],
@@ -416,12 +436,12 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
                          stop_reason, mode)
     # a hardware plant has no truth: errors are of the measurements, the grasp is scored
     # against the estimate the arm acted on
-    summary["scored_against"] = "truth" if plant.scores_truth else "measurements"
+    summary["scored_against"] = "truth" if scores_truth else "measurements"
     return CompensationRun(mode, task, t_all[:m], rec.q[:m], rec.v[:m], rec.u[:m], legs_a,
                            tr["H_n_t"], tr["H_n_t_meas"], tr["H_n_g"], tr["H_n_gd"],
                            tr["H_n_brick"], tr["pos_err"], tr["rot_err"], rec.phase[:m],
                            rec.comp[:m], tuple(s.name for s in segs), events, summary,
-                           arm.joint_names, legs_goal[:m].copy())
+                           rig.arm.joint_names, legs_goal[:m].copy())
 
 
 def euler_pose_in_b(H_b_n, eta_n) -> np.ndarray:

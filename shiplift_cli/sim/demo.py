@@ -22,34 +22,120 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
 
 from ..errors import FileFormatError, InputError
-from ..spatial import H_from_eta, H_inv
+from . import mission as _m
+from .mission import PHASES, BrickReport, DemoResult, H_planar
 
-PHASES = ("drive to pick-up", "perceive bricks", "pick bricks", "drive to shore",
-          "place on shore", "perceive shore", "ship: pick and place")
+__all__ = ["PHASES", "H_planar", "Scenario", "load_scenario", "check_scenario", "place_bricks",
+           "place_clutter", "BrickReport", "DemoResult", "run_demo"]
 
 
-def H_planar(x: float, y: float, yaw: float, z: float = 0.0) -> np.ndarray:
-    """The (4, 4) pose at (x, y, z) [m] turned by yaw [rad] about z (eta with no roll, pitch)."""
-    return H_from_eta([x, y, z, 0.0, 0.0, yaw])
+@dataclass(frozen=True)
+class Pose2D:
+    """A pose on the floor of the map {m}: x, y [m] and heading yaw [deg] (the scenario's
+    notation)."""
+
+    x: float
+    y: float
+    yaw_deg: float
+
+    @property
+    def yaw(self) -> float:
+        """The heading [rad]."""
+        return math.radians(self.yaw_deg)
+
+    @property
+    def goal(self) -> tuple[float, float, float]:
+        """(x, y, yaw [rad]): a navigation goal."""
+        return self.x, self.y, self.yaw
+
+
+@dataclass(frozen=True)
+class ArmTask:
+    """How the ViperX moves in the demo (position mode, III-E3), from ``vx300``."""
+
+    grasp_height: float      # gripper above the brick origin for the top grasp [m]
+    approach: float          # above the grasp before going down [m]
+    move_time: float         # per long motion [s] (1 s per short one)
+    tolerance_m: float       # capture region of the open gripper
+    tolerance_deg: float
+
+
+@dataclass(frozen=True)
+class WaveSpec:
+    """The ship phase's sea state (``waves``): spectrum, Hs [m], Tp [s], heading [deg] and the
+    scale of the deck's translations onto the scaled platform."""
+
+    spectrum: str
+    hs: float
+    tp: float
+    heading_deg: float
+    scale_xyz: float
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything that defines one run (``calib/demo.yaml`` plus overrides)."""
+    """Everything that defines one run (``calib/demo.yaml`` plus overrides), typed and checked
+    when loaded (:func:`load_scenario`); ``data`` keeps the merged YAML for the record."""
 
     data: dict
     seed: int
     n_bricks: int
     source: str
+    map: str
+    colors: tuple[str, ...]
+    brick_area: tuple[float, float, float, float]     # x0 y0 x1 y1 [m]
+    brick_min_gap: float
+    brick_poses: tuple | None                         # ((x, y, yaw_deg, colour), ...)
+    start: Pose2D
+    pickup_pose: Pose2D
+    shore_pose: Pose2D
+    obstacles: tuple                                  # ((cx, cy, sx, sy) [m], ...)
+    drop_targets: tuple[Pose2D, ...]
+    dock_xyz: tuple[float, float, float]              # {n} in the map
+    dock_yaw_deg: float
+    dock_camera_xyz: tuple[float, float, float]
+    dock_camera_tilt_deg: float                       # below the horizon
+    dock_camera_yaw_deg: float
+    ship_slots: tuple                                 # ((x, y, z, yaw_deg) in {t}, ...)
+    waves: WaveSpec
+    vx300: ArmTask
+    detector_conf: float
+    pose_min_confidence: float
+    clutter: int
+    light_intensity: float
 
-    def get(self, key, default=None):
-        return self.data.get(key, default)
+
+def _typed(d: dict, seed: int, n: int, src: str) -> Scenario:
+    """A checked scenario mapping as a :class:`Scenario`."""
+    def f(v):
+        return tuple(float(x) for x in v)
+
+    def pose(v):
+        return Pose2D(*f(v))
+
+    poses = d.get("brick_poses")
+    return Scenario(
+        d, seed, n, src, d["map"], tuple(d["colors"]), f(d["brick_area"]),
+        float(d["brick_min_gap"]),
+        None if poses is None else tuple((*f(r[:3]), str(r[3])) for r in poses),
+        pose(d["start"]), pose(d["pickup_pose"]), pose(d["shore_pose"]),
+        tuple(f(o["box"]) for o in d["obstacles"] or []),
+        tuple(pose(r) for r in d["drop_targets"]),
+        f(d["dock"]["xyz"]), float(d["dock"]["yaw_deg"]), f(d["dock_camera"]["xyz"]),
+        float(d["dock_camera"]["tilt_deg"]), float(d["dock_camera"]["yaw_deg"]),
+        tuple(f(r) for r in d["ship_slots"]),
+        WaveSpec(str(d["waves"]["spectrum"]), *(float(d["waves"][k]) for k in
+                                                ("hs", "tp", "heading_deg", "scale_xyz"))),
+        ArmTask(*(float(d["vx300"][k]) for k in
+                  ("grasp_height", "approach", "move_time", "tolerance_m", "tolerance_deg"))),
+        float(d["detector_conf"]), float(d["pose_min_confidence"]), int(d["clutter"]),
+        float(d["light_intensity"]))
 
 
 def load_scenario(path=None, *, seed: int | None = None, bricks: int | None = None) -> Scenario:
@@ -72,7 +158,7 @@ def load_scenario(path=None, *, seed: int | None = None, bricks: int | None = No
     if not 1 <= n <= min(len(base["drop_targets"]), len(base["ship_slots"])):
         raise InputError(f"bricks must be 1..{min(len(base['drop_targets']), len(base['ship_slots']))}"
                          f" (the drop targets and deck slots the scenario has), got {n}")
-    return Scenario(base, s, n, src)
+    return _typed(base, s, n, src)
 
 
 def check_scenario(d: dict, src: str) -> None:
@@ -137,12 +223,11 @@ def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarra
     """True brick poses H_m_b on the floor of the pick-up area, and colours."""
     from ..vision import brick_pose_on_floor
 
-    colors = list(sc.get("colors"))
-    if "brick_poses" in sc.data:
-        return [(brick_pose_on_floor(float(x), float(y), math.radians(float(yd))), str(c))
-                for x, y, yd, c in sc.get("brick_poses")]
-    x0, y0, x1, y1 = sc.get("brick_area")
-    gap = float(sc.get("brick_min_gap"))
+    colors = list(sc.colors)
+    if sc.brick_poses is not None:
+        return [(brick_pose_on_floor(x, y, math.radians(yd)), c) for x, y, yd, c in sc.brick_poses]
+    x0, y0, x1, y1 = sc.brick_area
+    gap = sc.brick_min_gap
     if sc.n_bricks <= 0:
         return []
     for _attempt in range(100):  # a fresh start when the first bricks leave no room
@@ -164,11 +249,11 @@ def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
     from ..vision.recipe import load_recipe
     from ..vision.scene import distractor_shape, plastic_material
 
-    n = int(sc.get("clutter", 0))
+    n = sc.clutter
     if n <= 0:
         return []
     rd = load_recipe()["distractors"]
-    x0, y0, x1, y1 = sc.get("brick_area")
+    x0, y0, x1, y1 = sc.brick_area
     out, taken = [], [H[:2, 3] for H, _ in bricks]
     for _ in range(50 * n):
         if len(out) == n:
@@ -185,153 +270,16 @@ def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
     return out
 
 
-# ---------------------------------------------------------------- results
-
-@dataclass
-class BrickReport:
-    """One brick's story: truth, estimates, grasps, where it ended."""
-
-    color: str
-    H_m_true: np.ndarray                      # on the floor at the start
-    H_m_est: np.ndarray | None = None         # from the robot's camera
-    est_pos_err_mm: float = math.nan
-    est_yaw_err_deg: float = math.nan
-    pick_err_mm: float = math.nan             # ViperX gripper vs the true brick at closing
-    H_m_shore_true: np.ndarray | None = None  # where it really lies on the quay
-    H_m_shore_est: np.ndarray | None = None   # what the dock camera says
-    ship_grasp_err_mm: float = math.nan
-    ended: str = "pick-up floor"
-    note: str = ""
-    track: list = field(default_factory=list)  # (t0, kind, H): where it is from t0 on
-
-
-@dataclass
-class DemoResult:
-    """The run: per-brick reports, phase timings, and everything needed to record it."""
-
-    bricks: list
-    phases: list = field(default_factory=list)        # (name, sim seconds, wall seconds)
-    drives: list = field(default_factory=list)        # (t0, DriveResult)
-    frames: list = field(default_factory=list)        # (t, ns, Frame, detections, estimates, H_m_c)
-    vx_motion: list = field(default_factory=list)     # (t (N,), q (N, 5)) pieces
-    vx_gripper: list = field(default_factory=list)    # (t, 'open' | 'close'): gripper goals
-    ship_runs: list = field(default_factory=list)     # (t0, CompensationRun)
-    ship_tasks: list = field(default_factory=list)    # (rig, t0 in the waves [s], seed) per run
-    waves: object = None                              # the deck motion of the ship phase
-    events: list = field(default_factory=list)        # (t, text)
-    world: object = None
-    rig: object = None
-    H_m_n: np.ndarray | None = None
-    H_m_dockcam: np.ndarray | None = None
-    final_robot: object = None
-    delivered: int = 0
-    wall_s: float = 0.0
-
-    @property
-    def success(self) -> bool:
-        return self.delivered == len(self.bricks)
-
-
-def _yaw(H) -> float:
-    """Heading of a frame's x axis in the horizontal plane (bricks, robot) [rad]."""
-    return math.atan2(H[1, 0], H[0, 0])
-
-
-def _grip_yaw(H) -> float:
-    """Yaw of a top-grasp gripper (R = Rz(yaw) Ry(pi/2): x points down), from its y axis."""
-    return math.atan2(-H[0, 1], H[1, 1])
-
-
-def _grasp_yaw(yaw: float, p) -> float:
-    """A top grasp's yaw for a brick of yaw ``yaw`` at ``p`` (arm base) [rad]: the yaw modulo pi
-    nearest the arm's azimuth to p. The 2x4 brick is grasped alike either way round, and the
-    wrist then turns by less than pi/2 (a yaw of pi straight ahead needs wrist_rotate = pi,
-    just past its limit)."""
-    az = math.atan2(float(p[1]), float(p[0]))
-    return az + (yaw - az + math.pi / 2) % math.pi - math.pi / 2
-
-
-def _yaw_err_sym(a: float, b: float) -> float:
-    """Yaw difference modulo pi (the 2x4 brick looks the same turned by 180 deg) [rad]."""
-    d = (a - b + math.pi / 2) % math.pi - math.pi / 2
-    return abs(d)
-
-
-def _one_per_brick(estimates, radius: float = 0.025) -> list:
-    """Estimates with no other, more confident one within ``radius`` [m] in the map: two
-    boxes on one brick (the detector's NMS keeps overlapping boxes) give one target."""
-    out: list = []
-    for e in sorted(estimates, key=lambda e: -e.confidence):
-        if all(np.hypot(*(e.H_m_b[:2, 3] - o.H_m_b[:2, 3])) >= radius for o in out):
-            out.append(e)
-    return out
-
-
-def _match(estimates, truths) -> list:
-    """Pair each estimate (H_m_b) with the nearest unmatched true brick (index or None)."""
-    free = set(range(len(truths)))
-    out = []
-    for H in estimates:
-        if not free:
-            out.append(None)
-            continue
-        j = min(free, key=lambda k: np.hypot(*(H[:2, 3] - truths[k][:2, 3])))
-        if np.hypot(*(H[:2, 3] - truths[j][:2, 3])) < 0.05:
-            free.discard(j)
-            out.append(j)
-        else:
-            out.append(None)
-    return out
-
-
-def _miss_note(view, camera, dets, ests, min_conf: float) -> str:
-    """Why a brick got no usable pose, for the report only (it reads the render's truth):
-    out of view, hidden (behind something or cut by the border), detected but its pose
-    refused, or missed by the detector."""
-    from ..vision.infer import box_iou
-
-    (u, v), _ = camera.project(view.H_c_o[:3, 3])  # NaN behind the camera
-    if not (0 <= u < camera.width and 0 <= v < camera.height):
-        return "out of the camera's view"
-    vis = view.pixels / view.full_pixels if view.full_pixels else 0.0
-    if vis < 0.3:
-        return f"hidden ({100 * vis:.0f} % visible)"
-    for d, e in zip(dets, ests):
-        if box_iou([d.box], [view.bbox])[0, 0] > 0.3:
-            why = e.reason if not e.ok else f"confidence {e.confidence:.2f} < {min_conf:g}"
-            return f"detected, pose refused ({why})"
-    return f"not detected ({100 * vis:.0f} % visible)"
-
-
-def _perceive(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf, seed):
-    """Render, then the one detect-then-pose step (Algorithm 1, then 2 robust): estimates in
-    the map."""
-    from ..io.rgbd import RgbdFrame
-    from ..vision import render, sample_sensors
-    from ..vision.perception import detect_and_estimate
-    from ..vision.recipe import load_recipe
-
-    cs, ds = sample_sensors(load_recipe())
-    frame = render(scene, camera, H_m_c_true, rng, cs, ds)
-    rgbd = RgbdFrame(0, 0.0, "", np.ascontiguousarray(frame.rgb[..., ::-1]),
-                     frame.depth_mm.astype(np.float32) * np.float32(1e-3), camera.K)
-    fp = detect_and_estimate(rgbd, detector, conf=conf, H_m_c=H_m_c_est, seed=seed)
-    return frame, fp.detections, list(fp.results)
-
-
 def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
-    """Run the whole scenario; ``progress(phase, text)`` is called as it goes."""
-    from ..arm import fk, ik_top_grasp, joint_trajectory, load_arm, top_grasp_trajectory
-    from ..control.compensation import load_rig, simulate
-    from ..io import Trajectory
-    from ..nav import Box, RobotState, World, drive_to, load_map, load_uiabot
-    from ..vision import load_camera, make_scene
-    from ..waves import SeaState, discretize, synthesize
+    """Run the whole scenario, phase by phase (:mod:`shiplift_cli.sim.mission`);
+    ``progress(phase, text)`` is called as it goes."""
+    from ..arm import load_arm
+    from ..control.compensation import load_rig
+    from ..nav import Box, RobotState, World, load_map, load_uiabot
+    from ..vision import load_camera
 
     wall0 = time.perf_counter()
-    say = progress or (lambda *a: None)
     rng = np.random.default_rng(sc.seed)
-    conf = float(sc.get("detector_conf", 0.35))
     if detector is None:
         from ..vision.infer import load_detector
 
@@ -339,361 +287,34 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     truths = place_bricks(sc, rng)
     res = DemoResult([BrickReport(c, H.copy(), track=[(0.0, "map", H.copy())])
                       for H, c in truths])
-    m = load_map(sc.get("map"))
-    try:
-        obstacles = tuple(Box(*map(float, o["box"])) for o in sc.get("obstacles", []))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise FileFormatError(f"{sc.source}: obstacles are {{box: [cx, cy, sx, sy]}} [m]") from exc
-    world = World(m)                    # the crate is not there yet
-    world_later = World(m, obstacles)   # ... and is after the pick-up
-    robot = load_uiabot()
-    camera = load_camera()
-    vx = load_arm("vx300")
-    vxc = sc.get("vx300")
+    m_map = load_map(sc.map)
+    obstacles = tuple(Box(*o) for o in sc.obstacles)
+    world = World(m_map)                    # the crate is not there yet
+    world_later = World(m_map, obstacles)   # ... and is after the pick-up
     rig = load_rig()
     res.world, res.rig = world, rig
-    clock = 0.0
+    m = _m.Mission(sc, res, rng, detector, progress or (lambda *a: None), load_uiabot(),
+                   load_camera(), wall0=wall0)
+    vx = _m.ViperX(m, load_arm("vx300"), sc.vx300)
 
-    def phase(name, t_sim, t_wall):
-        res.phases.append((name, t_sim, t_wall))
-
-    def event(text):
-        res.events.append((clock, text))
-        say(None, text)
-
-    def H_m_base(pose):
-        return H_planar(float(pose[0]), float(pose[1]), float(pose[2]))
-
-    # -- 1. drive to the pick-up area
-    say(PHASES[0], "planning")
-    w0 = time.perf_counter()
-    x, y, yd = sc.get("start")
-    state = RobotState.at(x, y, math.radians(yd))
-    goal = sc.get("pickup_pose")
-    d1 = drive_to(world, state, (goal[0], goal[1], math.radians(goal[2])), rng, robot=robot)
-    res.drives.append((clock, d1))
-    clock += float(d1.t[-1] - d1.t[0]) if d1.t.size else 0.0
-    phase(PHASES[0], clock, time.perf_counter() - w0)
+    d1 = _m.drive(m, 0, world, RobotState.at(sc.start.x, sc.start.y, sc.start.yaw),
+                  sc.pickup_pose)
     if not d1.success:
-        event(f"drive to the pick-up area failed: {d1.reason}")
-        return _finish(res, wall0, d1.state)
-    event(f"at the pick-up area after {d1.distance:.1f} m ({d1.count('replan')} replans)")
-    state = d1.state
+        m.event(f"drive to the pick-up area failed: {d1.reason}")
+        return m.finish(d1.state)
+    m.event(f"at the pick-up area after {d1.distance:.1f} m ({d1.count('replan')} replans)")
+    targets = _m.perceive_pickup(m, d1.state, lambda: place_clutter(sc, rng, truths))
+    carried = _m.pick(m, vx, d1.state, targets)
 
-    # -- 2. perceive the bricks
-    say(PHASES[1], "rendering, detecting, estimating")
-    w0 = time.perf_counter()
-    t_start = clock
-    from ..vision import Light
-
-    light = Light(intensity=float(sc.get("light_intensity", 2.5)))
-    scene = make_scene([(r.H_m_true, r.color) for r in res.bricks],
-                       distractors=place_clutter(sc, rng, truths), light=light)
-    H_m_c_true = H_m_base(state.pose) @ robot.H_base_optical
-    H_m_c_est = H_m_base(state.est) @ robot.H_base_optical
-    frame, dets, ests = _perceive(detector, scene, camera, H_m_c_true, H_m_c_est, rng, conf,
-                                  sc.seed)
-    res.frames.append((clock, "/camera/camera", frame, dets, ests, H_m_c_est))
-    min_conf = float(sc.get("pose_min_confidence", 0.5))
-    good = [e for e in ests if e.ok and e.confidence >= min_conf]  # refuse poor estimates
-    why = [e.reason if not e.ok else f"confidence {e.confidence:.2f}" for e in ests
-           if not (e.ok and e.confidence >= min_conf)]
-    n_good = len(good)
-    good = _one_per_brick(good)
-    event(f"camera: {len(dets)} detections, {len(good)} poses"
-          + (f" ({len(why)} refused: {', '.join(why)})" if why else "")
-          + (f", {n_good - len(good)} duplicate(s) merged" if n_good > len(good) else ""))
-    truth_H = [r.H_m_true for r in res.bricks]
-    matched = _match([H_m_c_true @ e.H_c_b for e in good], truth_H)  # scoring only
-    targets = []  # (brick index or None for a false detection (scoring only), estimate)
-    for e, j in zip(good, matched):
-        if j is None:  # the robot does not know: it will try, and close on nothing
-            targets.append((None, e))
-            continue
-        r = res.bricks[j]
-        r.H_m_est = e.H_m_b
-        # the estimator's own error: in the camera frame (the localisation error cancels in
-        # the arm's chain H_0_c H_c_b, so this is what the grasp feels)
-        H_c_true = H_inv(H_m_c_true) @ r.H_m_true
-        r.est_pos_err_mm = float(np.linalg.norm(e.H_c_b[:3, 3] - H_c_true[:3, 3]) * 1e3)
-        r.est_yaw_err_deg = math.degrees(_yaw_err_sym(_yaw(H_m_c_true @ e.H_c_b),
-                                                      _yaw(r.H_m_true)))
-        if e.colour != r.color:
-            r.note = f"colour read as {e.colour}"
-        targets.append((j, e))
-    for j, r in enumerate(res.bricks):  # scene order: the bricks first
-        if r.H_m_est is None:
-            r.note = r.note or _miss_note(frame.objects[j], camera, dets, ests,
-                                              min_conf)
-    clock += 1.0
-    phase(PHASES[1], clock - t_start, time.perf_counter() - w0)
-
-    # -- 3. the ViperX picks each brick (top grasp) and puts it in a deck slot
-    say(PHASES[2], f"{len(targets)} bricks")
-    w0 = time.perf_counter()
-    t_start = clock
-    H_0_base = H_inv(robot.H_base_arm)
-    H_base_c = robot.H_base_optical
-    q = vx.q_home.copy()
-    slots = robot.H_base_slots
-    carried = []  # (brick index, slot index)
-    gh, ap, mt = float(vxc["grasp_height"]), float(vxc["approach"]), float(vxc["move_time"])
-    tol_m, tol_r = float(vxc["tolerance_m"]), math.radians(float(vxc["tolerance_deg"]))
-
-    def vx_move(q_from, p_to, yaw_to, T):
-        """Short straight moves (down to a grasp, up from it): the paper's top-grasp cubic."""
-        nonlocal clock
-        H0 = fk(vx, q_from)
-        T = max(T, 1.6 * abs(_yaw_err_sym(_grip_yaw(H0), yaw_to)) / float(vx.qd_max[-1]))
-        tr = top_grasp_trajectory(vx, H0[:3, 3], _grip_yaw(H0), p_to, yaw_to, T, 50.0,
-                                  q_ref=q_from)
-        res.vx_motion.append((clock + tr.t, tr.q))
-        clock += T
-        return tr.q[-1]
-
-    def vx_goto(q_from, p_to, yaw_to, T):
-        """Long moves (front to deck and back): IK of the goal, a cubic per joint."""
-        return vx_joint_move(q_from, ik_top_grasp(vx, p_to, yaw_to, q_from).q, T)
-
-    def vx_joint_move(q_from, q_to, T):
-        nonlocal clock
-        T = max(T, 1.6 * float(np.max(np.abs(q_to - q_from) / vx.qd_max)))  # cubic peak 1.5 dq/T
-        tr = joint_trajectory(vx, q_from, q_to, T, 50.0)
-        res.vx_motion.append((clock + tr.t, tr.q))
-        clock += T
-        return tr.q[-1]
-
-    def grip(action):
-        res.vx_gripper.append((clock, action))
-
-    q_ready = ik_top_grasp(vx, [0.25, 0.0, 0.20], 0.0, vx.q_home).q  # gripper down, in front
-    if targets:
-        grip("open")
-        q = vx_joint_move(q, q_ready, mt)
-    for n_slot, (j, e) in enumerate(sorted(targets, key=lambda je: je[1].H_c_b[2, 3])):
-        r = res.bricks[j] if j is not None else None
-        if n_slot >= len(slots):
-            if r is not None:
-                r.note = "no free deck slot"
-            continue
-        H_0_b = H_0_base @ H_base_c @ e.H_c_b         # the estimate, in the arm base
-        p_b = H_0_b[:3, 3]
-        yaw_b = _grasp_yaw(_yaw(H_0_b), p_b)
-        try:
-            ik_top_grasp(vx, p_b + [0, 0, gh + ap], yaw_b, q)
-            ik_top_grasp(vx, p_b + [0, 0, gh], yaw_b, q)
-        except Exception as exc:  # out of reach / joint limit: skip this brick, keep going
-            if r is not None:
-                r.note = f"ViperX cannot reach it ({exc})"
-                event(f"{r.color} brick: {r.note}")
-            continue
-        q = vx_goto(q, p_b + [0, 0, gh + ap], yaw_b, mt)
-        q = vx_move(q, p_b + [0, 0, gh], yaw_b, 1.0)
-        if r is None:  # a false detection: nothing between the fingers (the truth says so)
-            grip("close")
-            clock += 0.5
-            event(f"ViperX closed on nothing at the {e.colour} detection "
-                  f"({p_b[0]:.2f}, {p_b[1]:.2f}) m: not a brick")
-            grip("open")
-            q = vx_move(q, p_b + [0, 0, gh + ap], yaw_b, 1.0)
-            continue
-        # closing: the truth decides (true robot pose, true brick)
-        H_m_0_true = H_m_base(state.pose) @ robot.H_base_arm
-        H_m_g = H_m_0_true @ fk(vx, q)
-        H_b_true_g = H_inv(r.H_m_true) @ H_m_g
-        e_m = float(np.hypot(H_b_true_g[0, 3], H_b_true_g[1, 3]))
-        e_yaw = _yaw_err_sym(_grip_yaw(H_m_g), _yaw(r.H_m_true))
-        r.pick_err_mm = e_m * 1e3
-        grip("close")
-        clock += 0.5
-        if e_m > tol_m or e_yaw > tol_r:
-            r.note = f"ViperX missed it by {e_m * 1e3:.1f} mm / {math.degrees(e_yaw):.1f} deg"
-            event(f"{r.color} brick: {r.note}")
-            grip("open")
-            q = vx_move(q, p_b + [0, 0, gh + ap], yaw_b, 1.0)
-            continue
-        H_g_b = H_inv(H_m_g) @ r.H_m_true
-        r.track.append((clock, "vx", H_g_b))
-        q = vx_move(q, p_b + [0, 0, gh + ap], yaw_b, 1.0)
-        H_0_slot = H_0_base @ slots[n_slot]
-        p_s = H_0_slot[:3, 3] + [0, 0, 0.0096]
-        yaw_s = _grasp_yaw(_yaw(H_0_slot), p_s)
-        q = vx_goto(q, p_s + [0, 0, gh + ap], yaw_s, mt)
-        q = vx_move(q, p_s + [0, 0, gh], yaw_s, 1.0)
-        grip("open")
-        clock += 0.5
-        carried.append((j, n_slot, H_inv(H_0_base) @ fk(vx, q) @ H_g_b))  # brick in base_link
-        r.track.append((clock, "deck", carried[-1][2]))
-        r.ended = "robot deck"
-        event(f"{r.color} brick picked ({e_m * 1e3:.1f} mm from its centre) and on deck slot "
-              f"{n_slot}")
-        q = vx_move(q, p_s + [0, 0, gh + ap], yaw_s, 1.0)
-    if targets:
-        q = vx_joint_move(q, q_ready, 1.0)
-        q = vx_joint_move(q, vx.q_home, mt)
-    phase(PHASES[2], clock - t_start, time.perf_counter() - w0)
-
-    # -- 4. drive to the shore (the crate is not on the map)
-    say(PHASES[3], "planning")
-    w0 = time.perf_counter()
-    goal = sc.get("shore_pose")
     res.world = world_later
-    state = dataclasses.replace(state, t=clock)  # the robot's clock went on while it picked
-    d2 = drive_to(world_later, state, (goal[0], goal[1], math.radians(goal[2])), rng, robot=robot,
-                  sensed=d1.sensed)
-    res.drives.append((clock, d2))
-    dt2 = float(d2.t[-1] - d2.t[0]) if d2.t.size else 0.0
-    clock += dt2
-    phase(PHASES[3], dt2, time.perf_counter() - w0)
+    state = dataclasses.replace(d1.state, t=m.clock)  # the robot's clock went on while it picked
+    d2 = _m.drive(m, 3, world_later, state, sc.shore_pose, sensed=d1.sensed)
     if not d2.success:
-        event(f"drive to the shore failed: {d2.reason}")
-        return _finish(res, wall0, d2.state)
-    event(f"at the shore after {d2.distance:.1f} m: {d2.count('obstacle')} obstacle marks, "
-          f"{d2.count('replan')} replans, {d2.count('recovery')} recoveries")
-    state = d2.state
-
-    # -- 5. the ViperX puts the bricks on the quay (targets in the map, through localisation)
-    say(PHASES[4], f"{len(carried)} bricks")
-    w0 = time.perf_counter()
-    t_start = clock
-    H_m_base_est, H_m_base_true = H_m_base(state.est), H_m_base(state.pose)
-    drops = sc.get("drop_targets")
-    on_shore = []
-    if carried:
-        grip("open")
-        q = vx_joint_move(q, q_ready, mt)
-    for k, (j, n_slot, H_base_b) in enumerate(carried):
-        r = res.bricks[j]
-        x, y, yd = drops[k]
-        H_m_target = H_planar(x, y, math.radians(yd), 0.0096)
-        H_0_target = H_0_base @ H_inv(H_m_base_est) @ H_m_target
-        H_0_slot = H_0_base @ slots[n_slot]
-        p_s = H_0_slot[:3, 3] + [0, 0, 0.0096]
-        yaw_s = _grasp_yaw(_yaw(H_0_slot), p_s)
-        q = vx_goto(q, p_s + [0, 0, gh + ap], yaw_s, mt)
-        q = vx_move(q, p_s + [0, 0, gh], yaw_s, 1.0)
-        grip("close")
-        clock += 0.5
-        H_g_b = H_inv(fk(vx, q)) @ H_0_base @ H_base_b  # the brick in the closed gripper
-        r.track.append((clock, "vx", H_g_b))
-        p_t = H_0_target[:3, 3]
-        yaw_t = _grasp_yaw(_yaw(H_0_target), p_t)
-        try:
-            q = vx_move(q, p_s + [0, 0, gh + ap], yaw_s, 1.0)
-            q = vx_goto(q, p_t + [0, 0, gh + ap], yaw_t, mt)
-            q = vx_move(q, p_t + [0, 0, gh], yaw_t, 1.0)
-        except Exception as exc:
-            r.note = f"ViperX cannot reach the drop target ({exc})"
-            event(f"{r.color} brick: {r.note}")
-            continue
-        grip("open")
-        clock += 0.5
-        H_m_b = H_m_base_true @ robot.H_base_arm @ fk(vx, q) @ H_g_b
-        H_m_b[2, 3] = 0.0096  # it rests on the quay
-        r.H_m_shore_true = H_m_b
-        r.track.append((clock, "map", H_m_b))
-        r.ended = "shore"
-        on_shore.append(j)
-        q = vx_move(q, p_t + [0, 0, gh + ap], yaw_t, 1.0)
-        err = np.linalg.norm(H_m_b[:2, 3] - H_m_target[:2, 3]) * 1e3
-        event(f"{r.color} brick on the quay, {err:.0f} mm from its target (localisation)")
-    if carried:
-        q = vx_joint_move(q, q_ready, 1.0)
-        q = vx_joint_move(q, vx.q_home, mt)
-    phase(PHASES[4], clock - t_start, time.perf_counter() - w0)
-
-    # -- 6. the dock camera sees the quay
-    say(PHASES[5], "dock camera")
-    w0 = time.perf_counter()
-    t_start = clock
-    dk, dc = sc.get("dock"), sc.get("dock_camera")
-    H_m_n = H_planar(dk["xyz"][0], dk["xyz"][1], math.radians(dk["yaw_deg"]), dk["xyz"][2])
-    from ..vision import look_down_pose
-
-    H_m_dc = look_down_pose(float(dc["xyz"][2]), math.radians(dc["tilt_deg"]),
-                            math.radians(dc["yaw_deg"]), xy=dc["xyz"][:2])
-    res.H_m_n, res.H_m_dockcam = H_m_n, H_m_dc
-    shore_scene = make_scene([(res.bricks[j].H_m_shore_true, res.bricks[j].color)
-                              for j in on_shore], light=light)
-    frame2, dets2, ests2 = _perceive(detector, shore_scene, camera, H_m_dc, H_m_dc, rng, conf,
-                                     sc.seed + 1) if on_shore else (None, [], [])
-    if frame2 is not None:
-        res.frames.append((clock, "/dock_camera", frame2, dets2, ests2, H_m_dc))
-    good2 = _one_per_brick([e for e in ests2 if e.ok and e.confidence >= min_conf])
-    matched2 = _match([e.H_m_b for e in good2], [res.bricks[j].H_m_shore_true for j in on_shore])
-    seen = {}
-    for e, k in zip(good2, matched2):
-        if k is not None:
-            seen[on_shore[k]] = e.H_m_b
-            res.bricks[on_shore[k]].H_m_shore_est = e.H_m_b
-    for k, j in enumerate(on_shore):
-        if j not in seen:
-            res.bricks[j].note = "dock camera: " + _miss_note(frame2.objects[k], camera, dets2,
-                                                               ests2, min_conf)
-    event(f"dock camera: {len(dets2)} detections, {len(seen)} bricks located on the quay")
-    clock += 1.0
-    phase(PHASES[5], clock - t_start, time.perf_counter() - w0)
-
-    # -- 7. the WidowX on the ship picks them from the shore, compensating the waves
-    say(PHASES[6], f"{len(seen)} bricks")
-    w0 = time.perf_counter()
-    t_start = clock
-    wv = sc.get("waves")
-    comp = discretize(SeaState(wv["spectrum"], wv["hs"], wv["tp"]), 200,
-                      rng=np.random.default_rng(sc.seed))
-    horizon = 20.0 * max(1, len(seen)) + 10.0
-    mo = synthesize(comp, int(horizon * 100) + 1, 100.0, heading=math.radians(wv["heading_deg"]),
-                    scale_xyz=wv["scale_xyz"])
-    waves = res.waves = Trajectory(mo.t, mo.pose, mo.twist)
-    slots_t = sc.get("ship_slots")
-    q_w = None
-    t_w = 0.0
-    H_n_m = H_inv(H_m_n)
-    for k, (j, H_m_b_est) in enumerate(seen.items()):
-        r = res.bricks[j]
-        # the 2x4 brick is symmetric: grasp its end nearer the arm (x axis pointing away); the
-        # truth is the same brick, so it gets the same choice
-        H_n_est = _x_away(H_n_m @ H_m_b_est)
-        H_n_true = _x_away(H_n_m @ r.H_m_shore_true)
-        sx, sy, sz, syaw = slots_t[k % len(slots_t)]
-        rig_k = dataclasses.replace(rig, H_n_brick=H_n_est,
-                                    H_t_slot=H_planar(sx, sy, math.radians(syaw), sz))
-        run = simulate(rig_k, waves, "full", "pick-place", seed=sc.seed + k, q0=q_w, t0=t_w,
-                       H_n_brick_true=H_n_true)
-        res.ship_runs.append((clock, run))
-        res.ship_tasks.append((rig_k, t_w, sc.seed + k))
-        r.track.append((clock, "ship", len(res.ship_runs) - 1))
-        clock += float(run.t[-1])
-        t_w += float(run.t[-1])
-        q_w = run.q[-1]
-        g = run.summary.get("grasp", {})
-        r.ship_grasp_err_mm = float(g.get("error_m", math.nan)) * 1e3
-        if run.summary.get("success"):
-            r.track.append((clock, "tool", H_inv(run.H_n_t[-1]) @ run.H_n_brick[-1]))
-            r.ended = "ship deck"
-            res.delivered += 1
-            event(f"{r.color} brick on the ship (grasp {r.ship_grasp_err_mm:.1f} mm off, "
-                  f"placed {run.summary['place']['error_m'] * 1e3:.1f} mm from its slot)")
-        else:
-            why = run.summary.get("stopped") or (
-                f"grasp missed by {r.ship_grasp_err_mm:.1f} mm" if not g.get("success") else
-                "placing failed")
-            r.note = f"WidowX: {why}"
-            event(f"{r.color} brick: {r.note}")
-        if run.summary.get("stopped"):
-            break
-    phase(PHASES[6], clock - t_start, time.perf_counter() - w0)
-    return _finish(res, wall0, state)
-
-
-def _x_away(H_n_b) -> np.ndarray:
-    """The symmetric twin of a 2x4 brick pose whose x axis points away from {n}'s origin."""
-    if H_n_b[:2, 0] @ H_n_b[:2, 3] < 0:
-        return H_n_b @ H_planar(0.0, 0.0, math.pi)
-    return H_n_b
-
-
-def _finish(res: DemoResult, wall0: float, state) -> DemoResult:
-    res.final_robot = state
-    res.wall_s = time.perf_counter() - wall0
-    return res
+        m.event(f"drive to the shore failed: {d2.reason}")
+        return m.finish(d2.state)
+    m.event(f"at the shore after {d2.distance:.1f} m: {d2.count('obstacle')} obstacle marks, "
+            f"{d2.count('replan')} replans, {d2.count('recovery')} recoveries")
+    on_shore = _m.place_on_shore(m, vx, d2.state, carried)
+    seen = _m.perceive_shore(m, on_shore)
+    _m.ship(m, rig, seen)
+    return m.finish(d2.state)

@@ -284,40 +284,99 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
     H_w_c = np.asarray(H_w_c, dtype=float)
     if H_w_c.shape != (4, 4) or not np.all(np.isfinite(H_w_c)):
         raise InputError(f"H_w_c must be a finite 4x4 matrix, got shape {H_w_c.shape}")
+    v = _view(camera, H_w_c)
+    hits = _cast(scene, v, cull, nthreads, o3d, cv2)
+    light = scene.light
+    l_w = np.asarray(light.direction_w, float)
+    l_c = (v.R_c_w @ l_w).astype(np.float32)
+    ndl_floor = np.float32(max(0.0, float(v.up_c @ l_c)))
+    ndl_obj = np.clip(hits.n_obj @ l_c, 0, None)
+    lit = np.ones(v.N, np.float32)
+    if shadows and scene.objects:
+        lit = _shadows(scene, v, hits, l_w, l_c, ndl_floor, ndl_obj, cull, nthreads, o3d, cv2)
+    rad, dark = _shade_floor(scene, v, camera, hits, lit, l_c, ndl_floor, depth_sensor, cv2)
+    if hits.oidx.size:
+        _shade_objects(scene, v, hits, lit, l_c, ndl_obj, rad, dark,
+                       depth_sensor.dark_threshold if depth_sensor is not None else 0.0)
+    rad[hits.miss] = np.asarray(scene.background, np.float32)
+    rgb = _color_pipeline(rad, v.Hh, v.W, color_sensor, rng, cv2)
+    zf = np.where(hits.valid, hits.z, 0).astype(np.float32)
+    cos_in = np.abs(hits.n_dot_d) / v.rays.norm
+    depth_mm = _depth_pipeline(zf, cos_in, dark, v.Hh, v.W, depth_sensor, rng, cv2)
+    inst_img = hits.inst.reshape(v.Hh, v.W)
+    views = _object_views(scene, camera, hits, inst_img, visibility, nthreads, o3d, cv2)
+    return Frame(rgb, depth_mm.reshape(v.Hh, v.W), zf.reshape(v.Hh, v.W), inst_img,
+                 _Normals(v.up_c, hits.oidx, hits.n_obj, hits.miss, v.Hh, v.W), views, camera,
+                 H_w_c)
+
+
+@dataclass(frozen=True)
+class _View:
+    """The camera's pose and pixel rays for one render, and the floor plane in {c}."""
+
+    camera: CameraModel
+    R_w_c: np.ndarray
+    p_w_c: np.ndarray
+    R_c_w: np.ndarray
+    W: int
+    Hh: int
+    N: int
+    rays: _Rays
+    up_c: np.ndarray       # the floor's normal in {c} (float32)
+    p0_c: np.ndarray       # the world origin in {c}
+    d_up: np.ndarray       # (N,) ray . up_c, < 0 toward the floor
+
+
+def _view(camera: CameraModel, H_w_c) -> _View:
     R_w_c, p_w_c = H_w_c[:3, :3], H_w_c[:3, 3]
     R_c_w = R_w_c.T
-    W, Hh = camera.width, camera.height
-    N = W * Hh
     rays_px = _pixel_rays(camera)
-    dirs, dnorm = rays_px.dirs, rays_px.norm                      # (N, 3) z = 1, (N,)
-    f32 = np.float32
+    up_c = (R_c_w[:, 2]).astype(np.float32)
+    return _View(camera, R_w_c, p_w_c, R_c_w, camera.width, camera.height, camera.width * camera.height,
+                 rays_px, up_c, -R_c_w @ p_w_c, rays_px.dot(up_c))
 
-    # ---- objects into the camera frame, one Embree geometry each
+
+@dataclass(frozen=True)
+class _Hits:
+    """The first hit of every pixel ray: the floor's, or an object's (geometry id + 1)."""
+
+    rs: object             # the RaycastingScene of the objects, in {c}
+    verts_c: list          # each object's vertices in {c}
+    H_c_os: list
+    uvs: list              # each object's projected vertices
+    z: np.ndarray          # (N,) z-depth, inf on a miss
+    inst: np.ndarray       # (N,) instance id, 0 = floor or nothing
+    oidx: np.ndarray       # pixels on an object
+    n_obj: np.ndarray      # (len(oidx), 3) their normals, toward the camera
+    valid: np.ndarray      # (N,) finite depth
+    miss: np.ndarray       # pixels that hit nothing
+    n_dot_d: np.ndarray    # (N,) normal . ray, negative where valid
+
+
+def _cast(scene: Scene, v: _View, cull: bool, nthreads: int, o3d, cv2) -> _Hits:
+    """The floor z = 0 analytically, then the objects (one Embree geometry each), only along
+    the rays inside their projected hulls when ``cull``."""
+    f32 = np.float32
+    dirs = v.rays.dirs                                              # (N, 3) z = 1
     rs = o3d.t.geometry.RaycastingScene()
     verts_c, H_c_os = [], []
     for obj in scene.objects:
-        H_c_o = _H_c_o(R_c_w, p_w_c, obj.H_w_o)
-        v = (obj.shape.vertices @ H_c_o[:3, :3].T + H_c_o[:3, 3]).astype(f32)
-        verts_c.append(v)
+        H_c_o = _H_c_o(v.R_c_w, v.p_w_c, obj.H_w_o)
+        vc = (obj.shape.vertices @ H_c_o[:3, :3].T + H_c_o[:3, 3]).astype(f32)
+        verts_c.append(vc)
         H_c_os.append(H_c_o)
-        rs.add_triangles(o3d.core.Tensor(v), o3d.core.Tensor(obj.shape.triangles))
+        rs.add_triangles(o3d.core.Tensor(vc), o3d.core.Tensor(obj.shape.triangles))
     # geometry ids are 0, 1, ... in insertion order: instance id = geometry id + 1
-
-    # ---- the floor, analytically: up_c . p = up_c . p0, p0 = the world origin in {c}
-    up_c = (R_c_w[:, 2]).astype(f32)
-    p0_c = -R_c_w @ p_w_c
-    d_up = rays_px.dot(up_c)                                      # (N,) < 0 toward the floor
+    # the floor: up_c . p = up_c . p0, p0 = the world origin in {c}
     with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(d_up < -1e-9, f32(up_c @ p0_c) / d_up, np.inf).astype(f32)
-    inst = np.zeros(N, np.int32)
-
-    # ---- objects: only the rays inside their projected hulls
-    uvs = [camera.project(v) for v in verts_c]
+        z = np.where(v.d_up < -1e-9, f32(v.up_c @ v.p0_c) / v.d_up, np.inf).astype(f32)
+    inst = np.zeros(v.N, np.int32)
+    uvs = [v.camera.project(vc) for vc in verts_c]
     oidx = np.zeros(0, np.int64)
     n_obj = np.zeros((0, 3), f32)
     if scene.objects:
-        m = _fill_hulls(uvs, W, Hh, cv2) if cull else None
-        idx = np.flatnonzero(m) if m is not None else np.arange(N)
+        m = _fill_hulls(uvs, v.W, v.Hh, cv2) if cull else None
+        idx = np.flatnonzero(m) if m is not None else np.arange(v.N)
         if idx.size:
             rays = np.zeros((idx.size, 6), f32)
             rays[:, 3:] = dirs[idx]
@@ -331,166 +390,185 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
             # toward the camera, whatever the mesh's winding
             n_obj *= np.where(np.einsum("ij,ij->i", n_obj, dirs[oidx]) > 0, -1, 1)[:, None]
     valid = np.isfinite(z)
-    miss = np.flatnonzero(~valid)
-    # n . d per pixel (negative where valid): the floor's from d_up, the objects' on their own
-    n_dot_d = d_up.copy()
+    n_dot_d = v.d_up.copy()
     n_dot_d[oidx] = np.einsum("ij,ij->i", n_obj, dirs[oidx])
+    return _Hits(rs, verts_c, H_c_os, uvs, z, inst, oidx, n_obj, valid,
+                 np.flatnonzero(~valid), n_dot_d)
 
-    # ---- shadows: occlusion rays toward the light, only where a shadow can fall
-    light = scene.light
-    l_w = np.asarray(light.direction_w, float)
-    l_c = (R_c_w @ l_w).astype(f32)
-    ndl_floor = f32(max(0.0, float(up_c @ l_c)))
-    ndl_obj = np.clip(n_obj @ l_c, 0, None)
-    lit = np.ones(N, f32)
-    if shadows and scene.objects:
-        region = None
-        if l_w[2] > 1e-3 and cull:
-            pts = []
-            for obj in scene.objects:
-                vw = obj.vertices_w()
-                on_floor = vw - np.outer(vw[:, 2] / l_w[2], l_w)
-                pts.append(camera.project(np.vstack([vw, on_floor]) @ R_c_w.T + p0_c))
-            region = _fill_hulls(pts, W, Hh, cv2)
-        # floor points (normal up_c) and object points (their own normals), separately
-        if ndl_floor <= 0:
-            fidx = np.zeros(0, np.int64)
-        else:
-            on_floor = valid & (inst == 0)
-            if region is not None:
-                on_floor &= region.ravel().astype(bool)
-            fidx = np.flatnonzero(on_floor)
-        lit_o = ndl_obj > 0
-        sidx = np.concatenate([fidx, oidx[lit_o]])
-        if sidx.size:
-            srays = np.empty((sidx.size, 6), f32)
-            srays[:, :3] = dirs[sidx] * z[sidx, None]
-            srays[:fidx.size, :3] += up_c * f32(_EPS_SHADOW)
-            srays[fidx.size:, :3] += n_obj[lit_o] * f32(_EPS_SHADOW)
-            srays[:, 3:] = l_c
-            occ = rs.test_occlusions(o3d.core.Tensor(srays), nthreads=nthreads).numpy()
-            lit[sidx[occ]] = 0.0
-        if light.shadow_softness_px > 0 and sidx.size:
-            lit = cv2.GaussianBlur(lit.reshape(Hh, W), (0, 0), light.shadow_softness_px).ravel()
 
-    # ---- shading in linear light: the whole image as floor, then the objects over it
+def _shadows(scene: Scene, v: _View, hits: _Hits, l_w, l_c, ndl_floor, ndl_obj, cull: bool,
+             nthreads: int, o3d, cv2) -> np.ndarray:
+    """(N,) 1 where the light reaches a lit surface point, 0 in shadow, softened: occlusion
+    rays toward the light, only where a shadow can fall."""
+    f32 = np.float32
+    lit = np.ones(v.N, f32)
+    region = None
+    if l_w[2] > 1e-3 and cull:
+        pts = []
+        for obj in scene.objects:
+            vw = obj.vertices_w()
+            on_floor = vw - np.outer(vw[:, 2] / l_w[2], l_w)
+            pts.append(v.camera.project(np.vstack([vw, on_floor]) @ v.R_c_w.T + v.p0_c))
+        region = _fill_hulls(pts, v.W, v.Hh, cv2)
+    # floor points (normal up_c) and object points (their own normals), separately
+    if ndl_floor <= 0:
+        fidx = np.zeros(0, np.int64)
+    else:
+        on_floor = hits.valid & (hits.inst == 0)
+        if region is not None:
+            on_floor &= region.ravel().astype(bool)
+        fidx = np.flatnonzero(on_floor)
+    lit_o = ndl_obj > 0
+    sidx = np.concatenate([fidx, hits.oidx[lit_o]])
+    if sidx.size:
+        srays = np.empty((sidx.size, 6), f32)
+        srays[:, :3] = v.rays.dirs[sidx] * hits.z[sidx, None]
+        srays[:fidx.size, :3] += v.up_c * f32(_EPS_SHADOW)
+        srays[fidx.size:, :3] += hits.n_obj[lit_o] * f32(_EPS_SHADOW)
+        srays[:, 3:] = l_c
+        occ = hits.rs.test_occlusions(o3d.core.Tensor(srays), nthreads=nthreads).numpy()
+        lit[sidx[occ]] = 0.0
+    if scene.light.shadow_softness_px > 0 and sidx.size:
+        lit = cv2.GaussianBlur(lit.reshape(v.Hh, v.W), (0, 0), scene.light.shadow_softness_px
+                               ).ravel()
+    return lit
+
+
+def _shade_floor(scene: Scene, v: _View, camera: CameraModel, hits: _Hits, lit, l_c, ndl_floor,
+                 depth_sensor, cv2):
+    """The whole image as floor, in linear light (N, 3), and the pixels too dark for the depth
+    sensor (N,) bool.
+
+    The floor's texture is looked up on a grid of every other pixel and upsampled: the texture
+    is magnified near the camera and mip-filtered far away, so full resolution would add cost,
+    not detail. Texel coordinates: u = a . (p_w_c + t R_w_c d) + b, where t is the floor's own
+    depth (also under objects, so the upsampling blends no garbage). Radiance = albedo (A +
+    lit B) + lit spec C with A, B, C constant per image, so the texture is pre-lit with A + B
+    (a small image) and the shadowed pixels (lit < 1, a minority) are darkened afterwards."""
+    f32 = np.float32
+    light, g = scene.light, scene.ground
+    W, Hh, N = v.W, v.Hh, v.N
     color = np.asarray(light.color, f32)
     amb = np.asarray(light.ambient, f32)
     I = f32(light.intensity)
-    g = scene.ground
     levels = _mip(g.texture, cv2)
     texel = g.extent / levels[0].shape[0]
     ca, sa = np.cos(g.angle), np.sin(g.angle)
-    zf = np.where(valid, z, 0).astype(f32)
-    cos_in = np.abs(n_dot_d) / dnorm
-    # The floor's texture is looked up on a grid of every other pixel and upsampled: the
-    # texture is magnified near the camera and mip-filtered far away, so full resolution
-    # would add cost, not detail. Texel coordinates: u = a . (p_w_c + t R_w_c d) + b, where
-    # t is the floor's own depth (also under objects, so the upsampling blends no garbage).
     sub = (slice(None, None, 2), slice(None, None, 2))
-    d_up_s = d_up.reshape(Hh, W)[sub]
+    d_up_s = v.d_up.reshape(Hh, W)[sub]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_s = np.where(d_up_s < -1e-9, f32(up_c @ p0_c) / d_up_s, f32(0)).astype(f32)
-    xs, ys = rays_px.x.reshape(Hh, W)[sub], rays_px.y.reshape(Hh, W)[sub]
+        t_s = np.where(d_up_s < -1e-9, f32(v.up_c @ v.p0_c) / d_up_s, f32(0)).astype(f32)
+    xs, ys = v.rays.x.reshape(Hh, W)[sub], v.rays.y.reshape(Hh, W)[sub]
     tex = []
     for a, off in ((np.array([ca, -sa, 0.0]) / texel, g.offset[0] / texel),
                    (np.array([sa, ca, 0.0]) / texel, g.offset[1] / texel)):
-        r = (R_w_c.T @ a).astype(f32)
+        r = (v.R_w_c.T @ a).astype(f32)
         t_a = xs * r[0]
         t_a += ys * r[1]
         t_a += r[2]
         t_a *= t_s
-        t_a += f32(a @ p_w_c + off)
+        t_a += f32(a @ v.p_w_c + off)
         tex.append(t_a)
     # mip level per row: the finest footprint (texels per looked-up pixel) on a few columns
     zc = t_s[:, ::4]
-    cc = np.abs(d_up_s[:, ::4]) / dnorm.reshape(Hh, W)[sub][:, ::4]
+    cc = np.abs(d_up_s[:, ::4]) / v.rays.norm.reshape(Hh, W)[sub][:, ::4]
     foot = np.where(zc > 0, 2 * zc / np.sqrt(np.maximum(cc, 0.05)), np.inf)
     row_lod = np.log2(np.maximum(np.min(foot, axis=1) / (camera.K[0, 0] * texel), 1e-6))
     row_lod[~np.isfinite(row_lod)] = 0
-    # The floor: radiance = albedo (A + lit B) + lit spec C with A, B, C constant per image, so
-    # the texture is pre-lit with A + B (a small image) and the shadowed pixels (lit < 1, a
-    # minority) are darkened afterwards.
     A = amb * I                              # hemisphere ambient: full for an upward normal
     B = color * (I * ndl_floor)
-    AB = tuple(float(v) for v in A + B) + (0.0,)
+    AB = tuple(float(x) for x in A + B) + (0.0,)
     lit_levels = [cv2.multiply(lv, AB) for lv in levels]
     rad_s = _sample_floor(lit_levels, tex[0], tex[1], row_lod, cv2)
     rad = cv2.resize(rad_s, (W, Hh), interpolation=cv2.INTER_LINEAR).reshape(N, 3)
-    # Dark surfaces for the depth sensor's dropouts: an active sensor's return depends on the
-    # reflectance (albedo luminance), not on the scene's light. The floor is looked at per
-    # pixel only when its texture has texels that dark.
-    dark_thr = depth_sensor.dark_threshold if depth_sensor is not None else 0.0
-    dark = np.zeros(N, bool)
-    t0 = levels[0]
-    if dark_thr > 0 and float((t0[..., 0] * _LUMA[0] + t0[..., 1] * _LUMA[1]
-                               + t0[..., 2] * _LUMA[2]).min()) < dark_thr:
-        w = _LUMA / np.maximum(A + B, f32(1e-9))
-        alb_lum = rad[:, 0] * w[0]
-        alb_lum += rad[:, 1] * w[1]
-        alb_lum += rad[:, 2] * w[2]
-        dark = alb_lum < dark_thr
+    dark = _dark_floor(rad, levels[0], A + B, depth_sensor, N)
     shaded = np.flatnonzero(lit < f32(0.999))
     if shaded.size:
         rad[shaded] *= 1 - (1 - lit[shaded, None]) * (B / np.maximum(A + B, f32(1e-9)))
     if g.specular > 0 and ndl_floor > 0:
-        # Blinn-Phong, smooth over the floor: computed on a 4x coarser grid and upsampled.
-        # With v = -d/|d|: n.h = (n.v + n.l) / |v + l| and |v + l|^2 = 2 + 2 v.l.
-        sub = (slice(None, None, 4), slice(None, None, 4))
-        dn = dnorm.reshape(Hh, W)[sub]
-        d_l = (rays_px.x.reshape(Hh, W)[sub] * l_c[0] + rays_px.y.reshape(Hh, W)[sub] * l_c[1]
-               + l_c[2])
-        vl = -d_l / dn
-        nh = (-d_up.reshape(Hh, W)[sub] / dn + ndl_floor) / np.sqrt(np.maximum(2 + 2 * vl,
-                                                                                1e-6))
-        spec = np.clip(nh, 0, 1) ** f32(g.shininess)
-        spec = cv2.resize(spec.astype(f32), (W, Hh), interpolation=cv2.INTER_LINEAR).ravel()
-        spec *= lit
-        c3 = color * I * f32(g.specular)
-        for k in range(3):
-            rad[:, k] += spec * c3[k]
-    if oidx.size:
-        k = inst[oidx] - 1
-        alb = np.array([o.albedo for o in scene.objects], f32)[k]
-        ks = np.array([o.specular for o in scene.objects], f32)[k]
-        shin = np.array([o.shininess for o in scene.objects], f32)[k]
-        lit_o = lit[oidx]
-        dn = dnorm[oidx]
-        inv_vl = 1 / np.sqrt(np.maximum(2 - 2 * (dirs[oidx] @ l_c) / dn, f32(1e-6)))
-        nh = np.clip((-n_dot_d[oidx] / dn + ndl_obj) * inv_vl, 0, 1)
-        hemi = f32(0.6) + f32(0.4) * np.clip(n_obj @ up_c, 0, 1)
-        dir_o = ndl_obj * lit_o
-        dark[oidx] = (alb @ _LUMA) < dark_thr
-        rad[oidx] = I * (alb * (hemi[:, None] * amb + dir_o[:, None] * color)
-                         + (ks * nh ** shin * (ndl_obj > 0) * lit_o)[:, None] * color)
-    rad[miss] = np.asarray(scene.background, f32)
+        rad += _floor_specular(v, g, lit, l_c, ndl_floor, color * I * f32(g.specular), cv2)
+    return rad, dark
 
-    rgb = _color_pipeline(rad, Hh, W, color_sensor, rng, cv2)
 
-    # ---- depth
-    depth_m = zf
-    depth_mm = _depth_pipeline(zf, cos_in, dark, Hh, W, depth_sensor, rng, cv2)
+def _dark_floor(rad, texture, AB, depth_sensor, N: int) -> np.ndarray:
+    """(N,) floor pixels too dark for the depth sensor: an active sensor's return depends on
+    the reflectance (albedo luminance), not on the scene's light. The floor is looked at per
+    pixel only when its texture has texels that dark."""
+    dark_thr = depth_sensor.dark_threshold if depth_sensor is not None else 0.0
+    dark = np.zeros(N, bool)
+    if dark_thr > 0 and float((texture[..., 0] * _LUMA[0] + texture[..., 1] * _LUMA[1]
+                               + texture[..., 2] * _LUMA[2]).min()) < dark_thr:
+        w = _LUMA / np.maximum(AB, np.float32(1e-9))
+        alb_lum = rad[:, 0] * w[0]
+        alb_lum += rad[:, 1] * w[1]
+        alb_lum += rad[:, 2] * w[2]
+        dark = alb_lum < dark_thr
+    return dark
 
-    # ---- per-object truth
-    inst_img = inst.reshape(Hh, W)
-    boxes = _projected_boxes(uvs)
+
+def _floor_specular(v: _View, g, lit, l_c, ndl_floor, c3, cv2) -> np.ndarray:
+    """(N, 3) the floor's Blinn-Phong term, smooth over the floor: computed on a 4x coarser
+    grid and upsampled. With v = -d/|d|: n.h = (n.v + n.l) / |v + l| and |v + l|^2 =
+    2 + 2 v.l."""
+    W, Hh = v.W, v.Hh
+    sub = (slice(None, None, 4), slice(None, None, 4))
+    dn = v.rays.norm.reshape(Hh, W)[sub]
+    d_l = (v.rays.x.reshape(Hh, W)[sub] * l_c[0] + v.rays.y.reshape(Hh, W)[sub] * l_c[1]
+           + l_c[2])
+    vl = -d_l / dn
+    nh = (-v.d_up.reshape(Hh, W)[sub] / dn + ndl_floor) / np.sqrt(np.maximum(2 + 2 * vl, 1e-6))
+    spec = np.clip(nh, 0, 1) ** np.float32(g.shininess)
+    spec = cv2.resize(spec.astype(np.float32), (W, Hh), interpolation=cv2.INTER_LINEAR).ravel()
+    spec *= lit
+    return spec[:, None] * c3
+
+
+def _shade_objects(scene: Scene, v: _View, hits: _Hits, lit, l_c, ndl_obj, rad, dark,
+                   dark_thr: float) -> None:
+    """The objects' pixels of ``rad`` (ambient, brighter on faces looking up, + Lambert +
+    Blinn-Phong, per-object albedo) and of ``dark``, in place."""
+    f32 = np.float32
+    light = scene.light
+    color = np.asarray(light.color, f32)
+    amb = np.asarray(light.ambient, f32)
+    I = f32(light.intensity)
+    oidx = hits.oidx
+    k = hits.inst[oidx] - 1
+    alb = np.array([o.albedo for o in scene.objects], f32)[k]
+    ks = np.array([o.specular for o in scene.objects], f32)[k]
+    shin = np.array([o.shininess for o in scene.objects], f32)[k]
+    lit_o = lit[oidx]
+    dn = v.rays.norm[oidx]
+    inv_vl = 1 / np.sqrt(np.maximum(2 - 2 * (v.rays.dirs[oidx] @ l_c) / dn, f32(1e-6)))
+    nh = np.clip((-hits.n_dot_d[oidx] / dn + ndl_obj) * inv_vl, 0, 1)
+    hemi = f32(0.6) + f32(0.4) * np.clip(hits.n_obj @ v.up_c, 0, 1)
+    dir_o = ndl_obj * lit_o
+    dark[oidx] = (alb @ _LUMA) < dark_thr
+    rad[oidx] = I * (alb * (hemi[:, None] * amb + dir_o[:, None] * color)
+                     + (ks * nh ** shin * (ndl_obj > 0) * lit_o)[:, None] * color)
+
+
+def _object_views(scene: Scene, camera: CameraModel, hits: _Hits, inst_img, visibility: bool,
+                  nthreads: int, o3d, cv2) -> tuple:
+    """Per object: its true pose, visible pixels, and (bricks) the pixels it would cover
+    unoccluded and uncropped."""
+    W, Hh = camera.width, camera.height
+    boxes = _projected_boxes(hits.uvs)
     views = []
     for k, obj in enumerate(scene.objects):
-        H_c_o = H_c_os[k]
+        H_c_o = hits.H_c_os[k]
         if obj.kind == "brick" and obj.shape.name == BRICK_2X4.name:
             H_c_o = canonical_brick_pose(H_c_o)
-        pix, bbox = _mask_stats(inst_img, k + 1, uvs[k])
+        pix, bbox = _mask_stats(inst_img, k + 1, hits.uvs[k])
         full = 0
         if visibility and obj.kind == "brick" and pix:   # (not seen at all: fraction 0)
             if _alone_inside(boxes, k, W, Hh):
                 full = pix  # nothing can cover it and no border cuts it: all of it is seen
             else:
-                full = _full_pixels(o3d, cv2, camera, verts_c[k], obj.shape.triangles, uvs[k],
-                                    nthreads)
+                full = _full_pixels(o3d, cv2, camera, hits.verts_c[k], obj.shape.triangles,
+                                    hits.uvs[k], nthreads)
         views.append(ObjectView(k + 1, obj.kind, obj.color, H_c_o, pix, max(full, pix), bbox))
-
-    return Frame(rgb, depth_mm.reshape(Hh, W), depth_m.reshape(Hh, W), inst_img,
-                 _Normals(up_c, oidx, n_obj, miss, Hh, W), tuple(views), camera, H_w_c)
+    return tuple(views)
 
 
 _LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)

@@ -361,12 +361,75 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
     """
     run = Path(cfg.out)
     last, best = run / "weights" / "last.safetensors", run / "weights" / "best.safetensors"
+    cfg, tensors, state_meta = _run_config(cfg, run, resume, time_limit)
+    pg = _process_group(cfg)
+    # several folders train together; the first one's val split validates (a folder without
+    # splits validates on its training images)
+    tr_split = training_split((cfg.data, *cfg.extra_data), cfg.negatives)
+    va_split = find_split(cfg.data, "val")
+    st = _build_state(cfg, tr_split.names, tensors, state_meta, pg)
+    data = BrickData(tr_split, cfg.imgsz, cfg.augment, cfg.seed, cfg.load_size)
+    history = [_epoch_from_dict(d) for d in state_meta.get("history", [])]
+    start_epoch = int(state_meta.get("epoch", 0))
+    best_fit = float(state_meta.get("best_fitness", -1.0))
+    if pg.main:
+        _write_config(run, cfg, st.mcfg)
+        if on_start:
+            from .model import count_parameters
+
+            on_start({"train_images": len(tr_split.images), "val_images": len(va_split.images),
+                      "names": tr_split.names, "params": count_parameters(st.net),
+                      "start_epoch": start_epoch, "device": str(pg.device), "world": pg.world})
+    t_run = time.perf_counter()
+    epochs = planned_epochs(cfg, history)
+    epoch = start_epoch
+    while epoch < epochs:
+        lb, lr, secs, seen = _train_epoch(cfg, st, data, epoch, epochs, pg, on_batch)
+        metrics = None
+        t1 = time.perf_counter()
+        if pg.main and ((epoch + 1) % cfg.val_every == 0 or epoch + 1 == epochs):
+            metrics = validate(st.ema.ema, va_split, max(cfg.imgsz, cfg.load_size), cfg.conf,
+                               device=pg.device, operating_recall=cfg.operating_recall)
+        res = EpochResult(epoch + 1, epochs, float(lb[0]), float(lb[1]), float(lb[2]), lr,
+                          secs, seen * pg.world / max(secs, 1e-9), metrics,
+                          time.perf_counter() - t1)
+        history.append(res)
+        epoch += 1
+        epochs = _agreed_plan(cfg, history, pg)
+        if pg.main:
+            fit = _fitness(metrics)
+            is_best = metrics is not None and fit > best_fit
+            if is_best:
+                best_fit = fit
+            _save_epoch(run, cfg, st, history, epoch, best_fit, is_best, metrics)
+            if on_epoch:
+                on_epoch(res)
+    onnx_path = None
+    if pg.main:
+        from .infer import export_onnx
+        from .model import load_checkpoint
+
+        bnet, bmeta = load_checkpoint(best if best.is_file() else last)
+        onnx_path = export_onnx(bnet, run / "weights" / "best.onnx", cfg.export_imgsz,
+                                conf=(bmeta.get("metrics") or {}).get("operating_conf"))
+    if pg.ddp:
+        import torch.distributed as dist
+
+        dist.destroy_process_group()
+    return TrainResult(run, last, best, onnx_path, tuple(history), time.perf_counter() - t_run,
+                       pg.rank)
+
+
+def _run_config(cfg: TrainConfig, run: Path, resume: bool, time_limit: float | None):
+    """The run's config (a resumed run keeps its stored recipe), its checkpoint tensors and
+    state (None and {} for a fresh run); the sizes checked."""
+    last = run / "weights" / "last.safetensors"
     state_meta: dict = {}
     tensors = None
     if resume:
         if not last.is_file():
             raise FileFormatError(f"{last}: nothing to resume (no last checkpoint in {run})")
-        tensors, mcfg, state_meta = read_checkpoint(last)
+        tensors, _mcfg, state_meta = read_checkpoint(last)
         if "train" not in state_meta:
             raise FileFormatError(f"{last}: not a training checkpoint (no run state)")
         stored = TrainConfig.from_json(json.dumps(state_meta["train"]))
@@ -379,37 +442,72 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
                          "multiples of 32")
     if cfg.batch < 1 or cfg.epochs < 1:
         raise InputError("--batch and --epochs must be >= 1")
+    return cfg, tensors, state_meta
 
+
+@dataclass(frozen=True)
+class _ProcessGroup:
+    """This process's place in the run: device, DDP world size and rank."""
+
+    device: torch.device
+    world: int
+    rank: int
+
+    @property
+    def ddp(self) -> bool:
+        return self.world > 1
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    @property
+    def amp(self) -> bool:
+        return self.device.type == "cuda"
+
+
+def _process_group(cfg: TrainConfig) -> _ProcessGroup:
+    """The device (``--device``), and under torchrun the process group joined."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
-    ddp = world > 1
     if cfg.device.startswith("cuda"):
         if not torch.cuda.is_available():
             raise InputError("--device cuda: no CUDA GPU is visible to torch here; use --device cpu")
         local = int(os.environ.get("LOCAL_RANK", "0"))
-        device = torch.device("cuda", local if ddp else (torch.device(cfg.device).index or 0))
+        device = torch.device("cuda", local if world > 1 else (torch.device(cfg.device).index or 0))
         torch.cuda.set_device(device)
     elif cfg.device == "cpu":
         device = torch.device("cpu")
     else:
         raise InputError(f"--device {cfg.device!r}: use cpu or cuda")
-    if ddp:
+    if world > 1:
         import torch.distributed as dist
 
         dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
-    amp = device.type == "cuda"
-    main_proc = rank == 0
+    return _ProcessGroup(device, world, rank)
 
-    # several folders train together; the first one's val split validates (a folder without
-    # splits validates on its training images)
-    tr_split = training_split((cfg.data, *cfg.extra_data), cfg.negatives)
-    va_split = find_split(cfg.data, "val")
-    names = tr_split.names
+
+@dataclass(frozen=True)
+class _State:
+    """The net, its EMA, the optimiser and the loss of a run."""
+
+    mcfg: DetectorConfig
+    net: Detector
+    model: nn.Module       # the net, or its DDP wrapper
+    ema: ModelEMA
+    opt: torch.optim.Optimizer
+    scaler: torch.amp.GradScaler
+    crit: DetectionLoss
+
+
+def _build_state(cfg: TrainConfig, names, tensors, state_meta: dict, pg: _ProcessGroup) -> _State:
+    """A fresh net (from ``--weights`` when given) or the checkpoint's, with its EMA and
+    optimiser."""
     torch.manual_seed(cfg.seed)
     mcfg = DetectorConfig.preset(cfg.size, names=names, imgsz=cfg.export_imgsz)
-    net = Detector(mcfg).to(device)
+    net = Detector(mcfg).to(pg.device)
     if tensors is not None:
         net.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
     elif cfg.weights:
@@ -419,125 +517,93 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
         ema.ema.load_state_dict({k[4:]: v for k, v in tensors.items() if k.startswith("ema.")})
     opt = torch.optim.AdamW(_param_groups(net, cfg.weight_decay), lr=cfg.lr0, betas=(0.937, 0.999))
     if tensors is not None:
-        _load_optim(opt, {k: v.to(device) for k, v in tensors.items() if k.startswith("optim.")})
+        _load_optim(opt, {k: v.to(pg.device) for k, v in tensors.items() if k.startswith("optim.")})
     model = net
-    if ddp:
-        model = nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if amp else None)
-    scaler = torch.amp.GradScaler("cuda", enabled=amp)
-    crit = DetectionLoss(mcfg)
+    if pg.ddp:
+        model = nn.parallel.DistributedDataParallel(net, device_ids=[pg.device.index] if pg.amp
+                                                    else None)
+    return _State(mcfg, net, model, ema, opt, torch.amp.GradScaler("cuda", enabled=pg.amp),
+                  DetectionLoss(mcfg))
 
-    data = BrickData(tr_split, cfg.imgsz, cfg.augment, cfg.seed, cfg.load_size)
-    val_imgsz = max(cfg.imgsz, cfg.load_size)
-    sampler = (torch.utils.data.distributed.DistributedSampler(data, seed=cfg.seed) if ddp
-               else None)
-    gen = torch.Generator()
+
+def _write_config(run: Path, cfg: TrainConfig, mcfg: DetectorConfig) -> None:
+    from ..io import atomic_output
+
+    run.mkdir(parents=True, exist_ok=True)
+    with atomic_output(run / "config.json") as f:
+        f.write(json.dumps({"train": json.loads(cfg.to_json()),
+                            "model": json.loads(mcfg.to_json())}, indent=2).encode())
+
+
+def _train_epoch(cfg: TrainConfig, st: _State, data, epoch: int, epochs: int,
+                 pg: _ProcessGroup, on_batch):
+    """One pass over the training images: the mean losses (3,), the last rate, the seconds
+    and the images seen (this rank)."""
+    data.epoch = epoch
+    data.mosaic = epoch < epochs - cfg.close_mosaic
     loader_kw = dict(batch_size=cfg.batch, collate_fn=collate, drop_last=len(data) > cfg.batch,
                      num_workers=cfg.workers, persistent_workers=False,
-                     pin_memory=device.type == "cuda")
-    history = [_epoch_from_dict(d) for d in state_meta.get("history", [])]
-    start_epoch = int(state_meta.get("epoch", 0))
-    best_fit = float(state_meta.get("best_fitness", -1.0))
-    if main_proc:
-        run.mkdir(parents=True, exist_ok=True)
-        from ..io import atomic_output
+                     pin_memory=pg.device.type == "cuda")
+    if pg.ddp:
+        sampler = torch.utils.data.distributed.DistributedSampler(data, seed=cfg.seed)
+        sampler.set_epoch(epoch)
+        loader = torch.utils.data.DataLoader(data, sampler=sampler, **loader_kw)
+    else:
+        gen = torch.Generator()
+        gen.manual_seed(cfg.seed * 1000 + epoch)
+        loader = torch.utils.data.DataLoader(data, shuffle=True, generator=gen, **loader_kw)
+    n_it = len(loader)
+    st.model.train()
+    t0 = time.perf_counter()
+    acc, seen = np.zeros(3), 0
+    lr = cfg.lr0
+    for i, (ims, targets) in enumerate(loader):
+        lr = _lr_at(cfg, epoch * n_it + i, n_it, epochs)
+        for g in st.opt.param_groups:
+            g["lr"] = lr
+        x = ims.to(pg.device, non_blocking=True).float() / 255
+        targets = targets.to(pg.device)
+        with torch.autocast(pg.device.type, dtype=torch.float16, enabled=pg.amp):
+            outs = st.model(x)
+        loss, parts = st.crit([o.float() for o in outs], targets)
+        st.opt.zero_grad(set_to_none=True)
+        st.scaler.scale(loss * pg.world).backward()
+        st.scaler.unscale_(st.opt)
+        nn.utils.clip_grad_norm_(st.net.parameters(), 10.0)
+        st.scaler.step(st.opt)
+        st.scaler.update()
+        st.ema.update(st.net)
+        acc += parts.cpu().numpy() * len(ims)
+        seen += len(ims)
+        if pg.main and on_batch:
+            on_batch(epoch + 1, i + 1, n_it, acc / max(seen, 1))
+    return acc / max(seen, 1), lr, time.perf_counter() - t0, seen
 
-        with atomic_output(run / "config.json") as f:
-            f.write(json.dumps({"train": json.loads(cfg.to_json()),
-                                "model": json.loads(mcfg.to_json())}, indent=2).encode())
-        if on_start:
-            from .model import count_parameters
 
-            on_start({"train_images": len(tr_split.images), "val_images": len(va_split.images),
-                      "names": names, "params": count_parameters(net), "start_epoch": start_epoch,
-                      "device": str(device), "world": world})
-    t_run = time.perf_counter()
-    epochs = planned_epochs(cfg, history)
-    epoch = start_epoch
-    while epoch < epochs:
-        data.epoch = epoch
-        data.mosaic = epoch < epochs - cfg.close_mosaic
-        if sampler is not None:
-            sampler.set_epoch(epoch)
-            loader = torch.utils.data.DataLoader(data, sampler=sampler, **loader_kw)
-        else:
-            gen.manual_seed(cfg.seed * 1000 + epoch)
-            loader = torch.utils.data.DataLoader(data, shuffle=True, generator=gen, **loader_kw)
-        n_it = len(loader)
-        model.train()
-        t0 = time.perf_counter()
-        acc, seen = np.zeros(3), 0
-        lr = cfg.lr0
-        for i, (ims, targets) in enumerate(loader):
-            it = epoch * n_it + i
-            lr = _lr_at(cfg, it, n_it, epochs)
-            for g in opt.param_groups:
-                g["lr"] = lr
-            x = ims.to(device, non_blocking=True).float() / 255
-            targets = targets.to(device)
-            with torch.autocast(device.type, dtype=torch.float16, enabled=amp):
-                outs = model(x)
-            loss, parts = crit([o.float() for o in outs], targets)
-            opt.zero_grad(set_to_none=True)
-            scaler.scale(loss * world).backward()
-            scaler.unscale_(opt)
-            nn.utils.clip_grad_norm_(net.parameters(), 10.0)
-            scaler.step(opt)
-            scaler.update()
-            ema.update(net)
-            acc += parts.cpu().numpy() * len(ims)
-            seen += len(ims)
-            if main_proc and on_batch:
-                on_batch(epoch + 1, i + 1, n_it, acc / max(seen, 1))
-        secs = time.perf_counter() - t0
-        metrics = None
-        t1 = time.perf_counter()
-        if main_proc and ((epoch + 1) % cfg.val_every == 0 or epoch + 1 == epochs):
-            metrics = validate(ema.ema, va_split, val_imgsz, cfg.conf, device=device,
-                               operating_recall=cfg.operating_recall)
-        lb = acc / max(seen, 1)
-        res = EpochResult(epoch + 1, epochs, float(lb[0]), float(lb[1]), float(lb[2]), lr,
-                          secs, seen * world / max(secs, 1e-9), metrics,
-                          time.perf_counter() - t1)
-        history.append(res)
-        epoch += 1
-        if ddp:  # every rank must agree on the plan: rank 0's times decide
-            import torch.distributed as dist
+def _agreed_plan(cfg: TrainConfig, history, pg: _ProcessGroup) -> int:
+    """The epochs the time budget allows; under DDP every rank takes rank 0's plan."""
+    if not pg.ddp:
+        return planned_epochs(cfg, history)
+    import torch.distributed as dist
 
-            plan = torch.tensor([planned_epochs(cfg, history)], device=device)
-            dist.broadcast(plan, 0)
-            epochs = int(plan.item())
-        else:
-            epochs = planned_epochs(cfg, history)
-        if main_proc:
-            fit = _fitness(metrics)
-            is_best = metrics is not None and fit > best_fit
-            if is_best:
-                best_fit = fit
-            meta = {"train": json.loads(cfg.to_json()), "epoch": epoch,
-                    "best_fitness": best_fit, "ema_updates": ema.updates,
-                    "history": [asdict(h) for h in history]}
-            tens = {f"model.{k}": v for k, v in _unwrap(model).state_dict().items()}
-            tens.update({f"ema.{k}": v for k, v in ema.ema.state_dict().items()})
-            tens.update(_optim_tensors(opt))
-            save_checkpoint(last, tens, mcfg, meta)
-            if is_best or not best.is_file():
-                save_checkpoint(best, ema.ema.state_dict(), mcfg,
-                                {"epoch": epoch, "metrics": metrics, "train": meta["train"]})
-            _write_csv(history, run / "results.csv")
-            plot_results(history, run / "results.png")
-            if on_epoch:
-                on_epoch(res)
-    onnx_path = None
-    if main_proc:
-        from .infer import export_onnx
-        from .model import load_checkpoint
+    plan = torch.tensor([planned_epochs(cfg, history)], device=pg.device)
+    dist.broadcast(plan, 0)
+    return int(plan.item())
 
-        bnet, bmeta = load_checkpoint(best if best.is_file() else last)
-        onnx_path = export_onnx(bnet, run / "weights" / "best.onnx", cfg.export_imgsz,
-                                conf=(bmeta.get("metrics") or {}).get("operating_conf"))
-    if ddp:
-        import torch.distributed as dist
 
-        dist.destroy_process_group()
-    return TrainResult(run, last, best, onnx_path, tuple(history), time.perf_counter() - t_run,
-                       rank)
+def _save_epoch(run: Path, cfg: TrainConfig, st: _State, history, epoch: int, best_fit: float,
+                is_best: bool, metrics) -> None:
+    """last.safetensors (net, EMA, optimiser, run state), best.safetensors (the EMA) when the
+    epoch is the best so far or there is none yet, results.csv and results.png."""
+    last, best = run / "weights" / "last.safetensors", run / "weights" / "best.safetensors"
+    meta = {"train": json.loads(cfg.to_json()), "epoch": epoch, "best_fitness": best_fit,
+            "ema_updates": st.ema.updates, "history": [asdict(h) for h in history]}
+    tens = {f"model.{k}": v for k, v in _unwrap(st.model).state_dict().items()}
+    tens.update({f"ema.{k}": v for k, v in st.ema.ema.state_dict().items()})
+    tens.update(_optim_tensors(st.opt))
+    save_checkpoint(last, tens, st.mcfg, meta)
+    if is_best or not best.is_file():
+        save_checkpoint(best, st.ema.ema.state_dict(), st.mcfg,
+                        {"epoch": epoch, "metrics": metrics, "train": meta["train"]})
+    _write_csv(history, run / "results.csv")
+    plot_results(history, run / "results.png")
