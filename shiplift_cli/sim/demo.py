@@ -31,8 +31,9 @@ from ..errors import FileFormatError, InputError
 from . import mission as _m
 from .mission import PHASES, BrickReport, DemoResult, H_planar
 
-__all__ = ["PHASES", "H_planar", "Scenario", "load_scenario", "check_scenario", "place_bricks",
-           "place_clutter", "BrickReport", "DemoResult", "run_demo"]
+__all__ = ["PHASES", "H_planar", "Pose2D", "ArmTask", "WaveSpec", "Scenario", "load_scenario",
+           "check_scenario", "place_bricks", "place_clutter", "BrickReport", "DemoResult",
+           "run_demo"]
 
 
 @dataclass(frozen=True)
@@ -303,6 +304,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
         m.event(f"drive to the pick-up area failed: {d1.reason}")
         return m.finish(d1.state)
     m.event(f"at the pick-up area after {d1.distance:.1f} m ({d1.count('replan')} replans)")
+    # the clutter is placed when the scene is built, after the first drive's draws
     targets = _m.perceive_pickup(m, d1.state, lambda: place_clutter(sc, rng, truths))
     carried = _m.pick(m, vx, d1.state, targets)
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -138,7 +139,11 @@ class ViperX:
         self.q = model.q_home.copy()
         self.gh, self.ap, self.mt = task.grasp_height, task.approach, task.move_time
         self.tol_m, self.tol_r = task.tolerance_m, math.radians(task.tolerance_deg)
-        self.q_ready = ik_top_grasp(model, [0.25, 0.0, 0.20], 0.0, model.q_home).q  # down, in front
+
+    @functools.cached_property
+    def q_ready(self) -> np.ndarray:
+        """The ready pose: gripper down, in front of the robot."""
+        return ik_top_grasp(self.model, [0.25, 0.0, 0.20], 0.0, self.model.q_home).q
 
     def move(self, p_to, yaw_to, T: float = 1.0) -> None:
         """A short straight move (down to a grasp, up from it): the paper's top-grasp cubic."""
@@ -290,8 +295,7 @@ def drive(m: Mission, i: int, world, state, goal, sensed=None):
     from ..nav import drive_to
 
     with m.phase(i, "planning") as span:
-        d = drive_to(world, state, goal.goal, m.rng,
-                     robot=m.robot, **({} if sensed is None else {"sensed": sensed}))
+        d = drive_to(world, state, goal.goal, m.rng, robot=m.robot, sensed=sensed)
         m.res.drives.append((m.clock, d))
         span[0] = float(d.t[-1] - d.t[0]) if d.t.size else 0.0
         m.clock += span[0]
@@ -418,9 +422,9 @@ def _close_on(m: Mission, vx: ViperX, state, r, e, p_b):
     return H_g_b
 
 
-def _slot_grasp(m: Mission, n_slot: int):
+def _slot_grasp(m: Mission, n_slot: int, H_0_base):
     """Grasp point and yaw of deck slot ``n_slot`` (arm base)."""
-    H_0_slot = H_inv(m.robot.H_base_arm) @ m.robot.H_base_slots[n_slot]
+    H_0_slot = H_0_base @ m.robot.H_base_slots[n_slot]
     p_s = H_0_slot[:3, 3] + [0, 0, BRICK_REST_Z]
     return p_s, _grasp_yaw(_yaw(H_0_slot), p_s)
 
@@ -428,7 +432,7 @@ def _slot_grasp(m: Mission, n_slot: int):
 def _put_in_slot(m: Mission, vx: ViperX, j: int, n_slot: int, H_g_b, H_0_base):
     """Carry the brick in the gripper to deck slot ``n_slot``; (j, n_slot, H_base_b)."""
     r = m.res.bricks[j]
-    p_s, yaw_s = _slot_grasp(m, n_slot)
+    p_s, yaw_s = _slot_grasp(m, n_slot, H_0_base)
     vx.goto(vx.over(p_s), yaw_s)
     vx.move(vx.at(p_s), yaw_s)
     vx.grip("open", 0.5)
@@ -457,7 +461,7 @@ def place_on_shore(m: Mission, vx: ViperX, state, carried) -> list:
             r = m.res.bricks[j]
             H_m_target = H_planar(drops[k].x, drops[k].y, drops[k].yaw, BRICK_REST_Z)
             H_0_target = H_0_base @ H_inv(H_m_base_est) @ H_m_target
-            p_s, yaw_s = _slot_grasp(m, n_slot)
+            p_s, yaw_s = _slot_grasp(m, n_slot, H_0_base)
             vx.goto(vx.over(p_s), yaw_s)
             vx.move(vx.at(p_s), yaw_s)
             vx.grip("close", 0.5)
