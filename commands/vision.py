@@ -299,7 +299,7 @@ def _annotate(frame, dets, folder: Path, used: set) -> None:
     from shiplift_cli.io import atomic_output
 
     colors = {"red": (0, 0, 255), "green": (0, 200, 0), "blue": (255, 80, 0)}
-    im = frame.image.copy()
+    im = frame.color_bgr.copy()
     for d in dets:
         c = colors.get(d.name, (0, 255, 255))
         x1, y1, x2, y2 = (int(round(v)) for v in d.box)
@@ -307,7 +307,7 @@ def _annotate(frame, dets, folder: Path, used: set) -> None:
         cv2.putText(im, f"{d.name} {d.score:.2f}", (x1, max(12, y1 - 4)),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.45, c, 1, cv2.LINE_AA)
     name = frame.source.stem
-    if frame.topic is not None:
+    if frame.topic:
         name += "_" + re.sub(r"[^A-Za-z0-9]+", "_", frame.topic).strip("_") + f"_{frame.index:06d}"
     if name in used:  # same file name in two input folders
         name = f"{frame.source.parent.name}_{name}"
@@ -397,7 +397,7 @@ def detect(
             if isinstance(item, Problem):
                 tally.problem(item)
                 continue
-            d = det.detect(item.image)
+            d = det.detect(item.color_bgr)
             tally.frame(item.source, len(d))
             if annotate is not None:
                 _annotate(item, d, annotate, used_names)
@@ -452,12 +452,15 @@ class _DetectionSink:
         self.live = None
 
     def write(self, item, d, frames_done: int) -> None:
+        from shiplift_cli.io import stamp as io_stamp
+        from shiplift_cli.io import stamp_ns
         from shiplift_cli.vision.sources import detection_array_msg, detections_topic
 
         src = item.source
         if self.writer is not None or self.live is not None:
             t_s = (item.t_ns or 0) * 1e-9 if item.topic else float(frames_done - 1)
-            stamp = item.stamp or {"sec": int(t_s), "nanosec": int((t_s % 1) * 1e9)}
+            stamp = (io_stamp(item.stamp_s) if item.topic else
+                     {"sec": int(t_s), "nanosec": int((t_s % 1) * 1e9)})
             tp = detections_topic(item.topic) if item.topic else "/detections"
             msg = detection_array_msg(d, stamp, item.frame_id or src.stem)
             for w in (self.writer, self.live):
@@ -469,8 +472,8 @@ class _DetectionSink:
                    "detections": [x.to_dict() for x in d]}
             if item.topic:
                 rec.update({"topic": item.topic, "frame": item.index, "t_ns": item.t_ns})
-                if item.stamp:  # the image's header stamp: estimate-pose pairs by it
-                    rec["stamp_ns"] = item.stamp["sec"] * 10**9 + item.stamp["nanosec"]
+                # the image's header stamp: estimate-pose pairs by it
+                rec["stamp_ns"] = stamp_ns(item.stamp_s)
             self.lines.write((json.dumps(rec) + "\n").encode())
 
 

@@ -38,9 +38,9 @@ def count_process(state: dict, item, out, progress) -> TaskOutcome:
     n = bright = 0
     scale = state.get("scale", 1.0)
     for fr in iter_frames(item, state.get("topic")):
-        s = int(fr.image.astype(np.int64).sum())
+        s = int(fr.color_bgr.astype(np.int64).sum())
         out.write(f"{fr.index} {fr.t_s:.6f} {s * scale:.1f}\n".encode())
-        bright += int(fr.image.mean() > 127)
+        bright += int(fr.color_bgr.mean() > 127)
         n += 1
         progress(1)
     return TaskOutcome(n, bright, 0, (), ((0.0, float(bright)),))

@@ -17,14 +17,14 @@ from ._engine import (
     process_input,
     run_batch,
 )
-from ._frames import Frame, expected_frames, image_topics, iter_frames
+from ._frames import expected_frames, image_topics, iter_frames
 from ._inputs import InputItem, discover_inputs
 from ._manifest import MANIFEST_NAME, ManifestRow, is_complete, read_manifest
 from ._tasks import TaskOutcome, TaskSpec, get_task, options_digest, register_task, task_names, timeline_bins
 
 __all__ = [
     "BatchEvent", "BatchSummary", "SetupFailed", "available_cores", "plan_threads",
-    "process_input", "run_batch", "Frame", "expected_frames", "image_from_msg", "image_topics",
+    "process_input", "run_batch", "expected_frames", "image_from_msg", "image_topics",
     "iter_frames", "InputItem", "discover_inputs", "MANIFEST_NAME", "ManifestRow", "is_complete",
     "read_manifest", "TaskOutcome", "TaskSpec", "get_task", "options_digest", "register_task",
     "task_names", "timeline_bins", "BUILTIN_TASKS",

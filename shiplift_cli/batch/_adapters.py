@@ -75,7 +75,7 @@ def detect_process(state: dict, item, out, progress) -> TaskOutcome:
             tally.fail(fr.error)
             rec["error"] = fr.error
         else:
-            dets = detector.detect(fr.image)
+            dets = detector.detect(fr.color_bgr)
             rec["detections"] = [d.to_dict() for d in dets]
             tally.found += len(rec["detections"])
             tally.t.append(fr.t_s)

@@ -12,34 +12,16 @@ manifest's reason.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
-
-import numpy as np
 
 from ..errors import FileFormatError
 from ..io._image import image_from_msg, load_image
+from ..io._streams import IMAGE_TYPES
 from ..io._summary import damage_reason, mcap_topics, summary_topics
+from ..io.rgbd import RgbdFrame
 from ._inputs import InputItem, list_images
 
-__all__ = ["Frame", "image_topics", "iter_frames", "expected_frames", "IMAGE_TYPES"]
+__all__ = ["image_topics", "iter_frames", "expected_frames", "IMAGE_TYPES"]
 
-IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
-
-
-@dataclass(frozen=True)
-class Frame:
-    """One image of an input.
-
-    index : position in the input (0, 1, ...); t_s : log time [s] (image folders: the index);
-    topic : MCAP topic or file name; image : the pixels, or None when ``error`` says why not.
-    """
-
-    index: int
-    t_s: float
-    topic: str
-    image: np.ndarray | None
-    encoding: str = ""
-    error: str | None = None
 
 
 def image_topics(topics: dict, suffix: str | None = None,
@@ -78,18 +60,21 @@ def expected_frames(item: InputItem, suffix: str | None = None) -> int | None:
         return None
 
 
-def _iter_folder(item: InputItem) -> Iterator[Frame]:
+def _iter_folder(item: InputItem) -> Iterator[RgbdFrame]:
     for i, p in enumerate(list_images(item.path)):
         try:
             im = load_image(p)
         except FileFormatError as exc:
-            yield Frame(i, float(i), p.name, None, error=f"{p.name}: {str(exc).split(': ', 1)[-1]}")
+            yield RgbdFrame(i, float(i), p.name, None, None, None,
+                            error=f"{p.name}: {str(exc).split(': ', 1)[-1]}")
             continue
-        yield Frame(i, float(i), p.name, im, p.suffix.lower().lstrip("."))
+        yield RgbdFrame(i, float(i), p.name, im, None, None, encoding=p.suffix.lower().lstrip("."))
 
 
-def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[Frame]:
-    """Stream the frames of one input in file order.
+def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[RgbdFrame]:
+    """Stream the frames of one input in file order, colour only (``depth_m`` and ``K`` None;
+    ``t_s`` the log time, an image folder's index; ``topic`` the MCAP topic or file name;
+    ``color_bgr`` None when ``error`` says why not).
 
     Parameters
     ----------
@@ -122,9 +107,9 @@ def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[Frame]:
         try:
             im, enc = image_from_msg(m.msg, m.msgtype)
         except ValueError as exc:
-            yield Frame(i, t, m.topic, None, error=f"{m.topic} frame {i}: {exc}")
+            yield RgbdFrame(i, t, m.topic, None, None, None, error=f"{m.topic} frame {i}: {exc}")
         else:
-            yield Frame(i, t, m.topic, im, enc)
+            yield RgbdFrame(i, t, m.topic, im, None, None, encoding=enc, t_ns=m.log_time_ns)
         i += 1
     if contents.damaged_at is not None:
         raise FileFormatError(f"{damage_reason(item.path, contents.damaged_at)} "

@@ -46,7 +46,7 @@ def channel_mean_std(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def frame_record(frame) -> dict:
     """The JSON record of one decoded frame (rounded so that the bytes are reproducible)."""
-    im = frame.image
+    im = frame.color_bgr
     mean, std = channel_mean_std(im)
     return {"frame": frame.index, "t": round(frame.t_s, 6), "topic": frame.topic,
             "width": int(im.shape[1]), "height": int(im.shape[0]), "encoding": frame.encoding,

@@ -39,11 +39,13 @@ INFO_TYPE = "sensor_msgs/CameraInfo"
 
 @dataclass(frozen=True)
 class RgbdFrame:
-    """One colour frame with what pose estimation needs.
+    """One colour frame, with what pose estimation needs where the input has it: the one frame
+    type of every reader (recordings, image files and folders, the live camera).
 
-    color_bgr : (H, W, 3) uint8; depth_m : (H, W) float32 z-depth [m] (0 = no return);
-    K : (3, 3) intrinsics [px]; boxes : (N, 4) x0 y0 x1 y1 [px] recorded detections (None when
-    not asked for); classes, scores : per box; error : why the frame cannot be used.
+    color_bgr : (H, W, 3) uint8; depth_m : (H, W) float32 z-depth [m] (0 = no return), None for
+    a colour-only input; K : (3, 3) intrinsics [px] or None; t_s : log time [s] (an image
+    folder: the index); boxes : (N, 4) x0 y0 x1 y1 [px] recorded detections (None when not
+    asked for); classes, scores : per box; error : why the frame cannot be used.
     """
 
     index: int
@@ -63,6 +65,9 @@ class RgbdFrame:
     H_m_c: np.ndarray | None = None       # camera pose in map_frame from /tf, when asked for
     gap_s: float | None = None            # no depth partner: the nearest depth's distance [s]
     tol_s: float | None = None            # ... and the tolerance it was outside of [s]
+    source: Path | None = None            # the input it came from (colour-only readers)
+    t_ns: int | None = None               # its exact log time [ns] (recordings, live)
+    encoding: str = ""                    # the image's encoding (rgb8, jpeg, png, ...)
 
 
 def pick_rgbd_topics(topics: dict, color: str | None, depth: str | None, detections: bool,

@@ -1,7 +1,9 @@
 """Frames for ``shiplift detect``: image files, folders of images, MCAP recordings; and the
 ``vision_msgs/Detection2DArray`` message of a result.
 
-:func:`iter_frames` yields :class:`Frame` (an image to detect on) or :class:`Problem` (one
+:func:`iter_frames` yields :class:`~shiplift_cli.io.rgbd.RgbdFrame` (an image to detect on,
+colour only: ``depth_m`` and ``K`` are None; ``topic`` is "" for an image file) or
+:class:`Problem` (one
 message about one thing that could not be read: a missing file, a recording without an image
 topic, an unsupported encoding, a corrupt frame), so a caller reports each problem once and goes
 on with the rest. A truncated or damaged recording keeps its frames before the damage and
@@ -15,6 +17,7 @@ colour stream, never depth; a topic name given selects by its trailing path segm
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,25 +25,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, ShipliftError
+from ..io import RosTime, stamp_to_s
+from ..io._streams import IMAGE_TYPES
+from ..io.rgbd import RgbdFrame
 from .yolo_data import IMAGE_SUFFIXES
 
-__all__ = ["Frame", "Problem", "iter_frames", "expand_inputs", "detection_array_msg",
+__all__ = ["Problem", "iter_frames", "expand_inputs", "detection_array_msg",
            "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames"]
 
-IMAGE_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage")
-
-
-@dataclass(frozen=True)
-class Frame:
-    """One image: (H, W, 3) uint8 BGR; ``topic``/``t_ns``/``header`` only for MCAP frames."""
-
-    source: Path
-    index: int
-    image: np.ndarray
-    topic: str | None = None
-    t_ns: int | None = None
-    frame_id: str = ""
-    stamp: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -100,7 +92,7 @@ def decode_image_msg(msg, msgtype: str) -> np.ndarray:
     return im
 
 
-def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
+def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[RgbdFrame | Problem]:
     from ..io import McapContents, classify_images, image_encodings, iter_mcap
     from ..io._summary import summary_topics
 
@@ -126,7 +118,6 @@ def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
             if not picked[m.topic] or m.topic in bad_topics:
                 continue
             hdr = m.msg.header
-            stamp = {"sec": int(hdr.stamp.sec), "nanosec": int(hdr.stamp.nanosec)}
             try:
                 im = decode_image_msg(m.msg, m.msgtype)
             except LookupError as exc:  # the whole topic has it: say it once
@@ -137,7 +128,9 @@ def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[Frame | Problem]:
                 yield Problem(path, f"{m.topic}: corrupt frame at {m.log_time_ns} ns ({exc}); "
                               "skipped")
                 continue
-            yield Frame(path, n, im, m.topic, m.log_time_ns, str(hdr.frame_id), stamp)
+            yield RgbdFrame(n, m.log_time_ns * 1e-9, m.topic, im, None, None,
+                            stamp_s=stamp_to_s(hdr.stamp), frame_id=str(hdr.frame_id),
+                            source=path, t_ns=m.log_time_ns)
             n += 1
     except ShipliftError as exc:
         yield Problem(path, str(exc), True)
@@ -154,7 +147,7 @@ def _no_topic(topics: dict, name: str | None) -> str:
 
 
 def iter_frames(inputs: Sequence, topic_suffix: str | None = None
-                ) -> Iterator[Frame | Problem]:
+                ) -> Iterator[RgbdFrame | Problem]:
     """Frames of every input (see the module docstring), in order, with problems in between."""
     from .yolo_data import load_image
 
@@ -167,7 +160,7 @@ def iter_frames(inputs: Sequence, topic_suffix: str | None = None
             yield from _iter_mcap_frames(p, topic_suffix)
         elif p.suffix.lower() in IMAGE_SUFFIXES:
             try:
-                yield Frame(p, 0, load_image(p))
+                yield RgbdFrame(0, 0.0, "", load_image(p), None, None, source=p)
             except FileFormatError as exc:
                 yield Problem(p, str(exc).split(": ", 1)[-1], True)
         else:
@@ -196,8 +189,8 @@ def detection_array_msg(dets, stamp: dict, frame_id: str) -> dict:
 
 
 def live_frames(rgbd, source: str, topic: str, frame_id: str = "camera_color_optical_frame"
-                ) -> Iterator[Frame]:
-    """:class:`Frame`\\ s (BGR) of live RGB-D frames, for ``detect --live``.
+                ) -> Iterator[RgbdFrame]:
+    """The live RGB-D frames for ``detect --live``, stamped with their log time.
 
     ``rgbd`` yields :class:`shiplift_cli.hw.realsense_ros.CameraFrame`\\ s; each goes through
     ``CameraFrame.rgbd``, the one conversion to :class:`shiplift_cli.io.rgbd.RgbdFrame`.
@@ -206,5 +199,4 @@ def live_frames(rgbd, source: str, topic: str, frame_id: str = "camera_color_opt
     for f in rgbd:
         fr = f.rgbd(topic, frame_id)  # the one conversion of a camera frame (RGB -> BGR)
         t_ns = int(round(fr.t_s * 1e9))
-        yield Frame(src, fr.index, fr.color_bgr, topic, t_ns, fr.frame_id,
-                    {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9})
+        yield dataclasses.replace(fr, source=src, t_ns=t_ns, stamp_s=RosTime(t_ns))
