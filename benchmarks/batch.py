@@ -9,7 +9,7 @@ size), written to a temporary folder. Rows:
 * ``detector-load`` stand-in: per frame a letterbox to 640 x 640 and about ``--load-ms`` of
   single-threaded numpy filtering, which stands in for the detector's onnxruntime call
   (issue 6 targets 30 frames/s at 640, about 33 ms per frame) until the detector lands;
-* ``detect`` and ``pipeline`` with the real models, when ``shiplift_cli.vision.infer`` /
+* ``detect`` and ``pipeline`` with the real models, when ``shiplift_cli.vision.detect.infer`` /
   ``.pose`` and the shipped model are installed (skipped otherwise, and said so).
 
 Scaling efficiency = fps(2 workers) / (2 x fps(1 worker)); on a 2-core machine shared with other
@@ -179,7 +179,7 @@ def main() -> None:
         tasks = [("frame-stats", "frame-stats", {}),
                  (f"detector-load stand-in ({passes} passes)", LOAD, {"passes": passes})]
         notes = []
-        if importlib.util.find_spec("shiplift_cli.vision.infer") is not None:
+        if importlib.util.find_spec("shiplift_cli.vision.detect.infer") is not None:
             tasks.append(("detect (shipped model)", "detect", {}))
             if importlib.util.find_spec("shiplift_cli.vision.pose") is not None:
                 rgbd = Path(tmp) / "rgbd"
@@ -187,7 +187,7 @@ def main() -> None:
                 make_rgbd_recordings(rgbd, args.files, args.frames)
                 tasks.append(("pipeline: detect + pose (rendered RGB-D)", "pipeline", {}))
         else:
-            notes.append("detect / pipeline: shiplift_cli.vision.infer is not installed here "
+            notes.append("detect / pipeline: shiplift_cli.vision.detect.infer is not installed here "
                          "(issue 6); the detector-load row stands in for it")
         for label, task, opts in tasks:
             fps, steady = {}, {}

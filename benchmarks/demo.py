@@ -30,7 +30,7 @@ obstacles:
 
 
 def sweep(seeds, scenario=None, model=None):
-    from shiplift_cli.vision.infer import load_detector
+    from shiplift_cli.vision.detect.infer import load_detector
 
     det = load_detector(model)
     ok = delivered = total = 0

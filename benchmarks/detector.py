@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def bench_infer(frames: int, threads: int | None, model_onnx=None, model_torch=None):
-    from shiplift_cli.vision.infer import letterbox, load_detector, to_tensor
+    from shiplift_cli.vision.detect.infer import letterbox, load_detector, to_tensor
 
     rows = []
     rng = np.random.default_rng(0)
@@ -56,8 +56,8 @@ def bench_infer(frames: int, threads: int | None, model_onnx=None, model_torch=N
 def bench_train(sizes, imgszs, batch: int, steps: int, threads: int | None):
     import torch
 
-    from shiplift_cli.vision.model import Detector, DetectorConfig, count_parameters
-    from shiplift_cli.vision.train import train_steps
+    from shiplift_cli.vision.detect.model import Detector, DetectorConfig, count_parameters
+    from shiplift_cli.vision.detect.train import train_steps
 
     if threads:
         torch.set_num_threads(threads)

@@ -42,7 +42,7 @@ TARGETS = {  # set -> (what, check(metrics) -> bool)
 def render_sets(cache: Path, names) -> dict:
     """Render each rendered evaluation set's test split into ``cache`` (resumed when there),
     after checking that the recipe's digest is the pinned one."""
-    from shiplift_cli.vision.evalsets import RENDERED_SETS, set_recipe
+    from shiplift_cli.vision.synth.evalsets import RENDERED_SETS, set_recipe
 
     out = {}
     for s in RENDERED_SETS:
@@ -62,8 +62,8 @@ def render_sets(cache: Path, names) -> dict:
 
 def _false_on_others(det, folder: Path, conf: float) -> tuple[int, int]:
     """Boxes at >= conf on wrist_topdown's non-load bricks (IoU >= 0.5), and those bricks."""
-    from shiplift_cli.vision.infer import box_iou
-    from shiplift_cli.vision.yolo_data import load_image
+    from shiplift_cli.vision.detect.infer import box_iou
+    from shiplift_cli.vision.detect.yolo_data import load_image
 
     others = json.loads((folder / "others.json").read_text())
     hits = n = 0
@@ -79,8 +79,8 @@ def _false_on_others(det, folder: Path, conf: float) -> tuple[int, int]:
 
 
 def score(det, name: str, folder: Path, split, conf: float) -> dict:
-    from shiplift_cli.vision.metrics import evaluate_split
-    from shiplift_cli.vision.yolo_data import find_split, load_image, negatives_split
+    from shiplift_cli.vision.detect.metrics import evaluate_split
+    from shiplift_cli.vision.detect.yolo_data import find_split, load_image, negatives_split
 
     if split is None:  # photos without a brick
         sp = negatives_split(folder, det.names)
@@ -119,8 +119,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--json", type=Path, help="write the rows as JSON")
     a = ap.parse_args()
-    from shiplift_cli.vision.evalsets import REAL_SETS
-    from shiplift_cli.vision.infer import default_model_path, load_detector
+    from shiplift_cli.vision.detect.infer import default_model_path, load_detector
+    from shiplift_cli.vision.synth.evalsets import REAL_SETS
 
     names = a.sets.split(",")
     folders = {k: (v, "test") for k, v in render_sets(a.cache, names).items()}

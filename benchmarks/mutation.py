@@ -44,10 +44,10 @@ PACKAGES = {
     "nav-planning": (["shiplift_cli/nav/_planner.py", "shiplift_cli/nav/_costmap.py",
                       "shiplift_cli/nav/_map.py"],
                      ["tests/test_nav_plan.py", "tests/test_nav_map.py"], 0.70),
-    "pose": (["shiplift_cli/vision/pose.py"],
+    "pose": (["shiplift_cli/vision/pose/__init__.py"],
              ["tests/test_pose.py", "tests/test_pose_render.py", "tests/test_pose_not_a_brick.py"],
              0.70),
-    "metrics": (["shiplift_cli/vision/metrics.py"], ["tests/test_detector_metrics.py"], 0.70),
+    "metrics": (["shiplift_cli/vision/detect/metrics.py"], ["tests/test_detector_metrics.py"], 0.70),
 }
 
 KILLED = {"killed", "timeout", "segfault", "caught by type check"}

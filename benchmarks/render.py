@@ -97,11 +97,11 @@ def main(argv=None) -> int:
     import numpy as np
     import open3d as o3d
 
-    from shiplift_cli.vision import dataset as dsmod
     from shiplift_cli.vision.camera import load_camera
-    from shiplift_cli.vision.recipe import load_recipe
-    from shiplift_cli.vision.render import render
-    from shiplift_cli.vision.scene import sample_scene
+    from shiplift_cli.vision.synth import dataset as dsmod
+    from shiplift_cli.vision.synth.recipe import load_recipe
+    from shiplift_cli.vision.synth.render import render
+    from shiplift_cli.vision.synth.scene import sample_scene
 
     cv2.setNumThreads(1)
     recipe = load_recipe().with_dataset(n=args.n, seed=args.seed, imgsz=640)

@@ -63,8 +63,8 @@ def generate(
     Per split a COCO file, and an Ultralytics data.yaml for the folder.
     """
     from shiplift_cli.vision.camera import load_camera
-    from shiplift_cli.vision.dataset import SPLITS, check_splits, generate_dataset, split_counts
-    from shiplift_cli.vision.recipe import load_recipe
+    from shiplift_cli.vision.synth.dataset import SPLITS, check_splits, generate_dataset, split_counts
+    from shiplift_cli.vision.synth.recipe import load_recipe
 
     from ._common import progress
 
@@ -112,8 +112,8 @@ def show(
     The brick's outline and x/y/z axes from its true pose; the depth image beside it. A YOLO
     folder (what 'dataset label' writes): its label boxes in the class colours.
     """
-    from shiplift_cli.vision.dataset import open_dataset
-    from shiplift_cli.vision.preview import draw_preview, write_image
+    from shiplift_cli.vision.synth.dataset import open_dataset
+    from shiplift_cli.vision.synth.preview import draw_preview, write_image
 
     if output.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise typer.BadParameter("use a .png or .jpg file", param_hint="-o")
@@ -132,8 +132,8 @@ def show(
 
 def _show_yolo(root: Path, index: int, output: Path) -> None:
     from shiplift_cli.errors import InputError
-    from shiplift_cli.vision.preview import draw_yolo_preview, write_image
-    from shiplift_cli.vision.yolo_data import find_split
+    from shiplift_cli.vision.detect.yolo_data import find_split
+    from shiplift_cli.vision.synth.preview import draw_yolo_preview, write_image
 
     split = find_split(root, "train")
     if index >= len(split.images):
@@ -150,7 +150,7 @@ def _label_frames(source: Path, split: str, every: int, limit: int | None, rgbd:
     from shiplift_cli.errors import InputError
 
     if source.is_dir():
-        from shiplift_cli.vision.dataset import open_dataset
+        from shiplift_cli.vision.synth.dataset import open_dataset
 
         ds = open_dataset(source)
         if split not in ds.indices or not ds.indices[split]:

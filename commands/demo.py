@@ -102,7 +102,7 @@ def run_demo(
     sc = load_scenario(scenario, seed=seed, bricks=bricks)
     detector = None
     if model is not None:
-        from shiplift_cli.vision.infer import load_detector
+        from shiplift_cli.vision.detect.infer import load_detector
 
         detector = load_detector(model)
     with ExitStack() as stack:

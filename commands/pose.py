@@ -122,7 +122,7 @@ def estimate_pose(
     stack = contextlib.ExitStack()
     detector = on_frame = None
     if live:
-        from shiplift_cli.vision.infer import load_detector
+        from shiplift_cli.vision.detect.infer import load_detector
 
         detector = load_detector(model, conf=conf)
         view = open_live_view(live_view, tab="run-demo")  # a busy port: exit 2 before the camera

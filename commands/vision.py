@@ -113,10 +113,10 @@ def train(
     check_outputs(("--out", out, "dir"))
     require("torch", "train")
     require("pycocotools", "train")
-    from shiplift_cli.vision.model import PRESETS
-    from shiplift_cli.vision.train import TrainConfig
-    from shiplift_cli.vision.train import train as run_train
-    from shiplift_cli.vision.yolo_data import Augment
+    from shiplift_cli.vision.detect.model import PRESETS
+    from shiplift_cli.vision.detect.train import TrainConfig
+    from shiplift_cli.vision.detect.train import train as run_train
+    from shiplift_cli.vision.detect.yolo_data import Augment
 
     if size not in PRESETS:
         raise typer.BadParameter(f"choose one of {', '.join(PRESETS)}", param_hint="--size")
@@ -234,9 +234,9 @@ def evaluate(
     from rich.table import Table
 
     from shiplift_cli.io import atomic_output
-    from shiplift_cli.vision.infer import load_detector
-    from shiplift_cli.vision.metrics import MISS_CAUSES, SWEEP_CONFS, best_f1, evaluate_split
-    from shiplift_cli.vision.yolo_data import find_split
+    from shiplift_cli.vision.detect.infer import load_detector
+    from shiplift_cli.vision.detect.metrics import MISS_CAUSES, SWEEP_CONFS, best_f1, evaluate_split
+    from shiplift_cli.vision.detect.yolo_data import find_split
 
     check_outputs(("-o", output, (".json",)))
     det = load_detector(model, backend, threads=threads, conf=conf)
@@ -357,7 +357,7 @@ def detect(
     import contextlib
 
     from shiplift_cli.errors import InputError
-    from shiplift_cli.vision.infer import load_detector
+    from shiplift_cli.vision.detect.infer import load_detector
     from shiplift_cli.vision.sources import Problem, expand_inputs
 
     only_with(live, "with --live", *LIVE_NAMES, "live_view")

@@ -386,7 +386,7 @@ def test_partial_ship_scene_merges(tmp_path):
 ])
 def test_bad_yolo_label_names_file_and_line(tmp_path, row, words):
     from shiplift_cli.errors import FileFormatError
-    from shiplift_cli.vision.yolo_data import read_yolo_labels
+    from shiplift_cli.vision.detect.yolo_data import read_yolo_labels
 
     p = tmp_path / "x.txt"
     p.write_text(f"0 0.5 0.5 0.1 0.1\n\n{row}\n")

@@ -2,7 +2,7 @@
 
 Most tests run the adapters on stand-ins with the real signatures (``load_detector``,
 ``Detections`` of ``Detection.to_dict()``; ``estimate_poses`` -> ``PoseEstimate`` /
-``PoseFailure``), injected as ``shiplift_cli.vision.infer`` / ``.pose``, to test the adapters'
+``PoseFailure``), injected as ``shiplift_cli.vision.detect.infer`` / ``.pose``, to test the adapters'
 own logic quickly; the ``real`` tests run the shipped detector and the pose estimator on
 rendered frames and check what they found against the scene's truth.
 """
@@ -145,11 +145,11 @@ def stand_ins(monkeypatch):
     pytest.importorskip("cv2")
     pytest.importorskip("onnxruntime")
     CALLS.clear()
-    infer = _module("shiplift_cli.vision.infer",
+    infer = _module("shiplift_cli.vision.detect.infer",
                     load_detector=lambda model=None, backend=None, *, threads=None, conf=0.25:
                     _Detector(threads))
     pose = _module("shiplift_cli.vision.pose", estimate_poses=_estimate_poses)
-    monkeypatch.setitem(sys.modules, "shiplift_cli.vision.infer", infer)
+    monkeypatch.setitem(sys.modules, "shiplift_cli.vision.detect.infer", infer)
     monkeypatch.setitem(sys.modules, "shiplift_cli.vision.pose", pose)
     import shiplift_cli.vision as vision
 

@@ -196,7 +196,7 @@ def test_only_renders_the_files_of_a_full_render(small, tmp_path):
 def test_hard_recipe_draws_inside_the_shipped_ranges():
     """datasets/bricks_hard.yaml oversamples scenes of bricks.yaml: each range it sets lies
     inside the shipped one, and each categorical choice keeps the shipped options."""
-    from shiplift_cli.vision.recipe import load_recipe
+    from shiplift_cli.vision.synth.recipe import load_recipe
 
     base, hard = load_recipe(), load_recipe(ROOT / "datasets" / "bricks_hard.yaml")
     assert hard.digest != base.digest

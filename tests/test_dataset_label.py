@@ -38,7 +38,7 @@ def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
     box on the sample's 14 train images, and more than half of the loads found at IoU >= 0.7
     (measured 31 of 54: touching same-colour and half-hidden loads are left out by design).
     The YOLO file, the COCO file and the review image agree."""
-    from shiplift_cli.vision.dataset import open_dataset
+    from shiplift_cli.vision.synth.dataset import open_dataset
 
     out = tmp_path / "lab"
     r = run_cli("dataset", "label", SAMPLE, "--split", "train", "-o", out)

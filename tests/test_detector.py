@@ -18,8 +18,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _tiny_bricks import write_tiny_dataset  # noqa: E402
 
 from shiplift_cli.errors import FileFormatError  # noqa: E402
-from shiplift_cli.vision.infer import letterbox, load_detector, to_tensor  # noqa: E402
-from shiplift_cli.vision.model import (  # noqa: E402
+from shiplift_cli.vision.detect.infer import letterbox, load_detector, to_tensor  # noqa: E402
+from shiplift_cli.vision.detect.model import (  # noqa: E402
     Detector,
     DetectorConfig,
     decode_outputs,
@@ -27,8 +27,8 @@ from shiplift_cli.vision.model import (  # noqa: E402
     read_checkpoint,
     save_checkpoint,
 )
-from shiplift_cli.vision.train import BrickData, collate, train_steps  # noqa: E402
-from shiplift_cli.vision.yolo_data import Augment, find_split  # noqa: E402
+from shiplift_cli.vision.detect.train import BrickData, collate, train_steps  # noqa: E402
+from shiplift_cli.vision.detect.yolo_data import Augment, find_split  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +90,7 @@ def test_checkpoint_round_trip_and_export_give_the_same_outputs(tmp_path):
     with torch.no_grad():
         for a, b in zip(net(x), net2(x)):
             torch.testing.assert_close(a, b)
-    from shiplift_cli.vision.infer import export_onnx
+    from shiplift_cli.vision.detect.infer import export_onnx
 
     onnx_path = export_onnx(ck, tmp_path / "m.onnx", imgsz=128)
     d_onnx = load_detector(onnx_path, threads=1)
@@ -131,7 +131,7 @@ def test_bad_checkpoints_fail_cleanly(tmp_path):
 
 
 def test_time_limit_cuts_the_planned_epochs():
-    from shiplift_cli.vision.train import EpochResult, TrainConfig, planned_epochs
+    from shiplift_cli.vision.detect.train import EpochResult, TrainConfig, planned_epochs
 
     h = [EpochResult(1, 30, 1, 1, 1, 0.001, 50.0, 20.0, None, 10.0)]  # 60 s per epoch
     assert planned_epochs(TrainConfig(data=".", epochs=30), h) == 30
@@ -147,7 +147,7 @@ def test_the_model_carries_its_operating_confidence(tmp_path):
     import onnx
 
     from shiplift_cli.errors import FileFormatError
-    from shiplift_cli.vision.infer import DEFAULT_CONF, default_model_path, export_onnx
+    from shiplift_cli.vision.detect.infer import DEFAULT_CONF, default_model_path, export_onnx
 
     net = _net(1).eval()
     ck = tmp_path / "m.safetensors"

@@ -46,15 +46,15 @@ def test_train_writes_checkpoints_curves_and_onnx_and_resumes(run):
     assert len(rows) == 3 and rows[1].startswith("1,") and rows[2].startswith("2,")
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["train"]["epochs"] == 2 and cfg["train"]["imgsz"] == 64  # the resumed recipe
-    from shiplift_cli.vision.model import read_checkpoint
+    from shiplift_cli.vision.detect.model import read_checkpoint
 
     _, mcfg, meta = read_checkpoint(w / "last.safetensors")
     assert meta["epoch"] == 2 and len(meta["history"]) == 2 and mcfg.names == ("red", "green",
                                                                               "blue")
     # the operating confidence, carried by the exported model: --operating-recall 0 is met
     # by every confidence, so it is the highest of the sweep (kept on --resume)
-    from shiplift_cli.vision.infer import load_detector
-    from shiplift_cli.vision.metrics import SWEEP_CONFS
+    from shiplift_cli.vision.detect.infer import load_detector
+    from shiplift_cli.vision.detect.metrics import SWEEP_CONFS
 
     best = read_checkpoint(w / "best.safetensors")[2]["metrics"]["operating_conf"]
     assert best == max(SWEEP_CONFS) and cfg["train"]["operating_recall"] == 0
@@ -219,7 +219,7 @@ def test_train_weights_starts_from_a_checkpoint(run, tmp_path):
     """``--weights``: with lr 0 the parameters after an epoch are the checkpoint's EMA weights."""
     import torch
 
-    from shiplift_cli.vision.model import load_checkpoint, read_checkpoint
+    from shiplift_cli.vision.detect.model import load_checkpoint, read_checkpoint
 
     data, out = run
     src = out / "weights" / "best.safetensors"

@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 pytest.importorskip("pycocotools")
 
-from shiplift_cli.vision.infer import box_iou  # noqa: E402
-from shiplift_cli.vision.metrics import (  # noqa: E402
+from shiplift_cli.vision.detect.infer import box_iou  # noqa: E402
+from shiplift_cli.vision.detect.metrics import (  # noqa: E402
     MISS_CAUSES,
     ImageTruth,
     coco_evaluate,
@@ -248,8 +248,8 @@ def test_operating_points_are_coco_evaluates_p_and_r_at_each_confidence(seed):
 def test_split_truth_reads_visible_fractions():
     from pathlib import Path
 
-    from shiplift_cli.vision.metrics import split_truth
-    from shiplift_cli.vision.yolo_data import find_split
+    from shiplift_cli.vision.detect.metrics import split_truth
+    from shiplift_cli.vision.detect.yolo_data import find_split
 
     root = Path(__file__).parents[1] / "datasets" / "sample"
     truths, source = split_truth(find_split(root, "test"))
@@ -266,7 +266,7 @@ def test_the_stored_operating_point_is_the_best_f1_or_the_highest_conf_meeting_t
         pr, target):
     """train's choice, by its definition: with a recall target, the point meets it and no
     higher confidence does; without, no point has a higher F1 (ties: the lowest confidence)."""
-    from shiplift_cli.vision.metrics import OperatingPoint, operating_point
+    from shiplift_cli.vision.detect.metrics import OperatingPoint, operating_point
 
     pts = [OperatingPoint(0.05 * (k + 1), p, r) for k, (p, r) in enumerate(pr)]
     got = operating_point(pts, target)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shiplift_cli.vision.infer import Letterbox, box_iou, letterbox, nms, postprocess
+from shiplift_cli.vision.detect.infer import Letterbox, box_iou, letterbox, nms, postprocess
 
 
 def _iou1(a, b):

@@ -17,8 +17,8 @@ import pytest
 pytest.importorskip("onnxruntime")
 pytest.importorskip("cv2")
 
-from shiplift_cli.vision.infer import box_iou, default_model_path, load_detector  # noqa: E402
-from shiplift_cli.vision.yolo_data import find_split, load_image, read_yolo_labels  # noqa: E402
+from shiplift_cli.vision.detect.infer import box_iou, default_model_path, load_detector  # noqa: E402
+from shiplift_cli.vision.detect.yolo_data import find_split, load_image, read_yolo_labels  # noqa: E402
 
 SAMPLES = Path(__file__).parent / "data" / "detector_samples"
 pytestmark = pytest.mark.skipif(not default_model_path().is_file(), reason="no shipped model")

@@ -35,7 +35,7 @@ def test_hollow_studs_are_tubes_seen_from_above():
     """Straight down, a ray at a stud's axis ends on the bore's floor 3 mm below the stud's top,
     one on the ring on the top, one between studs on the body; every one of those surfaces faces
     up (the triangles wind outward). The closed twin has its top at the axis."""
-    from shiplift_cli.vision.shapes import (
+    from shiplift_cli.vision.synth.shapes import (
         BRICK_2X4,
         BRICK_2X4_HOLLOW,
         DUPLO_PITCH,
@@ -62,7 +62,7 @@ def test_hollow_studs_are_tubes_seen_from_above():
 def test_hollow_stud_inner_wall_faces_the_axis():
     """A horizontal ray from a bore's axis outward meets the inner wall from inside: its normal
     points back toward the axis."""
-    from shiplift_cli.vision.shapes import BRICK_2X4_HOLLOW, DUPLO_PITCH, STUD_BORE
+    from shiplift_cli.vision.synth.shapes import BRICK_2X4_HOLLOW, DUPLO_PITCH, STUD_BORE
 
     rs = o3d.t.geometry.RaycastingScene()
     rs.add_triangles(o3d.core.Tensor(BRICK_2X4_HOLLOW.vertices.astype(np.float32)),
@@ -78,8 +78,8 @@ def test_hollow_stud_prob_swaps_meshes_only_where_asked():
     """At 1 every Duplo of the section has tube studs, at 0 none, and at 0 the scene is the one
     drawn before the knob existed (no extra random draw): the nominal recipe renders as before."""
     from shiplift_cli.vision.camera import load_camera
-    from shiplift_cli.vision.recipe import load_recipe
-    from shiplift_cli.vision.scene import HOLLOW, sample_scene
+    from shiplift_cli.vision.synth.recipe import load_recipe
+    from shiplift_cli.vision.synth.scene import HOLLOW, sample_scene
 
     cam = load_camera(None, width=160)
     wide = load_recipe(WIDE)
@@ -109,7 +109,7 @@ def test_hollow_stud_prob_swaps_meshes_only_where_asked():
 
 def _one_box_split(tmp_path, boxes):
     """A YOLO folder with one grey 320x240 image holding white rectangles at ``boxes`` (px)."""
-    from shiplift_cli.vision.yolo_data import find_split
+    from shiplift_cli.vision.detect.yolo_data import find_split
 
     (tmp_path / "images").mkdir()
     (tmp_path / "labels").mkdir()
@@ -131,7 +131,7 @@ def test_close_up_boxes_follow_the_pixels(tmp_path_factory, seed, zoom_max):
     """A close-up keeps box and pixels together (the box is the white rectangle's bounding
     box in the output), and an uncut load's long side lies in 0.15 .. zoom_max of the sample
     (at most the 8x cap of a 30 px load)."""
-    from shiplift_cli.vision.yolo_data import Augment, load_train_sample
+    from shiplift_cli.vision.detect.yolo_data import Augment, load_train_sample
 
     split = _one_box_split(tmp_path_factory.mktemp("z"), [(140, 100, 180, 120)])
     aug = Augment(mosaic=0, scale=0.5, hsv_h=0, hsv_s=0, hsv_v=0, fliplr=0.5, zoom=1.0,
@@ -155,7 +155,7 @@ def test_close_ups_reach_wrist_sizes():
     import tempfile
     from pathlib import Path
 
-    from shiplift_cli.vision.yolo_data import Augment, load_train_sample
+    from shiplift_cli.vision.detect.yolo_data import Augment, load_train_sample
 
     with tempfile.TemporaryDirectory() as d:
         split = _one_box_split(Path(d), [(100, 80, 140, 100), (200, 150, 236, 170)])

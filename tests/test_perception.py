@@ -29,7 +29,7 @@ class _Boxes:
     """A detector that finds the scene's true boxes (the interface of BrickDetector.detect)."""
 
     def __init__(self, scene):
-        from shiplift_cli.vision.infer import Detections
+        from shiplift_cli.vision.detect.infer import Detections
 
         b = scene["bricks"]
         names = ("red", "green", "blue")

@@ -32,7 +32,7 @@ from shiplift_cli.vision.pose import (
     points_from_depth,
     pose_error,
 )
-from shiplift_cli.vision.scene import look_down_pose
+from shiplift_cli.vision.synth.scene import look_down_pose
 
 K = np.array([[604.5, 0.0, 321.4], [0.0, 604.6, 246.2], [0.0, 0.0, 1.0]])
 W, H = 640, 480

@@ -23,8 +23,8 @@ from shiplift_cli.vision.pose import (
     mask_share,
     pose_error,
 )
-from shiplift_cli.vision.pose_robust import BRICK_MAX_H, BRICK_MIN_H, height_shares
-from shiplift_cli.vision.scene import look_down_pose
+from shiplift_cli.vision.pose.robust import BRICK_MAX_H, BRICK_MIN_H, height_shares
+from shiplift_cli.vision.synth.scene import look_down_pose
 
 NO_CHECKS = PoseParams(max_flat_share=2.0, max_high_share=2.0, min_mask_share=-1.0,
                        max_empty_share=2.0)

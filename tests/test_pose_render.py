@@ -1,7 +1,7 @@
 """Brick pose on the dataset renderer's scenes (issue 5), with its true H_c_b.
 
 The brick frame is the same on both sides (body centre, x along the long side, z out of the
-studs; ``shiplift_cli.vision.shapes``), so the renderer's truth is compared as it is, modulo the
+studs; ``shiplift_cli.vision.synth.shapes``), so the renderer's truth is compared as it is, modulo the
 brick's half-turn symmetry (``pose_error``).
 """
 

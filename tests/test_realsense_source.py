@@ -234,7 +234,7 @@ def _weak_conf(bgr, ids, pink_id) -> str:
     """A confidence just under the shipped detector's own score on the pink box, so that the
     box it draws there is passed on to the pose estimator whatever that score is (it moves from
     run to run: 0.49 to 0.0074, see the model card)."""
-    from shiplift_cli.vision.infer import box_iou, load_detector
+    from shiplift_cli.vision.detect.infer import box_iou, load_detector
 
     vv, uu = np.nonzero(ids == pink_id)
     pink = np.array([[uu.min(), vv.min(), uu.max() + 1, vv.max() + 1]], dtype=float)

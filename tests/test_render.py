@@ -24,8 +24,8 @@ from shiplift_cli.vision import (  # noqa: E402
     make_scene,
     render,
 )
-from shiplift_cli.vision.scene import _albedo  # noqa: E402
-from shiplift_cli.vision.shapes import DUPLO_PITCH, STUD_DIAMETER, STUD_HEIGHT  # noqa: E402
+from shiplift_cli.vision.synth.scene import _albedo  # noqa: E402
+from shiplift_cli.vision.synth.shapes import DUPLO_PITCH, STUD_DIAMETER, STUD_HEIGHT  # noqa: E402
 
 CAM = load_camera(width=320)
 H_W_C = look_down_pose(0.45, np.radians(55), yaw=0.0)
@@ -294,7 +294,7 @@ def test_visible_fraction_shortcut_agrees_with_the_solo_cast():
     """An isolated brick inside the image skips the solo cast; both give the same count."""
     import importlib
 
-    R = importlib.import_module("shiplift_cli.vision.render")  # the module, not the function
+    R = importlib.import_module("shiplift_cli.vision.synth.render")  # the module, not the function
     scene = _one_brick_scene(yaw=0.9)
     f = render(scene, CAM, H_W_C)
     boxes = R._projected_boxes([CAM.project(scene.objects[0].vertices_w() @ H_W_C[:3, :3]

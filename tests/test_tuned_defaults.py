@@ -1,6 +1,6 @@
 """Tuned defaults held by behaviour: each case fails when the default it pins moves.
 
-lambda_nms (``vision/infer.py`` NMS_IOU = 0.7, chosen on validation per the model card): two
+lambda_nms (``vision/detect/infer.py`` NMS_IOU = 0.7, chosen on validation per the model card): two
 touching red bricks seen obliquely, where the shipped model gives one box per brick and the two
 boxes overlap by 0.55-0.7 IoU. At the shipped default both are kept and each brick gets its own
 box; at a lower lambda_nms NMS drops one of them (case "ends": below 0.7 down to 0.6, case
@@ -23,7 +23,7 @@ from shiplift_cli.vision import (  # noqa: E402
     make_scene,
     render,
 )
-from shiplift_cli.vision.infer import box_iou, default_model_path, load_detector  # noqa: E402
+from shiplift_cli.vision.detect.infer import box_iou, default_model_path, load_detector  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not default_model_path().is_file(), reason="no shipped model")
 

@@ -26,7 +26,7 @@ WIDE = ROOT / "datasets" / "bricks_wide.yaml"
 def test_photo_tile_wraps_without_a_seam(seed, size):
     """Mirrored 2x2, the tile's first and last rows (and columns) are the same texels, so the
     renderer's BORDER_WRAP lookup meets no seam; values stay linear RGB in [0, 1]."""
-    from shiplift_cli.vision.textures import photo_files, photo_texture
+    from shiplift_cli.vision.synth.textures import photo_files, photo_texture
 
     files = photo_files([NEG])
     t = photo_texture(files[seed % len(files)], np.random.default_rng(seed), size)
@@ -38,7 +38,7 @@ def test_photo_tile_wraps_without_a_seam(seed, size):
 def test_photo_tile_is_the_photo_in_linear_light():
     """A tile of the whole photo (crop of 100 %) holds the photo's own colours: the mean of the
     tile equals the mean of the photo converted with the sRGB curve (IEC 61966-2-1)."""
-    from shiplift_cli.vision.textures import photo_texture, srgb_to_linear
+    from shiplift_cli.vision.synth.textures import photo_texture, srgb_to_linear
 
     f = sorted(NEG.glob("*.jpg"))[0]
     im = cv2.imread(str(f))[..., ::-1].astype(np.float32) / 255
@@ -63,7 +63,7 @@ def test_photo_tile_is_the_photo_in_linear_light():
 
 def test_photo_sources_skimage_and_folders(tmp_path):
     from shiplift_cli.errors import InputError
-    from shiplift_cli.vision.textures import SKIMAGE_PHOTOS, photo_files
+    from shiplift_cli.vision.synth.textures import SKIMAGE_PHOTOS, photo_files
 
     sk = photo_files(["skimage"])
     assert len(sk) == len(SKIMAGE_PHOTOS) and all(Path(f).is_file() for f in sk)
@@ -77,7 +77,7 @@ def test_photo_sources_skimage_and_folders(tmp_path):
 # ----------------------------------------------------------------------------- scenes
 def _scenes(recipe, n, seed=0):
     from shiplift_cli.vision.camera import load_camera
-    from shiplift_cli.vision.scene import sample_scene
+    from shiplift_cli.vision.synth.scene import sample_scene
 
     cam = load_camera(None, width=160)
     rng = np.random.default_rng(seed)
@@ -87,9 +87,9 @@ def _scenes(recipe, n, seed=0):
 def test_class_colours_go_only_to_shapes_that_cannot_be_the_load():
     """With class_color_prob 1 every Duplo 2x2/2x3/1x4, jar and box is red, green or blue and
     no 2x4 distractor is; with 0 (the nominal recipe) no distractor takes a class colour."""
-    from shiplift_cli.vision.recipe import load_recipe
-    from shiplift_cli.vision.scene import BRICK_COLORS
-    from shiplift_cli.vision.shapes import BRICK_2X4
+    from shiplift_cli.vision.synth.recipe import load_recipe
+    from shiplift_cli.vision.synth.scene import BRICK_COLORS
+    from shiplift_cli.vision.synth.shapes import BRICK_2X4
 
     wide = load_recipe(WIDE)
     d = json.loads(json.dumps(wide.data))
@@ -115,7 +115,7 @@ def test_class_colours_go_only_to_shapes_that_cannot_be_the_load():
 def test_wide_recipe_views_and_photo_floors():
     """The wide recipe's cameras stay in its ranges (down to 12 cm, up to straight down), and
     its photo floors scale with the camera's height."""
-    from shiplift_cli.vision.recipe import load_recipe
+    from shiplift_cli.vision.synth.recipe import load_recipe
 
     r = load_recipe(WIDE).with_photos([NEG])
     lo, hi = r["camera"]["height_m"]
@@ -133,7 +133,7 @@ def test_wide_recipe_views_and_photo_floors():
 
 
 def test_recipe_digest_names_the_background_folders():
-    from shiplift_cli.vision.recipe import load_recipe
+    from shiplift_cli.vision.synth.recipe import load_recipe
 
     r = load_recipe(WIDE)
     assert r.with_photos([NEG]).digest != r.digest
@@ -144,7 +144,7 @@ def test_recipe_digest_names_the_background_folders():
 def test_a_partial_categorical_map_gives_the_other_kinds_no_weight():
     """bricks_hard.yaml names five floor kinds; the sixth (photo) gets weight 0, after them,
     so its scenes are drawn exactly as before the photo kind existed."""
-    from shiplift_cli.vision.recipe import load_recipe
+    from shiplift_cli.vision.synth.recipe import load_recipe
 
     hard = load_recipe(ROOT / "datasets" / "bricks_hard.yaml")
     t = hard["ground"]["textures"]
@@ -196,7 +196,7 @@ def _yolo_folder(root: Path, n: int, seed: int, names=("red", "green", "blue"),
 
 def test_training_split_joins_folders_and_repeats_negatives(tmp_path):
     from shiplift_cli.errors import FileFormatError
-    from shiplift_cli.vision.yolo_data import find_split, training_split
+    from shiplift_cli.vision.detect.yolo_data import find_split, training_split
 
     a = _yolo_folder(tmp_path / "a", 20, 1)
     b = _yolo_folder(tmp_path / "b", 20, 2, ultralytics=True)
@@ -219,7 +219,7 @@ def test_fine_tune_on_your_own_photos(tmp_path):
     """The README's recipe 'fine-tune on 50 of your own photos', on a small folder: your
     Ultralytics folder first (its val split validates), synthetic renders beside it, real
     photos without the load as negatives, from the shipped weights."""
-    from shiplift_cli.vision.model import read_checkpoint
+    from shiplift_cli.vision.detect.model import read_checkpoint
 
     mine = _yolo_folder(tmp_path / "mine", 6, 4, ultralytics=True)
     synth = _yolo_folder(tmp_path / "synth", 6, 5)
@@ -242,7 +242,7 @@ def test_fine_tune_on_your_own_photos(tmp_path):
 def test_scikit_image_photos_decode_silently_and_as_opencv_does(capfd):
     """Every scikit-image photo decodes without a word on stderr (OpenCV's libpng warns about
     page.png's colour profile in every render worker), to OpenCV's own pixels."""
-    from shiplift_cli.vision.textures import _photo_linear, photo_files, srgb_to_linear
+    from shiplift_cli.vision.synth.textures import _photo_linear, photo_files, srgb_to_linear
 
     capfd.readouterr()
     for f in photo_files(["skimage"]):
@@ -259,7 +259,7 @@ def test_evaluation_sets_keep_their_pinned_digests():
     """The model card's synthetic sets are rendered again from recipe + seed
     (benchmarks/detector_card.py); a recipe change that would change their images changes the
     digest and fails here first."""
-    from shiplift_cli.vision.evalsets import RENDERED_SETS, set_recipe
+    from shiplift_cli.vision.synth.evalsets import RENDERED_SETS, set_recipe
 
     for s in RENDERED_SETS:
         assert set_recipe(s, ROOT / "datasets").digest == s.digest, s.name

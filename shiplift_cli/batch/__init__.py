@@ -39,14 +39,14 @@ BUILTIN_TASKS = (
              suffix=".frames.jsonl", counts="-"),
     TaskSpec("detect", "Brick detection (Algorithm 1) on every colour frame.",
              f"{_A}:detect_setup", f"{_A}:detect_process", suffix=".detections.jsonl",
-             counts="detections", requires=("shiplift_cli.vision.infer", "onnxruntime"),
+             counts="detections", requires=("shiplift_cli.vision.detect.infer", "onnxruntime"),
              ship=("model",), extras=_VISION),
     TaskSpec("estimate-pose", "Brick poses (Algorithm 2 or robust) from RGB-D and recorded "
              "detections.", f"{_A}:pose_setup", f"{_A}:pose_process", suffix=".poses.jsonl",
              counts="poses", requires=("shiplift_cli.vision.pose", "cv2"), extras=_VISION),
     TaskSpec("pipeline", "Detection then pose estimation on every RGB-D frame.",
              f"{_A}:pipeline_setup", f"{_A}:pipeline_process", suffix=".pipeline.jsonl",
-             counts="poses", requires=("shiplift_cli.vision.infer", "shiplift_cli.vision.pose",
+             counts="poses", requires=("shiplift_cli.vision.detect.infer", "shiplift_cli.vision.pose",
                                        "onnxruntime", "cv2"), ship=("model",), extras=_VISION),
 )
 for _spec in BUILTIN_TASKS:

@@ -2,7 +2,7 @@
 
 They import, inside the functions (so this module imports without the ``vision`` extra):
 
-* ``shiplift_cli.vision.infer.load_detector(model, backend, threads=, conf=)`` -> a detector whose
+* ``shiplift_cli.vision.detect.infer.load_detector(model, backend, threads=, conf=)`` -> a detector whose
   ``detect(image_bgr)`` returns ``Detections`` (iterating gives ``Detection`` with ``to_dict()``);
 * ``shiplift_cli.vision.perception``: the one detect-then-pose step of a frame
   (:func:`~shiplift_cli.vision.perception.detect_and_estimate`, the same as ``estimate-pose``
@@ -57,7 +57,7 @@ class _Tally:
 # ----------------------------------------------------------------------------- detect
 def detect_setup(options: dict, threads: int) -> dict:
     """Load the detector once per worker: onnxruntime with ``threads`` intra-op threads."""
-    from shiplift_cli.vision.infer import load_detector
+    from shiplift_cli.vision.detect.infer import load_detector
 
     det = load_detector(options.get("model"), options.get("backend"), threads=threads,
                         conf=None if options.get("conf") is None else float(options["conf"]))

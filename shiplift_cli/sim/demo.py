@@ -247,8 +247,8 @@ def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarra
 def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
     """``clutter`` distractor objects (other shapes and colours) among the bricks."""
     from ..vision import SceneObject, brick_pose_on_floor
-    from ..vision.recipe import load_recipe
-    from ..vision.scene import distractor_shape, plastic_material
+    from ..vision.synth.recipe import load_recipe
+    from ..vision.synth.scene import distractor_shape, plastic_material
 
     n = sc.clutter
     if n <= 0:
@@ -282,7 +282,7 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     wall0 = time.perf_counter()
     rng = np.random.default_rng(sc.seed)
     if detector is None:
-        from ..vision.infer import load_detector
+        from ..vision.detect.infer import load_detector
 
         detector = load_detector()
     truths = place_bricks(sc, rng)

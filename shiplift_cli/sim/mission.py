@@ -249,7 +249,7 @@ def _miss_note(view, camera, dets, ests, min_conf: float) -> str:
     """Why a brick got no usable pose, for the report only (it reads the render's truth):
     out of view, hidden (behind something or cut by the border), detected but its pose
     refused, or missed by the detector."""
-    from ..vision.infer import box_iou
+    from ..vision.detect.infer import box_iou
 
     (u, v), _ = camera.project(view.H_c_o[:3, 3])  # NaN behind the camera
     if not (0 <= u < camera.width and 0 <= v < camera.height):
@@ -270,7 +270,7 @@ def _perceive(m: Mission, scene, H_m_c_true, H_m_c_est, seed: int):
     from ..io.rgbd import RgbdFrame
     from ..vision import render, sample_sensors
     from ..vision.perception import detect_and_estimate
-    from ..vision.recipe import load_recipe
+    from ..vision.synth.recipe import load_recipe
 
     cs, ds = sample_sensors(load_recipe())
     frame = render(scene, m.camera, H_m_c_true, m.rng, cs, ds)

@@ -16,7 +16,7 @@ Heavy libraries (open3d, cv2) are imported inside the functions that need them.
 """
 
 from .camera import CameraModel, default_camera_path, load_camera
-from .dataset import (
+from .synth.dataset import (
                       BrickLabel,
                       Dataset,
                       Sample,
@@ -25,9 +25,9 @@ from .dataset import (
                       open_dataset,
                       split_counts,
 )
-from .recipe import Recipe, default_recipe_path, load_recipe
-from .render import Frame, ObjectView, canonical_brick_pose, render
-from .scene import (
+from .synth.recipe import Recipe, default_recipe_path, load_recipe
+from .synth.render import Frame, ObjectView, canonical_brick_pose, render
+from .synth.scene import (
                       BRICK_COLORS,
                       CLASS_NAMES,
                       ColorSensor,
@@ -42,7 +42,7 @@ from .scene import (
                       sample_scene,
                       sample_sensors,
 )
-from .shapes import BRICK_2X4, Shape, box, brick_corners_b, cylinder, duplo
+from .synth.shapes import BRICK_2X4, Shape, box, brick_corners_b, cylinder, duplo
 
 __all__ = [
     "CameraModel", "default_camera_path", "load_camera",

@@ -25,7 +25,7 @@ mislabelled: the label set is for training, where a missed box costs less than a
 
 The measurement rules are a few array passes per frame, hand-written because no library
 segments "things of one size standing on a plane"; the plane fit and the pose check are the
-project's own (:mod:`~shiplift_cli.vision.pose`, :mod:`~shiplift_cli.vision.pose_robust`).
+project's own (:mod:`~shiplift_cli.vision.pose`, :mod:`~shiplift_cli.vision.pose.robust`).
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def hue_classes(rgb) -> np.ndarray:
 def _footprint(P: np.ndarray, n: np.ndarray) -> tuple[float, float]:
     """Sides (long, short) [m] of the minimum-area rectangle of points P (N, 3) in the plane."""
     cv2 = require("cv2", "vision")
-    from .pose_robust import _plane_basis
+    from .pose.robust import _plane_basis
 
     e1, e2 = _plane_basis(n)
     xy = np.stack([P @ e1, P @ e2], axis=1).astype(np.float32)

@@ -1,6 +1,6 @@
 """The LEGO Duplo 2x4 brick as the pose estimator sees it: its frame, dimensions and surface model.
 
-The brick frame {b} is the renderer's (``shiplift_cli.vision.shapes``): origin at the centre of the
+The brick frame {b} is the renderer's (``shiplift_cli.vision.synth.shapes``): origin at the centre of the
 body box (studs excluded), x along the long side (63.8 mm), y along the short side (31.8 mm), z out
 of the studs. The body spans z = -9.6 .. +9.6 mm and the studs reach z = +14.1 mm, so a brick on the
 floor has its origin 9.6 mm above it. The eight studs make the brick look the same after a half
@@ -20,8 +20,8 @@ from functools import lru_cache
 import numpy as np
 
 from ..spatial import rot_z
-from .shapes import BRICK_2X4, STUD_DIAMETER, STUD_HEIGHT
-from .shapes import DUPLO_PITCH as STUD_PITCH
+from .synth.shapes import BRICK_2X4, STUD_DIAMETER, STUD_HEIGHT
+from .synth.shapes import DUPLO_PITCH as STUD_PITCH
 
 __all__ = [
     "BRICK_LENGTH", "BRICK_WIDTH", "BRICK_HEIGHT", "STUD_DIAMETER", "STUD_HEIGHT", "STUD_PITCH",
@@ -289,7 +289,7 @@ def synthetic_scene(rng: np.random.Generator, K, width: int, height: int, *, n_b
     visible (pixels)}``.
     """
     K = np.asarray(K, dtype=float)
-    from .scene import look_down_pose
+    from .synth.scene import look_down_pose
 
     H_g_c = look_down_pose(rng.uniform(*height_m), np.radians(rng.uniform(*tilt_deg)), 0.0,
                             np.radians(rng.normal(0, 1.0)))

@@ -104,7 +104,7 @@ def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection
     suf = p.suffix.lower()
     out: list[Detection] = []
     if suf == ".txt":  # the training labels' reader: class ids, NaN and sizes checked
-        from .yolo_data import read_yolo_labels
+        from .detect.yolo_data import read_yolo_labels
 
         return [Detection(tuple(r[1:]), COLOURS[int(r[0])])
                 for r in read_yolo_labels(p, width, height, len(COLOURS))]

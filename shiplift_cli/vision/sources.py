@@ -28,7 +28,7 @@ from ..errors import FileFormatError, ShipliftError
 from ..io import RosTime, stamp_to_s
 from ..io._streams import IMAGE_TYPES
 from ..io.rgbd import RgbdFrame
-from .yolo_data import IMAGE_SUFFIXES
+from .detect.yolo_data import IMAGE_SUFFIXES
 
 __all__ = ["Problem", "iter_frames", "expand_inputs", "detection_array_msg",
            "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames"]
@@ -149,7 +149,7 @@ def _no_topic(topics: dict, name: str | None) -> str:
 def iter_frames(inputs: Sequence, topic_suffix: str | None = None
                 ) -> Iterator[RgbdFrame | Problem]:
     """Frames of every input (see the module docstring), in order, with problems in between."""
-    from .yolo_data import load_image
+    from .detect.yolo_data import load_image
 
     for p in expand_inputs(inputs):
         if str(p) == "-":

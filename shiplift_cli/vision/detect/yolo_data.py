@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, require
-from ..io._image import load_image  # the one image-file reader; re-exported
+from ...errors import FileFormatError, require
+from ...io._image import load_image  # the one image-file reader; re-exported
 
 __all__ = [
     "IMAGE_SUFFIXES", "DataSplit", "find_split", "read_yolo_labels", "read_names", "load_image",
@@ -49,7 +49,7 @@ class DataSplit:
 
 
 def _data_yaml(root: Path) -> dict:
-    from ..io._yaml import read_yaml  # the one YAML loader (1.2 numbers, UTF-8, one line)
+    from ...io._yaml import read_yaml  # the one YAML loader (1.2 numbers, UTF-8, one line)
 
     y = root / "data.yaml"
     if not y.is_file():

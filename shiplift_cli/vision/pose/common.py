@@ -2,7 +2,7 @@
 points, the brick mask (k-means), seeded RANSAC planes, the model fit's quality and the checks
 against the box, the mask and free space. The methods themselves are in
 :mod:`shiplift_cli.vision.pose` (Algorithm 2, the entry points) and
-:mod:`shiplift_cli.vision.pose_robust`; this module imports neither, so the two stay one
+:mod:`shiplift_cli.vision.pose.robust`; this module imports neither, so the two stay one
 layer above it (no import circle).
 """
 
@@ -13,8 +13,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import InputError
-from .brick import BRICK_HALF, COLOURS, STUD_DIAMETER, STUD_HEIGHT, STUD_PITCH, model_points
+from ...errors import InputError
+from ..brick import BRICK_HALF, COLOURS, STUD_DIAMETER, STUD_HEIGHT, STUD_PITCH, model_points
 
 __all__ = [
     "PoseParams", "PoseEstimate", "PoseFailure", "FAILURE_REASONS", "METHODS",
@@ -190,7 +190,7 @@ def kabsch_rotation(vectors_c, vectors_b, weights=None) -> np.ndarray:
     -------
     ndarray (3, 3)  Minimises sum w_i |a_i - R b_i|^2 (scipy ``Rotation.align_vectors``).
     """
-    from ..spatial import align_vectors
+    from ...spatial import align_vectors
 
     a = np.asarray(vectors_c, dtype=float).reshape(-1, 3)
     b = np.asarray(vectors_b, dtype=float).reshape(-1, 3)

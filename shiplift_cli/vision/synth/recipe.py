@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
-from ..errors import InputError
+from ...errors import InputError
 
 __all__ = ["Recipe", "load_recipe", "default_recipe_path"]
 
@@ -68,7 +68,7 @@ class Recipe:
 
 
 def _read_yaml(p: Path):
-    from ._yaml import read_yaml
+    from .._yaml import read_yaml
 
     return read_yaml(p, "recipe")
 
@@ -151,7 +151,7 @@ def load_recipe(path=None) -> Recipe:
         over = _read_yaml(p)
         source = str(p)
         if over is None:
-            from ..errors import FileFormatError
+            from ...errors import FileFormatError
 
             raise FileFormatError(f"{p}: empty recipe file; give the keys to change, or drop "
                                   "--recipe to use the shipped one")

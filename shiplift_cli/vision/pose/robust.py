@@ -52,7 +52,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ._pose_parts import (
+from ..brick import BRICK_HALF, COLOURS, model_points
+from .common import (
     PoseEstimate,
     PoseParams,
     box_iou,
@@ -67,7 +68,6 @@ from ._pose_parts import (
     segment_plane,
     subsample,
 )
-from .brick import BRICK_HALF, COLOURS, model_points
 
 __all__ = ["robust_one", "footprint_candidates", "icp_refine"]
 

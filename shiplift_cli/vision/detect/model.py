@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from ..errors import FileFormatError
+from ...errors import FileFormatError
 
 __all__ = [
     "DetectorConfig", "Detector", "decode_outputs", "make_anchors", "ExportModel",
@@ -293,7 +293,7 @@ def save_checkpoint(path, tensors: dict, cfg: DetectorConfig, meta: dict | None 
     a readable ``<stem>.json`` is written beside it."""
     from safetensors.torch import save
 
-    from ..io import atomic_output
+    from ...io import atomic_output
 
     path = Path(path)
     md = {"config": cfg.to_json(), "format": "shiplift-detector-1"}

@@ -33,10 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..errors import FileFormatError, InputError, require
-from ..io import atomic_output
-from .camera import CameraModel
+from ... import __version__
+from ...errors import FileFormatError, InputError, require
+from ...io import atomic_output
+from ..camera import CameraModel
 from .recipe import Recipe
 from .scene import CLASS_NAMES
 
@@ -113,7 +113,7 @@ def make_example(recipe: Recipe, camera: CameraModel, seed: int, index: int, cou
                  nthreads: int = 1, **render_kw) -> Example:
     """Render image ``index`` of a dataset and its labels (deterministic in (seed, index)).
 
-    ``render_kw`` go to :func:`~shiplift_cli.vision.render.render` (e.g. ``cull=False``).
+    ``render_kw`` go to :func:`~shiplift_cli.vision.synth.render.render` (e.g. ``cull=False``).
     """
     from .render import render
     from .scene import sample_scene

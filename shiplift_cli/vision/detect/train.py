@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..errors import FileFormatError, InputError
+from ...errors import FileFormatError, InputError
 from .loss import DetectionLoss
 from .model import Detector, DetectorConfig, read_checkpoint, save_checkpoint
 from .yolo_data import Augment, DataSplit, find_split, load_train_sample, seed_for, training_split
@@ -296,7 +296,7 @@ def plot_results(history, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import save_figure
+    from ...io import save_figure
 
     ep = [h.epoch for h in history]
     fig, axes = plt.subplots(2, 4, figsize=(14, 6), constrained_layout=True)
@@ -317,7 +317,7 @@ def plot_results(history, path) -> None:
 
 
 def _write_csv(history, path) -> None:
-    from ..io import atomic_output
+    from ...io import atomic_output
 
     buf = io.StringIO()
     w = csv.writer(buf)
@@ -527,7 +527,7 @@ def _build_state(cfg: TrainConfig, names, tensors, state_meta: dict, pg: _Proces
 
 
 def _write_config(run: Path, cfg: TrainConfig, mcfg: DetectorConfig) -> None:
-    from ..io import atomic_output
+    from ...io import atomic_output
 
     run.mkdir(parents=True, exist_ok=True)
     with atomic_output(run / "config.json") as f:

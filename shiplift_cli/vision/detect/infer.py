@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, InputError, require
+from ...errors import FileFormatError, InputError, require
 
 __all__ = [
     "Detection", "Detections", "Letterbox", "letterbox", "nms", "box_iou", "postprocess",
@@ -404,7 +404,7 @@ def export_onnx(checkpoint_or_net, out, imgsz: int | None = None, opset: int = 1
 
     import torch
 
-    from ..io import atomic_output
+    from ...io import atomic_output
     from .model import Detector, ExportModel, load_checkpoint
 
     if isinstance(checkpoint_or_net, Detector):

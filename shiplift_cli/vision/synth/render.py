@@ -1,6 +1,6 @@
 """CPU ray-cast renderer of RGB-D brick scenes on Open3D's ``RaycastingScene`` (Embree).
 
-:func:`render` turns a :class:`~shiplift_cli.vision.scene.Scene`, a camera model and a camera
+:func:`render` turns a :class:`~shiplift_cli.vision.synth.scene.Scene`, a camera model and a camera
 pose H_w_c into a :class:`Frame`: colour (uint8), aligned depth (uint16 mm, 0 = invalid),
 instance ids, normals and, per object, its true pose H_c_o and visible fraction.
 
@@ -28,8 +28,8 @@ from functools import cached_property
 
 import numpy as np
 
-from ..errors import InputError, require
-from .camera import CameraModel
+from ...errors import InputError, require
+from ..camera import CameraModel
 from .scene import ColorSensor, DepthSensor, Scene
 from .shapes import BRICK_2X4
 from .textures import linear_to_srgb8

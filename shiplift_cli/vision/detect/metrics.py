@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, require
+from ...errors import FileFormatError, require
 from .infer import box_iou
 
 __all__ = ["ImageTruth", "ClassMetrics", "EvalResult", "coco_evaluate", "split_truth",

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import FileFormatError, require
-from ..io import atomic_output
+from ...errors import FileFormatError, require
+from ...io import atomic_output
 from .shapes import BRICK_2X4, brick_corners_b
 
 __all__ = ["draw_preview", "draw_pose_axes", "depth_colormap", "write_image"]
@@ -43,7 +43,7 @@ def depth_colormap(depth_mm: np.ndarray) -> np.ndarray:
 
 
 def draw_preview(sample, *, with_depth: bool = True) -> np.ndarray:
-    """BGR preview of a :class:`~shiplift_cli.vision.dataset.Sample`: boxes of the visible
+    """BGR preview of a :class:`~shiplift_cli.vision.synth.dataset.Sample`: boxes of the visible
     pixels (grey = ignored), class and visible fraction, brick outline and pose axes."""
     cv2 = require("cv2", "vision")
     img = np.ascontiguousarray(sample.rgb[..., ::-1])
@@ -74,10 +74,10 @@ def draw_preview(sample, *, with_depth: bool = True) -> np.ndarray:
 
 
 def draw_yolo_preview(split, index: int) -> np.ndarray:
-    """BGR preview of image ``index`` of a YOLO folder (:class:`~shiplift_cli.vision.yolo_data.
+    """BGR preview of image ``index`` of a YOLO folder (:class:`~shiplift_cli.vision.detect.yolo_data.
     DataSplit`): its label boxes in the class colours, with the class names."""
     cv2 = require("cv2", "vision")
-    from .yolo_data import load_image, read_yolo_labels
+    from ..detect.yolo_data import load_image, read_yolo_labels
 
     img = np.ascontiguousarray(load_image(split.images[index]))
     h, w = img.shape[:2]
