@@ -16,6 +16,7 @@ Heavy libraries (open3d, cv2) are imported inside the functions that need them.
 """
 
 from .camera import CameraModel, default_camera_path, load_camera
+from .classes import COLOURS
 from .synth.dataset import (
                       BrickLabel,
                       Dataset,
@@ -29,7 +30,6 @@ from .synth.recipe import Recipe, default_recipe_path, load_recipe
 from .synth.render import Frame, ObjectView, canonical_brick_pose, render
 from .synth.scene import (
                       BRICK_COLORS,
-                      CLASS_NAMES,
                       ColorSensor,
                       DepthSensor,
                       Ground,
@@ -50,7 +50,7 @@ __all__ = [
     "split_counts",
     "Recipe", "default_recipe_path", "load_recipe",
     "Frame", "ObjectView", "canonical_brick_pose", "render",
-    "BRICK_COLORS", "CLASS_NAMES", "ColorSensor", "DepthSensor", "Ground", "Light", "Scene",
+    "BRICK_COLORS", "COLOURS", "ColorSensor", "DepthSensor", "Ground", "Light", "Scene",
     "SceneObject", "brick_pose_on_floor", "look_down_pose", "make_scene", "sample_scene",
     "sample_sensors",
     "sample_sensors",

@@ -20,6 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..spatial import rot_z
+from .classes import COLOURS
 from .synth.shapes import BRICK_2X4, STUD_DIAMETER, STUD_HEIGHT
 from .synth.shapes import DUPLO_PITCH as STUD_PITCH
 
@@ -34,7 +35,6 @@ BRICK_HALF = np.array(BRICK_2X4.half_size, dtype=float)  # half extents [m]: 31.
 BRICK_HALF.setflags(write=False)
 BRICK_LENGTH, BRICK_WIDTH, BRICK_HEIGHT = (float(v) for v in 2 * BRICK_HALF)  # 63.8, 31.8, 19.2 mm
 
-COLOURS = ("red", "green", "blue")  # class ids 0, 1, 2 (the dataset's order)
 
 
 Rz = rot_z  # rotation about z by yaw [rad], shape (3, 3) (spatial's, under the name used here)

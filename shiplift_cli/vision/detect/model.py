@@ -23,6 +23,7 @@ import torch
 from torch import nn
 
 from ...errors import FileFormatError
+from ..classes import COLOURS
 
 __all__ = [
     "DetectorConfig", "Detector", "decode_outputs", "make_anchors", "ExportModel",
@@ -30,7 +31,7 @@ __all__ = [
 ]
 
 STRIDES = (8, 16, 32)
-DEFAULT_NAMES = ("red", "green", "blue")
+DEFAULT_NAMES = COLOURS
 
 #: name -> (widths of the five backbone stages, C2f depth); "n" is YOLOv8n's backbone and neck
 PRESETS: dict[str, tuple[tuple[int, int, int, int, int], int, int]] = {

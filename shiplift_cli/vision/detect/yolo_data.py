@@ -27,6 +27,7 @@ import numpy as np
 
 from ...errors import FileFormatError, require
 from ...io._image import load_image  # the one image-file reader; re-exported
+from ..classes import COLOURS
 
 __all__ = [
     "IMAGE_SUFFIXES", "DataSplit", "find_split", "read_yolo_labels", "read_names", "load_image",
@@ -60,7 +61,7 @@ def _data_yaml(root: Path) -> dict:
     return d
 
 
-def read_names(root: Path, default=("red", "green", "blue")) -> tuple[str, ...]:
+def read_names(root: Path, default=COLOURS) -> tuple[str, ...]:
     """Class names from ``root/data.yaml`` (list or {id: name}); ``default`` without one."""
     names = _data_yaml(root).get("names", default)
     if isinstance(names, dict):

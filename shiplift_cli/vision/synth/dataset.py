@@ -37,8 +37,8 @@ from ... import __version__
 from ...errors import FileFormatError, InputError, require
 from ...io import atomic_output
 from ..camera import CameraModel
+from ..classes import COLOURS
 from .recipe import Recipe
-from .scene import CLASS_NAMES
 
 __all__ = ["SPLITS", "split_counts", "split_of", "Example", "make_example", "encode_example",
            "generate_dataset", "check_splits", "write_coco", "BrickLabel", "Sample", "Dataset",
@@ -136,7 +136,7 @@ def make_example(recipe: Recipe, camera: CameraModel, seed: int, index: int, cou
         rec = {"id": view.id, "kind": view.kind, "shape": obj.shape.name, "color": view.color,
                "H_c_b": _round(view.H_c_o), "pixels": view.pixels}
         if view.kind == "brick":
-            cls = CLASS_NAMES.index(view.color)
+            cls = COLOURS.index(view.color)
             vf = view.visible_fraction
             ignore = bool(vf < lab["min_visible_fraction"] or view.pixels < lab["min_pixels"])
             rec.update(class_id=cls, visible_fraction=round(vf, 4), full_pixels=view.full_pixels,
@@ -296,7 +296,7 @@ def generate_dataset(root, recipe: Recipe, camera: CameraModel, *, workers: int 
                              f"({', '.join(diff)} differ); use another --out, or --overwrite")
     root.mkdir(parents=True, exist_ok=True)
     info = {"tool": f"shiplift {__version__}", "settings": settings, "recipe": recipe.data,
-            "classes": list(CLASS_NAMES)}
+            "classes": list(COLOURS)}
     _write(root, "dataset.json", (json.dumps(info, indent=1) + "\n").encode())
     done = set() if overwrite else done_indices(root, settings)
     todo = [i for i in range(settings["n"])
@@ -361,9 +361,9 @@ def _data_yaml(counts, present=SPLITS) -> str:
     for split, c in zip(SPLITS, counts, strict=True):
         if c and split in present:
             lines.append(f"{split}: images/{split}")
-    lines.append(f"nc: {len(CLASS_NAMES)}")
+    lines.append(f"nc: {len(COLOURS)}")
     lines.append("names:")
-    lines += [f"  {i}: {n}" for i, n in enumerate(CLASS_NAMES)]
+    lines += [f"  {i}: {n}" for i, n in enumerate(COLOURS)]
     return "\n".join(lines) + "\n"
 
 
@@ -378,7 +378,7 @@ def write_coco(root, settings, splits=SPLITS) -> list[Path]:
     root = Path(root)
     counts = split_counts(settings["n"], settings["split"])
     cats = [{"id": i + 1, "name": n, "supercategory": "duplo_2x4"}
-            for i, n in enumerate(CLASS_NAMES)]
+            for i, n in enumerate(COLOURS)]
     written = []
     for split, c in zip(SPLITS, counts, strict=True):
         if not c or split not in splits:

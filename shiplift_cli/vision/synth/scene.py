@@ -11,17 +11,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..classes import BRICK_COLORS
 from .shapes import BRICK_2X4, BRICK_2X4_HOLLOW, Shape, box, cylinder, duplo
 from .textures import make_texture, photo_files, photo_texture, srgb_to_linear
 
-__all__ = ["BRICK_COLORS", "DISTRACTOR_COLORS", "CLASS_NAMES", "SceneObject", "Light", "Ground",
+__all__ = ["BRICK_COLORS", "DISTRACTOR_COLORS", "SceneObject", "Light", "Ground",
            "ColorSensor", "DepthSensor", "Scene", "look_down_pose", "brick_pose_on_floor",
            "make_scene", "sample_scene", "sample_sensors", "light_color", "DUPLO_2X2",
            "plastic_material", "distractor_shape", "distractor_color", "DUPLO_DISTRACTORS"]
 
 # sRGB albedo of the plastics (0..255), close to LEGO Duplo bright red / green / blue
-BRICK_COLORS = {"red": (201, 26, 9), "green": (0, 146, 71), "blue": (0, 87, 168)}
-CLASS_NAMES = tuple(BRICK_COLORS)
 DISTRACTOR_COLORS = {
     "yellow": (250, 200, 10), "orange": (254, 138, 24), "white": (236, 236, 232),
     "black": (33, 33, 33), "grey": (160, 165, 169), "purple": (129, 0, 123),
