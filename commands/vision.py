@@ -191,7 +191,7 @@ class _TrainReport:
                        f"{r.images_per_s:.1f} img/s", soft_wrap=True)
         if r.metrics:
             t = Table(show_header=True, box=None, pad_edge=False)
-            for c in ("AP@0.5", "AP@0.5:0.95", "P", "R", "best-F1 conf"):
+            for c in ("AP@0.5", "AP@0.5:0.95", "P", "R", "operating conf"):
                 t.add_column(c, justify="right")
             m = r.metrics
             oc = m.get("operating_conf")

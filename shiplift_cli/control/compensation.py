@@ -415,10 +415,9 @@ def _platform_goals(rig: ShipRig, waves, segs, t0: float):
 def _start_plant(rig: ShipRig, plant, q0, rng, legs0):
     """The plant (a SimPlant at ``q0`` unless one is given) started at the first goal legs;
     (plant, the arm's start, the legs): a hardware plant's start is its measured joints."""
-    q_start = None
+    q_start = np.asarray(q0 if q0 is not None else (
+        rig.q_start if rig.q_start is not None else rig.arm.q_home), dtype=float)
     if plant is None:
-        q_start = np.asarray(q0 if q0 is not None else (
-            rig.q_start if rig.q_start is not None else rig.arm.q_home), dtype=float)
         plant = SimPlant(rig, q_start, rng)
     legs = plant.start(legs0)
     if not plant.scores_truth:

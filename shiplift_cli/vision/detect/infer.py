@@ -39,7 +39,8 @@ __all__ = [
 NMS_IOU = 0.7
 #: The confidence threshold of a model that carries no operating confidence of its own (the
 #: shipped run 14, and Ultralytics' predict default); models trained by 'shiplift train' carry
-#: the best-F1 confidence of their validation split in their metadata (``conf``).
+#: their operating confidence in their metadata (``conf``): the best F1 of their validation
+#: split, or with ``--operating-recall R`` the highest confidence whose val recall meets R.
 DEFAULT_CONF = 0.25
 
 BACKENDS = ("onnx", "torch", "cv2")
