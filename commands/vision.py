@@ -459,8 +459,7 @@ class _DetectionSink:
         src = item.source
         if self.writer is not None or self.live is not None:
             t_s = (item.t_ns or 0) * 1e-9 if item.topic else float(frames_done - 1)
-            stamp = (io_stamp(item.stamp_s) if item.topic else
-                     {"sec": int(t_s), "nanosec": int((t_s % 1) * 1e9)})
+            stamp = io_stamp(item.stamp_s if item.topic else t_s)  # an image file: its index
             tp = detections_topic(item.topic) if item.topic else "/detections"
             msg = detection_array_msg(d, stamp, item.frame_id or src.stem)
             for w in (self.writer, self.live):

@@ -166,7 +166,7 @@ def check_scenario(d: dict, src: str) -> None:
     """Every value of a scenario within range and of the right length (FileFormatError naming
     ``src`` and the key)."""
     from ..io import check_keys, config_number, config_vector
-    from ..vision.brick import COLOURS
+    from ..vision.classes import COLOURS
 
     def vec(key, n, value=None):
         return config_vector(d[key] if value is None else value, f"{src}: {key}", n)

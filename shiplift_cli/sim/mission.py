@@ -109,17 +109,12 @@ class Mission:
 
     @contextlib.contextmanager
     def phase(self, i: int, text: str):
-        """Announce phase ``i`` and record its demo and wall time on leaving the block; a
-        phase whose demo time is not the clock's advance (a drive's own time) sets
-        ``span[0]``."""
+        """Announce phase ``i``; on leaving the block, record its demo time (the clock's
+        advance) and its wall time."""
         self.say(PHASES[i], text)
         t0, w0 = self.clock, time.perf_counter()
-        span = [None]
-        try:
-            yield span
-        finally:
-            t_sim = self.clock - t0 if span[0] is None else span[0]
-            self.res.phases.append((PHASES[i], t_sim, time.perf_counter() - w0))
+        yield
+        self.res.phases.append((PHASES[i], self.clock - t0, time.perf_counter() - w0))
 
     def H_m_base(self, pose) -> np.ndarray:
         return H_planar(float(pose[0]), float(pose[1]), float(pose[2]))
@@ -294,11 +289,10 @@ def drive(m: Mission, i: int, world, state, goal, sensed=None):
     the DriveResult."""
     from ..nav import drive_to
 
-    with m.phase(i, "planning") as span:
+    with m.phase(i, "planning"):
         d = drive_to(world, state, goal.goal, m.rng, robot=m.robot, sensed=sensed)
         m.res.drives.append((m.clock, d))
-        span[0] = float(d.t[-1] - d.t[0]) if d.t.size else 0.0
-        m.clock += span[0]
+        m.clock += float(d.t[-1] - d.t[0]) if d.t.size else 0.0
     return d
 
 

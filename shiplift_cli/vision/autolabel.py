@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import require
-from .brick import BRICK_HALF, COLOURS
+from .brick import BRICK_HALF
+from .classes import COLOURS
 
 __all__ = ["Proposal", "floor_height", "hue_classes", "propose_loads", "write_labelled"]
 

@@ -27,7 +27,7 @@ from .synth.shapes import DUPLO_PITCH as STUD_PITCH
 __all__ = [
     "BRICK_LENGTH", "BRICK_WIDTH", "BRICK_HEIGHT", "STUD_DIAMETER", "STUD_HEIGHT", "STUD_PITCH",
     "BRICK_HALF", "stud_centres_b", "model_points", "symmetric_poses", "Rz",
-    "SceneBrick", "render_depth_rgb", "COLOURS", "synthetic_scene",
+    "SceneBrick", "render_depth_rgb", "synthetic_scene",
 ]
 
 # the dataset renderer's brick (shapes.py) is the one source of the dimensions and the frame

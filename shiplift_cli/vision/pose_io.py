@@ -37,7 +37,7 @@ import numpy as np
 
 from ..errors import FileFormatError
 from ..io._image import load_image, swap_rb
-from .brick import COLOURS
+from .classes import COLOURS
 
 __all__ = ["Detection", "read_rgb", "read_depth", "read_boxes", "iter_mcap_frames",
            "draw_axes", "write_results"]

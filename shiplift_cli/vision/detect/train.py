@@ -360,7 +360,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
     after each step, ``on_epoch(EpochResult)`` after each epoch (with validation metrics).
     """
     run = Path(cfg.out)
-    last, best = run / "weights" / "last.safetensors", run / "weights" / "best.safetensors"
+    last, best = _checkpoints(run)
     cfg, tensors, state_meta = _run_config(cfg, run, resume, time_limit)
     pg = _process_group(cfg)
     # several folders train together; the first one's val split validates (a folder without
@@ -420,10 +420,15 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
                        pg.rank)
 
 
+def _checkpoints(run: Path) -> tuple[Path, Path]:
+    """A run's last and best checkpoints."""
+    return run / "weights" / "last.safetensors", run / "weights" / "best.safetensors"
+
+
 def _run_config(cfg: TrainConfig, run: Path, resume: bool, time_limit: float | None):
     """The run's config (a resumed run keeps its stored recipe), its checkpoint tensors and
     state (None and {} for a fresh run); the sizes checked."""
-    last = run / "weights" / "last.safetensors"
+    last, _best = _checkpoints(run)
     state_meta: dict = {}
     tensors = None
     if resume:
@@ -595,7 +600,7 @@ def _save_epoch(run: Path, cfg: TrainConfig, st: _State, history, epoch: int, be
                 is_best: bool, metrics) -> None:
     """last.safetensors (net, EMA, optimiser, run state), best.safetensors (the EMA) when the
     epoch is the best so far or there is none yet, results.csv and results.png."""
-    last, best = run / "weights" / "last.safetensors", run / "weights" / "best.safetensors"
+    last, best = _checkpoints(run)
     meta = {"train": json.loads(cfg.to_json()), "epoch": epoch, "best_fitness": best_fit,
             "ema_updates": st.ema.updates, "history": [asdict(h) for h in history]}
     tens = {f"model.{k}": v for k, v in _unwrap(st.model).state_dict().items()}

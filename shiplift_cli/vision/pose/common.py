@@ -14,7 +14,8 @@ from functools import lru_cache
 import numpy as np
 
 from ...errors import InputError
-from ..brick import BRICK_HALF, COLOURS, STUD_DIAMETER, STUD_HEIGHT, STUD_PITCH, model_points
+from ..brick import BRICK_HALF, STUD_DIAMETER, STUD_HEIGHT, STUD_PITCH, model_points
+from ..classes import COLOURS
 
 __all__ = [
     "PoseParams", "PoseEstimate", "PoseFailure", "FAILURE_REASONS", "METHODS",

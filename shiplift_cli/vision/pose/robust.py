@@ -52,7 +52,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..brick import BRICK_HALF, COLOURS, model_points
+from ..brick import BRICK_HALF, model_points
+from ..classes import COLOURS
 from .common import (
     PoseEstimate,
     PoseParams,

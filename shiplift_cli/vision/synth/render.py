@@ -294,7 +294,7 @@ def render(scene: Scene, camera: CameraModel, H_w_c, rng: np.random.Generator | 
     lit = np.ones(v.N, np.float32)
     if shadows and scene.objects:
         lit = _shadows(scene, v, hits, l_w, l_c, ndl_floor, ndl_obj, cull, nthreads, o3d, cv2)
-    rad, dark = _shade_floor(scene, v, camera, hits, lit, l_c, ndl_floor, depth_sensor, cv2)
+    rad, dark = _shade_floor(scene, v, hits, lit, l_c, ndl_floor, depth_sensor, cv2)
     if hits.oidx.size:
         _shade_objects(scene, v, hits, lit, l_c, ndl_obj, rad, dark,
                        depth_sensor.dark_threshold if depth_sensor is not None else 0.0)
@@ -434,8 +434,7 @@ def _shadows(scene: Scene, v: _View, hits: _Hits, l_w, l_c, ndl_floor, ndl_obj, 
     return lit
 
 
-def _shade_floor(scene: Scene, v: _View, camera: CameraModel, hits: _Hits, lit, l_c, ndl_floor,
-                 depth_sensor, cv2):
+def _shade_floor(scene: Scene, v: _View, hits: _Hits, lit, l_c, ndl_floor, depth_sensor, cv2):
     """The whole image as floor, in linear light (N, 3), and the pixels too dark for the depth
     sensor (N,) bool.
 
@@ -473,7 +472,7 @@ def _shade_floor(scene: Scene, v: _View, camera: CameraModel, hits: _Hits, lit, 
     zc = t_s[:, ::4]
     cc = np.abs(d_up_s[:, ::4]) / v.rays.norm.reshape(Hh, W)[sub][:, ::4]
     foot = np.where(zc > 0, 2 * zc / np.sqrt(np.maximum(cc, 0.05)), np.inf)
-    row_lod = np.log2(np.maximum(np.min(foot, axis=1) / (camera.K[0, 0] * texel), 1e-6))
+    row_lod = np.log2(np.maximum(np.min(foot, axis=1) / (v.camera.K[0, 0] * texel), 1e-6))
     row_lod[~np.isfinite(row_lod)] = 0
     A = amb * I                              # hemisphere ambient: full for an upward normal
     B = color * (I * ndl_floor)
