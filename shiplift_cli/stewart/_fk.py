@@ -42,6 +42,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..errors import InputError, LimitError
 from ._geometry import StewartGeometry
@@ -243,11 +244,15 @@ def _solve(A, g):
 
 
 def _solve1(A, g):
-    """:func:`_solve` for one (6, 6) system without the batch axes (the sequential loop)."""
-    try:
-        return np.linalg.solve(A, g)
-    except np.linalg.LinAlgError:
-        return _solve(A[None], g[None])[0]
+    """:func:`_solve` for one (6, 6) system without the batch axes (the sequential loop).
+
+    LAPACK's dgesv through scipy, as ``np.linalg.solve`` calls it, without numpy's checks and
+    type dispatch: 5 us a call rather than 19 (most of ``fk_step``'s budget).
+    """
+    x, info = _dgesv(A, g)[2:]
+    if info == 0:
+        return x
+    return _solve(np.asarray(A, dtype=float)[None], np.asarray(g, dtype=float)[None])[0]
 
 
 def _damping(JtJ, opt: LMOptions):
@@ -423,12 +428,12 @@ class _Single:
 
     def __init__(self, geom: StewartGeometry):
         self.geom = geom
-        self.legs = tuple(zip((tuple(map(float, p)) for p in geom.tool_points),
-                              (tuple(map(float, p)) for p in geom.base_points), strict=True))
+        self.legs = tuple(tuple(map(float, (*p_t, *p_b)))
+                          for p_t, p_b in zip(geom.tool_points, geom.base_points, strict=True))
         self.leg_min = float(geom.leg_min)
 
     def eval(self, e, q):
-        """Legs at pose e (6 floats) for legs q (6 floats): (r = q - q(e) as an array, ||r||,
+        """Legs at pose e (6 floats) for legs q (6 floats): (r = q - q(e) as a list, ||r||,
         state for :meth:`jac`)."""
         x, y, z, ro, pi, ya = e
         cr, sr = math.cos(ro), math.sin(ro)
@@ -437,36 +442,37 @@ class _Single:
         r00, r01, r02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr  # R_ZYX
         r10, r11, r12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
         r20, r21, r22 = -sp, cp * sr, cp * cr
-        r, legs, ss = [], [], 0.0
-        for ((bx, by, bz), (ax, ay, az)), qj in zip(self.legs, q, strict=True):
+        leg_min, r, legs, ss = self.leg_min, [], [], 0.0
+        for (bx, by, bz, ax, ay, az), qj in zip(self.legs, q):
             rbx = r00 * bx + r01 * by + r02 * bz  # R p_Bi^t
             rby = r10 * bx + r11 * by + r12 * bz
             rbz = r20 * bx + r21 * by + r22 * bz
             lx, ly, lz = rbx + x - ax, rby + y - ay, rbz + z - az  # eq. 1-2
             L = math.sqrt(lx * lx + ly * ly + lz * lz)  # eq. 3
-            rj = qj - (L - self.leg_min)  # eq. 10
+            rj = qj - (L - leg_min)  # eq. 10
             r.append(rj)
             ss += rj * rj
             legs.append((lx / L, ly / L, lz / L, rbx, rby, rbz))  # u (eq. 4) and R p_B
-        return np.array(r), math.sqrt(ss), (legs, cp, sp, cy, sy)
+        return r, math.sqrt(ss), (legs, cp, sp, cy, sy)
 
     @staticmethod
     def jac(state):
         """dq/d(eta) (6, 6) from :meth:`eval`'s state (eq. 4, 8 times E(Theta))."""
         legs, cp, sp, cy, sy = state
         a, b = cy * cp, sy * cp
-        rows = []
+        flat = []
         for ux, uy, uz, rbx, rby, rbz in legs:
             c0 = rby * uz - rbz * uy  # (R p_B) x u, eq. 8
             c1 = rbz * ux - rbx * uz
             c2 = rbx * uy - rby * ux
-            rows.append((ux, uy, uz, c0 * a + c1 * b - c2 * sp, c1 * cy - c0 * sy, c2))
-        return np.array(rows)
+            flat += (ux, uy, uz, c0 * a + c1 * b - c2 * sp, c1 * cy - c0 * sy, c2)
+        return np.array(flat).reshape(6, 6)
 
-    def solve(self, q, eta0, opt: LMOptions, cold: bool = False):
-        """(pose, err, iterations, start) of one sample (``cold``: see :func:`_solve_batch`)."""
-        qs = [float(v) for v in q]
-        eta = [float(v) for v in eta0]
+    def solve(self, q, eta0, opt: LMOptions, cold: bool = False, qs: list | None = None):
+        """(pose, err, iterations, start) of one sample q, eta0 (6,) (``cold``: see
+        :func:`_solve_batch`; ``qs``: q as a list of floats, when the caller has it)."""
+        qs = q.tolist() if qs is None else qs
+        eta = eta0.tolist()
         lam = float(opt.lambda0)
         r, err, st = self.eval(eta, qs)
         it = 0
@@ -599,10 +605,11 @@ def fk_step(geom: StewartGeometry, q, eta_prev, options: LMOptions | None = None
     """
     opt = options or _DEFAULT
     q = np.asarray(q, dtype=float).reshape(-1)
-    if q.size != 6 or not all(map(math.isfinite, q)):  # _as_q's checks, at a tenth of the cost
+    qs = q.tolist()
+    if len(qs) != 6 or not all(map(math.isfinite, qs)):  # _as_q's checks, a tenth of the cost
         _as_q(q)  # raises, naming the shape or the NaN
     eta, err, it, start = _single_for(geom).solve(
-        q, np.asarray(eta_prev, dtype=float).reshape(6), opt)
+        q, np.asarray(eta_prev, dtype=float).reshape(6), opt, qs=qs)
     return FKResult(eta[None], np.array([err]), np.array([it]), np.array([err < opt.eps]),
                     opt.eps, np.array([start]))
 
