@@ -45,15 +45,15 @@ def main(quick: bool = False) -> None:
         r = simulate(rig, waves, mode, "hold", 20.0, seed=0)
         wall[mode], cpu[mode] = time.perf_counter() - t0, time.process_time() - c0
         res[mode] = r.summary
-    full = res["full"]["rms_pos_mm"]
+    full = res["full"].rms_pos_mm
     for mode, s in res.items():
-        rows.append([mode, f"{s['rms_pos_mm']:.3f}", f"{s['max_pos_mm']:.2f}",
-                     f"{s['rms_rot_deg']:.3f}", f"{s['rms_pos_mm'] / full:.1f}",
-                     f"{s['duration_s'] / wall[mode]:.1f}", f"{s['duration_s'] / cpu[mode]:.1f}"])
+        rows.append([mode, f"{s.rms_pos_mm:.3f}", f"{s.max_pos_mm:.2f}",
+                     f"{s.rms_rot_deg:.3f}", f"{s.rms_pos_mm / full:.1f}",
+                     f"{s.duration_s / wall[mode]:.1f}", f"{s.duration_s / cpu[mode]:.1f}"])
     print(table(f"20 s hold, paper's case, K_p = {rig.kp:g} 1/s", ["mode", "RMS pos [mm]",
                 "max pos [mm]", "RMS rot [deg]", "x full", "x real time (wall)",
                 "x real time (CPU)"], rows))
-    n, f = res["none"]["rms_pos_mm"], res["feedback"]["rms_pos_mm"]
+    n, f = res["none"].rms_pos_mm, res["feedback"].rms_pos_mm
     print(f"targets: full <= 2 mm: {full:.2f} {'PASS' if full <= 2 else 'FAIL'}; "
           f"below none by {100 * (1 - full / n):.1f} % {'PASS' if full <= 0.05 * n else 'FAIL'}; "
           f"feedback / full = {f / full:.1f} {'PASS' if f >= 5 * full else 'FAIL'}")
@@ -61,7 +61,7 @@ def main(quick: bool = False) -> None:
     rows = []
     for kp in (5.0, 10.0, 25.0):
         r2 = dataclasses.replace(rig, kp=kp)
-        e = {m: simulate(r2, waves, m, "hold", 20.0, seed=0).summary["rms_pos_mm"]
+        e = {m: simulate(r2, waves, m, "hold", 20.0, seed=0).summary.rms_pos_mm
              for m in ("feedback", "full")}
         rows.append([f"{kp:g}", f"{e['feedback']:.3f}", f"{e['full']:.3f}",
                      f"{e['feedback'] / e['full']:.1f}"])
@@ -74,12 +74,12 @@ def main(quick: bool = False) -> None:
         w = paper_waves(s, 30.0)
         t0, c0 = time.perf_counter(), time.process_time()
         r = simulate(rig, w, "full", "pick-place", seed=s)
-        speed.append(r.summary["duration_s"] / (time.process_time() - c0))
-        wspeed.append(r.summary["duration_s"] / (time.perf_counter() - t0))
-        if r.summary["success"]:
+        speed.append(r.summary.duration_s / (time.process_time() - c0))
+        wspeed.append(r.summary.duration_s / (time.perf_counter() - t0))
+        if r.summary.success:
             ok += 1
         else:
-            fails.append((s, r.summary["grasp"], r.summary["stopped"]))
+            fails.append((s, dataclasses.asdict(r.summary.grasp), r.summary.stopped))
     speed.sort()
     wspeed.sort()
     w_med, c_med = wspeed[len(wspeed) // 2], speed[len(speed) // 2]

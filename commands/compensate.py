@@ -97,27 +97,26 @@ def compensate(
             advance()
     run = runs[mode]
     con = console_for(output)
-    tab = Table(title=f"{task}, {run.summary['scored']} scored, gripper vs target in the world")
+    tab = Table(title=f"{task}, {run.summary.scored} scored, gripper vs target in the world")
     for c in ("mode", "RMS pos \\[mm]", "max pos \\[mm]", "RMS rot \\[deg]", "max rot \\[deg]",
               "grasp", "peak joint speed \\[rad/s]"):
         tab.add_column(c, justify="right")
     for m, r in runs.items():
         s = r.summary
-        g = s.get("grasp")
-        grasp = "-" if g is None else ("yes" if s.get("success") else "no")
-        tab.add_row(m, f"{s.get('rms_pos_mm', math.nan):.2f}", f"{s.get('max_pos_mm', math.nan):.2f}",
-                    f"{s.get('rms_rot_deg', math.nan):.3f}", f"{s.get('max_rot_deg', math.nan):.3f}",
-                    grasp, f"{max(s.get('peak_joint_speed', {0: 0}).values()):.2f}")
+        grasp = "-" if s.grasp is None else ("yes" if s.success else "no")
+        tab.add_row(m, f"{s.rms_pos_mm:.2f}", f"{s.max_pos_mm:.2f}",
+                    f"{s.rms_rot_deg:.3f}", f"{s.max_rot_deg:.3f}",
+                    grasp, f"{max((s.peak_joint_speed or {0: 0}).values()):.2f}")
     con.print(tab)
-    con.print(f"platform legs at a stroke end in {run.summary.get('legs_at_stroke_end_pct', 0):.1f} "
+    con.print(f"platform legs at a stroke end in {run.summary.legs_at_stroke_end_pct or 0:.1f} "
               "% of the cycles")
     for t, text in run.events:
         if "segment" not in text:
             con.print(f"  t = {t:6.2f} s  {text}")
-    if run.summary["stopped"]:
+    if run.summary.stopped:
         from shiplift_cli.errors import LimitError
 
-        raise LimitError(run.summary["stopped"])
+        raise LimitError(run.summary.stopped)
     if output is not None or live is not None:
         write_run(output, run, rig, live=live, speed=speed, wait=live_wait)
     if output is not None:
@@ -129,7 +128,7 @@ def compensate(
 
         save_figure(error_figure(runs), plot)
         con.print(f"wrote {plot}")
-    if task == "pick-place" and not run.summary.get("success"):
+    if task == "pick-place" and not run.summary.success:
         err_console.print(f"[yellow]pick and place did not succeed with --mode {mode}[/yellow]")
     del np
 
@@ -161,7 +160,8 @@ def write_run(output, run, rig, *, live=None, speed=1.0, wait=0.0) -> None:
 
     with open_mcap_writer(output, live=live) as w:
         w.add_meta({"stage": "compensate", "mode": run.mode, "task": run.task,
-                    "summary": {k: v for k, v in run.summary.items() if k != "peak_joint_speed"},
+                    "summary": {k: v for k, v in run.summary.as_dict().items()
+                                if k != "peak_joint_speed"},
                     "frames": "world = {n} (neutral platform tool), n -> t (platform tool), "
                               f"t -> {rig.arm.name}/base_link, base_link -> ee_gripper_link"})
         static = ("/tf_static", "tf2_msgs/TFMessage", tf_msg(0.0, static_frames(rig)), 0.0)

@@ -33,12 +33,12 @@ def test_still_platform_all_modes_agree(rig):
     runs = [simulate(rig, None, m, "hold", 2.0, seed=0) for m in ("none", "feedback", "full")]
     for r in runs[1:]:  # they differ only by the leg-feedback noise seen through the FK
         np.testing.assert_allclose(r.H_n_g[:, :3, 3], runs[0].H_n_g[:, :3, 3], atol=5e-4)
-        assert abs(r.summary["rms_pos_mm"] - runs[0].summary["rms_pos_mm"]) < 0.3
-    assert runs[0].summary["rms_pos_mm"] < 0.5
+        assert abs(r.summary.rms_pos_mm - runs[0].summary.rms_pos_mm) < 0.3
+    assert runs[0].summary.rms_pos_mm < 0.5
 
 
 def test_full_beats_feedback_beats_none(hold_runs):
-    e = {m: r.summary["rms_pos_mm"] for m, r in hold_runs.items()}
+    e = {m: r.summary.rms_pos_mm for m, r in hold_runs.items()}
     assert e["full"] < e["feedback"] < e["none"]
     assert e["full"] <= 2.0
     assert e["full"] <= 0.05 * e["none"]
@@ -66,7 +66,7 @@ def test_joint_speeds_within_limits(hold_runs, rig):
 
 def test_pick_and_place_succeeds_with_full(rig, waves):
     r = simulate(rig, waves, "full", "pick-place", seed=3)
-    assert r.summary["grasp"]["success"] and r.summary["success"]
+    assert r.summary.grasp.success and r.summary.success
     # the brick ends on the deck slot and rides with the ship
     from shiplift_cli.spatial import H_inv
 
@@ -76,7 +76,7 @@ def test_pick_and_place_succeeds_with_full(rig, waves):
 
 def test_pick_fails_without_compensation(rig, waves):
     r = simulate(rig, waves, "none", "pick-place", seed=3)
-    assert not r.summary["grasp"]["success"] and not r.summary["success"]
+    assert not r.summary.grasp.success and not r.summary.success
 
 
 def test_target_out_of_reach_stops_the_arm(tmp_path, waves):
@@ -87,7 +87,7 @@ def test_target_out_of_reach_stops_the_arm(tmp_path, waves):
     far = tmp_path / "far.yaml"
     far.write_text(text.replace("xyz: [0.45, 0.0, 0.0146]", "xyz: [0.74, 0.0, 0.0146]"))
     r = simulate(load_rig(far), waves, "full", "hold", 10.0)
-    assert "arm stopped" in r.summary["stopped"]
+    assert "arm stopped" in r.summary.stopped
     assert np.max(np.abs(np.diff(r.q, axis=0))) < 0.1  # no jump before the stop
     out = tmp_path / "far.mcap"
     cli = run_cli("compensate", "--scene", far, "-o", out)
@@ -135,7 +135,7 @@ def test_carry_to_a_slot_beside_the_arm_is_smooth(rig, waves, x, y, yaw_deg, slo
     rig_k = dataclasses.replace(rig, H_n_brick=H_planar(x, y, math.radians(yaw_deg), 0.0146),
                                 H_t_slot=H_planar(slot[0], slot[1], math.radians(slot[2]), 0.0146))
     r = simulate(rig_k, waves, "full", "pick-place", seed=1)
-    assert not r.summary["stopped"] and r.summary["success"], r.summary
+    assert not r.summary.stopped and r.summary.success, r.summary
     carry = r.phase == r.segment_names.index("carry")
     q = r.q[carry]
     # each joint moves one way (a cubic from start to goal, followed with lag): no reversal
@@ -166,8 +166,8 @@ def test_the_simulated_plant_is_deterministic_and_its_record_consistent(waves):
         np.testing.assert_array_equal(getattr(again, k), getattr(r, k), err_msg=k)
     other = simulate(rig, waves, "full", "pick-place", 5.0, seed=4)
     assert np.abs(other.H_n_t_meas - r.H_n_t_meas).max() > 1e-6      # other leg noise
-    assert r.q.shape == (1651, 6) and r.summary["success"] and not r.summary["stopped"]
-    assert r.summary["rms_pos_mm"] <= 2.0 and r.summary["scored_against"] == "truth"
+    assert r.q.shape == (1651, 6) and r.summary.success and not r.summary.stopped
+    assert r.summary.rms_pos_mm <= 2.0 and r.summary.scored_against == "truth"
     np.testing.assert_allclose(r.H_n_g, r.H_n_t @ rig.H_t_0 @ fk(rig.arm, r.q), atol=1e-12)
     eta_b = eta_from_H(H_inv(rig.H_n_b) @ r.H_n_t)
     np.testing.assert_allclose(leg_lengths(rig.geom, eta_b), r.legs, atol=1e-9)
@@ -175,4 +175,4 @@ def test_the_simulated_plant_is_deterministic_and_its_record_consistent(waves):
     np.testing.assert_allclose(r.pos_err[track], np.linalg.norm(
         r.H_n_g[track, :3, 3] - r.H_n_gd[track, :3, 3], axis=-1), atol=1e-12)
     h = simulate(rig, waves, "feedback", "hold", 5.0, seed=3)
-    assert 2 * r.summary["rms_pos_mm"] < h.summary["rms_pos_mm"]
+    assert 2 * r.summary.rms_pos_mm < h.summary.rms_pos_mm

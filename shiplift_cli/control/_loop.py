@@ -34,7 +34,8 @@ from ..stewart import fk_step, leg_lengths, pose_jacobian, twist_from_leg_rates
 from .feedforward import base_twist_at_gripper
 
 __all__ = ["PlatformEstimator", "SegmentRunner", "IKJump", "desired_joints", "check_jump",
-           "fig12_command", "saturate", "Hand", "Recorder", "truth_of_run", "exact_fk",
+           "fig12_command", "saturate", "Hand", "Grasp", "Place", "Recorder", "truth_of_run",
+           "exact_fk",
            "pinv_solve", "scaling", "reference"]
 
 
@@ -215,6 +216,24 @@ def pinv_solve(J, rhs, pinv) -> np.ndarray:
     return pinv(J) @ rhs
 
 
+@dataclass(frozen=True)
+class Grasp:
+    """The gripper's close, scored against where the brick really is (the truth)."""
+
+    attempted: bool = False
+    success: bool = False       # within the rig's grasp tolerances
+    error_m: float = math.nan   # gripper vs the grasp pose on the brick [m]
+    error_deg: float = math.nan
+
+
+@dataclass(frozen=True)
+class Place:
+    """The gripper's open: where the brick was put."""
+
+    done: bool = False
+    error_m: float = math.nan   # brick vs its slot on the deck [m]; NaN when nothing was held
+
+
 @dataclass
 class Hand:
     """The gripper: closes and opens at the end of a segment's motion; the truth decides
@@ -223,9 +242,8 @@ class Hand:
     rig: object
     H_brick0: np.ndarray        # where the brick really is, in {n}
     events: list
-    grasp: dict = field(default_factory=lambda: {"attempted": False, "success": False,
-                                                 "error_m": math.nan, "error_deg": math.nan})
-    place: dict = field(default_factory=lambda: {"done": False, "error_m": math.nan})
+    grasp: Grasp = Grasp()
+    place: Place = Place()
     holding: bool = False
     H_g_brick: np.ndarray | None = None
     attach: dict = field(default_factory=dict)  # sample -> ("grasp", H_g_b) | ("place", H_t_b)
@@ -233,31 +251,30 @@ class Hand:
     def act(self, k: int, t: float, seg, tau: float, plant, truth) -> None:
         """The action due at cycle k; ``truth()`` gives the true (H_n_t, H_n_g) now."""
         rig = self.rig
-        if seg.action == "close" and tau >= seg.duration and not self.grasp["attempted"]:
+        if seg.action == "close" and tau >= seg.duration and not self.grasp.attempted:
             plant.gripper("close")
             _, H_n_g = truth()
             H_err = H_inv(self.H_brick0 @ rig.H_brick_g) @ H_n_g
             e_m = float(np.linalg.norm(H_err[:3, 3]))
             e_r = float(angle_between(np.eye(3), H_err[:3, :3]))
             ok = bool(e_m <= rig.grasp_tol_m and e_r <= rig.grasp_tol_rad)
-            self.grasp.update(attempted=True, error_m=e_m, error_deg=math.degrees(e_r),
-                              success=ok)
+            self.grasp = Grasp(True, ok, e_m, math.degrees(e_r))
             if ok:
                 self.holding, self.H_g_brick = True, H_inv(H_n_g) @ self.H_brick0
                 self.attach[k] = ("grasp", self.H_g_brick)
             self.events.append((t, f"gripper closes {e_m * 1e3:.1f} mm / "
                                    f"{math.degrees(e_r):.1f} deg from the grasp pose: "
                                    f"{'grasped' if ok else 'missed'}"))
-        if seg.action == "open" and tau >= seg.duration and not self.place["done"]:
+        if seg.action == "open" and tau >= seg.duration and not self.place.done:
             plant.gripper("open")
-            self.place["done"] = True
+            self.place = Place(True)
             if not self.holding:
                 self.events.append((t, "gripper opens with nothing in it"))
                 return
             H_n_t, H_n_g = truth()
             H_t_brick = H_inv(H_n_t) @ H_n_g @ self.H_g_brick
             e = float(np.linalg.norm(H_t_brick[:3, 3] - rig.H_t_slot[:3, 3]))
-            self.place["error_m"] = e
+            self.place = Place(True, e)
             self.holding = False
             self.attach[k] = ("place", H_t_brick)
             self.events.append((t, f"gripper opens: brick on the deck {e * 1e3:.1f} mm from "

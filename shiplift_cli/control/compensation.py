@@ -32,7 +32,7 @@ closed-form IK and the platform's batched LM.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, is_dataclass
 from importlib import resources
 
 import numpy as np
@@ -41,7 +41,9 @@ from ..errors import FileFormatError, InputError, LimitError
 from ..sim.servo import ServoModel, quantise, servo_init, servo_step
 from ..spatial import H_from_eta, H_from_Rp, H_inv, euler_from_matrix, matrix_from_euler
 from ._loop import (
+    Grasp,
     Hand,
+    Place,
     PlatformEstimator,
     Recorder,
     SegmentRunner,
@@ -184,6 +186,48 @@ def segments_for(task: str, rig: ShipRig, duration: float) -> list[Segment]:
 
 # ---------------------------------------------------------------- the run
 
+@dataclass(frozen=True)
+class RunSummary:
+    """What a run scored: errors of the gripper against its target in the world frame.
+
+    The errors are over the scored phases (``scored``), against the truth in simulation and
+    against the measurements on hardware (``scored_against``), NaN when no cycle was scored; a
+    field that does not apply to the run is None (grasp, place and success on ``hold``).
+    """
+
+    mode: str
+    task: str
+    samples: int
+    duration_s: float
+    stopped: str                    # why the loop stopped early ("" when it ran to the end)
+    scored: str                     # "hold phase" or "shore-relative phases"
+    scored_against: str = "truth"   # or "measurements" (a hardware plant has no truth)
+    rms_pos_mm: float = math.nan
+    max_pos_mm: float = math.nan
+    rms_rot_deg: float = math.nan
+    max_rot_deg: float = math.nan
+    peak_joint_speed: dict | None = None        # joint name -> max |q_dot| [rad/s]
+    legs_at_stroke_end_pct: float | None = None  # cycles with a leg at an end of its stroke
+    grasp: Grasp | None = None
+    place: Place | None = None
+    success: bool | None = None     # pick-place: grasped, placed within 1 cm, not stopped
+
+    def as_dict(self) -> dict:
+        """JSON-friendly, the fields that apply (a recording's ``meta``; no NaN errors)."""
+        out = {}
+        for f in _SUMMARY_ORDER:
+            v = getattr(self, f)
+            if v is not None and not (isinstance(v, float) and math.isnan(v)):
+                out[f] = asdict(v) if is_dataclass(v) else v
+        return out
+
+
+# as_dict's key order: the order the summary was written in before it was typed
+_SUMMARY_ORDER = ("mode", "task", "samples", "duration_s", "stopped", "scored", "rms_pos_mm",
+                  "max_pos_mm", "rms_rot_deg", "max_rot_deg", "peak_joint_speed",
+                  "legs_at_stroke_end_pct", "grasp", "place", "success", "scored_against")
+
+
 @dataclass(frozen=True, eq=False)
 class CompensationRun:
     """Everything one simulated run produced, sampled every cycle (N samples).
@@ -193,7 +237,7 @@ class CompensationRun:
     motion) [m]; H_n_t (N, 4, 4) true tool pose; H_n_t_meas;
     H_n_g (N, 4, 4) true gripper; H_n_gd (N, 4, 4) desired gripper (world); H_n_brick (N, 4, 4);
     pos_err (N,) [m], rot_err (N,) [rad] of gripper vs desired; phase (N,) segment index;
-    compensating (N,) bool; events list of (t, text); summary dict.
+    compensating (N,) bool; events list of (t, text); summary (:class:`RunSummary`).
     """
 
     mode: str
@@ -213,8 +257,8 @@ class CompensationRun:
     phase: np.ndarray
     compensating: np.ndarray
     segment_names: tuple
-    events: list = field(default_factory=list)
-    summary: dict = field(default_factory=dict)
+    events: list
+    summary: RunSummary
     joint_names: tuple = ()
     legs_goal: np.ndarray | None = None  # (N, 6) goal legs sent to the actuators [m] (IK)
 
@@ -430,12 +474,11 @@ def _run_of(rig: ShipRig, mode, task, segs, rec, m: int, t_all, eta_b_goal, legs
     """The CompensationRun of the first ``m`` cycles: the record, the truth and the summary."""
     tr = truth_of_run(rig, segs, rec, m, eta_b_goal, H_brick0, hand.attach)
     legs_a = rec.legs[:m]
-    summary = _summarise(rig, segs, t_all[:m], rec.phase[:m], rec.comp[:m], tr["pos_err"],
-                         tr["rot_err"], rec.v[:m], legs_a, hand.grasp, hand.place, task,
-                         stop_reason, mode)
     # a hardware plant has no truth: errors are of the measurements, the grasp is scored
     # against the estimate the arm acted on
-    summary["scored_against"] = "truth" if scores_truth else "measurements"
+    summary = _summarise(rig, segs, t_all[:m], rec.phase[:m], rec.comp[:m], tr["pos_err"],
+                         tr["rot_err"], rec.v[:m], legs_a, hand.grasp, hand.place, task,
+                         stop_reason, mode, "truth" if scores_truth else "measurements")
     return CompensationRun(mode, task, t_all[:m], rec.q[:m], rec.v[:m], rec.u[:m], legs_a,
                            tr["H_n_t"], tr["H_n_t_meas"], tr["H_n_g"], tr["H_n_gd"],
                            tr["H_n_brick"], tr["pos_err"], tr["rot_err"], rec.phase[:m],
@@ -449,15 +492,13 @@ def euler_pose_in_b(H_b_n, eta_n) -> np.ndarray:
     return np.r_[H[:3, 3], euler_from_matrix(H[:3, :3])]
 
 
-def _summarise(rig, segs, t, ph, comp, pe, re, qd, legs, grasp, place, task, stop_reason,
-               mode) -> dict:
+def _summarise(rig, segs, t, ph, comp, pe, re, qd, legs, grasp: Grasp, place: Place, task,
+               stop_reason, mode, scored_against) -> RunSummary:
     names = [s.name for s in segs]
     sel = (ph == names.index("hold")) if task == "hold" else comp
     if task == "pick-place" and mode != "full":  # score the same phases in every mode
         sel = np.array([segs[i].frame == "n" for i in ph], dtype=bool)
-    out = {"mode": mode, "task": task, "samples": int(t.size),
-           "duration_s": float(t[-1]) if t.size else 0.0, "stopped": stop_reason,
-           "scored": "hold phase" if task == "hold" else "shore-relative phases"}
+    out = {}
     if t.size and np.any(sel):
         out.update(rms_pos_mm=float(np.sqrt(np.mean(pe[sel] ** 2)) * 1e3),
                    max_pos_mm=float(np.max(pe[sel]) * 1e3),
@@ -469,8 +510,9 @@ def _summarise(rig, segs, t, ph, comp, pe, re, qd, legs, grasp, place, task, sto
         out["legs_at_stroke_end_pct"] = float(100 * np.mean(
             np.any((legs <= 1e-9) | (legs >= rig.geom.stroke - 1e-9), axis=1)))
     if task == "pick-place":
-        out["grasp"] = grasp
-        out["place"] = place
-        out["success"] = bool(grasp["success"] and place["done"] and not stop_reason
-                              and math.isfinite(place["error_m"]) and place["error_m"] < 0.01)
-    return out
+        out.update(grasp=grasp, place=place, success=bool(
+            grasp.success and place.done and not stop_reason
+            and math.isfinite(place.error_m) and place.error_m < 0.01))
+    return RunSummary(mode, task, int(t.size), float(t[-1]) if t.size else 0.0, stop_reason,
+                      "hold phase" if task == "hold" else "shore-relative phases",
+                      scored_against, **out)

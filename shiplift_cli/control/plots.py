@@ -14,7 +14,7 @@ def error_figure(runs: dict):
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), dpi=120, sharex=True)
     for mode, r in runs.items():
-        rms = r.summary.get("rms_pos_mm", float("nan"))
+        rms = r.summary.rms_pos_mm
         a1.semilogy(r.t, np.maximum(r.pos_err * 1e3, 1e-3), lw=0.8,
                     label=f"{mode} (RMS {rms:.2f} mm)")
         a2.semilogy(r.t, np.maximum(np.degrees(r.rot_err), 1e-4), lw=0.8, label=mode)

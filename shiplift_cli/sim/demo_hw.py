@@ -397,13 +397,12 @@ class DemoHardware:
                            plant=plant)
             plant.stop()
             sm = run.summary
-            if sm["stopped"]:
-                raise LimitError(f"run {k + 1}: {sm['stopped']}")
+            if sm.stopped:
+                raise LimitError(f"run {k + 1}: {sm.stopped}")
             late += plant.late
             worst = max(worst, plant.worst_lag)
-            g = sm.get("grasp", {})
-            lines.append(f"run {k + 1}: {len(run.t)} cycles, RMS {sm.get('rms_pos_mm', math.nan):.1f}"
-                         f" mm (measured), gripper closed {g.get('error_m', math.nan) * 1e3:.1f} mm"
+            lines.append(f"run {k + 1}: {len(run.t)} cycles, RMS {sm.rms_pos_mm:.1f}"
+                         f" mm (measured), gripper closed {sm.grasp.error_m * 1e3:.1f} mm"
                          " from its target")
         text = (f"{'; '.join(lines)}; {late} late cycles (worst {worst * 1e3:.1f} ms); the "
                 "platform moved with the loop")

@@ -551,7 +551,7 @@ def ship(m: Mission, rig, seen: dict) -> None:
             t_w += float(run.t[-1])
             q_w = run.q[-1]
             _report_ship_run(m, r, run)
-            if run.summary.get("stopped"):
+            if run.summary.stopped:
                 break
 
 
@@ -570,17 +570,17 @@ def _waves(sc, n_runs: int):
 
 def _report_ship_run(m: Mission, r: BrickReport, run) -> None:
     """A ship run's outcome in the brick's report and the events."""
-    g = run.summary.get("grasp", {})
-    r.ship_grasp_err_mm = float(g.get("error_m", math.nan)) * 1e3
-    if run.summary.get("success"):
+    g = run.summary.grasp
+    r.ship_grasp_err_mm = float(g.error_m) * 1e3
+    if run.summary.success:
         r.track.append((m.clock, "tool", H_inv(run.H_n_t[-1]) @ run.H_n_brick[-1]))
         r.ended = "ship deck"
         m.res.delivered += 1
         m.event(f"{r.color} brick on the ship (grasp {r.ship_grasp_err_mm:.1f} mm off, "
-                f"placed {run.summary['place']['error_m'] * 1e3:.1f} mm from its slot)")
+                f"placed {run.summary.place.error_m * 1e3:.1f} mm from its slot)")
     else:
-        why = run.summary.get("stopped") or (
-            f"grasp missed by {r.ship_grasp_err_mm:.1f} mm" if not g.get("success") else
+        why = run.summary.stopped or (
+            f"grasp missed by {r.ship_grasp_err_mm:.1f} mm" if not g.success else
             "placing failed")
         r.note = f"WidowX: {why}"
         m.event(f"{r.color} brick: {r.note}")
