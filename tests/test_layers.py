@@ -92,3 +92,33 @@ def test_the_length_check_sees_a_long_function(tmp_path):
 def test_no_function_over_120_lines():
     """Issue 29: a function a reader can hold in their head, or a written reason."""
     assert long_functions([PKG, PKG.parent / "commands"]) == []
+
+
+def test_plant_sits_below_the_loop_and_both_plants_meet_its_protocol():
+    """plant/ imports nothing of what drives it, and the simulated and the hardware plant are
+    both a plant.Plant (the loop talks to nothing else)."""
+    import numpy as np
+
+    from shiplift_cli.control.compensation import load_rig
+    from shiplift_cli.hw.ship_plant import HardwarePlant
+    from shiplift_cli.plant import Plant, SimPlant
+
+    names, edges = import_graph()
+    above = ("shiplift_cli.control", "shiplift_cli.sim", "shiplift_cli.hw", "shiplift_cli.nav",
+             "shiplift_cli.vision", "shiplift_cli.batch")
+    up = sorted((a, b) for a, b in edges
+                if a.startswith("shiplift_cli.plant") and b.startswith(above))
+    assert not up, up
+    assert any(a.startswith("shiplift_cli.control") and b.startswith("shiplift_cli.plant")
+               for a, b in edges)  # the check reads the real edges
+    rig = load_rig()
+    sim = SimPlant(rig, rig.arm.q_home, np.random.default_rng(0))
+    hw = HardwarePlant(object(), object(), rig.geom, rig.rate)
+    assert isinstance(sim, Plant) and isinstance(hw, Plant)
+    assert sim.scores_truth and not hw.scores_truth
+
+    class NoTick:  # a plant without tick() is not one
+        scores_truth, legs_true = True, np.zeros(6)
+        start = platform = arm_q = arm_command = gripper = q_true = qd_true = None
+
+    assert not isinstance(NoTick(), Plant)

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from shiplift_cli.control.feedforward import base_twist_at_gripper, compensated_command
-from shiplift_cli.sim.servo import ServoModel, quantise, servo_init, servo_step
+from shiplift_cli.plant import ServoModel, quantise, servo_init, servo_step
 from shiplift_cli.spatial import H_from_eta, H_inv, omega_from_euler_rates
 
 

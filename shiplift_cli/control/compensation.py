@@ -20,9 +20,10 @@ shore to a slot beside the arm passes close to the base, where the straight-line
 wrist branch mid-way (a 3.5 rad jump that the safety check stops). The gripper then works in
 the ship frame, so there is nothing to compensate on those moves.
 
-The loop drives a *plant*: :class:`SimPlant` (the simulated actuators and servos, the default)
-or :class:`shiplift_cli.hw.ship_plant.HardwarePlant` (the real platform and arm in real time,
-for ``run-demo --hardware``); the control law is the same code for both.
+The loop drives a *plant* (:class:`shiplift_cli.plant.Plant`): :class:`~shiplift_cli.plant.SimPlant`
+(the simulated actuators and servos, the default) or
+:class:`shiplift_cli.hw.ship_plant.HardwarePlant` (the real platform and arm in real time, for
+``run-demo --hardware``); the control law is the same code for both.
 
 In simulation ground truth is used only to score. The loop is sequential by nature,
 so it is a Python loop over cycles of small vectorised steps; the per-cycle math uses the arm's
@@ -38,7 +39,7 @@ from importlib import resources
 import numpy as np
 
 from ..errors import FileFormatError, InputError, LimitError
-from ..sim.servo import ServoModel, quantise, servo_init, servo_step
+from ..plant import ServoModel, SimPlant
 from ..spatial import H_from_eta, H_from_Rp, H_inv, euler_from_matrix, matrix_from_euler
 from ._loop import (
     Grasp,
@@ -272,67 +273,6 @@ def _deck_poses(waves, t) -> np.ndarray:
     return np.column_stack([np.interp(t, t_w, pose[:, k]) for k in range(6)])
 
 
-class SimPlant:
-    """The simulated platform and arm the loop drives (the default plant).
-
-    A plant is what :func:`simulate`'s loop talks to each cycle: ``start(legs_goal0)``, then
-    ``platform(k, legs_goal)`` -> (true, measured) legs [m], ``arm_q()`` -> measured joints
-    [rad], ``arm_command(u)`` (joint velocity goals [rad/s]), ``gripper(action)``, ``tick(k)``
-    at the end of cycle k; ``q_true``, ``qd_true`` and ``legs_true`` are what is recorded (the
-    truth here; on hardware, the measurements). :class:`shiplift_cli.hw.ship_plant.HardwarePlant`
-    is the same interface on a real platform and arm.
-
-    Here: first-order actuators with the stroke and speed limits and Gaussian leg feedback
-    noise; velocity-mode servos with lag and delay, read through 4096-tick encoders.
-    """
-
-    scores_truth = True
-
-    def __init__(self, rig: ShipRig, q_start, rng: np.random.Generator):
-        from ..stewart import ActuatorModel
-
-        self.rig, self.rng = rig, rng
-        self.act = ActuatorModel.from_geometry(rig.geom)
-        self.noise = float(getattr(rig.geom, "feedback_noise", 0.0))
-        self.dt = 1.0 / rig.rate
-        self.servo = servo_init(np.asarray(q_start, dtype=float), rig.servo)
-        self.legs_true = np.zeros(6)
-
-    def start(self, legs_goal0) -> np.ndarray:
-        """The platform at its first goal (within the stroke); returns the true legs [m]."""
-        self.legs_true = np.clip(legs_goal0, 0.0, self.rig.geom.stroke)
-        return self.legs_true
-
-    def platform(self, k: int, legs_goal) -> tuple[np.ndarray, np.ndarray]:
-        from ..stewart import actuator_step
-
-        if k:
-            self.legs_true = actuator_step(self.legs_true, legs_goal, self.dt, self.act)
-        meas = (self.legs_true + self.rng.normal(0.0, self.noise, 6) if self.noise
-                else self.legs_true)
-        return self.legs_true, meas
-
-    def arm_q(self) -> np.ndarray:
-        return quantise(self.servo.q, self.rig.servo.ticks_per_rev)
-
-    def arm_command(self, u) -> None:
-        self.servo = servo_step(self.servo, u, self.dt, self.rig.servo)
-
-    @property
-    def q_true(self) -> np.ndarray:
-        return self.servo.q
-
-    @property
-    def qd_true(self) -> np.ndarray:
-        return self.servo.v
-
-    def gripper(self, action: str) -> None:  # the simulated gripper acts through the scoring
-        pass
-
-    def tick(self, k: int) -> None:
-        pass
-
-
 def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
              duration: float = 20.0, seed: int = 0, *, q0=None, t0: float = 0.0,
              H_n_brick_true=None, progress=None, plant=None) -> CompensationRun:
@@ -352,10 +292,10 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     H_n_brick_true : (4, 4), optional  Where the brick really is, when ``rig.H_n_brick`` is only
         the estimate the arm acts on (the demo); the grasp is scored against the truth.
     progress : callable(fraction), optional
-    plant : optional  What the loop drives (default :class:`SimPlant`); a hardware plant
-        (:class:`shiplift_cli.hw.ship_plant.HardwarePlant`) runs it on a real platform and arm
-        in real time: ``q0`` is then the arm's measured start, and grasps are not scored
-        (there is no truth), only acted.
+    plant : Plant, optional  What the loop drives (default :class:`~shiplift_cli.plant.SimPlant`);
+        a hardware plant (:class:`shiplift_cli.hw.ship_plant.HardwarePlant`) runs it on a real
+        platform and arm in real time: ``q0`` is then the arm's measured start, and grasps are
+        not scored (there is no truth), only acted.
 
     The loop only sees what the real system would (noisy leg feedback through Algorithm 3,
     quantised joint encoders); the truth is computed for scoring, after the loop where it

@@ -1,12 +1,13 @@
 """The WidowX on the Stewart platform as a real-time plant for the compensation loop.
 
-:func:`shiplift_cli.control.compensation.simulate` drives a *plant* each cycle (see
-:class:`~shiplift_cli.control.compensation.SimPlant`); :class:`HardwarePlant` is that
-interface on the devices: each cycle one goal to the platform over its serial line (the reply
-carries the measured legs, which Algorithm 3 turns into the measured pose), one sync read of
-the arm's joints and one sync write of its velocity goals (each checked by the driver against
-the speed and position limits), the gripper at the plan's grasp and release, and a wait until
-the next period. There is no truth on hardware: what is recorded is what was measured.
+:func:`shiplift_cli.control.compensation.simulate` drives a *plant* each cycle (the
+:class:`shiplift_cli.plant.Plant` protocol, which :class:`~shiplift_cli.plant.SimPlant` also
+meets); :class:`HardwarePlant` is that interface on the devices: each cycle one goal to the
+platform over its serial line (the reply carries the measured legs, which Algorithm 3 turns
+into the measured pose), one sync read of the arm's joints and one sync write of its velocity
+goals (each checked by the driver against the speed and position limits), the gripper at the
+plan's grasp and release, and a wait until the next period. There is no truth on hardware:
+what is recorded is what was measured.
 
 Real time: cycle k is due at ``start + k / rate``; a late cycle is counted, and the loop
 stops with a :class:`DeviceError` when it falls more than ``max_lag`` behind (a slow loop
