@@ -62,7 +62,7 @@ def make_recordings(folder: Path, files: int, frames: int) -> None:
 def make_rgbd_recordings(folder: Path, files: int, frames: int) -> None:
     """RealSense-wrapper RGB-D recordings of rendered brick scenes (8 distinct views, cycled),
     with aligned 16UC1 depth and camera_info, for the detect + pose pipeline."""
-    from shiplift_cli.hw.realsense_ros import image_msg
+    from shiplift_cli.hw.realsense.ros import image_msg
     from shiplift_cli.vision import load_camera, load_recipe, render, sample_scene
 
     cam = load_camera()

@@ -114,9 +114,9 @@ def _play(case, geom, q, ts, eta, rate, seconds):
     import numpy as np
     from shiplift_cli.commands.stewart import _live_samples
 
-    from shiplift_cli.hw.stewart_play import play_series
-    from shiplift_cli.hw.stewart_serial import StewartSerial
-    from shiplift_cli.hw.stewart_sim import SimStewart
+    from shiplift_cli.hw.stewart.driver import StewartSerial
+    from shiplift_cli.hw.stewart.play import play_series
+    from shiplift_cli.hw.stewart.sim import SimStewart
     from shiplift_cli.io import open_mcap_writer
     from shiplift_cli.io.live import LiveView
 

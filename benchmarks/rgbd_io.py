@@ -23,7 +23,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def write_recording(path: Path, n: int) -> None:
-    from shiplift_cli.hw.realsense_ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
+    from shiplift_cli.hw.realsense.ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
 
     rng = np.random.default_rng(0)
     intr = Intrinsics(640, 480, 604.5, 604.6, 321.4, 246.2)

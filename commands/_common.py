@@ -146,7 +146,7 @@ LIVE_SERIAL = typer.Option(None, "--serial", help="--live: serial number of the 
 def open_live_camera(stack, width: int, height: int, fps: int, serial: str | None,
                      frames: int | None, duration: float):
     """Start the RealSense camera in ``stack``; returns (source, its frame iterator)."""
-    from shiplift_cli.hw.realsense import RealsenseSource
+    from shiplift_cli.hw.realsense.device import RealsenseSource
 
     positive("--duration", duration)
     cam = stack.enter_context(RealsenseSource(width, height, fps, serial))
@@ -232,7 +232,7 @@ def live_camera_writer(view, wait: float, extra=()):
     the ``extra`` (topic, type) pairs the command adds."""
     if view is None:
         return None
-    from shiplift_cli.hw.realsense_ros import RosTopics
+    from shiplift_cli.hw.realsense.ros import RosTopics
 
     t = RosTopics()
     if wait > 0:

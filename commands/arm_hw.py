@@ -34,7 +34,7 @@ BAUD = typer.Option(None, "--baud", callback=dxl_baud,
 
 
 def _setup(model: str, port: str | None):
-    from shiplift_cli.hw.dynamixel_config import load_dxl_config
+    from shiplift_cli.hw.dynamixel.config import load_dxl_config
 
     cfg = load_dxl_config(model)
     return cfg, (port or cfg.port)
@@ -46,7 +46,7 @@ def _latency(bus):
 
 def _limits(cfg):
     """The arm model's joint limits when the arm package provides them, else the layout's."""
-    from shiplift_cli.hw.dynamixel_config import as_joint_limits
+    from shiplift_cli.hw.dynamixel.config import as_joint_limits
 
     try:
         from shiplift_cli.arm import load_arm
@@ -59,8 +59,8 @@ def connect(model: str = MODEL, port: str | None = PORT, baud: int | None = BAUD
     """Ping every servo, check the shadows and show each joint's position."""
     from rich.table import Table
 
-    from shiplift_cli.hw.dynamixel import DynamixelArm
-    from shiplift_cli.hw.dynamixel_sim import port_or_sim
+    from shiplift_cli.hw.dynamixel.driver import DynamixelArm
+    from shiplift_cli.hw.dynamixel.sim import port_or_sim
 
     cfg, port = _setup(model, port)
     with port_or_sim(port, cfg) as (path, bus), \
@@ -100,9 +100,9 @@ def play(
     import numpy as np
 
     from shiplift_cli.arm import available_arms
-    from shiplift_cli.hw.dynamixel import DynamixelArm
-    from shiplift_cli.hw.dynamixel_sim import port_or_sim
-    from shiplift_cli.hw.dynamixel_stream import check_trajectory, play_trajectory
+    from shiplift_cli.hw.dynamixel.driver import DynamixelArm
+    from shiplift_cli.hw.dynamixel.sim import port_or_sim
+    from shiplift_cli.hw.dynamixel.stream import check_trajectory, play_trajectory
     from shiplift_cli.io import JointSeries, read_joint_series
 
     positive("--approach-speed", approach_speed)
@@ -167,9 +167,9 @@ def record(
 ):
     """Record the arm's joint states (Interbotix joint names, gripper included) without moving
     it; a fault turns torque off and exits 2 with no output file."""
-    from shiplift_cli.hw.dynamixel import DynamixelArm
-    from shiplift_cli.hw.dynamixel_sim import port_or_sim
-    from shiplift_cli.hw.dynamixel_stream import record_joints
+    from shiplift_cli.hw.dynamixel.driver import DynamixelArm
+    from shiplift_cli.hw.dynamixel.sim import port_or_sim
+    from shiplift_cli.hw.dynamixel.stream import record_joints
     from shiplift_cli.io import base_meta, write_joint_series
 
     positive("--duration", duration)

@@ -230,7 +230,7 @@ def _live_pose_view(view, wait: float, cam, rgbd, map_frame: str):
                                          ("/tf", "tf2_msgs/TFMessage")])
     if lw is None:
         return rgbd, None
-    from shiplift_cli.hw.realsense_ros import stream_colour
+    from shiplift_cli.hw.realsense.ros import stream_colour
     from shiplift_cli.vision import pose_io
 
     def on_frame(fr, results):

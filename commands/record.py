@@ -32,8 +32,8 @@ def record(
     """Record colour and depth aligned to colour, with camera_info and /tf_static, exactly as
     realsense2_camera publishes them (rgb8, 16UC1 mm), so the file and a rosbag2 recording are
     interchangeable."""
-    from shiplift_cli.hw.realsense import RealsenseSource
-    from shiplift_cli.hw.realsense_ros import RosTopics, write_rgbd_mcap
+    from shiplift_cli.hw.realsense.device import RealsenseSource
+    from shiplift_cli.hw.realsense.ros import RosTopics, write_rgbd_mcap
     from shiplift_cli.io import base_meta, output_format
 
     if camera not in CAMERAS:

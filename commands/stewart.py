@@ -405,8 +405,8 @@ def play(
     import numpy as np
 
     from shiplift_cli.errors import DeviceError, Interrupted
-    from shiplift_cli.hw import stewart_protocol as proto
-    from shiplift_cli.hw.stewart_play import INTERRUPTED
+    from shiplift_cli.hw.stewart import protocol as proto
+    from shiplift_cli.hw.stewart.play import INTERRUPTED
 
     positive("--rate", rate)
     positive("--timeout-ms", timeout_ms)
@@ -440,15 +440,15 @@ def play(
             line = proto.frame("G", k + 1, *proto.um_from_m(q_cmd[k]))
             con.print("  " + line.decode().rstrip(), markup=False)
         return
-    from shiplift_cli.hw.stewart_play import play_series
-    from shiplift_cli.hw.stewart_serial import StewartSerial
+    from shiplift_cli.hw.stewart.driver import StewartSerial
+    from shiplift_cli.hw.stewart.play import play_series
 
     live = open_live_view(live_view, tab="stewart play")
     on_sample = None if live is None else _live_samples(live, _common.live_writer(live),
                                                         live_wait, geom, ts, eta_cmd)
     sim = None
     if port == "sim":
-        from shiplift_cli.hw.stewart_sim import SimFaults, SimStewart
+        from shiplift_cli.hw.stewart.sim import SimFaults, SimStewart
 
         faults = SimFaults.persistent(sim_fault, sim_fault_after) if sim_fault else None
         sim = SimStewart(geom, faults).start()
@@ -565,7 +565,7 @@ def sim_device(
     """Run the simulated platform on a pseudo-terminal and print its port, for 'play --port'."""
     import time
 
-    from shiplift_cli.hw.stewart_sim import SimFaults, SimStewart
+    from shiplift_cli.hw.stewart.sim import SimFaults, SimStewart
     from shiplift_cli.stewart import load_geometry
 
     positive("--duration", duration)

@@ -425,14 +425,14 @@ def _detect_output_kind(output: Path | None, annotate: Path | None) -> bool:
 def _live_items(stack, out, view, live_wait, width, height, fps, serial, frames, duration):
     """The live camera's colour frames and a progress bar; with --live-view the camera's
     colour stream and the detections go to ``view`` too (``out.live``)."""
-    from shiplift_cli.hw.realsense_ros import RosTopics
+    from shiplift_cli.hw.realsense.ros import RosTopics
     from shiplift_cli.vision.sources import detections_topic, live_frames
 
     cam, rgbd = open_live_camera(stack, width, height, fps, serial, frames, duration)
     out.live = live_camera_writer(view, live_wait, [(
         detections_topic(RosTopics().color_image), "vision_msgs/Detection2DArray")])
     if out.live is not None:
-        from shiplift_cli.hw.realsense_ros import stream_colour
+        from shiplift_cli.hw.realsense.ros import stream_colour
 
         rgbd = stream_colour(rgbd, out.live, cam.static)
     items = live_frames(rgbd, f"realsense-{cam.static.serial}", RosTopics().color_image)

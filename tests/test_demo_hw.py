@@ -84,7 +84,7 @@ def test_vx_plan_joins_pieces_and_cuts_idle_time():
 
 def _spy_buses(monkeypatch):
     """Keep every simulated Dynamixel bus started, with the peak excursion of each servo."""
-    from shiplift_cli.hw import dynamixel_sim
+    from shiplift_cli.hw.dynamixel import sim as dynamixel_sim
 
     buses = []
     real = dynamixel_sim.sim_bus_for
@@ -118,7 +118,7 @@ def _torque_offs_after_last_on(bus) -> list:
 
 def _spy_platforms(monkeypatch):
     """The simulated Stewart platforms started, as a list filled as they start."""
-    from shiplift_cli.hw import stewart_sim
+    from shiplift_cli.hw.stewart import sim as stewart_sim
 
     platforms = []
 
@@ -149,7 +149,7 @@ def _spy_plans(monkeypatch):
 def test_viperx_and_platform_play_the_demo_on_the_simulated_devices(tmp_path, monkeypatch):
     """One brick end to end: the ViperX plays its plan on the sim bus (position mode, gripper),
     the platform the ship phase's legs; the arm ends on the plan's last sample."""
-    from shiplift_cli.hw.dynamixel_config import rad_from_ticks
+    from shiplift_cli.hw.dynamixel.config import rad_from_ticks
     from shiplift_cli.io import iter_mcap
     from shiplift_cli.io._mcap import McapContents
 

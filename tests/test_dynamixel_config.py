@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from shiplift_cli.errors import FileFormatError, InputError
-from shiplift_cli.hw.dynamixel_config import (
+from shiplift_cli.hw.dynamixel.config import (
     JointLimits,
     as_joint_limits,
     limits_from_config,

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from shiplift_cli.errors import DeviceError, InputError, LimitError
-from shiplift_cli.hw.dynamixel import DynamixelArm
-from shiplift_cli.hw.dynamixel_config import load_dxl_config
-from shiplift_cli.hw.dynamixel_sim import SimFaults, sim_bus_for
-from shiplift_cli.hw.dynamixel_stream import check_trajectory, play_trajectory, record_joints
+from shiplift_cli.hw.dynamixel.config import load_dxl_config
+from shiplift_cli.hw.dynamixel.driver import DynamixelArm
+from shiplift_cli.hw.dynamixel.sim import SimFaults, sim_bus_for
+from shiplift_cli.hw.dynamixel.stream import check_trajectory, play_trajectory, record_joints
 from shiplift_cli.io import JointSeries
 
 WX = load_dxl_config("wx250s")

@@ -4,7 +4,7 @@ SDK's own encoder agreeing with ours."""
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shiplift_cli.hw.dynamixel_protocol import (
+from shiplift_cli.hw.dynamixel.protocol import (
     INST,
     PacketReader,
     crc16,

@@ -139,7 +139,7 @@ def test_nav_drive_streams_the_map_and_the_drive(tmp_path):
 def test_record_streams_the_camera(monkeypatch, tmp_path):
     from test_realsense_source import fake_rs
 
-    import shiplift_cli.hw.realsense as mod
+    import shiplift_cli.hw.realsense.device as mod
 
     monkeypatch.setattr(mod, "require", lambda name, extra: fake_rs())
     port, out = free_port(), tmp_path / "frames.mcap"

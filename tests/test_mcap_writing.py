@@ -78,7 +78,7 @@ def test_every_channel_has_rosbag2_qos_yaml_and_log_time_is_the_header_stamp(tmp
 
 
 def _recording(tmp_path, n_frames=2):
-    from shiplift_cli.hw.realsense_ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
+    from shiplift_cli.hw.realsense.ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
     from shiplift_cli.vision.brick import synthetic_scene
 
     K = np.array([[604.5, 0.0, 321.4], [0.0, 604.6, 246.2], [0.0, 0.0, 1.0]])

@@ -249,7 +249,7 @@ def test_reads_a_realsense_style_recording_and_fails_cleanly_without_bricks(tmp_
     """A recording as 'shiplift record' / realsense-ros write it (rgb8, 16UC1 mm, /tf_static,
     L515 device units 0.25 mm converted to mm): frame 0 has the bricks, frame 1 is bare floor
     with a box where nothing is (every detection fails with a reason, exit 0)."""
-    from shiplift_cli.hw.realsense_ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
+    from shiplift_cli.hw.realsense.ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
     from shiplift_cli.io import header, open_mcap_writer
 
     intr = Intrinsics(W, H, K[0, 0], K[1, 1], K[0, 2], K[1, 2])

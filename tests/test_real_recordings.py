@@ -143,7 +143,7 @@ def test_ros1_camera_info_names_are_read_like_ros2_ones(tmp_path):
 
     import numpy as np
 
-    from shiplift_cli.hw.realsense_ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
+    from shiplift_cli.hw.realsense.ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
     from shiplift_cli.io import camera_info_from_msg, iter_mcap, open_mcap_writer
     from shiplift_cli.vision.brick import synthetic_scene
 

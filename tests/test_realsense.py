@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from shiplift_cli.hw.realsense_ros import (
+from shiplift_cli.hw.realsense.ros import (
     CameraFrame,
     CameraStatic,
     Extrinsics,

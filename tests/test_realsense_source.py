@@ -124,7 +124,7 @@ def fake_rs(n_frames=3, domain="global_time", scale=0.00025, color=None, depth=N
 
 @pytest.fixture
 def rs(monkeypatch):
-    import shiplift_cli.hw.realsense as mod
+    import shiplift_cli.hw.realsense.device as mod
 
     fake = fake_rs()
     monkeypatch.setattr(mod, "require", lambda name, extra: fake)
@@ -132,7 +132,7 @@ def rs(monkeypatch):
 
 
 def test_source_reads_scale_intrinsics_extrinsics_and_frames(rs):
-    from shiplift_cli.hw.realsense import RealsenseSource
+    from shiplift_cli.hw.realsense.device import RealsenseSource
 
     with RealsenseSource(8, 6, 30) as cam:
         assert cam.depth_scale == 0.00025
@@ -151,7 +151,7 @@ def test_source_reads_scale_intrinsics_extrinsics_and_frames(rs):
 def test_hardware_clock_stamps_are_moved_to_the_host_clock(monkeypatch):
     import time
 
-    import shiplift_cli.hw.realsense as mod
+    import shiplift_cli.hw.realsense.device as mod
 
     fake = fake_rs(domain="hardware_clock")
     monkeypatch.setattr(mod, "require", lambda name, extra: fake)
@@ -162,7 +162,7 @@ def test_hardware_clock_stamps_are_moved_to_the_host_clock(monkeypatch):
 
 def test_frames_stop_on_a_camera_timeout(rs):
     from shiplift_cli.errors import DeviceError
-    from shiplift_cli.hw.realsense import RealsenseSource
+    from shiplift_cli.hw.realsense.device import RealsenseSource
 
     with RealsenseSource(8, 6, 30) as cam, pytest.raises(DeviceError, match="no frames"):
         list(cam.frames())
@@ -193,7 +193,7 @@ SAMPLE = Path(__file__).parent / "data" / "detector_samples" / "001408.jpg"
 
 
 def _live(monkeypatch, **kw):
-    import shiplift_cli.hw.realsense as mod
+    import shiplift_cli.hw.realsense.device as mod
 
     fake = fake_rs(**kw)
     monkeypatch.setattr(mod, "require", lambda name, extra: fake)
@@ -285,7 +285,7 @@ def test_estimate_pose_live_recovers_the_rendered_poses(monkeypatch, tmp_path, c
 
 @pytest.mark.parametrize("cmd", [["detect"], ["estimate-pose"]])
 def test_live_without_a_camera_is_one_clear_line(cmd, tmp_path, monkeypatch):
-    import shiplift_cli.hw.realsense as mod
+    import shiplift_cli.hw.realsense.device as mod
 
     none = types.SimpleNamespace(context=lambda: types.SimpleNamespace(query_devices=lambda: []))
     monkeypatch.setattr(mod, "require", lambda name, extra: none)

@@ -7,10 +7,10 @@ import pytest
 from _stewart_util import geometry
 
 from shiplift_cli.errors import DeviceError
-from shiplift_cli.hw import stewart_protocol as P
-from shiplift_cli.hw.stewart_play import play_series
-from shiplift_cli.hw.stewart_serial import StewartSerial
-from shiplift_cli.hw.stewart_sim import FAULT_KINDS, SimFaults, SimStewart
+from shiplift_cli.hw.stewart import protocol as P
+from shiplift_cli.hw.stewart.driver import StewartSerial
+from shiplift_cli.hw.stewart.play import play_series
+from shiplift_cli.hw.stewart.sim import FAULT_KINDS, SimFaults, SimStewart
 from shiplift_cli.stewart import leg_lengths
 
 pytest.importorskip("serial")
@@ -109,7 +109,7 @@ def test_open_fails_cleanly():
 
 
 def test_preroll_reaches_the_first_sample_within_the_speed():
-    from shiplift_cli.hw.stewart_play import preroll
+    from shiplift_cli.hw.stewart.play import preroll
 
     a, b = np.full(6, 0.02), np.array([0.03, 0.02, 0.01, 0.025, 0.02, 0.02])
     p = preroll(a, b, 100.0, 0.016)

@@ -32,8 +32,8 @@ GRIP_EFFORT = {"open": 0.5, "close": -0.5}
 
 
 class HardwarePlant:
-    """A real platform (:class:`~shiplift_cli.hw.stewart_serial.StewartSerial`) and arm
-    (:class:`~shiplift_cli.hw.dynamixel.DynamixelArm`, configured or not) for the loop.
+    """A real platform (:class:`~shiplift_cli.hw.stewart.driver.StewartSerial`) and arm
+    (:class:`~shiplift_cli.hw.dynamixel.driver.DynamixelArm`, configured or not) for the loop.
 
     Parameters
     ----------
@@ -64,8 +64,8 @@ class HardwarePlant:
         self.worst_lag = 0.0
 
     def start(self, legs_goal0) -> np.ndarray:
-        from .dynamixel_stream import move_to
-        from .stewart_play import preroll
+        from .dynamixel.stream import move_to
+        from .stewart.play import preroll
 
         # the platform first: in velocity mode the arm's servos stop themselves after 0.1 s
         # without a packet (Bus_Watchdog), so the arm is configured right before the loop

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DeviceError, InputError, Interrupted, LimitError, ShipliftError
-from ..hw.stewart_play import INTERRUPTED
+from ..hw.stewart.play import INTERRUPTED
 
 __all__ = ["PARTS", "HwPorts", "check_ports", "ArmPlan", "vx_plan", "stewart_plan",
            "check_legs", "PartReport", "DemoHardware"]
@@ -268,9 +268,9 @@ class DemoHardware:
 
     def _open_arm(self, key: str, port: str) -> None:
         from ..arm import load_arm
-        from ..hw.dynamixel import DynamixelArm
-        from ..hw.dynamixel_config import as_joint_limits, load_dxl_config
-        from ..hw.dynamixel_sim import port_or_sim
+        from ..hw.dynamixel.config import as_joint_limits, load_dxl_config
+        from ..hw.dynamixel.driver import DynamixelArm
+        from ..hw.dynamixel.sim import port_or_sim
 
         cfg = load_dxl_config(key)
         path, bus = self._stack.enter_context(port_or_sim(port, cfg))
@@ -288,8 +288,8 @@ class DemoHardware:
                           f"[{', '.join(f'{v:+.2f}' for v in state.q)}] rad")
 
     def _open_stewart(self, port: str) -> None:
-        from ..hw.stewart_serial import StewartSerial
-        from ..hw.stewart_sim import port_or_sim
+        from ..hw.stewart.driver import StewartSerial
+        from ..hw.stewart.sim import port_or_sim
 
         path, sim = self._stack.enter_context(port_or_sim(port, self.geom))
         if sim is not None:
@@ -311,7 +311,7 @@ class DemoHardware:
     def stop_all(self) -> list[str]:
         """Stop every opened device (arms: torque off in the driver's order; platform: stop);
         never raises. Returns one clause per device."""
-        from ..hw.dynamixel import describe_shutdown
+        from ..hw.dynamixel.driver import describe_shutdown
 
         notes = []
         for key, arm in self.arms.items():
@@ -344,7 +344,7 @@ class DemoHardware:
         the ViperX plays, then the ship phase (the platform alone, or the WidowX's compensation
         loop closed on the platform and arm). Raises on any fault (the ``with`` block then
         stops every device)."""
-        from ..hw.dynamixel_stream import check_trajectory
+        from ..hw.dynamixel.stream import check_trajectory
 
         say = say or (lambda text: None)
         vx = self.arms.get("vx300")
@@ -409,7 +409,7 @@ class DemoHardware:
         return PartReport("wx250s", self.ports.wx250s, text)
 
     def _play_vx(self, arm, plan: ArmPlan) -> PartReport:
-        from ..hw.dynamixel_stream import play_trajectory
+        from ..hw.dynamixel.stream import play_trajectory
 
         arm.configure("position")
         from ..hw.ship_plant import GRIP_EFFORT
@@ -423,7 +423,7 @@ class DemoHardware:
         return PartReport("vx300", self.ports.vx300, text)
 
     def _play_stewart(self, leg_plan) -> PartReport:
-        from ..hw.stewart_play import play_series
+        from ..hw.stewart.play import play_series
 
         _, legs, rate, crep = leg_plan
         r = play_series(self.stewart, self.geom, legs, rate, clock=self._clock)

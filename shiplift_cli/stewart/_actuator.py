@@ -1,6 +1,6 @@
 """A linear-actuator model: first-order lag, speed limit, stroke clamp (pure, vectorised).
 
-Used by the simulated platform (:mod:`shiplift_cli.hw.stewart_sim`) and meant for the motion
+Used by the simulated platform (:mod:`shiplift_cli.hw.stewart.sim`) and meant for the motion
 compensation loop, which drives the platform through IK -> actuators -> FK.
 """
 

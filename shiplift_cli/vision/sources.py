@@ -192,7 +192,7 @@ def live_frames(rgbd, source: str, topic: str, frame_id: str = "camera_color_opt
                 ) -> Iterator[RgbdFrame]:
     """The live RGB-D frames for ``detect --live``, stamped with their log time.
 
-    ``rgbd`` yields :class:`shiplift_cli.hw.realsense_ros.CameraFrame`\\ s; each goes through
+    ``rgbd`` yields :class:`shiplift_cli.hw.realsense.ros.CameraFrame`\\ s; each goes through
     ``CameraFrame.rgbd``, the one conversion to :class:`shiplift_cli.io.rgbd.RgbdFrame`.
     """
     src = Path(source)

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, InputError
-from .dynamixel_protocol import MODEL_NUMBER
+from ...errors import FileFormatError, InputError
+from .protocol import MODEL_NUMBER
 
 __all__ = [
     "TICKS_PER_REV", "CENTER_TICK", "RAD_PER_TICK", "RAD_S_PER_UNIT",
@@ -207,7 +207,7 @@ def load_dxl_config(model_or_path) -> DxlArmConfig:
     FileFormatError
         Unknown model, unreadable or malformed file (the message names the field).
     """
-    from ..io import check_keys, config_number, read_yaml
+    from ...io import check_keys, config_number, read_yaml
 
     path = _calib_path(model_or_path)
     if not path.is_file():

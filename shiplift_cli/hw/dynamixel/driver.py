@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DeviceError, InputError, Interrupted, LimitError, ShipliftError, require
-from .dynamixel_config import (
+from ...errors import DeviceError, InputError, Interrupted, LimitError, ShipliftError, require
+from .config import (
     DxlArmConfig,
     as_joint_limits,
     rad_from_ticks,
@@ -35,8 +35,8 @@ from .dynamixel_config import (
     ticks_from_rad,
     units_from_rad_s,
 )
-from .dynamixel_port import port_class, status_sync_read, wait_readable
-from .dynamixel_protocol import (
+from .port import port_class, status_sync_read, wait_readable
+from .protocol import (
     ADDR,
     BROADCAST_ID,
     ERR_ALERT,

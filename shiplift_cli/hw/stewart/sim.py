@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
-from ..stewart import ActuatorModel, StewartGeometry, actuator_step
-from . import stewart_protocol as P
+from ...errors import InputError
+from ...stewart import ActuatorModel, StewartGeometry, actuator_step
+from . import protocol as P
 
 __all__ = ["SimFaults", "SimStewart", "FAULT_KINDS", "parse_sim_spec", "port_or_sim"]
 
@@ -276,7 +276,7 @@ class SimStewart:
 
 
 def _home_q(geom: StewartGeometry) -> np.ndarray:
-    from ..stewart import leg_lengths
+    from ...stewart import leg_lengths
 
     return leg_lengths(geom, geom.home)
 

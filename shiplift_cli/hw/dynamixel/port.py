@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import select
 
-from .dynamixel_protocol import BROADCAST_ID
+from .protocol import BROADCAST_ID
 
 __all__ = ["port_class", "status_sync_read", "wait_readable"]
 

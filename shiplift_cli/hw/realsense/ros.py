@@ -38,11 +38,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
-from ..io import camera_info_msg as _camera_info
-from ..io import header
-from ..io import image_msg as image_msg
-from ..spatial import quat_from_matrix, quat_multiply
+from ...errors import InputError
+from ...io import camera_info_msg as _camera_info
+from ...io import header
+from ...io import image_msg as image_msg
+from ...spatial import quat_from_matrix, quat_multiply
 
 __all__ = [
     "Intrinsics", "Extrinsics", "CameraFrame", "CameraStatic", "RosTopics",
@@ -155,8 +155,8 @@ class CameraFrame:
         tangential terms at the radially scaled point, a second-order difference for the small
         p1, p2 of these cameras.
         """
-        from ..io._image import swap_rb
-        from ..io.rgbd import RgbdFrame
+        from ...io._image import swap_rb
+        from ...io.rgbd import RgbdFrame
 
         D = np.asarray(self.intrinsics.coeffs, dtype=float)
         return RgbdFrame(int(self.frame_number), float(self.t), topic, swap_rb(self.color),
@@ -281,7 +281,7 @@ def write_rgbd_mcap(dest, frames: Iterable[CameraFrame], static: CameraStatic, *
     """Write frames to an MCAP file (atomic) or ``-``: ``/tf_static`` once, then per frame the
     four topics of :func:`frame_messages`; each also goes to ``live`` (a LiveView; ``dest``
     None: to it only). Returns the number of frames written."""
-    from ..io import open_mcap_writer
+    from ...io import open_mcap_writer
 
     n = 0
     with open_mcap_writer(dest, live=live) as w:

@@ -16,8 +16,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from ..errors import DeviceError, InputError, require
-from .realsense_ros import CameraFrame, CameraStatic, Extrinsics, Intrinsics
+from ...errors import DeviceError, InputError, require
+from .ros import CameraFrame, CameraStatic, Extrinsics, Intrinsics
 
 __all__ = ["RealsenseSource", "list_cameras"]
 

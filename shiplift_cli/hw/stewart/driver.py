@@ -14,8 +14,8 @@ import threading
 import time
 from dataclasses import dataclass
 
-from ..errors import DeviceError, require
-from . import stewart_protocol as P
+from ...errors import DeviceError, require
+from . import protocol as P
 
 __all__ = ["StewartSerial", "DeviceInfo"]
 

@@ -1,4 +1,4 @@
-"""Stream a joint trajectory to a :class:`~shiplift_cli.hw.dynamixel.DynamixelArm`, and record
+"""Stream a joint trajectory to a :class:`~shiplift_cli.hw.dynamixel.driver.DynamixelArm`, and record
 its joint states: the timed loops (they own the clock) around the driver's checked goals.
 """
 
@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DeviceError, InputError, LimitError
-from ..io import JointSeries
+from ...errors import DeviceError, InputError, LimitError
+from ...io import JointSeries
 
 __all__ = ["PlayReport", "check_trajectory", "move_to", "play_trajectory", "record_joints"]
 

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DeviceError, LimitError
-from ..stewart import LMOptions, StewartGeometry, fk_step
+from ...errors import DeviceError, LimitError
+from ...stewart import LMOptions, StewartGeometry, fk_step
 
 INTERRUPTED = "interrupted by the user"  # PlayResult.fault after Ctrl-C or SIGTERM
 
