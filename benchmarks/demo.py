@@ -20,7 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from _util import table  # noqa: E402
 
-from shiplift_cli.sim.demo import load_scenario, run_demo  # noqa: E402
+from shiplift_cli.demo.run import load_scenario, run_demo  # noqa: E402
 
 HARD = """clutter: 4
 light_intensity: 1.0

@@ -88,7 +88,7 @@ def run_demo(
 
     from contextlib import ExitStack
 
-    from shiplift_cli.sim.demo_hw import HwPorts, check_ports
+    from shiplift_cli.demo.hardware import HwPorts, check_ports
 
     check_outputs(("--out", out, "dir"))
     ports = HwPorts(vx300_port, wx250s_port, stewart_port, baud)
@@ -96,8 +96,8 @@ def run_demo(
     if bricks is not None and bricks < 1:
         raise typer.BadParameter("must be >= 1", param_hint="--bricks")
     live = open_live_view(live_view, speed=speed, tab="run-demo")  # before any device moves
-    from shiplift_cli.sim.demo import PHASES, load_scenario
-    from shiplift_cli.sim.demo import run_demo as run
+    from shiplift_cli.demo.run import PHASES, load_scenario
+    from shiplift_cli.demo.run import run_demo as run
 
     sc = load_scenario(scenario, seed=seed, bricks=bricks)
     detector = None
@@ -108,7 +108,7 @@ def run_demo(
     with ExitStack() as stack:
         hw = None
         if hardware:
-            from shiplift_cli.sim.demo_hw import DemoHardware, label
+            from shiplift_cli.demo.hardware import DemoHardware, label
 
             hw = stack.enter_context(DemoHardware(ports))  # opens and checks every device
             for key, text in hw.info.items():
@@ -171,8 +171,8 @@ def _report(res, sc, out, record, ports, hw_reports, live=(None, 1.0, 0.0)) -> N
     if record:
         con.print(f"wrote {out / 'demo.mcap'} (Foxglove: open it, add a 3D panel with display "
                   "frame 'map' and an Image panel on /camera/camera/color/image_raw)")
+    from shiplift_cli.demo.record import demo_figure
     from shiplift_cli.io import save_figure
-    from shiplift_cli.sim.demo_record import demo_figure
 
     save_figure(demo_figure(res, title=f"run-demo, seed {sc.seed}: {res.delivered} of "
                             f"{len(res.bricks)} bricks on the ship"), out / "demo.png")
@@ -223,10 +223,10 @@ def _parts(con, ports, hw_reports) -> None:
 
 
 def _write(path: Path | None, res, ports=None, hw_reports=(), live=(None, 1.0, 0.0)) -> None:
+    from shiplift_cli.demo.record import demo_messages
     from shiplift_cli.io import open_mcap_writer
     from shiplift_cli.io.live import replay
     from shiplift_cli.nav import load_uiabot
-    from shiplift_cli.sim.demo_record import demo_messages
 
     robot = load_uiabot()
     with open_mcap_writer(path, live=live[0]) as w:

@@ -323,7 +323,7 @@ def test_bad_scenario_is_one_line(tmp_path, text, words):
 
 
 def test_partial_scenario_override_keeps_the_defaults(tmp_path):
-    from shiplift_cli.sim.demo import load_scenario
+    from shiplift_cli.demo.run import load_scenario
 
     p = _yaml(tmp_path, "s.yaml", "waves: {hs: 2.5e0}\nvx300: {approach: 1e-1}\n")
     sc = load_scenario(p)

@@ -130,7 +130,7 @@ def test_carry_to_a_slot_beside_the_arm_is_smooth(rig, waves, x, y, yaw_deg, slo
     import dataclasses
 
     from shiplift_cli.arm import fk
-    from shiplift_cli.sim.demo import H_planar
+    from shiplift_cli.demo.run import H_planar
 
     rig_k = dataclasses.replace(rig, H_n_brick=H_planar(x, y, math.radians(yaw_deg), 0.0146),
                                 H_t_slot=H_planar(slot[0], slot[1], math.radians(slot[2]), 0.0146))

@@ -6,8 +6,8 @@ from conftest import run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from shiplift_cli.demo.run import load_scenario, place_bricks
 from shiplift_cli.io import iter_mcap
-from shiplift_cli.sim.demo import load_scenario, place_bricks
 
 
 @given(seed=st.integers(0, 10_000), n=st.integers(1, 3))
@@ -32,8 +32,8 @@ def test_shipped_brick_area_is_seen_whole_and_reached():
     import math
 
     from shiplift_cli.arm import ik_top_grasp, load_arm
+    from shiplift_cli.demo.mission import H_planar, _grasp_yaw, _yaw
     from shiplift_cli.nav import load_uiabot
-    from shiplift_cli.sim.mission import H_planar, _grasp_yaw, _yaw
     from shiplift_cli.spatial import H_inv
     from shiplift_cli.vision import load_camera
 
@@ -68,7 +68,7 @@ def test_shipped_brick_area_is_seen_whole_and_reached():
 def test_grasp_yaw_is_the_brick_yaw_modulo_pi_nearest_the_arm_azimuth():
     import math
 
-    from shiplift_cli.sim.mission import _grasp_yaw
+    from shiplift_cli.demo.mission import _grasp_yaw
 
     rng = np.random.default_rng(0)
     for _ in range(200):
@@ -129,7 +129,7 @@ def test_miss_notes_say_why_a_brick_got_no_pose():
     """Report only: out of view, hidden, detected but refused, or missed by the detector."""
     import types
 
-    from shiplift_cli.sim.mission import _miss_note
+    from shiplift_cli.demo.mission import _miss_note
     from shiplift_cli.vision import load_camera
 
     cam = load_camera()
@@ -153,7 +153,7 @@ def test_miss_notes_say_why_a_brick_got_no_pose():
 def test_one_target_per_brick_keeps_the_most_confident():
     import types
 
-    from shiplift_cli.sim.mission import H_planar, _one_per_brick
+    from shiplift_cli.demo.mission import H_planar, _one_per_brick
 
     def est(x, y, c):
         return types.SimpleNamespace(H_m_b=H_planar(x, y, 0.0), confidence=c)
@@ -168,9 +168,9 @@ def test_a_false_detection_is_tried_and_closes_on_nothing(monkeypatch):
     (the truth only scores); the real brick is still delivered."""
     import dataclasses
 
-    import shiplift_cli.sim.demo as demo
-    import shiplift_cli.sim.mission as mission
-    from shiplift_cli.sim.demo import H_planar
+    import shiplift_cli.demo.mission as mission
+    import shiplift_cli.demo.run as demo
+    from shiplift_cli.demo.run import H_planar
 
     real = mission._perceive
 

@@ -61,7 +61,7 @@ def test_a_device_that_does_not_answer_stops_the_demo_before_anything(tmp_path, 
 def test_vx_plan_joins_pieces_and_cuts_idle_time():
     from types import SimpleNamespace
 
-    from shiplift_cli.sim.demo_hw import vx_plan
+    from shiplift_cli.demo.hardware import vx_plan
 
     t1 = np.linspace(10.0, 11.0, 51)
     t2 = np.linspace(11.0, 12.0, 51)       # starts where the first ends: shared sample
@@ -132,7 +132,7 @@ def _spy_platforms(monkeypatch):
 
 
 def _spy_plans(monkeypatch):
-    from shiplift_cli.sim import demo_hw
+    from shiplift_cli.demo import hardware as demo_hw
 
     plans = []
     real = demo_hw.vx_plan
@@ -285,7 +285,7 @@ def test_the_platform_plan_is_clamped_and_held_to_the_speed_limit_before_the_che
     asked leg 4 for 32.1 of 32 mm/s for one step (18.5 s) and stopped the demo there. Over
     random walks that overshoot the stroke and the speed here and there, clip_legs with the
     sample times gives a series check_legs accepts, equal to the input where it kept to both."""
-    from shiplift_cli.sim.demo_hw import check_legs
+    from shiplift_cli.demo.hardware import check_legs
     from shiplift_cli.stewart import clip_legs, load_geometry
 
     geom = load_geometry(None)

@@ -104,7 +104,7 @@ def test_plant_sits_below_the_loop_and_both_plants_meet_its_protocol():
     from shiplift_cli.plant import Plant, SimPlant
 
     names, edges = import_graph()
-    above = ("shiplift_cli.control", "shiplift_cli.sim", "shiplift_cli.hw", "shiplift_cli.nav",
+    above = ("shiplift_cli.control", "shiplift_cli.demo", "shiplift_cli.hw", "shiplift_cli.nav",
              "shiplift_cli.vision", "shiplift_cli.batch")
     up = sorted((a, b) for a, b in edges
                 if a.startswith("shiplift_cli.plant") and b.startswith(above))

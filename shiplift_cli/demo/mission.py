@@ -3,7 +3,7 @@
 :class:`Mission` owns the run's clock [s] (demo time), its random stream and its
 :class:`DemoResult`; each phase is a function ``phase(m, ...)`` that moves the simulated world
 on, records what happened in ``m.res`` and returns what the next phase needs (the robot's
-state, the bricks it carries, the bricks on the quay). :func:`shiplift_cli.sim.demo.run_demo`
+state, the bricks it carries, the bricks on the quay). :func:`shiplift_cli.demo.run.run_demo`
 strings them together. :class:`ViperX` is the robot's arm as the phases drive it: every move
 is appended to the plan at the mission's clock and advances it.
 
@@ -92,7 +92,7 @@ class DemoResult:
 class Mission:
     """What every phase shares: the scenario, the parts, the clock and the result."""
 
-    sc: object                      # the Scenario (shiplift_cli.sim.demo)
+    sc: object                      # the Scenario (shiplift_cli.demo.run)
     res: DemoResult
     rng: np.random.Generator
     detector: object

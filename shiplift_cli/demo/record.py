@@ -42,7 +42,7 @@ class _Timeline:
 
 
 def demo_messages(res, *, robot, rate: float = 5.0) -> Iterator[tuple]:
-    """(topic, msgtype, msg, t) of a :class:`~shiplift_cli.sim.demo.DemoResult`, in time order
+    """(topic, msgtype, msg, t) of a :class:`~shiplift_cli.demo.run.DemoResult`, in time order
     within each stream (an MCAP reader sorts by log time)."""
     from ..arm import fk, load_arm
     from ..control.record import run_messages, static_frames

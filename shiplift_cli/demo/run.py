@@ -272,7 +272,7 @@ def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
 
 
 def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
-    """Run the whole scenario, phase by phase (:mod:`shiplift_cli.sim.mission`);
+    """Run the whole scenario, phase by phase (:mod:`shiplift_cli.demo.mission`);
     ``progress(phase, text)`` is called as it goes."""
     from ..arm import load_arm
     from ..control.compensation import load_rig

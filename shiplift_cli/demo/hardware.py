@@ -1,7 +1,7 @@
 """The demo on real devices (``shiplift run-demo --hardware``): the parts with drivers play the
 simulated demo's plan; the rest stays simulated.
 
-The demo is planned and scored in simulation (:func:`shiplift_cli.sim.demo.run_demo`); what a
+The demo is planned and scored in simulation (:func:`shiplift_cli.demo.run.run_demo`); what a
 named device then does:
 
 * **ViperX-300** (``vx300``, Dynamixel bus): plays the demo's ViperX motion (``res.vx_motion``)

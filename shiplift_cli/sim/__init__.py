@@ -1,1 +1,0 @@
-"""The simulated world: ship deck on the Stewart platform, shore, port."""
