@@ -33,7 +33,7 @@ closed-form IK and the platform's batched LM.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, is_dataclass
+from dataclasses import asdict, dataclass, fields, is_dataclass
 from importlib import resources
 
 import numpy as np
@@ -216,17 +216,11 @@ class RunSummary:
     def as_dict(self) -> dict:
         """JSON-friendly, the fields that apply (a recording's ``meta``; no NaN errors)."""
         out = {}
-        for f in _SUMMARY_ORDER:
-            v = getattr(self, f)
+        for f in fields(self):
+            v = getattr(self, f.name)
             if v is not None and not (isinstance(v, float) and math.isnan(v)):
-                out[f] = asdict(v) if is_dataclass(v) else v
+                out[f.name] = asdict(v) if is_dataclass(v) else v
         return out
-
-
-# as_dict's key order: the order the summary was written in before it was typed
-_SUMMARY_ORDER = ("mode", "task", "samples", "duration_s", "stopped", "scored", "rms_pos_mm",
-                  "max_pos_mm", "rms_rot_deg", "max_rot_deg", "peak_joint_speed",
-                  "legs_at_stroke_end_pct", "grasp", "place", "success", "scored_against")
 
 
 @dataclass(frozen=True, eq=False)
