@@ -5,6 +5,7 @@ photos kept in ../shared/real (scored when present).
     python benchmarks/detector_card.py                          # shipped model alone
     python benchmarks/detector_card.py --models shipped,/tmp/run16/weights/best.onnx
     python benchmarks/detector_card.py --cache /tmp/shiplift_card --threads 2
+    python benchmarks/detector_card.py --models shipped,shipped@1+0.5   # detect --scales 1,0.5
 
 Per set and model: AP@0.5:0.95, AP@0.5, P and R at the model's operating confidence (chosen on
 its own validation split by 'shiplift train'; 0.25 for the shipped model; never tuned on any of
@@ -111,7 +112,8 @@ def _cell(x) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--models", default="shipped", help="comma-separated: 'shipped' or paths")
+    ap.add_argument("--models", default="shipped", help="comma-separated: 'shipped' or paths, "
+                    "each with '@SCALES' to score it at detect's --scales (1+0.5 for 1,0.5)")
     ap.add_argument("--sets", default="bricks1600,wide2_s31,wrist_topdown,desk_negatives")
     ap.add_argument("--cache", type=Path, default=Path("/tmp/shiplift_card"))
     ap.add_argument("--conf", type=float, default=None,
@@ -119,7 +121,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--json", type=Path, help="write the rows as JSON")
     a = ap.parse_args()
-    from shiplift_cli.vision.detect.infer import default_model_path, load_detector
+    from shiplift_cli.vision.detect.infer import default_model_path, load_detector, parse_scales
     from shiplift_cli.vision.synth.evalsets import REAL_SETS
 
     names = a.sets.split(",")
@@ -133,18 +135,21 @@ def main() -> None:
                 print(f"{k}: {p} not here, not scored")
     rows, out = [], []
     for spec in a.models.split(","):
-        path = default_model_path() if spec == "shipped" else Path(spec)
-        det = load_detector(path, "onnx", threads=a.threads, conf=a.conf)
+        model, _, scales = spec.partition("@")
+        path = default_model_path() if model == "shipped" else Path(model)
+        det = load_detector(path, "onnx", threads=a.threads, conf=a.conf,
+                            scales=parse_scales(scales.replace("+", ",") or "1"))
         for k in names:
             if k not in folders:
                 continue
             m = score(det, k, *folders[k], det.conf)
             tgt, ok = TARGETS.get(k, ("", None))
             met = "" if ok is None else ("met" if ok(m) else "not met")
-            rows.append([k, f"{_label(spec)} @ {det.conf:g}",
+            rows.append([k, f"{_label(model)}{'@' + scales if scales else ''} @ {det.conf:g}",
                          *(_cell(m.get(c, "")) for c in ("images", "boxes", "AP", "AP50", "P", "R",
                                                       "false/img", "on non-load")), met, tgt])
-            out.append({"set": k, "model": str(path), **m, "target": tgt, "met": met})
+            out.append({"set": k, "model": str(path), "scales": list(det.scales), **m,
+                        "target": tgt, "met": met})
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
     at = "each model's operating conf" if a.conf is None else f"conf {a.conf:g}"
     print(table(f"detector on the card's sets at {at} (load average {load})",

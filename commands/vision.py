@@ -45,6 +45,10 @@ IOU = typer.Option(0.7, "--iou", min=0.0, max=1.0, help="NMS IoU threshold (lamb
 KEEP_GOING = typer.Option(False, "--keep-going", help="Go on past an input that cannot be "
                           "read, then exit 2 with a summary (default: stop at it, exit 2).")
 THREADS = typer.Option(None, "--threads", min=1, help="Inference threads (default: all cores).")
+SCALES = typer.Option("1", "--scales", help="Input scales the network sees each image at, "
+                      "merged by NMS: 1 fills the network's 640 px input; 1,0.5 also shows it "
+                      "the image at half size, which finds bricks nearer the camera than the "
+                      "model's views (a wrist camera) at twice the cost.")
 
 
 def _fmt(v) -> str:
@@ -221,6 +225,7 @@ def evaluate(
                                       help="Operating confidence of precision and recall; "
                                       "default: the model's (see 'detect --help')."),
     iou: float = IOU,
+    scales: str = SCALES,
     threads: int | None = THREADS,
     sweep: bool = typer.Option(False, "--sweep", help="Also tabulate P, R and F1 at confidences "
                                "0.05-0.7, to choose the operating --conf (on the val split)."),
@@ -234,12 +239,13 @@ def evaluate(
     from rich.table import Table
 
     from shiplift_cli.io import atomic_output
-    from shiplift_cli.vision.detect.infer import load_detector
+    from shiplift_cli.vision.detect.infer import load_detector, parse_scales
     from shiplift_cli.vision.detect.metrics import MISS_CAUSES, SWEEP_CONFS, best_f1, evaluate_split
     from shiplift_cli.vision.detect.yolo_data import find_split
 
     check_outputs(("-o", output, (".json",)))
-    det = load_detector(model, backend, threads=threads, conf=conf)
+    det = load_detector(model, backend, threads=threads, conf=conf,
+                        scales=parse_scales(scales))
     conf = det.conf
     sp = find_split(data, split)
     con = console_for(str(output) if output else None)
@@ -247,7 +253,9 @@ def evaluate(
         res, source = evaluate_split(det, sp, conf=conf, iou=iou, on_image=adv,
                                      sweep=SWEEP_CONFS if sweep else ())
     t = Table(title=f"{data} [{sp.split or 'folder'}]: {res.n_images} images, ground truth from "
-              f"{source}, model {det.path.name} ({det.backend}), P/R at conf {conf:g}")
+              f"{source}, model {det.path.name} ({det.backend}"
+              f"{', scales ' + ','.join(f'{x:g}' for x in det.scales) if len(det.scales) > 1 else ''}"
+              f"), P/R at conf {conf:g}")
     for c in ("class", "boxes", "AP@0.5:0.95", "AP@0.5", "AR@100", "P", "R"):
         t.add_column(c, justify="right" if c != "class" else "left")
     for r in (*res.classes, res.overall):
@@ -287,7 +295,7 @@ def evaluate(
     if output is not None:
         d = res.to_dict()
         d.update({"data": str(data), "split": sp.split, "model": str(det.path),
-                  "backend": det.backend, "ground_truth": source})
+                  "backend": det.backend, "scales": list(det.scales), "ground_truth": source})
         with atomic_output(output) as f:
             f.write((json.dumps(d, indent=2) + "\n").encode())
 
@@ -327,6 +335,7 @@ def detect(
     backend: str | None = BACKEND,
     conf: float | None = CONF,
     iou: float = IOU,
+    scales: str = SCALES,
     output: Path | None = typer.Option(None, "-o", "--output",
                                           help="JSON lines (.jsonl, '-' = stdout, the default) "
                                           "or .mcap (vision_msgs/Detection2DArray next to each "
@@ -357,7 +366,7 @@ def detect(
     import contextlib
 
     from shiplift_cli.errors import InputError
-    from shiplift_cli.vision.detect.infer import load_detector
+    from shiplift_cli.vision.detect.infer import load_detector, parse_scales
     from shiplift_cli.vision.sources import Problem, expand_inputs
 
     only_with(live, "with --live", *LIVE_NAMES, "live_view")
@@ -373,7 +382,8 @@ def detect(
     files = [] if live else expand_inputs(inputs)
     if not live and not files:
         raise InputError("no images or MCAP files found in the given folders")
-    det = load_detector(model, backend, threads=threads, conf=conf, iou=iou)
+    det = load_detector(model, backend, threads=threads, conf=conf, iou=iou,
+                        scales=parse_scales(scales))
     view = open_live_view(live_view, tab="run-demo")  # a busy port: exit 2 before the camera
     data_on_stdout = output is None or str(output) == "-"
     tally = _Tally(keep_going)

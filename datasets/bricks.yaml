@@ -40,6 +40,8 @@ distractors:                      # anything that is not a 2x4 brick of the thre
                                   # class colour: red/green/blue 2x2 Duplo, jars, boxes
   hollow_stud_prob: 0.0           # the Duplo distractors' studs, as bricks.hollow_stud_prob
   near_brick_prob: 0.5            # put between the camera and a brick, to occlude it partly
+  touch_prob: 0.0                 # put against a brick or another distractor, aligned or
+                                  # crossed, bricks.gap_m apart: packed Duplo on a table
   cylinder_radius_m: [0.01, 0.04]
   cylinder_height_m: [0.02, 0.12]
   box_size_m: [0.02, 0.15]

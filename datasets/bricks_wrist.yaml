@@ -8,7 +8,7 @@
 
 camera:
   height_m: [0.10, 0.25]          # optical centre over the table
-  tilt_deg: [70, 90]              # 90: straight down
+  tilt_deg: [75, 90]              # 90: straight down
   roll_deg_std: 30.0              # a wrist turns with the gripper
 
 bricks:
@@ -23,7 +23,8 @@ distractors:
            box: 0.05}
   class_color_prob: 0.65          # most of them red, green or blue: only the 2x4 is the load
   hollow_stud_prob: 0.7
-  near_brick_prob: 0.7
+  near_brick_prob: 0.3
+  touch_prob: 0.6                 # packed: 2x2s against the load and each other
   box_size_m: [0.02, 0.08]
 
 ground:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from shiplift_cli.errors import InputError
 from shiplift_cli.vision.detect.infer import Letterbox, box_iou, letterbox, nms, postprocess
 
 
@@ -89,3 +90,50 @@ def test_postprocess_clips_to_image():
     pred = np.array([[-10, -10, 700, 500, 0.8, 0, 0]], np.float32)
     d = postprocess(pred, Letterbox(1.0, 0, 0, 640), (640, 480), ("a", "b", "c"))
     np.testing.assert_allclose(d.boxes[0], [0, 0, 640, 480])
+
+
+def test_letterbox_at_half_scale_centres_the_image_on_a_wider_border():
+    """scale 0.5: a 640x480 image becomes 320x240 in the middle of the 640x640 input, and a box
+    drawn in it maps back through the Letterbox to where it was."""
+    img = np.full((480, 640, 3), 7, np.uint8)
+    out, lb = letterbox(img, 640, scale=0.5)
+    assert lb.gain == 0.5 and lb.pad_x == 160 and lb.pad_y == 200
+    assert (out[200:440, 160:480] == 7).all()
+    assert (out[:200] == 114).all() and (out[:, :160] == 114).all() and (out[440:] == 114).all()
+    box = np.array([100, 50, 300, 150.0]) * lb.gain + [160, 200, 160, 200]
+    pred = np.zeros((1, 7), np.float32)
+    pred[0, :4], pred[0, 6] = box, 0.8
+    d = postprocess(pred, lb, (640, 480), ("red", "green", "blue"))
+    np.testing.assert_allclose(d.boxes[0], [100, 50, 300, 150], atol=1e-4)
+    for bad in (0.0, -0.5, 1.5):
+        with pytest.raises(InputError):
+            letterbox(img, 640, scale=bad)
+
+
+def test_merge_scales_keeps_the_best_box_of_a_brick_found_twice():
+    """The union of two scales' detections, suppressed across them by Algorithm 1's rule: the
+    same brick at both scales keeps its higher-scored box; a brick found at one scale only, or
+    the other colour at the same place, stays."""
+    from shiplift_cli.vision.detect.infer import Detections, merge_scales
+
+    names = ("red", "green", "blue")
+    a = Detections(np.array([[10, 10, 110, 60.0], [300, 300, 340, 320]]), np.array([0.9, 0.4]),
+                   np.array([0, 2]), names, (640, 480))
+    b = Detections(np.array([[12, 11, 108, 61.0], [10, 10, 110, 60], [500, 50, 600, 100]]),
+                   np.array([0.95, 0.5, 0.3]), np.array([0, 1, 0]), names, (640, 480))
+    m = merge_scales([a, b], iou=0.7)
+    assert m.scores.tolist() == [0.95, 0.5, 0.4, 0.3]        # the 0.9 red box lost to 0.95
+    assert m.class_ids.tolist() == [0, 1, 2, 0]
+    assert merge_scales([a]) is a
+
+
+@pytest.mark.parametrize("text,ok", [("1", (1.0,)), ("1,0.5", (1.0, 0.5)), (" 1, 0.6 ,0.4", (
+    1.0, 0.6, 0.4)), ("0", None), ("1,1", None), ("1.5", None), ("a", None), ("", None)])
+def test_parse_scales(text, ok):
+    from shiplift_cli.vision.detect.infer import parse_scales
+
+    if ok is None:
+        with pytest.raises(InputError, match="--scales"):
+            parse_scales(text)
+    else:
+        assert parse_scales(text) == ok

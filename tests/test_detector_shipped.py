@@ -73,3 +73,61 @@ def test_detect_uses_the_shipped_model_by_default(tmp_path):
     r = run_cli("detect", img, "-o", out, "--threads", 1)
     assert r.code == 0, r.stderr
     assert '"detections": [{' in out.read_text()
+
+
+def test_two_scales_are_the_image_and_its_half_size_copy_merged():
+    """--scales 1,0.5 against a second implementation: the image detected as it is, and again
+    shrunk by half onto a grey canvas of its own size (mapped back by hand: minus the offset,
+    times 2), the two merged by Algorithm 1's NMS. Same boxes, scores and classes."""
+    import cv2
+
+    from shiplift_cli.vision.detect.infer import PAD_VALUE, nms
+
+    one = load_detector(threads=1)
+    two = load_detector(threads=1, scales=(1.0, 0.5))
+    n_half = 0
+    for _name, im, _gt, _cls in _samples():
+        h, w = im.shape[:2]
+        canvas = np.full_like(im, PAD_VALUE)
+        x0, y0 = (w - w // 2) // 2, (h - h // 2) // 2
+        canvas[y0:y0 + h // 2, x0:x0 + w // 2] = cv2.resize(im, (w // 2, h // 2),
+                                                           interpolation=cv2.INTER_AREA)
+        full, half = one.detect(im), one.detect(canvas)
+        half_boxes = (half.boxes - [x0, y0, x0, y0]) * 2
+        boxes = np.concatenate([full.boxes, half_boxes])
+        scores = np.concatenate([full.scores, half.scores])
+        cls = np.concatenate([full.class_ids, half.class_ids])
+        keep = nms(boxes, scores, cls, one.iou)
+        got = two.detect(im)
+        np.testing.assert_allclose(got.boxes, boxes[keep].clip(0, [w, h, w, h]), atol=0.05)
+        np.testing.assert_allclose(got.scores, scores[keep], atol=1e-5)
+        np.testing.assert_array_equal(got.class_ids, cls[keep])
+        n_half += len(half)
+    assert n_half > 0
+
+
+def test_detect_and_evaluate_take_scales_and_refuse_bad_ones(tmp_path):
+    """detect --scales 1,0.5 writes the merged detections (those of the library call);
+    evaluate records its scales; a bad --scales is one line, exit 2, and no output file."""
+    import json
+
+    from conftest import run_cli
+
+    img = next(SAMPLES.glob("*.jpg"))
+    out = tmp_path / "d.jsonl"
+    r = run_cli("detect", img, "-o", out, "--threads", 1, "--scales", "1,0.5")
+    assert r.code == 0, r.stderr
+    got = json.loads(out.read_text().splitlines()[0])["detections"]
+    want = load_detector(threads=1, scales=(1.0, 0.5)).detect(load_image(img))
+    assert len(got) == len(want) > 0
+    np.testing.assert_allclose([d["box"] for d in got], want.boxes, atol=0.01)
+    ev = tmp_path / "e.json"
+    r = run_cli("evaluate", SAMPLES, "--scales", "1,0.5", "--threads", 1, "-o", ev)
+    assert r.code == 0, r.stderr
+    assert json.loads(ev.read_text())["scales"] == [1.0, 0.5] and "scales 1,0.5" in r.out
+    for cmd in (("detect", img, "-o", tmp_path / "x.jsonl"), ("evaluate", SAMPLES, "-o",
+                                                              tmp_path / "x.json")):
+        r = run_cli(*cmd, "--scales", "1,2")
+        assert r.code == 2 and "--scales '1,2'" in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        assert not (tmp_path / "x.jsonl").exists() and not (tmp_path / "x.json").exists()

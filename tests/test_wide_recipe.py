@@ -112,6 +112,50 @@ def test_class_colours_go_only_to_shapes_that_cannot_be_the_load():
         assert not any(o.color in BRICK_COLORS for o in sc.objects if o.kind == "distractor")
 
 
+def _footprint_corners(o):
+    """An object's floor rectangle as 4 corners [m], from its pose and half sizes."""
+    hx, hy = o.shape.footprint
+    local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    return local @ o.H_w_o[:2, :2].T + o.H_w_o[:2, 3]
+
+
+def _boundary(corners, n=400):
+    t = np.linspace(0, 1, n // 4, endpoint=False)[:, None]
+    return np.vstack([a + t * (b - a) for a, b in zip(corners, np.roll(corners, -1, 0),
+                                                      strict=True)])
+
+
+def test_touching_distractors_pack_against_the_scene_without_overlap():
+    """distractors.touch_prob 1: every distractor lies against an object placed before it,
+    within bricks.gap_m (distance of sampled boundaries), and overlaps none (OpenCV's convex
+    intersection area)."""
+    from shiplift_cli.vision.synth.recipe import load_recipe
+
+    wide = load_recipe(WIDE)
+    d = json.loads(json.dumps(wide.data))
+    d["distractors"]["touch_prob"] = 1.0
+    d["distractors"]["shapes"] = {"duplo_2x2": 1.0}
+    d["bricks"]["count"] = [1, 4]      # something to pack against from the first distractor
+    packed = type(wide)(d, "test")
+    gap_hi = d["bricks"]["gap_m"][1]
+    n_touch = 0
+    for sc, *_ in _scenes(packed, 20, seed=3):
+        objs = list(sc.objects)
+        for i, o in enumerate(objs):
+            if o.kind != "distractor":
+                continue
+            c = _footprint_corners(o).astype(np.float32)
+            for other in objs[:i] + objs[i + 1:]:
+                area, _ = cv2.intersectConvexConvex(c, _footprint_corners(other).astype(
+                    np.float32))
+                assert area < 1e-7  # m^2: at most touching edges
+            dist = min(np.min(np.linalg.norm(_boundary(c)[:, None] - _boundary(
+                _footprint_corners(other))[None], axis=2)) for other in objs if other is not o)
+            assert dist <= gap_hi + 2e-4, dist   # 2e-4 m: the boundary sampling's step
+            n_touch += 1
+    assert n_touch > 30
+
+
 def test_wide_recipe_views_and_photo_floors():
     """The wide recipe's cameras stay in its ranges (down to 12 cm, up to straight down), and
     its photo floors scale with the camera's height."""

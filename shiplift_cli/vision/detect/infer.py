@@ -10,6 +10,12 @@ of overlaps meet: a box suppressed by a discarded box stays discarded.)
 Images are OpenCV-style arrays: (H, W, 3) uint8 in BGR order. Boxes are (x1, y1, x2, y2) in
 pixels of the original image, x to the right, y down, corners at pixel edges.
 
+With several input scales (``scales=(1, 0.5)``, ``detect --scales 1,0.5``) each image is
+letterboxed once per scale, the smaller copies on a wider grey border, and the detections of
+all scales are merged by the same NMS: test-time scaling, for cameras nearer than the model's
+views (YOLOv5's augmented inference and MMDetection's ``MultiScaleFlipAug`` with
+``img_ratios=[0.5, 1.0]`` do the same, with flips besides).
+
 This module imports numpy only; onnxruntime, cv2 and torch are imported by the backend that needs
 them.
 """
@@ -29,6 +35,7 @@ from ...errors import FileFormatError, InputError, require
 
 __all__ = [
     "Detection", "Detections", "Letterbox", "letterbox", "nms", "box_iou", "postprocess",
+    "merge_scales", "parse_scales",
     "BrickDetector", "load_detector", "default_model_path", "export_onnx", "BACKENDS",
 ]
 
@@ -105,16 +112,19 @@ class Letterbox:
     size: int
 
 
-def letterbox(image: np.ndarray, size: int = 640, stride: int = 32):
-    """Resize with the aspect kept so the long side is ``size``, pad to ``size`` x ``size``.
+def letterbox(image: np.ndarray, size: int = 640, stride: int = 32, scale: float = 1.0):
+    """Resize with the aspect kept so the long side is ``scale * size``, pad to ``size`` x
+    ``size`` (``scale`` < 1 shows the network the image smaller, on a wider grey border).
 
     Returns the (size, size, 3) image and the :class:`Letterbox` to map boxes back.
     """
     cv2 = require("cv2", "vision")
     if size % stride:
         raise InputError(f"image size {size} is not a multiple of the stride {stride}")
+    if not 0 < scale <= 1:
+        raise InputError(f"letterbox scale {scale} is not in (0, 1]")
     h, w = image.shape[:2]
-    gain = min(size / h, size / w)
+    gain = min(size / h, size / w) * scale
     nw, nh = max(1, round(w * gain)), max(1, round(h * gain))
     if (nw, nh) != (w, h):
         interp = cv2.INTER_AREA if gain < 1 else cv2.INTER_LINEAR
@@ -163,6 +173,31 @@ def nms(boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray | None = None
     higher = scores[None, :] > scores[:, None]  # [i, j]: score(b_j) > score(b_i)
     keep = np.flatnonzero(~(over & higher).any(1))
     return keep[np.argsort(-scores[keep], kind="stable")]
+
+
+def merge_scales(dets: Sequence[Detections], iou: float = NMS_IOU,
+                 max_det: int = 300) -> Detections:
+    """One image's detections at several input scales as one set: their union, suppressed by
+    Algorithm 1's rule across the scales (a brick found at two scales keeps its best box)."""
+    if len(dets) == 1:
+        return dets[0]
+    boxes = np.concatenate([d.boxes for d in dets])
+    scores = np.concatenate([d.scores for d in dets])
+    cid = np.concatenate([d.class_ids for d in dets])
+    keep = nms(boxes, scores, cid, iou)[:max_det]
+    return Detections(boxes[keep], scores[keep], cid[keep], dets[0].names, dets[0].image_size)
+
+
+def parse_scales(text: str) -> tuple[float, ...]:
+    """``--scales`` text (``1,0.5``) as a tuple of input scales, each in (0, 1]."""
+    try:
+        scales = tuple(float(x) for x in str(text).split(",") if x.strip())
+    except ValueError:
+        scales = ()
+    if not scales or not all(0 < x <= 1 for x in scales) or len(set(scales)) != len(scales):
+        raise InputError(f"--scales {text!r}: give distinct input scales in (0, 1], comma "
+                         "separated, e.g. 1,0.5 (1: the image fills the network's input)")
+    return scales
 
 
 def postprocess(pred: np.ndarray, lb: Letterbox, image_size: tuple[int, int], names,
@@ -297,12 +332,14 @@ class BrickDetector:
     ``detect(image_bgr)`` returns :class:`Detections`; ``names`` and ``imgsz`` describe the model.
     """
 
-    def __init__(self, runner, backend: str, path: Path, conf: float, iou: float):
+    def __init__(self, runner, backend: str, path: Path, conf: float, iou: float,
+                 scales: tuple[float, ...] = (1.0,)):
         self._run = runner
         self.backend, self.path = backend, path
         self.names: tuple[str, ...] = tuple(runner.names)
         self.imgsz: int = int(runner.imgsz)
         self.conf, self.iou = conf, iou
+        self.scales = tuple(float(s) for s in scales)
 
     def raw(self, batch: np.ndarray) -> np.ndarray:
         """Network output (B, N, 4 + nc) for a (B, 3, S, S) float32 batch."""
@@ -320,13 +357,16 @@ class BrickDetector:
         boxed, lbs, sizes = [], [], []
         for im in images:
             im = _as_bgr(im)
-            b, lb = letterbox(im, self.imgsz)
-            boxed.append(b)
-            lbs.append(lb)
-            sizes.append((im.shape[1], im.shape[0]))
+            for scale in self.scales:
+                b, lb = letterbox(im, self.imgsz, scale=scale)
+                boxed.append(b)
+                lbs.append(lb)
+                sizes.append((im.shape[1], im.shape[0]))
         pred = self._run(to_tensor(boxed)) if boxed else []
-        return [postprocess(p, lb, sz, self.names, conf, iou, max_det)
-                for p, lb, sz in zip(pred, lbs, sizes)]
+        dets = [postprocess(p, lb, sz, self.names, conf, iou, max_det)
+                for p, lb, sz in zip(pred, lbs, sizes, strict=True)]
+        k = len(self.scales)
+        return [merge_scales(dets[i:i + k], iou, max_det) for i in range(0, len(dets), k)]
 
 
 def _as_bgr(im) -> np.ndarray:
@@ -346,7 +386,8 @@ def _as_bgr(im) -> np.ndarray:
 
 
 def load_detector(model=None, backend: str | None = None, *, threads: int | None = None,
-                  conf: float | None = None, iou: float = NMS_IOU) -> BrickDetector:
+                  conf: float | None = None, iou: float = NMS_IOU,
+                  scales: Sequence[float] = (1.0,)) -> BrickDetector:
     """Load a detector.
 
     Parameters
@@ -362,6 +403,10 @@ def load_detector(model=None, backend: str | None = None, *, threads: int | None
         Default confidence threshold and lambda_nms of :meth:`BrickDetector.detect`; ``conf``
         None takes the model's operating confidence (chosen on its validation split by
         ``shiplift train``), or :data:`DEFAULT_CONF` for a model without one.
+    scales : sequence of float
+        Input scales in (0, 1] the network sees each image at (:func:`letterbox`), merged by
+        :func:`merge_scales`; ``(1, 0.5)`` also finds bricks too large for the network's
+        training range (a camera closer than the model's views), at twice the cost.
     """
     if backend is not None and backend not in BACKENDS:
         raise InputError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
@@ -383,10 +428,13 @@ def load_detector(model=None, backend: str | None = None, *, threads: int | None
     if backend in ("onnx", "cv2") and path.suffix.lower() == ".safetensors":
         raise InputError(f"{path}: the {backend} backend needs an .onnx model; export the "
                          "checkpoint or use --backend torch")
+    scales = tuple(float(x) for x in scales)
+    if not scales or not all(0 < x <= 1 for x in scales):
+        raise InputError(f"input scales {scales} must be in (0, 1]")
     runner = _KINDS[backend](path, threads)
     if conf is None:
         conf = DEFAULT_CONF if runner.conf is None else runner.conf
-    return BrickDetector(runner, backend, path, conf, iou)
+    return BrickDetector(runner, backend, path, conf, iou, scales)
 
 
 # ----------------------------------------------------------------------------- export

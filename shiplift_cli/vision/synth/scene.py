@@ -276,6 +276,24 @@ def distractor_color(rng, r, shape: Shape, color: str) -> str:
     return color
 
 
+def _touching(rng, other: SceneObject, shape: Shape, gap_m) -> tuple[np.ndarray, float]:
+    """Floor centre and yaw for ``shape`` put against ``other``: aligned with it or crossed,
+    on one of its four sides, slid along that side, ``gap_m`` apart."""
+    c0, yaw0, h0 = _rect(other)
+    crossed = bool(rng.integers(0, 2))
+    yaw = yaw0 + (np.pi / 2 if crossed else 0.0)
+    side = int(rng.integers(0, 2))  # touch along the other's x or y axis
+    gap = _u(rng, gap_m)
+    hb = shape.footprint
+    if side == 0:
+        ext = h0[0] + (hb[1] if crossed else hb[0]) + gap
+        off = np.array([ext * rng.choice([-1, 1]), rng.uniform(-h0[1], h0[1])])
+    else:
+        ext = h0[1] + (hb[0] if crossed else hb[1]) + gap
+        off = np.array([rng.uniform(-h0[0], h0[0]), ext * rng.choice([-1, 1])])
+    return c0 + _rz(yaw0)[:2, :2] @ off, yaw
+
+
 def _place(rng, placed, obj_fn, tries: int = 30, clearance: float = 0.0005):
     for _ in range(tries):
         obj = obj_fn()
@@ -315,64 +333,8 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
         return None
 
     placed: list[SceneObject] = []
-    n_bricks = int(rng.integers(rb["count"][0], rb["count"][1] + 1))
-    for _ in range(n_bricks):
-        color = str(rng.choice(rb["colors"]))
-        alb, spec, shin = plastic_material(rng, color, rb)
-        shape = hollow_studs(rng, rb, BRICK_2X4)
-
-        def new_brick(color=color, alb=alb, spec=spec, shin=shin, shape=shape):
-            bricks = [o for o in placed if o.kind == "brick"]
-            if bricks and rng.random() < rb["touch_prob"]:
-                other = bricks[int(rng.integers(len(bricks)))]
-                c0, yaw0, h0 = _rect(other)
-                crossed = bool(rng.integers(0, 2))
-                yaw = yaw0 + (np.pi / 2 if crossed else 0.0)
-                side = int(rng.integers(0, 2))  # touch along the other's x or y axis
-                gap = _u(rng, rb["gap_m"])
-                hb = BRICK_2X4.footprint
-                if side == 0:
-                    ext = h0[0] + (hb[1] if crossed else hb[0]) + gap
-                    off = np.array([ext * rng.choice([-1, 1]), rng.uniform(-h0[1], h0[1])])
-                else:
-                    ext = h0[1] + (hb[0] if crossed else hb[1]) + gap
-                    off = np.array([rng.uniform(-h0[0], h0[0]), ext * rng.choice([-1, 1])])
-                xy = c0 + _rz(yaw0)[:2, :2] @ off
-            else:
-                xy = random_floor_point()
-                yaw = float(rng.uniform(-np.pi, np.pi))
-            if xy is None:
-                return None
-            return SceneObject(shape, brick_pose_on_floor(xy[0], xy[1], yaw), alb, color,
-                               "brick", spec, shin)
-
-        _place(rng, placed, new_brick, clearance=0.0002)
-
-    n_dis = int(rng.integers(rd["count"][0], rd["count"][1] + 1))
-    for _ in range(n_dis):
-        color = str(rng.choice(rd["colors"]))
-        alb, spec, shin = plastic_material(rng, color, rd)
-        shape = hollow_studs(rng, rd, distractor_shape(rng, rd))
-        recolor = distractor_color(rng, rd, shape, color)
-        if recolor != color:
-            color = recolor
-            alb, spec, shin = plastic_material(rng, color, rd)
-
-        def new_distractor(shape=shape, color=color, alb=alb, spec=spec, shin=shin):
-            bricks = [o for o in placed if o.kind == "brick"]
-            if bricks and rng.random() < rd["near_brick_prob"]:
-                b = bricks[int(rng.integers(len(bricks)))].H_w_o[:2, 3]
-                to_cam = _unit(np.append(p_cam - b, 0.0))[:2]
-                side = np.array([-to_cam[1], to_cam[0]])
-                xy = b + to_cam * rng.uniform(0.03, 0.12) + side * rng.uniform(-0.05, 0.05)
-            else:
-                xy = random_floor_point()
-            if xy is None:
-                return None
-            H = brick_pose_on_floor(xy[0], xy[1], float(rng.uniform(-np.pi, np.pi)), shape)
-            return SceneObject(shape, H, alb, color, "distractor", spec, shin)
-
-        _place(rng, placed, new_distractor, tries=10)
+    _place_bricks(rng, rb, placed, random_floor_point)
+    _place_distractors(rng, rd, rb["gap_m"], placed, random_floor_point, p_cam)
 
     # bricks first (instance ids 1..B in this order), then distractors
     objects = tuple(o for o in placed if o.kind == "brick") + tuple(
@@ -392,6 +354,69 @@ def sample_scene(recipe, camera, rng: np.random.Generator):
 
     color_sensor, depth_sensor = sample_sensors(recipe, rng)
     return scene, H_w_c, color_sensor, depth_sensor
+
+
+def _place_bricks(rng, rb, placed: list, floor_point) -> None:
+    """Put the recipe's loads (section ``rb``) into ``placed``: each on a random floor point
+    (``floor_point()``) or, with ``touch_prob``, against a load placed before it."""
+    n_bricks = int(rng.integers(rb["count"][0], rb["count"][1] + 1))
+    for _ in range(n_bricks):
+        color = str(rng.choice(rb["colors"]))
+        alb, spec, shin = plastic_material(rng, color, rb)
+        shape = hollow_studs(rng, rb, BRICK_2X4)
+
+        def new_brick(color=color, alb=alb, spec=spec, shin=shin, shape=shape):
+            bricks = [o for o in placed if o.kind == "brick"]
+            if bricks and rng.random() < rb["touch_prob"]:
+                other = bricks[int(rng.integers(len(bricks)))]
+                xy, yaw = _touching(rng, other, BRICK_2X4, rb["gap_m"])
+            else:
+                xy = floor_point()
+                yaw = float(rng.uniform(-np.pi, np.pi))
+            if xy is None:
+                return None
+            return SceneObject(shape, brick_pose_on_floor(xy[0], xy[1], yaw), alb, color,
+                               "brick", spec, shin)
+
+        _place(rng, placed, new_brick, clearance=0.0002)
+
+
+def _place_distractors(rng, rd, gap_m, placed: list, floor_point, p_cam) -> None:
+    """Put the recipe's distractors (section ``rd``) into ``placed``: against an object placed
+    before (``touch_prob``), between the camera at ``p_cam`` and a load (``near_brick_prob``),
+    or on a random floor point."""
+    n_dis = int(rng.integers(rd["count"][0], rd["count"][1] + 1))
+    for _ in range(n_dis):
+        color = str(rng.choice(rd["colors"]))
+        alb, spec, shin = plastic_material(rng, color, rd)
+        shape = hollow_studs(rng, rd, distractor_shape(rng, rd))
+        recolor = distractor_color(rng, rd, shape, color)
+        if recolor != color:
+            color = recolor
+            alb, spec, shin = plastic_material(rng, color, rd)
+
+        def new_distractor(shape=shape, color=color, alb=alb, spec=spec, shin=shin):
+            bricks = [o for o in placed if o.kind == "brick"]
+            yaw = None
+            if placed and rd["touch_prob"] > 0 and rng.random() < rd["touch_prob"]:
+                # against a brick or another distractor: packed clusters of Duplo, as on a
+                # table under a wrist camera (no draw at 0, so older recipes render as before)
+                xy, yaw = _touching(rng, placed[int(rng.integers(len(placed)))], shape, gap_m)
+            elif bricks and rng.random() < rd["near_brick_prob"]:
+                b = bricks[int(rng.integers(len(bricks)))].H_w_o[:2, 3]
+                to_cam = _unit(np.append(p_cam - b, 0.0))[:2]
+                side = np.array([-to_cam[1], to_cam[0]])
+                xy = b + to_cam * rng.uniform(0.03, 0.12) + side * rng.uniform(-0.05, 0.05)
+            else:
+                xy = floor_point()
+            if xy is None:
+                return None
+            if yaw is None:
+                yaw = float(rng.uniform(-np.pi, np.pi))
+            H = brick_pose_on_floor(xy[0], xy[1], yaw, shape)
+            return SceneObject(shape, H, alb, color, "distractor", spec, shin)
+
+        _place(rng, placed, new_distractor, tries=10)
 
 
 def _sample_ground(rng, rg, height: float) -> Ground:
