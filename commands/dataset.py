@@ -201,14 +201,23 @@ def label(
                                     "boxes)."),
     min_confidence: float = typer.Option(0.5, "--min-confidence", min=0.0, max=1.0,
                                          help="Lowest pose-fit confidence kept."),
+    detector: bool = typer.Option(True, "--detector/--no-detector", help="Also propose the "
+                                  "detector's boxes, each kept when the pose fit agrees (with "
+                                  "--pose-check): it splits touching same-colour bricks and "
+                                  "finds partly hidden ones."),
+    model: Path | None = typer.Option(None, "--model", "-m", help="Detector model (.onnx); "
+                                      "default the shipped one."),
+    conf: float | None = typer.Option(None, "--conf", min=0.0, max=1.0, show_default=False,
+                                      help="Detector confidence; default the model's."),
 ):
-    """Label real RGB-D frames with boxes of the loads, proposed from depth.
+    """Label real RGB-D frames with boxes of the loads, proposed from depth and the detector.
 
     Things standing on the floor plane with a Duplo 2x4's footprint (63.8 x 31.8 mm) and height
-    (about 24 mm), in red, green or blue, each checked by the robust pose fit. Bricks touching
-    one of the same colour, on end, stacked or with the top partly hidden are left out (missed,
-    not mislabelled). Review with 'shiplift dataset show OUT -k N', then fine-tune:
-    'shiplift train --data OUT --data <renders> --weights shiplift_cli/models/bricks.safetensors'.
+    (about 24 mm), in red, green or blue, each checked by the robust pose fit; then the
+    detector's boxes that depth did not propose, each checked by the same fit. Bricks on end,
+    stacked, or neither rule sees are left out (missed, not mislabelled). Review with
+    'shiplift dataset show OUT -k N', then fine-tune: 'shiplift train --data OUT --data
+    <renders> --weights shiplift_cli/models/bricks.safetensors'.
     """
     import shutil
 
@@ -226,9 +235,15 @@ def label(
     only_with(source.is_dir(), "with a dataset folder", "split")
     only_with(not source.is_dir(), "with an MCAP recording", "topic", "depth_topic",
               "info_topic", "depth_to_color")
+    only_with(detector and pose_check, "with the detector and the pose check", "model", "conf")
     rgbd = {"color": topic, "depth": depth_topic, "info": info_topic,
             "H_c_d": None if depth_to_color is None else
             H_from_eta(pose6(depth_to_color, "--depth-to-color"))}
+    det = None
+    if detector and pose_check:   # without the fit, a detector's box would go in unchecked
+        from shiplift_cli.vision.detect.infer import load_detector
+
+        det = load_detector(model, conf=conf)
     frames, total = _label_frames(source, split, every, limit, rgbd)
     tmp = out.with_name(out.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -245,7 +260,7 @@ def label(
             def samples():
                 for k, (name, rgb, depth, K) in enumerate(named(frames)):
                     props = propose_loads(rgb, depth, K, seed=k, pose_check=pose_check,
-                                          min_confidence=min_confidence)
+                                          min_confidence=min_confidence, detector=det)
                     advance()
                     yield name, rgb, props
             counts = write_labelled(tmp, samples())

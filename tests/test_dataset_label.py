@@ -33,16 +33,11 @@ def _yolo_boxes(folder, stem, w, h):
     return out
 
 
-def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
-    """Every box written is a load of the right colour (IoU >= 0.5 with a true box): no wrong
-    box on the sample's 14 train images, and more than half of the loads found at IoU >= 0.7
-    (measured 31 of 54: touching same-colour and half-hidden loads are left out by design).
-    The YOLO file, the COCO file and the review image agree."""
+def _score_labels(out):
+    """(loads, found at IoU >= 0.7 in their colour, boxes written, wrong: IoU < 0.5 with every
+    true box of its colour, ignored ones included) of a labelled folder of the sample."""
     from shiplift_cli.vision.synth.dataset import open_dataset
 
-    out = tmp_path / "lab"
-    r = run_cli("dataset", "label", SAMPLE, "--split", "train", "-o", out)
-    assert r.code == 0, r.stderr
     ds = open_dataset(SAMPLE)
     names = ("red", "green", "blue")
     loads = found = written = wrong = 0
@@ -61,18 +56,45 @@ def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
             if not ign:
                 loads += 1
                 found += any(c == tc and _iou(b, tb) >= 0.7 for c, b in got)
-    assert written > 20 and wrong == 0
-    assert found / loads > 0.5
+    return loads, found, written, wrong
+
+
+def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
+    """Depth and the shipped detector together, on the sample's 14 train images (54 loads):
+    most loads found at IoU >= 0.7 (measured 48 of 54) and at most 5 % of the boxes wrong
+    (measured 2 of 54: loose boxes on a far brick and on one cut by the border). Depth alone
+    (--no-detector) writes no wrong box and finds fewer (measured 31: touching same-colour and
+    half-hidden loads are its blind spots). The YOLO file, the COCO file, proposals.jsonl and
+    the review image agree."""
+    out = tmp_path / "lab"
+    r = run_cli("dataset", "label", SAMPLE, "--split", "train", "-o", out)
+    assert r.code == 0, r.stderr
+    loads, found, written, wrong = _score_labels(out)
+    assert loads == 54 and found >= 46 and wrong <= 0.05 * written
     coco = json.loads((out / "annotations" / "instances_train.json").read_text())
+    names = ["red", "green", "blue"]
     assert len(coco["annotations"]) == written and len(coco["images"]) == 14
-    assert [c["name"] for c in coco["categories"]] == list(names)
+    assert [c["name"] for c in coco["categories"]] == names
     props = [json.loads(x) for x in (out / "proposals.jsonl").read_text().splitlines()]
     assert sum(p["ok"] for p in props) == written
     ok = [p for p in props if p["ok"]]
+    assert {p["source"] for p in ok} == {"depth", "detector"}
     assert all(abs(p["footprint_mm"][0] - 63.8) < 13 and abs(p["height_mm"] - 24) < 6
-               for p in ok)
+               for p in ok if p["source"] == "depth")
     r = run_cli("dataset", "show", out, "-k", 0, "-o", tmp_path / "look.png")
     assert r.code == 0 and cv2.imread(str(tmp_path / "look.png")).shape == (240, 320, 3)
+
+    alone = tmp_path / "depth_only"
+    r = run_cli("dataset", "label", SAMPLE, "--split", "train", "-o", alone, "--no-detector")
+    assert r.code == 0, r.stderr
+    loads, found_alone, written, wrong = _score_labels(alone)
+    assert written > 20 and wrong == 0 and found_alone / loads > 0.5 and found_alone < found
+    props = [json.loads(x) for x in (alone / "proposals.jsonl").read_text().splitlines()]
+    assert {p["source"] for p in props} == {"depth"}
+    r = run_cli("dataset", "label", SAMPLE, "-o", tmp_path / "x", "--no-pose-check",
+                "--conf", "0.3")
+    assert r.code == 2 and "--conf applies only with the detector and the pose check" in r.stderr
+    assert not (tmp_path / "x").exists()
 
 
 def test_labels_an_sdk_recording_with_unaligned_depth(tmp_path):

@@ -19,8 +19,14 @@ For one RGB-D frame (colour, depth in the colour camera's pixels, K):
    and its confidence is at least ``min_confidence`` (a box cut by the image border, which the
    fit refuses, keeps the size rules' verdict).
 
-Not proposed: bricks on end, stacked or touching a brick of the same colour (one region, not
-one brick's footprint), and bricks whose top face is partly hidden. Those are missed, not
+5. With a detector (the shipped one by default), each of its boxes that no depth proposal
+   already covers is a second proposal: it is kept when the robust pose fit on the box is ``ok``
+   with the detector's colour and ``min_confidence``, or, for a box cut by the image border
+   (which the fit refuses), when the box holds an object of its colour at a brick's height and
+   no larger than a brick's footprint. The detector splits what depth alone cannot: bricks
+   touching one of the same colour, bricks partly hidden or cut by the border.
+
+Not proposed: bricks on end or stacked, and those neither rule sees. Those are missed, not
 mislabelled: the label set is for training, where a missed box costs less than a wrong one.
 
 The measurement rules are a few array passes per frame, hand-written because no library
@@ -63,6 +69,7 @@ class Proposal:
     confidence: float | None
     ok: bool
     why: str = ""
+    source: str = "depth"      # or "detector"
 
 
 def floor_height(depth_m, K, seed: int = 0, stride: int = 4):
@@ -141,28 +148,62 @@ def _judge(rgb, depth_m, K, height, P, n, lab, stat, k, colour, seed, pose_check
         return None
     box = (float(x), float(y), float(x + w), float(y + h))
     why, conf = "", None
-    if pose_check:
-        from .pose import estimate_poses
-
-        (res,) = estimate_poses(rgb, depth_m, K, [box], method="robust", seed=seed + k)
-        ok = bool(getattr(res, "ok", False))
-        conf = float(res.confidence) if ok else 0.0
-        if not ok and getattr(res, "reason", "") == "box_at_border":
-            conf = None          # the fit refuses boxes cut by the border; the size rules held
-        elif not ok:
-            why = f"pose fit: {getattr(res, 'reason', 'failed')}"
-        elif res.colour != colour:
-            why = f"pose fit says {res.colour}"
-        elif conf < min_confidence:
-            why = f"pose confidence {conf:.2f}"
+    if pose_check:   # a box cut by the border (conf None) keeps the size rules' verdict
+        why, conf = _pose_verdict(rgb, depth_m, K, box, colour, seed + k, min_confidence)
     return Proposal(box, colour, (length, width), top, conf, not why, why)
 
 
+def _pose_verdict(rgb, depth_m, K, box, colour, seed, min_confidence):
+    """The robust fit's verdict on ``box``: (why it is refused or "", confidence; None when
+    the box is cut by the border, which the fit refuses)."""
+    from .pose import estimate_poses
+
+    (res,) = estimate_poses(rgb, depth_m, K, [box], method="robust", seed=seed)
+    ok = bool(getattr(res, "ok", False))
+    conf = float(res.confidence) if ok else 0.0
+    if not ok and getattr(res, "reason", "") == "box_at_border":
+        return "", None
+    if not ok:
+        return f"pose fit: {getattr(res, 'reason', 'failed')}", conf
+    if res.colour != colour:
+        return f"pose fit says {res.colour}", conf
+    if conf < min_confidence:
+        return f"pose confidence {conf:.2f}", conf
+    return "", conf
+
+
+def _judge_detection(rgb, depth_m, K, height, P, n, mask, box, colour, seed,
+                     min_confidence) -> Proposal:
+    """A detector's box of ``colour`` (step 5): the pose fit's verdict, or at the border the
+    height and an upper bound of the footprint of its colour's object pixels ``mask``."""
+    H, W = mask.shape
+    x0, y0 = max(int(np.floor(box[0])), 0), max(int(np.floor(box[1])), 0)
+    x1, y1 = min(int(np.ceil(box[2])), W), min(int(np.ceil(box[3])), H)
+    m = mask[y0:y1, x0:x1]
+    hk = height[y0:y1, x0:x1]
+    face = m & (hk >= TOP_FACE_H)
+    if face.sum() < MIN_PIXELS // 2:
+        return Proposal(tuple(box), colour, (0.0, 0.0), 0.0, None, False,
+                        "detector: no object of its colour at a brick's height", "detector")
+    length, width = _footprint(P[y0:y1, x0:x1][face], n)
+    top = float(np.percentile(hk[m], 95))
+    why, conf = _pose_verdict(rgb, depth_m, K, tuple(box), colour, seed, min_confidence)
+    L, Wd = 2 * BRICK_HALF[0], 2 * BRICK_HALF[1]
+    if not why and conf is None:           # cut by the border: the size rules decide
+        if length > (1 + LENGTH_TOL) * L or width > (1 + WIDTH_TOL) * Wd:
+            why = f"larger than a brick ({length * 1e3:.0f} x {width * 1e3:.0f} mm)"
+        elif not TOP_H[0] <= top <= TOP_H[1]:
+            why = f"not a brick's height ({top * 1e3:.0f} mm)"
+    return Proposal(tuple(float(v) for v in box), colour, (length, width), top, conf, not why,
+                    why, "detector")
+
+
 def propose_loads(rgb, depth_m, K, *, seed: int = 0, pose_check: bool = True,
-                  min_confidence: float = 0.5) -> list[Proposal]:
+                  min_confidence: float = 0.5, detector=None) -> list[Proposal]:
     """Loads (red, green, blue Duplo 2x4 standing flat) in one RGB-D frame, by the rules of the
     module docstring; every region that looked like a brick is returned, ``ok`` says whether it
-    passed them all (``why`` says which failed)."""
+    passed them all (``why`` says which failed). ``detector`` (a
+    :class:`~.detect.infer.BrickDetector`, or None) adds its boxes as proposals (step 5)."""
     fh = floor_height(depth_m, K, seed)
     if fh is None:
         return []
@@ -182,6 +223,30 @@ def propose_loads(rgb, depth_m, K, *, seed: int = 0, pose_check: bool = True,
                        pose_check, min_confidence)
             if p is not None:
                 out.append(p)
+    if detector is not None:
+        out += _detector_proposals(rgb, depth_m, K, height, P, n, obj, cls, out, detector,
+                                   seed, min_confidence)
+    return out
+
+
+def _detector_proposals(rgb, depth_m, K, height, P, n, obj, cls, found, detector, seed,
+                        min_confidence) -> list[Proposal]:
+    """Step 5: the detector's boxes that no accepted depth proposal covers (IoU > 0.5)."""
+    from .detect.infer import box_iou
+
+    d = detector.detect(np.ascontiguousarray(rgb[..., ::-1]))
+    taken = np.array([p.box for p in found if p.ok], float).reshape(-1, 4)
+    hue_index = list(_HUES)
+    out = []
+    for j, (box, c) in enumerate(zip(d.boxes, d.class_ids, strict=True)):
+        if len(taken) and (box_iou(box[None], taken) > 0.5).any():
+            continue
+        colour = detector.names[int(c)]
+        if colour not in hue_index:
+            continue
+        mask = obj & (cls == hue_index.index(colour))
+        out.append(_judge_detection(rgb, depth_m, K, height, P, n, mask, box, colour,
+                                    seed + 1000 + j, min_confidence))
     return out
 
 
@@ -211,7 +276,8 @@ def write_labelled(root, samples, names=COLOURS, image_format: str = "jpg") -> d
             lines = []
             for p in props:
                 log.write(json.dumps({"image": rel, "box": [round(v, 1) for v in p.box],
-                                      "colour": p.colour, "ok": p.ok, "why": p.why,
+                                      "colour": p.colour, "source": p.source, "ok": p.ok,
+                                      "why": p.why,
                                       "footprint_mm": [round(v * 1e3, 1) for v in p.footprint_m],
                                       "height_mm": round(p.height_m * 1e3, 1),
                                       "confidence": p.confidence}) + "\n")
