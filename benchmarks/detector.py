@@ -6,7 +6,8 @@ shipped model, side by side, and training speed (ms per image, images/s) per mod
     python benchmarks/detector.py --train-only --sizes p,t,n --imgsz 320,640 --threads 2
 
 Latency is Algorithm 1 end to end on a 640x480 BGR frame (letterbox, network, NMS, scale back),
-median over ``--frames`` after warm-up, plus the network alone. Training speed is forward +
+median over ``--frames`` after warm-up, plus the network alone (one pass; ``--scales 1,0.5``
+runs it twice per frame). Training speed is forward +
 loss + backward + AdamW step on batches of ``--batch`` random-content images with 4 boxes each
 (the data pipeline excluded), median over the timed steps.
 """
@@ -31,11 +32,14 @@ def bench_infer(frames: int, threads: int | None, model_onnx=None, model_torch=N
     rows = []
     rng = np.random.default_rng(0)
     img = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
-    for backend, path in (("onnx", model_onnx), ("cv2", model_onnx), ("torch", model_torch)):
+    for name, backend, path, scales in (("onnx", "onnx", model_onnx, (1.0,)),
+                                         ("onnx --scales 1,0.5", "onnx", model_onnx, (1.0, 0.5)),
+                                         ("cv2", "cv2", model_onnx, (1.0,)),
+                                         ("torch", "torch", model_torch, (1.0,))):
         try:
-            det = load_detector(path, backend, threads=threads)
+            det = load_detector(path, backend, threads=threads, scales=scales)
         except Exception as exc:  # report and go on
-            rows.append((backend, f"unavailable: {exc}", "", ""))
+            rows.append((name, f"unavailable: {exc}", "", ""))
             continue
         x = to_tensor([letterbox(img, det.imgsz)[0]])
         for _ in range(3):
@@ -49,7 +53,7 @@ def bench_infer(frames: int, threads: int | None, model_onnx=None, model_torch=N
             det.raw(x)
             net.append(time.perf_counter() - t)
         f_ms, n_ms = statistics.median(full) * 1e3, statistics.median(net) * 1e3
-        rows.append((backend, f"{f_ms:.1f}", f"{n_ms:.1f}", f"{1000 / f_ms:.1f}"))
+        rows.append((name, f"{f_ms:.1f}", f"{n_ms:.1f}", f"{1000 / f_ms:.1f}"))
     return rows
 
 

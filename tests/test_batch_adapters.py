@@ -144,6 +144,9 @@ def _module(name, **attrs):
 def stand_ins(monkeypatch):
     pytest.importorskip("cv2")
     pytest.importorskip("onnxruntime")
+    import shiplift_cli.batch._adapters as adapters        # the real modules, loaded first
+    import shiplift_cli.vision.perception as perception
+
     CALLS.clear()
     infer = _module("shiplift_cli.vision.detect.infer",
                     load_detector=lambda model=None, backend=None, *, threads=None, conf=0.25:
@@ -155,6 +158,10 @@ def stand_ins(monkeypatch):
 
     monkeypatch.setattr(vision, "infer", infer, raising=False)
     monkeypatch.setattr(vision, "pose", pose, raising=False)
+    # and where the adapters' modules hold them, imported at their top (before the stand-ins
+    # above went into sys.modules: see the top of this fixture)
+    monkeypatch.setattr(adapters, "load_detector", infer.load_detector)
+    monkeypatch.setattr(perception, "estimate_poses", _estimate_poses)
 
 
 def _lines(p: Path) -> list[dict]:

@@ -65,6 +65,77 @@ def test_no_import_circles():
     assert not circles, f"import circles: {circles}"
 
 
+#: Third-party libraries too slow to load for every command (issue 29, Build 6). A project
+#: module that loads one at its top (itself, or through the project modules it imports at its
+#: top, or its packages' __init__) may be imported inside a function; every other import of a
+#: project module sits at the top of the module, where a reader sees the dependency.
+HEAVY = frozenset({"torch", "open3d", "cv2", "onnxruntime", "onnx", "safetensors", "dask",
+                   "distributed", "pyrealsense2", "foxglove", "matplotlib", "skimage"})
+
+
+def _top_imports(pkg: Path):
+    """Per module: (third-party roots, project modules) its top-level statements import."""
+    def module(p: Path) -> str:
+        parts = list(p.relative_to(pkg.parent).with_suffix("").parts)
+        return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+    files = {module(p): p for p in sorted(pkg.rglob("*.py"))}
+    out = {}
+    for m, p in files.items():
+        third, own = set(), {".".join(m.split(".")[:i]) for i in range(1, m.count(".") + 1)}
+        for stmt in ast.parse(p.read_text(encoding="utf-8")).body:
+            for node in ast.walk(stmt) if isinstance(stmt, (ast.If, ast.Try)) else [stmt]:
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    mine = _targets(node, m, p.name == "__init__.py", files)
+                    own |= set(mine)
+                    if not mine and not getattr(node, "level", 0):
+                        names = [a.name for a in node.names] if isinstance(node, ast.Import) \
+                            else [node.module or ""]
+                        third |= {n.split(".")[0] for n in names}
+        out[m] = (third, own & set(files) - {m})
+    return files, out
+
+
+def lazy_light_imports(pkg: Path) -> list[str]:
+    """Imports of project modules inside functions whose target loads no HEAVY library."""
+    files, top = _top_imports(pkg)
+    memo: dict[str, bool] = {}
+
+    def heavy(m, seen=()):
+        if m not in memo:
+            third, own = top[m]
+            memo[m] = bool(third & HEAVY) or any(heavy(x, seen + (m,)) for x in own
+                                                   if x not in seen)
+        return memo[m]
+
+    bad = []
+    for m, p in files.items():
+        for fn in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    mods = _targets(node, m, p.name == "__init__.py", files)
+                    if mods and not any(heavy(x) for x in mods):
+                        bad.append(f"{p.relative_to(pkg.parent)}:{node.lineno} {', '.join(mods)}")
+    return bad
+
+
+def test_the_import_check_sees_a_lazy_light_import(tmp_path):
+    pkg = tmp_path / "shiplift_cli"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "light.py").write_text("import json\n")
+    (pkg / "heavy.py").write_text("import cv2\n")
+    (pkg / "user.py").write_text("def f():\n    from . import heavy\n\n\n"
+                                 "def g():\n    from .light import x\n")
+    assert lazy_light_imports(pkg) == ["shiplift_cli/user.py:6 shiplift_cli.light"]
+
+
+def test_project_imports_sit_at_the_top_unless_they_load_a_heavy_library():
+    assert lazy_light_imports(PKG) == []
+
+
 MAX_LINES = 120
 
 

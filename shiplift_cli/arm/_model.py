@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, InputError
+from ..io import check_keys, parse_yaml, read_yaml
 from ..spatial import H_from_Rp, matrix_from_euler
 
 __all__ = ["ArmModel", "load_arm", "available_arms"]
@@ -162,7 +163,6 @@ ARM_KEYS = ("name", "description", "joint_names", "parameters", "links", "tool_r
 def _model_from_dict(doc: dict, source: str) -> ArmModel:
     if not isinstance(doc, dict):
         raise FileFormatError(f"{source}: expected a YAML mapping with name, joint_names, links")
-    from ..io import check_keys
 
     check_keys(doc, ARM_KEYS, source)
     for key in ("name", "joint_names", "links", "q_min", "q_max"):
@@ -248,12 +248,9 @@ def _load_yaml(key: str) -> ArmModel:
     if not p.suffix and not p.exists():
         raise FileFormatError(f"unknown arm model {key!r}: use one of {', '.join(_BUILTIN)} "
                               "or a path to a YAML model file")
-    from ..io import read_yaml
 
     return _model_from_dict(read_yaml(p, "arm model"), str(p))
 
 
 def _parse(text: str, source: str) -> ArmModel:
-    from ..io import parse_yaml
-
     return _model_from_dict(parse_yaml(text, source), source)

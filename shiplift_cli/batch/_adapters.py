@@ -20,7 +20,13 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..errors import FileFormatError
+from ..io.rgbd import iter_rgbd
+from ..spatial import H_from_eta
+from ..vision.detect.infer import load_detector
+from ..vision.perception import detect_and_estimate, pose_record
 from ._frames import iter_frames
+from ._manifest import MANIFEST_NAME, read_manifest
 from ._tasks import TaskOutcome, timeline_bins
 
 __all__ = ["detect_setup", "detect_process", "pose_setup", "pose_process", "pipeline_setup",
@@ -57,7 +63,6 @@ class _Tally:
 # ----------------------------------------------------------------------------- detect
 def detect_setup(options: dict, threads: int) -> dict:
     """Load the detector once per worker: onnxruntime with ``threads`` intra-op threads."""
-    from shiplift_cli.vision.detect.infer import load_detector
 
     det = load_detector(options.get("model"), options.get("backend"), threads=threads,
                         conf=None if options.get("conf") is None else float(options["conf"]))
@@ -88,7 +93,6 @@ def detect_process(state: dict, item, out, progress) -> TaskOutcome:
 # ----------------------------------------------------------------------------- pose
 def pose_setup(options: dict, threads: int) -> dict:
     """The pose task's options, parsed once per worker, are its state."""
-    from shiplift_cli.spatial import H_from_eta
 
     return {"method": options.get("method", "robust"),
             "topic": options.get("topic"),
@@ -106,8 +110,6 @@ def detections_from_batch(folder, item) -> dict:
     folder has no finished detect row for this input."""
     from pathlib import Path
 
-    from ..errors import FileFormatError
-    from ._manifest import MANIFEST_NAME, read_manifest
 
     row = read_manifest(Path(folder) / MANIFEST_NAME).get(("detect", item.path))
     if row is None or row.status != "ok" or not (Path(folder) / row.output).is_file():
@@ -124,9 +126,6 @@ def detections_from_batch(folder, item) -> dict:
 
 
 def _poses_of_frames(state: dict, item, out, progress, recorded: bool) -> TaskOutcome:
-    from ..io.rgbd import iter_rgbd
-    from ..vision.perception import detect_and_estimate, pose_record
-
     tally = _Tally()
     sidecar = None
     if recorded and state.get("detections_dir"):

@@ -14,6 +14,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from ..errors import FileFormatError
+from ..io import McapContents, image_encodings, iter_mcap
+from ..io import image_topics as _image_topics
 from ..io._image import image_from_msg, load_image
 from ..io._streams import IMAGE_TYPES
 from ..io._summary import damage_reason, mcap_topics, summary_topics
@@ -28,7 +30,6 @@ def image_topics(topics: dict, suffix: str | None = None,
                  encodings: dict | None = None) -> list[str]:
     """The image topics to process, sorted: :func:`shiplift_cli.io.image_topics` (every colour
     stream, or those whose names end with the whole segments of ``suffix``; never depth)."""
-    from ..io import image_topics as _image_topics
 
     return _image_topics(topics, suffix, encodings)
 
@@ -48,7 +49,6 @@ def expected_frames(item: InputItem, suffix: str | None = None) -> int | None:
     try:
         if item.kind == "images":
             return len(list_images(item.path))
-        from ..io import image_encodings
 
         found = summary_topics(item.path)
         if found is None:
@@ -92,7 +92,6 @@ def iter_frames(item: InputItem, suffix: str | None = None) -> Iterator[RgbdFram
     if item.kind == "images":
         yield from _iter_folder(item)
         return
-    from ..io import McapContents, image_encodings, iter_mcap
 
     topics = mcap_topics(item.path)
     chosen = image_topics(topics, suffix, image_encodings(item.path))

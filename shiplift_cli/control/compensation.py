@@ -38,9 +38,12 @@ from importlib import resources
 
 import numpy as np
 
+from ..arm import fk, load_arm
 from ..errors import FileFormatError, InputError, LimitError
+from ..io import merge_config, parse_yaml, read_override
 from ..plant import ServoModel, SimPlant
 from ..spatial import H_from_eta, H_from_Rp, H_inv, euler_from_matrix, matrix_from_euler
+from ..stewart import LMOptions, leg_lengths, load_geometry
 from ._loop import (
     Grasp,
     Hand,
@@ -104,9 +107,6 @@ def _H(d: dict, where: str) -> np.ndarray:
 def load_rig(path=None) -> ShipRig:
     """Load the ship scene: the shipped ``calib/ship.yaml``, or a YAML file merged over it key
     by key (a partial ``control: {kp: 5}`` keeps the other defaults; unknown keys are errors)."""
-    from ..arm import load_arm
-    from ..io import merge_config, parse_yaml, read_override
-    from ..stewart import load_geometry
 
     d = parse_yaml(resources.files("shiplift_cli.calib").joinpath("ship.yaml").read_text(),
                    "calib/ship.yaml")
@@ -295,8 +295,6 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
     quantised joint encoders); the truth is computed for scoring, after the loop where it
     does not matter when. The parts of each cycle are in :mod:`shiplift_cli.control._loop`.
     """
-    from ..arm import fk
-    from ..stewart import LMOptions
 
     if mode not in MODES:
         raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -379,7 +377,6 @@ def simulate(rig: ShipRig, waves, mode: str = "full", task: str = "hold",
 def _platform_goals(rig: ShipRig, waves, segs, t0: float):
     """The run's times, and the platform's goal poses (eta in {b}) and legs for each cycle:
     they do not depend on feedback, so all of them at once (eq. 1-5)."""
-    from ..stewart import leg_lengths
 
     total = sum(s.duration + (rig.gripper_time if s.action else 0.0) for s in segs)
     n = int(math.floor(total * rig.rate)) + 1

@@ -9,6 +9,7 @@ import numpy as np
 from ..io import joint_state_msg, pose_stamped_msg, tf_msg
 from ..io._mcap import header
 from ..spatial import H_inv
+from ..stewart import LEG_NAMES
 
 
 def static_frames(rig, world: str = "world", H_world_n=None) -> list:
@@ -25,7 +26,6 @@ def run_messages(run, rig, *, t0: float = 0.0, world: str = "world", H_world_n=N
     ``world`` (through ``H_world_n`` when {n} is not the world); joint states of the arm
     (Interbotix names) and the legs; the gripper's position error and its target.
     """
-    from ..stewart import LEG_NAMES
 
     Hw = np.eye(4) if H_world_n is None else np.asarray(H_world_n, dtype=float)
     arm = rig.arm.name

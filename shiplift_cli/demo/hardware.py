@@ -40,8 +40,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arm import load_arm
+from ..control.compensation import load_rig, simulate
 from ..errors import DeviceError, InputError, Interrupted, LimitError, ShipliftError
-from ..hw.stewart.play import INTERRUPTED
+from ..hw.dynamixel import sim as dynamixel_sim
+from ..hw.dynamixel.config import as_joint_limits, load_dxl_config
+from ..hw.dynamixel.driver import DynamixelArm, describe_shutdown
+from ..hw.dynamixel.stream import check_trajectory, play_trajectory
+from ..hw.ship_plant import GRIP_EFFORT, HardwarePlant
+from ..hw.stewart import sim as stewart_sim
+from ..hw.stewart.driver import StewartSerial
+from ..hw.stewart.play import INTERRUPTED, play_series
+from ..io import JointSeries
+from ..stewart import clip_legs
 
 __all__ = ["PARTS", "HwPorts", "check_ports", "ArmPlan", "vx_plan", "stewart_plan",
            "check_legs", "PartReport", "DemoHardware"]
@@ -137,7 +148,6 @@ def vx_plan(res, names, max_idle: float = 2.0) -> ArmPlan:
     end sample, which is kept once. Gaps between pieces longer than ``max_idle`` [s] are cut to
     ``max_idle`` (the arm holds still there), and the gripper moments move with them.
     """
-    from ..io import JointSeries
 
     if not res.vx_motion:
         raise InputError("the demo planned no ViperX motion (no brick was seen): nothing to "
@@ -252,8 +262,6 @@ class DemoHardware:
     def __enter__(self) -> DemoHardware:
         try:
             if self.geom is None and self.ports.stewart is not None:
-                from ..control.compensation import load_rig
-
                 self.geom = load_rig().geom
             for key, port in self.ports.named():
                 with _named(key, port):
@@ -267,13 +275,8 @@ class DemoHardware:
         return self
 
     def _open_arm(self, key: str, port: str) -> None:
-        from ..arm import load_arm
-        from ..hw.dynamixel.config import as_joint_limits, load_dxl_config
-        from ..hw.dynamixel.driver import DynamixelArm
-        from ..hw.dynamixel.sim import port_or_sim
-
         cfg = load_dxl_config(key)
-        path, bus = self._stack.enter_context(port_or_sim(port, cfg))
+        path, bus = self._stack.enter_context(dynamixel_sim.port_or_sim(port, cfg))
         if bus is not None:
             self.sims[key] = bus
         arm = DynamixelArm(cfg, path, as_joint_limits(load_arm(cfg.model), cfg),
@@ -288,10 +291,7 @@ class DemoHardware:
                           f"[{', '.join(f'{v:+.2f}' for v in state.q)}] rad")
 
     def _open_stewart(self, port: str) -> None:
-        from ..hw.stewart.driver import StewartSerial
-        from ..hw.stewart.sim import port_or_sim
-
-        path, sim = self._stack.enter_context(port_or_sim(port, self.geom))
+        path, sim = self._stack.enter_context(stewart_sim.port_or_sim(port, self.geom))
         if sim is not None:
             self.sims["stewart"] = sim
         drv = StewartSerial(path)
@@ -311,7 +311,6 @@ class DemoHardware:
     def stop_all(self) -> list[str]:
         """Stop every opened device (arms: torque off in the driver's order; platform: stop);
         never raises. Returns one clause per device."""
-        from ..hw.dynamixel.driver import describe_shutdown
 
         notes = []
         for key, arm in self.arms.items():
@@ -344,7 +343,6 @@ class DemoHardware:
         the ViperX plays, then the ship phase (the platform alone, or the WidowX's compensation
         loop closed on the platform and arm). Raises on any fault (the ``with`` block then
         stops every device)."""
-        from ..hw.dynamixel.stream import check_trajectory
 
         say = say or (lambda text: None)
         vx = self.arms.get("vx300")
@@ -354,8 +352,6 @@ class DemoHardware:
                 plan = vx_plan(res, vx.cfg.names, self.max_idle)
                 check_trajectory(plan.js, vx.limits)
         if self.stewart is not None:
-            from ..stewart import clip_legs
-
             with _named("stewart", self.ports.stewart):
                 t0, legs, rate = stewart_plan(res)
                 # the goals where the deck motion leaves the stroke are clamped to it and held
@@ -385,8 +381,6 @@ class DemoHardware:
 
     def _play_ship(self, arm, res) -> PartReport:
         """The demo's ship runs again, as the Fig. 12 loop on the platform and the WidowX."""
-        from ..control.compensation import simulate
-        from ..hw.ship_plant import HardwarePlant
 
         lines, late, worst = [], 0, 0.0
         for k, (rig_k, t_w, seed) in enumerate(res.ship_tasks):
@@ -409,10 +403,7 @@ class DemoHardware:
         return PartReport("wx250s", self.ports.wx250s, text)
 
     def _play_vx(self, arm, plan: ArmPlan) -> PartReport:
-        from ..hw.dynamixel.stream import play_trajectory
-
         arm.configure("position")
-        from ..hw.ship_plant import GRIP_EFFORT
 
         acts = [(t, lambda a, e=GRIP_EFFORT[what]: a.write_gripper(e)) for t, what in plan.gripper]
         rep = play_trajectory(arm, plan.js, approach_speed=self.approach_speed, actions=acts)
@@ -423,8 +414,6 @@ class DemoHardware:
         return PartReport("vx300", self.ports.vx300, text)
 
     def _play_stewart(self, leg_plan) -> PartReport:
-        from ..hw.stewart.play import play_series
-
         _, legs, rate, crep = leg_plan
         r = play_series(self.stewart, self.geom, legs, rate, clock=self._clock)
         if r.fault is not None:

@@ -23,9 +23,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..arm import fk, ik_top_grasp, joint_trajectory, top_grasp_trajectory
+from ..control.compensation import simulate
 from ..errors import LimitError
+from ..io import Trajectory
+from ..io.rgbd import RgbdFrame
+from ..nav import drive_to
 from ..spatial import H_from_eta, H_inv
+from ..vision import Light, look_down_pose, make_scene, render, sample_sensors
 from ..vision.brick import BRICK_HALF
+from ..vision.detect.infer import box_iou
+from ..vision.perception import detect_and_estimate
+from ..vision.synth.recipe import load_recipe
+from ..waves import SeaState, discretize, synthesize
 
 PHASES = ("drive to pick-up", "perceive bricks", "pick bricks", "drive to shore",
           "place on shore", "perceive shore", "ship: pick and place")
@@ -244,7 +253,6 @@ def _miss_note(view, camera, dets, ests, min_conf: float) -> str:
     """Why a brick got no usable pose, for the report only (it reads the render's truth):
     out of view, hidden (behind something or cut by the border), detected but its pose
     refused, or missed by the detector."""
-    from ..vision.detect.infer import box_iou
 
     (u, v), _ = camera.project(view.H_c_o[:3, 3])  # NaN behind the camera
     if not (0 <= u < camera.width and 0 <= v < camera.height):
@@ -262,10 +270,6 @@ def _miss_note(view, camera, dets, ests, min_conf: float) -> str:
 def _perceive(m: Mission, scene, H_m_c_true, H_m_c_est, seed: int):
     """Render, then the one detect-then-pose step (Algorithm 1, then 2 robust): estimates in
     the map."""
-    from ..io.rgbd import RgbdFrame
-    from ..vision import render, sample_sensors
-    from ..vision.perception import detect_and_estimate
-    from ..vision.synth.recipe import load_recipe
 
     cs, ds = sample_sensors(load_recipe())
     frame = render(scene, m.camera, H_m_c_true, m.rng, cs, ds)
@@ -287,7 +291,6 @@ def _x_away(H_n_b) -> np.ndarray:
 def drive(m: Mission, i: int, world, state, goal, sensed=None):
     """Phases 1 and 4: the UiAbot drives to ``goal`` (a Pose2D; Nav2-style planner + RPP);
     the DriveResult."""
-    from ..nav import drive_to
 
     with m.phase(i, "planning"):
         d = drive_to(world, state, goal.goal, m.rng, robot=m.robot, sensed=sensed)
@@ -302,7 +305,6 @@ def perceive_pickup(m: Mission, state, clutter) -> list:
     """Phase 2: the robot's camera sees the pick-up area; the targets (brick index or None for
     a false detection, which only the scoring knows; estimate) and each brick's estimate
     error in its report."""
-    from ..vision import Light, make_scene
 
     with m.phase(1, "rendering, detecting, estimating"):
         m.light = Light(intensity=m.sc.light_intensity)
@@ -491,7 +493,6 @@ def place_on_shore(m: Mission, vx: ViperX, state, carried) -> list:
 def perceive_shore(m: Mission, on_shore) -> dict:
     """Phase 6: the fixed dock camera sees the quay; {brick index: H_m_b estimate} of the
     bricks it located, and the platform's neutral frame {n} and the camera in ``m.res``."""
-    from ..vision import look_down_pose, make_scene
 
     with m.phase(5, "dock camera"):
         sc = m.sc
@@ -528,7 +529,6 @@ def perceive_shore(m: Mission, on_shore) -> dict:
 def ship(m: Mission, rig, seen: dict) -> None:
     """Phase 7: the WidowX on the Stewart platform, in the scenario's waves, picks each located
     brick from the shore with compensation on and places it on the ship deck (Fig. 12, 15)."""
-    from ..control.compensation import simulate
 
     with m.phase(6, f"{len(seen)} bricks"):
         waves = m.res.waves = _waves(m.sc, len(seen))
@@ -557,8 +557,6 @@ def ship(m: Mission, rig, seen: dict) -> None:
 
 def _waves(sc, n_runs: int):
     """The deck motion of the ship phase: the scenario's sea state, long enough for the runs."""
-    from ..io import Trajectory
-    from ..waves import SeaState, discretize, synthesize
 
     wv = sc.waves
     comp = discretize(SeaState(wv.spectrum, wv.hs, wv.tp), 200, rng=np.random.default_rng(sc.seed))

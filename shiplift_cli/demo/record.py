@@ -13,8 +13,12 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from ..io import joint_state_msg, pose_array_msg, tf_msg
-from ..nav import H_from_planar
+from ..arm import fk, load_arm
+from ..control.record import run_messages, static_frames
+from ..io import image_msg, joint_state_msg, pose_array_msg, stamp, tf_msg
+from ..nav import H_from_planar, drive_messages, inflate, load_uiabot, static_tf
+from ..nav._plots import map_figure
+from ..vision.sources import detection_array_msg
 
 
 class _Timeline:
@@ -44,12 +48,6 @@ class _Timeline:
 def demo_messages(res, *, robot, rate: float = 5.0) -> Iterator[tuple]:
     """(topic, msgtype, msg, t) of a :class:`~shiplift_cli.demo.run.DemoResult`, in time order
     within each stream (an MCAP reader sorts by log time)."""
-    from ..arm import fk, load_arm
-    from ..control.record import run_messages, static_frames
-    from ..io import image_msg, stamp
-    from ..nav import drive_messages, static_tf
-    from ..vision.sources import detection_array_msg
-
     vx = load_arm("vx300")
     rig = res.rig
     yield "/map", "nav_msgs/OccupancyGrid", res.world.known.to_msg(0.0), 0.0
@@ -85,13 +83,13 @@ def demo_messages(res, *, robot, rate: float = 5.0) -> Iterator[tuple]:
     for t in np.arange(0.0, t_end + 1e-9, 1.0 / rate):
         frames = []
         for k, b in enumerate(res.bricks):
-            H = _brick_at(b, float(t), tl, vx, robot, res, ship_t, fk)
+            H = _brick_at(b, float(t), tl, vx, robot, res, ship_t)
             if H is not None:
                 frames.append(("map", f"brick_{k}_{b.color}", H))
         yield "/tf", "tf2_msgs/TFMessage", tf_msg(float(t), frames), float(t)
 
 
-def _brick_at(b, t, tl, vx, robot, res, ship_t, fk):
+def _brick_at(b, t, tl, vx, robot, res, ship_t):
     past = [e for e in b.track if e[0] <= t]
     if not past:
         return None
@@ -120,8 +118,6 @@ def _brick_at(b, t, tl, vx, robot, res, ship_t, fk):
 def demo_figure(res, *, title: str = ""):
     """Top-down view: map, costmap, both drives, the obstacle, where each brick started and
     ended, the dock."""
-    from ..nav import inflate, load_uiabot
-    from ..nav._plots import map_figure
 
     robot = load_uiabot()
     cm = inflate(res.world.known, robot.footprint_radius)

@@ -27,7 +27,16 @@ from importlib import resources
 
 import numpy as np
 
+from ..arm import load_arm
+from ..control.compensation import load_rig
 from ..errors import FileFormatError, InputError
+from ..io import check_keys, config_number, config_vector, merge_config, parse_yaml, read_override
+from ..nav import Box, RobotState, World, load_map, load_uiabot
+from ..vision import SceneObject, brick_pose_on_floor, load_camera
+from ..vision.classes import COLOURS
+from ..vision.detect.infer import load_detector
+from ..vision.synth.recipe import load_recipe
+from ..vision.synth.scene import distractor_shape, plastic_material
 from . import mission as _m
 from .mission import PHASES, BrickReport, DemoResult, H_planar
 
@@ -142,7 +151,6 @@ def _typed(d: dict, seed: int, n: int, src: str) -> Scenario:
 def load_scenario(path=None, *, seed: int | None = None, bricks: int | None = None) -> Scenario:
     """The shipped scenario, or a user's YAML merged over it key by key (a partial block such
     as ``waves: {hs: 2}`` keeps the other defaults), checked against the shipped one's schema."""
-    from ..io import merge_config, parse_yaml, read_override
 
     base = parse_yaml(resources.files("shiplift_cli.calib").joinpath("demo.yaml").read_text(),
                       "calib/demo.yaml")
@@ -165,8 +173,6 @@ def load_scenario(path=None, *, seed: int | None = None, bricks: int | None = No
 def check_scenario(d: dict, src: str) -> None:
     """Every value of a scenario within range and of the right length (FileFormatError naming
     ``src`` and the key)."""
-    from ..io import check_keys, config_number, config_vector
-    from ..vision.classes import COLOURS
 
     def vec(key, n, value=None):
         return config_vector(d[key] if value is None else value, f"{src}: {key}", n)
@@ -222,7 +228,6 @@ def check_scenario(d: dict, src: str) -> None:
 
 def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarray, str]]:
     """True brick poses H_m_b on the floor of the pick-up area, and colours."""
-    from ..vision import brick_pose_on_floor
 
     colors = list(sc.colors)
     if sc.brick_poses is not None:
@@ -246,9 +251,6 @@ def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarra
 
 def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
     """``clutter`` distractor objects (other shapes and colours) among the bricks."""
-    from ..vision import SceneObject, brick_pose_on_floor
-    from ..vision.synth.recipe import load_recipe
-    from ..vision.synth.scene import distractor_shape, plastic_material
 
     n = sc.clutter
     if n <= 0:
@@ -274,16 +276,10 @@ def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
 def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
     """Run the whole scenario, phase by phase (:mod:`shiplift_cli.demo.mission`);
     ``progress(phase, text)`` is called as it goes."""
-    from ..arm import load_arm
-    from ..control.compensation import load_rig
-    from ..nav import Box, RobotState, World, load_map, load_uiabot
-    from ..vision import load_camera
 
     wall0 = time.perf_counter()
     rng = np.random.default_rng(sc.seed)
     if detector is None:
-        from ..vision.detect.infer import load_detector
-
         detector = load_detector()
     truths = place_bricks(sc, rng)
     res = DemoResult([BrickReport(c, H.copy(), track=[(0.0, "map", H.copy())])

@@ -22,6 +22,8 @@ import time
 import numpy as np
 
 from ..errors import DeviceError
+from .dynamixel.stream import move_to
+from .stewart.play import preroll
 
 __all__ = ["HardwarePlant", "GRIP_EFFORT", "MAX_LAG_S"]
 
@@ -64,9 +66,6 @@ class HardwarePlant:
         self.worst_lag = 0.0
 
     def start(self, legs_goal0) -> np.ndarray:
-        from .dynamixel.stream import move_to
-        from .stewart.play import preroll
-
         # the platform first: in velocity mode the arm's servos stop themselves after 0.1 s
         # without a packet (Bus_Watchdog), so the arm is configured right before the loop
         goal0 = np.clip(np.asarray(legs_goal0, dtype=float), 0.0, self.geom.stroke)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from ..spatial import quat_from_matrix
 from ._mcap import header
 
@@ -63,7 +64,6 @@ IMAGE_ENCODINGS = {"rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "mono8": (np.ui
 
 def image_msg(img, encoding: str, t: float, frame_id: str) -> dict:
     """``sensor_msgs/Image`` of an (H, W[, C]) array (little-endian, tightly packed rows)."""
-    from ..errors import InputError
 
     a = np.ascontiguousarray(img)
     if encoding not in IMAGE_ENCODINGS:

@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import FileFormatError, InputError
-from ..spatial import euler_from_quat, quat_from_euler
+from ..spatial import ROTATION_FORMS, check_euler_order, euler_from_quat, quat_from_euler, rpy_from_rotation
 from ._atomic import atomic_output, is_stdio, open_input
 from ._mcap import MCAP_MAGIC, McapContents, header, iter_mcap, open_mcap_writer, stamp_to_s
 
@@ -352,7 +352,6 @@ def _meta_rotation(name, meta):
     """(form, order, degrees) declared by meta['rotation'] ({"form": "euler" | "rotvec" |
     "quat", "order": "XYZ" (scipy's: upper case intrinsic, lower case extrinsic), "units":
     "rad" | "deg"}), or None."""
-    from ..spatial import ROTATION_FORMS, check_euler_order
 
     r = meta.get("rotation") if isinstance(meta, dict) else None
     if r is None:
@@ -421,7 +420,6 @@ def _xyz_to_sequence(name, values, form, seq):
 
 def _to_rpy(name, values, form, seq, deg, meta):
     """ZYX [roll, pitch, yaw] [rad] from the file's rotation values (converted once here)."""
-    from ..spatial import rpy_from_rotation
 
     try:
         rpy = rpy_from_rotation(values, form, seq, deg)

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ._image import image_kind
+from ._msgdefs import canonical
 
 __all__ = ["CameraStream", "find_cameras", "topic_matches", "image_encodings", "classify_images",
            "image_topics", "nearest_topic", "IMAGE_TYPES", "INFO_TYPE"]
@@ -80,7 +81,6 @@ def image_encodings(path) -> dict:
         from mcap.reader import make_reader
         from mcap_ros2._dynamic import generate_dynamic
 
-        from ._msgdefs import canonical
 
         out = {}
         with open(path, "rb") as f:

@@ -10,7 +10,8 @@ import os
 import warnings
 
 from ..errors import FileFormatError
-from ._mcap import MCAP_MAGIC
+from ._mcap import MCAP_MAGIC, McapContents, iter_mcap
+from ._msgdefs import canonical
 
 __all__ = ["mcap_topics", "summary_topics", "damage_reason", "DAMAGE_WARNING"]
 
@@ -29,7 +30,6 @@ def summary_topics(path: str):
     """(topics, image message counts) from an indexed file's summary, or None."""
     from mcap.reader import make_reader
 
-    from ._msgdefs import canonical
 
     try:
         with open(path, "rb") as f:
@@ -67,7 +67,6 @@ def damage_reason(path: str, at: int) -> str:
 
 def _scan(path: str) -> dict:
     """Topics of a file without a usable summary: one pass that decodes nothing."""
-    from ._mcap import McapContents, iter_mcap
 
     contents = McapContents({}, {})
     with warnings.catch_warnings():

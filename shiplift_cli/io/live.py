@@ -30,6 +30,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from ..errors import DeviceError, InputError, require
+from . import _msgdefs
 
 __all__ = ["DEFAULT_ADDRESS", "LiveView", "layout_path", "parse_address", "replay"]
 
@@ -132,10 +133,8 @@ class LiveView:
     def advertise_all(self, items: Iterable[tuple]) -> None:
         """Announce the topics of (topic, msgtype, ...) items before their first message, so
         that a client can subscribe to them early."""
-        from ._msgdefs import ros2_name, schema_text
-
         for topic, msgtype in dict.fromkeys((it[0], it[1]) for it in items):
-            self._channel(topic, ros2_name(msgtype), schema_text(msgtype))
+            self._channel(topic, _msgdefs.ros2_name(msgtype), _msgdefs.schema_text(msgtype))
 
     def __call__(self, topic: str, schema_name: str, schema_text: str, data: bytes,
                  log_ns: int) -> None:

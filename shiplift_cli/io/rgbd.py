@@ -29,6 +29,7 @@ from ._mcap import McapContents, RosTime, iter_mcap
 from ._streams import find_cameras, image_encodings, nearest_topic
 from ._summary import damage_reason, mcap_topics
 from ._tf import tf_between, tf_entries
+from .register import register_depth
 
 __all__ = ["RgbdFrame", "iter_rgbd", "pick_rgbd_topics", "boxes_from_detections",
            "depth_registrar", "sync_tolerance", "stream_period"]
@@ -147,7 +148,6 @@ def depth_registrar(H_c_d=None):
     depth into the colour camera (:func:`shiplift_cli.io.register.register_depth`) with the
     depth-to-colour extrinsic ``H_c_d`` (4, 4), or when None the one /tf (/tf_static) holds
     between the two cameras' frames."""
-    from .register import register_depth
 
     def register(depth, di, ci, tf, depth_frame, colour_frame):
         H = H_c_d if H_c_d is not None else tf_between(tf, colour_frame, depth_frame)

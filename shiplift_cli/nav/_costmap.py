@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..io import header
 from ._map import GridGeometry, OccupancyMap
 
 __all__ = ["Costmap", "inflate", "add_lethal", "inflation_cost", "FREE_SPACE", "INSCRIBED", "LETHAL",
@@ -87,7 +88,6 @@ class Costmap:
 
     def to_msg(self, t_s: float = 0.0, frame_id: str = "map") -> dict:
         """As ``nav_msgs/OccupancyGrid`` with Nav2's cost translation (254->100, 253->99, 255->-1)."""
-        from ..io import header
 
         c = self.cost.astype(np.int16)
         out = np.where(c == 0, 0, 1 + (97 * (c - 1)) // 251)

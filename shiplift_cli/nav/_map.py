@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, InputError
+from ..io import atomic_output, check_keys, config_vector, header, read_yaml, stamp
 
 __all__ = ["GridGeometry", "Area", "OccupancyMap", "Box", "Circle", "load_map", "save_map",
            "read_pgm", "write_pgm", "FREE", "OCCUPIED", "UNKNOWN"]
@@ -94,7 +95,6 @@ class GridGeometry:
 
     def msg_info(self, t_s: float = 0.0) -> dict:
         """``nav_msgs/MapMetaData`` as a dict for :meth:`McapWriter.write`."""
-        from ..io import stamp
 
         x0, y0, yaw = self.origin
         return {"map_load_time": stamp(t_s), "resolution": float(self.resolution),
@@ -242,7 +242,6 @@ class OccupancyMap:
 
     def to_msg(self, t_s: float = 0.0, frame_id: str = "map") -> dict:
         """``nav_msgs/OccupancyGrid`` as a dict for :meth:`shiplift_cli.io.McapWriter.write`."""
-        from ..io import header
 
         return {"header": header(t_s, frame_id), "info": self.grid.msg_info(t_s),
                 "data": self.data.ravel().tolist()}
@@ -395,7 +394,6 @@ def load_map(path) -> OccupancyMap:
     FileFormatError
         Missing file or key, bad value, unreadable image; the message names the file and key.
     """
-    from ..io import check_keys, config_vector, read_yaml
 
     if str(path) == "port":
         path = port_map_path()
@@ -452,7 +450,6 @@ def save_map(m: OccupancyMap, yaml_path, *, image_name: str | None = None) -> Pa
     """
     import yaml
 
-    from ..io import atomic_output
 
     yaml_path = Path(yaml_path)
     image_name = image_name or yaml_path.with_suffix(".pgm").name

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, LimitError
+from ..io import header
 from ._costmap import INSCRIBED, LETHAL, MAX_NON_OBSTACLE, NO_INFORMATION, Costmap
 
 __all__ = ["Path", "NoPathError", "plan", "plan_astar", "traversal_cost", "path_cost"]
@@ -69,7 +70,6 @@ class Path:
 
     def to_msg(self, t_s: float = 0.0, frame_id: str = "map") -> dict:
         """``nav_msgs/Path`` as a dict for :meth:`shiplift_cli.io.McapWriter.write`."""
-        from ..io import header
 
         h = header(t_s, frame_id)
         return {"header": h, "poses": [

@@ -14,6 +14,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from ..io import header
+from ..io import transform_msg as _transform_msg
 from ._robot import H_from_planar, UiAbot
 from ._sim import DriveResult
 
@@ -25,7 +27,6 @@ ARM_FRAME, CAMERA_FRAME, OPTICAL_FRAME = "vx300/base_link", "camera_link", "came
 
 def transform_msg(H: np.ndarray, parent: str, child: str, t_s: float) -> dict:
     """``geometry_msgs/TransformStamped`` dict of the pose ``H`` (4, 4) of ``child`` in ``parent``."""
-    from ..io import transform_msg as _transform_msg
 
     return _transform_msg(t_s, parent, child, H)
 
@@ -45,7 +46,6 @@ def drive_messages(res: DriveResult, *, rate: float = 10.0,
     """Messages of a drive, in time order: ``/tf`` (map->odom, odom->base_link) and ``/cmd_vel``
     at ``rate`` [Hz], ``/plan`` at every (re)plan, and the true pose on ``true_pose_topic``
     (ground truth for scoring; None leaves it out)."""
-    from ..io import header
 
     if res.t.size == 0:
         return

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, InputError
+from ..io import merge_config, read_yaml
 from ..spatial import H_from_eta, matrix_from_euler
 
 __all__ = ["UiAbot", "LaserSpec", "load_uiabot", "H_from_planar", "wheel_speeds_from_twist",
@@ -115,7 +116,6 @@ def _eta(v, what: str, src) -> np.ndarray:
 
 def load_uiabot(path=None) -> UiAbot:
     """Read a robot file (default: the shipped ``calib/uiabot.yaml``) into a :class:`UiAbot`."""
-    from ..io import merge_config, read_yaml
 
     shipped = Path(str(resources.files("shiplift_cli.calib") / "uiabot.yaml"))
     src = Path(path) if path is not None else shipped

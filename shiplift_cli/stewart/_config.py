@@ -14,7 +14,8 @@ from importlib import resources
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, ShipliftWarning
+from ..io import check_keys, parse_yaml, read_yaml
 from ._geometry import StewartGeometry
 from ._limits import jinv_condition
 
@@ -89,7 +90,6 @@ def geometry_from_dict(d: dict, source: str = "") -> StewartGeometry:
     """
     if not isinstance(d, dict):
         raise InputError(f"geometry must be a mapping of fields, got {type(d).__name__}")
-    from ..io import check_keys
 
     check_keys(d, GEOMETRY_KEYS, "geometry", error=InputError)
     for ring in ("base", "tool"):
@@ -146,7 +146,6 @@ def geometry_from_dict(d: dict, source: str = "") -> StewartGeometry:
     if msg is not None:
         import warnings
 
-        from ..errors import ShipliftWarning
 
         warnings.warn(f"{source + ': ' if source else ''}{msg}", ShipliftWarning, stacklevel=2)
     return geom
@@ -189,7 +188,6 @@ def singularity_note(geom: StewartGeometry) -> str | None:
 
 def load_geometry(path=None) -> StewartGeometry:
     """Load a geometry YAML (``None``: the shipped L16-50 stand-in ``calib/stewart/default.yaml``)."""
-    from ..io import parse_yaml, read_yaml
 
     if path is None:
         ref = resources.files("shiplift_cli.calib").joinpath(DEFAULT_GEOMETRY)

@@ -45,8 +45,10 @@ import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..errors import InputError, LimitError
+from ..spatial import rotation_angle
 from ._geometry import StewartGeometry
 from ._kinematics import rotation_zyx
+from ._limits import jinv_condition
 
 __all__ = ["LMOptions", "FKResult", "fk", "fk_series", "fk_step", "METHODS", "START_NAMES"]
 
@@ -351,7 +353,6 @@ def _starts(geom: StewartGeometry, guess: np.ndarray) -> np.ndarray:
 
 def _pose_distance(geom: StewartGeometry, a, b):
     """||p_a - p_b|| + r * angle(R_a, R_b) [m], r the mean tool radius: 'nearest pose'."""
-    from ..spatial import rotation_angle
 
     r = float(np.mean(np.linalg.norm(geom.tool_points[:, :2], axis=1)))
     return np.linalg.norm(a[..., :3] - b[..., :3], axis=-1) + r * rotation_angle(
@@ -390,7 +391,6 @@ def _base_top(geom) -> float:
 
 def _singular(geom, eta) -> np.ndarray:
     """cond(J_inv) > cond_max at poses (..., 6): a start LM cannot leave in every direction."""
-    from ._limits import jinv_condition
 
     return ~(jinv_condition(geom, eta) <= geom.cond_max)
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..spatial import euler_rate_matrix
 from ._geometry import StewartGeometry
 
 __all__ = ["IKResult", "ik", "leg_lengths", "jacobian", "pose_jacobian", "leg_rates",
@@ -148,7 +149,6 @@ def pose_jacobian(geom: StewartGeometry, eta) -> np.ndarray:
     this is the true derivative of q with respect to the pose parameters, the Jacobian the
     Levenberg-Marquardt forward kinematics needs.
     """
-    from ..spatial import euler_rate_matrix
 
     eta = np.asarray(eta, dtype=float)
     J = jacobian(geom, eta)

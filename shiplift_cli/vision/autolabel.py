@@ -43,6 +43,9 @@ import numpy as np
 from ..errors import require
 from .brick import BRICK_HALF
 from .classes import COLOURS
+from .detect.infer import box_iou
+from .pose import estimate_poses, plane_tolerance, points_from_depth, segment_plane
+from .pose.robust import _plane_basis
 
 __all__ = ["Proposal", "floor_height", "hue_classes", "propose_loads", "write_labelled"]
 
@@ -75,7 +78,6 @@ class Proposal:
 def floor_height(depth_m, K, seed: int = 0, stride: int = 4):
     """Height [m] of every pixel above the floor plane (NaN without depth), the plane (n, d)
     and the back-projected points (H, W, 3); None when no plane is found."""
-    from .pose import plane_tolerance, points_from_depth, segment_plane
 
     d = np.asarray(depth_m, dtype=float)
     h, w = d.shape
@@ -112,7 +114,6 @@ def hue_classes(rgb) -> np.ndarray:
 def _footprint(P: np.ndarray, n: np.ndarray) -> tuple[float, float]:
     """Sides (long, short) [m] of the minimum-area rectangle of points P (N, 3) in the plane."""
     cv2 = require("cv2", "vision")
-    from .pose.robust import _plane_basis
 
     e1, e2 = _plane_basis(n)
     xy = np.stack([P @ e1, P @ e2], axis=1).astype(np.float32)
@@ -156,7 +157,6 @@ def _judge(rgb, depth_m, K, height, P, n, lab, stat, k, colour, seed, pose_check
 def _pose_verdict(rgb, depth_m, K, box, colour, seed, min_confidence):
     """The robust fit's verdict on ``box``: (why it is refused or "", confidence; None when
     the box is cut by the border, which the fit refuses)."""
-    from .pose import estimate_poses
 
     (res,) = estimate_poses(rgb, depth_m, K, [box], method="robust", seed=seed)
     ok = bool(getattr(res, "ok", False))
@@ -232,7 +232,6 @@ def propose_loads(rgb, depth_m, K, *, seed: int = 0, pose_check: bool = True,
 def _detector_proposals(rgb, depth_m, K, height, P, n, obj, cls, found, detector, seed,
                         min_confidence) -> list[Proposal]:
     """Step 5: the detector's boxes that no accepted depth proposal covers (IoU > 0.5)."""
-    from .detect.infer import box_iou
 
     d = detector.detect(np.ascontiguousarray(rgb[..., ::-1]))
     taken = np.array([p.box for p in found if p.ok], float).reshape(-1, 4)

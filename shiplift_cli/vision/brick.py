@@ -21,6 +21,7 @@ import numpy as np
 
 from ..spatial import rot_z
 from .classes import COLOURS
+from .synth.scene import look_down_pose
 from .synth.shapes import BRICK_2X4, STUD_DIAMETER, STUD_HEIGHT
 from .synth.shapes import DUPLO_PITCH as STUD_PITCH
 
@@ -289,7 +290,6 @@ def synthetic_scene(rng: np.random.Generator, K, width: int, height: int, *, n_b
     visible (pixels)}``.
     """
     K = np.asarray(K, dtype=float)
-    from .synth.scene import look_down_pose
 
     H_g_c = look_down_pose(rng.uniform(*height_m), np.radians(rng.uniform(*tilt_deg)), 0.0,
                             np.radians(rng.normal(0, 1.0)))

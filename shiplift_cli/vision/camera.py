@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, InputError
+from ..io import camera_info_msg, check_keys
+from ._yaml import read_yaml
 
 __all__ = ["CameraModel", "load_camera", "default_camera_path", "DISTORTION_MODELS"]
 
@@ -151,7 +153,6 @@ class CameraModel:
 
     def camera_info_msg(self, t_s: float, frame_id: str) -> dict:
         """This model as a ``sensor_msgs/CameraInfo`` message dict at time ``t_s`` [s]."""
-        from ..io import camera_info_msg
 
         return camera_info_msg(self.K, self.D, self.width, self.height, self.distortion_model,
                                t_s, frame_id)
@@ -206,13 +207,11 @@ def load_camera(path=None, width: int | None = None) -> CameraModel:
     ------
     FileFormatError  The file is missing, not YAML, or lacks camera_info fields.
     """
-    from ._yaml import read_yaml
 
     p = Path(path) if path is not None else default_camera_path()
     info = read_yaml(p, "camera")
     if not isinstance(info, dict):
         raise FileFormatError(f"{p}: expected a ROS camera_info YAML mapping")
-    from ..io import check_keys
 
     check_keys(info, CAMERA_INFO_KEYS, str(p))
     cam = CameraModel.from_camera_info(info, str(p))

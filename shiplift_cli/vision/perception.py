@@ -15,6 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..spatial import quat_from_matrix
+from .pose import estimate_poses
+
 __all__ = ["FramePoses", "detect_and_estimate", "pose_record"]
 
 
@@ -57,7 +60,6 @@ def detect_and_estimate(frame, detector=None, *, conf: float | None = None,
     seed : int
         Seeds the estimator; box i uses ``seed + i``.
     """
-    from .pose import estimate_poses
 
     dets = None
     if detector is not None:
@@ -90,7 +92,6 @@ def pose_record(res, label: str | None = None, score: float | None = None, **ext
     ``detail``; an estimate's ``colour``, ``confidence``, ``inlier_ratio``, ``residual_m``,
     ``n_points`` and for the camera pose ``c_b`` (and the map pose ``m_b`` when the camera's
     pose was known): ``position_<x>`` [m], ``quaternion_<x>`` [x, y, z, w], ``H_<x>`` (4x4)."""
-    from ..spatial import quat_from_matrix
 
     rec = dict(extra)
     rec["box"] = [round(float(v), 2) for v in res.box]

@@ -35,9 +35,24 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError
+from ..errors import FileFormatError, ShipliftWarning
+from ..io import (
+    MCAP_MAGIC,
+    header,
+    is_stdio,
+    iter_mcap,
+    nearest_topic,
+    open_input,
+    pose_array_msg,
+    pose_msg,
+    stamp_to_s,
+    tf_msg,
+)
 from ..io._image import load_image, swap_rb
+from ..io._summary import mcap_topics
+from ..io.rgbd import boxes_from_detections, iter_rgbd, stream_period
 from .classes import COLOURS
+from .detect.yolo_data import read_yolo_labels
 
 __all__ = ["Detection", "read_rgb", "read_depth", "read_boxes", "iter_mcap_frames",
            "draw_axes", "write_results"]
@@ -104,7 +119,6 @@ def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection
     suf = p.suffix.lower()
     out: list[Detection] = []
     if suf == ".txt":  # the training labels' reader: class ids, NaN and sizes checked
-        from .detect.yolo_data import read_yolo_labels
 
         return [Detection(tuple(r[1:]), COLOURS[int(r[0])])
                 for r in read_yolo_labels(p, width, height, len(COLOURS))]
@@ -149,7 +163,6 @@ def read_boxes(path, image_name: str, width: int, height: int) -> list[Detection
 # ---------------------------------------------------------------------- MCAP input
 def _boxes_of(msg) -> tuple:
     """:class:`Detection`\\ s of a decoded ``vision_msgs/Detection2DArray``."""
-    from ..io.rgbd import boxes_from_detections
 
     boxes, classes, scores = boxes_from_detections(msg)
     return tuple(Detection(tuple(map(float, b)), c, s) for b, c, s in zip(boxes, classes, scores))
@@ -162,7 +175,6 @@ def recorded_detections(src, topic: str | None = None) -> list:
     the JSON lines of ``shiplift detect -o -`` (one image per line, matched by the image's
     header stamp ``stamp_ns``, else its log time ``t_ns``), so
     ``shiplift detect rec.mcap -o - | shiplift estimate-pose rec.mcap --detections -`` works."""
-    from ..io import MCAP_MAGIC, is_stdio, iter_mcap, open_input, stamp_to_s
 
     f = open_input(src)
     name = "stdin" if is_stdio(src) else str(src)
@@ -196,8 +208,6 @@ def _recorded_in(path, topic: str | None) -> dict:
     """{topic: [(stamp [s], (Detection, ...)), ...]} of the Detection2DArray messages of a
     recording (``topic``, or any topic but this command's own ``/bricks/...``): one pass that
     decodes only those topics."""
-    from ..io import iter_mcap, stamp_to_s
-    from ..io._summary import mcap_topics
 
     types = mcap_topics(str(path))
     want = [t for t, ty in types.items() if ty == "vision_msgs/Detection2DArray" and (
@@ -234,8 +244,6 @@ def iter_mcap_frames(path, *, depth_scale: float = 0.001, map_frame: str = "map"
     import shutil
     import tempfile
 
-    from ..io import is_stdio, open_input
-    from ..io.rgbd import iter_rgbd
 
     with contextlib.ExitStack() as stack:
         if is_stdio(path):
@@ -262,8 +270,6 @@ def _with_detections(path, frames, dets: dict, tolerance_s: float | None):
     (``boxes``, ``classes``, ``scores`` set); the per-camera warning of what was skipped."""
     import warnings
 
-    from ..errors import ShipliftWarning
-    from ..io import nearest_topic
 
     stamps = {t: np.array([x[0] for x in v]) for t, v in dets.items()}
     det_of: dict = {}
@@ -308,8 +314,6 @@ def _with_detections(path, frames, dets: dict, tolerance_s: float | None):
 
 
 def _period_of(stamps) -> float:
-    from ..io.rgbd import stream_period
-
     p = stream_period(stamps)
     return p if p is not None else 0.04
 
@@ -350,7 +354,6 @@ def write_results(writer, t: float, frame_id: str, results, *, map_frame: str = 
     ``map_frame``), else in the camera frame ``frame_id``; the Detection2DArray (pixel boxes) is
     always in ``frame_id``, each hypothesis carrying H_c_b.
     """
-    from ..io import header, pose_array_msg, pose_msg, tf_msg
 
     good = [r for r in results if r.ok]
     in_map = bool(good) and all(r.H_m_b is not None for r in good)

@@ -25,10 +25,21 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, ShipliftError
-from ..io import RosTime, stamp_to_s
+from ..io import (
+    McapContents,
+    RosTime,
+    classify_images,
+    decode_image,
+    image_encodings,
+    image_kind,
+    iter_mcap,
+    stamp_to_s,
+)
+from ..io import image_topics as _image_topics
 from ..io._streams import IMAGE_TYPES
+from ..io._summary import summary_topics
 from ..io.rgbd import RgbdFrame
-from .detect.yolo_data import IMAGE_SUFFIXES
+from .detect.yolo_data import IMAGE_SUFFIXES, load_image
 
 __all__ = ["Problem", "iter_frames", "expand_inputs", "detection_array_msg",
            "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames"]
@@ -63,7 +74,6 @@ def image_topics(topics: dict, name: str | None = None, encodings: dict | None =
     """The colour image topics of ``topics`` (name -> type) to detect on: every colour stream,
     or those ending with the whole segments of ``name``; never depth
     (:func:`shiplift_cli.io.image_topics`)."""
-    from ..io import image_topics as _image_topics
 
     return _image_topics(topics, name, encodings)
 
@@ -80,7 +90,6 @@ def decode_image_msg(msg, msgtype: str) -> np.ndarray:
     """(H, W, 3) uint8 BGR (the detector's order) from a decoded Image or CompressedImage
     (:func:`shiplift_cli.io.decode_image`); LookupError for a depth or unknown encoding, ValueError
     for a corrupt frame."""
-    from ..io import decode_image, image_kind
 
     if msgtype != IMAGE_TYPES[1] and image_kind(msg.encoding) == "depth":
         raise LookupError(f"encoding {msg.encoding!r} is a depth image, not colour")
@@ -93,9 +102,6 @@ def decode_image_msg(msg, msgtype: str) -> np.ndarray:
 
 
 def _iter_mcap_frames(path: Path, suffix: str) -> Iterator[RgbdFrame | Problem]:
-    from ..io import McapContents, classify_images, image_encodings, iter_mcap
-    from ..io._summary import summary_topics
-
     found = None if str(path) == "-" else summary_topics(str(path))
     topics = None if found is None else found[0]
     want = None
@@ -149,7 +155,6 @@ def _no_topic(topics: dict, name: str | None) -> str:
 def iter_frames(inputs: Sequence, topic_suffix: str | None = None
                 ) -> Iterator[RgbdFrame | Problem]:
     """Frames of every input (see the module docstring), in order, with problems in between."""
-    from .detect.yolo_data import load_image
 
     for p in expand_inputs(inputs):
         if str(p) == "-":

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FileFormatError, InputError
+from ...io import check_keys, config_number, read_yaml
 from .protocol import MODEL_NUMBER
 
 __all__ = [
@@ -207,7 +208,6 @@ def load_dxl_config(model_or_path) -> DxlArmConfig:
     FileFormatError
         Unknown model, unreadable or malformed file (the message names the field).
     """
-    from ...io import check_keys, config_number, read_yaml
 
     path = _calib_path(model_or_path)
     if not path.is_file():

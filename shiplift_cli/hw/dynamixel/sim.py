@@ -25,6 +25,8 @@ import time
 import tty
 from dataclasses import dataclass, field
 
+from ...errors import InputError
+from .config import ticks_from_rad
 from .protocol import (
     ADDR,
     BROADCAST_ID,
@@ -389,7 +391,6 @@ def sim_bus_for(cfg, faults: SimFaults | None = None, *, q0=None, clock=time.mon
     Interbotix's firmware settings leave them: position limits, Velocity_Limit 131, shadows with
     Secondary_ID = master and Drive_Mode reverse. ``q0`` (J,) [rad] is the start pose (default 0).
     """
-    from .config import ticks_from_rad
 
     servos = []
     for k, j in enumerate(cfg.joints):
@@ -449,7 +450,6 @@ def parse_sim_spec(spec: str) -> SimFaults:
 def port_or_sim(spec: str, cfg, *, q0=None):
     """Yield ``(port path, SimBus or None)``: ``sim``/``sim:...`` starts a simulated bus for the
     layout ``cfg`` (stopped on exit); anything else is a device path, passed through."""
-    from ...errors import InputError
 
     if spec == "sim" or spec.startswith("sim:"):
         try:

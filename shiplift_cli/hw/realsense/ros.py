@@ -40,8 +40,10 @@ import numpy as np
 
 from ...errors import InputError
 from ...io import camera_info_msg as _camera_info
-from ...io import header
+from ...io import header, open_mcap_writer
 from ...io import image_msg as image_msg
+from ...io._image import swap_rb
+from ...io.rgbd import RgbdFrame
 from ...spatial import quat_from_matrix, quat_multiply
 
 __all__ = [
@@ -155,8 +157,6 @@ class CameraFrame:
         tangential terms at the radially scaled point, a second-order difference for the small
         p1, p2 of these cameras.
         """
-        from ...io._image import swap_rb
-        from ...io.rgbd import RgbdFrame
 
         D = np.asarray(self.intrinsics.coeffs, dtype=float)
         return RgbdFrame(int(self.frame_number), float(self.t), topic, swap_rb(self.color),
@@ -281,7 +281,6 @@ def write_rgbd_mcap(dest, frames: Iterable[CameraFrame], static: CameraStatic, *
     """Write frames to an MCAP file (atomic) or ``-``: ``/tf_static`` once, then per frame the
     four topics of :func:`frame_messages`; each also goes to ``live`` (a LiveView; ``dest``
     None: to it only). Returns the number of frames written."""
-    from ...io import open_mcap_writer
 
     n = 0
     with open_mcap_writer(dest, live=live) as w:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...errors import InputError
-from ...stewart import ActuatorModel, StewartGeometry, actuator_step
+from ...stewart import ActuatorModel, StewartGeometry, actuator_step, leg_lengths
 from . import protocol as P
 
 __all__ = ["SimFaults", "SimStewart", "FAULT_KINDS", "parse_sim_spec", "port_or_sim"]
@@ -276,8 +276,6 @@ class SimStewart:
 
 
 def _home_q(geom: StewartGeometry) -> np.ndarray:
-    from ...stewart import leg_lengths
-
     return leg_lengths(geom, geom.home)
 
 

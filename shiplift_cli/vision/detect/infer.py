@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FileFormatError, InputError, require
+from ...io import atomic_output
 
 __all__ = [
     "Detection", "Detections", "Letterbox", "letterbox", "nms", "box_iou", "postprocess",
@@ -453,7 +454,6 @@ def export_onnx(checkpoint_or_net, out, imgsz: int | None = None, opset: int = 1
 
     import torch
 
-    from ...io import atomic_output
     from .model import Detector, ExportModel, load_checkpoint
 
     if isinstance(checkpoint_or_net, Detector):

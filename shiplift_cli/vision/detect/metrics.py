@@ -29,6 +29,7 @@ import numpy as np
 
 from ...errors import FileFormatError, require
 from .infer import box_iou
+from .yolo_data import load_image, read_yolo_labels
 
 __all__ = ["ImageTruth", "ClassMetrics", "EvalResult", "coco_evaluate", "split_truth",
            "evaluate_split", "pr_at_conf", "match_at_conf", "RecallBin", "recall_breakdown",
@@ -396,7 +397,6 @@ def split_truth(split) -> tuple[list[ImageTruth], str]:
     The split's COCO JSON (with its ``iscrowd`` flags) when the dataset has one, else the YOLO
     label files (no crowd boxes).
     """
-    from .yolo_data import read_yolo_labels
 
     coco_file = next((p for p in _coco_candidates(split.root, split.split) if p.is_file()), None)
     truths = []
@@ -431,7 +431,6 @@ def split_truth(split) -> tuple[list[ImageTruth], str]:
                                      np.array([cat_index[x["category_id"]] for x in a], int),
                                      np.array([bool(x.get("iscrowd", 0)) for x in a], bool), vis))
         return truths, str(coco_file)
-    from .yolo_data import load_image
 
     for p, lab in zip(split.images, split.labels):
         size = _image_size(p)
@@ -474,7 +473,6 @@ def evaluate_split(detector, split, conf: float | None = None, iou: float | None
     """Run ``detector`` (a :class:`~.infer.BrickDetector`) on every image of ``split`` and score
     it, P and R at ``conf`` (default the detector's own; ``sweep`` as for :func:`coco_evaluate`);
     returns the metrics and where the ground truth came from."""
-    from .yolo_data import load_image
 
     truths, source = split_truth(split)
     preds = []

@@ -23,6 +23,7 @@ import torch
 from torch import nn
 
 from ...errors import FileFormatError
+from ...io import atomic_output
 from ..classes import COLOURS
 
 __all__ = [
@@ -294,7 +295,6 @@ def save_checkpoint(path, tensors: dict, cfg: DetectorConfig, meta: dict | None 
     a readable ``<stem>.json`` is written beside it."""
     from safetensors.torch import save
 
-    from ...io import atomic_output
 
     path = Path(path)
     md = {"config": cfg.to_json(), "format": "shiplift-detector-1"}

@@ -38,9 +38,12 @@ import torch
 from torch import nn
 
 from ...errors import FileFormatError, InputError
+from ...io import atomic_output, save_figure
+from .infer import NMS_IOU, export_onnx, letterbox, postprocess
 from .loss import DetectionLoss
+from .metrics import SWEEP_CONFS, coco_evaluate, operating_point, split_truth
 from .model import Detector, DetectorConfig, read_checkpoint, save_checkpoint
-from .yolo_data import Augment, DataSplit, find_split, load_train_sample, seed_for, training_split
+from .yolo_data import Augment, DataSplit, find_split, load_image, load_train_sample, seed_for, training_split
 
 __all__ = ["TrainConfig", "EpochResult", "TrainResult", "train", "ModelEMA", "train_steps",
            "BrickData", "collate"]
@@ -252,10 +255,7 @@ def validate(net: Detector, split: DataSplit, imgsz: int, conf: float, batch: in
     ``operating_conf``: the confidence of best F1 on ``split`` (:data:`.metrics.SWEEP_CONFS`),
     or the highest meeting ``operating_recall``, which the exported model carries as its
     default threshold."""
-    from .infer import NMS_IOU, letterbox, postprocess
-    from .metrics import SWEEP_CONFS, coco_evaluate, operating_point, split_truth
     from .model import ExportModel
-    from .yolo_data import load_image
 
     truths, _ = split_truth(split)
     model = ExportModel(net).eval()
@@ -296,7 +296,6 @@ def plot_results(history, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ...io import save_figure
 
     ep = [h.epoch for h in history]
     fig, axes = plt.subplots(2, 4, figsize=(14, 6), constrained_layout=True)
@@ -317,8 +316,6 @@ def plot_results(history, path) -> None:
 
 
 def _write_csv(history, path) -> None:
-    from ...io import atomic_output
-
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["epoch", "box_loss", "cls_loss", "dfl_loss", "lr", "seconds", "images_per_s",
@@ -406,7 +403,6 @@ def train(cfg: TrainConfig, *, resume: bool = False, time_limit: float | None = 
                 on_epoch(res)
     onnx_path = None
     if pg.main:
-        from .infer import export_onnx
         from .model import load_checkpoint
 
         bnet, bmeta = load_checkpoint(best if best.is_file() else last)
@@ -532,8 +528,6 @@ def _build_state(cfg: TrainConfig, names, tensors, state_meta: dict, pg: _Proces
 
 
 def _write_config(run: Path, cfg: TrainConfig, mcfg: DetectorConfig) -> None:
-    from ...io import atomic_output
-
     run.mkdir(parents=True, exist_ok=True)
     with atomic_output(run / "config.json") as f:
         f.write(json.dumps({"train": json.loads(cfg.to_json()),

@@ -27,7 +27,9 @@ import numpy as np
 
 from ...errors import FileFormatError, require
 from ...io._image import load_image  # the one image-file reader; re-exported
+from ...io._yaml import read_yaml  # the one YAML loader (1.2 numbers, UTF-8, one line)
 from ..classes import COLOURS
+from .infer import letterbox
 
 __all__ = [
     "IMAGE_SUFFIXES", "DataSplit", "find_split", "read_yolo_labels", "read_names", "load_image",
@@ -50,8 +52,6 @@ class DataSplit:
 
 
 def _data_yaml(root: Path) -> dict:
-    from ...io._yaml import read_yaml  # the one YAML loader (1.2 numbers, UTF-8, one line)
-
     y = root / "data.yaml"
     if not y.is_file():
         return {}
@@ -317,7 +317,6 @@ def _hsv(im: np.ndarray, aug: Augment, rng: np.random.Generator) -> np.ndarray:
 
 def letterbox_sample(im, lab, size: int):
     """Validation-style fit: long side = size, centred on a grey square; labels moved along."""
-    from .infer import letterbox
 
     out, lb = letterbox(im, size)
     lab = lab.copy()

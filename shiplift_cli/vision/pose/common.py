@@ -14,6 +14,7 @@ from functools import lru_cache
 import numpy as np
 
 from ...errors import InputError
+from ...spatial import align_vectors
 from ..brick import BRICK_HALF, STUD_DIAMETER, STUD_HEIGHT, STUD_PITCH, model_points
 from ..classes import COLOURS
 
@@ -191,7 +192,6 @@ def kabsch_rotation(vectors_c, vectors_b, weights=None) -> np.ndarray:
     -------
     ndarray (3, 3)  Minimises sum w_i |a_i - R b_i|^2 (scipy ``Rotation.align_vectors``).
     """
-    from ...spatial import align_vectors
 
     a = np.asarray(vectors_c, dtype=float).reshape(-1, 3)
     b = np.asarray(vectors_b, dtype=float).reshape(-1, 3)

@@ -39,6 +39,8 @@ from ...io import atomic_output
 from ..camera import CameraModel
 from ..classes import COLOURS
 from .recipe import Recipe
+from .render import render
+from .scene import sample_scene
 
 __all__ = ["SPLITS", "split_counts", "split_of", "Example", "make_example", "encode_example",
            "generate_dataset", "check_splits", "write_coco", "BrickLabel", "Sample", "Dataset",
@@ -115,8 +117,6 @@ def make_example(recipe: Recipe, camera: CameraModel, seed: int, index: int, cou
 
     ``render_kw`` go to :func:`~shiplift_cli.vision.synth.render.render` (e.g. ``cull=False``).
     """
-    from .render import render
-    from .scene import sample_scene
 
     ss_scene, ss_sensor = np.random.SeedSequence([int(seed), int(index)]).spawn(2)
     scene, H_w_c, csens, dsens = sample_scene(recipe, camera, np.random.default_rng(ss_scene))

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from .recipe import load_recipe
+
 __all__ = ["RenderedSet", "RENDERED_SETS", "REAL_SETS", "set_recipe"]
 
 
@@ -54,7 +56,6 @@ REAL_SETS = {
 
 def set_recipe(s: RenderedSet, datasets_dir: Path):
     """The recipe a set is rendered from (its dataset section set), for its digest."""
-    from .recipe import load_recipe
 
     rec = load_recipe(Path(datasets_dir) / s.recipe)
     return rec.with_dataset(n=s.n, split=list(s.split), seed=s.seed, imgsz=640)

@@ -6,6 +6,7 @@ import numpy as np
 
 from ...errors import FileFormatError, require
 from ...io import atomic_output
+from ..detect.yolo_data import load_image, read_yolo_labels
 from .shapes import BRICK_2X4, brick_corners_b
 
 __all__ = ["draw_preview", "draw_pose_axes", "depth_colormap", "write_image"]
@@ -77,7 +78,6 @@ def draw_yolo_preview(split, index: int) -> np.ndarray:
     """BGR preview of image ``index`` of a YOLO folder (:class:`~shiplift_cli.vision.detect.yolo_data.
     DataSplit`): its label boxes in the class colours, with the class names."""
     cv2 = require("cv2", "vision")
-    from ..detect.yolo_data import load_image, read_yolo_labels
 
     img = np.ascontiguousarray(load_image(split.images[index]))
     h, w = img.shape[:2]

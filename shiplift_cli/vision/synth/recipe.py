@@ -16,7 +16,10 @@ from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
-from ...errors import InputError
+from ...errors import FileFormatError, InputError
+from .._yaml import read_yaml
+from .scene import BRICK_COLORS, DISTRACTOR_COLORS
+from .textures import _photo_linear, photo_files
 
 __all__ = ["Recipe", "load_recipe", "default_recipe_path"]
 
@@ -57,7 +60,6 @@ class Recipe:
         folders = [str(f) for f in folders]
         if not folders:
             return self
-        from .textures import _photo_linear, photo_files
 
         for f in photo_files(folders):  # a missing or empty folder is an error naming it,
             _photo_linear(f)            # and so is a photo that does not decode (now, not in
@@ -68,8 +70,6 @@ class Recipe:
 
 
 def _read_yaml(p: Path):
-    from .._yaml import read_yaml
-
     return read_yaml(p, "recipe")
 
 
@@ -151,13 +151,10 @@ def load_recipe(path=None) -> Recipe:
         over = _read_yaml(p)
         source = str(p)
         if over is None:
-            from ...errors import FileFormatError
-
             raise FileFormatError(f"{p}: empty recipe file; give the keys to change, or drop "
                                   "--recipe to use the shipped one")
         data = _merge(base, over, "", source)
     _check_dataset(data["dataset"], source)
-    from .scene import BRICK_COLORS, DISTRACTOR_COLORS
 
     for name in data["bricks"]["colors"]:
         if name not in BRICK_COLORS:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FileFormatError, InputError
+from ...io._image import load_image
 
 __all__ = ["TEXTURE_KINDS", "make_texture", "fft_noise", "srgb_to_linear", "linear_to_srgb8",
            "photo_texture", "photo_files", "SKIMAGE_PHOTOS"]
@@ -220,8 +221,6 @@ def _photo_linear(path: str, max_side: int = 1024) -> np.ndarray:
         except (OSError, ValueError) as exc:  # Pillow's UnidentifiedImageError is an OSError
             raise FileFormatError(f"{path}: not a readable image ({exc})") from None
     else:
-        from ...io._image import load_image
-
         bgr = load_image(Path(path))
     r = max_side / max(bgr.shape[:2])
     if r < 1:
