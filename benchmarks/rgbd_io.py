@@ -43,7 +43,7 @@ def anchor_read(path: Path) -> int:
                 .iter_decoded_messages():
             if ch.topic.endswith("image_raw"):
                 np.frombuffer(m.data, np.uint8).reshape(m.height, m.step)
-                n += ch.topic.endswith("color/image_raw")
+                n += ch.topic.endswith("/color/image_raw")  # not aligned_depth_to_color
     return n
 
 
