@@ -2,18 +2,15 @@
 
 Most tests run the adapters on stand-ins with the real signatures (``load_detector``,
 ``Detections`` of ``Detection.to_dict()``; ``estimate_poses`` -> ``PoseEstimate`` /
-``PoseFailure``), injected as ``shiplift_cli.vision.detect.infer`` / ``.pose``, to test the adapters'
+``PoseFailure``), patched where the adapters hold them, to test the adapters'
 own logic quickly; the ``real`` tests run the shipped detector and the pose estimator on
 rendered frames and check what they found against the scene's truth.
 """
 
 from __future__ import annotations
 
-import importlib.machinery
 import importlib.util
 import json
-import sys
-import types
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -133,34 +130,18 @@ def _estimate_poses(rgb, depth, K, boxes, *, method="robust", H_m_c=None, seed=0
     return out
 
 
-def _module(name, **attrs):
-    m = types.ModuleType(name)
-    m.__spec__ = importlib.machinery.ModuleSpec(name, None)
-    m.__dict__.update(attrs)
-    return m
-
-
 @pytest.fixture
 def stand_ins(monkeypatch):
     pytest.importorskip("cv2")
     pytest.importorskip("onnxruntime")
-    import shiplift_cli.batch._adapters as adapters        # the real modules, loaded first
+    import shiplift_cli.batch._adapters as adapters
     import shiplift_cli.vision.perception as perception
 
     CALLS.clear()
-    infer = _module("shiplift_cli.vision.detect.infer",
-                    load_detector=lambda model=None, backend=None, *, threads=None, conf=0.25:
-                    _Detector(threads))
-    pose = _module("shiplift_cli.vision.pose", estimate_poses=_estimate_poses)
-    monkeypatch.setitem(sys.modules, "shiplift_cli.vision.detect.infer", infer)
-    monkeypatch.setitem(sys.modules, "shiplift_cli.vision.pose", pose)
-    import shiplift_cli.vision as vision
-
-    monkeypatch.setattr(vision, "infer", infer, raising=False)
-    monkeypatch.setattr(vision, "pose", pose, raising=False)
-    # and where the adapters' modules hold them, imported at their top (before the stand-ins
-    # above went into sys.modules: see the top of this fixture)
-    monkeypatch.setattr(adapters, "load_detector", infer.load_detector)
+    # the adapters' modules import these at their top: patched where they are held
+    monkeypatch.setattr(adapters, "load_detector",
+                        lambda model=None, backend=None, *, threads=None, conf=0.25:
+                        _Detector(threads))
     monkeypatch.setattr(perception, "estimate_poses", _estimate_poses)
 
 
