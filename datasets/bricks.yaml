@@ -31,6 +31,10 @@ bricks:                           # LEGO Duplo 2x4, the three classes
   border_margin: 0.08             # centres may fall this fraction of the size beyond the border
   touch_prob: 0.3                 # a brick is put against an earlier one, aligned or crossed
   gap_m: [0.0, 0.002]
+  stack_prob: 0.0                 # a brick is put on an earlier one's studs, aligned or crossed
+  on_end_prob: 0.0                # a brick stands on a short end, studs sideways
+  upside_down_prob: 0.0           # a brick lies on its studs (0, 0, 0: every brick upright on
+                                  # the floor, the paper's scenes)
 
 distractors:                      # anything that is not a 2x4 brick of the three colours
   count: [0, 5]
@@ -42,6 +46,9 @@ distractors:                      # anything that is not a 2x4 brick of the thre
   near_brick_prob: 0.5            # put between the camera and a brick, to occlude it partly
   touch_prob: 0.0                 # put against a brick or another distractor, aligned or
                                   # crossed, bricks.gap_m apart: packed Duplo on a table
+  stack_prob: 0.0                 # a Duplo distractor on an upright Duplo (a load or not)
+  on_end_prob: 0.0                # the Duplo distractors' poses, as the bricks' keys
+  upside_down_prob: 0.0
   cylinder_radius_m: [0.01, 0.04]
   cylinder_height_m: [0.02, 0.12]
   box_size_m: [0.02, 0.15]

@@ -33,12 +33,13 @@ def _yolo_boxes(folder, stem, w, h):
     return out
 
 
-def _score_labels(out):
+def _score_labels(out, data=SAMPLE):
     """(loads, found at IoU >= 0.7 in their colour, boxes written, wrong: IoU < 0.5 with every
-    true box of its colour, ignored ones included) of a labelled folder of the sample."""
+    true box of its colour, ignored ones included) of a labelled folder of a rendered dataset's
+    train split (the sample by default)."""
     from shiplift_cli.vision.synth.dataset import open_dataset
 
-    ds = open_dataset(SAMPLE)
+    ds = open_dataset(data)
     names = ("red", "green", "blue")
     loads = found = written = wrong = 0
     for i in ds.indices["train"]:
@@ -95,6 +96,26 @@ def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
                 "--conf", "0.3")
     assert r.code == 2 and "--conf applies only with the detector and the pose check" in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_stacked_on_end_and_upside_down_loads_are_left_out_not_mislabelled(tmp_path):
+    """Loads off the floor plane or off their base (the renderer's stack_prob, on_end_prob and
+    upside_down_prob) are what depth's floor-plane proposals cannot box: on such scenes the
+    labeller still writes no wrong box (measured on these 6 images: 0 of 18 boxes wrong, 17 of
+    27 loads found; on 10: 0 of 31, 29 of 44)."""
+    recipe = tmp_path / "poses.yaml"
+    recipe.write_text("bricks: {count: [3, 6], stack_prob: 0.3, on_end_prob: 0.25, "
+                      "upside_down_prob: 0.25, max_distance_m: 1.2}\n"
+                      "distractors: {count: [0, 2]}\n")
+    data = tmp_path / "ds"
+    r = run_cli("dataset", "generate", "--recipe", recipe, "--out", data, "--n", 6,
+                "--split", "1,0,0", "--imgsz", 640, "--workers", 1, "--seed", 11)
+    assert r.code == 0, r.stderr
+    out = tmp_path / "lab"
+    r = run_cli("dataset", "label", data, "--split", "train", "-o", out)
+    assert r.code == 0, r.stderr
+    loads, found, written, wrong = _score_labels(out, data)
+    assert loads > 15 and written > 8 and wrong <= 0.05 * written and found > 0.4 * loads
 
 
 def test_labels_an_sdk_recording_with_unaligned_depth(tmp_path):

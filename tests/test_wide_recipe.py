@@ -317,3 +317,122 @@ def test_a_data_yaml_that_is_not_utf8_is_one_line(tmp_path):
     r = run_cli("evaluate", folder, "--split", "val")
     assert r.code == 2 and "data.yaml" in r.stderr and "UTF-8" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+# ----------------------------------------------------------------------------- stacked, on end
+@settings(max_examples=40, deadline=None)
+@given(tilt=st.sampled_from(["upright", "upside_down", "on_end"]),
+       shape=st.sampled_from(["duplo_2x2", "duplo_2x3", "duplo_1x4", "duplo_2x4"]),
+       yaw=st.floats(-np.pi, np.pi), base=st.sampled_from([0.0, 0.0192, 0.0384]))
+def test_every_resting_pose_touches_its_surface_and_fits_its_floor_rectangle(tilt, shape, yaw,
+                                                                             base):
+    """From the mesh, not the code's half sizes: the lowest vertex of a shape in any resting pose
+    is on the surface (base_z), it is a proper rotation, every vertex lies inside the floor
+    rectangle that the placement's overlap test uses, and its height interval is the body's."""
+    from shiplift_cli.vision.synth.scene import (DUPLO_DISTRACTORS, SceneObject, _rect,
+                                                 resting_pose)
+
+    s = DUPLO_DISTRACTORS[shape]
+    H = resting_pose(0.3, -0.2, yaw, s, tilt, base)
+    R = H[:3, :3]
+    assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
+    o = SceneObject(s, H, np.ones(3), "grey", "distractor")
+    v = o.vertices_w()
+    assert v[:, 2].min() == pytest.approx(base, abs=1e-12)
+    c, rect_yaw, half, (z0, z1) = _rect(o)
+    c_, s_ = np.cos(rect_yaw), np.sin(rect_yaw)
+    local = (v[:, :2] - c) @ np.array([[c_, -s_], [s_, c_]])
+    assert np.all(np.abs(local) <= half + 1e-9)
+    body = v[np.abs(s.vertices[:, 2]) <= s.half_size[2] + 1e-12]      # studs left out
+    assert z0 == pytest.approx(body[:, 2].min(), abs=1e-12)
+    assert z1 == pytest.approx(body[:, 2].max(), abs=1e-12)
+
+
+def _stud_centres(o):
+    """World xy of the studs' centres of an upright Duplo object, from its mesh's top faces."""
+    from shiplift_cli.vision.synth.shapes import DUPLO_PITCH
+
+    hx, hy = o.shape.half_size[:2]
+    nx, ny = round(2 * hx / DUPLO_PITCH), round(2 * hy / DUPLO_PITCH)
+    g = np.stack(np.meshgrid((np.arange(nx) - (nx - 1) / 2) * DUPLO_PITCH,
+                             (np.arange(ny) - (ny - 1) / 2) * DUPLO_PITCH), -1).reshape(-1, 2)
+    return g @ o.H_w_o[:2, :2].T + o.H_w_o[:2, 3]
+
+
+def test_stacked_loads_sit_on_the_studs_of_the_one_below():
+    """bricks.stack_prob 1: every load after the first sits on an upright Duplo's body, upright,
+    its stud grid on the grid of the one below (a stud of each at the same xy), and no two
+    objects at one height overlap (OpenCV's convex intersection area)."""
+    from shiplift_cli.vision.synth.recipe import load_recipe
+    from shiplift_cli.vision.synth.shapes import DUPLO_HEIGHT
+
+    wide = load_recipe(WIDE)
+    d = json.loads(json.dumps(wide.data))
+    d["bricks"].update(count=[2, 5], stack_prob=1.0)
+    d["distractors"].update(count=[0, 0])
+    stacked = type(wide)(d, "test")
+    n = 0
+    for sc, *_ in _scenes(stacked, 15, seed=5):
+        objs = list(sc.objects)
+        for i, o in enumerate(objs[1:], 1):
+            z = o.H_w_o[2, 3]
+            below = [b for b in objs[:i] if abs(b.H_w_o[2, 3] + DUPLO_HEIGHT - z) < 1e-9]
+            assert below and o.H_w_o[2, 2] > 0.999, i
+            studs = _stud_centres(o)
+            assert any(np.min(np.linalg.norm(studs[:, None] - _stud_centres(b)[None], axis=2))
+                       < 1e-9 for b in below)
+            for other in objs[:i]:
+                if abs(other.H_w_o[2, 3] - z) < 1e-9:
+                    area, _ = cv2.intersectConvexConvex(
+                        _footprint_corners(o).astype(np.float32),
+                        _footprint_corners(other).astype(np.float32))
+                    assert area < 1e-7
+            n += 1
+    assert n > 20
+
+
+def test_pose_knobs_draw_every_pose_and_label_what_is_seen(tmp_path):
+    """on_end_prob and upside_down_prob give loads on an end (long axis vertical) and on their
+    studs (z axis down) besides upright ones; a render labels them as any load (a box on the
+    visible pixels); distractors other than Duplo stay upright."""
+    from shiplift_cli.vision.synth.recipe import load_recipe
+
+    wide = load_recipe(WIDE)
+    d = json.loads(json.dumps(wide.data))
+    d["bricks"].update(count=[3, 6], on_end_prob=0.4, upside_down_prob=0.4)
+    d["distractors"].update(on_end_prob=0.5, upside_down_prob=0.5)
+    r = type(wide)(d, "test")
+    kinds = {"upright": 0, "on_end": 0, "upside_down": 0}
+    for sc, *_ in _scenes(r, 20, seed=2):
+        for o in sc.objects:
+            R = o.H_w_o[:3, :3]
+            if not o.shape.name.startswith("duplo"):
+                assert R[2, 2] > 0.999
+            elif o.kind == "brick":
+                kinds["upright" if R[2, 2] > 0.999 else "upside_down" if R[2, 2] < -0.999
+                      else "on_end"] += 1
+                if abs(R[2, 2]) < 0.5:
+                    assert abs(abs(R[2, 0]) - 1) < 1e-9       # the brick's long axis is vertical
+    assert min(kinds.values()) >= 5, kinds
+    yaml_text = ("bricks: {count: [2, 3], on_end_prob: 0.5, upside_down_prob: 0.5, "
+                 "max_distance_m: 0.8}\ncamera: {height_m: [0.4, 0.5]}\n")
+    (tmp_path / "r.yaml").write_text(yaml_text)
+    out = tmp_path / "ds"
+    res = run_cli("dataset", "generate", "--recipe", tmp_path / "r.yaml", "--out", out,
+                  "--n", "2", "--split", "1,0,0", "--imgsz", "160", "--workers", "1")
+    assert res.code == 0, res.stderr
+    labels = list((out / "labels" / "train").glob("*.txt"))
+    assert len(labels) == 2 and sum(len(p.read_text().splitlines()) for p in labels) > 0
+
+
+@pytest.mark.parametrize("text,key", [
+    ("bricks: {stack_prob: 1.5}\n", "bricks.stack_prob"),
+    ("distractors: {on_end_prob: 0.7, upside_down_prob: 0.6}\n", "distractors.on_end_prob"),
+])
+def test_pose_probabilities_out_of_range_are_one_line(tmp_path, text, key):
+    (tmp_path / "r.yaml").write_text(text)
+    out = tmp_path / "ds"
+    r = run_cli("dataset", "generate", "--recipe", tmp_path / "r.yaml", "--out", out,
+                "--n", "1", "--imgsz", "64")
+    assert r.code == 2 and key in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()

@@ -35,12 +35,14 @@ class RenderedSet:
 
 RENDERED_SETS = (
     # digest 8831810af23a9d8e until the recipe gained hollow_stud_prob, 37da70ddaf04a65f until
-    # it gained distractors.touch_prob (0 in both: the same images)
-    RenderedSet("bricks1600", "bricks.yaml", 1600, (0.80, 0.08, 0.12), 0, "c340732056fa208e",
+    # it gained distractors.touch_prob, c340732056fa208e until the stack/on-end/upside-down
+    # knobs (0 in all: the same images, diff -rq)
+    RenderedSet("bricks1600", "bricks.yaml", 1600, (0.80, 0.08, 0.12), 0, "5c951f483bde2582",
                 "the paper's view (nominal recipe), 192 test images; the card's run-14 row"),
     # wide_s31 (digest 6419245a7366e550) was this set with closed studs, until 2026-12-20;
-    # e6457b2b095197a7 until the recipe gained distractors.touch_prob (0: the same images)
-    RenderedSet("wide2_s31", "bricks_wide.yaml", 200, (0.0, 0.0, 1.0), 31, "587f7d572a50fa3e",
+    # e6457b2b095197a7 until the recipe gained distractors.touch_prob, 587f7d572a50fa3e until
+    # the stack/on-end/upside-down knobs (0: the same images)
+    RenderedSet("wide2_s31", "bricks_wide.yaml", 200, (0.0, 0.0, 1.0), 31, "a22e9a1833cf7e9c",
                 "wrist and near views, photo floors from scikit-image only (no training "
                 "photo), non-load Duplo in class colours, most studs hollow; 200 images"),
 )

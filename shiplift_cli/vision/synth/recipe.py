@@ -126,6 +126,19 @@ def _check_weights(over, base, where, source):
     return {k: float(v) for k, v in over.items()} | {k: 0.0 for k in base if k not in over}
 
 
+def _check_probabilities(data: dict, source: str) -> None:
+    """Every ``*_prob`` of the scene sections in [0, 1], and a section's pose choices
+    (``on_end_prob`` + ``upside_down_prob``) summing to at most 1."""
+    for sec in ("bricks", "distractors"):
+        d = data[sec]
+        for k, v in d.items():
+            if k.endswith("_prob") and v > 1:
+                raise InputError(f"{source}: {sec}.{k} is a probability in [0, 1], got {v}")
+        if d["on_end_prob"] + d["upside_down_prob"] > 1:
+            raise InputError(f"{source}: {sec}.on_end_prob + {sec}.upside_down_prob must be at "
+                             f"most 1, got {d['on_end_prob'] + d['upside_down_prob']:g}")
+
+
 def _check_dataset(d: dict, source: str) -> None:
     split = d["split"]
     if len(split) != 3 or any(s < 0 for s in split) or abs(sum(split) - 1) > 1e-6:
@@ -156,6 +169,7 @@ def load_recipe(path=None) -> Recipe:
         data = _merge(base, over, "", source)
     _check_dataset(data["dataset"], source)
 
+    _check_probabilities(data, source)
     for name in data["bricks"]["colors"]:
         if name not in BRICK_COLORS:
             raise InputError(f"{source}: bricks.colors: unknown colour {name!r}; known: "

@@ -11,12 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...spatial import rot_x, rot_y
 from ..classes import BRICK_COLORS
-from .shapes import BRICK_2X4, BRICK_2X4_HOLLOW, Shape, box, cylinder, duplo
+from .shapes import BRICK_2X4, BRICK_2X4_HOLLOW, DUPLO_PITCH, STUD_HEIGHT, Shape, box, cylinder, duplo
 from .textures import make_texture, photo_files, photo_texture, srgb_to_linear
 
 __all__ = ["BRICK_COLORS", "DISTRACTOR_COLORS", "SceneObject", "Light", "Ground",
            "ColorSensor", "DepthSensor", "Scene", "look_down_pose", "brick_pose_on_floor",
+           "resting_pose", "TILTS",
            "make_scene", "sample_scene", "sample_sensors", "light_color", "DUPLO_2X2",
            "plastic_material", "distractor_shape", "distractor_color", "DUPLO_DISTRACTORS"]
 
@@ -170,6 +172,38 @@ def brick_pose_on_floor(x: float, y: float, yaw: float, shape: Shape = BRICK_2X4
     return H
 
 
+#: How a Duplo shape may rest: its frame's rotation before the yaw about the world z.
+#: ``upside_down`` stands on its studs' tops; ``on_end`` on a short end, studs sideways.
+TILTS = {"upright": np.eye(3), "upside_down": rot_x(np.pi), "on_end": rot_y(np.pi / 2)}
+
+
+def resting_pose(x: float, y: float, yaw: float, shape: Shape, tilt: str = "upright",
+                 base_z: float = 0.0) -> np.ndarray:
+    """H_w_o of ``shape`` resting in pose ``tilt`` (a key of :data:`TILTS`) on a surface at
+    height ``base_z`` [m] (0: the floor; a body's top: stacked), at (x, y), turned by yaw."""
+    if tilt == "upright":
+        H = brick_pose_on_floor(x, y, yaw, shape)
+        H[2, 3] += base_z
+        return H
+    hx, _, hz = shape.half_size
+    rest = hz + STUD_HEIGHT if tilt == "upside_down" else hx
+    H = np.eye(4)
+    H[:3, :3] = _rz(yaw) @ TILTS[tilt]
+    H[:3, 3] = [x, y, base_z + rest]
+    return H
+
+
+def _draw_tilt(rng, section, shape: Shape) -> str:
+    """``upright``, ``on_end`` or ``upside_down`` for a Duplo shape, drawn with the section's
+    ``on_end_prob`` and ``upside_down_prob`` (other shapes stand upright). No draw when both
+    are 0, so recipes without the knobs render as before."""
+    p_end, p_up = section.get("on_end_prob", 0.0), section.get("upside_down_prob", 0.0)
+    if p_end + p_up <= 0 or not shape.name.startswith("duplo"):
+        return "upright"
+    x = rng.random()
+    return "on_end" if x < p_end else "upside_down" if x < p_end + p_up else "upright"
+
+
 def light_color(kelvin: float) -> np.ndarray:
     """Linear RGB of a black body at ``kelvin`` (Tanner Helland's fit), luminance-normalised."""
     t = kelvin / 100.0
@@ -215,15 +249,42 @@ def _choice(rng, weights: dict) -> str:
     return names[int(rng.choice(len(names), p=p / p.sum()))]
 
 
+def _upright(obj: SceneObject) -> bool:
+    return bool(obj.H_w_o[2, 2] > 0.999)
+
+
+def _yaw(R_w_o) -> float:
+    """The yaw [rad] of a rotation of :func:`resting_pose`: of its x axis when upright, else of
+    its y axis (horizontal in every pose of :data:`TILTS`) less 90 deg."""
+    if R_w_o[2, 2] > 0.999:
+        return float(np.arctan2(R_w_o[1, 0], R_w_o[0, 0]))
+    return float(np.arctan2(R_w_o[1, 1], R_w_o[0, 1])) - np.pi / 2
+
+
+def _footprint(shape: Shape, R_w_o) -> np.ndarray:
+    """Half sizes (2,) [m] of ``shape``'s floor rectangle in its yawed frame, for a rotation
+    R_w_o of :func:`resting_pose` (studs counted where they point sideways)."""
+    if R_w_o[2, 2] > 0.999:
+        return shape.footprint
+    half = shape.half_size + [0.0, 0.0, STUD_HEIGHT]
+    return (np.abs(_rz(_yaw(R_w_o)).T @ R_w_o) @ half)[:2]
+
+
 def _rect(obj: SceneObject):
-    """Floor footprint of an upright object: centre (2,), yaw, half sizes (2,)."""
+    """Where an object stands: floor rectangle centre (2,), yaw, half sizes (2,), and the height
+    interval (z0, z1) of its body [m] (a stacked object's starts where its support's ends)."""
     H = obj.H_w_o
-    return H[:2, 3], float(np.arctan2(H[1, 0], H[0, 0])), obj.shape.footprint
+    R = H[:3, :3]
+    hz = float(np.abs(R[2]) @ obj.shape.half_size)
+    return H[:2, 3], _yaw(R), _footprint(obj.shape, R), (H[2, 3] - hz, H[2, 3] + hz)
 
 
 def _overlap(a, b, clearance: float = 0.0) -> bool:
-    """Separating-axis test of two oriented floor rectangles (centre, yaw, half sizes)."""
-    (ca, ya, ha), (cb, yb, hb) = a, b
+    """Separating-axis test of two objects' floor rectangles (centre, yaw, half sizes), for
+    objects whose body heights overlap (``_rect``'s z interval; touching ends do not)."""
+    (ca, ya, ha, za), (cb, yb, hb, zb) = a, b
+    if za[0] >= zb[1] - 1e-9 or zb[0] >= za[1] - 1e-9:
+        return False
     axes = [np.array([np.cos(y), np.sin(y)]) for y in (ya, yb)]
     axes += [np.array([-ax[1], ax[0]]) for ax in axes]
     d = cb - ca
@@ -276,15 +337,15 @@ def distractor_color(rng, r, shape: Shape, color: str) -> str:
     return color
 
 
-def _touching(rng, other: SceneObject, shape: Shape, gap_m) -> tuple[np.ndarray, float]:
-    """Floor centre and yaw for ``shape`` put against ``other``: aligned with it or crossed,
-    on one of its four sides, slid along that side, ``gap_m`` apart."""
-    c0, yaw0, h0 = _rect(other)
+def _touching(rng, other: SceneObject, hb, gap_m) -> tuple[np.ndarray, float]:
+    """Floor centre and yaw for an object of floor half sizes ``hb`` (in its yawed frame) put
+    against ``other``: aligned with it or crossed, on one of its four sides, slid along that
+    side, ``gap_m`` apart."""
+    c0, yaw0, h0, _ = _rect(other)
     crossed = bool(rng.integers(0, 2))
     yaw = yaw0 + (np.pi / 2 if crossed else 0.0)
     side = int(rng.integers(0, 2))  # touch along the other's x or y axis
     gap = _u(rng, gap_m)
-    hb = shape.footprint
     if side == 0:
         ext = h0[0] + (hb[1] if crossed else hb[0]) + gap
         off = np.array([ext * rng.choice([-1, 1]), rng.uniform(-h0[1], h0[1])])
@@ -292,6 +353,32 @@ def _touching(rng, other: SceneObject, shape: Shape, gap_m) -> tuple[np.ndarray,
         ext = h0[1] + (hb[0] if crossed else hb[1]) + gap
         off = np.array([rng.uniform(-h0[0], h0[0]), ext * rng.choice([-1, 1])])
     return c0 + _rz(yaw0)[:2, :2] @ off, yaw
+
+
+def _stackable(obj: SceneObject) -> bool:
+    """Whether another Duplo can be put on ``obj``: an upright Duplo shape (studs up)."""
+    return obj.shape.name.startswith("duplo") and _upright(obj)
+
+
+def _stud_shift(rng, h_support: float, h_top: float) -> float:
+    """A shift [m] of a stacked shape's centre along one axis of its support (half sizes
+    ``h_support`` and ``h_top`` along it) that puts its studs' rows on the support's and keeps
+    at least one row on it."""
+    n_s, n_t = round(2 * h_support / DUPLO_PITCH), round(2 * h_top / DUPLO_PITCH)
+    lim = (n_s + n_t) / 2 - 1
+    d = (n_t - n_s) / 2 + np.arange(-n_s - n_t, n_s + n_t + 1)
+    d = d[np.abs(d) <= lim + 1e-9]
+    return float(rng.choice(d)) * DUPLO_PITCH
+
+
+def _on_top(rng, other: SceneObject, shape: Shape) -> tuple[np.ndarray, float, float]:
+    """Floor-plane centre, yaw and base height [m] for ``shape`` stacked upright on ``other``
+    (``_stackable``): aligned or crossed, on its studs."""
+    c0, yaw0, h0, (_, top) = _rect(other)
+    crossed = bool(rng.integers(0, 2))
+    hb = shape.footprint[::-1] if crossed else shape.footprint   # in the support's frame
+    off = np.array([_stud_shift(rng, h0[0], hb[0]), _stud_shift(rng, h0[1], hb[1])])
+    return c0 + _rz(yaw0)[:2, :2] @ off, yaw0 + (np.pi / 2 if crossed else 0.0), float(top)
 
 
 def _place(rng, placed, obj_fn, tries: int = 30, clearance: float = 0.0005):
@@ -367,16 +454,21 @@ def _place_bricks(rng, rb, placed: list, floor_point) -> None:
 
         def new_brick(color=color, alb=alb, spec=spec, shin=shin, shape=shape):
             bricks = [o for o in placed if o.kind == "brick"]
-            if bricks and rng.random() < rb["touch_prob"]:
+            tilt, base_z = _draw_tilt(rng, rb, shape), 0.0
+            supports = [o for o in bricks if _stackable(o)]
+            if supports and rb.get("stack_prob", 0.0) > 0 and rng.random() < rb["stack_prob"]:
+                other = supports[int(rng.integers(len(supports)))]
+                (xy, yaw, base_z), tilt = _on_top(rng, other, shape), "upright"
+            elif bricks and rng.random() < rb["touch_prob"]:
                 other = bricks[int(rng.integers(len(bricks)))]
-                xy, yaw = _touching(rng, other, BRICK_2X4, rb["gap_m"])
+                xy, yaw = _touching(rng, other, _footprint(shape, TILTS[tilt]), rb["gap_m"])
             else:
                 xy = floor_point()
                 yaw = float(rng.uniform(-np.pi, np.pi))
             if xy is None:
                 return None
-            return SceneObject(shape, brick_pose_on_floor(xy[0], xy[1], yaw), alb, color,
-                               "brick", spec, shin)
+            return SceneObject(shape, resting_pose(xy[0], xy[1], yaw, shape, tilt, base_z),
+                               alb, color, "brick", spec, shin)
 
         _place(rng, placed, new_brick, clearance=0.0002)
 
@@ -397,11 +489,17 @@ def _place_distractors(rng, rd, gap_m, placed: list, floor_point, p_cam) -> None
 
         def new_distractor(shape=shape, color=color, alb=alb, spec=spec, shin=shin):
             bricks = [o for o in placed if o.kind == "brick"]
-            yaw = None
-            if placed and rd["touch_prob"] > 0 and rng.random() < rd["touch_prob"]:
+            yaw, tilt, base_z = None, _draw_tilt(rng, rd, shape), 0.0
+            supports = [o for o in placed if _stackable(o)] if shape.name.startswith(
+                "duplo") else []
+            if supports and rd.get("stack_prob", 0.0) > 0 and rng.random() < rd["stack_prob"]:
+                other = supports[int(rng.integers(len(supports)))]
+                (xy, yaw, base_z), tilt = _on_top(rng, other, shape), "upright"
+            elif placed and rd["touch_prob"] > 0 and rng.random() < rd["touch_prob"]:
                 # against a brick or another distractor: packed clusters of Duplo, as on a
                 # table under a wrist camera (no draw at 0, so older recipes render as before)
-                xy, yaw = _touching(rng, placed[int(rng.integers(len(placed)))], shape, gap_m)
+                xy, yaw = _touching(rng, placed[int(rng.integers(len(placed)))],
+                                    _footprint(shape, TILTS[tilt]), gap_m)
             elif bricks and rng.random() < rd["near_brick_prob"]:
                 b = bricks[int(rng.integers(len(bricks)))].H_w_o[:2, 3]
                 to_cam = _unit(np.append(p_cam - b, 0.0))[:2]
@@ -413,7 +511,7 @@ def _place_distractors(rng, rd, gap_m, placed: list, floor_point, p_cam) -> None
                 return None
             if yaw is None:
                 yaw = float(rng.uniform(-np.pi, np.pi))
-            H = brick_pose_on_floor(xy[0], xy[1], yaw, shape)
+            H = resting_pose(xy[0], xy[1], yaw, shape, tilt, base_z)
             return SceneObject(shape, H, alb, color, "distractor", spec, shin)
 
         _place(rng, placed, new_distractor, tries=10)
