@@ -51,6 +51,19 @@ SCALES = typer.Option("1", "--scales", help="Input scales the network sees each 
                       "model's views (a wrist camera) at twice the cost.")
 
 
+def _print_causes(con, title: str, unit: str, causes: dict, counts, total: int) -> None:
+    """A table of ``counts``' fields named by ``causes`` (cause -> meaning): count and share."""
+    from rich.table import Table
+
+    con.print(title, soft_wrap=True)
+    t = Table()
+    for c in ("cause", unit, "share", "meaning"):
+        t.add_column(c, justify="right" if c in (unit, "share") else "left")
+    for k, meaning in causes.items():
+        t.add_row(k, str(getattr(counts, k)), f"{getattr(counts, k) / total:.0%}", meaning)
+    con.print(t)
+
+
 def _fmt(v) -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3f}"
 
@@ -235,12 +248,19 @@ def evaluate(
     """Score a detector on a dataset split: COCO AP@0.5:0.95, AP@0.5, AR@100, P and R per class,
     recall by visible fraction and box area, to show which bricks it misses, and why it misses
     them (another brick took the box, wrong colour, score under --conf, box too loose, not
-    found)."""
+    found), and what its false boxes sit on (a second box on a found brick, part of a brick,
+    several bricks, nothing that is a brick)."""
     from rich.table import Table
 
     from shiplift_cli.io import atomic_output
     from shiplift_cli.vision.detect.infer import load_detector, parse_scales
-    from shiplift_cli.vision.detect.metrics import MISS_CAUSES, SWEEP_CONFS, best_f1, evaluate_split
+    from shiplift_cli.vision.detect.metrics import (
+        FALSE_CAUSES,
+        MISS_CAUSES,
+        SWEEP_CONFS,
+        best_f1,
+        evaluate_split,
+    )
     from shiplift_cli.vision.detect.yolo_data import find_split
 
     check_outputs(("-o", output, (".json",)))
@@ -272,16 +292,14 @@ def evaluate(
         for b in res.recall_by:
             t.add_row(b.label(), str(b.n_gt), _fmt(b.recall))
         con.print(t)
-    m = res.misses
+    m, f = res.misses, res.false_boxes
     if m is not None and m.n_missed:
-        con.print(f"the {m.n_missed} bricks missed at conf {conf:g}, by cause (IoU 0.5; "
-                  f"loose_iou {m.loose_iou:g}):", soft_wrap=True)
-        t = Table()
-        for c in ("cause", "bricks", "share", "meaning"):
-            t.add_column(c, justify="right" if c in ("bricks", "share") else "left")
-        for k, meaning in MISS_CAUSES.items():
-            t.add_row(k, str(getattr(m, k)), f"{getattr(m, k) / m.n_missed:.0%}", meaning)
-        con.print(t)
+        _print_causes(con, f"the {m.n_missed} bricks missed at conf {conf:g}, by cause (IoU 0.5; "
+                      f"loose_iou {m.loose_iou:g}):", "bricks", MISS_CAUSES, m, m.n_missed)
+    if f is not None and f.n_false:
+        _print_causes(con, f"the {f.n_false} false boxes at conf {conf:g}, by cause "
+                      f"({f.on_found_bricks} beyond one box per brick):", "boxes", FALSE_CAUSES,
+                      f, f.n_false)
     if res.sweep:
         best = best_f1(res.sweep)
         con.print("precision, recall and F1 of all classes by confidence (* the best F1):")

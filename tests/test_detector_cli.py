@@ -93,6 +93,16 @@ def test_evaluate_split_and_yolo_folder(run, tmp_path):
                                                      "loose_box", "not_found"))
     assert miss["n_missed"] == round(ov["n_gt"] * (1 - ov["recall"]))
     assert (f"the {miss['n_missed']} bricks missed" in r.out) == (miss["n_missed"] > 0)
+    # and the false boxes by cause account for every box the precision counts against it
+    fb = m["false_boxes"]
+    tp = ov["n_gt"] - miss["n_missed"]
+    assert fb["n_false"] == sum(fb[k] for k in (
+        "duplicate", "wrong_class", "fragment", "merged", "loose", "background"))
+    if ov["precision"]:                      # P = tp / (tp + false)
+        assert fb["n_false"] == round(tp / ov["precision"]) - tp
+    elif ov["precision"] == 0:
+        assert fb["n_false"] > 0 and tp == 0
+    assert (f"the {fb['n_false']} false boxes" in r.out) == (fb["n_false"] > 0)
     # --sweep: P and R by confidence, the row at the operating 0.25 the same as the summary's
     at = {x["conf"]: x for x in m["sweep"]}
     assert len(at) == 10 and at[0.25]["recall"] == ov["recall"]

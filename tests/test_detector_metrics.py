@@ -14,9 +14,11 @@ pytest.importorskip("pycocotools")
 
 from shiplift_cli.vision.detect.infer import box_iou  # noqa: E402
 from shiplift_cli.vision.detect.metrics import (  # noqa: E402
+    FALSE_CAUSES,
     MISS_CAUSES,
     ImageTruth,
     coco_evaluate,
+    false_box_causes,
     match_at_conf,
     miss_causes,
     operating_points,
@@ -203,6 +205,49 @@ def test_miss_causes_taken_when_one_box_covers_two_bricks():
     assert miss_causes(gt2, none, h2, 3, 0.25).to_dict() == {
         "conf": 0.25, "loose_iou": 0.3, "n_missed": 1, **dict.fromkeys(MISS_CAUSES, 0),
         "not_found": 1}
+
+
+def test_false_box_causes_one_box_of_each_cause():
+    # red bricks 40x40 px, 200 px apart, conf 0.5; brick 0 is found, and every other box above
+    # the confidence is false for one cause, with the overlaps worked by hand
+    g = np.array([[200 * i, 0, 200 * i + 40, 40] for i in range(4)], float)
+    g = np.vstack([g, [[640, 0, 680, 40], [690, 0, 730, 40]]])   # bricks 4 and 5, 10 px apart
+    gt = [_truth(g, [0] * 6)]
+    boxes = [
+        g[0],                              # brick 0 found
+        g[0] + [6, 0, 6, 0],               # a second red box on it: IoU 34/46 = 0.74
+        [200, 0, 240, 40],                 # the only box on brick 1, green: wrong_class
+        [400, 0, 418, 40],                 # the left 18 px of brick 2: IoU 0.45, all inside
+        [150, 0, 170, 40],                 # between bricks 0 and 1: background
+        [640, 0, 730, 40],                 # over bricks 4 and 5 (each inside it; IoU 40/90)
+        [410, 10, 450, 50],                # brick 2 shifted 10, 10: IoU 900/2300 = 0.39: loose
+    ]
+    scores = np.full(len(boxes), 0.9)
+    cls = np.array([0, 0, 1, 0, 0, 0, 0])
+    pred = [(np.array(boxes, float), scores, cls)]
+    f = false_box_causes(gt, pred, 3, 0.5)
+    assert (f.duplicate, f.wrong_class, f.fragment, f.merged, f.loose, f.background) == (
+        1, 1, 1, 1, 1, 1)
+    assert f.n_false == 6 and f.on_found_bricks == 2
+    # the same count as the greedy match's false positives, and what coco_evaluate reports
+    tp, fp, _, _ = match_at_conf(gt, pred, 3, 0.5)
+    assert fp.sum() == f.n_false and tp.sum() == 1
+    ev = coco_evaluate(gt, pred, NAMES, conf=0.5)
+    assert ev.false_boxes == f and ev.to_dict()["false_boxes"]["n_false"] == 6
+    assert set(ev.to_dict()["false_boxes"]) == {"conf", "loose_iou", "n_false", *FALSE_CAUSES}
+    # under the confidence nothing counts; a frame without bricks: every box is background
+    assert false_box_causes(gt, pred, 3, 0.95).n_false == 0
+    empty = [_truth(np.zeros((0, 4)), [])]
+    assert false_box_causes(empty, pred, 3, 0.5).background == 7
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.05, 0.95))
+def test_false_box_causes_count_every_false_positive_once(seed, conf):
+    # property: the causes add up to the greedy match's false positives at any confidence
+    truths, preds = _random_frames(np.random.default_rng(seed), jitter=8.0, wrong_class=0.15)
+    _, fp, _, _ = match_at_conf(truths, preds, 3, conf)
+    assert false_box_causes(truths, preds, 3, conf).n_false == fp.sum()
 
 
 @settings(max_examples=60, deadline=None)

@@ -11,6 +11,9 @@ writes) and by box area (COCO's small / medium / large: below 32^2, 32^2 to 96^2
 px^2), to show which bricks a model misses, and :func:`miss_causes` says why each missed brick
 was missed (another brick took its box, wrong colour, score under the confidence, a box too loose,
 or nothing there), which tells whether a lower ``--conf`` or more training would find it.
+:func:`false_box_causes` says the same of the false boxes (a second box on a found brick, a
+fragment of one, one box over several, or no brick under it): one box per brick is the first two
+at zero.
 
 Boxes: (x1, y1, x2, y2) [px].
 """
@@ -34,7 +37,7 @@ from .yolo_data import load_image, read_yolo_labels
 __all__ = ["ImageTruth", "ClassMetrics", "EvalResult", "coco_evaluate", "split_truth",
            "evaluate_split", "pr_at_conf", "match_at_conf", "RecallBin", "recall_breakdown",
            "MissCauses", "MISS_CAUSES", "miss_causes", "OperatingPoint", "operating_points",
-           "SWEEP_CONFS"]
+           "SWEEP_CONFS", "FalseCauses", "FALSE_CAUSES", "false_box_causes"]
 
 
 @dataclass(frozen=True)
@@ -138,12 +141,14 @@ class EvalResult:
     recall_by: tuple[RecallBin, ...] = ()
     misses: MissCauses | None = None
     sweep: tuple[OperatingPoint, ...] = ()  # one per confidence asked for
+    false_boxes: FalseCauses | None = None
 
     def to_dict(self) -> dict:
         return {"conf": self.conf, "n_images": self.n_images, "n_detections": self.n_detections,
                 "overall": self.overall.to_dict(), "classes": [c.to_dict() for c in self.classes],
                 "recall_by": [b.to_dict() for b in self.recall_by],
                 "misses": None if self.misses is None else self.misses.to_dict(),
+                "false_boxes": None if self.false_boxes is None else self.false_boxes.to_dict(),
                 "sweep": [o.to_dict() for o in self.sweep]}
 
 
@@ -156,33 +161,41 @@ def match_at_conf(truths: Sequence[ImageTruth], preds, nc: int, conf: float, iou
     tp, fp, ngt = np.zeros(nc, int), np.zeros(nc, int), np.zeros(nc, int)
     hits = []
     for gt, (boxes, scores, cls) in zip(truths, preds):
-        hit = np.zeros(len(gt.classes), bool)
+        hit, false = _match_image(gt, boxes, scores, cls, nc, conf, iou)
         for c in range(nc):
-            g = np.flatnonzero(gt.classes == c)
-            gb, gc = gt.boxes[g], gt.crowd[g]
-            ngt[c] += int((~gc).sum())
-            d = (cls == c) & (scores >= conf)
-            db = boxes[d][np.argsort(-scores[d], kind="stable")]
-            if not len(db):
-                continue
-            if not len(gb):
-                fp[c] += len(db)
-                continue
-            ious = box_iou(db, gb)
-            used = np.zeros(len(gb), bool)
-            for row in ious:  # greedy by score; sequential by nature, K is small
-                cand = np.where(~used & ~gc, row, -1.0)
-                j = int(cand.argmax())
-                if cand[j] >= iou:
-                    used[j] = True
-                    tp[c] += 1
-                elif (row[gc] >= iou).any():
-                    continue  # matched an ignored (crowd) box
-                else:
-                    fp[c] += 1
-            hit[g[used]] = True
+            ngt[c] += int((~gt.crowd[gt.classes == c]).sum())
+            tp[c] += int(hit[gt.classes == c].sum())
+            fp[c] += int(false[cls == c].sum())
         hits.append(hit)
     return tp, fp, ngt, hits
+
+
+def _match_image(gt: ImageTruth, boxes, scores, cls, nc: int, conf: float, iou: float):
+    """One image's greedy match (see :func:`match_at_conf`): (hit (K,) per ground-truth box,
+    false (D,) per detection: above ``conf``, matched to no box, crowd boxes included)."""
+    hit = np.zeros(len(gt.classes), bool)
+    false = np.zeros(len(scores), bool)
+    for c in range(nc):
+        g = np.flatnonzero(gt.classes == c)
+        gb, gc = gt.boxes[g], gt.crowd[g]
+        d = np.flatnonzero((cls == c) & (scores >= conf))
+        d = d[np.argsort(-scores[d], kind="stable")]
+        if not len(d):
+            continue
+        if not len(gb):
+            false[d] = True
+            continue
+        ious = box_iou(boxes[d], gb)
+        used = np.zeros(len(gb), bool)
+        for k, row in zip(d, ious):  # greedy by score; sequential by nature, K is small
+            cand = np.where(~used & ~gc, row, -1.0)
+            j = int(cand.argmax())
+            if cand[j] >= iou:
+                used[j] = True
+            elif not (row[gc] >= iou).any():  # (matching an ignored crowd box counts neither way)
+                false[k] = True
+        hit[g[used]] = True
+    return hit, false
 
 
 def pr_at_conf(truths: Sequence[ImageTruth], preds, nc: int, conf: float, iou: float = 0.5):
@@ -244,6 +257,84 @@ def miss_causes(truths: Sequence[ImageTruth], preds, hits: Sequence[np.ndarray],
         n += np.bincount(cause, minlength=len(MISS_CAUSES))
     return MissCauses(float(conf), float(loose_iou),
                       **{k: int(v) for k, v in zip(MISS_CAUSES, n)})
+
+
+FALSE_CAUSES = {
+    "duplicate": "a second box (any colour) at IoU >= 0.5 on a brick another box found",
+    "wrong_class": "the only box at IoU >= 0.5 on a brick, in another colour",
+    "fragment": "on part of one brick: >= 0.7 of the box inside its box, IoU < 0.5",
+    "merged": "one box over several bricks: >= 0.7 of each of two bricks' boxes inside it",
+    "loose": "on a brick at loose_iou <= IoU < 0.5, none of the above",
+    "background": "on no brick: a distractor, the floor, a shadow",
+}
+"""The causes of :func:`false_box_causes`, in the order they are tested."""
+
+
+@dataclass(frozen=True)
+class FalseCauses:
+    """How many false boxes (above ``conf``, matched to no brick) have each cause of
+    :data:`FALSE_CAUSES`."""
+
+    conf: float
+    loose_iou: float
+    duplicate: int = 0
+    wrong_class: int = 0
+    fragment: int = 0
+    merged: int = 0
+    loose: int = 0
+    background: int = 0
+
+    @property
+    def n_false(self) -> int:
+        return sum(getattr(self, k) for k in FALSE_CAUSES)
+
+    @property
+    def on_found_bricks(self) -> int:
+        """Boxes beyond one per brick: duplicates and fragments (issue 26's one box per brick)."""
+        return self.duplicate + self.fragment
+
+    def to_dict(self) -> dict:
+        return {"conf": self.conf, "loose_iou": self.loose_iou, "n_false": self.n_false,
+                **{k: getattr(self, k) for k in FALSE_CAUSES}}
+
+
+def _inside(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(A, B): the share of each box of ``a``'s area that lies inside each box of ``b``."""
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
+    area = np.prod(np.clip(a[:, 2:] - a[:, :2], 0, None), axis=1)[:, None]
+    return np.divide(inter, area, out=np.zeros_like(inter), where=area > 0)
+
+
+def false_box_causes(truths: Sequence[ImageTruth], preds, nc: int, conf: float,
+                     iou: float = 0.5, loose_iou: float = 0.3, inside: float = 0.7) -> FalseCauses:
+    """Why each false box (score >= conf, matched to no brick by :func:`match_at_conf`'s greedy
+    match) is false: the first cause of :data:`FALSE_CAUSES` that holds, against the non-crowd
+    bricks of any colour. ``inside`` is the share of a box's area that makes it a fragment of a
+    brick (or of a brick's box that makes a box cover it)."""
+    n = np.zeros(len(FALSE_CAUSES), int)
+    for gt, (boxes, scores, cls) in zip(truths, preds):
+        boxes, scores, cls = (np.asarray(boxes, float).reshape(-1, 4), np.asarray(scores),
+                              np.asarray(cls))
+        hit, false = _match_image(gt, boxes, scores, cls, nc, conf, iou)
+        fb = boxes[false]
+        if not len(fb):
+            continue
+        real = ~gt.crowd & (gt.classes >= 0) & (gt.classes < nc)
+        gb, found = gt.boxes[real], hit[real]
+        if not len(gb):
+            n[5] += len(fb)
+            continue
+        o = box_iou(fb, gb)                       # (F, G)
+        on = o >= iou
+        cause = np.select([(on & found[None]).any(1), on.any(1),
+                           (_inside(fb, gb) >= inside).any(1),
+                           (_inside(gb, fb).T >= inside).sum(1) >= 2,
+                           (o >= loose_iou).any(1)], [0, 1, 2, 3, 4], default=5)
+        n += np.bincount(cause, minlength=len(FALSE_CAUSES))
+    return FalseCauses(float(conf), float(loose_iou),
+                       **{k: int(v) for k, v in zip(FALSE_CAUSES, n)})
 
 
 SWEEP_CONFS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7)
@@ -381,7 +472,8 @@ def coco_evaluate(truths: Sequence[ImageTruth], preds, names: Sequence[str],
                            _ratio(tp.sum(), tp.sum() + fp.sum()), _ratio(tp.sum(), ngt.sum()))
     return EvalResult(rows, overall, float(conf), len(truths), len(dets),
                       recall_breakdown(truths, hits, nc), miss_causes(truths, preds, hits, nc, conf),
-                      operating_points(truths, preds, nc, sweep))
+                      operating_points(truths, preds, nc, sweep),
+                      false_box_causes(truths, preds, nc, conf))
 
 
 # ----------------------------------------------------------------------------- datasets
