@@ -98,6 +98,31 @@ def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+def test_a_depth_label_takes_the_edges_of_the_detection_on_it():
+    """Depth decides whether there is a load, the detector where its edges are: an accepted
+    depth proposal takes the box of the detection of its colour that overlaps it most (IoU >
+    0.5); a refused one, one of another colour or one the detection overlaps less, keeps its
+    own box."""
+    from shiplift_cli.vision.autolabel import Proposal, _snap_to_detections
+    from shiplift_cli.vision.detect.infer import Detections
+
+    d = Detections(np.array([[10, 10, 50, 30], [12, 9, 49, 31], [100, 100, 140, 120.0]]),
+                   np.array([0.9, 0.8, 0.7]), np.array([0, 1, 0]), ("red", "green", "blue"),
+                   (640, 480))
+
+    def prop(box, colour="red", ok=True):
+        return Proposal(box, colour, (0.064, 0.032), 0.024, 0.8, ok)
+
+    got = _snap_to_detections([prop((11, 11, 49, 28)), prop((11, 11, 49, 28), "green"),
+                               prop((11, 11, 49, 28), ok=False), prop((120, 100, 160, 120)),
+                               prop((300, 300, 340, 320))], d, d.names)
+    assert got[0].box == (10, 10, 50, 30) and got[0].box_source == "detector"
+    assert got[1].box == (12, 9, 49, 31) and got[1].box_source == "detector"
+    assert [g.box for g in got[2:]] == [(11, 11, 49, 28), (120, 100, 160, 120),
+                                        (300, 300, 340, 320)]   # refused; IoU 1/3; none
+    assert all(g.box_source == "" for g in got[2:])
+
+
 def test_stacked_on_end_and_upside_down_loads_are_left_out_not_mislabelled(tmp_path):
     """Loads off the floor plane or off their base (the renderer's stack_prob, on_end_prob and
     upside_down_prob) are what depth's floor-plane proposals cannot box: on such scenes the

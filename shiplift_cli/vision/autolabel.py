@@ -19,12 +19,16 @@ For one RGB-D frame (colour, depth in the colour camera's pixels, K):
    and its confidence is at least ``min_confidence`` (a box cut by the image border, which the
    fit refuses, keeps the size rules' verdict).
 
-5. With a detector (the shipped one by default), each of its boxes that no depth proposal
-   already covers is a second proposal: it is kept when the robust pose fit on the box is ``ok``
-   with the detector's colour and ``min_confidence``, or, for a box cut by the image border
-   (which the fit refuses), when the box holds an object of its colour at a brick's height and
-   no larger than a brick's footprint. The detector splits what depth alone cannot: bricks
-   touching one of the same colour, bricks partly hidden or cut by the border.
+5. With a detector (the shipped one by default), an accepted depth proposal takes the box of
+   the detection of its colour that overlaps it most (IoU > 0.5): depth says whether there is
+   a load, the detector where its edges are (a depth region loses the bottom 4 mm of the sides
+   and the shadowed faces that have no hue). Each detection that no depth proposal covers is
+   a second proposal: it is kept when the robust pose fit on the box is ``ok`` with the
+   detector's colour and ``min_confidence``, or, for a box cut by the image border (which the
+   fit refuses), when the box holds an object of its colour at a brick's height and no larger
+   than a brick's footprint (the width with a wider tolerance, ``BORDER_WIDTH_TOL``). The
+   detector splits what depth alone cannot: bricks touching one of the same colour, bricks
+   partly hidden or cut by the border.
 
 Not proposed: bricks on end or stacked, and those neither rule sees. Those are missed, not
 mislabelled: the label set is for training, where a missed box costs less than a wrong one.
@@ -36,7 +40,7 @@ project's own (:mod:`~shiplift_cli.vision.pose`, :mod:`~shiplift_cli.vision.pose
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -53,6 +57,10 @@ OBJECT_MIN_H, OBJECT_MAX_H = 0.004, 0.045   # [m] above the floor: an object's p
 TOP_H = (0.016, 0.030)                        # [m] 95th height percentile of a flat 2x4
 TOP_FACE_H = 0.013                            # [m] its top face and studs
 LENGTH_TOL, WIDTH_TOL = 0.20, 0.25            # relative footprint tolerances
+# the upper bound of the width of a box cut by the border: a brick's top face measures up to
+# 42 mm wide there (the flying pixels of its long edges; rendered sets nom1k5_s20, bricks1600),
+# two side by side 64 mm
+BORDER_WIDTH_TOL = 0.40
 MIN_PIXELS = 60
 # reference hues (OpenCV's 0-180 circle) of the load colours and of the Duplo that is not a load
 _HUES = {"red": 0.0, "orange": 12.0, "yellow": 27.0, "green": 62.0, "blue": 110.0}
@@ -73,6 +81,7 @@ class Proposal:
     ok: bool
     why: str = ""
     source: str = "depth"      # or "detector"
+    box_source: str = ""       # where the box's edges come from, when not from ``source``
 
 
 def floor_height(depth_m, K, seed: int = 0, stride: int = 4):
@@ -190,7 +199,7 @@ def _judge_detection(rgb, depth_m, K, height, P, n, mask, box, colour, seed,
     why, conf = _pose_verdict(rgb, depth_m, K, tuple(box), colour, seed, min_confidence)
     L, Wd = 2 * BRICK_HALF[0], 2 * BRICK_HALF[1]
     if not why and conf is None:           # cut by the border: the size rules decide
-        if length > (1 + LENGTH_TOL) * L or width > (1 + WIDTH_TOL) * Wd:
+        if length > (1 + LENGTH_TOL) * L or width > (1 + BORDER_WIDTH_TOL) * Wd:
             why = f"larger than a brick ({length * 1e3:.0f} x {width * 1e3:.0f} mm)"
         elif not TOP_H[0] <= top <= TOP_H[1]:
             why = f"not a brick's height ({top * 1e3:.0f} mm)"
@@ -224,23 +233,42 @@ def propose_loads(rgb, depth_m, K, *, seed: int = 0, pose_check: bool = True,
             if p is not None:
                 out.append(p)
     if detector is not None:
-        out += _detector_proposals(rgb, depth_m, K, height, P, n, obj, cls, out, detector,
-                                   seed, min_confidence)
+        d = detector.detect(np.ascontiguousarray(rgb[..., ::-1]))
+        taken = np.array([p.box for p in out if p.ok], float).reshape(-1, 4)
+        out = _snap_to_detections(out, d, detector.names)
+        out += _detector_proposals(rgb, depth_m, K, height, P, n, obj, cls, taken, d,
+                                   detector.names, seed, min_confidence)
     return out
 
 
-def _detector_proposals(rgb, depth_m, K, height, P, n, obj, cls, found, detector, seed,
-                        min_confidence) -> list[Proposal]:
-    """Step 5: the detector's boxes that no accepted depth proposal covers (IoU > 0.5)."""
+def _snap_to_detections(found: list[Proposal], d, names) -> list[Proposal]:
+    """Step 5a: an accepted depth proposal takes the box of the detection of its colour that
+    overlaps it most (IoU > 0.5): depth says whether there is a load, the detector, trained on
+    boxes of the visible pixels, says where its edges are (a depth region loses the bottom
+    4 mm of the sides and the shadowed faces that have no hue)."""
+    out = []
+    for p in found:
+        same = [k for k, c in enumerate(d.class_ids) if names[int(c)] == p.colour]
+        if p.ok and same:
+            o = box_iou(np.asarray(p.box, float)[None], d.boxes[same])[0]
+            k = int(np.argmax(o))
+            if o[k] > 0.5:
+                p = replace(p, box=tuple(float(v) for v in d.boxes[same[k]]),
+                            box_source="detector")
+        out.append(p)
+    return out
 
-    d = detector.detect(np.ascontiguousarray(rgb[..., ::-1]))
-    taken = np.array([p.box for p in found if p.ok], float).reshape(-1, 4)
+
+def _detector_proposals(rgb, depth_m, K, height, P, n, obj, cls, taken, d, names, seed,
+                        min_confidence) -> list[Proposal]:
+    """Step 5b: the detections ``d`` that no accepted depth proposal's box (``taken``, as
+    depth drew it) covers (IoU > 0.5)."""
     hue_index = list(_HUES)
     out = []
     for j, (box, c) in enumerate(zip(d.boxes, d.class_ids, strict=True)):
         if len(taken) and (box_iou(box[None], taken) > 0.5).any():
             continue
-        colour = detector.names[int(c)]
+        colour = names[int(c)]
         if colour not in hue_index:
             continue
         mask = obj & (cls == hue_index.index(colour))
@@ -275,7 +303,8 @@ def write_labelled(root, samples, names=COLOURS, image_format: str = "jpg") -> d
             lines = []
             for p in props:
                 log.write(json.dumps({"image": rel, "box": [round(v, 1) for v in p.box],
-                                      "colour": p.colour, "source": p.source, "ok": p.ok,
+                                      "colour": p.colour, "source": p.source,
+                                      "box_from": p.box_source or p.source, "ok": p.ok,
                                       "why": p.why,
                                       "footprint_mm": [round(v * 1e3, 1) for v in p.footprint_m],
                                       "height_mm": round(p.height_m * 1e3, 1),
