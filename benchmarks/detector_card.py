@@ -114,7 +114,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--models", default="shipped", help="comma-separated: 'shipped' or paths, "
                     "each with '@SCALES' to score it at detect's --scales (1+0.5 for 1,0.5)")
-    ap.add_argument("--sets", default="bricks1600,wide2_s31,wrist_topdown,desk_negatives")
+    ap.add_argument("--sets", default="bricks1600,wide2_s31,table_s43,wrist_topdown,desk_negatives")
     ap.add_argument("--cache", type=Path, default=Path("/tmp/shiplift_card"))
     ap.add_argument("--conf", type=float, default=None,
                     help="default: each model's own operating confidence (0.25 for the shipped)")

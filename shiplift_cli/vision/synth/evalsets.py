@@ -43,8 +43,14 @@ RENDERED_SETS = (
     # e6457b2b095197a7 until the recipe gained distractors.touch_prob, 587f7d572a50fa3e until
     # the stack/on-end/upside-down knobs (0: the same images)
     RenderedSet("wide2_s31", "bricks_wide.yaml", 200, (0.0, 0.0, 1.0), 31, "a22e9a1833cf7e9c",
-                "wrist and near views, photo floors from scikit-image only (no training "
-                "photo), non-load Duplo in class colours, most studs hollow; 200 images"),
+                "wrist and near views, photo floors from scikit-image only (no desk photo; "
+                "the training renders of runs 16-22 had scikit-image floors too, beside the "
+                "desk photos that --backgrounds adds), non-load Duplo in class colours, most "
+                "studs hollow; 200 images"),
+    RenderedSet("table_s43", "bricks_table.yaml", 200, (0.0, 0.0, 1.0), 43, "a53f65b1f4211562",
+                "the paper's view over a cluttered table: loads stacked, on an end or on their "
+                "studs, 2x2 Duplo in class colours against them, scikit-image floors (run 22 "
+                "trained on this recipe with seed 41); 200 images"),
 )
 
 # name -> (folder relative to the repository's parent, split, what)
