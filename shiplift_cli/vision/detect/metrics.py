@@ -324,7 +324,7 @@ def false_box_causes(truths: Sequence[ImageTruth], preds, nc: int, conf: float,
         real = ~gt.crowd & (gt.classes >= 0) & (gt.classes < nc)
         gb, found = gt.boxes[real], hit[real]
         if not len(gb):
-            n[5] += len(fb)
+            n[list(FALSE_CAUSES).index("background")] += len(fb)
             continue
         o = box_iou(fb, gb)                       # (F, G)
         on = o >= iou
