@@ -55,6 +55,24 @@ def shiplift_read(path: Path) -> int:
     return sum(f.error is None for f in iter_rgbd(item.path))
 
 
+def chunk_times(path: Path) -> tuple[float, float]:
+    """Seconds to unpack every chunk of the file: the library's breakup_chunk, then ours."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    from shiplift_cli.io._chunk import chunk_records
+
+    with open(path, "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+
+    def each(unpack) -> None:
+        for c in chunks:  # one chunk's records at a time, as a reader holds them
+            unpack(c)
+
+    return (median_time(lambda: each(lambda c: breakup_chunk(c, validate_crc=True)), repeat=5),
+            median_time(lambda: each(chunk_records), repeat=5))
+
+
 # The registration shiplift used until 2026-12-20, kept as the anchor it is measured against:
 # each depth pixel's footprint splatted (librealsense align_images' way) with a z-buffer.
 _MAX_SPAN = 4  # colour pixels one depth pixel may cover per axis (a bounded upsampling)
@@ -142,11 +160,17 @@ def main() -> None:
         assert shiplift_read(rec) == a.frames
         t_anchor = median_time(lambda: anchor_read(rec), repeat=3)
         t_ours = median_time(lambda: shiplift_read(rec), repeat=3)
+        t_lib, t_chunk = chunk_times(rec)
     rows = [["mcap + mcap_ros2 decode (anchor)", f"{a.frames / t_anchor:.0f}", "1.00"],
             ["shiplift iter_rgbd (pair + decode)", f"{a.frames / t_ours:.0f}",
              f"{t_ours / t_anchor:.2f}"]]
     print(table(f"RGB-D reading, 640x480, {a.frames} frames (target >= 300 frames/s)",
                 ["reader", "frames/s", "time vs anchor"], rows))
+    print(table("Its chunks unpacked, CRC checked (zstd)", ["chunk reader", "ms/frame", "ratio"],
+                [["mcap breakup_chunk (used until 2026-12-21)",
+                  f"{t_lib / a.frames * 1e3:.2f}", "1.00"],
+                 ["shiplift chunk_records", f"{t_chunk / a.frames * 1e3:.2f}",
+                  f"{t_chunk / t_lib:.2f}"]]))
 
     import cv2
 

@@ -329,8 +329,7 @@ def test_every_resting_pose_touches_its_surface_and_fits_its_floor_rectangle(til
     """From the mesh, not the code's half sizes: the lowest vertex of a shape in any resting pose
     is on the surface (base_z), it is a proper rotation, every vertex lies inside the floor
     rectangle that the placement's overlap test uses, and its height interval is the body's."""
-    from shiplift_cli.vision.synth.scene import (DUPLO_DISTRACTORS, SceneObject, _rect,
-                                                 resting_pose)
+    from shiplift_cli.vision.synth.scene import DUPLO_DISTRACTORS, SceneObject, _rect, resting_pose
 
     s = DUPLO_DISTRACTORS[shape]
     H = resting_pose(0.3, -0.2, yaw, s, tilt, base)

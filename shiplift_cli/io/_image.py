@@ -62,15 +62,25 @@ def image_kind(encoding: str) -> str:
 
 def swap_rb(im: np.ndarray) -> np.ndarray:
     """RGB <-> BGR of an (H, W, 3+) uint8 image, a new contiguous (H, W, 3) array: OpenCV's
-    SIMD swap when OpenCV is installed (5x faster than numpy's reversed-axis copy), else numpy."""
+    SIMD swap when OpenCV is installed (20x faster than numpy's reversed-axis copy), else numpy.
+
+    The swap runs on the calling thread alone: a 640x480 swap takes 0.1 ms so, but 0.9 ms
+    when OpenCV splits it over its pool and the pool has gone to sleep while the caller
+    decoded (as it always has in a reader), measured on 2 cores in ``benchmarks/rgbd_io.py``.
+    """
     try:
         import cv2
     except ImportError:
         return np.ascontiguousarray(im[..., 2::-1])
     if im.dtype != np.uint8:
         return np.ascontiguousarray(im[..., 2::-1])
-    return cv2.cvtColor(np.ascontiguousarray(im) if im.shape[2] == 3 else
-                        np.ascontiguousarray(im[..., :3]), cv2.COLOR_RGB2BGR)
+    src = np.ascontiguousarray(im) if im.shape[2] == 3 else np.ascontiguousarray(im[..., :3])
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        return cv2.cvtColor(src, cv2.COLOR_RGB2BGR)
+    finally:
+        cv2.setNumThreads(threads)
 
 
 def _decode_compressed(msg, bgr: bool = False) -> np.ndarray:

@@ -2,9 +2,10 @@
 
 Writing goes through :class:`mcap.writer.Writer` with the CDR encoders of ``mcap-ros2-support``;
 files are chunked and indexed, stdout gets an unchunked, unindexed stream that a pipe can read as
-it arrives. Reading walks the records in order with :class:`mcap.stream_reader.StreamReader`, so a
-1 GB recording is never loaded whole, and a truncated or corrupt file yields every message before
-the damage, then a :class:`~shiplift_cli.errors.ShipliftWarning` naming the file and byte offset.
+it arrives. Reading walks the records in order with :class:`mcap.stream_reader.StreamReader`
+(each chunk unpacked by :mod:`._chunk`), so a 1 GB recording is never loaded whole, and a
+truncated or corrupt file yields every message before the damage, then a
+:class:`~shiplift_cli.errors.ShipliftWarning` naming the file and byte offset.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from typing import Any, BinaryIO
 
 from ..errors import FileFormatError, ShipliftWarning
 from ._atomic import atomic_output, is_stdio, open_input
+from ._chunk import chunk_records
 from ._msgdefs import canonical, ros2_name, schema_text
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -259,13 +261,13 @@ def _decoder(ch, sch, generate_dynamic):
 
 
 def _unchunked(records):
-    """The records of an MCAP stream with each chunk's records in its place, its CRC checked."""
+    """The records of an MCAP stream with each chunk's records in its place, its CRC checked
+    (message data: views into the chunk, see :mod:`._chunk`)."""
     from mcap.records import Chunk
-    from mcap.stream_reader import breakup_chunk
 
     for rec in records:
         if isinstance(rec, Chunk):
-            yield from breakup_chunk(rec, validate_crc=True)
+            yield from chunk_records(rec, validate_crc=True)
         else:
             yield rec
 
