@@ -42,7 +42,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).parent.parent / "tests"))
 from _stewart_util import random_poses, similar_hexagon, smooth_poses  # noqa: E402
-from _util import median_time, table  # noqa: E402
+from _util import median_time, median_wall_cpu, table  # noqa: E402
 
 from shiplift_cli.stewart import (  # noqa: E402
     LMOptions,
@@ -162,10 +162,12 @@ def scipy_batched(geom, q, x0):
 def batched_rows(geom, q, eta, reps):
     """Rows and (robust fk_series wall, its CPU, scipy wall, scipy CPU) per sample [s]."""
     rows = []
-    c0, t0 = time.process_time(), time.perf_counter()
-    x_sp, nfev = scipy_batched(geom, q, geom.home)
-    t_sp, c_sp = (time.perf_counter() - t0) / len(q), (time.process_time() - c0) / len(q)
     n = len(q)
+    x_sp, nfev = scipy_batched(geom, q, geom.home)  # the answer, and the anchor's warm-up
+    # the anchor is timed as ours is, the median of ``reps`` runs after a warm-up (until
+    # 2026-12-21 one cold run, which read 15-124 us per sample on the same machine)
+    t_sp, c_sp = (v / n for v in median_wall_cpu(lambda: scipy_batched(geom, q, geom.home),
+                                                  reps, warmup=0))
     for name, opt in (("paper (today's solver)", PAPER), ("robust (default now)", ROBUST)):
         t_c = median_time(lambda opt=opt: fk(geom, q, options=opt), reps) / n
         c_c = cpu_time(lambda opt=opt: fk(geom, q, options=opt)) / n

@@ -634,7 +634,9 @@ def fk_series(geom: StewartGeometry, q, eta0=None, options: LMOptions | None = N
     options : LMOptions, optional
     warm_start : bool  False solves every sample from ``eta0`` (one batch).
     lanes : int, optional  Number of contiguous segments solved side by side (see the module
-        docstring); default about N / 32. ``lanes=1`` is strictly sequential.
+        docstring); default about N / 8 (segments of 8: on the wave case 2.7 us per sample
+        against 3.9 us for N / 32, the same poses to 0.1 mm; more lanes start more samples
+        cold). ``lanes=1`` is strictly sequential.
 
     Returns
     -------
@@ -650,7 +652,7 @@ def fk_series(geom: StewartGeometry, q, eta0=None, options: LMOptions | None = N
     if n == 0 or not warm_start:
         return fk(geom, q, e0, opt)
     if lanes is None:
-        lanes = max(1, math.ceil(n / 32))
+        lanes = max(1, math.ceil(n / 8))
     lanes = int(min(max(1, lanes), n))
     if lanes == 1:  # strictly sequential: the low-overhead single-sample solver
         one = _single_for(geom)
