@@ -199,8 +199,10 @@ def label(
     pose_check: bool = typer.Option(True, "--pose-check/--no-pose-check", help="Keep a box "
                                     "only when the robust pose fit agrees (slower, fewer wrong "
                                     "boxes)."),
-    min_confidence: float = typer.Option(0.5, "--min-confidence", min=0.0, max=1.0,
-                                         help="Lowest pose-fit confidence kept."),
+    min_confidence: float | None = typer.Option(
+        None, "--min-confidence", min=0.0, max=1.0, show_default=False,
+        help="Lowest pose-fit confidence kept; default 0.4 (chosen on rendered validation "
+        "frames)."),
     detector: bool = typer.Option(True, "--detector/--no-detector", help="Also propose the "
                                   "detector's boxes, each kept when the pose fit agrees (with "
                                   "--pose-check): it splits touching same-colour bricks and "
@@ -223,7 +225,7 @@ def label(
 
     from shiplift_cli.errors import FileFormatError, InputError
     from shiplift_cli.spatial import H_from_eta
-    from shiplift_cli.vision.autolabel import propose_loads, write_labelled
+    from shiplift_cli.vision.autolabel import MIN_POSE_CONFIDENCE, propose_loads, write_labelled
 
     from ._common import pose6, progress
 
@@ -260,7 +262,9 @@ def label(
             def samples():
                 for k, (name, rgb, depth, K) in enumerate(named(frames)):
                     props = propose_loads(rgb, depth, K, seed=k, pose_check=pose_check,
-                                          min_confidence=min_confidence, detector=det)
+                                          min_confidence=MIN_POSE_CONFIDENCE
+                                          if min_confidence is None else min_confidence,
+                                          detector=det)
                     advance()
                     yield name, rgb, props
             counts = write_labelled(tmp, samples())

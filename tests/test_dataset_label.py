@@ -62,8 +62,9 @@ def _score_labels(out, data=SAMPLE):
 
 def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
     """Depth and the shipped detector together, on the sample's 14 train images (54 loads):
-    most loads found at IoU >= 0.7 (measured 48 of 54) and at most 5 % of the boxes wrong
-    (measured 2 of 54: loose boxes on a far brick and on one cut by the border). Depth alone
+    most loads found at IoU >= 0.7 (measured 49 of 54; 48 with --min-confidence 0.5, the
+    default until 2026-12-21) and at most 5 % of the boxes wrong (measured 2 of 55: loose boxes
+    on a far brick and on one cut by the border). Depth alone
     (--no-detector) writes no wrong box and finds fewer (measured 31: touching same-colour and
     half-hidden loads are its blind spots). The YOLO file, the COCO file, proposals.jsonl and
     the review image agree."""
@@ -186,3 +187,11 @@ def test_label_bad_inputs_leave_nothing(tmp_path):
                 tmp_path / "y", "--depth-to-color", "1,2")
     assert r.code == 2 and "--depth-to-color" in r.stderr and not (tmp_path / "y").exists()
     assert not list(tmp_path.glob("*.partial"))
+
+
+def test_the_help_names_the_default_pose_confidence():
+    """The option's help says the default that the labeller uses."""
+    from shiplift_cli.vision.autolabel import MIN_POSE_CONFIDENCE
+
+    r = run_cli("dataset", "label", "--help")
+    assert r.code == 0 and f"default {MIN_POSE_CONFIDENCE:g}" in " ".join(r.stdout.decode().split())

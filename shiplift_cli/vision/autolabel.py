@@ -51,7 +51,8 @@ from .detect.infer import box_iou
 from .pose import estimate_poses, plane_tolerance, points_from_depth, segment_plane
 from .pose.robust import _plane_basis
 
-__all__ = ["Proposal", "floor_height", "hue_classes", "propose_loads", "write_labelled"]
+__all__ = ["MIN_POSE_CONFIDENCE", "Proposal", "floor_height", "hue_classes", "propose_loads",
+           "write_labelled"]
 
 OBJECT_MIN_H, OBJECT_MAX_H = 0.004, 0.045   # [m] above the floor: an object's pixels
 TOP_H = (0.016, 0.030)                        # [m] 95th height percentile of a flat 2x4
@@ -62,6 +63,10 @@ LENGTH_TOL, WIDTH_TOL = 0.20, 0.25            # relative footprint tolerances
 # two side by side 64 mm
 BORDER_WIDTH_TOL = 0.40
 MIN_PIXELS = 60
+# the lowest pose-fit confidence a label keeps: 0.5 until 2026-12-21; 0.4 was chosen on the
+# val split of a bricks.yaml render with seed 20 (559 loads: 520 -> 523 found, 2 -> 3 wrong)
+# and gave 625 -> 629 of 672 on bricks1600 test (1 -> 2 wrong) and 48 -> 49 of 54 on the sample
+MIN_POSE_CONFIDENCE = 0.4
 # reference hues (OpenCV's 0-180 circle) of the load colours and of the Duplo that is not a load
 _HUES = {"red": 0.0, "orange": 12.0, "yellow": 27.0, "green": 62.0, "blue": 110.0}
 MIN_SATURATION = 0.30
@@ -208,7 +213,7 @@ def _judge_detection(rgb, depth_m, K, height, P, n, mask, box, colour, seed,
 
 
 def propose_loads(rgb, depth_m, K, *, seed: int = 0, pose_check: bool = True,
-                  min_confidence: float = 0.5, detector=None) -> list[Proposal]:
+                  min_confidence: float = MIN_POSE_CONFIDENCE, detector=None) -> list[Proposal]:
     """Loads (red, green, blue Duplo 2x4 standing flat) in one RGB-D frame, by the rules of the
     module docstring; every region that looked like a brick is returned, ``ok`` says whether it
     passed them all (``why`` says which failed). ``detector`` (a
