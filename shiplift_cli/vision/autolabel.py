@@ -26,9 +26,9 @@ For one RGB-D frame (colour, depth in the colour camera's pixels, K):
    a second proposal: it is kept when the robust pose fit on the box is ``ok`` with the
    detector's colour and ``min_confidence``, or, for a box cut by the image border (which the
    fit refuses), when the box holds an object of its colour at a brick's height and no larger
-   than a brick's footprint (the width with a wider tolerance, ``BORDER_WIDTH_TOL``). The
-   detector splits what depth alone cannot: bricks touching one of the same colour, bricks
-   partly hidden or cut by the border.
+   than a brick's footprint (with wider tolerances, ``BORDER_LENGTH_TOL`` and
+   ``BORDER_WIDTH_TOL``). The detector splits what depth alone cannot: bricks touching one of
+   the same colour, bricks partly hidden or cut by the border.
 
 Not proposed: bricks on end or stacked, and those neither rule sees. Those are missed, not
 mislabelled: the label set is for training, where a missed box costs less than a wrong one.
@@ -62,6 +62,11 @@ LENGTH_TOL, WIDTH_TOL = 0.20, 0.25            # relative footprint tolerances
 # 42 mm wide there (the flying pixels of its long edges; rendered sets nom1k5_s20, bricks1600),
 # two side by side 64 mm
 BORDER_WIDTH_TOL = 0.40
+# ... and of its length: the same flying pixels make one measure up to 93 mm long there (0.20
+# until 2026-12-21); 0.5, half-way to two bricks end to end, was chosen on the val split of a
+# bricks.yaml render with seed 20 (523 -> 529 of 559 found, 3 -> 4 wrong; 0.35: 527, 0.65:
+# 530) and gave 629 -> 631 of 672 on bricks1600 test (2 wrong before and after)
+BORDER_LENGTH_TOL = 0.50
 MIN_PIXELS = 60
 # the lowest pose-fit confidence a label keeps: 0.5 until 2026-12-21; 0.4 was chosen on the
 # val split of a bricks.yaml render with seed 20 (559 loads: 520 -> 523 found, 2 -> 3 wrong)
@@ -204,7 +209,7 @@ def _judge_detection(rgb, depth_m, K, height, P, n, mask, box, colour, seed,
     why, conf = _pose_verdict(rgb, depth_m, K, tuple(box), colour, seed, min_confidence)
     L, Wd = 2 * BRICK_HALF[0], 2 * BRICK_HALF[1]
     if not why and conf is None:           # cut by the border: the size rules decide
-        if length > (1 + LENGTH_TOL) * L or width > (1 + BORDER_WIDTH_TOL) * Wd:
+        if length > (1 + BORDER_LENGTH_TOL) * L or width > (1 + BORDER_WIDTH_TOL) * Wd:
             why = f"larger than a brick ({length * 1e3:.0f} x {width * 1e3:.0f} mm)"
         elif not TOP_H[0] <= top <= TOP_H[1]:
             why = f"not a brick's height ({top * 1e3:.0f} mm)"
