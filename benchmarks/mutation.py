@@ -40,7 +40,7 @@ PACKAGES = {
     "arm": (["shiplift_cli/arm/*"], ["tests/test_arm_ik.py", "tests/test_arm_kinematics.py",
                                      "tests/test_arm_model.py", "tests/test_arm_trajectory.py"],
             0.85),
-    "io": (["shiplift_cli/io/*"], ["tests/test_io.py"], 0.85),
+    "io": (["shiplift_cli/io/*"], ["tests/test_io.py", "tests/test_mcap_chunk.py"], 0.85),
     "nav-planning": (["shiplift_cli/nav/_planner.py", "shiplift_cli/nav/_costmap.py",
                       "shiplift_cli/nav/_map.py"],
                      ["tests/test_nav_plan.py", "tests/test_nav_map.py"], 0.70),

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import io
 import struct
+import sys
+import threading
+import zlib
 from pathlib import Path
 
 import pytest
@@ -33,9 +36,9 @@ def _recording(compression: CompressionType, n: int = 40) -> bytes:
     w.start()
     sid = w.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
     ch = [w.register_channel(t, "cdr", sid) for t in ("/a", "/b/c")]
-    for k in range(n):
+    for k in range(n):  # message 0 has no data at all: a record of exactly its header
         w.add_message(ch[k % 2], log_time=k * 1000, publish_time=k * 1000 + 7, sequence=k,
-                      data=bytes(range(256)) * (k % 7) + k.to_bytes(4, "little"))
+                      data=b"" if k == 0 else bytes(range(256)) * (k % 7) + k.to_bytes(4, "little"))
     w.finish()
     return buf.getvalue()
 
@@ -68,8 +71,10 @@ def test_a_changed_byte_fails_the_crc_as_in_the_library():
                 uncompressed_size=c.uncompressed_size)
     with pytest.raises(CRCValidationError):
         breakup_chunk(bad, validate_crc=True)
-    with pytest.raises(CRCValidationError):
+    with pytest.raises(CRCValidationError) as err:
         chunk_records(bad)
+    assert err.value.expected == c.uncompressed_crc and err.value.record is bad
+    assert err.value.actual == zlib.crc32(bad.data) != c.uncompressed_crc
     assert len(chunk_records(bad, validate_crc=False)) == len(breakup_chunk(bad))
 
 
@@ -105,3 +110,73 @@ def test_an_unknown_compression_is_named_not_read_as_raw_bytes():
                 uncompressed_crc=0, uncompressed_size=len(c.data))
     with pytest.raises(UnsupportedCompressionError, match="brotli"):
         chunk_records(odd)
+
+
+def test_an_empty_message_and_a_bare_record_header_at_the_end_read_as_in_the_library():
+    """A record of exactly 9 bytes (opcode and a zero length, an opcode this reader skips)
+    closing the chunk, and a message with no data, are whole records, not damage."""
+    c = _chunks(_recording(CompressionType.NONE))[0]
+    tail = bytes([0x7F]) + (0).to_bytes(8, "little")
+    odd = Chunk(compression="", data=c.data + tail, message_start_time=0, message_end_time=0,
+                uncompressed_crc=0, uncompressed_size=len(c.data) + len(tail))
+    got = chunk_records(odd)
+    assert got == breakup_chunk(odd) == breakup_chunk(c)
+    assert any(getattr(r, "data", None) == b"" for r in got)
+
+
+@pytest.mark.parametrize("compression,library", [(CompressionType.ZSTD, "zstandard"),
+                                                 (CompressionType.LZ4, "lz4")])
+def test_a_missing_decompressor_is_named(monkeypatch, compression, library):
+    """Without the decompression library, the error names it (on a new thread, which has no
+    zstd context yet)."""
+    c = next(c for c in _chunks(_recording(compression)) if c.compression)
+    monkeypatch.setitem(sys.modules, library, None)
+    if library == "lz4":
+        monkeypatch.setitem(sys.modules, "lz4.frame", None)
+    raised = []
+
+    def read():
+        try:
+            chunk_records(c)
+        except UnsupportedCompressionError as exc:
+            raised.append(str(exc))
+
+    t = threading.Thread(target=read)
+    t.start()
+    t.join()
+    assert raised == [f"unsupported compression type {library}"]
+
+
+def test_one_zstd_context_per_thread_and_the_library_records_on_each(monkeypatch):
+    """A thread makes one decompression context and keeps it (a new one per chunk cost 0.7 ms
+    per 0.9 MB chunk); two threads reading at once each get the library's records."""
+    import zstandard
+
+    made, real = [], zstandard.ZstdDecompressor
+
+    def counting(*a, **kw):  # not a subclass: the C type is not made to be subclassed
+        made.append(threading.get_ident())
+        return real(*a, **kw)
+
+    monkeypatch.setattr(zstandard, "ZstdDecompressor", counting)
+    chunks = [c for c in _chunks(_recording(CompressionType.ZSTD, n=200)) if c.compression]
+    assert len(chunks) > 3
+    want = [breakup_chunk(c) for c in chunks]
+    same, readers = [], []
+
+    both = threading.Barrier(2)  # both alive at once: two threads, two idents
+
+    def read():
+        both.wait()
+        readers.append(threading.get_ident())
+        same.append([chunk_records(c) for c in chunks] == want)
+        both.wait()
+
+    threads = [threading.Thread(target=read) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert same == [True, True]
+    ours = [t for t in made if t in readers]  # the library's own reads make one per chunk
+    assert sorted(ours) == sorted(readers) and len(set(readers)) == 2
