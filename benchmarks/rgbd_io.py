@@ -2,9 +2,11 @@
 
 Targets: >= 300 RGB-D frames/s read and decoded on one core; <= 5 ms per 640x480 registration.
 Anchors, run side by side in this process: the mcap library's own decoded-message reader
-(mcap_ros2's DecoderFactory, no pairing: the floor any reader of this file pays) and, for the
-registration, one cv2.remap of the same image (a machine-speed yardstick for a per-pixel warp)
-and the footprint splat shiplift used before.
+(mcap_ros2's DecoderFactory, no pairing, no CRC check, no colour conversion); the library's
+chunk reader (``breakup_chunk``, which shiplift used until 2026-12-21) beside shiplift's
+``chunk_records`` on the same chunks; and, for the registration, one cv2.remap of the same
+image (a machine-speed yardstick for a per-pixel warp) and the footprint splat shiplift used
+before.
 
     python benchmarks/rgbd_io.py [--frames 120]
 """
