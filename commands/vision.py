@@ -538,8 +538,9 @@ class _Tally:
         from shiplift_cli.errors import InputError
 
         if self.frames_done == 0:
-            raise InputError(f"nothing could be processed ({self.problems} problem"
-                             f"{'s' if self.problems != 1 else ''} above)")
+            n = self.problems  # a damaged file says why in its own warning, not counted here
+            raise InputError("nothing could be processed" + (
+                f" ({n} problem{'s' if n != 1 else ''} above)" if n else ""))
 
     def report(self, con) -> None:
         for src, s in self.summary.items():

@@ -11,7 +11,9 @@ import threading
 import zlib
 from pathlib import Path
 
+import numpy as np
 import pytest
+from conftest import run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.exceptions import EndOfFile, UnsupportedCompressionError
@@ -19,6 +21,7 @@ from mcap.records import Chunk
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from shiplift_cli.hw.realsense.ros import CameraFrame, CameraStatic, Intrinsics, write_rgbd_mcap
 from shiplift_cli.io._chunk import chunk_records
 
 ROSBAG2 = sorted((Path(__file__).parent / "data" / "rosbag2").glob("*.mcap"))
@@ -180,3 +183,24 @@ def test_one_zstd_context_per_thread_and_the_library_records_on_each(monkeypatch
     assert same == [True, True]
     ours = [t for t in made if t in readers]  # the library's own reads make one per chunk
     assert sorted(ours) == sorted(readers) and len(set(readers)) == 2
+
+
+def test_detect_on_a_chunk_it_cannot_decompress_says_so_once_and_writes_nothing(tmp_path):
+    """A recording whose first chunk names a compression nobody knows: a warning naming it,
+    then one error line (no count of zero problems), exit 2, no output."""
+    pytest.importorskip("onnxruntime")
+    rec, out = tmp_path / "rec.mcap", tmp_path / "det.jsonl"
+    intr = Intrinsics(64, 48, 60.0, 60.0, 32.0, 24.0)
+    rgb = np.zeros((48, 64, 3), np.uint8)
+    write_rgbd_mcap(rec, (CameraFrame(100.0 + k / 30, rgb, np.full((48, 64), 500, np.uint16),
+                                      0.001, intr, k) for k in range(3)), CameraStatic())
+    data = bytearray(rec.read_bytes())
+    at = data.find(b"zstd")
+    assert at > 0
+    data[at:at + 4] = b"zsxd"
+    rec.write_bytes(bytes(data))
+    r = run_cli("detect", rec, "-o", out)
+    err = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.code == 2 and not out.exists(), r.stderr
+    assert "unsupported compression type zsxd" in r.stderr and "Traceback" not in r.stderr
+    assert err[-1] == "error: nothing could be processed", err
