@@ -64,10 +64,9 @@ def test_labels_of_the_sample_dataset_against_its_truth(tmp_path):
     """Depth and the shipped detector together, on the sample's 14 train images (54 loads):
     most loads found at IoU >= 0.7 (measured 49 of 54; 48 with --min-confidence 0.5, the
     default until 2026-12-21) and at most 5 % of the boxes wrong (measured 2 of 55: loose boxes
-    on a far brick and on one cut by the border). Depth alone
-    (--no-detector) writes no wrong box and finds fewer (measured 31: touching same-colour and
-    half-hidden loads are its blind spots). The YOLO file, the COCO file, proposals.jsonl and
-    the review image agree."""
+    on a far brick and on one cut by the border). Depth alone (--no-detector) writes no wrong
+    box and finds fewer (measured 31: touching same-colour and half-hidden loads are its blind
+    spots). The YOLO file, the COCO file, proposals.jsonl and the review image agree."""
     out = tmp_path / "lab"
     r = run_cli("dataset", "label", SAMPLE, "--split", "train", "-o", out)
     assert r.code == 0, r.stderr

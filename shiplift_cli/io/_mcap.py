@@ -262,7 +262,7 @@ def _decoder(ch, sch, generate_dynamic):
 
 def _unchunked(records):
     """The records of an MCAP stream with each chunk's records in its place, its CRC checked
-    (message data: views into the chunk, see :mod:`._chunk`)."""
+    (by :func:`._chunk.chunk_records`)."""
     from mcap.records import Chunk
 
     for rec in records:
