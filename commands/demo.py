@@ -161,8 +161,8 @@ def _report(res, sc, out, record, ports, hw_reports, live=(None, 1.0, 0.0)) -> N
     times = Table(title="phases")
     for c in ("phase", "simulated [s]", "computed [s]"):
         times.add_column(c.replace("[", "\\["), justify="right")
-    for name, ts, tw in res.phases:
-        times.add_row(name, f"{ts:.1f}", f"{tw:.2f}")
+    for p in res.phases:
+        times.add_row(p.name, f"{p.sim_s:.1f}", f"{p.wall_s:.2f}")
     con.print(times)
     _parts(con, ports, hw_reports)
     out.mkdir(parents=True, exist_ok=True)

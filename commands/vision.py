@@ -385,7 +385,7 @@ def detect(
 
     from shiplift_cli.errors import InputError
     from shiplift_cli.vision.detect.infer import load_detector, parse_scales
-    from shiplift_cli.vision.sources import Problem, expand_inputs
+    from shiplift_cli.vision.sources import Problem, expand_inputs, nothing_found
 
     only_with(live, "with --live", *LIVE_NAMES, "live_view")
     only_with(live_view is not None, "with --live-view", "live_wait")
@@ -399,7 +399,7 @@ def detect(
                                  "--live (a RealSense camera)", param_hint="INPUTS")
     files = [] if live else expand_inputs(inputs)
     if not live and not files:
-        raise InputError("no images or MCAP files found in the given folders")
+        raise InputError(nothing_found(inputs))
     det = load_detector(model, backend, threads=threads, conf=conf, iou=iou,
                         scales=parse_scales(scales))
     view = open_live_view(live_view, tab="run-demo")  # a busy port: exit 2 before the camera

@@ -172,6 +172,8 @@ CASES = [
                          "-o", "{tmp}/p.txt"], []),
     ("detect-out-folder", ["detect", str(ROOT / "tests/data/detector_samples/001408.jpg"),
                            "-o", "{i}/folder"], []),
+    ("detect-dataset-folder", ["detect", str(ROOT / "datasets/sample")],
+     ["one level deep", str(ROOT / "datasets/sample/images/"), "shiplift evaluate"]),
     ("detect-annotate-file", ["detect", str(ROOT / "tests/data/detector_samples/001408.jpg"),
                               "--annotate", "{i}/a_file"], ["a_file"]),
     ("evaluate-out-folder", ["evaluate", str(ROOT / "tests/data/detector_samples"),

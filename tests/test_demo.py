@@ -189,3 +189,42 @@ def test_a_false_detection_is_tried_and_closes_on_nothing(monkeypatch):
     texts = [t for _, t in res.events]
     assert any("closed on nothing" in t for t in texts), texts
     assert res.delivered == 1
+
+
+def test_phase_reports_follow_the_mission_clock():
+    """Each phase's report gives the demo time it took: a drive its trajectory's span, a
+    perception 1 s, the ship phase its runs' lengths; a phase starts where the last ended."""
+    from shiplift_cli.demo.run import PHASES, run_demo
+
+    res = run_demo(load_scenario(seed=1, bricks=1))
+    reps = {p.name: p for p in res.phases}
+    assert [p.name for p in res.phases] == list(PHASES) and all(p.ok for p in res.phases)
+    for (_t0, d), name in zip(res.drives, (PHASES[0], PHASES[3])):
+        assert reps[name].sim_s == pytest.approx(d.t[-1] - d.t[0], abs=1e-9)
+    assert reps[PHASES[1]].sim_s == reps[PHASES[5]].sim_s == 1.0
+    (t_ship, run), = res.ship_runs
+    assert reps[PHASES[6]].sim_s == pytest.approx(run.t[-1], abs=1e-9)
+    assert t_ship == pytest.approx(sum(p.sim_s for p in res.phases[:6]), abs=1e-9)
+    assert res.drives[1][0] == pytest.approx(sum(p.sim_s for p in res.phases[:3]), abs=1e-9)
+    t_vx = [t for t, _ in res.vx_gripper]  # the ViperX acts inside phases 3 and 5
+    lo, hi = sum(p.sim_s for p in res.phases[:2]), sum(p.sim_s for p in res.phases[:5])
+    assert all(lo <= t <= hi for t in t_vx) and t_vx
+    assert reps[PHASES[6]].text == "1 of 1 bricks on the ship"
+    assert all(p.wall_s > 0 for p in res.phases)
+
+
+def test_a_failed_drive_ends_the_mission_with_its_report(tmp_path):
+    """A crate that walls the shore pose off: the drive's report is not ok and says why (the
+    event too), no later phase runs, and the robot ends where that drive left it."""
+    from shiplift_cli.demo.run import PHASES, run_demo
+
+    sc = tmp_path / "walled.yaml"
+    sc.write_text("obstacles:\n  - {box: [6.8, 1.75, 1.0, 1.0]}\n")
+    res = run_demo(load_scenario(sc, seed=1, bricks=1))
+    assert [p.name for p in res.phases] == list(PHASES[:4])
+    last = res.phases[-1]
+    assert not last.ok and last.text.startswith("drive to the shore failed: ")
+    assert "walled off" in last.text and res.events[-1][1] == last.text
+    np.testing.assert_array_equal(res.final_robot.pose, res.drives[-1][1].state.pose)
+    assert res.ship_runs == [] and res.delivered == 0
+    assert res.bricks[0].ended == "robot deck"

@@ -1,11 +1,12 @@
 """The demo's mission (paper III-A, Fig. 1-3, 16): seven phases run in turn on one context.
 
-:class:`Mission` owns the run's clock [s] (demo time), its random stream and its
-:class:`DemoResult`; each phase is a function ``phase(m, ...)`` that moves the simulated world
-on, records what happened in ``m.res`` and returns what the next phase needs (the robot's
-state, the bricks it carries, the bricks on the quay). :func:`shiplift_cli.demo.run.run_demo`
-strings them together. :class:`ViperX` is the robot's arm as the phases drive it: every move
-is appended to the plan at the mission's clock and advances it.
+:class:`Mission` owns the run's clock [s] (demo time), its random stream, its
+:class:`DemoResult` and what one phase hands the next (the robot's state, the targets, the
+bricks carried, on the quay and located there). Each phase is a :class:`Phase` whose
+``run(m) -> PhaseReport`` moves the simulated world on, records what happened in ``m.res``
+and says whether the mission can go on; :func:`run_phases` runs them in turn and
+:func:`shiplift_cli.demo.run.run_demo` sets them up. :class:`ViperX` is the robot's arm as the
+phases drive it: every move is appended to the plan at the mission's clock and advances it.
 
 Ground truth (true robot pose, true brick poses) moves the simulated world and scores the run;
 the robot and the arms act only on what the sensors, the detector and the estimator say.
@@ -13,7 +14,6 @@ the robot and the arms act only on what the sensors, the detector and the estima
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import math
@@ -73,7 +73,7 @@ class DemoResult:
     """The run: per-brick reports, phase timings, and everything needed to record it."""
 
     bricks: list
-    phases: list = field(default_factory=list)        # (name, sim seconds, wall seconds)
+    phases: list = field(default_factory=list)        # PhaseReport per phase run
     drives: list = field(default_factory=list)        # (t0, DriveResult)
     frames: list = field(default_factory=list)        # (t, ns, Frame, detections, estimates, H_m_c)
     vx_motion: list = field(default_factory=list)     # (t (N,), q (N, 5)) pieces
@@ -99,7 +99,8 @@ class DemoResult:
 
 @dataclass
 class Mission:
-    """What every phase shares: the scenario, the parts, the clock and the result."""
+    """What every phase shares: the scenario, the parts, the clock, the result, and what one
+    phase hands the next."""
 
     sc: object                      # the Scenario (shiplift_cli.demo.run)
     res: DemoResult
@@ -111,27 +112,69 @@ class Mission:
     light: object = None            # the lamp over both scenes (phase 2 sets it)
     clock: float = 0.0              # demo time [s]
     wall0: float = field(default_factory=time.perf_counter)
+    vx: ViperX | None = None        # the robot's arm (``ViperX(m, ...)``)
+    state: object = None            # the robot's RobotState (each drive leaves its last)
+    sensed: object = None           # what the laser marked on the way (drive to drive)
+    targets: list = field(default_factory=list)   # phase 2: (brick index or None, estimate)
+    carried: list = field(default_factory=list)   # phase 3: (brick index, slot, H_base_b)
+    on_shore: list = field(default_factory=list)  # phase 5: indices of the bricks on the quay
+    seen: dict = field(default_factory=dict)      # phase 6: {brick index: H_m_b estimate}
 
     def event(self, text: str) -> None:
         self.res.events.append((self.clock, text))
         self.say(None, text)
 
-    @contextlib.contextmanager
-    def phase(self, i: int, text: str):
-        """Announce phase ``i``; on leaving the block, record its demo time (the clock's
-        advance) and its wall time."""
-        self.say(PHASES[i], text)
-        t0, w0 = self.clock, time.perf_counter()
-        yield
-        self.res.phases.append((PHASES[i], self.clock - t0, time.perf_counter() - w0))
-
     def H_m_base(self, pose) -> np.ndarray:
         return H_planar(float(pose[0]), float(pose[1]), float(pose[2]))
 
-    def finish(self, state) -> DemoResult:
-        self.res.final_robot = state
+    def finish(self) -> DemoResult:
+        self.res.final_robot = self.state
         self.res.wall_s = time.perf_counter() - self.wall0
         return self.res
+
+
+@dataclass(frozen=True)
+class PhaseReport:
+    """One phase's outcome: its demo time (the clock's advance) and wall time [s], whether the
+    mission can go on, and a line saying what it did."""
+
+    name: str
+    sim_s: float
+    wall_s: float
+    ok: bool
+    text: str
+
+
+class Phase:
+    """One step of the mission. ``run(m)`` announces it, lets :meth:`act` move the world on
+    (it reads and leaves the hand-offs on ``m``), and records and returns its
+    :class:`PhaseReport`. A subclass is a frozen dataclass with a ``name`` (one of
+    :data:`PHASES`) and says what it announces and does."""
+
+    name: str
+
+    def announce(self, m: Mission) -> str:
+        raise NotImplementedError
+
+    def act(self, m: Mission) -> tuple[bool, str]:
+        """Do the phase; (whether the mission can go on, what it did)."""
+        raise NotImplementedError
+
+    def run(self, m: Mission) -> PhaseReport:
+        m.say(self.name, self.announce(m))
+        t0, w0 = m.clock, time.perf_counter()
+        ok, text = self.act(m)
+        report = PhaseReport(self.name, m.clock - t0, time.perf_counter() - w0, ok, text)
+        m.res.phases.append(report)
+        return report
+
+
+def run_phases(m: Mission, phases) -> DemoResult:
+    """Run ``phases`` in turn on ``m`` until one says the mission cannot go on; the result."""
+    for phase in phases:
+        if not phase.run(m).ok:
+            break
+    return m.finish()
 
 
 class ViperX:
@@ -288,37 +331,65 @@ def _x_away(H_n_b) -> np.ndarray:
 
 # ---------------------------------------------------------------- phases 1 and 4
 
-def drive(m: Mission, i: int, world, state, goal, sensed=None):
-    """Phases 1 and 4: the UiAbot drives to ``goal`` (a Pose2D; Nav2-style planner + RPP);
-    the DriveResult."""
+@dataclass(frozen=True)
+class Drive(Phase):
+    """Phases 1 and 4: the UiAbot drives from where it stands to ``goal`` (a Pose2D;
+    Nav2-style planner + RPP) in ``world``; the mission goes on only if it arrives."""
 
-    with m.phase(i, "planning"):
-        d = drive_to(world, state, goal.goal, m.rng, robot=m.robot, sensed=sensed)
+    name: str
+    world: object           # the crate is in the second drive's world, not on its map
+    goal: object
+    where: str              # "the pick-up area", "the shore": for the event
+    obstacles: bool = False  # the arrival line counts obstacle marks and recoveries
+
+    def announce(self, m: Mission) -> str:
+        return "planning"
+
+    def act(self, m: Mission) -> tuple[bool, str]:
+        m.res.world = self.world
+        state = dataclasses.replace(m.state, t=m.clock)  # the robot's clock went on while it picked
+        d = drive_to(self.world, state, self.goal.goal, m.rng, robot=m.robot, sensed=m.sensed)
         m.res.drives.append((m.clock, d))
         m.clock += float(d.t[-1] - d.t[0]) if d.t.size else 0.0
-    return d
+        m.state, m.sensed = d.state, d.sensed
+        if not d.success:
+            text = f"drive to {self.where} failed: {d.reason}"
+        elif self.obstacles:
+            text = (f"at {self.where} after {d.distance:.1f} m: {d.count('obstacle')} obstacle "
+                    f"marks, {d.count('replan')} replans, {d.count('recovery')} recoveries")
+        else:
+            text = f"at {self.where} after {d.distance:.1f} m ({d.count('replan')} replans)"
+        m.event(text)
+        return d.success, text
 
 
 # ---------------------------------------------------------------- phase 2
 
-def perceive_pickup(m: Mission, state, clutter) -> list:
-    """Phase 2: the robot's camera sees the pick-up area; the targets (brick index or None for
-    a false detection, which only the scoring knows; estimate) and each brick's estimate
-    error in its report."""
+@dataclass(frozen=True)
+class PerceivePickup(Phase):
+    """Phase 2: the robot's camera sees the pick-up area; ``m.targets`` (brick index or None
+    for a false detection, which only the scoring knows; estimate) and each brick's estimate
+    error in its report. ``clutter()`` gives the distractors, drawn when the scene is built."""
 
-    with m.phase(1, "rendering, detecting, estimating"):
+    clutter: object
+    name: str = PHASES[1]
+
+    def announce(self, m: Mission) -> str:
+        return "rendering, detecting, estimating"
+
+    def act(self, m: Mission) -> tuple[bool, str]:
         m.light = Light(intensity=m.sc.light_intensity)
-        scene = make_scene([(r.H_m_true, r.color) for r in m.res.bricks], distractors=clutter(),
-                           light=m.light)
-        H_m_c_true = m.H_m_base(state.pose) @ m.robot.H_base_optical
-        H_m_c_est = m.H_m_base(state.est) @ m.robot.H_base_optical
+        scene = make_scene([(r.H_m_true, r.color) for r in m.res.bricks],
+                           distractors=self.clutter(), light=m.light)
+        H_m_c_true = m.H_m_base(m.state.pose) @ m.robot.H_base_optical
+        H_m_c_est = m.H_m_base(m.state.est) @ m.robot.H_base_optical
         frame, dets, ests = _perceive(m, scene, H_m_c_true, H_m_c_est, m.sc.seed)
         m.res.frames.append((m.clock, "/camera/camera", frame, dets, ests, H_m_c_est))
         good = _good_estimates(m, dets, ests)
         matched = _match([H_m_c_true @ e.H_c_b for e in good],
                          [r.H_m_true for r in m.res.bricks])  # scoring only
-        targets = [(j, e) for e, j in zip(good, matched)]
-        for j, e in targets:
+        m.targets = [(j, e) for e, j in zip(good, matched)]
+        for j, e in m.targets:
             if j is not None:  # else the robot does not know: it will try, and close on nothing
                 _score_estimate(m.res.bricks[j], e, H_m_c_true)
         for j, r in enumerate(m.res.bricks):  # scene order: the bricks first
@@ -326,7 +397,7 @@ def perceive_pickup(m: Mission, state, clutter) -> list:
                 r.note = r.note or _miss_note(frame.objects[j], m.camera, dets, ests,
                                               m.sc.pose_min_confidence)
         m.clock += 1.0
-    return targets
+        return True, f"{len(dets)} detections, {len(m.targets)} targets"
 
 
 def _good_estimates(m: Mission, dets, ests) -> list:
@@ -356,18 +427,24 @@ def _score_estimate(r: BrickReport, e, H_m_c_true) -> None:
 
 # ---------------------------------------------------------------- phase 3
 
-def pick(m: Mission, vx: ViperX, state, targets) -> list:
+@dataclass(frozen=True)
+class Pick(Phase):
     """Phase 3: the ViperX picks each target (nearest the camera first, top grasp) and puts it
-    in a deck slot; the carried bricks (brick index, slot index, H_base_b)."""
-    H_0_base = H_inv(m.robot.H_base_arm)
-    slots = m.robot.H_base_slots
-    carried: list = []
-    with m.phase(2, f"{len(targets)} bricks"):
-        if targets:
+    in a deck slot; ``m.carried`` (brick index, slot index, H_base_b)."""
+
+    name: str = PHASES[2]
+
+    def announce(self, m: Mission) -> str:
+        return f"{len(m.targets)} bricks"
+
+    def act(self, m: Mission) -> tuple[bool, str]:
+        vx, H_0_base = m.vx, H_inv(m.robot.H_base_arm)
+        m.carried = []
+        if m.targets:
             vx.to_ready()
-        for n_slot, (j, e) in enumerate(sorted(targets, key=lambda je: je[1].H_c_b[2, 3])):
+        for n_slot, (j, e) in enumerate(sorted(m.targets, key=lambda je: je[1].H_c_b[2, 3])):
             r = m.res.bricks[j] if j is not None else None
-            if n_slot >= len(slots):
+            if n_slot >= len(m.robot.H_base_slots):
                 if r is not None:
                     r.note = "no free deck slot"
                 continue
@@ -384,13 +461,13 @@ def pick(m: Mission, vx: ViperX, state, targets) -> list:
                 continue
             vx.goto(vx.over(p_b), yaw_b)
             vx.move(vx.at(p_b), yaw_b)
-            H_g_b = _close_on(m, vx, state, r, e, p_b)
+            H_g_b = _close_on(m, vx, m.state, r, e, p_b)
             vx.move(vx.over(p_b), yaw_b)
             if H_g_b is not None:
-                carried.append(_put_in_slot(m, vx, j, n_slot, H_g_b, H_0_base))
-        if targets:
+                m.carried.append(_put_in_slot(m, vx, j, n_slot, H_g_b, H_0_base))
+        if m.targets:
             vx.to_home()
-    return carried
+        return True, f"{len(m.carried)} of {len(m.targets)} targets on the deck"
 
 
 def _close_on(m: Mission, vx: ViperX, state, r, e, p_b):
@@ -443,17 +520,24 @@ def _put_in_slot(m: Mission, vx: ViperX, j: int, n_slot: int, H_g_b, H_0_base):
 
 # ---------------------------------------------------------------- phase 5
 
-def place_on_shore(m: Mission, vx: ViperX, state, carried) -> list:
+@dataclass(frozen=True)
+class PlaceOnShore(Phase):
     """Phase 5: the ViperX puts each carried brick on its drop target on the quay (in the map,
-    through the robot's localisation); the indices of the bricks on the quay."""
-    H_0_base = H_inv(m.robot.H_base_arm)
-    H_m_base_est, H_m_base_true = m.H_m_base(state.est), m.H_m_base(state.pose)
-    drops = m.sc.drop_targets
-    on_shore = []
-    with m.phase(4, f"{len(carried)} bricks"):
-        if carried:
+    through the robot's localisation); ``m.on_shore``, the indices of the bricks on the quay."""
+
+    name: str = PHASES[4]
+
+    def announce(self, m: Mission) -> str:
+        return f"{len(m.carried)} bricks"
+
+    def act(self, m: Mission) -> tuple[bool, str]:
+        vx, H_0_base = m.vx, H_inv(m.robot.H_base_arm)
+        H_m_base_est = m.H_m_base(m.state.est)
+        drops = m.sc.drop_targets
+        m.on_shore = []
+        if m.carried:
             vx.to_ready()
-        for k, (j, n_slot, H_base_b) in enumerate(carried):
+        for k, (j, n_slot, H_base_b) in enumerate(m.carried):
             r = m.res.bricks[j]
             H_m_target = H_planar(drops[k].x, drops[k].y, drops[k].yaw, BRICK_REST_Z)
             H_0_target = H_0_base @ H_inv(H_m_base_est) @ H_m_target
@@ -473,74 +557,94 @@ def place_on_shore(m: Mission, vx: ViperX, state, carried) -> list:
                 r.note = f"ViperX cannot reach the drop target ({exc})"
                 m.event(f"{r.color} brick: {r.note}")
                 continue
-            vx.grip("open", 0.5)
-            H_m_b = H_m_base_true @ m.robot.H_base_arm @ vx.H_0_g() @ H_g_b
-            H_m_b[2, 3] = BRICK_REST_Z  # it rests on the quay
-            r.H_m_shore_true = H_m_b
-            r.track.append((m.clock, "map", H_m_b))
-            r.ended = "shore"
-            on_shore.append(j)
+            err = _drop(m, r, H_g_b, H_m_target)
+            m.on_shore.append(j)
             vx.move(vx.over(p_t), yaw_t)
-            err = np.linalg.norm(H_m_b[:2, 3] - H_m_target[:2, 3]) * 1e3
             m.event(f"{r.color} brick on the quay, {err:.0f} mm from its target (localisation)")
-        if carried:
+        if m.carried:
             vx.to_home()
-    return on_shore
+        return True, f"{len(m.on_shore)} of {len(m.carried)} bricks on the quay"
+
+
+def _drop(m: Mission, r: BrickReport, H_g_b, H_m_target) -> float:
+    """Open the gripper over the quay: the brick rests where the true robot pose put it; its
+    distance from the target [mm] (the localisation error)."""
+    m.vx.grip("open", 0.5)
+    H_m_b = m.H_m_base(m.state.pose) @ m.robot.H_base_arm @ m.vx.H_0_g() @ H_g_b
+    H_m_b[2, 3] = BRICK_REST_Z  # it rests on the quay
+    r.H_m_shore_true = H_m_b
+    r.track.append((m.clock, "map", H_m_b))
+    r.ended = "shore"
+    return float(np.linalg.norm(H_m_b[:2, 3] - H_m_target[:2, 3]) * 1e3)
 
 
 # ---------------------------------------------------------------- phase 6
 
-def perceive_shore(m: Mission, on_shore) -> dict:
-    """Phase 6: the fixed dock camera sees the quay; {brick index: H_m_b estimate} of the
-    bricks it located, and the platform's neutral frame {n} and the camera in ``m.res``."""
+@dataclass(frozen=True)
+class PerceiveShore(Phase):
+    """Phase 6: the fixed dock camera sees the quay; ``m.seen`` ({brick index: H_m_b estimate}
+    of the bricks it located), and the platform's neutral frame {n} and the camera in
+    ``m.res``."""
 
-    with m.phase(5, "dock camera"):
-        sc = m.sc
+    name: str = PHASES[5]
+
+    def announce(self, m: Mission) -> str:
+        return "dock camera"
+
+    def act(self, m: Mission) -> tuple[bool, str]:
+        sc, on_shore, bricks = m.sc, m.on_shore, m.res.bricks
         (x, y, z), (cx, cy, cz) = sc.dock_xyz, sc.dock_camera_xyz
         m.res.H_m_n = H_planar(x, y, math.radians(sc.dock_yaw_deg), z)
         H_m_dc = m.res.H_m_dockcam = look_down_pose(
             cz, math.radians(sc.dock_camera_tilt_deg), math.radians(sc.dock_camera_yaw_deg),
             xy=[cx, cy])
-        bricks = m.res.bricks
         scene = make_scene([(bricks[j].H_m_shore_true, bricks[j].color) for j in on_shore],
                            light=m.light)
-        frame, dets, ests = (_perceive(m, scene, H_m_dc, H_m_dc, m.sc.seed + 1) if on_shore
+        frame, dets, ests = (_perceive(m, scene, H_m_dc, H_m_dc, sc.seed + 1) if on_shore
                              else (None, [], []))
         if frame is not None:
             m.res.frames.append((m.clock, "/dock_camera", frame, dets, ests, H_m_dc))
-        good = _one_per_brick([e for e in ests if e.ok and e.confidence >= m.sc.pose_min_confidence])
+        good = _one_per_brick([e for e in ests if e.ok and e.confidence >= sc.pose_min_confidence])
         matched = _match([e.H_m_b for e in good], [bricks[j].H_m_shore_true for j in on_shore])
-        seen = {}
+        m.seen = {}
         for e, k in zip(good, matched):
             if k is not None:
-                seen[on_shore[k]] = e.H_m_b
+                m.seen[on_shore[k]] = e.H_m_b
                 bricks[on_shore[k]].H_m_shore_est = e.H_m_b
         for k, j in enumerate(on_shore):
-            if j not in seen:
+            if j not in m.seen:
                 bricks[j].note = "dock camera: " + _miss_note(frame.objects[k], m.camera, dets,
-                                                              ests, m.sc.pose_min_confidence)
-        m.event(f"dock camera: {len(dets)} detections, {len(seen)} bricks located on the quay")
+                                                              ests, sc.pose_min_confidence)
+        text = f"dock camera: {len(dets)} detections, {len(m.seen)} bricks located on the quay"
+        m.event(text)
         m.clock += 1.0
-    return seen
+        return True, text
 
 
 # ---------------------------------------------------------------- phase 7
 
-def ship(m: Mission, rig, seen: dict) -> None:
-    """Phase 7: the WidowX on the Stewart platform, in the scenario's waves, picks each located
-    brick from the shore with compensation on and places it on the ship deck (Fig. 12, 15)."""
+@dataclass(frozen=True)
+class Ship(Phase):
+    """Phase 7: the WidowX on the Stewart platform (``m.res.rig``), in the scenario's waves,
+    picks each located brick from the shore with compensation on and places it on the ship
+    deck (Fig. 12, 15); a stop (a safety or limit stop of a run) ends it."""
 
-    with m.phase(6, f"{len(seen)} bricks"):
-        waves = m.res.waves = _waves(m.sc, len(seen))
+    name: str = PHASES[6]
+
+    def announce(self, m: Mission) -> str:
+        return f"{len(m.seen)} bricks"
+
+    def act(self, m: Mission) -> tuple[bool, str]:
+        waves = m.res.waves = _waves(m.sc, len(m.seen))
         slots = m.sc.ship_slots
         q_w, t_w = None, 0.0
         H_n_m = H_inv(m.res.H_m_n)
-        for k, (j, H_m_b_est) in enumerate(seen.items()):
+        for k, (j, H_m_b_est) in enumerate(m.seen.items()):
             r = m.res.bricks[j]
             # the 2x4 brick is symmetric: grasp its end nearer the arm (x axis pointing away);
             # the truth is the same brick, so it gets the same choice
             sx, sy, sz, syaw = slots[k % len(slots)]
-            rig_k = dataclasses.replace(rig, H_n_brick=_x_away(H_n_m @ H_m_b_est),
+            rig_k = dataclasses.replace(m.res.rig, H_n_brick=_x_away(H_n_m @ H_m_b_est),
                                         H_t_slot=H_planar(sx, sy, math.radians(syaw), sz))
             run = simulate(rig_k, waves, "full", "pick-place", seed=m.sc.seed + k, q0=q_w, t0=t_w,
                            H_n_brick_true=_x_away(H_n_m @ r.H_m_shore_true))
@@ -552,7 +656,8 @@ def ship(m: Mission, rig, seen: dict) -> None:
             q_w = run.q[-1]
             _report_ship_run(m, r, run)
             if run.summary.stopped:
-                break
+                return False, f"stopped: {run.summary.stopped}"
+        return True, f"{m.res.delivered} of {len(m.res.bricks)} bricks on the ship"
 
 
 def _waves(sc, n_runs: int):

@@ -19,7 +19,6 @@ run; the robot and the arms act only on what the sensors, the detector and the e
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -274,8 +273,8 @@ def place_clutter(sc: Scenario, rng: np.random.Generator, bricks) -> list:
 
 
 def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
-    """Run the whole scenario, phase by phase (:mod:`shiplift_cli.demo.mission`);
-    ``progress(phase, text)`` is called as it goes."""
+    """Run the whole scenario, phase by phase (:mod:`shiplift_cli.demo.mission`), until the
+    last or a failed drive; ``progress(phase, text)`` is called as it goes."""
 
     wall0 = time.perf_counter()
     rng = np.random.default_rng(sc.seed)
@@ -286,33 +285,18 @@ def run_demo(sc: Scenario, *, detector=None, progress=None) -> DemoResult:
                       for H, c in truths])
     m_map = load_map(sc.map)
     obstacles = tuple(Box(*o) for o in sc.obstacles)
-    world = World(m_map)                    # the crate is not there yet
-    world_later = World(m_map, obstacles)   # ... and is after the pick-up
-    rig = load_rig()
-    res.world, res.rig = world, rig
+    res.rig = load_rig()
     m = _m.Mission(sc, res, rng, detector, progress or (lambda *a: None), load_uiabot(),
-                   load_camera(), wall0=wall0)
-    vx = _m.ViperX(m, load_arm("vx300"), sc.vx300)
-
-    d1 = _m.drive(m, 0, world, RobotState.at(sc.start.x, sc.start.y, sc.start.yaw),
-                  sc.pickup_pose)
-    if not d1.success:
-        m.event(f"drive to the pick-up area failed: {d1.reason}")
-        return m.finish(d1.state)
-    m.event(f"at the pick-up area after {d1.distance:.1f} m ({d1.count('replan')} replans)")
-    # the clutter is placed when the scene is built, after the first drive's draws
-    targets = _m.perceive_pickup(m, d1.state, lambda: place_clutter(sc, rng, truths))
-    carried = _m.pick(m, vx, d1.state, targets)
-
-    res.world = world_later
-    state = dataclasses.replace(d1.state, t=m.clock)  # the robot's clock went on while it picked
-    d2 = _m.drive(m, 3, world_later, state, sc.shore_pose, sensed=d1.sensed)
-    if not d2.success:
-        m.event(f"drive to the shore failed: {d2.reason}")
-        return m.finish(d2.state)
-    m.event(f"at the shore after {d2.distance:.1f} m: {d2.count('obstacle')} obstacle marks, "
-            f"{d2.count('replan')} replans, {d2.count('recovery')} recoveries")
-    on_shore = _m.place_on_shore(m, vx, d2.state, carried)
-    seen = _m.perceive_shore(m, on_shore)
-    _m.ship(m, rig, seen)
-    return m.finish(d2.state)
+                   load_camera(), wall0=wall0,
+                   state=RobotState.at(sc.start.x, sc.start.y, sc.start.yaw))
+    m.vx = _m.ViperX(m, load_arm("vx300"), sc.vx300)
+    return _m.run_phases(m, (
+        _m.Drive(PHASES[0], World(m_map), sc.pickup_pose, "the pick-up area"),
+        # the clutter is placed when the scene is built, after the first drive's draws
+        _m.PerceivePickup(lambda: place_clutter(sc, rng, truths)),
+        _m.Pick(),
+        # the crate is there after the pick-up, and not on the map
+        _m.Drive(PHASES[3], World(m_map, obstacles), sc.shore_pose, "the shore", obstacles=True),
+        _m.PlaceOnShore(),
+        _m.PerceiveShore(),
+        _m.Ship()))

@@ -41,7 +41,7 @@ from ..io._summary import summary_topics
 from ..io.rgbd import RgbdFrame
 from .detect.yolo_data import IMAGE_SUFFIXES, load_image
 
-__all__ = ["Problem", "iter_frames", "expand_inputs", "detection_array_msg",
+__all__ = ["Problem", "iter_frames", "expand_inputs", "nothing_found", "detection_array_msg",
            "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames"]
 
 
@@ -68,6 +68,19 @@ def expand_inputs(inputs: Sequence) -> list[Path]:
         else:
             out.append(p)
     return out
+
+
+def nothing_found(inputs: Sequence) -> str:
+    """Why :func:`expand_inputs` found no file: a folder is read one level deep, so for
+    images deeper down (a dataset's ``images/<split>/``) it names a folder that holds some."""
+    for d in (Path(p) for p in inputs if Path(p).is_dir()):
+        for pattern in ("*/*", "*/*/*"):  # bounded: a home folder is not walked
+            q = next((q for q in d.glob(pattern) if q.suffix.lower() in IMAGE_SUFFIXES), None)
+            if q is not None:
+                return (f"no images or MCAP files directly in {d} (a folder is read one level "
+                        f"deep); give the folder that holds them, e.g. {q.parent}, or score a "
+                        "dataset with 'shiplift evaluate'")
+    return "no images or MCAP files found in the given folders"
 
 
 def image_topics(topics: dict, name: str | None = None, encodings: dict | None = None) -> list:
