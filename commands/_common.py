@@ -140,16 +140,20 @@ LIVE_WIDTH = typer.Option(640, "--width", min=1, help="--live: colour width [px]
                           "shipped camera model and the detector's training size).")
 LIVE_HEIGHT = typer.Option(480, "--height", min=1, help="--live: colour height [px].")
 LIVE_FPS = typer.Option(30, "--fps", min=1, help="--live: frame rate [Hz].")
-LIVE_SERIAL = typer.Option(None, "--serial", help="--live: serial number of the camera to use.")
+SERIAL_HELP = ("Serial number of the camera to use; 'sim' (or sim:SEED) streams its simulated "
+               "twin (rendered bricks, the L515's intrinsics and depth units), no camera needed.")
+LIVE_SERIAL = typer.Option(None, "--serial", help="--live: " + SERIAL_HELP[0].lower()
+                           + SERIAL_HELP[1:])
 
 
 def open_live_camera(stack, width: int, height: int, fps: int, serial: str | None,
                      frames: int | None, duration: float):
-    """Start the RealSense camera in ``stack``; returns (source, its frame iterator)."""
-    from shiplift_cli.hw.realsense.device import RealsenseSource
+    """Start the RealSense camera (or its twin, serial ``sim``) in ``stack``; returns (source,
+    its frame iterator)."""
+    from shiplift_cli.hw.realsense.sim import camera_source
 
     positive("--duration", duration)
-    cam = stack.enter_context(RealsenseSource(width, height, fps, serial))
+    cam = stack.enter_context(camera_source(width, height, fps, serial))
     return cam, stop_on_ctrl_c(cam.frames(frames, duration))
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from ._common import LIVE_VIEW, LIVE_WAIT, check_outputs, console_for, open_live_view, positive
+from ._common import LIVE_VIEW, LIVE_WAIT, SERIAL_HELP, check_outputs, console_for, open_live_view, positive
 
 CAMERAS = ("realsense",)
 
@@ -20,8 +20,7 @@ def record(
     width: int = typer.Option(1280, "--width", min=1, help="Colour width [px]."),
     height: int = typer.Option(720, "--height", min=1, help="Colour height [px]."),
     fps: int = typer.Option(30, "--fps", min=1, help="Frame rate [Hz]."),
-    serial: str | None = typer.Option(None, "--serial",
-                                         help="Serial number of the camera to use."),
+    serial: str | None = typer.Option(None, "--serial", help=SERIAL_HELP),
     namespace: str = typer.Option("camera", "--namespace",
                                   help="Topic namespace, as the wrapper's camera_namespace."),
     name: str = typer.Option("camera", "--name",
@@ -32,8 +31,8 @@ def record(
     """Record colour and depth aligned to colour, with camera_info and /tf_static, exactly as
     realsense2_camera publishes them (rgb8, 16UC1 mm), so the file and a rosbag2 recording are
     interchangeable."""
-    from shiplift_cli.hw.realsense.device import RealsenseSource
     from shiplift_cli.hw.realsense.ros import RosTopics, write_rgbd_mcap
+    from shiplift_cli.hw.realsense.sim import camera_source
     from shiplift_cli.io import base_meta, output_format
 
     if camera not in CAMERAS:
@@ -55,7 +54,7 @@ def record(
                             (topics.color_info, info), (topics.depth_image, img),
                             (topics.depth_info, info)])
         live.wait_for_client(live_wait)
-    with RealsenseSource(width, height, fps, serial) as cam:
+    with camera_source(width, height, fps, serial) as cam:
         meta = base_meta(stage="record", camera=cam.static.device, serial=cam.static.serial,
                          depth_scale_m=cam.depth_scale, width=width, height=height, fps=fps,
                          depth_topic_units="mm (16UC1), as realsense-ros")
