@@ -242,3 +242,90 @@ def test_one_rotvec_scalar_path_is_the_batched_one(v, scale):
     np.testing.assert_allclose(matrix_from_rotvec(w), matrix_from_rotvec(w[None])[0], atol=1e-15)
     np.testing.assert_allclose(matrix_from_rotvec(w), Rotation.from_rotvec(w).as_matrix(),
                                atol=2e-15)
+
+
+# ---- the rotation forms' contracts, each case against a hand-built truth (issue 31: these
+# tests kill the mutants of _rotations.py that the round trips above let through)
+
+def _Rzyx(roll, pitch, yaw):
+    """Rz(yaw) Ry(pitch) Rx(roll), by hand."""
+    cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
+                              np.cos(yaw), np.sin(yaw))
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    return Rz @ Ry @ Rx
+
+
+def test_rotation_forms_default_to_intrinsic_zyx_euler():
+    from shiplift_cli.spatial import matrix_from_quat, rotation_from_rpy, rpy_from_rotation
+
+    rpy = np.array([[0.3, -0.2, 1.1], [-1.0, 0.4, -2.5]])
+    ypr = rpy[:, ::-1]
+    np.testing.assert_allclose(rpy_from_rotation(ypr), rpy, atol=1e-12)          # form, seq
+    np.testing.assert_allclose(rpy_from_rotation(np.degrees(ypr), degrees=True), rpy, atol=1e-12)
+    np.testing.assert_allclose(rotation_from_rpy(rpy), ypr, atol=1e-12)
+    np.testing.assert_allclose(rotation_from_rpy(rpy, degrees=True), np.degrees(ypr), atol=1e-9)
+    for k in range(2):  # the quaternion is the hand-built matrix
+        q = rotation_from_rpy(rpy[k], "quat")
+        np.testing.assert_allclose(matrix_from_quat(q), _Rzyx(*rpy[k]), atol=1e-12)
+
+
+def test_rotation_forms_keep_any_batch_shape():
+    from shiplift_cli.spatial import (
+        matrix_from_rotvec,
+        rotation_from_rpy,
+        rotvec_from_matrix,
+        rpy_from_rotation,
+    )
+
+    rng = np.random.default_rng(4)
+    rpy = rng.uniform(-1.2, 1.2, (2, 4, 3))
+    for form, width in (("euler", 3), ("rotvec", 3), ("quat", 4)):
+        v = rotation_from_rpy(rpy, form)
+        assert v.shape == (2, 4, width)
+        np.testing.assert_allclose(rpy_from_rotation(v, form), rpy, atol=1e-9)
+        np.testing.assert_allclose(v[1, 2], rotation_from_rpy(rpy[1, 2], form), atol=1e-12)
+    rv = rotation_from_rpy(rpy, "rotvec")
+    R = matrix_from_rotvec(rv)
+    assert R.shape == (2, 4, 3, 3)
+    np.testing.assert_allclose(R[1, 3], _Rzyx(*rpy[1, 3]), atol=1e-12)
+    np.testing.assert_allclose(rotvec_from_matrix(R), rv, atol=1e-9)
+
+
+def test_rotation_forms_refuse_bad_values_clearly():
+    import pytest
+
+    from shiplift_cli.spatial import rotation_from_rpy, rpy_from_rotation
+
+    with pytest.raises(ValueError, match=r"^euler rotations need 3 values each, got shape "
+                                         r"\(4,\)$"):
+        rpy_from_rotation([0.1, 0.2, 0.3, 0.4])
+    with pytest.raises(ValueError, match=r"got shape \(3,\)$"):
+        rpy_from_rotation([0.0, 0.0, 1.0], "quat")
+    for f in (lambda: rpy_from_rotation([0.1, 0.2, 0.3], "axis"),
+              lambda: rotation_from_rpy([0.1, 0.2, 0.3], "axis")):
+        with pytest.raises(ValueError, match=r"^rotation form 'axis': choose one of euler, "
+                                             r"rotvec, quat$"):
+            f()
+    q = np.array([[0, 0, 0, 1.0], [0, 0, 0.0, 1.0005], [0, 0, 0, 0.5]])
+    with pytest.raises(ValueError, match=r"^quaternions must be unit \[x, y, z, w\] \(norm 1 "
+                                         r"within 1e-3\); the worst has norm 0\.5$"):
+        rpy_from_rotation(q, "quat")
+    np.testing.assert_allclose(rpy_from_rotation(q[:2], "quat"), 0.0, atol=1e-12)  # in tolerance
+    with pytest.raises(ValueError, match="the worst has norm 1.002"):
+        rpy_from_rotation([0, 0, 0, 1.002], "quat")
+
+
+def test_euler_orders_are_scipy_s_and_nothing_else():
+    import pytest
+
+    from shiplift_cli.spatial._rotations import check_euler_order
+
+    for ok in ("ZYX", "xyz", "ZYZ", "zxz", "XYZ"):
+        assert check_euler_order(ok) == ok
+    for bad in ("ZZX", "XYY", "zzx", "xyy", "XyZ", "XYW", "XY", "XYZX", "", "abc"):
+        with pytest.raises(ValueError, match=r"^Euler order '.*': give three axes such as 'ZYX' "
+                                             r"\(intrinsic, upper case\) or 'xyz' \(extrinsic, "
+                                             r"lower case\)$"):
+            check_euler_order(bad)

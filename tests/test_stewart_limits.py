@@ -6,7 +6,7 @@ from _stewart_util import geometry, wave_motion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shiplift_cli.errors import InputError
+from shiplift_cli.errors import InputError, LimitError
 from shiplift_cli.stewart import (
     ActuatorModel,
     actuator_step,
@@ -207,3 +207,76 @@ def test_actuator_never_overshoots(tau):
     mdl = ActuatorModel(tau=tau, speed_max=0.032, stroke=0.05)
     resp = simulate_actuators(np.zeros(6), np.full((100, 6), 0.01), 0.01, mdl)
     assert np.all(resp <= 0.01 + 1e-15)
+
+
+# ---- LimitReport's sentences and summary, from hand-made margins (issue 31)
+
+def _report(q, qd=None, cond=None, t=None, stroke=0.05, speed=0.032, cond_max=100.0):
+    from shiplift_cli.stewart._limits import LimitReport
+
+    q = np.asarray(q, float)
+    se = np.maximum(q - stroke, 0) + np.maximum(-q, 0)
+    ve = np.zeros_like(q) if qd is None else np.maximum(np.abs(qd) - speed, 0)
+    st = None
+    if t is not None:
+        rate = np.vstack([np.zeros((1, 6)), np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]])
+        st = np.maximum(rate - speed, 0)
+    return LimitReport(q, None if qd is None else np.asarray(qd, float), se, ve,
+                       None if cond is None else np.asarray(cond, float), cond_max, stroke, speed,
+                       None if t is None else np.asarray(t, float), st)
+
+
+def test_limit_report_names_the_first_failure_of_each_kind():
+    q = np.full((3, 6), 0.025)
+    above = q.copy()
+    above[1, 3], above[2, 0] = 0.052, -0.001
+    r = _report(above, t=[0.0, 10.0, 20.0])
+    assert r.first_failure() == ("sample 1 (t = 10.000 s): leg4 q = 52.000 mm is 2.000 mm above "
+                                 "the stroke [0, 50] mm; 2 of 3 samples break a limit (worst "
+                                 "2.00 mm)")
+    below = q.copy()
+    below[2, 0] = -0.001
+    assert _report(below).first_failure() == (
+        "sample 2: leg1 q = -1.000 mm is 1.000 mm below the stroke [0, 50] mm; 1 of 3 samples "
+        "break a limit (worst 1.00 mm)")
+    qd = np.zeros((3, 6))
+    qd[1, 2] = -0.040
+    assert _report(q, qd=qd).first_failure() == (
+        "sample 1: leg3 speed |q_dot| = 40.000 mm/s exceeds 32 mm/s by 8.000 mm/s; 1 of 3 "
+        "samples break a limit (worst 8.00 mm/s)")
+    step = q.copy()
+    step[2, 4] += 0.001
+    assert _report(step, t=[0.0, 0.01, 0.02]).first_failure() == (
+        "sample 2 (t = 0.020 s): leg5 steps 1.000 mm in 10 ms from the sample before, 100.000 "
+        "mm/s, faster than 32 mm/s by 68.000 mm/s; 1 of 3 samples break a limit (worst 68.00 "
+        "mm/s)")
+    assert _report(q, cond=[10.0, 500.0, 20.0]).first_failure() == (
+        "sample 1: J_inv condition number 500 exceeds cond_max 100 (near a singularity); 1 of 3 "
+        "samples break a limit")
+    # one sample breaking everything: the stroke is named first, then speed, step, cond
+    both = above.copy()
+    assert "above the stroke" in _report(both, qd=qd, cond=[1, 500, 1]).first_failure()
+    assert "speed" in _report(q, qd=qd, cond=[1, 500, 1], t=[0, 0.01, 0.02]).first_failure()
+    assert _report(q).first_failure() is None and _report(q).ok
+
+
+def test_limit_report_summary_counts_by_hand():
+    q = np.full((4, 6), 0.025)
+    q[1, 3] = 0.052
+    qd = np.zeros((4, 6))
+    qd[2, 2] = 0.040
+    r = _report(q, qd=qd, cond=[1.0, 2.0, 3.0, 400.0], t=[0.0, 10.0, 20.0, 30.0])
+    s = r.summary()
+    assert s == {"samples": 4, "bad_samples": 3, "fraction_ok": 0.25,
+                 "stroke_bad_samples": 1, "speed_bad_samples": 1, "step_bad_samples": 0,
+                 "cond_bad_samples": 1, "max_stroke_excess": pytest.approx(0.002),
+                 "max_speed_excess": pytest.approx(0.008), "max_step_excess": 0.0,
+                 "max_cond": 400.0, "q_min": 0.025, "q_max": 0.052, "qd_max": 0.040}
+    assert list(r.bad_samples) == [1, 2, 3] and not r.ok and r.fraction_ok() == 0.25
+    plain = _report(q[:1]).summary()
+    assert (plain["max_step_excess"], plain["max_cond"], plain["qd_max"]) == (None, None, None)
+    empty = _report(np.zeros((0, 6)))
+    assert empty.fraction_ok() == 1.0 and empty.summary()["q_min"] == np.inf
+    with pytest.raises(LimitError, match=r"^playing: sample 1 \(t = 10\.000 s\): leg4 .*; slow "
+                                         r"it down$"):
+        r.raise_if_bad("playing", "slow it down")

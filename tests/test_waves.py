@@ -211,3 +211,239 @@ def test_same_seed_same_numbers():
 def test_bad_discretisation(kw):
     with pytest.raises(InputError):
         discretize(SeaState(), **kw)
+
+
+# ---- wave_stats against hand-made series (issue 31: its mutants survived the spectrum test)
+
+def _sine_series(a=0.5, T=8.0, rate=20.0, seconds=800.0, scale=1.0):
+    t = np.arange(int(seconds * rate)) / rate
+    pose = np.zeros((t.size, 6))
+    pose[:, 2] = scale * a * np.sin(2 * np.pi * t / T)
+    pose[:, 0] = 0.1 * scale * np.cos(2 * np.pi * t / 5.0)   # surge [m], scaled as stored
+    pose[:, 3] = 0.02 * np.sin(2 * np.pi * t / 6.0)          # roll [rad]
+    return t, pose
+
+
+def test_wave_stats_of_a_sine_are_its_height_period_and_variance():
+    from shiplift_cli.waves._synthesis import DOF_NAMES
+
+    a, T, scale = 0.5, 8.0, 0.25
+    t, pose = _sine_series(a, T, scale=scale, seconds=1000.0)
+    t = t + 100.0                                                # a clock that does not start at 0
+    s = wave_stats(t, pose, scale_xyz=scale)
+    assert s.hs == pytest.approx(4 * a / math.sqrt(2), rel=1e-3)   # 4 std, un-scaled
+    assert s.tp == pytest.approx(T, rel=0.03)
+    assert np.trapezoid(s.S, s.omega) == pytest.approx(a * a / 2, rel=0.05)  # Parseval, un-scaled
+    assert s.rate == pytest.approx(20.0) and s.n == t.size and s.scale_xyz == scale
+    assert s.duration == pytest.approx(t[-1] - t[0])
+    np.testing.assert_allclose(s.dof_min, pose.min(axis=0))     # as stored (scaled)
+    np.testing.assert_allclose(s.dof_max, pose.max(axis=0))
+    np.testing.assert_allclose(s.dof_std, pose.std(axis=0))
+    assert s.omega.size == round(200.0 * 20.0) // 2 + 1          # 200 s Welch segments
+    rows = list(s.table_rows())
+    assert [r[0] for r in rows] == list(DOF_NAMES)
+    assert [r[1] for r in rows] == ["m"] * 3 + ["rad"] * 3
+    for k, (_, _, lo, hi, sd) in enumerate(rows):
+        assert (lo, hi, sd) == (s.dof_min[k], s.dof_max[k], s.dof_std[k])
+
+
+def test_wave_stats_segment_length_follows_the_series():
+    t, pose = _sine_series(seconds=800.0)
+    assert wave_stats(t, pose, segment_s=50.0).omega.size == 1000 // 2 + 1
+    t, pose = _sine_series(seconds=10.0)                         # 200 samples: N/4 segments
+    assert wave_stats(t, pose).omega.size == 50 // 2 + 1
+    t, pose = _sine_series(seconds=2.0)                          # 40 samples: one segment
+    assert wave_stats(t, pose).omega.size == 40 // 2 + 1
+    t, pose = _sine_series(seconds=0.8)                          # 16 samples: the least
+    assert wave_stats(t, pose).n == 16
+    t, pose = _sine_series(seconds=3.2)                          # 64 samples: N/4 from here on
+    assert wave_stats(t, pose).omega.size == 16 // 2 + 1
+    t, pose = _sine_series(seconds=100.0)                        # segments of 16 samples at least
+    om = wave_stats(t, pose, segment_s=0.1).omega
+    assert om.size == 9 and om[1] == pytest.approx(2 * np.pi * 20.0 / 16)
+
+
+@pytest.mark.parametrize("case, match", [
+    ("short", "need at least 16 samples for wave statistics, got 15"),
+    ("scale0", r"scale_xyz must be > 0, got 0\.0"),
+    ("scale-", r"scale_xyz must be > 0, got -1\.0"),
+    ("scalenan", "scale_xyz must be > 0, got nan"),
+    ("scaleinf", "scale_xyz must be > 0, got inf"),
+    ("repeat", "time stamps must increase strictly"),
+    ("jitter", r"wave stats need uniformly sampled data \(time steps vary by > 1 %\)"),
+])
+def test_wave_stats_refuses_what_it_cannot_measure(case, match):
+    t, pose = _sine_series(seconds=20.0)
+    scale = {"scale0": 0.0, "scale-": -1.0, "scalenan": math.nan, "scaleinf": math.inf}.get(case,
+                                                                                           1.0)
+    if case == "short":
+        t, pose = t[:15], pose[:15]
+    elif case == "repeat":
+        t = t.copy()
+        t[5] = t[4]
+    elif case == "jitter":
+        t = t.copy()
+        t[7] += 0.02 * (t[1] - t[0])
+    with pytest.raises(InputError, match=f"^{match}$"):
+        wave_stats(t, pose, scale_xyz=scale)
+
+
+def test_wave_stats_accepts_timing_jitter_under_one_percent():
+    t, pose = _sine_series(seconds=20.0)
+    t = t.copy()
+    t[7] += 0.004 * (t[1] - t[0])
+    assert wave_stats(t, pose).n == t.size
+
+
+# ---- the sea state and the JONSWAP factor against the formulas by hand (issue 31)
+
+def _jonswap_by_hand(w, hs, tp, gamma, sa=0.07, sb=0.09):
+    """DNV-RP-C205 eq. 3.5.5.3 with A = 1 - 0.287 ln(gamma), written out."""
+    wp = 2 * np.pi / tp
+    pm = 5 / 16 * hs**2 * wp**4 * w**-5 * np.exp(-1.25 * (w / wp) ** -4)
+    sigma = np.where(w <= wp, sa, sb)
+    return (1 - 0.287 * np.log(gamma)) * pm * gamma ** np.exp(-0.5 * ((w - wp) / (sigma * wp)) ** 2)
+
+
+def test_jonswap_defaults_are_dnv_s():
+    w = np.linspace(0.2, 3.0, 57)
+    np.testing.assert_allclose(jonswap(w, 3.0, 9.0), _jonswap_by_hand(w, 3.0, 9.0, 3.3), rtol=1e-12)
+    np.testing.assert_allclose(jonswap(w, 3.0, 9.0, 2.0, sigma_a=0.1, sigma_b=0.2),
+                               _jonswap_by_hand(w, 3.0, 9.0, 2.0, 0.1, 0.2), rtol=1e-12)
+    sea = SeaState()
+    assert (sea.spectrum, sea.hs, sea.tp, sea.gamma, sea.normalize) == ("jonswap", 4.0, 8.0, 3.3,
+                                                                        "dnv")
+    np.testing.assert_allclose(sea.density(w), _jonswap_by_hand(w, 4.0, 8.0, 3.3), rtol=1e-12)
+    np.testing.assert_allclose(SeaState("pm", 3.0, 9.0).density(w),
+                               pierson_moskowitz(w, 3.0, 9.0), rtol=1e-12)
+    num = SeaState("jonswap", 4.0, 9.0, 2.0, "numeric")
+    np.testing.assert_allclose(num.density(w), jonswap(w, 4.0, 9.0, 2.0, normalize="numeric"))
+    assert sea.omega_p == pytest.approx(2 * np.pi / 8.0, rel=1e-15)
+    assert SeaState(**num.as_dict()) == num
+    assert set(num.as_dict()) == {"spectrum", "hs", "tp", "gamma", "normalize"}
+
+
+@pytest.mark.parametrize("gamma", [1.0, 2.0, 3.3, 7.0])
+def test_jonswap_numeric_factor_makes_m0_exact(gamma):
+    from shiplift_cli.waves._spectra import jonswap_numeric_factor
+
+    A = jonswap_numeric_factor(9.0, gamma)
+    if gamma == 1.0:                       # the PM shape integrates to 1 by itself
+        assert A == pytest.approx(1.0, abs=1e-6)
+    S = jonswap(W_FINE, 3.0, 9.0, gamma, normalize="numeric")
+    assert spectral_moment(W_FINE, S) == pytest.approx(3.0**2 / 16, rel=2e-5)
+    assert A == pytest.approx(jonswap_numeric_factor(4.0, gamma), rel=1e-9)  # shape only
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"spectrum": "bretschneider"}, r"^spectrum must be one of pm, jonswap, got 'bretschneider'$"),
+    ({"gamma": 0.5}, r"^gamma must be >= 1 \(or 'auto'\), got 0\.5$"),
+    ({"gamma": math.nan}, r"^gamma must be >= 1 \(or 'auto'\), got nan$"),
+    ({"hs": -1.0}, r"^Hs must be a finite number > 0 \[m or s\], got -1\.0$"),
+    ({"tp": 0.0}, r"^Tp must be a finite number > 0 \[m or s\], got 0\.0$"),
+])
+def test_sea_state_refuses_clearly(kw, match):
+    with pytest.raises(InputError, match=match):
+        SeaState(**kw)
+
+
+def test_sea_state_gamma_and_validity_apply_to_jonswap_only():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        SeaState("pm", 1.0, 12.0, gamma=0.5)       # PM: no gamma, no JONSWAP validity range
+        SeaState("jonswap", 4.0, 8.0, gamma=1.0)   # Tp/sqrt(Hs) = 4: inside, no warning
+    for hs, tp, r in ((4.0, 7.2, "3.60"), (4.0, 10.0, "5.00"), (1.0, 3.0, "3.00")):
+        with pytest.warns(ShipliftWarning, match=rf"^Tp/sqrt\(Hs\) = {r} is outside 3\.6\.\.5"):
+            SeaState("jonswap", hs, tp)
+    with pytest.raises(InputError, match=r"^gamma must be a finite number >= 1, got 0\.9$"):
+        jonswap([1.0], 4.0, 8.0, 0.9)
+    with pytest.raises(InputError, match=r"^normalize must be one of \('dnv', 'numeric'\), "
+                                         r"got 'm0'$"):
+        jonswap([1.0], 4.0, 8.0, normalize="m0")
+
+
+# ---- discretize: eq. 40 by hand (issue 31)
+
+def test_discretize_equal_bins_are_eq_40_by_hand():
+    sea = SeaState("jonswap", 4.0, 8.0)
+    wp = 2 * np.pi / 8.0
+    c = discretize(sea, 40, spacing="equal", seed=1)
+    edges = np.linspace(0.01 * wp, 3.0 * wp, 41)             # the paper's range, by default
+    np.testing.assert_allclose(c.omega, (edges[:-1] + edges[1:]) / 2, rtol=1e-14)
+    np.testing.assert_allclose(c.d_omega, np.diff(edges), rtol=1e-12)
+    S = _jonswap_by_hand(c.omega, 4.0, 8.0, 3.3)
+    np.testing.assert_allclose(c.amplitude, np.sqrt(2 * S * c.d_omega), rtol=1e-12)
+    assert np.all((0 <= c.phase) & (c.phase < 2 * np.pi)) and np.unique(c.phase).size == 40
+    c2 = discretize(sea, 10, omega_range=(0.5, 1.5), spacing="equal", seed=1)
+    np.testing.assert_allclose(c2.omega, np.arange(10) * 0.1 + 0.55, rtol=1e-12)
+
+
+def test_discretize_jitter_stays_in_its_bins_and_rayleigh_keeps_the_variance():
+    sea = SeaState("pm", 3.0, 9.0)
+    edges = np.linspace(0.3, 2.0, 2001)
+    c = discretize(sea, 2000, omega_range=(0.3, 2.0), seed=7)
+    assert np.all((edges[:-1] <= c.omega) & (c.omega < edges[1:]))
+    assert np.std((c.omega - edges[:-1]) / np.diff(edges)) == pytest.approx(12 ** -0.5, rel=0.1)
+    det = discretize(sea, 2000, omega_range=(0.3, 2.0), seed=7)
+    np.testing.assert_array_equal(det.omega, c.omega)          # one seed, one draw
+    ray = discretize(sea, 2000, omega_range=(0.3, 2.0), amplitudes="rayleigh", seed=8)
+    var = 2 * pierson_moskowitz(ray.omega, 3.0, 9.0) * ray.d_omega
+    assert np.sum(ray.amplitude**2) / np.sum(var) == pytest.approx(1.0, rel=0.05)
+    assert not np.allclose(ray.amplitude**2, var)              # random, not eq. 40
+    rng = np.random.default_rng(7)
+    np.testing.assert_array_equal(discretize(sea, 2000, omega_range=(0.3, 2.0), rng=rng).omega,
+                                  c.omega)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"n": 0}, r"^number of components must be an integer >= 1, got 0$"),
+    ({"n": 2.5}, r"^number of components must be an integer >= 1, got 2\.5$"),
+    ({"spacing": "log"}, r"^spacing must be one of jitter, equal, got 'log'$"),
+    ({"amplitudes": "gauss"}, r"^amplitudes must be one of deterministic, rayleigh, got 'gauss'$"),
+    ({"omega_range": (1.0, 0.5)}, r"^omega range must satisfy 0 < lo < hi, got \(1\.0, 0\.5\)$"),
+    ({"omega_range": (0.0, 1.0)}, r"^omega range must satisfy 0 < lo < hi, got \(0\.0, 1\.0\)$"),
+    ({"omega_range": (math.nan, 1.0)}, r"got \(nan, 1\.0\)$"),
+    ({"omega_range": (0.1, math.inf)}, r"got \(0\.1, inf\)$"),
+])
+def test_discretize_refuses_clearly(kw, match):
+    with pytest.raises(InputError, match=match):
+        discretize(SeaState(), **{"n": 10, **kw})
+
+
+def test_jonswap_numeric_factor_is_the_integral_by_hand():
+    from shiplift_cli.waves._spectra import jonswap_numeric_factor
+
+    for gamma in (2.0, 5.0):
+        S1 = _jonswap_by_hand(W_FINE, 3.0, 9.0, gamma) / (1 - 0.287 * np.log(gamma))  # A = 1
+        A_hand = (3.0**2 / 16) / np.trapezoid(S1, W_FINE)
+        assert jonswap_numeric_factor(9.0, gamma) == pytest.approx(A_hand, rel=1e-6)
+
+
+# ---- synthesize: its arguments (issue 31)
+
+def test_synthesize_defaults_and_chunks_do_not_change_the_motion():
+    comp = discretize(SeaState("jonswap", 4.0, 8.0), 30, seed=2)
+    m = synthesize(comp, 1000, 10.0)
+    assert m.t[0] == 0.0 and m.t[-1] == pytest.approx(99.9)
+    np.testing.assert_array_equal(m.pose, synthesize(comp, 1000, 10.0, heading=0.0, t0=0.0).pose)
+    np.testing.assert_allclose(synthesize(comp, 1000, 10.0, chunk=7).pose, m.pose, atol=1e-12)
+    late = synthesize(comp, 10, 10.0, t0=50.0)
+    np.testing.assert_allclose(late.pose, m.pose[500:510], atol=1e-9)
+    np.testing.assert_allclose(late.t, m.t[500:510], atol=1e-12)
+    one = synthesize(comp, 1, 0.5)                               # one sample, a slow rate
+    np.testing.assert_allclose(one.pose[0], m.pose[0], atol=1e-12)
+
+
+@pytest.mark.parametrize("n, rate, match", [
+    (0, 10.0, r"^number of samples must be >= 1, got 0$"),
+    (2.5, 10.0, r"^number of samples must be >= 1, got 2\.5$"),
+    (10, 0.0, r"^rate must be > 0 \[Hz\], got 0\.0$"),
+    (10, -1.0, r"^rate must be > 0 \[Hz\], got -1\.0$"),
+    (10, math.nan, r"^rate must be > 0 \[Hz\], got nan$"),
+    (10, math.inf, r"^rate must be > 0 \[Hz\], got inf$"),
+])
+def test_synthesize_refuses_clearly(n, rate, match):
+    with pytest.raises(InputError, match=match):
+        synthesize(discretize(SeaState(), 5, seed=0), n, rate)
