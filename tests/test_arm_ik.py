@@ -158,17 +158,24 @@ def test_batch_flags_bad_poses_without_raising_and_path_raises_with_index():
         ik_path(m, H[:2], t=np.array([0.0, 0.01]))
 
 
-@pytest.mark.parametrize("mode", ["exact", "nearest", "top"])
+@pytest.mark.parametrize("mode", ["exact", "nearest", "top", "exact-turned"])
 def test_5dof_single_pose_agrees_with_the_batch(mode):
+    """The scalar fast path and the batch agree; with orientations a 5-DOF arm cannot reach
+    (exact-turned: turned by 1e-7 to 1e-3 rad, about the tolerance) both refuse the same ones."""
     from scipy.spatial.transform import Rotation
 
     m = load_arm("vx300")
     rng = np.random.default_rng(5)
     H = fk(m, rng.uniform(m.q_min, m.q_max, size=(200, 5)))
-    if mode != "exact":
+    if mode == "exact-turned":
+        turn = rng.normal(0, 1, (200, 3)) * np.exp(rng.uniform(np.log(1e-7), np.log(1e-3),
+                                                               (200, 1)))
+        H[:, :3, :3] = Rotation.from_rotvec(turn).as_matrix() @ H[:, :3, :3]
+    elif mode != "exact":
         H[:, :3, :3] = Rotation.from_rotvec(rng.normal(0, 0.2, (200, 3))).as_matrix() @ H[:, :3, :3]
+    turned, mode = mode == "exact-turned", mode.split("-")[0]
     rb = ik_batch(m, H, orientation=mode)
-    assert rb.success.mean() > 0.3
+    assert 0.1 < rb.success.mean() < 0.9 if turned else rb.success.mean() > 0.3
     for i in range(len(H)):
         r = ik(m, H[i], orientation=mode, raise_on_failure=False)
         assert r.success == rb.success[i]

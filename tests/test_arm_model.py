@@ -83,3 +83,84 @@ def test_docstring_examples_run():
 
     for mod in (arm_pkg, _kinematics):
         assert doctest.testmod(mod).failed == 0
+
+
+# ---- each bad arm model and the line its author reads (issue 31: these had no test)
+
+def _wx_doc():
+    from importlib import resources
+
+    from shiplift_cli.io import parse_yaml
+
+    text = resources.files("shiplift_cli.calib").joinpath("arms/wx250s.yaml").read_text()
+    return parse_yaml(text, "wx250s.yaml")
+
+
+def _set(doc, key, value, link=None):
+    d = {k: (list(v) if isinstance(v, list) else v) for k, v in doc.items()}
+    if link is None:
+        d[key] = value
+    else:
+        d["links"] = [dict(x) for x in d["links"]]
+        d["links"][link][key] = value
+    return d
+
+
+def _drop(doc, key):
+    return {k: v for k, v in doc.items() if k != key}
+
+
+BAD_ARMS = [
+    (lambda d: [1], r"^m\.yaml: expected a YAML mapping with name, joint_names, links$"),
+    (lambda d: _set(d, "tool_rpyy", [0, 0, 0]), r"^m\.yaml: unknown key 'tool_rpyy'; did you "
+     r"mean 'tool_rpy'\?$"),
+    (lambda d: _drop(d, "q_max"), r"^m\.yaml: missing key 'q_max'$"),
+    (lambda d: _drop(d, "links") | {"links": "none"}, r"^m\.yaml: 6 joint_names but no links$"),
+    (lambda d: _set(d, "links", d["links"][:5]), r"^m\.yaml: 6 joint_names but 5 links$"),
+    (lambda d: _set(d, "links", [7] + d["links"][1:]), r"^m\.yaml: links\[0\] must be a mapping$"),
+    (lambda d: _set(d, "dd", 0.1, link=2), r"^m\.yaml: links\[2\]: unknown key 'dd'; did you "
+     r"mean 'd'\?$"),
+    (lambda d: _set(d, "a", True, link=1), r"^m\.yaml: links\[1\]\.a: expected a number, got "
+     r"True$"),
+    (lambda d: _set(d, "a", [1], link=1), r"^m\.yaml: links\[1\]\.a: expected a number or "
+     r"expression, got \[1\]$"),
+    (lambda d: _set(d, "d", "L9 + 1", link=0), r"^m\.yaml: links\[0\]\.d: unknown name 'L9' in "
+     r"'L9 \+ 1'$"),
+    (lambda d: _set(d, "d", "open('x')", link=0), r"^m\.yaml: links\[0\]\.d: unsupported "
+     r"expression \"open\('x'\)\"$"),
+    (lambda d: _set(d, "d", "1 +", link=0), r"^m\.yaml: links\[0\]\.d: cannot parse '1 \+'$"),
+    (lambda d: _set(d, "d", "1 / 0", link=0), r"^m\.yaml: links\[0\]\.d: '1 / 0': float "
+     r"division by zero$"),
+    (lambda d: _set(d, "q_min", [0] * 5), r"^m\.yaml: q_min needs a list of 6 values$"),
+    (lambda d: _set(d, "qd_max", "fast"), r"^m\.yaml: qd_max needs a list of 6 values$"),
+    (lambda d: _set(d, "tool_rpy", [0, 0]), r"^m\.yaml: tool_rpy needs \[roll, pitch, yaw\]$"),
+    (lambda d: _set(d, "tool_xyz", "here"), r"^m\.yaml: tool_xyz needs \[x, y, z\]$"),
+    (lambda d: _set(d, "sign", 2, link=3), r"^m\.yaml: arm model wx250s: sign entries must be "
+     r"\+1 or -1$"),
+    (lambda d: _set(d, "q_min", d["q_max"]), r"^m\.yaml: arm model wx250s: q_min >= q_max for "
+     r"joint waist$"),
+]
+
+
+@pytest.mark.parametrize("make, match", BAD_ARMS)
+def test_each_bad_arm_model_says_what_to_fix(make, match):
+    from shiplift_cli.arm._model import _model_from_dict
+
+    with pytest.raises(FileFormatError, match=match):
+        _model_from_dict(make(_wx_doc()), "m.yaml")
+
+
+def test_arm_model_defaults_are_documented():
+    from shiplift_cli.arm._model import _model_from_dict
+
+    doc = _wx_doc()
+    bare = {k: v for k, v in doc.items() if k not in ("qd_max", "q_home", "tool_rpy", "tool_xyz",
+                                                       "description")}
+    bare["links"] = [{k: v for k, v in x.items() if k != "sign"} for x in doc["links"]]
+    m = _model_from_dict(bare, "m.yaml")
+    np.testing.assert_array_equal(m.qd_max, np.full(6, np.pi))
+    np.testing.assert_array_equal(m.q_home, np.zeros(6))
+    np.testing.assert_array_equal(m.sign, np.ones(6))
+    np.testing.assert_array_equal(m.tool, np.eye(4))
+    assert m.description == "" and m.source == "m.yaml"
+    assert m.params == _model_from_dict(doc, "m.yaml").params
