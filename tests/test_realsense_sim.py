@@ -116,8 +116,8 @@ def test_record_on_the_twin_writes_the_wrapper_s_topics(tmp_path):
     uv, z = load_camera().project(np.array([H[:3, 3] for _, H in truth]))
     u, v = uv.T
     k = int(np.argmax((z > 0) & (u >= 0) & (u < 640) & (v >= 0) & (v < 480)))
-    d = back[0].depth_m[int(v[k]), int(u[k])]
-    assert d == 0 or abs(d - z[k]) < 0.03     # mm depth written and read back in metres
+    r = back[0].depth_m[int(v[k]) - 1:int(v[k]) + 2, int(u[k]) - 1:int(u[k]) + 2]
+    assert abs(np.median(r[r > 0]) - z[k]) < 0.03  # mm depth written and read back in metres
 
 
 def test_estimate_pose_live_on_the_twin_finds_its_bricks(tmp_path):
