@@ -4,8 +4,9 @@
 # The paper gives no dimensions; the numbers below are assumptions for a robot of the UiAbot's
 # size (about 0.4 m across), chosen so the simulated demo is plausible. Replace them with your
 # own robot's values (shiplift reads any file of this shape through --robot / load_uiabot(path)).
-# SI units: metres, radians, seconds. Poses are eta = [x, y, z, roll, pitch, yaw] (ZYX) of the
-# child frame in base_link (x forward, y left, z up, REP-103), so H_base_child = H_from_eta(eta).
+# SI units: metres, radians, seconds, but poses: {xyz: [x, y, z], rpy_deg: [roll, pitch, yaw]}
+# (metres, degrees, ZYX) of the child frame in base_link (x forward, y left, z up, REP-103), the
+# notation of every shiplift config file.
 name: uiabot
 description: UiAbot differential-drive robot with ViperX-300 5DOF and RealSense L515 (assumed values)
 
@@ -28,7 +29,7 @@ localization:                 # stands in for AMCL against the map: est = true +
   correlation_time: 1.0       # [s]
 
 laser:                        # 2-D range sensor the obstacle layer uses (sees what the map lacks)
-  mount: [0.0, 0.0, 0.25, 0.0, 0.0, 0.0]
+  mount: {xyz: [0.0, 0.0, 0.25]}
   beams: 180
   fov: 6.283185307179586      # [rad], centred on base_link x
   range_min: 0.15             # [m]
@@ -37,13 +38,15 @@ laser:                        # 2-D range sensor the obstacle layer uses (sees w
   rate: 5.0                   # [Hz] (Nav2 local costmap update 5 Hz)
 
 frames:
-  base_to_arm_base: [0.12, 0.0, 0.20, 0.0, 0.0, 0.0]        # vx300/base_link on the front of the deck
-  base_to_camera: [0.20, 0.0, 0.38, 0.0, 0.60, 0.0]         # L515 camera_link (x forward), pitched 34 deg down
+  base_to_arm_base: {xyz: [0.12, 0.0, 0.20]}               # vx300/base_link on the front of the deck
+  base_to_camera:                                          # L515 camera_link (x forward)
+    xyz: [0.20, 0.0, 0.38]
+    rpy_deg: [0, 34.37746770784939, 0]                     # pitched down by 0.6 rad
 
 # Where carried bricks sit on the deck (centre of the brick's bottom face), behind the arm
 # (none straight behind the arm: that needs waist = pi, just past the +/-3.14158 limit)
 deck_slots:
-  - [-0.08, -0.08, 0.20, 0.0, 0.0, 0.0]
-  - [-0.08, 0.08, 0.20, 0.0, 0.0, 0.0]
-  - [-0.17, -0.06, 0.20, 0.0, 0.0, 0.0]
-  - [-0.17, 0.06, 0.20, 0.0, 0.0, 0.0]
+  - {xyz: [-0.08, -0.08, 0.20]}
+  - {xyz: [-0.08, 0.08, 0.20]}
+  - {xyz: [-0.17, -0.06, 0.20]}
+  - {xyz: [-0.17, 0.06, 0.20]}

@@ -112,8 +112,7 @@ def _drop(doc, key):
 
 BAD_ARMS = [
     (lambda d: [1], r"^m\.yaml: expected a YAML mapping with name, joint_names, links$"),
-    (lambda d: _set(d, "tool_rpyy", [0, 0, 0]), r"^m\.yaml: unknown key 'tool_rpyy'; did you "
-     r"mean 'tool_rpy'\?$"),
+    (lambda d: _set(d, "tooll", {}), r"^m\.yaml: unknown key 'tooll'; did you mean 'tool'\?$"),
     (lambda d: _drop(d, "q_max"), r"^m\.yaml: missing key 'q_max'$"),
     (lambda d: _drop(d, "links") | {"links": "none"}, r"^m\.yaml: 6 joint_names but no links$"),
     (lambda d: _set(d, "links", d["links"][:5]), r"^m\.yaml: 6 joint_names but 5 links$"),
@@ -133,8 +132,17 @@ BAD_ARMS = [
      r"division by zero$"),
     (lambda d: _set(d, "q_min", [0] * 5), r"^m\.yaml: q_min needs a list of 6 values$"),
     (lambda d: _set(d, "qd_max", "fast"), r"^m\.yaml: qd_max needs a list of 6 values$"),
-    (lambda d: _set(d, "tool_rpy", [0, 0]), r"^m\.yaml: tool_rpy needs \[roll, pitch, yaw\]$"),
-    (lambda d: _set(d, "tool_xyz", "here"), r"^m\.yaml: tool_xyz needs \[x, y, z\]$"),
+    (lambda d: _set(d, "tool", {"rpy_deg": [0, 0]}), r"^m\.yaml: tool\.rpy_deg: expected a list "
+     r"of 3 numbers, got 2 values$"),
+    (lambda d: _set(d, "tool", {"xyz": "here"}), r"^m\.yaml: tool\.xyz: expected a list of 3 "
+     r"numbers, got 'here'$"),
+    (lambda d: _set(d, "tool", {"rpy": [0, 0, 0]}), r"^m\.yaml: tool: unknown key 'rpy'; did you "
+     r"mean 'rpy_deg'\?$"),
+    (lambda d: _set(d, "tool", [0, 0, 0]), r"^m\.yaml: tool: write a pose as \{xyz: \[x, y, z\], "
+     r"rpy_deg: \[roll, pitch, yaw\]\} \(metres, degrees\); got \[0, 0, 0\] \(a list is the old "
+     r"notation: name each part\)$"),
+    (lambda d: _set(d, "tool_rpy", [0, "-pi/2", 0]), r"^m\.yaml: tool_rpy and tool_xyz are now "
+     r"one pose, tool: \{xyz: .*; e\.g\. tool: \{rpy_deg: \[0, -90, 0\]\}$"),
     (lambda d: _set(d, "sign", 2, link=3), r"^m\.yaml: arm model wx250s: sign entries must be "
      r"\+1 or -1$"),
     (lambda d: _set(d, "q_min", d["q_max"]), r"^m\.yaml: arm model wx250s: q_min >= q_max for "
@@ -154,8 +162,7 @@ def test_arm_model_defaults_are_documented():
     from shiplift_cli.arm._model import _model_from_dict
 
     doc = _wx_doc()
-    bare = {k: v for k, v in doc.items() if k not in ("qd_max", "q_home", "tool_rpy", "tool_xyz",
-                                                       "description")}
+    bare = {k: v for k, v in doc.items() if k not in ("qd_max", "q_home", "tool", "description")}
     bare["links"] = [{k: v for k, v in x.items() if k != "sign"} for x in doc["links"]]
     m = _model_from_dict(bare, "m.yaml")
     np.testing.assert_array_equal(m.qd_max, np.full(6, np.pi))
@@ -164,3 +171,18 @@ def test_arm_model_defaults_are_documented():
     np.testing.assert_array_equal(m.tool, np.eye(4))
     assert m.description == "" and m.source == "m.yaml"
     assert m.params == _model_from_dict(doc, "m.yaml").params
+
+
+def test_arm_tool_is_one_pose_in_degrees_with_expressions():
+    """``tool`` is the config files' one pose notation (issue 29): the shipped Ry(-90 deg) is the
+    hand-written matrix, and each number may be an expression over the parameters."""
+    from shiplift_cli.arm._model import _model_from_dict
+
+    Ry_m90 = np.array([[0, 0, -1], [0, 1, 0], [1, 0, 0]], float)
+    np.testing.assert_allclose(_model_from_dict(_wx_doc(), "m.yaml").tool[:3, :3], Ry_m90,
+                               atol=1e-16)
+    doc = _set(_wx_doc(), "tool", {"xyz": ["dg / 2", 0, "-d1"], "rpy_deg": [0, 0, "45 + 45"]})
+    m = _model_from_dict(doc, "m.yaml")
+    Rz90 = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]], float)
+    np.testing.assert_allclose(m.tool[:3, :3], Rz90, atol=1e-16)
+    np.testing.assert_allclose(m.tool[:3, 3], [0.158575 / 2, 0, -0.11065], atol=1e-15)

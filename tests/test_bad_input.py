@@ -311,10 +311,15 @@ SCENARIOS = [
     ("typo-inner", "waves: {hz: 2}\n", ["'hz'", "'hs'"]),
     ("empty-slots", "ship_slots: []\n", ["ship_slots"]),
     ("colour", "colors: [red, purple]\n", ["purple"]),
-    ("short-list", "start: [1.0, 2.0]\n", ["start", "3"]),
+    ("short-list", "start: {xyz: [1.0, 2.0]}\n", ["start.xyz", "3"]),
+    ("old-pose-list", "start: [1.0, 2.0, 90]\n", ["start", "mapping", "xyz"]),
+    ("tilted-robot", "start: {rpy_deg: [5, 0, 180]}\n", ["start", "roll and pitch must be 0"]),
+    ("floating-drop", "drop_targets: [{xyz: [6.65, 1.31, 0.2]}]\n", ["drop_targets[0]", "z = 0"]),
+    ("old-slot-list", "ship_slots: [[0.0, 0.42, 0.0146, 90]]\n", ["ship_slots[0]", "rpy_deg"]),
+    ("pose-typo", "dock_camera: {rpy_dg: [0, 60, 90]}\n", ["'rpy_dg'", "'rpy_deg'"]),
     ("nan", "waves: {hs: .nan}\n", ["waves.hs"]),
     ("not-mapping", "- 1\n- 2\n", []),
-    ("brick-colour", "brick_poses: [[1.0, 4.9, 0, mauve]]\n", ["mauve"]),
+    ("brick-colour", "brick_poses: [{xyz: [1.0, 4.9, 0], color: mauve}]\n", ["mauve"]),
 ]
 
 
@@ -350,6 +355,9 @@ def test_yaml_reads_yaml_1_2_numbers():
     ("map", "image: port.pgm\nresolution: 0.05\norigin: [.nan, 0, 0]\n", ["origin"]),
     ("robot", "drive: {wheel_radius: 0.05}\nbogus_key: 1\n", ["'bogus_key'"]),
     ("robot-inner", "drive: {wheel_radus: 0.05}\n", ["'wheel_radus'", "'wheel_radius'"]),
+    ("robot-old-pose", "deck_slots: [[-0.08, -0.08, 0.20, 0.0, 0.0, 0.0]]\n",
+     ["deck_slots[0]", "rpy_deg", "old notation"]),
+    ("scene-pose", "mount: {xyz: [0, 0]}\n", ["mount.xyz", "3"]),
     ("dynamixel", "model: wx250s\nbaudrate: fast\njoints: [{name: waist, id: 1, servo: "
      "XM430-W350, q_min: -3, q_max: 3}]\n", ["baudrate"]),
     ("dynamixel-key", "model: wx250s\nbaud: 1000000\njoints: [{name: waist, id: 1, servo: "
@@ -364,6 +372,8 @@ def test_bad_config_is_one_line(tmp_path, kind, text, words):
             "map": ["nav", "map", p],
             "robot": ["nav", "map", "port", "--robot", p],
             "robot-inner": ["nav", "map", "port", "--robot", p],
+            "robot-old-pose": ["nav", "map", "port", "--robot", p],
+            "scene-pose": ["compensate", "--scene", p],
             "dynamixel": ["arm", "connect", "--port", "sim", "--model", p],
             "dynamixel-key": ["arm", "connect", "--port", "sim", "--model", p]}[kind]
     _check(tmp_path, args, words=words)

@@ -29,7 +29,7 @@ links:
   - {d: 0,  a: d4, alpha: 0,    offset: phi - pi/2,      sign: -1}
   - {d: 0,  a: 0,  alpha: pi/2, offset: pi/2,            sign: -1}
   - {d: dg, a: 0,  alpha: 0,    offset: pi,              sign: 1}
-tool_rpy: [0, -pi/2, 0]                    # H_5_g = Ry(-pi/2): DH {5} -> ee_gripper_link
+tool: {rpy_deg: [0, -90, 0]}               # H_5_g = Ry(-pi/2): DH {5} -> ee_gripper_link
 q_min: [-3.14158, -1.85005, -1.76278, -1.86750, -3.14158]
 q_max: [3.14158, 1.25664, 1.60570, 2.23402, 3.14158]
 qd_max: [pi, pi, pi, pi, pi]

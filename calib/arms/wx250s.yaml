@@ -30,7 +30,7 @@ links:
   - {d: d4, a: 0,  alpha: -pi/2, offset: 0,           sign: 1}
   - {d: 0,  a: 0,  alpha: pi/2,  offset: 0,           sign: -1}
   - {d: dg, a: 0,  alpha: 0,     offset: pi,          sign: 1}
-tool_rpy: [0, -pi/2, 0]                    # H_6_g = Ry(-pi/2): DH {6} -> ee_gripper_link
+tool: {rpy_deg: [0, -90, 0]}               # H_6_g = Ry(-pi/2): DH {6} -> ee_gripper_link
 # URDF limits (Interbotix convention) [rad]; firmware velocity limit [rad/s]
 q_min: [-3.14158, -1.88496, -2.14675, -3.14158, -1.74533, -3.14158]
 q_max: [3.14158, 1.98968, 1.60570, 3.14158, 2.14675, 3.14158]

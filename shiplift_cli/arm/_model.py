@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, InputError
-from ..io import check_keys, parse_yaml, read_yaml
-from ..spatial import H_from_Rp, matrix_from_euler
+from ..io import POSE_NOTATION, check_keys, config_pose, parse_yaml, read_yaml
+from ..spatial import H_from_eta
 
 __all__ = ["ArmModel", "load_arm", "available_arms"]
 
@@ -156,14 +156,17 @@ def available_arms() -> tuple:
     return _BUILTIN
 
 
-ARM_KEYS = ("name", "description", "joint_names", "parameters", "links", "tool_rpy", "tool_xyz",
-            "q_min", "q_max", "qd_max", "q_home")
+ARM_KEYS = ("name", "description", "joint_names", "parameters", "links", "tool", "q_min",
+            "q_max", "qd_max", "q_home")
 
 
 def _model_from_dict(doc: dict, source: str) -> ArmModel:
     if not isinstance(doc, dict):
         raise FileFormatError(f"{source}: expected a YAML mapping with name, joint_names, links")
 
+    if "tool_rpy" in doc or "tool_xyz" in doc:
+        raise FileFormatError(f"{source}: tool_rpy and tool_xyz are now one pose, tool: "
+                              f"{POSE_NOTATION}; e.g. tool: {{rpy_deg: [0, -90, 0]}}")
     check_keys(doc, ARM_KEYS, source)
     for key in ("name", "joint_names", "links", "q_min", "q_max"):
         if key not in doc:
@@ -191,15 +194,11 @@ def _model_from_dict(doc: dict, source: str) -> ArmModel:
             raise FileFormatError(f"{source}: {key} needs a list of {J} values")
         return [_eval(x, names, f"{source}: {key}[{j}]") for j, x in enumerate(v)]
 
-    rpy = doc.get("tool_rpy", [0, 0, 0])
-    if not isinstance(rpy, list) or len(rpy) != 3:
-        raise FileFormatError(f"{source}: tool_rpy needs [roll, pitch, yaw]")
-    rpy = [_eval(x, names, f"{source}: tool_rpy") for x in rpy]
-    txyz = doc.get("tool_xyz", [0, 0, 0])
-    if not isinstance(txyz, list) or len(txyz) != 3:
-        raise FileFormatError(f"{source}: tool_xyz needs [x, y, z]")
-    txyz = [_eval(x, names, f"{source}: tool_xyz") for x in txyz]
-    tool = H_from_Rp(matrix_from_euler(rpy), txyz)
+    tool = doc.get("tool") or {}
+    if isinstance(tool, dict):  # each number may be an expression over the parameters
+        tool = {k: [_eval(x, names, f"{source}: tool.{k}[{i}]") for i, x in enumerate(v)]
+                if isinstance(v, list) else v for k, v in tool.items()}
+    tool = H_from_eta(config_pose(tool, f"{source}: tool"))
     try:
         return ArmModel(
             name=str(doc["name"]), joint_names=tuple(doc["joint_names"]), **cols, tool=tool,

@@ -40,9 +40,9 @@ import numpy as np
 
 from ..arm import fk, load_arm
 from ..errors import FileFormatError, InputError, LimitError
-from ..io import merge_config, parse_yaml, read_override
+from ..io import config_pose, merge_config, parse_yaml, read_override
 from ..plant import ServoModel, SimPlant
-from ..spatial import H_from_eta, H_from_Rp, H_inv, euler_from_matrix, matrix_from_euler
+from ..spatial import H_from_eta, H_inv, euler_from_matrix
 from ..stewart import LMOptions, leg_lengths, load_geometry
 from ._loop import (
     Grasp,
@@ -94,14 +94,8 @@ class ShipRig:
 
 
 def _H(d: dict, where: str) -> np.ndarray:
-    try:
-        xyz = np.asarray(d.get("xyz", [0, 0, 0]), dtype=float)
-        rpy = np.radians(np.asarray(d.get("rpy_deg", [0, 0, 0]), dtype=float))
-    except (TypeError, ValueError) as exc:
-        raise FileFormatError(f"{where}: xyz and rpy_deg must be three numbers each") from exc
-    if xyz.shape != (3,) or rpy.shape != (3,):
-        raise FileFormatError(f"{where}: xyz and rpy_deg must be three numbers each")
-    return H_from_Rp(matrix_from_euler(rpy), xyz)
+    """A pose block of ship.yaml (``xyz``, ``rpy_deg`` beside its other keys) as a transform."""
+    return H_from_eta(config_pose({k: d[k] for k in ("xyz", "rpy_deg") if k in d}, where))
 
 
 def load_rig(path=None) -> ShipRig:

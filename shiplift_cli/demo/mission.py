@@ -593,11 +593,9 @@ class PerceiveShore(Phase):
 
     def act(self, m: Mission) -> tuple[bool, str]:
         sc, on_shore, bricks = m.sc, m.on_shore, m.res.bricks
-        (x, y, z), (cx, cy, cz) = sc.dock_xyz, sc.dock_camera_xyz
-        m.res.H_m_n = H_planar(x, y, math.radians(sc.dock_yaw_deg), z)
-        H_m_dc = m.res.H_m_dockcam = look_down_pose(
-            cz, math.radians(sc.dock_camera_tilt_deg), math.radians(sc.dock_camera_yaw_deg),
-            xy=[cx, cy])
+        m.res.H_m_n = H_from_eta(sc.dock)
+        cx, cy, cz, roll, tilt, yaw = sc.dock_camera  # camera_link: tilt = pitch, down
+        H_m_dc = m.res.H_m_dockcam = look_down_pose(cz, tilt, yaw, roll, xy=[cx, cy])
         scene = make_scene([(bricks[j].H_m_shore_true, bricks[j].color) for j in on_shore],
                            light=m.light)
         frame, dets, ests = (_perceive(m, scene, H_m_dc, H_m_dc, sc.seed + 1) if on_shore
@@ -643,9 +641,8 @@ class Ship(Phase):
             r = m.res.bricks[j]
             # the 2x4 brick is symmetric: grasp its end nearer the arm (x axis pointing away);
             # the truth is the same brick, so it gets the same choice
-            sx, sy, sz, syaw = slots[k % len(slots)]
             rig_k = dataclasses.replace(m.res.rig, H_n_brick=_x_away(H_n_m @ H_m_b_est),
-                                        H_t_slot=H_planar(sx, sy, math.radians(syaw), sz))
+                                        H_t_slot=H_from_eta(slots[k % len(slots)]))
             run = simulate(rig_k, waves, "full", "pick-place", seed=m.sc.seed + k, q0=q_w, t0=t_w,
                            H_n_brick_true=_x_away(H_n_m @ r.H_m_shore_true))
             m.res.ship_runs.append((m.clock, run))

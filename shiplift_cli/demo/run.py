@@ -29,7 +29,16 @@ import numpy as np
 from ..arm import load_arm
 from ..control.compensation import load_rig
 from ..errors import FileFormatError, InputError
-from ..io import check_keys, config_number, config_vector, merge_config, parse_yaml, read_override
+from ..io import (
+    POSE_NOTATION,
+    check_keys,
+    config_number,
+    config_pose,
+    config_vector,
+    merge_config,
+    parse_yaml,
+    read_override,
+)
 from ..nav import Box, RobotState, World, load_map, load_uiabot
 from ..vision import SceneObject, brick_pose_on_floor, load_camera
 from ..vision.classes import COLOURS
@@ -46,17 +55,16 @@ __all__ = ["PHASES", "H_planar", "Pose2D", "ArmTask", "WaveSpec", "Scenario", "l
 
 @dataclass(frozen=True)
 class Pose2D:
-    """A pose on the floor of the map {m}: x, y [m] and heading yaw [deg] (the scenario's
-    notation)."""
+    """A pose on the floor of the map {m}: x, y [m] and heading yaw [rad]."""
 
     x: float
     y: float
-    yaw_deg: float
+    yaw: float
 
     @property
-    def yaw(self) -> float:
-        """The heading [rad]."""
-        return math.radians(self.yaw_deg)
+    def yaw_deg(self) -> float:
+        """The heading [deg]."""
+        return math.degrees(self.yaw)
 
     @property
     def goal(self) -> tuple[float, float, float]:
@@ -100,51 +108,73 @@ class Scenario:
     colors: tuple[str, ...]
     brick_area: tuple[float, float, float, float]     # x0 y0 x1 y1 [m]
     brick_min_gap: float
-    brick_poses: tuple | None                         # ((x, y, yaw_deg, colour), ...)
-    start: Pose2D
-    pickup_pose: Pose2D
-    shore_pose: Pose2D
     obstacles: tuple                                  # ((cx, cy, sx, sy) [m], ...)
-    drop_targets: tuple[Pose2D, ...]
-    dock_xyz: tuple[float, float, float]              # {n} in the map
-    dock_yaw_deg: float
-    dock_camera_xyz: tuple[float, float, float]
-    dock_camera_tilt_deg: float                       # below the horizon
-    dock_camera_yaw_deg: float
-    ship_slots: tuple                                 # ((x, y, z, yaw_deg) in {t}, ...)
     waves: WaveSpec
     vx300: ArmTask
     detector_conf: float
     pose_min_confidence: float
     clutter: int
     light_intensity: float
+    # the poses (the one notation, radians from here on)
+    brick_poses: tuple | None                         # ((x, y, yaw, colour), ...)
+    start: Pose2D
+    pickup_pose: Pose2D
+    shore_pose: Pose2D
+    drop_targets: tuple[Pose2D, ...]
+    dock: tuple                                       # eta of {n} in the map
+    dock_camera: tuple                                # eta of its camera_link in the map
+    ship_slots: tuple                                 # (eta of a slot in {t}, ...)
 
 
 def _typed(d: dict, seed: int, n: int, src: str) -> Scenario:
-    """A checked scenario mapping as a :class:`Scenario`."""
+    """A checked scenario mapping as a :class:`Scenario` (the poses read by
+    :func:`_scenario_poses`)."""
     def f(v):
         return tuple(float(x) for x in v)
 
-    def pose(v):
-        return Pose2D(*f(v))
-
-    poses = d.get("brick_poses")
     return Scenario(
         d, seed, n, src, d["map"], tuple(d["colors"]), f(d["brick_area"]),
-        float(d["brick_min_gap"]),
-        None if poses is None else tuple((*f(r[:3]), str(r[3])) for r in poses),
-        pose(d["start"]), pose(d["pickup_pose"]), pose(d["shore_pose"]),
-        tuple(f(o["box"]) for o in d["obstacles"] or []),
-        tuple(pose(r) for r in d["drop_targets"]),
-        f(d["dock"]["xyz"]), float(d["dock"]["yaw_deg"]), f(d["dock_camera"]["xyz"]),
-        float(d["dock_camera"]["tilt_deg"]), float(d["dock_camera"]["yaw_deg"]),
-        tuple(f(r) for r in d["ship_slots"]),
+        float(d["brick_min_gap"]), tuple(f(o["box"]) for o in d["obstacles"] or []),
         WaveSpec(str(d["waves"]["spectrum"]), *(float(d["waves"][k]) for k in
                                                 ("hs", "tp", "heading_deg", "scale_xyz"))),
         ArmTask(*(float(d["vx300"][k]) for k in
                   ("grasp_height", "approach", "move_time", "tolerance_m", "tolerance_deg"))),
         float(d["detector_conf"]), float(d["pose_min_confidence"]), int(d["clutter"]),
-        float(d["light_intensity"]))
+        float(d["light_intensity"]), **_scenario_poses(d, src))
+
+
+def _scenario_poses(d: dict, src: str) -> dict:
+    """The scenario's poses (:func:`config_pose`, the one notation): the robot's and the
+    bricks' on the floor, the dock and the ship slots upright."""
+    def floor(v, key):
+        x, y, _, _, _, yaw = config_pose(v, f"{src}: {key}", on_floor=True)
+        return Pose2D(x, y, yaw)
+
+    def rows(key):
+        v = d[key]
+        if not isinstance(v, list) or not v:
+            raise FileFormatError(f"{src}: {key}: expected a non-empty list of poses, "
+                                  f"{POSE_NOTATION}; got {v!r}")
+        return [(f"{key}[{k}]", r) for k, r in enumerate(v)]
+
+    bricks = None
+    if d.get("brick_poses") is not None:
+        bricks = []
+        for where, r in rows("brick_poses"):
+            check_keys(r, {"xyz", "rpy_deg", "color"}, f"{src}: {where}")
+            if r.get("color") not in COLOURS:
+                raise FileFormatError(f"{src}: {where}.color: expected one of "
+                                      f"{', '.join(COLOURS)}, got {r.get('color')!r}")
+            p = floor({k: v for k, v in r.items() if k != "color"}, where)
+            bricks.append((p.x, p.y, p.yaw, r["color"]))
+    return dict(
+        brick_poses=None if bricks is None else tuple(bricks),
+        start=floor(d["start"], "start"), pickup_pose=floor(d["pickup_pose"], "pickup_pose"),
+        shore_pose=floor(d["shore_pose"], "shore_pose"),
+        drop_targets=tuple(floor(r, w) for w, r in rows("drop_targets")),
+        dock=config_pose(d["dock"], f"{src}: dock", upright=True),
+        dock_camera=config_pose(d["dock_camera"], f"{src}: dock_camera"),
+        ship_slots=tuple(config_pose(r, f"{src}: {w}", upright=True) for w, r in rows("ship_slots")))
 
 
 def load_scenario(path=None, *, seed: int | None = None, bricks: int | None = None) -> Scenario:
@@ -190,22 +220,10 @@ def check_scenario(d: dict, src: str) -> None:
     if not (x1 > x0 and y1 > y0):
         raise FileFormatError(f"{src}: brick_area: expected x0 < x1 and y0 < y1")
     config_number(d["brick_min_gap"], f"{src}: brick_min_gap", 0)
-    for key in ("start", "pickup_pose", "shore_pose"):
-        vec(key, 3)
-    for key, n in (("drop_targets", 3), ("ship_slots", 4)):
-        rows = d[key]
-        if not isinstance(rows, list) or not rows:
-            raise FileFormatError(f"{src}: {key}: expected a non-empty list of [{n} numbers] "
-                                  f"rows, got {rows!r}")
-        for k, row in enumerate(rows):
-            vec(f"{key}[{k}]", n, row)
+    _scenario_poses(d, src)
     for k, o in enumerate(d["obstacles"] or []):
         check_keys(o, {"box"}, f"{src}: obstacles[{k}]")
         vec(f"obstacles[{k}].box", 4, o.get("box"))
-    for key, keys in (("dock", {"xyz", "yaw_deg"}), ("dock_camera", {"xyz", "tilt_deg",
-                                                                     "yaw_deg"})):
-        check_keys(d[key], keys, f"{src}: {key}")
-        vec(f"{key}.xyz", 3, d[key]["xyz"])
     w = d["waves"]
     if w["spectrum"] not in ("pm", "jonswap"):
         raise FileFormatError(f"{src}: waves.spectrum: use pm or jonswap, got {w['spectrum']!r}")
@@ -218,11 +236,6 @@ def check_scenario(d: dict, src: str) -> None:
         config_number(d[key], f"{src}: {key}", 0, 1)
     config_number(d["clutter"], f"{src}: clutter", 0, 50, integer=True)
     config_number(d["light_intensity"], f"{src}: light_intensity", 0, open_lo=True)
-    for k, row in enumerate(d.get("brick_poses") or []):
-        if not isinstance(row, list) or len(row) != 4 or row[3] not in COLOURS:
-            raise FileFormatError(f"{src}: brick_poses[{k}]: expected [x, y, yaw_deg, colour] "
-                                  f"with a colour of {', '.join(COLOURS)}, got {row!r}")
-        vec(f"brick_poses[{k}]", 3, row[:3])
 
 
 def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarray, str]]:
@@ -230,7 +243,7 @@ def place_bricks(sc: Scenario, rng: np.random.Generator) -> list[tuple[np.ndarra
 
     colors = list(sc.colors)
     if sc.brick_poses is not None:
-        return [(brick_pose_on_floor(x, y, math.radians(yd)), c) for x, y, yd, c in sc.brick_poses]
+        return [(brick_pose_on_floor(x, y, yaw), c) for x, y, yaw, c in sc.brick_poses]
     x0, y0, x1, y1 = sc.brick_area
     gap = sc.brick_min_gap
     if sc.n_bricks <= 0:

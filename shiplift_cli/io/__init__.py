@@ -72,8 +72,10 @@ from ._streams import (
     topic_matches,
 )
 from ._yaml import (
+    POSE_NOTATION,
     check_keys,
     config_number,
+    config_pose,
     config_vector,
     merge_config,
     parse_yaml,
@@ -96,5 +98,5 @@ __all__ = [
     "JointSeries", "Trajectory", "base_meta", "load_npz", "output_format", "read_joint_series",
     "read_trajectory", "save_npz", "sniff", "write_joint_series", "write_trajectory",
     "read_yaml", "read_override", "parse_yaml", "check_keys", "merge_config", "config_number",
-    "config_vector",
+    "config_vector", "config_pose", "POSE_NOTATION",
 ]

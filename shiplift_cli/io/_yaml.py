@@ -5,6 +5,13 @@ strings). A file that is not UTF-8 is named with the offset of its first bad byt
 checks raise :class:`FileFormatError` naming the file, the key and the fix: an unknown key names
 the nearest valid one, a partial override merges with the defaults, numbers are range-checked
 and lists length-checked.
+
+Every pose in every config file is written one way, read by :func:`config_pose`::
+
+    {xyz: [x, y, z], rpy_deg: [roll, pitch, yaw]}    # metres; degrees, R = Rz(yaw) Ry(pitch) Rx(roll)
+
+(the child frame in the parent, REP-103's ZYX roll-pitch-yaw, either key left out is zeros);
+degrees become radians there and nowhere else.
 """
 
 from __future__ import annotations
@@ -18,7 +25,9 @@ from pathlib import Path
 from ..errors import FileFormatError
 
 __all__ = ["read_yaml", "parse_yaml", "check_keys", "merge_config", "config_number",
-           "config_vector"]
+           "config_vector", "config_pose", "POSE_NOTATION"]
+
+POSE_NOTATION = "{xyz: [x, y, z], rpy_deg: [roll, pitch, yaw]} (metres, degrees)"
 
 # YAML 1.2 core schema floats (with PyYAML's 1.1 forms: 1_000.5), plus .inf and .nan
 _FLOAT = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
@@ -139,3 +148,21 @@ def config_vector(value, where: str, n: int | None = None, *, min_len: int = 1) 
         got = f"{len(value)} values" if isinstance(value, (list, tuple)) else repr(value)
         raise FileFormatError(f"{where}: expected a list of {size} numbers, got {got}")
     return [config_number(v, f"{where}[{i}]") for i, v in enumerate(value)]
+
+
+def config_pose(value, where: str, *, upright: bool = False, on_floor: bool = False) -> tuple:
+    """A pose written in the one notation (module docstring) as eta = (x, y, z, roll, pitch,
+    yaw) [m, rad]; ``spatial.H_from_eta`` makes it a transform. ``upright`` refuses roll and
+    pitch (a yaw-only pose: a robot, a fixed frame on the floor); ``on_floor`` also z."""
+    if not isinstance(value, dict):
+        old = " (a list is the old notation: name each part)" if isinstance(value, (list, tuple)) else ""
+        raise FileFormatError(f"{where}: write a pose as {POSE_NOTATION}; got {value!r}{old}")
+    check_keys(value, ("xyz", "rpy_deg"), where)
+    xyz = config_vector(value.get("xyz", [0, 0, 0]), f"{where}.xyz", 3)
+    rpy_deg = config_vector(value.get("rpy_deg", [0, 0, 0]), f"{where}.rpy_deg", 3)
+    if (upright or on_floor) and (rpy_deg[0] or rpy_deg[1]):
+        raise FileFormatError(f"{where}: an upright pose turns about z only: roll and pitch "
+                              f"must be 0, got rpy_deg {rpy_deg}")
+    if on_floor and xyz[2]:
+        raise FileFormatError(f"{where}: a pose on the floor has z = 0, got xyz {xyz}")
+    return (*xyz, *(math.radians(a) for a in rpy_deg))

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, InputError
-from ..io import merge_config, read_yaml
+from ..io import config_pose, merge_config, read_yaml
 from ..spatial import H_from_eta, matrix_from_euler
 
 __all__ = ["UiAbot", "LaserSpec", "load_uiabot", "H_from_planar", "wheel_speeds_from_twist",
@@ -107,13 +107,6 @@ class UiAbot:
         return self.H_base_camera @ H
 
 
-def _eta(v, what: str, src) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (6,) or not np.isfinite(a).all():
-        raise FileFormatError(f"{src}: {what} must be [x, y, z, roll, pitch, yaw], got {v!r}")
-    return a
-
-
 def load_uiabot(path=None) -> UiAbot:
     """Read a robot file (default: the shipped ``calib/uiabot.yaml``) into a :class:`UiAbot`."""
 
@@ -124,10 +117,11 @@ def load_uiabot(path=None) -> UiAbot:
         d = merge_config(read_yaml(shipped, "robot"), d, str(src))
     try:
         drv, odo, loc, las, fr = d["drive"], d["odometry"], d["localization"], d["laser"], d["frames"]
-        laser = LaserSpec(tuple(_eta(las["mount"], "laser.mount", src)), int(las["beams"]),
+        laser = LaserSpec(config_pose(las["mount"], f"{src}: laser.mount"), int(las["beams"]),
                           float(las["fov"]), float(las["range_min"]), float(las["range_max"]),
                           float(las["noise_std"]), float(las["rate"]))
-        slots = np.array([H_from_eta(_eta(s, "deck_slots[i]", src)) for s in d["deck_slots"]])
+        slots = np.array([H_from_eta(config_pose(s, f"{src}: deck_slots[{i}]"))
+                          for i, s in enumerate(d["deck_slots"])])
         return UiAbot(
             name=str(d.get("name", "uiabot")),
             **{k: float(drv[k]) for k in ("wheel_radius", "track_width", "max_wheel_speed",
@@ -137,8 +131,10 @@ def load_uiabot(path=None) -> UiAbot:
             slip_std=float(odo["slip_std"]), encoder_std=float(odo["encoder_std"]),
             loc_std=tuple(float(v) for v in loc["std"]), loc_tau=float(loc["correlation_time"]),
             laser=laser,
-            H_base_arm=H_from_eta(_eta(fr["base_to_arm_base"], "frames.base_to_arm_base", src)),
-            H_base_camera=H_from_eta(_eta(fr["base_to_camera"], "frames.base_to_camera", src)),
+            H_base_arm=H_from_eta(config_pose(fr["base_to_arm_base"],
+                                              f"{src}: frames.base_to_arm_base")),
+            H_base_camera=H_from_eta(config_pose(fr["base_to_camera"],
+                                                 f"{src}: frames.base_to_camera")),
             H_base_slots=slots)
     except (KeyError, TypeError, ValueError) as exc:
         raise FileFormatError(f"{src}: not a robot file ({type(exc).__name__}: {exc}); "

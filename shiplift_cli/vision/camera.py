@@ -15,8 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError, InputError
-from ..io import camera_info_msg, check_keys
-from ._yaml import read_yaml
+from ..io import camera_info_msg, check_keys, read_yaml
 
 __all__ = ["CameraModel", "load_camera", "default_camera_path", "DISTORTION_MODELS"]
 

@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FileFormatError, require
+from ...io import read_yaml  # the one YAML loader (1.2 numbers, UTF-8, one line)
 from ...io._image import load_image  # the one image-file reader; re-exported
-from ...io._yaml import read_yaml  # the one YAML loader (1.2 numbers, UTF-8, one line)
 from ..classes import COLOURS
 from .infer import letterbox
 

@@ -17,7 +17,7 @@ from importlib.resources import files
 from pathlib import Path
 
 from ...errors import FileFormatError, InputError
-from .._yaml import read_yaml
+from ...io import read_yaml
 from .scene import BRICK_COLORS, DISTRACTOR_COLORS
 from .textures import _photo_linear, photo_files
 
