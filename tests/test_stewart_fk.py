@@ -1,5 +1,7 @@
 """Forward kinematics (Algorithm 3): round trips against IK, warm start, failure reporting."""
 
+import re
+
 import numpy as np
 import pytest
 from _stewart_util import geometry, random_poses, wave_motion
@@ -100,3 +102,68 @@ def test_bad_leg_input():
         fk(G, np.zeros(5))
     with pytest.raises(InputError, match="NaN"):
         fk_series(G, np.full((3, 6), np.nan))
+
+
+# ---- the words FK says and the bookkeeping behind them (issue 31: these had mutants alive)
+
+@pytest.mark.parametrize("idx, want", [
+    ([], "none"),
+    ([5], "5"),
+    ([1, 2, 3, 7, 9, 10], "1-3, 7, 9-10"),
+    (np.array([[1, 2], [3, 8]]), "1-3, 8"),  # any shape, read flat
+    ([4.0, 5.0], "4-5"),  # indices, printed as integers
+    (list(range(0, 16, 2)), "0, 2, 4, 6, 8, 10, 12, 14"),  # eight runs: all of them
+    (list(range(0, 18, 2)), "0, 2, 4, 6, 8, 10, 12, 14, ..."),  # nine: the first eight
+])
+def test_sample_ranges(idx, want):
+    from shiplift_cli.stewart._fk import sample_ranges
+
+    assert sample_ranges(idx) == want
+
+
+def test_fk_result_summary_and_refusal_by_hand():
+    from shiplift_cli.stewart._fk import START_NAMES, FKResult
+
+    empty = FKResult(np.zeros((0, 6)), np.zeros(0), np.zeros(0, int), np.zeros(0, bool), 1e-4,
+                     np.zeros(0, int))
+    assert empty.summary() == {"samples": 0, "max_residual": 0.0, "max_iterations": 0,
+                               "mean_iterations": 0.0, "failed": 0}
+    r = FKResult(np.zeros((4, 6)), np.array([1e-6, 3e-3, 2e-6, 5e-3]), np.array([3, 40, 5, 40]),
+                 np.array([True, False, True, False]), 1e-4, np.array([0, 0, 2, 0]))
+    assert r.summary() == {"samples": 4, "max_residual": 5e-3, "max_iterations": 40,
+                           "mean_iterations": 22.0, "failed": 2,
+                           "start_won": {START_NAMES[0]: 3, START_NAMES[2]: 1}}
+    with pytest.raises(LimitError, match=r"^forward kinematics: 2 sample\(s\) did not converge, "
+                       r"first sample 1 \(residual 3 mm > eps 0\.1 mm after 40 iterations; "
+                       r"failed samples 1, 3\); the leg lengths may be unreachable or noisy: "
+                       r"raise --k-max or --eps-mm, or check the input$"):
+        r.require_converged()
+    with pytest.raises(LimitError, match=r"^stewart fk: 2 sample"):
+        r.require_converged("stewart fk")
+    assert FKResult(*(a[[0, 2]] for a in (r.pose, r.residual, r.iterations, r.converged)),
+                    1e-4).require_converged().n_failed == 0
+
+
+def test_fk_refuses_bad_legs_and_starts_in_words():
+    with pytest.raises(InputError, match=r"^leg positions contain NaN or infinite values$"):
+        fk(G, np.full(6, np.nan))
+    with pytest.raises(InputError, match=r"^leg positions must have shape \(\.\.\., 6\), got "
+                       r"\(3, 5\)$"):
+        fk_series(G, np.zeros((3, 5)))
+    with pytest.raises(InputError, match=r"^a leg series must have shape \(N, 6\), got "
+                       r"\(2, 3, 6\)$"):
+        fk_series(G, np.full((2, 3, 6), 0.025))
+    for bad, shown in ((np.full(6, np.inf), "[inf, inf, inf, inf, inf, inf]"),
+                       ([0.0, 0.0, 0.13], "[0.0, 0.0, 0.13]")):
+        with pytest.raises(InputError, match=r"^the initial pose must be six finite numbers x, y, "
+                           r"z \[m\], roll, pitch, yaw \[rad\]; got " + re.escape(shown) + "$"):
+            fk(G, np.full(6, 0.025), bad)
+
+
+def test_carry_takes_the_last_converged_pose():
+    from shiplift_cli.stewart._fk import _carry
+
+    pose = np.arange(5)[:, None] * np.ones((5, 6))
+    ok = np.array([False, True, False, False, True])
+    e0 = np.full(6, -7.0)
+    np.testing.assert_array_equal(_carry(pose, ok, e0)[:, 0], [-7, 1, 1, 1, 4])

@@ -280,3 +280,134 @@ def test_limit_report_summary_counts_by_hand():
     with pytest.raises(LimitError, match=r"^playing: sample 1 \(t = 10\.000 s\): leg4 .*; slow "
                                          r"it down$"):
         r.raise_if_bad("playing", "slow it down")
+
+
+# ---- clip_legs, reachable_range and their sentences, sample by sample (issue 31: mutants)
+
+def test_clip_legs_without_times_by_hand():
+    v = G.speed_max
+    q = np.full((4, 6), 0.02)
+    q[1, 2] = G.stroke + 0.002  # 2 mm over the top
+    q[3, 0] = -0.0005  # 0.5 mm under the bottom
+    qd = np.zeros((4, 6))
+    qd[1, 2], qd[1, 4], qd[2, 1], qd[0, 3] = 0.01, 0.01, v + 0.003, -(v + 0.001)
+    qc, qdc, rep = clip_legs(G, q, qd)
+    want = q.copy()
+    want[1, 2], want[3, 0] = G.stroke, 0.0
+    np.testing.assert_array_equal(qc, want)
+    want_qd = qd.copy()
+    want_qd[1, 2] = 0.0  # the clamped leg stands still; its neighbour keeps its rate
+    want_qd[2, 1], want_qd[0, 3] = v, -v
+    np.testing.assert_array_equal(qdc, want_qd)
+    assert (rep.stroke_samples, rep.speed_samples, rep.lag_max) == (2, 2, 0.0)
+    assert rep.stroke_max == pytest.approx(0.002, abs=1e-15)
+    assert rep.speed_max == pytest.approx(0.003, abs=1e-15)
+    qc2, qdc2, rep2 = clip_legs(G, q)  # no rates: nothing to say about speed
+    np.testing.assert_array_equal(qc2, want)
+    assert qdc2 is None and (rep2.speed_samples, rep2.speed_max, rep2.lag_max) == (0, 0.0, 0.0)
+    empty = np.zeros((0, 6))
+    qc3, qdc3, rep3 = clip_legs(G, empty, empty, np.zeros(0))
+    assert qc3.shape == qdc3.shape == (0, 6)
+    assert (rep3.stroke_samples, rep3.stroke_max, rep3.speed_samples, rep3.speed_max,
+            rep3.lag_max) == (0, 0.0, 0, 0.0, 0.0)
+
+
+def test_clip_legs_with_times_by_hand():
+    """One leg jumps twice the limit at sample 1 (held back over two samples), one leg pokes a
+    micrometre over the top at sample 5 alone; qd is, leg by leg, the positions' rate where a
+    sample or its neighbour changed and the clipped input elsewhere."""
+    v, dt = G.speed_max, 0.1
+    t = np.arange(8) * dt
+    q = np.full((8, 6), 0.02)
+    q[1:, 0] = 0.02 + 2 * v * dt
+    q[:, 5] = G.stroke - 1e-6
+    q[5, 5] = G.stroke + 1e-6
+    qd = np.full((8, 6), 0.001)  # not the positions' rate: shows where qd was replaced
+    qc, qdc, rep = clip_legs(G, q, qd, t)
+    want = _rate_limit_brute(np.clip(q, 0, G.stroke), t, v)
+    np.testing.assert_allclose(qc, want, rtol=0, atol=1e-15)
+    assert qc[5, 5] == G.stroke and qc[1, 0] < q[1, 0]
+    changed = np.zeros((8, 6), bool)  # leg by leg: a change and its neighbours in time
+    changed[0:4, 0] = True  # the jump (samples 1, 2 held back)
+    changed[4:7, 5] = True  # the poke (sample 5 clamped)
+    rates = np.clip(np.gradient(qc, t, axis=0), -v, v)
+    np.testing.assert_allclose(qdc, np.where(changed, rates, qd), rtol=0, atol=1e-12)
+    assert rep.stroke_samples == 1 and rep.stroke_max == pytest.approx(1e-6, abs=1e-15)
+    assert rep.speed_samples == 2  # samples 1 and 2 were held back
+    assert rep.speed_max == pytest.approx(v, rel=1e-12)  # the jump stepped at 2 v
+    assert rep.lag_max == pytest.approx(v * dt, rel=1e-9)
+    _, qdc_alone, _ = clip_legs(G, q, None, t)  # without qd: the rates everywhere
+    np.testing.assert_allclose(qdc_alone, rates, rtol=0, atol=1e-12)
+    one = np.array([[-0.001, 0.01, 0.051, 0.02, 0.02, 0.02]])  # one sample: nothing to limit
+    q1, qd1, _ = clip_legs(G, one, None, [0.0])
+    np.testing.assert_array_equal(q1, np.clip(one, 0, G.stroke))
+    np.testing.assert_array_equal(qd1, np.zeros((1, 6)))
+
+
+def test_clip_report_sentence():
+    from shiplift_cli.stewart._limits import ClipReport
+
+    assert ClipReport(2, 0.002, 3, 0.0015).sentence() == (
+        "clipped 2 sample(s) to the stroke (max 2.000 mm) and 3 sample(s) to the speed limit "
+        "(up to 1.500 mm/s over it)")
+    assert ClipReport(0, 0.0, 1, 0.25, 0.0004).sentence().endswith(
+        "(up to 250.000 mm/s over it); the legs then run up to 0.400 mm behind the path")
+
+
+def _range_brute(geom, span, n):
+    # the contiguous good interval around home, point by point: a second implementation
+    from shiplift_cli.stewart import leg_lengths
+
+    out = []
+    for k in range(6):
+        s = np.linspace(-span[k], span[k], n)
+        good = []
+        for x in s:
+            eta = np.array(geom.home, float)
+            eta[k] += x
+            rep = check_legs(geom, leg_lengths(geom, eta[None]), None,
+                             jinv_condition(geom, eta[None]))
+            good.append(not (rep.stroke_bad.any() or rep.cond_bad.any()))
+        c = n // 2
+        lo = hi = c
+        while hi < n - 1 and good[hi + 1]:
+            hi += 1
+        while lo > 0 and good[lo - 1]:
+            lo -= 1
+        out.append((s[lo], s[hi]))
+    return np.array(out)
+
+
+def test_reachable_range_against_point_by_point():
+    span = (0.1, 0.1, 0.1, 1.0, 1.0, 1.5)
+    np.testing.assert_array_equal(reachable_range(G, n=201), _range_brute(G, span, 201))
+    # the default resolution (4001 points), checked on heave alone (asymmetric about home)
+    r = reachable_range(G)
+    s = np.linspace(-0.1, 0.1, 4001)
+    assert r[2, 0] in s and r[2, 1] in s and r[2, 0] != -r[2, 1]
+    np.testing.assert_array_equal(r[2], _range_brute(G, span, 4001)[2])
+    # a sweep that stays inside every limit: the range is the sweep, both ends
+    tiny = (1e-3,) * 6
+    np.testing.assert_array_equal(reachable_range(G, span=tiny, n=11),
+                                  np.column_stack([-np.array(tiny), tiny]))
+
+
+def test_reachable_range_says_which_home_limit_breaks():
+    import dataclasses
+    from _stewart_util import similar_hexagon
+
+    tp = np.array(G.tool_points)
+    tp[3, 2] += 0.06  # leg 4's tool joint 60 mm higher: that leg too long at home
+    g = dataclasses.replace(G, tool_points=tp)
+    q4 = np.linalg.norm(np.array([0, 0, G.home_height]) + tp[3] - G.base_points[3]) - G.leg_min
+    with pytest.raises(LimitError, match=rf"^the home pose breaks a limit: leg4 q = "
+                       rf"{q4 * 1e3:.2f} mm is outside the stroke \[0, 50\] mm; check "
+                       r"home_height and leg_min$"):
+        reachable_range(g, n=11)
+    with pytest.warns(Warning):
+        sing = similar_hexagon(0.5)
+    with pytest.raises(LimitError, match=r"^the home pose breaks a limit: cond\(J_inv\) = \S+ "
+                       r"exceeds cond_max 1e\+06 \(home is at or near a singularity\) while every "
+                       r"leg is within the stroke; change the joint layout, or raise cond_max in "
+                       r"the geometry if you accept the conditioning$"):
+        reachable_range(sing, n=11)
