@@ -21,6 +21,7 @@ QOPT = typer.Option(None, "--q", help="Joint angles [rad] in Interbotix order (w
 JOINTS = typer.Argument(None, help="Joint series instead of --q: a sensor_msgs/JointState MCAP "
                         "(a recording of the real arm), .npz or .csv; '-' for stdin.")
 POSE6 = tuple[float, float, float, float, float, float]
+POSE6_METAVAR = "X Y Z ROLL PITCH YAW"
 ORIENT = typer.Option("exact", "--orientation",
                       help="exact (default), nearest (5DOF: closest reachable orientation, the "
                       "error is reported) or top (gripper facing down, keeping the yaw).")
@@ -179,8 +180,9 @@ def ik(
     poses: str | None = typer.Argument(None, help="Pose trajectory instead of --pose (.npz, "
                                           ".mcap PoseStamped, .csv; '-' for stdin)."),
     model: str = MODEL,
-    pose: POSE6 | None = typer.Option(None, "--pose", help="Target x y z [m] roll pitch yaw "
-                                         "[rad] (ZYX) of ee_gripper_link in base_link."),
+    pose: POSE6 | None = typer.Option(None, "--pose", metavar=POSE6_METAVAR,
+                                      help="Target x y z [m] roll pitch yaw [rad] (ZYX) of "
+                                      "ee_gripper_link in base_link (spaces or commas)."),
     branch: str | None = typer.Option(None, "--branch", help="Only this branch: e.g. "
                                          "front-up-noflip (shoulder front|back, elbow up|down, "
                                          "wrist noflip|flip; 5DOF: front-up) or its index."),
@@ -369,9 +371,11 @@ def write_arm_trajectory(dest, tr, model, meta: dict) -> str:
 
 @app.command()
 def trajectory(
-    from_: POSE6 = typer.Option(..., "--from",
-                                help="Start pose x y z [m] roll pitch yaw [rad]."),
-    to: POSE6 = typer.Option(..., "--to", help="Goal pose x y z [m] roll pitch yaw [rad]."),
+    from_: POSE6 = typer.Option(..., "--from", metavar=POSE6_METAVAR,
+                                help="Start pose x y z [m] roll pitch yaw [rad] (spaces or "
+                                "commas)."),
+    to: POSE6 = typer.Option(..., "--to", metavar=POSE6_METAVAR,
+                             help="Goal pose x y z [m] roll pitch yaw [rad]."),
     duration: float = typer.Option(..., "--duration", help="Length of the motion T [s]."),
     output: str = typer.Option(..., "-o", "--output", help="Task + joint series: .npz or "
                                ".mcap (PoseStamped, TwistStamped, JointState); '-' streams MCAP."),

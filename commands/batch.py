@@ -108,7 +108,10 @@ def _exit_status(summary) -> None:
     if summary.stopped_at is not None:
         row = next(r for r in bad if r.input == summary.stopped_at)
         left = summary.not_run
-        raise ShipliftError(f"{Path(row.input).name}: {row.reason}; stopped there"
+        why = row.reason
+        for named in (f"{row.input}: ", f"{Path(row.input).name}: "):  # named once, not twice
+            why = why[len(named):] if why.startswith(named) else why
+        raise ShipliftError(f"{Path(row.input).name}: {why}; stopped there"
                             + (f", {left} inputs not run" if left else "")
                             + " (--keep-going runs the others)")
     if summary.rows and not any(summary.status_of(r) in ("ok", "skipped") for r in summary.rows):

@@ -83,9 +83,9 @@ def compensate(
     check_size(f"--duration {duration:g} at 100 Hz (x 200 values x 8 bytes)",
                (duration + 20.0) * 100 * 200 * 8, MEMORY_CAP, "bytes", "ask for a shorter "
                "--duration")
+    check_outputs(("-o", output, "binary"), ("--plot", plot, "figure"))
     if output is not None and not str(output).endswith(".mcap"):
         raise typer.BadParameter("the recording is an .mcap file", param_hint="-o")
-    check_outputs(("-o", output, "binary"), ("--plot", plot, "figure"))
     live = open_live_view(live_view, speed=speed, tab="compensate")  # a busy port: exit 2 now
     rig = load_rig(scene)
     traj = _waves(waves, hs, tp, heading_deg, scale_xyz, seed, duration + 20.0)

@@ -103,6 +103,33 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
                           soft_wrap=True)
 
 
+def _number_lists(args: list[str]) -> list[str]:
+    """``--start 7,4.8`` as ``--start 7 4.8``: an option that takes several numbers (a tuple,
+    click's nargs > 1) takes them comma-separated in one word too, as ``--q`` does."""
+    if not any("," in a for a in args):  # the usual case costs nothing
+        return args
+    cmd, nargs, out, i = typer.main.get_command(app), {}, [], 0
+    while i < len(args):
+        a = args[i]
+        sub = getattr(cmd, "commands", {}).get(a)
+        if sub is not None and not nargs:  # the next command down the path
+            cmd = sub
+            nargs = {o: p.nargs for p in sub.params if getattr(p, "nargs", 1) > 1 and
+                     getattr(p, "opts", None) for o in p.opts}
+        elif a in nargs and i + 1 < len(args) and "," in args[i + 1]:
+            words = [x.strip() for x in args[i + 1].split(",")]
+            if len(words) != nargs[a]:
+                raise ClickException(f"Invalid value for '{a}': give {nargs[a]} numbers, "
+                                     f"space- or comma-separated; got {len(words)} in "
+                                     f"{args[i + 1]!r}")
+            out += [a, *words]
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns (and, as a console script, exits with) the exit code."""
     from rich.markup import escape
@@ -121,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
-            rv = app(args=args, prog_name="shiplift", standalone_mode=False)
+            rv = app(args=_number_lists(args), prog_name="shiplift", standalone_mode=False)
             if isinstance(rv, int):  # click returns typer.Exit's code when not standalone
                 code = rv
     except typer.Exit as exc:

@@ -24,8 +24,10 @@ app = typer.Typer(help="Mobile-robot navigation on a Nav2 map (YAML + PGM): cost
 
 MAP = typer.Argument(..., help="Nav2 map_server YAML (names its PGM/PNG image), or 'port' for "
                      "the shipped scaled port.")
-START = typer.Option(..., "--start", help="Start position x y in the map frame [m].")
-GOAL = typer.Option(..., "--goal", help="Goal position x y in the map frame [m].")
+START = typer.Option(..., "--start", metavar="X Y", help="Start position x y in the map frame [m] "
+                     "(or X,Y).")
+GOAL = typer.Option(..., "--goal", metavar="X Y", help="Goal position x y in the map frame [m] "
+                    "(or X,Y).")
 START_YAW = typer.Option(None, "--start-yaw-deg", help="Start heading [deg] (drive only; "
                          "default 0).")
 GOAL_YAW = typer.Option(None, "--goal-yaw-deg", help="Heading to turn to at the goal [deg].")
@@ -43,11 +45,11 @@ PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def _check_output(output: Path, allowed: tuple) -> str:
+    check_outputs(("-o", output, None))  # a folder is named as such before its suffix
     suf = output.suffix.lower()
     if suf not in allowed:
         raise typer.BadParameter(f"use one of {', '.join(allowed)}, got {output.name!r}",
                                  param_hint="-o")
-    check_outputs(("-o", output, None))
     return suf
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 from ._common import LIVE_VIEW, LIVE_WAIT, SERIAL_HELP, check_outputs, console_for, open_live_view, positive
@@ -33,7 +35,7 @@ def record(
     interchangeable."""
     from shiplift_cli.hw.realsense.ros import RosTopics, write_rgbd_mcap
     from shiplift_cli.hw.realsense.sim import camera_source
-    from shiplift_cli.io import base_meta, output_format
+    from shiplift_cli.io import base_meta, is_stdio
 
     if camera not in CAMERAS:
         raise typer.BadParameter(f"use one of {', '.join(CAMERAS)}, got {camera!r}",
@@ -42,10 +44,10 @@ def record(
     if output is None and live_view is None:
         raise typer.BadParameter("give the recording (or --live-view to watch the camera)",
                                  param_hint="-o")
-    if output is not None and output_format(output, None) != "mcap":
+    check_outputs(("-o", output, "binary"))  # a folder is named as such before the suffix
+    if output is not None and not is_stdio(output) and Path(output).suffix.lower() != ".mcap":
         raise typer.BadParameter("camera recordings are MCAP: use a .mcap file or '-'",
                                  param_hint="-o")
-    check_outputs(("-o", output, "binary"))
     topics = RosTopics(namespace, name)
     live = open_live_view(live_view, tab="run-demo")  # before the camera starts
     if live is not None and live_wait > 0:

@@ -443,10 +443,10 @@ def detect(
 def _detect_output_kind(output: Path | None, annotate: Path | None) -> bool:
     """Whether ``-o`` is an MCAP (else JSON lines); both outputs checked before any work."""
     to_mcap = output is not None and output.suffix.lower() == ".mcap"
+    check_outputs(("-o", output, "binary" if to_mcap else None), ("--annotate", annotate, "dir"))
     if output is not None and not to_mcap and str(output) != "-" and \
             output.suffix.lower() not in (".jsonl", ".json", ".ndjson"):
         raise typer.BadParameter("use a .jsonl or .mcap file, or '-'", param_hint="-o")
-    check_outputs(("-o", output, "binary" if to_mcap else None), ("--annotate", annotate, "dir"))
     return to_mcap
 
 

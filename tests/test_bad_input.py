@@ -144,22 +144,26 @@ CASES = [
     ("arm-play-zero", ["arm", "play", "{i}/zero.npz", "--port", "sim"], []),
     # outputs: unwritable, existing folder or file, unsupported suffix, binary to a terminal
     ("gen-proc", ["wave", "generate", "--duration", "1", "-o", "/proc/nope/x.npz"], ["/proc"]),
-    ("gen-folder", ["wave", "generate", "--duration", "1", "-o", "{i}/folder"], ["folder"]),
+    ("gen-folder", ["wave", "generate", "--duration", "1", "-o", "{i}/folder"], ["is a folder"]),
     ("gen-under-file", ["wave", "generate", "--duration", "1", "-o", "{i}/a_file/x.npz"],
      ["not a folder"]),
+    ("record-out-folder", ["record", "--serial", "sim", "--frames", "1", "-o", "{i}/folder"],
+     ["is a folder"]),
+    ("record-out-suffix", ["record", "--serial", "sim", "--frames", "1", "-o", "{tmp}/r.npz"],
+     ["MCAP", ".mcap"]),
     ("gen-plot-suffix", ["wave", "generate", "--duration", "1", "-o", "{tmp}/w.npz", "--plot",
                          "{tmp}/w.xyz"], ["--plot", ".xyz"]),
     ("spectrum-plot-suffix", ["wave", "spectrum", "--plot", "{tmp}/s.doc"], [".doc"]),
-    ("spectrum-out-folder", ["wave", "spectrum", "-o", "{i}/folder"], []),
+    ("spectrum-out-folder", ["wave", "spectrum", "-o", "{i}/folder"], ["is a folder"]),
     ("stats-plot-suffix", ["wave", "stats", "{i}/traj.npz", "--plot", "{tmp}/s.gifx"], []),
     ("workspace-plot-suffix", ["stewart", "workspace", "--plot", "{tmp}/w.bad"], [".bad"]),
-    ("ik-out-folder", ["stewart", "ik", "{i}/traj.npz", "-o", "{i}/folder"], ["folder"]),
+    ("ik-out-folder", ["stewart", "ik", "{i}/traj.npz", "-o", "{i}/folder"], ["is a folder"]),
     ("fk-out-proc", ["stewart", "fk", "{i}/joints.npz", "-o", "/proc/x.npz"], []),
     ("play-record-proc", ["stewart", "play", "{i}/traj.npz", "--port", "sim", "-o",
                           "/proc/x.mcap"], ["/proc"]),
     ("compensate-plot-suffix", ["compensate", "--plot", "{tmp}/c.bad"], [".bad"]),
-    ("compensate-out-folder", ["compensate", "-o", "{i}/folder/"], []),
-    ("arm-fk-out-folder", ["arm", "fk", "--q", "0,0,0,0,0,0", "-o", "{i}/folder"], ["folder"]),
+    ("compensate-out-folder", ["compensate", "-o", "{i}/folder/"], ["is a folder"]),
+    ("arm-fk-out-folder", ["arm", "fk", "--q", "0,0,0,0,0,0", "-o", "{i}/folder"], ["is a folder"]),
     ("arm-traj-out-proc", ["arm", "trajectory", "--from", "0.3", "0", "0.2", "0", "0.3", "0",
                            "--to", "0.25", "0.2", "0.15", "0.2", "0.5", "0", "--duration", "1",
                            "-o", "/proc/t.npz"], []),
@@ -167,17 +171,20 @@ CASES = [
     ("demo-out-file", ["run-demo", "--out", "{i}/a_file"], ["a_file"]),
     ("dataset-out-file", ["dataset", "generate", "--out", "{i}/a_file", "--n", "2"], ["a_file"]),
     ("dataset-show-suffix", ["dataset", "show", "{i}", "-o", "{tmp}/p.gif"], []),
-    ("nav-map-out-folder", ["nav", "map", "port", "-o", "{i}/folder"], []),
+    ("nav-map-out-folder", ["nav", "map", "port", "-o", "{i}/folder"], ["is a folder"]),
     ("nav-plan-suffix", ["nav", "plan", "port", "--start", "7", "4.8", "--goal", "1", "4.3",
                          "-o", "{tmp}/p.txt"], []),
+    ("nav-start-three", ["nav", "plan", "port", "--start", "7,4.8,1", "--goal", "1", "4.3",
+                         "-o", "{tmp}/p.npz"], ["'--start'", "give 2 numbers", "got 3 in '7,4.8,1'"]),
+    ("arm-pose-five", ["arm", "ik", "--pose", "0.3,0,0.2,0,0"], ["'--pose'", "give 6 numbers"]),
     ("detect-out-folder", ["detect", str(ROOT / "tests/data/detector_samples/001408.jpg"),
-                           "-o", "{i}/folder"], []),
+                           "-o", "{i}/folder"], ["is a folder"]),
     ("detect-dataset-folder", ["detect", str(ROOT / "datasets/sample")],
      ["one level deep", str(ROOT / "datasets/sample/images/"), "shiplift evaluate"]),
     ("detect-annotate-file", ["detect", str(ROOT / "tests/data/detector_samples/001408.jpg"),
                               "--annotate", "{i}/a_file"], ["a_file"]),
     ("evaluate-out-folder", ["evaluate", str(ROOT / "tests/data/detector_samples"),
-                             "-o", "{i}/folder"], []),
+                             "-o", "{i}/folder"], ["is a folder"]),
     ("evaluate-out-suffix", ["evaluate", str(ROOT / "tests/data/detector_samples"),
                              "-o", "{tmp}/metrics.xyz"], [".xyz", ".json"]),
     ("batch-report-suffix", ["batch", "frame-stats", "{i}/random.mcap", "--out", "{tmp}/b",
@@ -539,6 +546,29 @@ def test_numeric_options_exit_0_or_one_line(tmp_path, hs, tp, duration, heading)
 def test_batch_setup_failure_leaves_nothing(tmp_path, inputs, args):
     rec = inputs / "rec.mcap"
     _check(tmp_path, ["batch", *[a.replace("{rec}", str(rec)) for a in args]])
+
+
+def test_truncated_rgbd_recording_says_where_and_how_long(tmp_path):
+    """Cut after its first frames, an RGB-D recording is "truncated at byte N of SIZE" in one
+    line naming it, in estimate-pose and in the batch (not "before any message": its topic scan
+    decodes nothing, yet messages were there); detect keeps the frames before the cut."""
+    src = tmp_path.parent / f"{tmp_path.name}_rgbd.mcap"
+    assert run_cli("record", "--serial", "sim:3", "--frames", "3", "-o", src).code == 0
+    data = src.read_bytes()
+    cut = tmp_path.parent / f"{tmp_path.name}_cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.8)])
+    size = len(data[: int(len(data) * 0.8)])
+    r = _check(tmp_path, ["estimate-pose", cut, "-o", "{tmp}/p.jsonl"],
+               words=[f"{cut}: truncated at byte", f"of {size}"])
+    assert "before any message" not in r.stderr
+    r = _check(tmp_path, ["batch", "pipeline", cut, "--out", "{tmp}/b"],
+               words=[f"{cut.name}: truncated at byte"])
+    assert r.stderr.count(cut.name) == 1
+    from shiplift_cli.errors import ShipliftWarning
+    from shiplift_cli.io import iter_mcap
+
+    with pytest.warns(ShipliftWarning, match=r"truncated at byte \d+; kept the messages"):
+        assert list(iter_mcap(cut, topics=())) == []
 
 
 def test_truncated_mcap_is_one_line(tmp_path, inputs):

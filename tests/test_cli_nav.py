@@ -82,6 +82,17 @@ def test_plan_on_the_shipped_port(tmp_path):
         _assert_reaches_without_collision("port", z["xy"], (7.0, 4.8), (1.0, 4.3))
 
 
+def test_points_may_be_written_with_commas(tmp_path):
+    """``--start 7,4.8`` is ``--start 7 4.8`` (the form --q takes), the same path bit for bit."""
+    spaced = run_cli("nav", "plan", "port", "--start", 7.0, 4.8, "--goal", 1.0, 4.3,
+                     "-o", tmp_path / "a.npz")
+    commas = run_cli("nav", "plan", "port", "--start", "7,4.8", "--goal", "1.0, 4.3",
+                     "-o", tmp_path / "b.npz")
+    assert spaced.code == commas.code == 0, commas.stderr
+    with np.load(tmp_path / "a.npz") as a, np.load(tmp_path / "b.npz") as b:
+        np.testing.assert_array_equal(a["xy"], b["xy"])
+
+
 def test_no_path_exit_2_no_file(maps):
     out = maps / "path.npz"
     r = run_cli("nav", "plan", maps / "wall.yaml", "--start", 0.8, 1.0, "--goal", 3.2, 2.0, "-o", out)

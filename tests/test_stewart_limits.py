@@ -394,6 +394,7 @@ def test_reachable_range_against_point_by_point():
 
 def test_reachable_range_says_which_home_limit_breaks():
     import dataclasses
+
     from _stewart_util import similar_hexagon
 
     tp = np.array(G.tool_points)

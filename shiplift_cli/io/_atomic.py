@@ -108,11 +108,11 @@ def check_output(path, option: str = "-o", *, suffixes=None, figure: bool = Fals
     p = Path(path)
     if figure:
         suffixes = figure_suffixes()
+    if p.is_dir():
+        raise InputError(f"{option} {p}: is a folder; give a file name inside it")
     if suffixes is not None and p.suffix.lower() not in suffixes:
         raise InputError(f"{option} {p}: unsupported suffix {p.suffix or '(none)'!r}; use one of "
                          f"{', '.join(suffixes)}")
-    if p.is_dir():
-        raise InputError(f"{option} {p}: is a folder; give a file name inside it")
     if not _is_special(p):
         _check_writable_folder(p.parent, option, p)
 

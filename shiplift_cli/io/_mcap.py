@@ -306,7 +306,7 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
     decoders: dict[int, Any] = {}
     contents = contents if contents is not None else McapContents({}, {})
     records = _unchunked(reader.records)
-    good = yielded = 0
+    good = seen = 0  # bytes read whole; message records met (of any topic)
     try:
         while True:
             try:
@@ -320,7 +320,7 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
                 else:
                     why = f"corrupt ({kind}: {exc})" if str(exc) else f"corrupt ({kind})"
                 contents.damaged_at = good
-                if not yielded and why == "truncated":  # nothing usable: one line, the error
+                if not seen and why == "truncated":  # no message at all: one line, the error
                     raise FileFormatError(f"{name}: truncated at byte {good}, before any "
                                           "message") from None
                 warnings.warn(
@@ -338,6 +338,7 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
                 with contextlib.suppress(ValueError, KeyError):
                     contents.meta.update(json.loads(rec.metadata["meta"]))
             elif isinstance(rec, Message):
+                seen += 1
                 ch = channels.get(rec.channel_id)
                 if ch is None or (want is not None and ch.topic not in want):
                     continue
@@ -356,7 +357,6 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
                     warnings.warn(f"{name}: message on {ch.topic} at {rec.log_time} ns could "
                                   f"not be decoded ({exc}); skipped", ShipliftWarning, stacklevel=2)
                     continue
-                yielded += 1
                 yield McapMessage(ch.topic, contents.topics[ch.topic], rec.log_time, msg)
     finally:
         if stream is None and not is_stdio(src):

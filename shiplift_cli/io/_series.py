@@ -152,8 +152,11 @@ def output_format(path, fmt: str | None = None, default_stdout: str = "mcap") ->
         return fmt
     if is_stdio(path):
         return default_stdout
+    if Path(path).is_dir():
+        raise InputError(f"{path}: is a folder; give a file name inside it")
     if suffix not in FORMATS:
-        raise InputError(f"{path}: unknown output suffix .{suffix}; use .npz, .mcap or .csv")
+        raise InputError(f"{path}: unknown output suffix {'.' + suffix if suffix else '(none)'}; "
+                         "use .npz, .mcap or .csv")
     return suffix
 
 

@@ -74,5 +74,5 @@ def _scan(path: str) -> dict:
         for _ in iter_mcap(path, topics=(), contents=contents):
             pass
     if contents.damaged_at is not None:
-        raise FileFormatError(damage_reason(path, contents.damaged_at))
+        raise FileFormatError(f"{path}: {damage_reason(path, contents.damaged_at)}")
     return contents.topics
