@@ -273,7 +273,7 @@ def check_outputs(*specs) -> None:
     Each spec is ``(option, path, kind)`` with kind ``"figure"`` (matplotlib's suffixes),
     ``"image"`` (png/jpg), ``"binary"`` (no terminal for ``-``), ``"dir"`` (an output folder),
     a tuple of suffixes, or ``None`` (any file)."""
-    from shiplift_cli.io import IMAGE_SUFFIXES, check_output, check_output_dir
+    from shiplift_cli.io import IMAGE_OUTPUT_SUFFIXES, check_output, check_output_dir
 
     for option, path, kind in specs:
         if path is None:
@@ -283,7 +283,7 @@ def check_outputs(*specs) -> None:
         elif kind == "figure":
             check_output(path, option, figure=True)
         elif kind == "image":
-            check_output(path, option, suffixes=IMAGE_SUFFIXES)
+            check_output(path, option, suffixes=IMAGE_OUTPUT_SUFFIXES)
         elif kind == "binary":
             check_output(path, option, binary=True)
         else:

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
+from ..io import IMAGE_SUFFIXES
 
-__all__ = ["InputItem", "discover_inputs", "IMAGE_SUFFIXES", "list_images"]
+__all__ = ["InputItem", "discover_inputs", "list_images"]
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@
 """
 
 from ._atomic import (
-    IMAGE_SUFFIXES,
+    IMAGE_OUTPUT_SUFFIXES,
     atomic_output,
     check_output,
     check_output_dir,
@@ -15,6 +15,7 @@ from ._atomic import (
 from ._figures import save_figure
 from ._image import (
     DEPTH_ENCODINGS,
+    IMAGE_SUFFIXES,
     RAW_ENCODINGS,
     CameraInfo,
     camera_info_from_msg,
@@ -85,7 +86,7 @@ from ._yaml import (
 
 __all__ = [
     "atomic_output", "is_stdio", "open_input", "check_output", "check_output_dir",
-    "figure_suffixes", "IMAGE_SUFFIXES",
+    "figure_suffixes", "IMAGE_OUTPUT_SUFFIXES", "IMAGE_SUFFIXES",
     "DEPTH_ENCODINGS", "RAW_ENCODINGS", "CameraInfo", "camera_info_from_msg", "decode_image",
     "depth_m", "field", "image_kind",
     "LATCHED_TOPICS", "MCAP_MAGIC", "qos_profiles_yaml",

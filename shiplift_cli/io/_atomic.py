@@ -20,7 +20,7 @@ from typing import BinaryIO
 from ..errors import FileFormatError, InputError
 
 STDIO = "-"
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+IMAGE_OUTPUT_SUFFIXES = (".png", ".jpg", ".jpeg")  # the image files shiplift writes
 
 
 def is_stdio(path) -> bool:

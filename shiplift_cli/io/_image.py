@@ -24,8 +24,11 @@ import numpy as np
 from ..errors import FileFormatError, require
 
 __all__ = ["RAW_ENCODINGS", "DEPTH_ENCODINGS", "decode_image", "image_from_msg", "swap_rb",
-           "load_image",
+           "load_image", "IMAGE_SUFFIXES",
            "image_kind", "depth_m", "CameraInfo", "camera_info_from_msg", "field"]
+
+# the image files :func:`load_image` (OpenCV) reads, wherever a folder is searched for photos
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp", ".tif", ".tiff")
 
 # encoding -> (numpy dtype of one channel, channels)
 RAW_ENCODINGS = {

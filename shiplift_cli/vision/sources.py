@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import FileFormatError, ShipliftError
 from ..io import (
+    IMAGE_SUFFIXES,
     McapContents,
     RosTime,
     classify_images,
@@ -39,7 +40,7 @@ from ..io import image_topics as _image_topics
 from ..io._streams import IMAGE_TYPES
 from ..io._summary import summary_topics
 from ..io.rgbd import RgbdFrame
-from .detect.yolo_data import IMAGE_SUFFIXES, load_image
+from .detect.yolo_data import load_image
 
 __all__ = ["Problem", "iter_frames", "expand_inputs", "nothing_found", "detection_array_msg",
            "detections_topic", "image_topics", "decode_image_msg", "IMAGE_TYPES", "live_frames"]

@@ -27,17 +27,16 @@ import numpy as np
 
 from ...errors import FileFormatError, require
 from ...io import read_yaml  # the one YAML loader (1.2 numbers, UTF-8, one line)
-from ...io._image import load_image  # the one image-file reader; re-exported
+from ...io._image import IMAGE_SUFFIXES, load_image  # the one image-file reader; re-exported
 from ..classes import COLOURS
 from .infer import letterbox
 
 __all__ = [
-    "IMAGE_SUFFIXES", "DataSplit", "find_split", "read_yolo_labels", "read_names", "load_image",
+    "DataSplit", "find_split", "read_yolo_labels", "read_names", "load_image",
     "Augment", "load_train_sample", "seed_for", "letterbox_sample", "training_split",
     "negatives_split",
 ]
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
 
 
 @dataclass(frozen=True)
