@@ -225,3 +225,180 @@ def test_branch_names_mean_what_they_say():
         assert np.all((S[:, 4] >= 0) == name.endswith("noflip")), name
         front = np.cos(S[:, 0]) * d[:, 0] + np.sin(S[:, 0]) * d[:, 1] > 0
         assert np.all(front == name.startswith("front")), name
+
+
+# ---- why a pose has no solution, in the words a user reads (issue 31: these mutants lived)
+
+def _ik_error(model, eta, **kw):
+    from shiplift_cli.spatial import H_from_eta
+
+    with pytest.raises(Exception) as err:
+        ik(model, H_from_eta(eta), **kw)
+    return err.value
+
+
+def test_out_of_reach_says_by_how_much_and_which_side():
+    """The excess is the wrist centre's distance from the shoulder outside [|a2 - d4|, a2 + d4],
+    computed here from the target by hand (the gripper x axis points along base x)."""
+    wx = load_arm("wx250s")
+    a2, d4, d1, dg = (wx.params[k] for k in ("a2", "d4", "d1", "dg"))
+    far = _ik_error(wx, [1.0, 0, 0.2, 0, 0, 0])
+    excess = math.hypot(1.0 - dg, 0.2 - d1) - (a2 + d4)
+    assert isinstance(far, OutOfReachError)
+    assert str(far) == (
+        f"wx250s: target (1.0000, 0.0000, 0.2000) m is out of reach by {excess * 1e3:.1f} mm (the "
+        f"wrist centre must lie {abs(a2 - d4):.4f}-{a2 + d4:.4f} m from the shoulder; it is beyond "
+        "that shell); move the target closer to the shoulder or change the approach direction")
+    near = _ik_error(wx, [dg, 0, d1, 0, 0, 0])  # the wrist centre on the shoulder itself
+    assert f"out of reach by {abs(a2 - d4) * 1e3:.1f} mm" in str(near)
+    assert "it is inside that shell" in str(near)
+
+
+def test_joint_limit_failure_names_the_branch_the_joint_and_its_limits():
+    import re
+
+    wx = load_arm("wx250s")
+    for kw, what, branch in (({}, "every IK branch", "front-up-flip"),
+                             ({"branch": "front-up-noflip"}, "the requested branch",
+                              "front-up-noflip")):
+        e = _ik_error(wx, [0.16, 0, 0.12, 0, 0, 0], **kw)
+        assert isinstance(e, JointLimitError)
+        m = re.fullmatch(
+            r"wx250s: target \(0\.1600, 0\.0000, 0\.1200\) m is reachable, but " + what +
+            r" breaks a joint limit: the nearest to feasible \(" + branch + r"\) needs elbow = "
+            r"(-?\d+\.\d{4}) rad, outside \[-2\.1467, 1\.6057\]", str(e))
+        assert m, str(e)
+        assert float(m[1]) > wx.q_max[2]  # the value it names is outside those limits
+    assert f"[{wx.q_min[2]:.4f}, {wx.q_max[2]:.4f}]" == "[-2.1467, 1.6057]"
+
+
+def test_orientation_and_bad_input_failures():
+    vx = load_arm("vx300")
+    e = _ik_error(vx, [0.3, 0.1, 0.2, 0, 0, 0])
+    # the gripper axis (base x) out of the vertical plane through (0.3, 0.1): asin(0.1 / |p|)
+    off = math.asin(0.1 / math.hypot(0.3, 0.1))
+    assert isinstance(e, OrientationError)
+    assert str(e) == (
+        f"vx300: target (0.3000, 0.1000, 0.2000) m orientation is not achievable with 5 DOF: the "
+        f"closest reachable one is {math.degrees(off):.3g} deg ({off:.2e} rad) off (the gripper "
+        "axis must lie in the vertical plane through the gripper point); use orientation "
+        "'nearest' or 'top'")
+    from shiplift_cli.errors import InputError
+
+    bad = _ik_error(load_arm("wx250s"), [np.nan, 0, 0.12, 0, 0, 0])
+    assert isinstance(bad, InputError) and str(bad) == (
+        "wx250s: target (nan, 0.0000, 0.1200) m pose is not a finite rigid transform (NaN or "
+        "infinite values)")
+
+
+def test_joint_limits_wider_than_a_turn_pick_the_representative_nearest_q_ref():
+    """A waist that turns +/- (2 pi - 0.1): of the angles 2 pi apart the IK takes the one inside
+    the limits nearest q_ref; on the Interbotix limits, a joint exactly on its limit is in."""
+    import dataclasses
+
+    wx = load_arm("wx250s")
+    q_min, q_max = np.array(wx.q_min), np.array(wx.q_max)
+    q_min[0], q_max[0] = -2 * np.pi + 0.1, 2 * np.pi - 0.1
+    wide = dataclasses.replace(wx, q_min=q_min, q_max=q_max)
+    rest = np.array([-0.3, 0.5, 0.0, 0.4, 0.0])
+    for waist, ref, want in ((-2.0, 4.0, -2.0 + 2 * np.pi), (-2.0, -4.0, -2.0),
+                             (2.0, -4.0, 2.0 - 2 * np.pi), (2.0, 8.0, 2.0)):  # 2 + 2 pi > limit
+        r = ik(wide, fk(wx, np.r_[waist, rest]), np.r_[ref, rest])
+        assert r.success
+        np.testing.assert_allclose(r.q, np.r_[want, rest], atol=1e-9)
+    for edge in (wx.q_min[0], wx.q_max[0]):
+        r = ik(wx, fk(wx, np.r_[edge, rest]), np.r_[edge, rest])
+        assert r.success and abs(r.q[0] - edge) < 1e-9 and wx.q_min[0] <= r.q[0] <= wx.q_max[0]
+
+
+def test_the_scalar_ik_itself_matches_the_batch():
+    """ik() answers through the scalar transcription (``_ik_scalar``) and falls back to the
+    batch when it returns None, so comparing ik() with ik_batch() cannot see a broken scalar
+    path: here the scalar functions answer themselves, on random reachable poses of both arms
+    (5-DOF also in 'nearest' mode, on orientations out of its reach), and give up only where
+    the batch has no solution either."""
+    from shiplift_cli.arm._ik_scalar import _ik_one, _ik_one5
+    from shiplift_cli.spatial import H_from_eta
+
+    rng = np.random.default_rng(7)
+    wx, vx = load_arm("wx250s"), load_arm("vx300")
+    cases = [(wx, "exact", lambda H, q: _ik_one(wx, H, q)),
+             (vx, "exact", lambda H, q: _ik_one5(vx, H, q, True, 1e-5)),
+             (vx, "nearest", lambda H, q: _ik_one5(vx, H, q, False, 1e-5))]
+    for m, mode, scalar in cases:
+        solved = 0
+        for _ in range(60):
+            q = rng.uniform(0.8 * m.q_min, 0.8 * m.q_max)
+            H = fk(m, q)
+            if mode == "nearest":  # turn the gripper out of the arm's vertical plane
+                H = H @ H_from_eta([0, 0, 0, 0, 0, rng.uniform(0.05, 0.3)])
+            q_ref = q + rng.normal(0, 0.05, m.dof)
+            out = scalar(H, q_ref)
+            res = ik_batch(m, H[None], q_ref, orientation=mode)
+            assert (out is None) == (not res.success[0])  # a turned grip may leave the limits
+            if out is None:
+                continue
+            solved += 1
+            k = int(res.valid[0].sum())
+            np.testing.assert_allclose(out[0], res.solutions[0, :k], atol=1e-9)
+            assert tuple(out[1]) == tuple(res.names[b] for b in res.branch[0, :k])
+        assert solved >= 50, (m.name, mode, solved)
+    far = H_from_eta([2.0, 0, 0.2, 0, 0, 0])
+    assert _ik_one(wx, far, None) is None and _ik_one5(vx, far, None, True, 1e-5) is None
+    nan = H_from_eta([np.nan, 0, 0.2, 0, 0, 0])
+    assert _ik_one(wx, nan, None) is None and _ik_one5(vx, nan, None, True, 1e-5) is None
+
+
+def test_ik_result_fields_and_refusals():
+    from shiplift_cli.errors import InputError
+    from shiplift_cli.spatial import H_from_eta
+
+    wx = load_arm("wx250s")
+    H = fk(wx, np.array([0.3, -0.4, 0.6, 0.1, 0.5, -0.2]))
+    r = ik(wx, H)
+    assert r.success and r.reason == "" and r.model is wx and r.q.shape == (6,)
+    np.testing.assert_array_equal(r.target, H)
+    np.testing.assert_array_equal(r.solutions[0], r.q)
+    far = H_from_eta([1.0, 0, 0.2, 0, 0, 0])
+    bad = ik(wx, far, raise_on_failure=False)
+    assert not bad.success and np.isnan(bad.q).all() and bad.q.shape == (6,)
+    assert bad.solutions.shape == (0, 6) and bad.branches == () and "out of reach" in bad.reason
+    np.testing.assert_array_equal(bad.target, far)
+    assert bad.reason.startswith("wx250s: target (1.0000, 0.0000, 0.2000) m is out of reach")
+    with pytest.raises(InputError) as e:
+        ik(wx, np.stack([H, H]))
+    assert str(e.value) == "ik takes one (4, 4) pose; use ik_batch for (2, 4, 4)"
+    with pytest.raises(InputError) as e:
+        ik(wx, H, orientation="bogus")
+    assert str(e.value) == "orientation must be one of exact, nearest, top, got 'bogus'"
+    # a named branch still honours the orientation mode (5 DOF, nearest)
+    vx = load_arm("vx300")
+    turned = fk(vx, np.array([0.2, -0.3, 0.5, 0.4, 0.1])) @ H_from_eta([0, 0, 0, 0, 0, 0.2])
+    rb = ik(vx, turned, branch="front-up", orientation="nearest")
+    assert rb.success and rb.branches == ("front-up",)
+
+
+def test_q_ref_and_q_start_choose_the_branch():
+    wx = load_arm("wx250s")
+    q = np.array([0.3, 0.6, -0.5, 0.2, 0.4, 0.1])  # four branches inside the limits
+    H = fk(wx, q)
+    sols = ik(wx, H).solutions
+    assert len(sols) == 4
+    for s in sols:  # each solution is the answer when q_ref sits near it
+        np.testing.assert_allclose(ik(wx, H, s + 1e-3).q, s, atol=1e-9)
+    # a path follows the branch its start is nearest, and fails naming pose and time
+    Hs = np.stack([fk(wx, q + k * 0.01) for k in range(5)])
+    for s in sols:
+        np.testing.assert_allclose(ik_path(wx, Hs, s)[0], s, atol=1e-9)
+    np.testing.assert_allclose(ik_path(wx, Hs, q), [q + k * 0.01 for k in range(5)], atol=1e-9)
+    Hs = np.stack([fk(wx, np.r_[0.3, -0.4, 0.6, 0.2, 0.5, 0.1])] * 3)
+    Hs[2, 0, 3] = 1.0
+    with pytest.raises(OutOfReachError) as e:
+        ik_path(wx, Hs, t=np.array([0.0, 0.01, 0.02]))
+    assert str(e.value).startswith("pose 2 (t = 0.020 s): wx250s: target (1.0000, ")
+    with pytest.raises(OutOfReachError) as e:
+        ik_path(wx, Hs)
+    assert str(e.value).startswith("pose 2: wx250s: target (1.0000, ")
+    front = ik_path(wx, Hs[:2], branch="front-up-flip")  # not the one nearest home
+    only = ik(wx, Hs[0], branch="front-up-flip").q
+    np.testing.assert_allclose(front, [only, only], atol=1e-9)

@@ -137,3 +137,52 @@ def test_pinv_is_eq22_and_dls_is_bounded_near_a_singularity():
     qd = np.array([0.1, -0.2, 0.3, 0.4, -0.5, 0.6])
     np.testing.assert_allclose(joint_velocities(wx, q, J @ qd), qd, atol=1e-10)
     np.testing.assert_allclose(joint_velocities(wx, q, J @ qd, method="dls"), qd, atol=1e-8)
+
+
+def test_dls_by_hand_on_a_diagonal_jacobian():
+    """(J^T J + lam^2 I)^-1 J^T of a 6 x 2 J with singular values 1 and s, by hand: lam^2 is
+    damping^2 (1 - (s / sigma_min)^2) below sigma_min (adaptive), damping^2 otherwise."""
+    for s in (0.01, 0.03):
+        J = np.zeros((6, 2))
+        J[0, 0], J[1, 1] = 1.0, s
+        lam2 = 0.02 ** 2 * (1 - (s / 0.05) ** 2)
+        want = np.zeros((2, 6))
+        want[0, 0], want[1, 1] = 1 / (1 + lam2), s / (s * s + lam2)
+        np.testing.assert_allclose(dls(J), want, rtol=1e-12)
+        np.testing.assert_allclose(dls(J[None].repeat(3, 0)), want[None].repeat(3, 0), rtol=1e-12)
+        fixed = np.zeros((2, 6))
+        fixed[0, 0], fixed[1, 1] = 1 / (1 + 0.1 ** 2), s / (s * s + 0.1 ** 2)
+        np.testing.assert_allclose(dls(J, 0.1, adaptive=False), fixed, rtol=1e-12)
+    J = np.zeros((6, 2))
+    J[0, 0], J[1, 1] = 1.0, 0.05  # on the edge of the singular region: undamped
+    np.testing.assert_allclose(dls(J), np.linalg.pinv(J), rtol=1e-12)
+    J[1, 1] = 0.2
+    np.testing.assert_allclose(dls(J, sigma_min=0.3), np.array(
+        [[1 / (1 + 4e-4 * (1 - (0.2 / 0.3) ** 2)), 0, 0, 0, 0, 0],
+         [0, 0.2 / (0.04 + 4e-4 * (1 - (0.2 / 0.3) ** 2)), 0, 0, 0, 0]]), rtol=1e-12)
+
+
+def test_arm_model_checks_its_arrays_and_keeps_them_read_only():
+    import dataclasses
+
+    from shiplift_cli.errors import InputError
+
+    wx = load_arm("wx250s")
+    assert not wx.q_min.flags.writeable and not wx.tool.flags.writeable
+    assert not wx.qd_max.flags.writeable
+    m = dataclasses.replace(wx, joint_names=list(wx.joint_names), tool=wx.tool.tolist())
+    assert m.joint_names == wx.joint_names and isinstance(m.tool, np.ndarray)
+    for change, msg in (
+            ({"q_min": wx.q_min[:5]}, "arm model wx250s: q_min needs 6 values, got (5,)"),
+            ({"tool": np.eye(3)}, "arm model wx250s: tool must be 4x4, got (3, 3)"),
+            ({"q_max": np.where(np.arange(6) == 2, wx.q_min, wx.q_max)},
+             "arm model wx250s: q_min >= q_max for joint elbow")):
+        with pytest.raises(InputError) as e:
+            dataclasses.replace(wx, **change)
+        assert str(e.value) == msg
+    four = {k: getattr(wx, k)[:4] for k in ("d", "a", "alpha", "offset", "sign", "q_min", "q_max",
+                                            "qd_max", "q_home")}
+    with pytest.raises(InputError) as e:
+        dataclasses.replace(wx, joint_names=wx.joint_names[:4], **four)
+    assert str(e.value) == ("arm model wx250s: 4 joints; shiplift models the 6-DOF (Table I) "
+                            "and 5-DOF (Table II) Interbotix structures")
