@@ -327,3 +327,46 @@ def test_the_stored_operating_point_is_the_best_f1_or_the_highest_conf_meeting_t
         if meet:
             assert got.recall >= target and all(o.recall < target for o in pts
                                                 if o.conf > got.conf)
+
+
+def test_eval_result_to_dict_by_hand():
+    """The JSON of an evaluation (what `shiplift evaluate -o` writes), built from parts whose
+    every field is known: NaN and infinity become null, nothing is dropped or renamed."""
+    from shiplift_cli.vision.detect.metrics import (
+        ClassMetrics,
+        EvalResult,
+        FalseCauses,
+        MissCauses,
+        OperatingPoint,
+        RecallBin,
+    )
+
+    red = ClassMetrics("red", 3, 0.5, 0.75, 0.6, 1.0, float("nan"))
+    allc = ClassMetrics("all", 5, 0.4, 0.7, 0.55, 0.9, 0.8)
+    bins = (RecallBin("visible", 0.5, 0.75, 4, 0.25), RecallBin("area", 9216.0, math.inf, 2,
+                                                                float("nan")))
+    r = EvalResult((red,), allc, 0.25, 7, 11, bins, MissCauses(0.25, 0.3, taken=1, low_score=2),
+                   (OperatingPoint(0.25, 0.5, 0.5), OperatingPoint(0.5, 0.0, 0.0)),
+                   FalseCauses(0.25, 0.3, duplicate=1, background=2))
+    d = r.to_dict()
+    assert d["conf"] == 0.25 and d["n_images"] == 7 and d["n_detections"] == 11
+    assert d["classes"] == [{"name": "red", "n_gt": 3, "ap50_95": 0.5, "ap50": 0.75,
+                             "ar100": 0.6, "precision": 1.0, "recall": None}]
+    assert d["overall"] == {"name": "all", "n_gt": 5, "ap50_95": 0.4, "ap50": 0.7, "ar100": 0.55,
+                            "precision": 0.9, "recall": 0.8}
+    assert d["recall_by"] == [{"by": "visible", "lo": 0.5, "hi": 0.75, "n_gt": 4, "recall": 0.25},
+                              {"by": "area", "lo": 9216.0, "hi": None, "n_gt": 2, "recall": None}]
+    assert d["misses"] == {"conf": 0.25, "loose_iou": 0.3, "n_missed": 3, "taken": 1,
+                           "wrong_class": 0, "low_score": 2, "loose_box": 0, "not_found": 0}
+    assert d["sweep"] == [{"conf": 0.25, "precision": 0.5, "recall": 0.5, "f1": 0.5},
+                          {"conf": 0.5, "precision": 0.0, "recall": 0.0, "f1": 0.0}]
+    assert d["false_boxes"] == {"conf": 0.25, "loose_iou": 0.3, "n_false": 3, "duplicate": 1,
+                                "wrong_class": 0, "fragment": 0, "merged": 0, "loose": 0,
+                                "background": 2}
+    json.dumps(d, allow_nan=False)  # strict JSON
+    bare = EvalResult((), allc, 0.5, 0, 0).to_dict()
+    assert bare["misses"] is None and bare["false_boxes"] is None
+    assert bare["recall_by"] == [] and bare["sweep"] == [] and bare["classes"] == []
+    assert [b.label() for b in bins] == ["visible 0.5-0.75", "area >= 9216 px²"]
+    assert RecallBin("area", 0, 1024.0, 1, 1.0).label() == "area < 1024 px²"
+    assert RecallBin("area", 1024.0, 9216.0, 1, 1.0).label() == "area 1024-9216 px²"

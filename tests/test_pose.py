@@ -291,3 +291,50 @@ def test_back_projection_undoes_lens_distortion():
     rgb, depth, box, _ = (np.zeros((H, W, 3), np.uint8), np.zeros((H, W)), (10, 10, 50, 50), None)
     with pytest.raises(InputError, match="distortion"):
         estimate_pose(rgb, depth, K, box, D=[0.1, 0.2])
+
+
+def test_input_checks_in_words_and_what_they_clean(one_brick):
+    """Each refusal names what to give; a float image is clipped to 0..255 and depth that is
+    NaN, infinite or <= 0 is missing (the same estimate as with those pixels at 0)."""
+    rgb, depth, box, H_c_b = one_brick
+    for args, msg in (
+            ((rgb[..., 0], depth, K), "rgb must be an (H, W, 3) image, got shape (480, 640)"),
+            ((rgb[..., :2], depth, K), "rgb must be an (H, W, 3) image, got shape (480, 640, 2)"),
+            ((rgb, depth[:, :-1], K), "depth (480, 639) must be aligned to the colour image "
+                                      "(480, 640) (same size)")):
+        with pytest.raises(InputError) as e:
+            estimate_pose(*args, box)
+        assert str(e.value) == msg
+    for bad in (np.diag([0.0, 604.6, 1.0]), np.diag([604.5, 0.0, 1.0]), np.eye(2)):
+        with pytest.raises(InputError) as e:
+            estimate_pose(rgb, depth, bad, box)
+        assert str(e.value) == f"K must be a 3x3 camera matrix with fx, fy > 0, got {bad.tolist()}"
+    Kc = K.copy()
+    Kc[1, 1] = 0.5  # fy > 0 but under 1 px: still a camera matrix
+    estimate_pose(rgb, depth, Kc, box)
+    ref = estimate_pose(rgb, depth, K, box)
+    # a float image: clipped to 0..255 (over white and under black), as uint8 would hold it
+    over = np.where(rgb > 200, 400.0, np.where(rgb < 20, -300.0, rgb.astype(float)))
+    as_u8 = np.where(rgb > 200, 255, np.where(rgb < 20, 0, rgb)).astype(np.uint8)
+    r_f, r_u = estimate_pose(over, depth, K, box), estimate_pose(as_u8, depth, K, box)
+    assert r_f.colour == r_u.colour and np.array_equal(r_f.H_c_b, r_u.H_c_b)
+    holes = depth.copy()
+    holes[::7, ::5] = np.nan
+    holes[3::7, ::5] = -1.0
+    holes[5::7, ::5] = np.inf
+    zeros = np.where(np.isfinite(holes) & (holes > 0), holes, 0.0)
+    a, b = estimate_pose(rgb, holes, K, box), estimate_pose(rgb, zeros, K, box)
+    assert a.ok and np.array_equal(a.H_c_b, b.H_c_b) and a.confidence == b.confidence
+    assert ref.ok and pose_error(ref.H_c_b, H_c_b)["position"] < 0.005
+
+
+def test_estimate_pose_is_estimate_poses_of_one_box(noisy_scenes):
+    s = noisy_scenes[0]
+    box = s["bricks"][0]["box"]
+    H_m_c = look_down_pose(0.8, np.radians(40.0))
+    colour = s["bricks"][0]["colour"]
+    one = estimate_pose(s["rgb"], s["depth"], K, box, H_m_c=H_m_c, label=colour)
+    many = estimate_poses(s["rgb"], s["depth"], K, [box], H_m_c=H_m_c, seed=0, labels=[colour])[0]
+    assert one.ok and one.colour == many.colour == colour
+    np.testing.assert_allclose(one.H_c_b, many.H_c_b, atol=1e-9)
+    np.testing.assert_allclose(one.H_m_b, H_m_c @ one.H_c_b, atol=1e-12)
