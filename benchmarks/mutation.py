@@ -43,7 +43,11 @@ PACKAGES = {
                                      "tests/test_arm_model.py", "tests/test_arm_trajectory.py",
                                      "tests/test_arm_cli.py", "tests/test_arm_hints_cli.py"],
             0.85),
-    "io": (["shiplift_cli/io/*"], ["tests/test_io.py", "tests/test_mcap_chunk.py"], 0.85),
+    # io without live.py (a WebSocket server, held by tests/test_live.py's timing tests)
+    "io": (["shiplift_cli/io/_*", "shiplift_cli/io/register.py", "shiplift_cli/io/rgbd.py"],
+           ["tests/test_io.py", "tests/test_mcap_chunk.py", "tests/test_mcap_writing.py",
+            "tests/test_image_codec.py", "tests/test_streams.py", "tests/test_register.py",
+            "tests/test_real_recordings.py", "tests/test_config_pose.py"], 0.85),
     "nav-planning": (["shiplift_cli/nav/_planner.py", "shiplift_cli/nav/_costmap.py",
                       "shiplift_cli/nav/_map.py"],
                      ["tests/test_nav_plan.py", "tests/test_nav_map.py"], 0.70),
