@@ -21,7 +21,16 @@ except ImportError:  # pragma: no cover - older typer on the click package
     from click import core as click_core
     from click import globals as click_globals
 
-err_console = Console(stderr=True, highlight=False)
+class _Console(Console):
+    """rich's Console, but a pipe closed early (``| head``) ends the run as the end of a
+    pipeline: BrokenPipeError, which ``main`` turns into exit 0, not rich's silent exit 1."""
+
+    def on_broken_pipe(self) -> None:
+        self.quiet = True
+        raise BrokenPipeError
+
+
+err_console = _Console(stderr=True, highlight=False)
 settings = {"verbose": False}  # the root's --verbose
 
 
@@ -42,11 +51,11 @@ def console_for(output: str | None = None) -> Console:
     that a run whose data cannot be written (``-o - > /dev/full``) gives a script exactly one
     stderr line, the error."""
     if output is not None and str(output) == "-":
-        c = Console(file=io.StringIO(), highlight=False, width=err_console.width,
+        c = _Console(file=io.StringIO(), highlight=False, width=err_console.width,
                     force_terminal=err_console.is_terminal, color_system=err_console.color_system)
         _held.append(c)
         return c
-    return Console(highlight=False)
+    return _Console(highlight=False)
 
 
 def release_reports(ok: bool) -> None:

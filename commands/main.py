@@ -7,6 +7,7 @@ shows ShipliftWarnings in yellow, and prints tracebacks only with ``--debug``. H
 
 from __future__ import annotations
 
+import errno
 import sys
 import warnings
 
@@ -193,10 +194,16 @@ def main(argv: list[str] | None = None) -> int:
                           highlight=False, soft_wrap=True)
         code = 2
     except OSError as exc:  # last resort: a file or device the commands did not check first
-        where = exc.filename if exc.filename is not None else "a file or device"
-        err_console.print(f"[red]error:[/red] {where}: {exc.strerror or exc}; check the path, "
-                          "its permissions and the free space", markup=True, highlight=False,
-                          soft_wrap=True)
+        if exc.filename is None and (exc.errno in (errno.ENOSPC, errno.EFBIG) or
+                                     not _stdout_writable()):  # a table to `> /dev/full`
+            err_console.print(f"[red]error:[/red] stdout: cannot be written ({exc.strerror or exc});"
+                              " nothing complete was written there", markup=True,
+                              highlight=False, soft_wrap=True)
+        else:
+            where = exc.filename if exc.filename is not None else "a file or device"
+            err_console.print(f"[red]error:[/red] {where}: {exc.strerror or exc}; check the "
+                              "path, its permissions and the free space", markup=True,
+                              highlight=False, soft_wrap=True)
         code = 2
     except Exception as exc:  # internal failure
         if _state["debug"]:
@@ -210,6 +217,16 @@ def main(argv: list[str] | None = None) -> int:
         warnings.showwarning = old_show
         _common.release_reports(code == 0)
     return code if isinstance(code, int) else 1
+
+
+def _stdout_writable() -> bool:
+    """False when stdout refuses what it holds (a full disk, a closed pipe): the OSError that
+    named no file came from there."""
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError):
+        return False
+    return True
 
 
 def _sigterm_as_interrupt() -> None:

@@ -452,6 +452,25 @@ def test_stdout_to_a_full_disk_is_one_line(args):
     assert ok.returncode == 0 and ok.stderr.strip(), ok.stderr  # the report, after the data
 
 
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+@pytest.mark.parametrize("args", ["wave spectrum", "wave spectrum -o -", "wave stats {traj}"])
+def test_tables_to_a_full_disk_name_stdout_and_a_closed_pipe_is_no_error(args, inputs):
+    """A table or CSV that rich prints: stdout on a full disk is "stdout: cannot be written"
+    (not "a file or device"); a reader that stops early (``| head``) ends the run with exit 0
+    and nothing on stderr (rich alone would exit 1 in silence)."""
+    cmd = f"{Path(sys.executable).parent / 'shiplift'} {args.format(traj=inputs / 'traj.npz')}"
+    p = subprocess.run(f"{cmd} > /dev/full", shell=True, capture_output=True, timeout=120)
+    err = p.stderr.decode().strip().splitlines()
+    assert p.returncode == 2 and err == [
+        "error: stdout: cannot be written (No space left on device); nothing complete was "
+        "written there"], p.stderr
+
+    if "-o -" in args:  # 10000 rows, far more than a pipe holds: the writer meets the close
+        p = subprocess.run(f"set -o pipefail; {cmd} --points 10000 | head -c 1 > /dev/null",
+                           shell=True, capture_output=True, timeout=120, executable="/bin/bash")
+        assert p.returncode == 0 and not p.stderr.strip(), (p.returncode, p.stderr)
+
+
 def test_coco_with_an_unknown_category_or_a_nan_box_names_the_annotation(tmp_path):
     import json
 
