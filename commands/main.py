@@ -104,12 +104,12 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
                           soft_wrap=True)
 
 
-def _number_lists(args: list[str]) -> list[str]:
+def _number_lists(cmd, args: list[str]) -> list[str]:
     """``--start 7,4.8`` as ``--start 7 4.8``: an option that takes several numbers (a tuple,
     click's nargs > 1) takes them comma-separated in one word too, as ``--q`` does."""
     if not any("," in a for a in args):  # the usual case costs nothing
         return args
-    cmd, nargs, out, i = typer.main.get_command(app), {}, [], 0
+    nargs, out, i = {}, [], 0
     while i < len(args):
         a = args[i]
         sub = getattr(cmd, "commands", {}).get(a)
@@ -149,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
-            rv = app(args=_number_lists(args), prog_name="shiplift", standalone_mode=False)
+            cmd = typer.main.get_command(app)  # built once: `app(...)` would build it again
+            rv = cmd(args=_number_lists(cmd, args), prog_name="shiplift", standalone_mode=False)
             if isinstance(rv, int):  # click returns typer.Exit's code when not standalone
                 code = rv
     except typer.Exit as exc:
@@ -194,8 +195,8 @@ def main(argv: list[str] | None = None) -> int:
                           highlight=False, soft_wrap=True)
         code = 2
     except OSError as exc:  # last resort: a file or device the commands did not check first
-        if exc.filename is None and (exc.errno in (errno.ENOSPC, errno.EFBIG) or
-                                     not _stdout_writable()):  # a table to `> /dev/full`
+        if exc.filename is None and exc.errno in (errno.ENOSPC, errno.EFBIG):
+            # no file named: stdout (a table to `> /dev/full`); files are named by their writers
             err_console.print(f"[red]error:[/red] stdout: cannot be written ({exc.strerror or exc});"
                               " nothing complete was written there", markup=True,
                               highlight=False, soft_wrap=True)
@@ -217,16 +218,6 @@ def main(argv: list[str] | None = None) -> int:
         warnings.showwarning = old_show
         _common.release_reports(code == 0)
     return code if isinstance(code, int) else 1
-
-
-def _stdout_writable() -> bool:
-    """False when stdout refuses what it holds (a full disk, a closed pipe): the OSError that
-    named no file came from there."""
-    try:
-        sys.stdout.flush()
-    except (OSError, ValueError):
-        return False
-    return True
 
 
 def _sigterm_as_interrupt() -> None:
