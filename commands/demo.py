@@ -47,7 +47,8 @@ def run_demo(
                                                help="With --hardware: the Stewart platform's "
                                                "serial port (/dev/ttyACM0), or 'sim' / "
                                                "'sim:KIND@N' (drop, garble, latency, "
-                                               "disconnect from request N on)."),
+                                               "disconnect from request N on; "
+                                               "'sim:latency=0.04@N': 40 ms per reply)."),
     baud: int | None = typer.Option(None, "--baud", callback=dxl_baud, help="With an arm port: Dynamixel bus "
                                        "rate in bit/s (default the layout's, 1000000)."),
     live_view: str | None = LIVE_VIEW,

@@ -45,6 +45,9 @@ def test_port_options_are_checked_first(tmp_path, args, words):
      "Stewart platform (--stewart-port sim:drop): "),
     (("--stewart-port", "sim:garble"), "no valid reply to V after 3 tries"),
     (("--stewart-port", "sim:nonsense"), "unknown fault 'nonsense'"),
+    (("--stewart-port", "sim:latency=nan@3"), "latency must be within [0, 10] s, got nan"),
+    (("--stewart-port", "sim:drop=0.5"), "only latency takes a value (latency=SECONDS)"),
+    (("--stewart-port", "sim:latency=fast"), "expected latency=SECONDS, got 'latency=fast'"),
     (("--stewart-port", "/nonexistent/ttyACM0"), "cannot open the serial port"),
     # the arm answers, the platform does not: the arm is stopped too (torque off)
     (("--vx300-port", "sim", "--stewart-port", "sim:disconnect"),
@@ -217,9 +220,7 @@ def test_widowx_compensates_in_real_time_on_the_simulated_platform_and_arm(tmp_p
     from shiplift_cli.io import iter_mcap
     from shiplift_cli.io._mcap import McapContents
 
-    # a test machine shares its cores: allow 0.5 s behind the wall clock (the device default
-    # is 0.1 s); the platform and arm twins move on the wall clock all the same
-    monkeypatch.setattr(ship_plant, "MAX_LAG_S", 0.5)
+    assert ship_plant.MAX_LAG_S == 0.1   # the README's "stops if it falls 100 ms behind"
     buses = _spy_buses(monkeypatch)
     platforms = _spy_platforms(monkeypatch)
     r = run_cli("run-demo", "--hardware", "--wx250s-port", "sim", "--stewart-port", "sim",
@@ -231,9 +232,12 @@ def test_widowx_compensates_in_real_time_on_the_simulated_platform_and_arm(tmp_p
     m = re.search(r"run 1: 1651 cycles, RMS ([0-9.]+) mm \(measured\), gripper closed "
                   r"([0-9.]+) mm from its target", did)
     assert m, did
-    # compensating: ~1 mm on a quiet machine, a few mm when late cycles pile up on a loaded
-    # one; without compensation the same waves give ~39 mm (benchmarks/compensate.py)
-    assert float(m.group(1)) < 10.0 and float(m.group(2)) < 8.0
+    # compensating: 0.6 mm measured on the twins (also with two other processes on the two
+    # cores), as the simulated loop's 0.67 mm; feedback only gives 4.9 mm and no compensation
+    # 39 mm on the same waves (benchmarks/compensate.py), so 1.5 mm holds the full loop
+    assert float(m.group(1)) < 1.5 and float(m.group(2)) < 1.5
+    m = re.search(r"([0-9]+) late cycles \(worst ([0-9.]+) ms\)", did)
+    assert m and float(m.group(2)) < 100.0
     assert set(contents.meta["hardware"]) == {"wx250s"}
     assert " ".join(r.out.split()).count("hardware (sim)") == 2  # the platform and the WidowX
     sim, = platforms
@@ -278,6 +282,47 @@ def test_the_loop_stops_when_it_falls_behind_real_time():
     now[0] = 0.100
     with pytest.raises(DeviceError, match="fell 70 ms behind real time at cycle 2"):
         plant.tick(2)
+
+
+def test_the_loop_stops_at_the_default_100_ms_behind():
+    from shiplift_cli.errors import DeviceError
+    from shiplift_cli.hw.ship_plant import HardwarePlant
+
+    now = [0.0]
+    plant = HardwarePlant(None, None, None, 100.0, clock=lambda: now[0], sleep=lambda s: None)
+    plant._start = 0.0
+    now[0] = 0.010 + 0.0995
+    plant.tick(0)                      # 99.5 ms late: counted, goes on
+    assert plant.late == 1
+    now[0] = 0.020 + 0.1005
+    with pytest.raises(DeviceError, match=r"fell 100 ms behind .* \(0.01 s; limit 100 ms\)"):
+        plant.tick(1)
+
+
+@pytest.mark.slow
+def test_a_slow_platform_link_stops_the_loop_100_ms_behind_and_both_devices(tmp_path,
+                                                                           monkeypatch):
+    """The platform's twin answers every request 40 ms late from request 800 on (within the
+    driver's 50 ms timeout, so a slow link, not a dead one): each 10 ms cycle then takes over
+    40 ms, the loop falls ~30 ms further behind per cycle, and it stops at its first cycle more
+    than 100 ms behind, with the arm's torque off in order and the platform stopped."""
+    import re
+
+    buses = _spy_buses(monkeypatch)
+    r = run_cli("run-demo", "--hardware", "--wx250s-port", "sim",
+                "--stewart-port", "sim:latency=0.04@800", "--bricks", 1, "--seed", 1,
+                "--out", tmp_path / "o")
+    _one_line(r, progress=True)
+    m = re.search(r"the compensation loop fell ([0-9]+) ms behind real time at cycle ([0-9]+) "
+                  r"\(([0-9.]+) s; limit 100 ms\); stopped", r.stderr)
+    assert m, r.stderr
+    # stopped at the first check past 100 ms: one cycle later it would be ~30 ms further
+    assert 100 <= int(m.group(1)) < 100 + 40 + 20
+    assert int(m.group(2)) > 3                                  # it ran before the link slowed
+    assert "torque off, in order" in r.stderr and "Stewart platform: stop acknowledged" in r.stderr
+    (cfg, bus), = buses
+    assert _torque_offs_after_last_on(bus) == [9, 8, 7, 6, 5, 4, 3, 2, 1]
+    assert not (tmp_path / "o").exists()
 
 
 def test_the_platform_plan_is_clamped_and_held_to_the_speed_limit_before_the_check():

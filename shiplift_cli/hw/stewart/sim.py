@@ -283,22 +283,35 @@ def _home_q(geom: StewartGeometry) -> np.ndarray:
 def parse_sim_spec(spec: str) -> SimFaults | None:
     """Faults from a port value: ``sim`` (none) or ``sim:KIND`` / ``sim:KIND@N``, a persistent
     fault (drop, garble, latency, disconnect) from request N on, as ``stewart play --sim-fault
-    KIND --sim-fault-after N``. Raises ValueError."""
+    KIND --sim-fault-after N``; ``sim:latency=S@N`` sets the extra delay per reply to S seconds
+    (default 0.5 s, past the driver's timeout; below it a slow link rather than a dead one).
+    Raises ValueError."""
     _, _, rest = spec.partition(":")
     rest = rest.strip()
     if not rest:
         return None
     kind, at, after = rest.partition("@")
+    kind, eq, value = kind.partition("=")
     if kind not in FAULT_KINDS:
         raise ValueError(f"unknown fault {kind!r} (use {', '.join(FAULT_KINDS)}, optionally "
                          "@N: from request N on)")
+    latency = 0.5
+    if eq:
+        if kind != "latency":
+            raise ValueError(f"only latency takes a value (latency=SECONDS), got {rest!r}")
+        try:
+            latency = float(value)
+        except ValueError:
+            raise ValueError(f"expected latency=SECONDS, got {rest!r}") from None
+        if not 0.0 <= latency <= 10.0:
+            raise ValueError(f"latency must be within [0, 10] s, got {value}")
     try:
         n = int(after) if at else 0
     except ValueError:
         raise ValueError(f"expected KIND@N with a request number N, got {rest!r}") from None
     if n < 0:
         raise ValueError(f"the request number must be >= 0, got {n}")
-    return SimFaults.persistent(kind, n)
+    return SimFaults.persistent(kind, n, latency=latency)
 
 
 @contextlib.contextmanager
