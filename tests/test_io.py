@@ -197,6 +197,12 @@ def test_sniff():
     assert sniff(b"PK\x03\x04") == "npz"
     assert sniff(b"# meta: {}\nt,x") == "csv"
     assert sniff(b"\x00\x01\x02") is None
+    assert sniff(b"  t,a\n0,1") == "csv" and sniff(b"time,a\n") == "csv"
+    assert sniff(b"# Jos\xe9's log\nt,x\n") == "csv"            # a Latin-1 comment
+    assert sniff(b"# Jos\xe9's log\n0,1\n") is None              # ... with no header after it
+    meta = '# meta: {"note": "' + "\u00b0" * 200 + '"}'       # a long line cut mid-character
+    assert sniff(meta.encode()[:300]) == "csv"
+    assert sniff(b"#\xff\xfe\xfd and so on\n\x00") is None
 
 
 def test_reader_streams_without_loading_everything(tmp_path):
@@ -286,3 +292,109 @@ def _current_umask() -> int:
     m = os.umask(0)
     os.umask(m)
     return m
+
+
+def test_pose_and_joint_state_builders_round_trip_through_mcap(tmp_path):
+    """The message builders, written and read back by the ROS 2 CDR codec: every field, the
+    quaternion as scipy computes it from the same matrix (sign fixed by w >= 0)."""
+    from scipy.spatial.transform import Rotation
+
+    from shiplift_cli.io._ros import joint_state_msg, pose_stamped_msg
+
+    R = Rotation.from_euler("ZYX", [0.7, -0.3, 0.2])
+    H = np.eye(4)
+    H[:3, :3], H[:3, 3] = R.as_matrix(), [1.5, -2.0, 0.25]
+    p = tmp_path / "m.mcap"
+    with open_mcap_writer(p) as w:
+        w.write("/pose", "geometry_msgs/PoseStamped", pose_stamped_msg(12.25, "map", H), 12.25)
+        w.write("/js", "sensor_msgs/JointState",
+                joint_state_msg(3.5, ("a", "b"), np.array([1, 2]), qd=[0.5, -0.5]), 3.5)
+        w.write("/js", "sensor_msgs/JointState",
+                joint_state_msg(4.0, ["a"], [1.0], effort=[2.0], frame_id="arm"), 4.0)
+    msgs = list(iter_mcap(p))
+    pose = msgs[0].msg
+    assert (pose.header.stamp.sec, pose.header.stamp.nanosec) == (12, 250_000_000)
+    assert pose.header.frame_id == "map"
+    pos = pose.pose.position
+    assert (pos.x, pos.y, pos.z) == (1.5, -2.0, 0.25)
+    o = pose.pose.orientation
+    q = R.as_quat() * np.sign(R.as_quat()[3])
+    np.testing.assert_allclose([o.x, o.y, o.z, o.w], q, atol=1e-15)
+    js = msgs[1].msg
+    assert list(js.name) == ["a", "b"] and list(js.position) == [1.0, 2.0]
+    assert list(js.velocity) == [0.5, -0.5] and list(js.effort) == []
+    assert js.header.frame_id == "" and js.header.stamp.sec == 3
+    assert js.header.stamp.nanosec == 500_000_000
+    js2 = msgs[2].msg
+    assert list(js2.velocity) == [] and list(js2.effort) == [2.0] and js2.header.frame_id == "arm"
+
+
+def test_topic_matches_whole_segments():
+    from shiplift_cli.io._streams import topic_matches
+
+    assert topic_matches("/camera/camera/color/image_raw", "color/image_raw")
+    assert topic_matches("/camera/camera/color/image_raw", "/color/image_raw/")
+    assert topic_matches("color/image_raw", "/color/image_raw")
+    assert not topic_matches("/camera/aligned_depth_to_color/image_raw", "color/image_raw")
+    assert not topic_matches("/camera/xcolor/image_raw", "color/image_raw")
+    assert not topic_matches("/color/image_raw/compressed", "color/image_raw")
+    assert not topic_matches("/c/image_raw", "image_rawX") and topic_matches("X", "X")
+
+
+def test_figure_suffixes_are_matplotlibs():
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from shiplift_cli.io._atomic import figure_suffixes
+
+    got = figure_suffixes()
+    assert {".png", ".pdf", ".svg", ".jpg", ".eps"} <= set(got) and list(got) == sorted(got)
+    assert set(got) == {"." + k for k in FigureCanvasBase.get_supported_filetypes()}
+
+
+def test_a_stream_without_tell_gets_right_offsets():
+    """stdout cannot tell(); the writer counts the bytes itself, and the footer's summary
+    offset must point at the summary the mcap library then reads."""
+    from mcap.reader import make_reader
+
+    from shiplift_cli.io import McapWriter
+
+    class Pipe:
+        def __init__(self):
+            self.buf = io.BytesIO()
+
+        def write(self, b):
+            return self.buf.write(b)
+
+    p = Pipe()
+    w = McapWriter(p, indexed=False)
+    for i in range(7):
+        w.write("/p", "geometry_msgs/PoseStamped", {"header": {"stamp": {"sec": i, "nanosec": 0},
+                                                               "frame_id": "n"}}, i)
+    w.finish()
+    summary = make_reader(io.BytesIO(p.buf.getvalue())).get_summary()
+    assert summary.statistics.message_count == 7
+    assert [c.topic for c in summary.channels.values()] == ["/p"]
+
+
+def test_transforms_round_trip_through_tf_messages(tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    from shiplift_cli.io._ros import pose_array_msg, tf_msg
+
+    H = np.eye(4)
+    H[:3, :3] = Rotation.from_rotvec([0.1, -0.4, 0.25]).as_matrix()
+    H[:3, 3] = [0.5, -1.25, 2.0]
+    p = tmp_path / "tf.mcap"
+    with open_mcap_writer(p) as w:
+        w.write("/tf", "tf2_msgs/TFMessage", tf_msg(2.0, [("map", "base_link", H),
+                                                          ("base_link", "cam", np.eye(4))]), 2.0)
+        w.write("/poses", "geometry_msgs/PoseArray", pose_array_msg(2.0, "map", [H, H]), 2.0)
+    tf, poses = (m.msg for m in iter_mcap(p))
+    a, b = tf.transforms
+    assert (a.header.frame_id, a.child_frame_id, b.child_frame_id) == ("map", "base_link", "cam")
+    tr, q = a.transform.translation, a.transform.rotation
+    assert (tr.x, tr.y, tr.z) == (0.5, -1.25, 2.0)
+    np.testing.assert_allclose(Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix(), H[:3, :3],
+                               atol=1e-12)
+    assert [(p_.position.x, p_.position.y, p_.position.z) for p_ in poses.poses] == \
+        [(0.5, -1.25, 2.0)] * 2

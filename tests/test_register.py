@@ -10,6 +10,8 @@ import cv2
 import numpy as np
 import pytest
 from conftest import boxes_msg, run_cli
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from shiplift_cli.io import camera_info_msg, image_msg, open_mcap_writer, tf_msg
 from shiplift_cli.io.register import register_depth
@@ -178,3 +180,54 @@ def test_batch_registers_sdk_layout_depth(rendered, tmp_path):
                 "0.005")
     assert r.code == 2 and "no depth frame within 5 ms (nearest 10 ms away)" in r.stderr
     assert "--sync-tolerance" in r.stderr
+
+
+def _plane_depth(K, n, d, w, h):
+    """z-depth image of the plane n . X = d seen by a pinhole camera K (w x h)."""
+    u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
+    return d / (rays @ n)
+
+
+@given(t=st.tuples(*[st.floats(-0.05, 0.05)] * 3), rpy=st.tuples(*[st.floats(-0.05, 0.05)] * 3),
+       tilt=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)), z0=st.floats(0.4, 1.5),
+       ratio=st.sampled_from([0.75, 1.0, 2.0, 3.0, 4.0]))
+@settings(max_examples=40, deadline=None)
+def test_a_plane_registers_to_the_plane_the_colour_camera_sees(t, rpy, tilt, z0, ratio):
+    """An analytic truth independent of the renderer: a tilted plane's depth in the depth
+    camera, registered with an extrinsic of centimetres and degrees (RealSense's own are
+    millimetres, which hide a sign error in t_y or t_z), against the same plane ray-cast from
+    the colour camera; for depth coarser than colour (ratio: colour px per depth px) too. No
+    hole inside, and every value within the plane's change over the pixels one depth sample
+    spans."""
+    wc, hc = 160, 120
+    K_c = np.array([[150.0, 0, 80.3], [0, 151.0, 59.6], [0, 0, 1]])
+    wd, hd = int(round(wc / ratio)) + 8, int(round(hc / ratio)) + 6     # a wider depth view
+    K_d = np.array([[150.0 / ratio, 0, wd / 2 - 0.4], [0, 150.0 / ratio, hd / 2 + 0.3],
+                    [0, 0, 1]])
+    H_c_d = H_from_eta(np.array([*t, *rpy]))
+    n_d = np.array([tilt[0], tilt[1], 1.0])
+    depth = _plane_depth(K_d, n_d, z0, wd, hd)
+    reg = register_depth(depth, K_d, K_c, H_c_d, (wc, hc))
+    # the plane in the colour frame: (R n) . X = z0 + (R n) . t
+    R, tc = H_c_d[:3, :3], H_c_d[:3, 3]
+    n_c = R @ n_d
+    truth = _plane_depth(K_c, n_c, z0 + n_c @ tc, wc, hc)
+    # inside: colour pixels whose ray meets the plane where the depth camera sees it, 3 depth
+    # pixels from its border
+    u, v = np.meshgrid(np.arange(wc, dtype=float), np.arange(hc, dtype=float))
+    X_c = np.stack([(u - K_c[0, 2]) / K_c[0, 0], (v - K_c[1, 2]) / K_c[1, 1],
+                    np.ones_like(u)], -1) * truth[..., None]
+    X_d = (X_c - tc) @ R                                      # R^T (X_c - t)
+    ud = K_d[0, 0] * X_d[..., 0] / X_d[..., 2] + K_d[0, 2]
+    vd = K_d[1, 1] * X_d[..., 1] / X_d[..., 2] + K_d[1, 2]
+    m = 3
+    inside = (ud > m) & (ud < wd - 1 - m) & (vd > m) & (vd < hd - 1 - m)
+    inside[: m + 2], inside[-m - 2:], inside[:, : m + 2], inside[:, -m - 2:] = (False,) * 4
+    assert inside.mean() > 0.3
+    assert np.all(reg[inside] > 0), "holes inside the registered plane"
+    gy, gx = np.gradient(truth)
+    slope = np.max(np.hypot(gx, gy)[inside])
+    tol = slope * (2 * max(ratio, 1.0) + 1.0) + 1e-5     # sample spacing + the opening
+    err = np.abs(reg[inside] - truth[inside])
+    assert err.max() <= tol, (err.max(), tol)

@@ -130,13 +130,19 @@ def sniff(head: bytes) -> str | None:
         return "npz"
     if head.startswith(b"\x93NUMPY"):
         return "npy"
-    try:
-        text = head[:256].decode("utf-8")
-    except UnicodeDecodeError:
-        return None
-    first = text.lstrip().split("\n", 1)[0]
-    if first.startswith("#") or first.startswith("t,") or first.startswith("time,"):
+    lines = head[:256].lstrip().split(b"\n")
+    if lines[0].startswith((b"t,", b"time,")):
         return "csv"
+    if lines[0].startswith(b"#"):
+        try:
+            lines[0].decode("utf-8")
+            return "csv"
+        except UnicodeDecodeError as exc:
+            if len(lines) == 1 and exc.start >= len(lines[0]) - 3:
+                return "csv"  # a long first line, cut inside a character
+        # a comment with a stray Latin-1 byte (a logger's name): the header line decides
+        if any(ln.startswith((b"t,", b"time,")) for ln in lines[1:]):
+            return "csv"
     return None
 
 
@@ -495,39 +501,51 @@ def _read_traj_csv(f, name) -> Trajectory:
     return _traj(name, data[:, ix["t"]], pose, twist, meta)
 
 
+def _wanted(topic: str, named: str | None, preferred: str, kept: dict) -> bool:
+    """Whether to keep a message of ``topic``: the named topic only; else the preferred one, and
+    any other until the preferred one has appeared (whose arrival drops the others kept)."""
+    if named is not None:
+        return topic == named
+    if topic == preferred:
+        for k in [k for k in kept if k != preferred]:
+            del kept[k]
+        return True
+    return preferred not in kept
+
+
 def _read_traj_mcap(f, src, name, pose_topic, twist_topic) -> Trajectory:
+    """The named topics, or /ship/deck_pose (/ship/deck_twist) wherever its first message
+    comes, else the first PoseStamped (TwistStamped) topic. A recording announces a channel
+    with its first message, so until the preferred topic shows up every candidate is kept
+    (7 and 6 floats a message)."""
     contents = McapContents({}, {})
-    t_p, P, Q, t_v, V = [], [], [], [], []
-    chosen_pose, chosen_twist = pose_topic, twist_topic
+    poses: dict[str, list] = {}
+    twists: dict[str, list] = {}
     for m in iter_mcap(src, contents=contents, stream=f):
-        if m.msgtype == "geometry_msgs/PoseStamped":
-            if chosen_pose is None:
-                chosen_pose = POSE_TOPIC if POSE_TOPIC in contents.topics else m.topic
-            if m.topic != chosen_pose:
-                continue
-            t_p.append(stamp_to_s(m.msg.header.stamp))
+        if m.msgtype == "geometry_msgs/PoseStamped" and _wanted(m.topic, pose_topic, POSE_TOPIC,
+                                                                poses):
             p, o = m.msg.pose.position, m.msg.pose.orientation
-            P.append((p.x, p.y, p.z))
-            Q.append((o.x, o.y, o.z, o.w))
-            frame = m.msg.header.frame_id
-        elif m.msgtype == "geometry_msgs/TwistStamped":
-            if chosen_twist is None:
-                chosen_twist = TWIST_TOPIC if TWIST_TOPIC in contents.topics else m.topic
-            if m.topic != chosen_twist:
-                continue
-            t_v.append(stamp_to_s(m.msg.header.stamp))
+            poses.setdefault(m.topic, []).append((stamp_to_s(m.msg.header.stamp), p.x, p.y, p.z,
+                                                  o.x, o.y, o.z, o.w, m.msg.header.frame_id))
+        elif m.msgtype == "geometry_msgs/TwistStamped" and _wanted(m.topic, twist_topic,
+                                                                   TWIST_TOPIC, twists):
             a, b = m.msg.twist.linear, m.msg.twist.angular
-            V.append((a.x, a.y, a.z, b.x, b.y, b.z))
-    if not P:
+            twists.setdefault(m.topic, []).append((stamp_to_s(m.msg.header.stamp), a.x, a.y,
+                                                   a.z, b.x, b.y, b.z))
+    if not poses:
         found = ", ".join(f"{k} ({v})" for k, v in contents.topics.items()) or "no topics"
         want = f"topic {pose_topic}" if pose_topic else "geometry_msgs/PoseStamped topic"
         raise FileFormatError(f"{name}: no {want} found (has {found}); is it a trajectory?")
+    rows = poses.get(POSE_TOPIC) or next(iter(poses.values()))
+    tw = twists.get(TWIST_TOPIC) or next(iter(twists.values()), None)
     meta = dict(contents.meta)
-    meta.setdefault("frame_id", frame)
-    pose = np.hstack([np.array(P), euler_from_quat(np.array(Q))])
+    meta.setdefault("frame_id", rows[-1][8])
+    arr = np.array([r[:8] for r in rows], dtype=float)
+    t_p, P, Q = arr[:, 0], arr[:, 1:4], arr[:, 4:8]
+    t_v, V = (None, []) if tw is None else (np.array(tw)[:, 0], np.array(tw)[:, 1:])
+    pose = np.hstack([P, euler_from_quat(Q)])
     twist = None
-    if V:
-        V = np.array(V)
+    if len(V):
         if len(V) == len(P) and np.allclose(t_v, t_p):
             twist = V
         else:  # pair by time stamp
@@ -641,6 +659,8 @@ def _read_joints_csv(f, name) -> JointSeries:
         data = np.loadtxt(io.StringIO("\n".join(text[1:])), delimiter=",", ndmin=2)
     except ValueError as exc:
         raise FileFormatError(f"{name}: malformed CSV ({exc})") from exc
+    if data.shape[1] != len(cols):
+        raise FileFormatError(f"{name}: rows have {data.shape[1]} values for {len(cols)} columns")
     jn = [c for c in cols[1:] if not c.endswith("_vel")]
     ix = {c: i for i, c in enumerate(cols)}
     q = data[:, [ix[c] for c in jn]]

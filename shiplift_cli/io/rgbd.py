@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FileFormatError
-from ._image import camera_info_from_msg, image_from_msg
+from ._image import camera_info_from_msg, depth_m, image_from_msg
 from ._mcap import McapContents, RosTime, iter_mcap
 from ._streams import find_cameras, image_encodings, nearest_topic
 from ._summary import damage_reason, mcap_topics
@@ -221,6 +221,7 @@ class _Pairing:
         self.pending: deque = deque()  # (stamp_ns, log_time_ns, msg, CameraInfo at arrival)
         self.depths: deque = deque()   # (stamp_ns, msg)
         self.dets: deque = deque()     # (stamp_ns, msg)
+        self.dropped_depth = None      # stamp of the newest depth frame let go (for the gap)
         self.seen = {"depth": -1, "det": -1}
 
     def tolerance(self, final: bool) -> int | None:
@@ -267,7 +268,7 @@ class _Pairing:
             self.seen["det"] = max(self.seen["det"], stamp)
         if not self.pending:  # nothing waits: keep only the newest partners
             while len(self.depths) > 4:
-                self.depths.popleft()
+                self.dropped_depth = self.depths.popleft()[0]
             while len(self.dets) > 4:
                 self.dets.popleft()
 
@@ -285,9 +286,10 @@ class _Pairing:
             tol = self.tolerance(True)
             yield self.emit(pending.popleft(), tol)
             head = pending[0][0] if pending else s
-            for buf in (self.depths, self.dets):
-                while len(buf) > 1 and buf[0][0] < head - tol:
-                    buf.popleft()
+            while len(self.depths) > 1 and self.depths[0][0] < head - tol:
+                self.dropped_depth = self.depths.popleft()[0]
+            while len(self.dets) > 1 and self.dets[0][0] < head - tol:
+                self.dets.popleft()
 
     def emit(self, entry, tol: int) -> RgbdFrame:
         """One colour frame with its depth (registered when unaligned) and detections."""
@@ -311,7 +313,9 @@ class _Pairing:
             return bad(f"frame {i}: no camera_info yet")
         pair = _nearest(self.depths, stamp, tol)
         if pair is None:
-            gap = min((abs(s_ - stamp) for s_, _ in self.depths), default=None)
+            seen = [s_ for s_, _ in self.depths] + (
+                [] if self.dropped_depth is None else [self.dropped_depth])
+            gap = min((abs(s_ - stamp) for s_ in seen), default=None)
             return bad(f"frame {i}: no depth frame within {tol * 1e-6:.0f} ms" +
                        ("" if gap is None else f" (nearest {gap * 1e-6:.0f} ms away)") +
                        "; --sync-tolerance", camera=self.name,
@@ -339,8 +343,7 @@ class _Pairing:
         """Depth [m] float32 of a depth message, registered into the colour camera when its
         camera_info says it is not aligned (raises naming the fix if no extrinsic)."""
         dimg, _ = image_from_msg(dmsg, self.topics[self.dep])
-        dm = dimg.astype(np.float32) if dimg.dtype == np.float32 else \
-            dimg.astype(np.float32) * np.float32(self.depth_scale)
+        dm = depth_m(dimg, self.depth_scale)
         di = self.di
         if di is not None and not _aligned(di, ci):
             dm = self.register(dm, di, ci, self.tf, di.frame_id or str(dmsg.header.frame_id),
