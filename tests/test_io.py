@@ -398,3 +398,104 @@ def test_transforms_round_trip_through_tf_messages(tmp_path):
                                atol=1e-12)
     assert [(p_.position.x, p_.position.y, p_.position.z) for p_ in poses.poses] == \
         [(0.5, -1.25, 2.0)] * 2
+
+
+# ---------------------------------------------------------------- the MCAP reader's edges
+
+def _stream_bytes(n=300):
+    from shiplift_cli.io import McapWriter
+
+    buf = io.BytesIO()
+    w = McapWriter(buf, indexed=False)
+    for i in range(n):
+        w.write("/p", "geometry_msgs/PoseStamped", {"header": {"stamp": {"sec": i, "nanosec": 0},
+                                                               "frame_id": "n"},
+                                                    "pose": {"position": {"x": float(i)}}}, i)
+    w.finish()
+    return buf.getvalue()
+
+
+def test_truncation_is_reported_at_the_end_of_the_last_whole_record(tmp_path):
+    """The byte named is where the last complete record ends: the file cut there gives the
+    same messages, cut one byte earlier one fewer."""
+    data = _stream_bytes()
+    p = tmp_path / "cut.mcap"
+    p.write_bytes(data[: int(len(data) * 0.6)])
+    with pytest.warns(ShipliftWarning) as rec:
+        xs = [m.msg.pose.position.x for m in iter_mcap(p)]
+    (w,) = [r for r in rec if "truncated" in str(r.message)]
+    text = str(w.message)
+    assert text.startswith(f"{p}: truncated at byte ")
+    at = int(text.split("at byte ")[1].split()[0].rstrip(";"))
+    for cut, n in ((at, len(xs)), (at - 1, len(xs) - 1)):
+        q = tmp_path / f"c{cut}.mcap"
+        q.write_bytes(data[:cut])
+        with pytest.warns(ShipliftWarning, match=f"truncated at byte {cut if n == len(xs) else ''}"):
+            assert len(list(iter_mcap(q))) == n
+
+
+def test_a_file_cut_before_any_message_and_one_that_is_not_mcap(tmp_path):
+    data = _stream_bytes(3)
+    p = tmp_path / "head.mcap"
+    p.write_bytes(data[:40])
+    with pytest.raises(FileFormatError, match=rf"^{p}: truncated at byte \d+, before any message$"):
+        list(iter_mcap(p))
+    q = tmp_path / "no.mcap"
+    q.write_bytes(b"\x89MCAQ0\r\n" + data[8:])
+    with pytest.raises(FileFormatError, match=rf"^{q}: not an MCAP file \(bad magic bytes\)$"):
+        list(iter_mcap(q))
+
+
+def test_stdin_is_named_stdin(monkeypatch):
+    import sys
+
+    data = _stream_bytes(5)
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BufferedReader(io.BytesIO(data[:-30]))))
+    with pytest.warns(ShipliftWarning, match=r"^stdin: truncated at byte \d+"):
+        assert len(list(iter_mcap("-"))) == 5
+
+
+def test_a_chunk_whose_crc_does_not_match_is_damage(tmp_path):
+    """The chunk's stored CRC of its uncompressed records, changed: zstd still decompresses,
+    only the CRC check can tell."""
+    from mcap.reader import make_reader
+
+    tr = _traj(n=6000)
+    p = tmp_path / "a.mcap"
+    write_trajectory(p, tr)
+    data = bytearray(p.read_bytes())
+    chunk = make_reader(io.BytesIO(bytes(data))).get_summary().chunk_indexes[1]
+    crc_at = chunk.chunk_start_offset + 1 + 8 + 8 + 8 + 8      # op, length, start, end, size
+    data[crc_at] ^= 0xFF
+    p.write_bytes(bytes(data))
+    with pytest.warns(ShipliftWarning, match=r"a.mcap: corrupt .*at byte \d+"):
+        got = list(iter_mcap(p))
+    assert 0 < len(got) < 12000
+
+
+def test_meta_is_stored_with_sorted_keys(tmp_path):
+    from mcap.reader import make_reader
+
+    p = tmp_path / "m.mcap"
+    with open_mcap_writer(p) as w:
+        w.add_meta({"z": 1, "a": {"y": 2, "b": 3}})
+    with open(p, "rb") as f:
+        (md,) = list(make_reader(f).iter_metadata())
+    assert md.name == "shiplift" and md.metadata["meta"] == '{"a": {"b": 3, "y": 2}, "z": 1}'
+
+
+def test_service_channels_are_named_with_the_reason():
+    import warnings
+
+    from shiplift_cli.io import McapContents
+
+    bag = "tests/data/rosbag2/bags__only_services.mcap"
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        contents = McapContents({}, {})
+        assert list(iter_mcap(bag, contents=contents)) == []
+    (said,) = [str(x.message) for x in w]
+    assert said == (f"{bag}: topic /add_two_ints/_service_event skipped: schema "
+                    "example_interfaces/srv/AddTwoInts_Event is a service definition ('---' "
+                    "lines) (InvalidFieldDefinition)")
+    assert contents.topics == {"/add_two_ints/_service_event": "example_interfaces/AddTwoInts_Event"}
