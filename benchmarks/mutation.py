@@ -21,6 +21,7 @@ convention: the mutant broke the code), "no tests" as survived (no test runs tha
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
@@ -47,7 +48,9 @@ PACKAGES = {
     "io": (["shiplift_cli/io/_*", "shiplift_cli/io/register.py", "shiplift_cli/io/rgbd.py"],
            ["tests/test_io.py", "tests/test_mcap_chunk.py", "tests/test_mcap_writing.py",
             "tests/test_image_codec.py", "tests/test_streams.py", "tests/test_register.py",
-            "tests/test_real_recordings.py", "tests/test_config_pose.py"], 0.85),
+            "tests/test_real_recordings.py", "tests/test_config_pose.py", "tests/test_series.py",
+            "tests/test_recording_summary.py", "tests/test_yaml_config.py",
+            "tests/test_rgbd_pairing.py"], 0.85),
     "nav-planning": (["shiplift_cli/nav/_planner.py", "shiplift_cli/nav/_costmap.py",
                       "shiplift_cli/nav/_map.py"],
                      ["tests/test_nav_plan.py", "tests/test_nav_map.py"], 0.70),
@@ -83,6 +86,19 @@ def _config(mutate: list[str], tests: list[str], jobs: int) -> str:
             f"pytest_add_cli_args = [\"-x\", \"-q\", \"-p\", \"no:cacheprovider\"]\n")
 
 
+def _single_threaded() -> dict:
+    """The environment for mutmut: one thread per math and image library. mutmut forks each
+    mutant's test run from a process that has run the whole suite once, and a forked child of a
+    parent whose thread pools had started can hang on them: torch's OpenMP pool at the first
+    parallel op (measured: a 512x512 matmul in the child never returns), OpenCV's when
+    ``io.swap_rb`` resizes it (py-spy: the child waits in cv2.setNumThreads). Each such mutant
+    ran into mutmut's timeout and counted as killed. (shiplift's own process pools spawn.)"""
+    env = dict(os.environ)
+    env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               OPENCV_FOR_THREADS_NUM="1")
+    return env
+
+
 def run_package(name: str, scratch: Path, jobs: int) -> dict:
     mutate, tests, target = PACKAGES[name]
     work = scratch / name
@@ -95,7 +111,7 @@ def run_package(name: str, scratch: Path, jobs: int) -> dict:
     mutmut = [sys.executable, "-m", "mutmut"]
     t0 = time.perf_counter()
     run = subprocess.run([*mutmut, "run", "--max-children", str(jobs)], cwd=work,
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, env=_single_threaded())
     wall = time.perf_counter() - t0
     res = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True,
                          text=True)
