@@ -91,8 +91,9 @@ def _single_threaded() -> dict:
     mutant's test run from a process that has run the whole suite once, and a forked child of a
     parent whose thread pools had started can hang on them: torch's OpenMP pool at the first
     parallel op (measured: a 512x512 matmul in the child never returns), OpenCV's when
-    ``io.swap_rb`` resizes it (py-spy: the child waits in cv2.setNumThreads). Each such mutant
-    ran into mutmut's timeout and counted as killed. (shiplift's own process pools spawn.)"""
+    ``io.swap_rb`` resizes it (py-spy: hung children sat idle in swap_rb, which calls
+    cv2.setNumThreads; with OPENCV_FOR_THREADS_NUM=1 those mutants ran to the end). Each hung
+    mutant ran into mutmut's timeout and counted as killed. (shiplift's own process pools spawn.)"""
     env = dict(os.environ)
     env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                OPENCV_FOR_THREADS_NUM="1")

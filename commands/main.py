@@ -195,16 +195,15 @@ def main(argv: list[str] | None = None) -> int:
                           highlight=False, soft_wrap=True)
         code = 2
     except OSError as exc:  # last resort: a file or device the commands did not check first
+        why = exc.strerror or exc
         if exc.filename is None and exc.errno in (errno.ENOSPC, errno.EFBIG):
             # no file named: stdout (a table to `> /dev/full`); files are named by their writers
-            err_console.print(f"[red]error:[/red] stdout: cannot be written ({exc.strerror or exc});"
-                              " nothing complete was written there", markup=True,
-                              highlight=False, soft_wrap=True)
+            line = f"stdout: cannot be written ({why}); nothing complete was written there"
         else:
             where = exc.filename if exc.filename is not None else "a file or device"
-            err_console.print(f"[red]error:[/red] {where}: {exc.strerror or exc}; check the "
-                              "path, its permissions and the free space", markup=True,
-                              highlight=False, soft_wrap=True)
+            line = f"{where}: {why}; check the path, its permissions and the free space"
+        err_console.print(f"[red]error:[/red] {line}", markup=True, highlight=False,
+                          soft_wrap=True)
         code = 2
     except Exception as exc:  # internal failure
         if _state["debug"]:

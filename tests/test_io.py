@@ -112,19 +112,9 @@ def test_truncated_mcap_keeps_messages_before_damage(tmp_path):
 
 def test_unindexed_stream_truncated_mid_record(tmp_path):
     """stdout MCAP is unchunked, so a cut loses at most the record it lands in."""
-    tr = _traj(n=400)
-    buf = io.BytesIO()
     with atomic_output(tmp_path / "x.bin") as f:  # exercise atomic path too
         f.write(b"")
-    from shiplift_cli.io import McapWriter
-
-    w = McapWriter(buf, indexed=False)
-    for i in range(len(tr)):
-        w.write("/p", "geometry_msgs/PoseStamped", {"header": {"stamp": {"sec": i, "nanosec": 0},
-                                                               "frame_id": "n"},
-                                                    "pose": {"position": {"x": float(i)}}}, i)
-    w.finish()
-    data = buf.getvalue()
+    data = _stream_bytes(400)
     p = tmp_path / "s.mcap"
     p.write_bytes(data[: int(len(data) * 0.7)])
     with pytest.warns(ShipliftWarning, match="truncated"):

@@ -541,16 +541,15 @@ def _read_traj_mcap(f, src, name, pose_topic, twist_topic) -> Trajectory:
     meta = dict(contents.meta)
     meta.setdefault("frame_id", rows[-1][8])
     arr = np.array([r[:8] for r in rows], dtype=float)
-    t_p, P, Q = arr[:, 0], arr[:, 1:4], arr[:, 4:8]
-    t_v, V = (None, []) if tw is None else (np.array(tw)[:, 0], np.array(tw)[:, 1:])
-    pose = np.hstack([P, euler_from_quat(Q)])
+    t_p = arr[:, 0]
+    pose = np.hstack([arr[:, 1:4], euler_from_quat(arr[:, 4:8])])
     twist = None
-    if len(V):
-        if len(V) == len(P) and np.allclose(t_v, t_p):
-            twist = V
-        else:  # pair by time stamp
-            twist = np.column_stack([np.interp(t_p, t_v, V[:, k]) for k in range(6)])
-    return _traj(name, np.array(t_p), pose, twist, meta)
+    if tw is not None:
+        v = np.array(tw, dtype=float)
+        t_v, twist = v[:, 0], v[:, 1:]
+        if len(twist) != len(t_p) or not np.allclose(t_v, t_p):  # pair by time stamp
+            twist = np.column_stack([np.interp(t_p, t_v, twist[:, k]) for k in range(6)])
+    return _traj(name, t_p, pose, twist, meta)
 
 
 # ---------------------------------------------------------------- joint series
