@@ -166,5 +166,5 @@ def write_run(output, run, rig, *, live=None, speed=1.0, wait=0.0) -> None:
                               f"t -> {rig.arm.name}/base_link, base_link -> ee_gripper_link"})
         static = ("/tf_static", "tf2_msgs/TFMessage", tf_msg(0.0, static_frames(rig)), 0.0)
         for topic, typ, msg, t in replay(chain([static], run_messages(run, rig)), live, speed,
-                                         wait):
+                                         wait, declare=w.declare):
             w.write(topic, typ, msg, t)

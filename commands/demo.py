@@ -235,5 +235,6 @@ def _write(path: Path | None, res, ports=None, hw_reports=(), live=(None, 1.0, 0
                     "frames": "map (Nav2 map frame), odom, base_link (UiAbot), n (ship neutral), "
                               "t (platform tool), wx250s/base_link, vx300/base_link",
                     "hardware": {r.part: f"{r.port}: {r.text}" for r in hw_reports}})
-        for topic, typ, msg, t in replay(demo_messages(res, robot=robot), *live):
+        for topic, typ, msg, t in replay(demo_messages(res, robot=robot), *live,
+                                         declare=w.declare):
             w.write(topic, typ, msg, t)

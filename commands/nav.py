@@ -279,7 +279,8 @@ def drive(
 
         with open_mcap_writer(output if suf == ".mcap" else None, live=live) as w:
             w.add_meta(meta)
-            for item in replay(_drive_items(m, bot, res), live, speed, live_wait):
+            for item in replay(_drive_items(m, bot, res), live, speed, live_wait,
+                               declare=w.declare):
                 w.write(*item)
     if suf in PLOT_SUFFIXES:
         from shiplift_cli.io import save_figure

@@ -65,6 +65,82 @@ def _layout_topics(tab: str) -> set:
     return set(re.findall(r'"(/[A-Za-z0-9_/]+)', text))
 
 
+class _FakeClock:
+    """A clock that moves only when slept on, or when a consumer works (``work``)."""
+
+    def __init__(self):
+        self.t, self.sleeps = 100.0, 0
+
+    def __call__(self):
+        return self.t
+
+    def sleep(self, d):
+        assert d > 0
+        self.t += d
+        self.sleeps += 1
+
+
+class _Counting:
+    late, worst_late_s = 0, 0.0
+
+    def advertise_all(self, items):
+        self.topics = {it[0] for it in items}
+
+
+@pytest.mark.parametrize("speed, lead", [(1.0, 0.03), (2.0, 0.03), (1.0, 0.0)])
+def test_replay_releases_each_item_within_lead_before_its_time_and_never_after(speed, lead):
+    from shiplift_cli.io.live import replay
+
+    rate, n = 100.0, 400
+    items = [("/b", "t", None, k / rate) for k in range(n)] + \
+        [("/a", "t", None, k / rate) for k in range(0, n, 7)]
+    clock, view = _FakeClock(), _Counting()
+    w0 = clock.t
+    got, declared = [], []
+    for it in replay(items, view, speed, clock=clock, sleep=clock.sleep, lead=lead,
+                     declare=lambda topic, typ: declared.append((topic, typ, len(got)))):
+        got.append((it, clock.t))
+    assert len(got) == len(items) and view.topics == {"/a", "/b"} and view.late == 0
+    assert sorted(declared) == [("/a", "t", 0), ("/b", "t", 0)]  # once each, before any item
+    assert [g[0][3] for g in got] == sorted(it[3] for it in items)  # time order
+    due = [w0 + g[0][3] / speed for g in got]
+    released = [g[1] for g in got]
+    assert all(d - lead - 1e-9 <= r <= d + 1e-9 for d, r in zip(due, released))
+    # one wake per (lead + one cycle) of run time, not one per item
+    span = (n - 1) / rate / speed
+    assert clock.sleeps <= span / (lead + 1 / rate / speed) + 2
+
+
+def test_replay_starts_its_clock_after_the_first_instant():
+    """The map and the static frames at t0 take long to encode: what follows is timed from
+    when they are out, not counted late."""
+    from shiplift_cli.io.live import replay
+
+    items = [("/map", "t", None, 0.0), ("/tf_static", "t", None, 0.0)] + \
+        [("/b", "t", None, k / 100) for k in range(1, 20)]
+    clock, view = _FakeClock(), _Counting()
+    start, released = clock.t, {}
+    for it in replay(items, view, 1.0, clock=clock, sleep=clock.sleep, lead=0.0):
+        released[(it[0], it[3])] = clock.t
+        if it[0] in ("/map", "/tf_static"):
+            clock.t += 0.03  # 60 ms of encoding at t0
+    assert view.late == 0
+    assert released[("/b", 0.01)] == pytest.approx(start + 0.06 + 0.01)
+    assert released[("/b", 0.19)] == pytest.approx(start + 0.06 + 0.19)
+
+
+def test_replay_counts_what_a_slow_consumer_made_late():
+    from shiplift_cli.io.live import replay
+
+    items = [("/b", "t", None, k / 100) for k in range(50)]
+    clock, view = _FakeClock(), _Counting()
+    for it in replay(items, view, 1.0, clock=clock, sleep=clock.sleep, lead=0.0):
+        if it[3] == 0.1:
+            clock.t += 0.085  # a consumer that works 85 ms on one item
+    # due 0.11 .. 0.18 come after the work, at 0.185: 0.11 .. 0.17 more than 10 ms late
+    assert view.late == 7 and abs(view.worst_late_s - 0.075) < 1e-9
+
+
 def test_compensate_streams_what_it_records(tmp_path):
     port, out = free_port(), tmp_path / "run.mcap"
     client = Client(port)

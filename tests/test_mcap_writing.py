@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 import yaml
 from conftest import boxes_msg, run_cli, run_shell
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 ROSBAG2 = Path(__file__).parent / "data" / "rosbag2" / "talker__talker.mcap"
@@ -147,3 +149,39 @@ def test_bad_detections_on_stdin_is_one_line(tmp_path, text, msg):
                 stdin=text.encode())
     assert r.code == 2 and msg in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "p.jsonl").exists()
+
+
+@settings(max_examples=60, deadline=None)
+@given(frame=st.text(alphabet="abc_/", max_size=9),
+       data=st.lists(st.integers(-128, 127), max_size=300),
+       as_array=st.booleans())
+def test_an_occupancy_grid_encodes_as_mcap_ros2_encodes_it(frame, data, as_array):
+    """The writer's fast int8[] tail (a map's data as bytes) against mcap-ros2's own encoder of
+    the same message, element by element; any frame_id length moves the alignment."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from shiplift_cli.io._mcap import _with_fast_int8_tail
+    from shiplift_cli.io._msgdefs import schema_text
+
+    text = schema_text("nav_msgs/OccupancyGrid")
+    name = "nav_msgs/msg/OccupancyGrid"
+    ref = serialize_dynamic(name, text)[name]
+    fast = _with_fast_int8_tail(ref, text)
+    assert fast is not ref
+    msg = {"header": {"stamp": {"sec": 3, "nanosec": 7}, "frame_id": frame},
+           "info": {"resolution": 0.05, "width": len(data), "height": 1}, "data": data}
+    given_data = np.array(data, np.int8) if as_array else data
+    assert fast({**msg, "data": given_data}) == ref(msg)
+
+
+def test_only_a_trailing_int8_sequence_takes_the_fast_encoding():
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from shiplift_cli.io._mcap import _with_fast_int8_tail
+    from shiplift_cli.io._msgdefs import schema_text
+
+    for typ in ("sensor_msgs/Image", "sensor_msgs/JointState", "nav_msgs/MapMetaData"):
+        text = schema_text(typ)
+        name = typ.replace("/", "/msg/")
+        enc = serialize_dynamic(name, text)[name]
+        assert _with_fast_int8_tail(enc, text) is enc

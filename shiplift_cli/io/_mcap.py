@@ -122,6 +122,38 @@ class _TellingStream:
         self._raw.flush()
 
 
+_LAST_FIELD = re.compile(r"^\s*int8\[\]\s+([a-z][a-z0-9_]*)\s*(?:#.*)?$")
+
+
+def _with_fast_int8_tail(encode, text: str):
+    """``encode`` of a message whose last field is an unbounded ``int8[]`` (OccupancyGrid's
+    ``data``), taking that field as a list or a NumPy array at the speed of a byte copy.
+
+    mcap-ros2 coerces an int8[] element by element (36 ms for a 300 x 200 map, enough to hold
+    up a live replay); CDR puts a byte sequence's uint32 length on its alignment and pads
+    nothing after the bytes, so the message encoded with the field empty ends in that length,
+    and the whole message is that prefix, the real length and the bytes (tests check it against
+    mcap-ros2's own encoding). Other messages keep ``encode`` as it is."""
+    lines = [ln for ln in text.split("\n===", 1)[0].splitlines()
+             if ln.strip() and not ln.lstrip().startswith("#") and "=" not in ln.split("#")[0]]
+    m = _LAST_FIELD.match(lines[-1]) if lines else None
+    if m is None:
+        return encode
+    name = m.group(1)
+
+    def encode_fast(msg):
+        import numpy as np
+
+        data = msg.get(name) if isinstance(msg, dict) else None
+        if data is None or (isinstance(data, list) and len(data) < 64):
+            return encode(msg)
+        raw = np.asarray(data).astype(np.int8, casting="unsafe").tobytes()
+        head = encode({**msg, name: []})
+        return head[:-4] + struct.pack("<I", len(raw)) + raw
+
+    return encode_fast
+
+
 class McapWriter:
     """Write ROS 2 messages (given as dicts) to an MCAP file or stream.
 
@@ -151,20 +183,26 @@ class McapWriter:
         if name not in self._schemas:
             text = schema_text(msgtype)
             self._schemas[name] = self._w.register_schema(name, "ros2msg", text.encode())
-            self._encoders[name] = self._serialize_dynamic(name, text)[name]
+            self._encoders[name] = _with_fast_int8_tail(
+                self._serialize_dynamic(name, text)[name], text)
             self._texts[name] = text
         return self._schemas[name]
+
+    def declare(self, topic: str, msgtype: str) -> None:
+        """Register ``topic``'s channel and build its type's encoder (done by the first
+        :meth:`write` otherwise; a paced replay does it before its clock starts)."""
+        if topic not in self._channels:
+            sid = self._schema(msgtype)
+            self._channels[topic] = self._w.register_channel(
+                topic, "cdr", sid, metadata={"offered_qos_profiles": qos_profiles_yaml(topic)})
+            self._seq[topic] = 0
 
     def write(self, topic: str, msgtype: str, msg: dict, t_s: float, *,
               t_ns: int | None = None) -> None:
         """Write one message. Its log and publish time is its header stamp (a TFMessage: its
         first transform's), the one rule of every shiplift writer; ``t_s`` [s] (``t_ns`` [ns]
         exactly) only for a message without one."""
-        if topic not in self._channels:
-            sid = self._schema(msgtype)
-            self._channels[topic] = self._w.register_channel(
-                topic, "cdr", sid, metadata={"offered_qos_profiles": qos_profiles_yaml(topic)})
-            self._seq[topic] = 0
+        self.declare(topic, msgtype)
         data = self._encoders[ros2_name(msgtype)](msg)
         ns = _header_stamp_ns(msg)
         if ns is None:

@@ -31,16 +31,16 @@ from pathlib import Path
 
 from ..errors import DeviceError, InputError, require
 from . import _msgdefs
+from ._mcap import LATCHED_TOPICS
 
 __all__ = ["DEFAULT_ADDRESS", "LiveView", "layout_path", "parse_address", "replay"]
 
 DEFAULT_ADDRESS = "127.0.0.1:8765"  # Foxglove's default port
-LATCHED = ("/tf_static", "/map")
 
 
 def is_latched(topic: str) -> bool:
     """Topics whose last message every client gets, also one that joins late."""
-    return topic in LATCHED or topic.endswith("camera_info")
+    return topic in LATCHED_TOPICS or topic.endswith("camera_info")
 
 
 def parse_address(text: str, option: str = "--live-view") -> tuple[str, int]:
@@ -218,28 +218,43 @@ class LiveView:
 
 
 def replay(items: Iterable[tuple], live: LiveView | None, speed: float = 1.0,
-           wait: float = 0.0, *, clock=time.monotonic, sleep=time.sleep) -> Iterator[tuple]:
+           wait: float = 0.0, *, declare=None, lead: float = 0.03, clock=time.monotonic,
+           sleep=time.sleep) -> Iterator[tuple]:
     """The (topic, msgtype, msg, t) items of a simulated run, paced for ``live``.
 
-    Without a live view: ``items`` as they are, at once. With one: every topic is advertised,
-    a client is waited for up to ``wait`` [s], then the items come in time order, each at its
-    time ``t`` [s] divided by ``speed`` after the first (a slow consumer is not caught up by
-    bursting: each item waits only for its own due time).
+    Without a live view: ``items`` as they are, at once. With one: ``declare(topic, msgtype)``
+    (the writer's :meth:`~shiplift_cli.io._mcap.McapWriter.declare`: encoders built now, not
+    on the timeline) and ``live.advertise_all`` for every topic, a client is waited for up to
+    ``wait`` [s], then the items come in time order. The first instant's (the map, the static
+    frames, the first plan: tens of milliseconds to encode) go at once; the clock starts after
+    them, and each later item comes ``(t - t0) / speed`` after it. A slow consumer is not
+    caught up by bursting: each item waits only for its own due time; one more than 10 ms late
+    is counted in ``live.late``. An item due within ``lead`` [s] goes with the one woken for
+    (fewer wakes; the view hands the server batches every 40 ms anyway).
     """
     if live is None:
         yield from items
         return
     items = sorted(items, key=lambda it: it[3])  # stable: each stream keeps its order
+    if declare is not None:
+        for topic, msgtype in dict.fromkeys((it[0], it[1]) for it in items):
+            declare(topic, msgtype)
     live.advertise_all(items)
     if wait > 0:
         live.wait_for_client(wait)
     if not items:
         return
-    t0, w0 = float(items[0][3]), clock()
+    t0, w0 = float(items[0][3]), None
     for it in items:
-        due = w0 + (float(it[3]) - t0) / speed
+        t = float(it[3])
+        if w0 is None:
+            if t == t0:
+                yield it
+                continue
+            w0 = clock()  # the wall time of t0, once the first instant is out
+        due = w0 + (t - t0) / speed
         now = clock()
-        if now < due:
+        if now < due - lead:
             sleep(due - now)
         elif now - due > 0.01:
             live.late += 1
