@@ -124,6 +124,20 @@ def test_warm_start_continues_from_the_last_converged_sample():
     assert paper.iterations[31] > r.iterations[31]  # the paper method restarts from home
 
 
+@pytest.mark.parametrize("lanes", [1, 8])
+def test_a_smooth_series_after_two_converged_samples_takes_one_newton_step(lanes):
+    """Extrapolated from the two before, a 100 Hz sample starts micrometres from its root:
+    one iteration each (started from the last solution alone, 25 % of them take two),
+    and the poses are the IK truth."""
+    g = geometry()
+    eta = smooth_poses(g, np.random.default_rng(5), 400, offset=(0.01, 0, 0, 0, 0, 0.2))
+    r = fk_series(g, leg_lengths(g, eta), lanes=lanes)
+    assert _true(r, eta).all()
+    m = 400 // lanes
+    warm = np.arange(400) % m >= 2  # each lane's third sample on
+    assert np.all(r.iterations[warm] == 1)
+
+
 def test_failed_sample_is_retried_from_the_perturbed_starts():
     g = geometry()
     eta = g.home + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.5])
