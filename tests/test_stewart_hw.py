@@ -126,3 +126,20 @@ def test_recording_says_why_the_stream_ended():
             res = play_series(d, G, q, rate=200.0)
     assert "no valid reply to G after 2 tries" in res.fault
     assert any("retry 1 of G" in e for _, e in res.events)
+
+
+def test_the_play_loop_runs_with_the_collector_frozen_and_thaws_after():
+    """Inside play_series every object older than the loop is out of the cyclic GC's reach
+    (no 100 ms full collection in a cycle, hw/_realtime.py); after it, nothing stays frozen,
+    also when the loop ends on a fault."""
+    import gc
+
+    frozen = []
+    q = leg_lengths(G, G.home + np.zeros((20, 6)))
+    for faults in (SimFaults(), SimFaults.persistent("drop", after=10)):
+        with SimStewart(G, faults) as sim:
+            with StewartSerial(sim.port, timeout=0.03, retries=1) as d:
+                play_series(d, G, q, rate=200.0,
+                            on_sample=lambda *a: frozen.append(gc.get_freeze_count()))
+        assert gc.get_freeze_count() == 0
+    assert frozen and min(frozen) > 1000

@@ -43,6 +43,7 @@ import numpy as np
 from ..arm import load_arm
 from ..control.compensation import load_rig, simulate
 from ..errors import DeviceError, InputError, Interrupted, LimitError, ShipliftError
+from ..hw._realtime import frozen_gc
 from ..hw.dynamixel import sim as dynamixel_sim
 from ..hw.dynamixel.config import as_joint_limits, load_dxl_config
 from ..hw.dynamixel.driver import DynamixelArm, describe_shutdown
@@ -387,8 +388,9 @@ class DemoHardware:
             plant = HardwarePlant(self.stewart, arm, self.geom, rig_k.rate,
                                   q_ready=rig_k.q_start if k == 0 else None,
                                   approach_speed=self.approach_speed, clock=self._clock)
-            run = simulate(rig_k, res.waves, "full", "pick-place", seed=seed, t0=t_w,
-                           plant=plant)
+            with frozen_gc():  # no 100 ms collection inside the 100 Hz loop
+                run = simulate(rig_k, res.waves, "full", "pick-place", seed=seed, t0=t_w,
+                               plant=plant)
             plant.stop()
             sm = run.summary
             if sm.stopped:

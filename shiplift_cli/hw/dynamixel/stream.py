@@ -11,6 +11,7 @@ import numpy as np
 
 from ...errors import DeviceError, InputError, LimitError
 from ...io import JointSeries
+from .._realtime import frozen_gc
 
 __all__ = ["PlayReport", "check_trajectory", "move_to", "play_trajectory", "record_joints"]
 
@@ -144,30 +145,31 @@ def play_trajectory(arm, js: JointSeries, *, approach_speed: float = 0.5, tol: f
     late = 0
     max_err = 0.0
     todo = sorted(actions, key=lambda a: a[0])
-    start = clock()
-    for i in range(n):
-        due = start + (t[i] - t[0])
-        wait = due - clock()
-        if wait > 0:
-            sleep(wait)
-        elif -wait > period:
-            late += 1
-        while todo and todo[0][0] <= t[i] + 1e-9:
-            todo.pop(0)[1](arm)
-        state = arm.read()
-        if on_read is not None:
-            on_read(state)
-        max_err = max(max_err, float(np.max(np.abs(state.q - q[i]))))
-        if arm.mode == "position":
-            arm.write_positions(q[i], dt=None if i == 0 else t[i] - t[i - 1])
-        else:
-            cmd = qd_plan[i] + kp * (q[i] - state.q)
-            qd_max = np.asarray(arm.limits.qd_max)
-            if np.any(np.abs(cmd) > qd_max):
-                raise LimitError(f"sample {i} (t = {t[i]:.3f} s): tracking needs "
-                                 f"{np.max(np.abs(cmd)):.3f} rad/s, above the speed limit; the "
-                                 "arm lags the plan")
-            arm.write_velocities(cmd)
+    with frozen_gc():  # no 100 ms collection inside the loop (hw/_realtime.py)
+        start = clock()
+        for i in range(n):
+            due = start + (t[i] - t[0])
+            wait = due - clock()
+            if wait > 0:
+                sleep(wait)
+            elif -wait > period:
+                late += 1
+            while todo and todo[0][0] <= t[i] + 1e-9:
+                todo.pop(0)[1](arm)
+            state = arm.read()
+            if on_read is not None:
+                on_read(state)
+            max_err = max(max_err, float(np.max(np.abs(state.q - q[i]))))
+            if arm.mode == "position":
+                arm.write_positions(q[i], dt=None if i == 0 else t[i] - t[i - 1])
+            else:
+                cmd = qd_plan[i] + kp * (q[i] - state.q)
+                qd_max = np.asarray(arm.limits.qd_max)
+                if np.any(np.abs(cmd) > qd_max):
+                    raise LimitError(f"sample {i} (t = {t[i]:.3f} s): tracking needs "
+                                     f"{np.max(np.abs(cmd)):.3f} rad/s, above the speed limit; the "
+                                     "arm lags the plan")
+                arm.write_velocities(cmd)
     duration = clock() - start
     if arm.mode == "velocity":
         arm.write_velocities(np.zeros(len(arm.cfg.names)))

@@ -18,6 +18,7 @@ import numpy as np
 
 from ...errors import DeviceError, LimitError
 from ...stewart import LMOptions, StewartGeometry, fk_step
+from .._realtime import frozen_gc
 
 INTERRUPTED = "interrupted by the user"  # PlayResult.fault after Ctrl-C or SIGTERM
 
@@ -92,48 +93,49 @@ def play_series(driver, geom: StewartGeometry, q_cmd, rate: float, *,
     overruns, fault, k = 0, None, 0
     eta = geom.home
     t0 = clock()
-    try:
-        info = driver.version()
-        if abs(info.stroke - geom.stroke) > 1e-4:
-            raise LimitError(f"device reports a stroke of {info.stroke * 1e3:g} mm but the "
-                             f"geometry says {geom.stroke * 1e3:g} mm; pass the matching "
-                             "--geometry")
-        if home_first:
-            driver.home()
-        pre = preroll(driver.read(), q_cmd[0], rate, ramp_speed or 0.5 * geom.speed_max) \
-            if n else np.zeros((0, 6))
-        n_pre = pre.shape[0]
-        if n_pre:
-            driver.events.append((clock(), f"pre-roll: {n_pre} goals to reach the first sample"))
-        t0 = clock()
-        for j in range(n_pre):
-            due = t0 + j * period
-            now = clock()
-            if now < due:
-                sleep(due - now)
-            driver.goal(pre[j])
-        t0 = clock()
-        for k in range(n):
-            due = t0 + t_s[k]
-            now = clock()
-            if now < due:
-                sleep(due - now)
-            elif now - due > period:
-                overruns += 1
-            meas = np.asarray(driver.goal(q_cmd[k]))
-            t_w[k] = clock() - t0
-            q_m[k] = meas
-            r = fk_step(geom, meas, eta, opt)
-            res[k], conv[k] = r.residual[0], r.converged[0]
-            e_m[k] = r.pose[0]
-            eta = r.pose[0] if conv[k] else geom.home
-            if on_sample is not None:
-                on_sample(k, t_s[k], q_cmd[k], meas, e_m[k])
-        k = n
-    except (DeviceError, LimitError) as exc:
-        fault = str(exc)
-    except KeyboardInterrupt:
-        fault = INTERRUPTED
+    with frozen_gc():  # no 100 ms collection inside the loop (hw/_realtime.py)
+        try:
+            info = driver.version()
+            if abs(info.stroke - geom.stroke) > 1e-4:
+                raise LimitError(f"device reports a stroke of {info.stroke * 1e3:g} mm but the "
+                                 f"geometry says {geom.stroke * 1e3:g} mm; pass the matching "
+                                 "--geometry")
+            if home_first:
+                driver.home()
+            pre = preroll(driver.read(), q_cmd[0], rate, ramp_speed or 0.5 * geom.speed_max) \
+                if n else np.zeros((0, 6))
+            n_pre = pre.shape[0]
+            if n_pre:
+                driver.events.append((clock(), f"pre-roll: {n_pre} goals to reach the first sample"))
+            t0 = clock()
+            for j in range(n_pre):
+                due = t0 + j * period
+                now = clock()
+                if now < due:
+                    sleep(due - now)
+                driver.goal(pre[j])
+            t0 = clock()
+            for k in range(n):
+                due = t0 + t_s[k]
+                now = clock()
+                if now < due:
+                    sleep(due - now)
+                elif now - due > period:
+                    overruns += 1
+                meas = np.asarray(driver.goal(q_cmd[k]))
+                t_w[k] = clock() - t0
+                q_m[k] = meas
+                r = fk_step(geom, meas, eta, opt)
+                res[k], conv[k] = r.residual[0], r.converged[0]
+                e_m[k] = r.pose[0]
+                eta = r.pose[0] if conv[k] else geom.home
+                if on_sample is not None:
+                    on_sample(k, t_s[k], q_cmd[k], meas, e_m[k])
+            k = n
+        except (DeviceError, LimitError) as exc:
+            fault = str(exc)
+        except KeyboardInterrupt:
+            fault = INTERRUPTED
     stopped = driver.safe_stop()
     sl = slice(0, k)
     return PlayResult(t_s[sl], t_w[sl], q_cmd[sl], q_m[sl], e_m[sl], conv[sl], res[sl],
