@@ -23,7 +23,12 @@ except ImportError:  # pragma: no cover - older typer on the click package
 
 class _Console(Console):
     """rich's Console, but a pipe closed early (``| head``) ends the run as the end of a
-    pipeline: BrokenPipeError, which ``main`` turns into exit 0, not rich's silent exit 1."""
+    pipeline: BrokenPipeError, which ``main`` turns into exit 0, not rich's silent exit 1; and
+    no emoji codes, so a path or value such as ``:smile:.npz`` is printed as it is."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("emoji", False)
+        super().__init__(*args, **kwargs)
 
     def on_broken_pipe(self) -> None:
         self.quiet = True
@@ -31,7 +36,7 @@ class _Console(Console):
 
 
 err_console = _Console(stderr=True, highlight=False)
-settings = {"verbose": False}  # the root's --verbose
+settings = {"verbose": False, "stdout_by": None}  # the root's --verbose; what writes to stdout
 
 
 def say(text: str) -> None:
@@ -50,7 +55,7 @@ def console_for(output: str | None = None) -> Console:
     On stderr the report is held until the command has succeeded (:func:`release_reports`), so
     that a run whose data cannot be written (``-o - > /dev/full``) gives a script exactly one
     stderr line, the error."""
-    if output is not None and str(output) == "-":
+    if (output is not None and str(output) == "-") or settings.get("stdout_by"):
         c = _Console(file=io.StringIO(), highlight=False, width=err_console.width,
                     force_terminal=err_console.is_terminal, color_system=err_console.color_system)
         _held.append(c)
@@ -276,6 +281,45 @@ def pose6(text: str, option: str):
     return v
 
 
+def _claim_stdout(option: str, path) -> None:
+    """One output per run may be stdout (``-``); the reports then go to stderr
+    (:func:`console_for`), so that stdout carries only that output."""
+    if str(path) != "-":
+        return
+    from shiplift_cli.errors import InputError
+
+    if settings.get("stdout_by"):
+        raise InputError(f"{option} -: {settings['stdout_by']} already writes to stdout; give "
+                         "one of them a file name")
+    settings["stdout_by"] = f"{option} -"
+
+
+def _not_an_input(option: str, path) -> None:
+    """Refuse an output that is the same file as another argument of the command (an input,
+    or a second output): writing it would replace what the run reads, or one output the
+    other."""
+    import os
+
+    ctx = click_globals.get_current_context(silent=True)
+    if ctx is None or str(path) == "-" or not os.path.isfile(path):
+        return
+    same = []
+    for prm in ctx.command.params:
+        values = ctx.params.get(prm.name)
+        for v in values if isinstance(values, (list, tuple)) else [values]:
+            if isinstance(v, (str, os.PathLike)) and str(v) != "-" and os.path.isfile(v) \
+                    and os.path.samefile(v, path):
+                same.append(prm)
+    if len(same) > 1:  # the output's own parameter, and another one
+        from shiplift_cli.errors import InputError
+
+        other = next((q for q in same if option not in getattr(q, "opts", ())), same[-1])
+        name = other.opts[0] if getattr(other, "param_type_name", "") == "option" \
+            else other.name.upper()
+        raise InputError(f"{option} {path}: is also {name}, which this run reads or writes; "
+                         "give the output another file name")
+
+
 def check_outputs(*specs) -> None:
     """Check every output of a command before it does any work (see ``io.check_output``).
 
@@ -287,6 +331,9 @@ def check_outputs(*specs) -> None:
     for option, path, kind in specs:
         if path is None:
             continue
+        _claim_stdout(option, path)
+        if kind != "dir":
+            _not_an_input(option, path)
         if kind == "dir":
             check_output_dir(path, option)
         elif kind == "figure":
@@ -307,6 +354,15 @@ def check_series_output(option: str, path, fmt: str | None = None) -> str:
     out_fmt = output_format(path, fmt)
     check_outputs((option, path, "binary" if out_fmt in ("npz", "mcap") else None))
     return out_fmt
+
+
+def check_samples(n: int, duration: float, rate: float, at_least: int) -> None:
+    """Refuse a series of ``n`` samples too short to mean anything (``--duration 1 --rate
+    1e-9`` is one sample), naming both options."""
+    if n < at_least:
+        raise typer.BadParameter(f"--duration {duration:g} s at --rate {rate:g} Hz gives {n} "
+                                 f"sample{'s' if n != 1 else ''}; ask for at least {at_least} "
+                                 "(a higher --rate or a longer --duration)", param_hint="--rate")
 
 
 MEMORY_CAP = 2 * 1024**3  # [bytes] the most one array of a command's result may take

@@ -222,6 +222,8 @@ def ik(
     _common.only_with(orientation == "exact" and m.dof == 5,
                       "with --orientation exact on a 5-DOF arm (a 6-DOF arm reaches every "
                       "orientation)", "orientation_tol")
+    _common.only_with(not all_branches, "without --all-branches (which lists every branch)",
+                      "branch")
     qr = None if q_ref is None else _parse_q(q_ref, m, "--q-ref")
     names = arm.branch_names(m)
     if branch is not None and branch not in names and not (
@@ -416,6 +418,7 @@ def trajectory(
     if duration * rate > 1e6:
         raise typer.BadParameter("more than a million samples; lower --rate or --duration",
                                  param_hint="--rate")
+    _common.check_samples(max(int(round(duration * rate)), 1) + 1, duration, rate, 3)
     qr = None if q_ref is None else _parse_q(q_ref, m, "--q-ref")
     H0, H1 = _pose(from_, "--from"), _pose(to, "--to")
     if space == "task":

@@ -44,8 +44,9 @@ def compensate(
     tp: float = typer.Option(8.0, "--tp", help="Inline waves: peak period [s]."),
     heading_deg: float = typer.Option(25.0, "--heading-deg",
                                       help="Inline waves: travel direction from the bow [deg]."),
-    scale_xyz: float = typer.Option(1e-2, "--scale-xyz",
-                                    help="Inline waves: factor on translations (the paper's)."),
+    scale_xyz: float = typer.Option(1e-2, "--scale-xyz", max=1.0,
+                                    help="Inline waves: factor on translations, > 0 and at most "
+                                    "1 (the ship's full motion; 1e-2 is the paper's)."),
     scene: Path | None = typer.Option(None, "--scene",
                                          help="Scene YAML (arm mount, brick, deck slot, gains); "
                                          "default: the shipped calib/ship.yaml."),

@@ -238,6 +238,7 @@ def label(
     only_with(not source.is_dir(), "with an MCAP recording", "topic", "depth_topic",
               "info_topic", "depth_to_color")
     only_with(detector and pose_check, "with the detector and the pose check", "model", "conf")
+    only_with(pose_check, "with the pose check", "min_confidence")
     rgbd = {"color": topic, "depth": depth_topic, "info": info_topic,
             "H_c_d": None if depth_to_color is None else
             H_from_eta(pose6(depth_to_color, "--depth-to-color"))}

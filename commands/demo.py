@@ -15,6 +15,7 @@ from ._common import (
     console_for,
     dxl_baud,
     err_console,
+    only_with,
     open_live_view,
     say,
 )
@@ -91,6 +92,7 @@ def run_demo(
 
     from shiplift_cli.demo.hardware import HwPorts, check_ports
 
+    only_with(live_view is not None, "with --live-view", "live_wait", "speed")
     check_outputs(("--out", out, "dir"))
     ports = HwPorts(vx300_port, wx250s_port, stewart_port, baud)
     check_ports(ports, hardware)

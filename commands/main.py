@@ -8,6 +8,7 @@ shows ShipliftWarnings in yellow, and prints tracebacks only with ``--debug``. H
 from __future__ import annotations
 
 import errno
+import re
 import sys
 import warnings
 
@@ -106,8 +107,9 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 
 def _number_lists(cmd, args: list[str]) -> list[str]:
     """``--start 7,4.8`` as ``--start 7 4.8``: an option that takes several numbers (a tuple,
-    click's nargs > 1) takes them comma-separated in one word too, as ``--q`` does."""
-    if not any("," in a for a in args):  # the usual case costs nothing
+    click's nargs > 1) takes them comma- or space-separated in one word too (``--pose
+    "0.3 0 0.2 0 0 0"``), as ``--q`` does."""
+    if not any("," in a or " " in a.strip() for a in args):  # the usual case costs nothing
         return args
     nargs, out, i = {}, [], 0
     while i < len(args):
@@ -117,8 +119,9 @@ def _number_lists(cmd, args: list[str]) -> list[str]:
             cmd = sub
             nargs = {o: p.nargs for p in sub.params if getattr(p, "nargs", 1) > 1 and
                      getattr(p, "opts", None) for o in p.opts}
-        elif a in nargs and i + 1 < len(args) and "," in args[i + 1]:
-            words = [x.strip() for x in args[i + 1].split(",")]
+        elif a in nargs and i + 1 < len(args) and ("," in args[i + 1] or
+                                                    " " in args[i + 1].strip()):
+            words = [x for x in re.split(r"\s*,\s*|\s+", args[i + 1].strip())]
             if len(words) != nargs[a]:
                 raise ClickException(f"Invalid value for '{a}': give {nargs[a]} numbers, "
                                      f"space- or comma-separated; got {len(words)} in "
@@ -129,6 +132,32 @@ def _number_lists(cmd, args: list[str]) -> list[str]:
         out.append(a)
         i += 1
     return out
+
+
+def _no_nan(cmd, args: list[str]) -> None:
+    """``--hs nan`` is refused as not a number: a ranged option's check compares, and NaN
+    fails every comparison, so it read 'should be less than or equal to 100'."""
+    if not any(a.rpartition("=")[2].strip().lower().lstrip("+-") == "nan" for a in args):
+        return  # the usual case costs nothing
+    ranged: dict = {}
+    for i, a in enumerate(args):
+        sub = getattr(cmd, "commands", {}).get(a)
+        if sub is not None:
+            cmd = sub
+            ranged = {o: p for p in sub.params if getattr(p, "opts", None) and (
+                getattr(p, "min", None) is not None or getattr(p, "max", None) is not None)
+                for o in p.opts}
+            continue
+        name, eq, value = a.partition("=")
+        if not eq:
+            value = args[i + 1] if i + 1 < len(args) else ""
+        p = ranged.get(name)
+        if p is not None and value.strip().lower().lstrip("+-") == "nan":
+            lo, hi = p.min, p.max
+            want = (f"from {lo:g} to {hi:g}" if lo is not None and hi is not None else
+                    f">= {lo:g}" if lo is not None else f"<= {hi:g}")
+            raise ClickException(f"Invalid value for '{name}': {value} is not a number; give "
+                                 f"one {want}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
     _state["debug"] = "--debug" in args
     _common.settings["verbose"] = "--verbose" in args
+    _common.settings["stdout_by"] = None
     old_show = warnings.showwarning
     warnings.showwarning = _show_warning
     code = 0
@@ -150,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
             cmd = typer.main.get_command(app)  # built once: `app(...)` would build it again
+            _no_nan(cmd, args)
             rv = cmd(args=_number_lists(cmd, args), prog_name="shiplift", standalone_mode=False)
             if isinstance(rv, int):  # click returns typer.Exit's code when not standalone
                 code = rv
@@ -184,8 +215,9 @@ def main(argv: list[str] | None = None) -> int:
             err_console.print(f"[red]error:[/red] {escape(msg)}", markup=True, highlight=False,
                               soft_wrap=True)
         code = exc.exit_code
-    except BrokenPipeError:
+    except BrokenPipeError:  # the reader stopped early (| head): no error, and no report
         code = 0
+        _common.release_reports(False)
     except KeyboardInterrupt:
         err_console.print("interrupted")
         code = 130
@@ -215,8 +247,27 @@ def main(argv: list[str] | None = None) -> int:
         code = 1
     finally:
         warnings.showwarning = old_show
+        if code == 0 and _common.settings["stdout_by"]:
+            code = _flush_stdout(code)  # the data is out before its report is
         _common.release_reports(code == 0)
     return code if isinstance(code, int) else 1
+
+
+def _flush_stdout(code: int) -> int:
+    """Flush what is buffered for stdout: a reader that stopped (``| head``) is no error; a
+    full disk (``-o - > /dev/full``) is one line, exit 2."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _common.release_reports(False)
+    except OSError as exc:
+        if code == 0:
+            from ._common import err_console
+
+            err_console.print(f"error: stdout: cannot be written ({exc.strerror}); nothing "
+                              "complete was written there", highlight=False, soft_wrap=True)
+            return 2
+    return code
 
 
 def _sigterm_as_interrupt() -> None:
@@ -236,18 +287,7 @@ def entry() -> None:  # console script
     import os
 
     _sigterm_as_interrupt()
-    code = main()
-    try:  # data still buffered for stdout (``-o - > /dev/full``) fails here, not at exit
-        sys.stdout.flush()
-    except BrokenPipeError:
-        pass
-    except OSError as exc:
-        if code == 0:
-            from ._common import err_console
-
-            err_console.print(f"error: stdout: cannot be written ({exc.strerror}); nothing "
-                              "complete was written there", highlight=False, soft_wrap=True)
-            code = 2
+    code = _flush_stdout(main())  # data still buffered for stdout fails here, not at exit
     try:  # never a second message from the interpreter's own flush at exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     except (OSError, ValueError, AttributeError):

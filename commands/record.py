@@ -11,6 +11,17 @@ from ._common import LIVE_VIEW, LIVE_WAIT, SERIAL_HELP, check_outputs, console_f
 CAMERAS = ("realsense",)
 
 
+def _ros_name(text: str, nested: bool, allow_empty: bool = False) -> bool:
+    """A ROS 2 name token (``camera``), or with ``nested`` tokens joined by / (``robot1/cam``):
+    letters, digits and _, no token starting with a digit, no empty token."""
+    import re
+
+    if text == "":
+        return allow_empty
+    token = r"[A-Za-z_][A-Za-z0-9_]*"
+    return re.fullmatch(f"{token}(?:/{token})*" if nested else token, text) is not None
+
+
 def record(
     output: str | None = typer.Option(None, "-o", "--output", help="MCAP file; '-' streams "
                                          "MCAP to stdout (needed unless --live-view)."),
@@ -48,6 +59,12 @@ def record(
     if output is not None and not is_stdio(output) and Path(output).suffix.lower() != ".mcap":
         raise typer.BadParameter("camera recordings are MCAP: use a .mcap file or '-'",
                                  param_hint="-o")
+    for option, value, nested in (("--namespace", namespace, True), ("--name", name, False)):
+        if not _ros_name(value, nested, allow_empty=nested):
+            raise typer.BadParameter(
+                f"{value!r} is not a ROS 2 name: letters, digits and _, not starting with a "
+                "digit" + (", in parts separated by / (or empty)" if nested else ""),
+                param_hint=option)
     topics = RosTopics(namespace, name)
     live = open_live_view(live_view, tab="run-demo")  # before the camera starts
     if live is not None and live_wait > 0:

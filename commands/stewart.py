@@ -179,9 +179,10 @@ def fk(
         eta0 = e if fr == "base" else geom.eta_base_from_neutral(e)
     js = read_joint_series(legs)
     name = "stdin" if legs == "-" else legs
+    unnamed = tuple(f"j{k + 1}" for k in range(js.q.shape[1]))  # a file without names
     if all(n in js.names for n in LEG_NAMES):
         js = _reorder(js, LEG_NAMES)
-    elif js.q.shape[1] != 6:
+    elif js.q.shape[1] != 6 or tuple(js.names) != unnamed:
         raise FileFormatError(f"{name}: expected joints leg1..leg6, found "
                               f"{', '.join(js.names)}")
     hint = _legs_hint(geom, js.q, name)
@@ -384,10 +385,12 @@ def play(
     geometry: Path | None = GEOMETRY,
     frame: str = FRAME_IN,
     clip: bool = CLIP,
-    timeout_ms: float = typer.Option(50.0, "--timeout-ms", help="Wait for each reply [ms]."),
+    timeout_ms: float = typer.Option(50.0, "--timeout-ms", max=10_000.0,
+                                     help="Wait for each reply [ms] (> 0, at most 10000)."),
     retries: int = typer.Option(2, "--retries", min=0, max=10, help="Resends per request."),
-    watchdog_ms: float = typer.Option(250.0, "--watchdog-ms", help="Send stop if the host "
-                                      "stalls this long while streaming [ms]."),
+    watchdog_ms: float = typer.Option(250.0, "--watchdog-ms", max=10_000.0,
+                                      help="Send stop if the host stalls this long while "
+                                      "streaming [ms] (> 0, at most 10000)."),
     sim_fault: str | None = typer.Option(None, "--sim-fault", help="With --port sim: inject "
                                             "a persistent fault: drop, garble, latency or "
                                             "disconnect."),

@@ -127,6 +127,7 @@ def train(
     from shiplift_cli.errors import require
 
     positive("--lr0", lr0, allow_zero=True)
+    positive("--time", time_limit)  # 0 minutes would be read as no budget
     check_outputs(("--out", out, "dir"))
     require("torch", "train")
     require("pycocotools", "train")

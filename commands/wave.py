@@ -10,6 +10,7 @@ import typer
 from ._common import (
     MEMORY_CAP,
     check_outputs,
+    check_samples,
     check_series_output,
     check_size,
     console_for,
@@ -27,7 +28,8 @@ HS = typer.Option(4.0, "--hs", max=100.0, help="Significant wave height Hs [m] (
 TP = typer.Option(8.0, "--tp", min=0.1, max=100.0, help="Peak period Tp [s] (0.1-100: wind "
                   "seas and swell are 1-25 s; scaled rigs go lower).")
 GAMMA = typer.Option("3.3", "--gamma",
-                     help="JONSWAP peak enhancement; 'auto' applies DNV's rule from Tp/sqrt(Hs).")
+                     help="JONSWAP peak enhancement, 1-20 (DNV: 1-7); 'auto' applies DNV's rule "
+                     "from Tp/sqrt(Hs).")
 NORM = typer.Option("dnv", "--normalize",
                     help="JONSWAP normalisation: 'dnv' (A = 1 - 0.287 ln gamma) or 'numeric' "
                     "(rescaled to the exact Hs).")
@@ -46,8 +48,10 @@ def _sea(spectrum: str, hs: float, tp: float, gamma: str, normalize: str):
         except ValueError:
             raise typer.BadParameter(f"expected a number >= 1 or 'auto', got {gamma!r}",
                                      param_hint="--gamma") from None
-        if not math.isfinite(g) or g < 1:
-            raise typer.BadParameter(f"must be >= 1 or 'auto', got {gamma}", param_hint="--gamma")
+        if not math.isfinite(g) or not 1 <= g <= 20:
+            # DNV's A = 1 - 0.287 ln gamma is <= 0 past gamma 32.6; measured seas stay under 7
+            raise typer.BadParameter(f"must be from 1 to 20 or 'auto', got {gamma}",
+                                     param_hint="--gamma")
     return SeaState(spectrum=spectrum.lower(), hs=hs, tp=tp, gamma=g, normalize=normalize)
 
 
@@ -130,9 +134,10 @@ def generate(
     duration: float = typer.Option(60.0, "--duration", help="Length of the series [s]."),
     rate: float = typer.Option(100.0, "--rate", help="Sample rate [Hz]."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed for phases, jitter and amplitudes."),
-    scale_xyz: float = typer.Option(1e-2, "--scale-xyz",
-                                    help="Factor on translations only (surge, sway, heave); "
-                                    "rotations keep their true slope. 1e-2 is the paper's."),
+    scale_xyz: float = typer.Option(1e-2, "--scale-xyz", max=1.0,
+                                    help="Factor on translations only (surge, sway, heave), "
+                                    "> 0 and at most 1 (the ship's full motion); rotations keep "
+                                    "their true slope. 1e-2 is the paper's."),
     spacing: str = typer.Option("jitter", "--spacing",
                                 help="Component frequencies: 'jitter' draws each inside its bin "
                                 "(never repeats); 'equal' uses bin centres, which makes the "
@@ -166,6 +171,7 @@ def generate(
     check_size(f"--duration {duration:g} x --rate {rate:g} x --components {components}",
                (duration * rate + 1) * components, 2e10, "terms",
                "ask for fewer --components, a shorter --duration or a lower --rate")
+    check_samples(int(round(duration * rate)) + 1, duration, rate, 2)
     out_fmt = check_series_output("-o", output, fmt)
     check_outputs(("--plot", plot, "figure"))
     only_with(spectrum_.strip().lower() != "pm", "with --spectrum jonswap", "gamma", "normalize")
@@ -231,10 +237,15 @@ def stats(
     if spectrum_ is not None and spectrum_.strip().lower() not in ("pm", "jonswap"):
         raise typer.BadParameter(f"expected pm or jonswap, got {spectrum_!r}",
                                  param_hint="--spectrum")
+    from shiplift_cli.errors import InputError
+
     traj = read_trajectory(trajectory)
     meta = traj.meta
     scale = scale_xyz if scale_xyz is not None else float(meta.get("scale_xyz", 1.0))
-    st = wave_stats(traj.t, traj.pose, scale_xyz=scale)
+    try:
+        st = wave_stats(traj.t, traj.pose, scale_xyz=scale)
+    except InputError as exc:  # too short, or not evenly sampled: name the file
+        raise InputError(f"{trajectory}: {exc}") from None
     con = console_for()
     con.print(f"{trajectory}: {st.n} samples, {st.duration:.1f} s at {st.rate:.4g} Hz, "
               f"translations scaled by {scale:g}")

@@ -31,7 +31,6 @@ class _Std(io.TextIOWrapper):
 
 def run_cli(*args, stdin: bytes = b"") -> CliResult:
     """Run ``shiplift ARGS`` in-process through the same entry point as the console script."""
-    from rich.console import Console
     from shiplift_cli.commands import _common
     from shiplift_cli.commands import main as main_mod
 
@@ -40,7 +39,7 @@ def run_cli(*args, stdin: bytes = b"") -> CliResult:
     inp = io.TextIOWrapper(io.BufferedReader(io.BytesIO(stdin)), encoding="utf-8")
     old = sys.stdout, sys.stderr, sys.stdin, _common.err_console
     sys.stdout, sys.stderr, sys.stdin = out, err_b, inp
-    _common.err_console = Console(file=err_b, width=200, highlight=False)
+    _common.err_console = _common._Console(file=err_b, width=200, highlight=False)
     try:
         code = main_mod.main([str(a) for a in args])
     finally:

@@ -50,6 +50,10 @@ def inputs(tmp_path_factory):
     (d / "latin1.yaml").write_bytes("waves: {hs: 2.0}  # caf\xe9\n".encode("latin-1"))
     (d / "a_file").write_text("x")
     (d / "folder").mkdir()
+    tr = dict(np.load(d / "traj.npz"))
+    np.savez(d / "short.npz", **{**tr, "t": tr["t"][:2], "pose": tr["pose"][:2],
+                                 "twist": tr["twist"][:2]})
+    np.savez(d / "complex.npz", **{**tr, "pose": tr["pose"] + 5j})
     _campaign_files(d)
     return d
 
@@ -228,6 +232,42 @@ CASES = [
     ("compensate-pick-duration", ["compensate", "--task", "pick-place", "--duration", "5"],
      ["--duration"]),
     ("compensate-live-wait", ["compensate", "--live-wait", "2"], ["--live-wait", "--live-view"]),
+    ("demo-live-wait", ["run-demo", "--live-wait", "2", "--out", "{tmp}/d"],
+     ["--live-wait", "--live-view"]),
+    ("ik-branch-and-all", ["arm", "ik", "--pose", "0.3,0,0.2,0,0,0", "--all-branches",
+                           "--branch", "0"], ["--branch", "--all-branches"]),
+    ("train-time-0", ["train", "--data", "{i}/folder", "--out", "{tmp}/run", "--time", "0"],
+     ["--time"]),
+    # 2026-12-22 campaign: internal errors, a hang, NaN read as out of range
+    ("gamma-huge", ["wave", "spectrum", "--gamma", "1e300"], ["--gamma", "20"]),
+    ("generate-gamma-huge", ["wave", "generate", "--duration", "1", "--gamma", "1e300", "-o",
+                             "{tmp}/w.npz"], ["--gamma"]),
+    ("compensate-scale-huge", ["compensate", "--scale-xyz", "1e300"], ["--scale-xyz"]),
+    ("generate-scale-huge", ["wave", "generate", "--duration", "1", "--scale-xyz", "1e308",
+                             "-o", "{tmp}/w.npz"], ["--scale-xyz"]),
+    ("play-timeout-huge", ["stewart", "play", "{i}/traj.npz", "--port", "sim", "--sim-fault",
+                           "drop", "--timeout-ms", "1e12"], ["--timeout-ms"]),
+    ("play-watchdog-huge", ["stewart", "play", "{i}/traj.npz", "--port", "sim",
+                            "--watchdog-ms", "1e12"], ["--watchdog-ms"]),
+    ("hs-nan", ["wave", "spectrum", "--hs", "nan"], ["--hs", "nan is not a number"]),
+    ("tp-nan-eq", ["wave", "spectrum", "--tp=NaN"], ["--tp", "not a number", "0.1"]),
+    ("conf-nan", ["detect", "{i}/photo.png", "--conf", "nan"], ["--conf", "not a number"]),
+    ("complex-pose", ["stewart", "ik", "{i}/complex.npz", "-o", "{tmp}/l.npz"],
+     ["complex.npz", "complex"]),
+    ("emoji-path", ["wave", "stats", "{i}/:smile:.npz"], [":smile:.npz"]),
+    ("two-to-stdout", ["wave", "generate", "--duration", "1", "-o", "-", "--plot", "-"],
+     ["stdout"]),
+    ("record-namespace", ["record", "--serial", "sim", "--frames", "1", "--namespace",
+                          "a b/../", "-o", "{tmp}/r.mcap"], ["--namespace", "ROS 2 name"]),
+    ("stats-too-short", ["wave", "stats", "{i}/short.npz"], ["short.npz", "16 samples"]),
+    ("generate-one-sample", ["wave", "generate", "--duration", "1", "--rate", "1e-9", "-o",
+                             "{tmp}/w.npz"], ["1 sample", "--rate"]),
+    ("arm-trajectory-two-samples", ["arm", "trajectory", "--from", "0.3,0,0.2,0,0.3,0", "--to",
+                                    "0.25,0.2,0.15,0.2,0.5,0", "--duration", "3", "--rate", "0.1",
+                                    "-o", "{tmp}/t.npz"], ["2 samples", "at least 3"]),
+    ("fk-arm-joints", ["stewart", "fk", "{i}/joints.npz", "-o", "{tmp}/p.npz"],
+     ["leg1..leg6", "waist"]),
+    ("pose-one-word-count", ["arm", "ik", "--pose", "0.3 0 0.2 0 0"], ["--pose", "6 numbers"]),
     # values whose size overflowed or hung (2026-12-20 campaign)
     ("hs-huge", ["wave", "spectrum", "--hs", "1e300"], ["--hs"]),
     ("lr0-huge", ["train", "--data", "{i}/folder", "--out", "{tmp}/run", "--lr0", "1e300"],
@@ -327,7 +367,52 @@ SCENARIOS = [
     ("nan", "waves: {hs: .nan}\n", ["waves.hs"]),
     ("not-mapping", "- 1\n- 2\n", []),
     ("brick-colour", "brick_poses: [{xyz: [1.0, 4.9, 0], color: mauve}]\n", ["mauve"]),
+    ("obstacles-number", "obstacles: 5\n", ["obstacles", "a list"]),
+    ("map-number", "map: 5\n", ["map", "text"]),
+    ("hs-huge", "waves: {hs: 1e300}\n", ["waves.hs", "100"]),
+    ("scale-huge", "waves: {scale_xyz: 1e300}\n", ["waves.scale_xyz"]),
+    ("duplicate-key", "seed: 1\nbricks: 2\nseed: 3\n", ["'seed'", "twice", "line 1"]),
 ]
+
+SCENES = [  # compensate --scene: each number in its range, the file and the key named
+    ("brick-size-0", "brick: {size: [0, 0, 0]}\n", ["brick.size"]),
+    ("gripper-time", "gripper_time: -1\n", ["gripper_time"]),
+    ("rate-huge", "control: {rate: 1e9}\n", ["control.rate"]),
+    ("arm-unknown", "arm: wx999\n", ["scene.yaml", "wx999"]),
+    ("start-q-short", "start_q: [0, 0]\n", ["start_q", "6"]),
+    ("stewart-missing", "stewart: nope.yaml\n", ["scene.yaml", "nope.yaml"]),
+    ("servo-kind", "servo: 5\n", ["servo", "a mapping"]),
+]
+
+
+@pytest.mark.parametrize("text,words", [c[1:] for c in SCENES], ids=[c[0] for c in SCENES])
+def test_bad_scene_is_one_line(tmp_path, text, words):
+    p = _yaml(tmp_path, "scene.yaml", text)
+    _check(tmp_path, ["compensate", "--scene", p, "--duration", "1"], words=words)
+
+
+def test_an_output_that_is_the_input_is_refused_and_the_input_kept(tmp_path, inputs):
+    for args in (["stewart", "ik", "{f}", "-o", "{f}"], ["arm", "fk", "{f}", "-o", "{f}"]):
+        src = inputs / ("traj.npz" if args[0] == "stewart" else "joints.npz")
+        f = tmp_path / src.name
+        f.write_bytes(src.read_bytes())
+        r = _check(tmp_path, [a.replace("{f}", str(f)) for a in args],
+                   words=[str(f), "another file name"])
+        assert f.read_bytes() == src.read_bytes(), r.stderr
+
+
+def test_a_figure_to_stdout_takes_stdout_alone(tmp_path):
+    """``--plot -`` writes the PNG to stdout; the report goes to stderr (not into the PNG)."""
+    r = run_cli("wave", "generate", "--duration", "1", "-o", tmp_path / "w.npz", "--plot", "-")
+    assert r.code == 0, r.stderr
+    assert r.stdout.startswith(b"\x89PNG"), r.stdout[:40]
+    assert "wrote" in r.stderr
+
+
+def test_a_pose_in_one_quoted_word_is_read_as_six_numbers():
+    a = run_cli("arm", "ik", "--pose", "0.3 0 0.2 0 0.3 0")
+    b = run_cli("arm", "ik", "--pose", "0.3,0,0.2,0,0.3,0")
+    assert a.code == b.code == 0 and a.stdout == b.stdout, (a.stderr, b.stderr)
 
 
 @pytest.mark.parametrize("text,words", [c[1:] for c in SCENARIOS], ids=[c[0] for c in SCENARIOS])
@@ -461,14 +546,14 @@ def test_tables_to_a_full_disk_name_stdout_and_a_closed_pipe_is_no_error(args, i
     cmd = f"{Path(sys.executable).parent / 'shiplift'} {args.format(traj=inputs / 'traj.npz')}"
     p = subprocess.run(f"{cmd} > /dev/full", shell=True, capture_output=True, timeout=120)
     err = p.stderr.decode().strip().splitlines()
-    assert p.returncode == 2 and err == [
-        "error: stdout: cannot be written (No space left on device); nothing complete was "
-        "written there"], p.stderr
+    assert p.returncode == 2 and len(err) == 1 and err[0].startswith(
+        "error: stdout: cannot be written (No space left on device); nothing"), p.stderr
 
-    if "-o -" in args:  # 10000 rows, far more than a pipe holds: the writer meets the close
+    if "-o -" in args:  # the data fits the pipe and is all written: the report on stderr
         p = subprocess.run(f"set -o pipefail; {cmd} --points 10000 | head -c 1 > /dev/null",
                            shell=True, capture_output=True, timeout=120, executable="/bin/bash")
-        assert p.returncode == 0 and not p.stderr.strip(), (p.returncode, p.stderr)
+        assert p.returncode == 0 and b"error" not in p.stderr, (p.returncode, p.stderr[-300:])
+        assert p.stderr.rstrip().endswith(b"wrote -"), p.stderr[-300:]
 
 
 def test_coco_with_an_unknown_category_or_a_nan_box_names_the_annotation(tmp_path):

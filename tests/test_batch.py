@@ -308,7 +308,8 @@ def test_not_mcap_and_empty_files_are_failed_rows(tmp_path, recordings):
     s = run_batch("frame-stats", [recordings], tmp_path / "out")
     by = {Path(r.input).name: r for r in s.rows}
     assert by["junk.mcap"].status == "failed" and "not an MCAP" in by["junk.mcap"].reason
-    assert by["empty.mcap"].status == "failed" and "not an MCAP" in by["empty.mcap"].reason
+    assert by["empty.mcap"].status == "failed" and "empty; expected an MCAP" in \
+        by["empty.mcap"].reason
     assert by["flipped.mcap"].status == "failed" and "corrupt at byte" in by["flipped.mcap"].reason
     assert s.count("ok") == 3
 

@@ -176,3 +176,15 @@ def test_the_simulated_plant_is_deterministic_and_its_record_consistent(waves):
         r.H_n_g[track, :3, 3] - r.H_n_gd[track, :3, 3], axis=-1), atol=1e-12)
     h = simulate(rig, waves, "feedback", "hold", 5.0, seed=3)
     assert 2 * r.summary.rms_pos_mm < h.summary.rms_pos_mm
+
+
+def test_waves_shorter_than_the_run_are_named(tmp_path):
+    """A 2 s wave file under a 3 s hold: the run goes on (the deck held still at its last pose,
+    as documented) and says so in one warning naming both lengths."""
+    assert run_cli("wave", "generate", "--duration", "2", "--rate", "20", "-o",
+                   tmp_path / "w.npz").code == 0
+    r = run_cli("compensate", "--waves", tmp_path / "w.npz", "--duration", "3")
+    assert r.code == 0, r.stderr
+    assert "the waves last 2 s" in r.stderr and "held still" in r.stderr, r.stderr
+    long = run_cli("compensate", "--duration", "3")  # inline waves cover the run
+    assert long.code == 0 and "held still" not in long.stderr, long.stderr

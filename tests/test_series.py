@@ -612,3 +612,12 @@ def test_joint_states_among_other_messages_and_the_written_stamps(tmp_path):
     odd = tmp_path / "legs.bin"
     assert write_joint_series(odd, JointSeries([0.0], [[1.0]]), "npz") == "npz"
     assert read_joint_series(odd).q.tolist() == [[1.0]]
+
+
+def test_joint_states_on_a_missing_topic_name_the_topic_option(tmp_path):
+    p = tmp_path / "j.mcap"
+    write_joint_series(p, JointSeries([0.0, 1.0], [[0.0], [1.0]], None, ("a",), {}))
+    with pytest.raises(FileFormatError, match=r"no sensor_msgs/JointState messages on --topic "
+                                              r"/nope; the file has /joint_states"):
+        read_joint_series(p, topic="/nope")
+    assert read_joint_series(p, topic="/joint_states").names == ("a",)

@@ -33,14 +33,22 @@ closed-form IK and the platform's batched LM.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass, fields, is_dataclass
 from importlib import resources
 
 import numpy as np
 
 from ..arm import fk, load_arm
-from ..errors import FileFormatError, InputError, LimitError
-from ..io import config_pose, merge_config, parse_yaml, read_override
+from ..errors import FileFormatError, InputError, LimitError, ShipliftError, ShipliftWarning
+from ..io import (
+    config_number,
+    config_pose,
+    config_vector,
+    merge_config,
+    parse_yaml,
+    read_override,
+)
 from ..plant import ServoModel, SimPlant
 from ..spatial import H_from_eta, H_inv, euler_from_matrix
 from ..stewart import LMOptions, leg_lengths, load_geometry
@@ -98,6 +106,36 @@ def _H(d: dict, where: str) -> np.ndarray:
     return H_from_eta(config_pose({k: d[k] for k in ("xyz", "rpy_deg") if k in d}, where))
 
 
+def _check_scene(d: dict, src: str) -> None:
+    """Every number of a user's scene in its range (FileFormatError naming ``src`` and key)."""
+    size = config_vector(d["brick"].get("size", [1, 1, 1]), f"{src}: brick.size", 3)
+    if min(size) <= 0:
+        raise FileFormatError(f"{src}: brick.size: expected three lengths > 0 [m], got {size}")
+    config_number(d["gripper_time"], f"{src}: gripper_time", 0, 10)
+    g, c, s = d["grasp"], d["control"], d["servo"]
+    for key in ("pre_grasp_back", "lift"):
+        config_number(g[key], f"{src}: grasp.{key}", 0, 1)
+    config_number(g["tolerance_m"], f"{src}: grasp.tolerance_m", 0, 0.1, open_lo=True)
+    config_number(g["tolerance_deg"], f"{src}: grasp.tolerance_deg", 0, 90, open_lo=True)
+    config_number(c["rate"], f"{src}: control.rate [Hz]", 0, 1000, open_lo=True)
+    config_number(c["fk_eps"], f"{src}: control.fk_eps [m]", 0, 0.01, open_lo=True)
+    config_number(c["kp"], f"{src}: control.kp", 0, 1000)
+    config_number(c["twist_filter"], f"{src}: control.twist_filter", 0, 0.999)
+    config_number(s["tau"], f"{src}: servo.tau [s]", 0, 1, open_lo=True)
+    config_number(s["speed_limit"], f"{src}: servo.speed_limit [rad/s]", 0, 100, open_lo=True)
+    config_number(s["ticks_per_rev"], f"{src}: servo.ticks_per_rev", 1, integer=True)
+    config_number(s["delay_cycles"], f"{src}: servo.delay_cycles", 0, 100, integer=True)
+    try:
+        arm = load_arm(d.get("arm", "wx250s"))
+        if d.get("stewart", "default") != "default":
+            load_geometry(d["stewart"])
+    except ShipliftError as exc:
+        raise FileFormatError(f"{src}: {exc}") from None
+    if d.get("start_q") is not None:
+        config_vector(d["start_q"], f"{src}: start_q (the arm's {arm.dof} joints [rad])",
+                      arm.dof)
+
+
 def load_rig(path=None) -> ShipRig:
     """Load the ship scene: the shipped ``calib/ship.yaml``, or a YAML file merged over it key
     by key (a partial ``control: {kp: 5}`` keeps the other defaults; unknown keys are errors)."""
@@ -108,6 +146,7 @@ def load_rig(path=None) -> ShipRig:
     if path is not None:
         src = str(path)
         d = merge_config(d, read_override(path, "scene"), src)
+        _check_scene(d, src)
     try:
         g, c, s = d["grasp"], d["control"], d["servo"]
         stewart = d.get("stewart", "default")
@@ -375,6 +414,12 @@ def _platform_goals(rig: ShipRig, waves, segs, t0: float):
     total = sum(s.duration + (rig.gripper_time if s.action else 0.0) for s in segs)
     n = int(math.floor(total * rig.rate)) + 1
     t_all = np.arange(n) * (1.0 / rig.rate)
+    if waves is not None and len(waves.t):
+        span = float(waves.t[-1] - waves.t[0])
+        if t_all[-1] + t0 > span + 1e-9:
+            warnings.warn(f"the waves last {span:.3g} s and the run {t_all[-1] + t0:.3g} s: the "
+                          f"deck is held still after {span:.3g} s; give a longer wave file or a "
+                          "shorter --duration", ShipliftWarning, stacklevel=2)
     H_b_t_goal = H_inv(rig.H_n_b) @ H_from_eta(_deck_poses(waves, t_all + t0))
     eta_b_goal = np.concatenate([H_b_t_goal[:, :3, 3], euler_from_matrix(H_b_t_goal[:, :3, :3])],
                                 axis=-1)

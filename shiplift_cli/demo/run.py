@@ -227,8 +227,9 @@ def check_scenario(d: dict, src: str) -> None:
     w = d["waves"]
     if w["spectrum"] not in ("pm", "jonswap"):
         raise FileFormatError(f"{src}: waves.spectrum: use pm or jonswap, got {w['spectrum']!r}")
-    for key in ("hs", "tp", "scale_xyz"):
-        config_number(w[key], f"{src}: waves.{key}", 0, open_lo=True)
+    # as the CLI's --hs, --tp and --scale-xyz (1: the ship's full motion)
+    for key, hi in (("hs", 100.0), ("tp", 100.0), ("scale_xyz", 1.0)):
+        config_number(w[key], f"{src}: waves.{key}", 0, hi, open_lo=True)
     config_number(w["heading_deg"], f"{src}: waves.heading_deg")
     for key, v in d["vx300"].items():
         config_number(v, f"{src}: vx300.{key}", 0, open_lo=True)

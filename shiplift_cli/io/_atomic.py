@@ -101,7 +101,7 @@ def check_output(path, option: str = "-o", *, suffixes=None, figure: bool = Fals
     if path is None:
         return
     if is_stdio(path):
-        if binary and sys.stdout.isatty():
+        if (binary or figure) and sys.stdout.isatty():
             raise InputError(f"{option} -: refusing to write binary data to a terminal; "
                              "redirect it to a file (> out.mcap) or pipe it to a command")
         return

@@ -333,7 +333,10 @@ def iter_mcap(src, topics: Iterable[str] | None = None, *, contents: McapContent
     want = set(topics) if topics is not None else None
     name = _describe(src)
     f = stream if stream is not None else open_input(src)
-    if not f.peek(8)[:8].startswith(MCAP_MAGIC):
+    head = f.peek(8)[:8]
+    if not head:
+        raise FileFormatError(f"{name}: empty; expected an MCAP recording")
+    if not head.startswith(MCAP_MAGIC):
         raise FileFormatError(f"{name}: not an MCAP file (bad magic bytes)")
     # chunk CRCs are checked (the uncompressed bytes: what damage would corrupt); the running
     # CRC of the whole data section is not: it read every byte twice more, 30 % of the time

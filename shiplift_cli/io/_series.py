@@ -307,9 +307,13 @@ def read_trajectory(src, *, pose_topic: str | None = None,
 
 
 def _numbers(name, **arrays) -> list:
-    """The arrays as float64; a string or object array is a FileFormatError naming it."""
+    """The arrays as float64; a string, object or complex array is a FileFormatError naming
+    it (numpy would drop a complex array's imaginary part with only a warning)."""
     out = []
     for key, a in arrays.items():
+        if a is not None and np.iscomplexobj(a):
+            raise FileFormatError(f"{name}: array {key!r} holds complex numbers; give real "
+                                  "values (positions in m, angles in rad)")
         try:
             out.append(None if a is None else np.asarray(a, dtype=float))
         except (TypeError, ValueError):
@@ -639,6 +643,9 @@ def _read_joints_mcap(f, src, name, topic) -> JointSeries:
         QD.append([vel[k] for k in names] if vel else [np.nan] * len(names))
     if not T:
         found = ", ".join(f"{k} ({v})" for k, v in contents.topics.items()) or "no topics"
+        if topic is not None:
+            raise FileFormatError(f"{name}: no sensor_msgs/JointState messages on --topic "
+                                  f"{topic}; the file has {found}")
         raise FileFormatError(f"{name}: no sensor_msgs/JointState messages found ({found})")
     QD = np.array(QD)
     return JointSeries(np.array(T), np.array(Q), None if np.isnan(QD).any() else QD, names,

@@ -44,7 +44,21 @@ def _loader():
         import yaml
 
         class Loader(yaml.SafeLoader):
-            pass
+            def construct_mapping(self, node, deep=False):
+                # a key given twice is an error (PyYAML keeps the last one silently)
+                seen: dict = {}
+                for key_node, _ in node.value:
+                    key = self.construct_object(key_node, deep=deep)
+                    try:
+                        first = seen.get(key)
+                    except TypeError:  # an unhashable key: SafeLoader's own error follows
+                        continue
+                    if first is not None:
+                        raise yaml.constructor.ConstructorError(
+                            None, None, f"the key {key!r} is given twice (first at line "
+                            f"{first + 1})", key_node.start_mark)
+                    seen[key] = key_node.start_mark.line
+                return super().construct_mapping(node, deep)
 
         Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
         _LOADER = Loader
@@ -109,13 +123,31 @@ def check_keys(d, valid, where: str, *, error=FileFormatError) -> dict:
     return d
 
 
+def _kind(value) -> str | None:
+    """What a config value is, as the shipped file has it: a mapping, a list, text, true/false
+    or a number (None: no rule, e.g. an empty default)."""
+    if isinstance(value, bool):
+        return "true or false"
+    for kind, types in (("a mapping", dict), ("a list", (list, tuple)), ("text", str),
+                        ("a number", numbers.Real)):
+        if isinstance(value, types):
+            return kind
+    return None
+
+
 def merge_config(defaults: dict, override, where: str, *, extra=()) -> dict:
     """``override`` merged over ``defaults`` key by key (mappings recursively, so a partial
-    block keeps the other defaults); keys outside ``defaults`` (and ``extra``) are errors."""
+    block keeps the other defaults); keys outside ``defaults`` (and ``extra``) are errors, and
+    so is a value of another kind than the default's (a number where a list belongs; a
+    mapping's own check names its keys; ranges and lengths are each file's own check)."""
     check_keys(override, set(defaults) | set(extra), where)
     out = dict(defaults)
     for k, v in override.items():
-        if isinstance(defaults.get(k), dict) and v is not None:
+        want = _kind(defaults.get(k))
+        if v is not None and want not in (None, "a mapping") and _kind(v) != want:
+            raise FileFormatError(f"{where}: {k}: expected {want} (the default is "
+                                  f"{defaults[k]!r}), got {v!r}")
+        if want == "a mapping" and v is not None:
             out[k] = merge_config(defaults[k], v, f"{where}: {k}")
         else:
             out[k] = v

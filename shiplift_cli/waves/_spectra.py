@@ -119,8 +119,9 @@ class SeaState:
                 raise InputError(f"gamma must be >= 1 (or 'auto'), got {self.gamma}")
             r = self.tp / math.sqrt(self.hs)
             if not 3.6 < r < 5:
+                shown = f"{r:.2f}" if r < 1e4 else f"{r:.3g}"  # Hs 1e-300 gives 8e150
                 warnings.warn(
-                    f"Tp/sqrt(Hs) = {r:.2f} is outside 3.6..5, where DNV calls JONSWAP a "
+                    f"Tp/sqrt(Hs) = {shown} is outside 3.6..5, where DNV calls JONSWAP a "
                     "reasonable model; consider --spectrum pm or --gamma auto",
                     ShipliftWarning, stacklevel=3)
 
