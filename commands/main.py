@@ -250,6 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         if code == 0 and _common.settings["stdout_by"]:
             code = _flush_stdout(code)  # the data is out before its report is
         _common.release_reports(code == 0)
+        _common.settings["stdout_by"] = None  # nothing of this run leaks into the next
     return code if isinstance(code, int) else 1
 
 

@@ -382,6 +382,8 @@ SCENES = [  # compensate --scene: each number in its range, the file and the key
     ("start-q-short", "start_q: [0, 0]\n", ["start_q", "6"]),
     ("stewart-missing", "stewart: nope.yaml\n", ["scene.yaml", "nope.yaml"]),
     ("servo-kind", "servo: 5\n", ["servo", "a mapping"]),
+    ("control-empty", "control:\n", ["control", "an empty block"]),
+    ("other-arm-start-q", "arm: vx300\n", ["vx300 has 5 joints", "give start_q"]),
 ]
 
 

@@ -185,3 +185,25 @@ def test_only_a_trailing_int8_sequence_takes_the_fast_encoding():
         name = typ.replace("/", "/msg/")
         enc = serialize_dynamic(name, text)[name]
         assert _with_fast_int8_tail(enc, text) is enc
+
+
+def test_the_fast_int8_tail_refuses_what_int8_cannot_hold_and_skips_only_constants():
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from shiplift_cli.io._mcap import _with_fast_int8_tail
+    from shiplift_cli.io._msgdefs import schema_text
+
+    text = schema_text("nav_msgs/OccupancyGrid")
+    name = "nav_msgs/msg/OccupancyGrid"
+    fast = _with_fast_int8_tail(serialize_dynamic(name, text)[name], text)
+    msg = {"info": {"width": 100, "height": 1}, "data": [0] * 99 + [200]}
+    with pytest.raises(ValueError, match="outside int8"):
+        fast(msg)
+    # a bounded string after the array (string<=8 has an '='): not a trailing int8[]
+    tail = "int8[] data\nstring<=8 label\nint8 FREE=0\n"
+    typ = serialize_dynamic("t/msg/T", tail)["t/msg/T"]
+    assert _with_fast_int8_tail(typ, tail) is typ
+    last = "int8 FREE=0\nint8[] data\nint8 OCCUPIED=100\n"  # constants after the field
+    typ = serialize_dynamic("t/msg/U", last)["t/msg/U"]
+    f = _with_fast_int8_tail(typ, last)
+    assert f is not typ and f({"data": list(range(-64, 64))}) == typ({"data": list(range(-64, 64))})

@@ -227,3 +227,29 @@ def test_config_pose_notation_messages():
         config_pose({"rpy_deg": [5, 0, 0]}, "dock", upright=True)
     with pytest.raises(FileFormatError, match="an upright pose turns about z only"):
         config_pose({"rpy_deg": [0, 5, 0]}, "dock", on_floor=True)
+
+
+def test_a_key_given_twice_is_an_error_and_merge_keys_still_work():
+    from shiplift_cli.errors import FileFormatError
+    from shiplift_cli.io import parse_yaml
+
+    with pytest.raises(FileFormatError, match=r"x.yaml: not valid YAML at line 3 \(the key "
+                                              r"'a' is given twice \(first at line 1\)\)"):
+        parse_yaml("a: 1\nb: 2\na: 3\n", "x.yaml")
+    with pytest.raises(FileFormatError, match="'c' is given twice"):
+        parse_yaml("b: {c: 2, c: 3}\n", "x.yaml")
+    # YAML's merge key, then a key that overrides what it merged: not a duplicate
+    d = parse_yaml("base: &b {kp: 5, tau: 1}\ncontrol: {<<: *b, kp: 7}\n", "x.yaml")
+    assert d["control"] == {"kp": 7, "tau": 1}
+
+
+def test_merge_refuses_a_value_of_another_kind():
+    from shiplift_cli.errors import FileFormatError
+    from shiplift_cli.io import merge_config
+
+    base = {"control": {"kp": 5}, "obstacles": [1], "map": "port", "n": 2, "on": True}
+    for key, bad, kind in (("obstacles", 5, "a list"), ("map", 5, "text"), ("n", "two", "a number"),
+                           ("on", 1, "true or false")):
+        with pytest.raises(FileFormatError, match=f"s.yaml: {key}: expected {kind}"):
+            merge_config(base, {key: bad}, "s.yaml")
+    assert merge_config(base, {"n": 2.5, "obstacles": None}, "s.yaml")["n"] == 2.5

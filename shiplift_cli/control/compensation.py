@@ -106,8 +106,13 @@ def _H(d: dict, where: str) -> np.ndarray:
     return H_from_eta(config_pose({k: d[k] for k in ("xyz", "rpy_deg") if k in d}, where))
 
 
-def _check_scene(d: dict, src: str) -> None:
-    """Every number of a user's scene in its range (FileFormatError naming ``src`` and key)."""
+def _check_scene(d: dict, src: str, given=frozenset()) -> None:
+    """Every number of a user's scene in its range (FileFormatError naming ``src`` and key);
+    ``given``: the keys the user's file sets."""
+    for block in ("mount", "brick", "deck_slot", "grasp", "control", "servo"):
+        if not isinstance(d.get(block), dict):  # None: 'control:' with nothing under it
+            raise FileFormatError(f"{src}: {block}: an empty block; give the keys to change "
+                                  "under it, or remove it")
     size = config_vector(d["brick"].get("size", [1, 1, 1]), f"{src}: brick.size", 3)
     if min(size) <= 0:
         raise FileFormatError(f"{src}: brick.size: expected three lengths > 0 [m], got {size}")
@@ -132,6 +137,10 @@ def _check_scene(d: dict, src: str) -> None:
     except ShipliftError as exc:
         raise FileFormatError(f"{src}: {exc}") from None
     if d.get("start_q") is not None:
+        if "start_q" not in given and len(d["start_q"]) != arm.dof:
+            raise FileFormatError(f"{src}: arm {arm.name} has {arm.dof} joints and the shipped "
+                                  f"start_q {len(d['start_q'])}; give start_q for it "
+                                  f"({arm.dof} angles [rad])")
         config_vector(d["start_q"], f"{src}: start_q (the arm's {arm.dof} joints [rad])",
                       arm.dof)
 
@@ -145,8 +154,9 @@ def load_rig(path=None) -> ShipRig:
     src = "calib/ship.yaml"
     if path is not None:
         src = str(path)
-        d = merge_config(d, read_override(path, "scene"), src)
-        _check_scene(d, src)
+        over = read_override(path, "scene")
+        d = merge_config(d, over, src)
+        _check_scene(d, src, given=set(over))
     try:
         g, c, s = d["grasp"], d["control"], d["servo"]
         stewart = d.get("stewart", "default")

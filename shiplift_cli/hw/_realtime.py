@@ -2,11 +2,11 @@
 cycles.
 
 Why: in a process that has loaded the project and its data, one full (generation 2) collection
-of Python's cyclic GC took 35-155 ms (measured with gc.callbacks during the twin run of
-``run-demo --hardware``), more than the 100 Hz loops' 100 ms lag limit; the loop then stops the
-devices for a pause that is not the robot's. :func:`gc.freeze` moves every object that exists
-when the loop starts out of the collector's reach, so what it scans during the loop is what
-the loop allocates, which is short-lived. It costs nothing to enter (no collection first: a
+of Python's cyclic GC took 30-163 ms (13 of them, measured with gc.callbacks in the process of
+the WidowX twin test, tests/test_demo_hw.py), more than the 100 Hz loops' 100 ms lag limit; the
+loop then stops the devices for a pause that is not the robot's. :func:`gc.freeze` moves every
+object that exists when the loop starts out of the collector's reach, so what it scans during
+the loop is what the loop allocates, which is short-lived. It costs nothing to enter (no collection first: a
 collection between two runs would itself starve the arm's bus watchdog).
 """
 

@@ -123,6 +123,7 @@ class _TellingStream:
 
 
 _LAST_FIELD = re.compile(r"^\s*int8\[\]\s+([a-z][a-z0-9_]*)\s*(?:#.*)?$")
+_CONSTANT = re.compile(r"^\s*\S+\s+[A-Za-z_][A-Za-z0-9_]*\s*=")  # int8 FREE=0; not string<=8
 
 
 def _with_fast_int8_tail(encode, text: str):
@@ -135,7 +136,7 @@ def _with_fast_int8_tail(encode, text: str):
     and the whole message is that prefix, the real length and the bytes (tests check it against
     mcap-ros2's own encoding). Other messages keep ``encode`` as it is."""
     lines = [ln for ln in text.split("\n===", 1)[0].splitlines()
-             if ln.strip() and not ln.lstrip().startswith("#") and "=" not in ln.split("#")[0]]
+             if ln.strip() and not ln.lstrip().startswith("#") and not _CONSTANT.match(ln)]
     m = _LAST_FIELD.match(lines[-1]) if lines else None
     if m is None:
         return encode
@@ -147,7 +148,10 @@ def _with_fast_int8_tail(encode, text: str):
         data = msg.get(name) if isinstance(msg, dict) else None
         if data is None or (isinstance(data, list) and len(data) < 64):
             return encode(msg)
-        raw = np.asarray(data).astype(np.int8, casting="unsafe").tobytes()
+        a = np.asarray(data)
+        if a.dtype != np.int8 and a.size and not (-128 <= a.min() and a.max() <= 127):
+            raise ValueError(f'Field "{name}" has values outside int8 (-128..127)')
+        raw = a.astype(np.int8).tobytes()
         head = encode({**msg, name: []})
         return head[:-4] + struct.pack("<I", len(raw)) + raw
 

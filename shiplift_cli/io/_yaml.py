@@ -48,6 +48,8 @@ def _loader():
                 # a key given twice is an error (PyYAML keeps the last one silently)
                 seen: dict = {}
                 for key_node, _ in node.value:
+                    if key_node.tag == "tag:yaml.org,2002:merge":
+                        continue  # '<<: *base': SafeLoader flattens it, a later key overrides
                     key = self.construct_object(key_node, deep=deep)
                     try:
                         first = seen.get(key)

@@ -634,6 +634,27 @@ def _carry(pose, ok, e0):
     return np.where((last >= 0)[:, None], pose[np.maximum(last, 0)], e0)
 
 
+def _sequential(geom, q, e0, opt: LMOptions, *, extrapolate: bool) -> FKResult:
+    """:func:`fk_series` with one lane: each sample from the last converged one (the robust
+    method with ``extrapolate``: from the two before it when both converged)."""
+    n = q.shape[0]
+    one = _single_for(geom)
+    pose, res = np.empty((n, 6)), np.empty(n)
+    its, st = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    guess, cold = e0, opt.robust and bool(_singular(geom, e0))
+    two = False  # the last two samples converged: start from their extrapolation
+    for k in range(n):
+        start = _predict(pose[k - 1], pose[k - 2]) if two else guess
+        pose[k], res[k], its[k], st[k] = one.solve(q[k], start, opt, cold)
+        ok = res[k] < opt.eps
+        two = extrapolate and opt.robust and ok and k > 0 and res[k - 1] < opt.eps
+        if ok:
+            guess, cold = pose[k], False
+        elif not opt.robust:
+            guess = e0
+    return FKResult(pose, res, its, res < opt.eps, opt.eps, st)
+
+
 def fk_series(geom: StewartGeometry, q, eta0=None, options: LMOptions | None = None, *,
               warm_start: bool = True, lanes: int | None = None) -> FKResult:
     """Forward kinematics of a time series, each sample warm-started from the previous solution.
@@ -670,21 +691,7 @@ def fk_series(geom: StewartGeometry, q, eta0=None, options: LMOptions | None = N
         lanes = max(1, math.ceil(n / 8))
     lanes = int(min(max(1, lanes), n))
     if lanes == 1:  # strictly sequential: the low-overhead single-sample solver
-        one = _single_for(geom)
-        pose, res = np.empty((n, 6)), np.empty(n)
-        its, st = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        guess, cold = e0, opt.robust and bool(_singular(geom, e0))
-        two = False  # the last two samples converged: start from their extrapolation
-        for k in range(n):
-            start = _predict(pose[k - 1], pose[k - 2]) if two else guess
-            pose[k], res[k], its[k], st[k] = one.solve(q[k], start, opt, cold)
-            ok = res[k] < opt.eps
-            two = opt.robust and ok and k > 0 and res[k - 1] < opt.eps
-            if ok:
-                guess, cold = pose[k], False
-            elif not opt.robust:
-                guess = e0
-        return FKResult(pose, res, its, res < opt.eps, opt.eps, st)
+        return _sequential(geom, q, e0, opt, extrapolate=True)
     m = math.ceil(n / lanes)
     pad = lanes * m - n
     qp = np.concatenate([q, np.repeat(q[-1:], pad, axis=0)]) if pad else q
@@ -697,7 +704,9 @@ def fk_series(geom: StewartGeometry, q, eta0=None, options: LMOptions | None = N
     cold = np.full(lanes, opt.robust and bool(_singular(geom, e0)))
     j0 = 0
     if cold.any():  # singular start: seed the lanes by a chain, lane l's from lane l-1's
-        seeds = fk_series(geom, Q[:, 0], e0, opt, lanes=1)
+        # the lanes' first samples are a lane apart (seconds on a long series): no
+        # extrapolation between them
+        seeds = _sequential(geom, Q[:, 0], e0, opt, extrapolate=False)
         P[:, 0], R[:, 0], K[:, 0], S[:, 0] = (seeds.pose, seeds.residual, seeds.iterations,
                                               seeds.start)
         guess = _carry(seeds.pose, seeds.converged, e0)
