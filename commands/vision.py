@@ -517,16 +517,19 @@ class _Tally:
         return self.summary.setdefault(src, {"frames": 0, "bricks": 0, "problems": 0})
 
     def problem(self, item) -> None:
+        from rich.markup import escape
+
         from shiplift_cli.errors import InputError
 
         s = self._of(item.source)
+        named = str(item.message).startswith((f"{item.source}:", "stdin:"))  # named once
+        where = item.message if named else f"{item.source}: {item.message}"
         if item.fatal_for_source and not self.keep_going:  # a bad input, not a bad frame
-            raise InputError(f"{item.source}: {item.message} (--keep-going processes the other "
-                             "inputs)")
+            raise InputError(f"{where} (--keep-going processes the other inputs)")
         self.problems += 1
         self.bad_inputs += item.fatal_for_source
         s["problems"] += 1
-        err_console.print(f"[yellow]warning:[/yellow] {item.source}: {item.message}",
+        err_console.print(f"[yellow]warning:[/yellow] {escape(where)}",
                           markup=True, highlight=False, soft_wrap=True)
 
     def frame(self, src, n_bricks: int) -> None:

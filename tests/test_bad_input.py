@@ -267,6 +267,10 @@ CASES = [
                                     "-o", "{tmp}/t.npz"], ["2 samples", "at least 3"]),
     ("fk-arm-joints", ["stewart", "fk", "{i}/joints.npz", "-o", "{tmp}/p.npz"],
      ["leg1..leg6", "waist"]),
+    ("generate-empty-output", ["wave", "generate", "--duration", "1", "-o", ""],
+     ["output name is empty"]),
+    ("plot-empty-output", ["wave", "generate", "--duration", "1", "-o", "{tmp}/w.npz", "--plot",
+                           ""], ["--plot", "is a folder"]),  # typer makes Path("") "."
     ("pose-one-word-count", ["arm", "ik", "--pose", "0.3 0 0.2 0 0"], ["--pose", "6 numbers"]),
     # values whose size overflowed or hung (2026-12-20 campaign)
     ("hs-huge", ["wave", "spectrum", "--hs", "1e300"], ["--hs"]),
@@ -737,3 +741,8 @@ def test_ctrl_c_while_an_extra_initialises_is_an_interrupt(monkeypatch):
     monkeypatch.setattr(importlib, "import_module", missing)
     with pytest.raises(MissingExtraError, match="shiplift\\[vision\\]"):
         require("onnxruntime", "vision")
+
+
+def test_detect_on_empty_stdin_names_it_once(tmp_path):
+    r = _check(tmp_path, ["detect", "-"], words=["stdin: empty; expected an MCAP recording"])
+    assert r.stderr.count("stdin") == 1, r.stderr

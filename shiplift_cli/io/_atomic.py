@@ -100,6 +100,8 @@ def check_output(path, option: str = "-o", *, suffixes=None, figure: bool = Fals
     (``binary``) to a terminal. ``None`` is no output; ``-`` is stdout."""
     if path is None:
         return
+    if str(path) == "":
+        raise InputError(f"{option} '': the output name is empty; give a file name")
     if is_stdio(path):
         if (binary or figure) and sys.stdout.isatty():
             raise InputError(f"{option} -: refusing to write binary data to a terminal; "

@@ -148,6 +148,9 @@ def sniff(head: bytes) -> str | None:
 
 def output_format(path, fmt: str | None = None, default_stdout: str = "mcap") -> str:
     """Format for an output path: an explicit ``fmt``, the suffix, or ``default_stdout`` for ``-``."""
+    if str(path) == "":
+        raise InputError("the output name is empty; give a file name (e.g. -o out.npz) or - "
+                         "for stdout")
     suffix = "" if is_stdio(path) else Path(path).suffix.lower().lstrip(".")
     if fmt:
         if fmt not in FORMATS:
