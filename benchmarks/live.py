@@ -6,8 +6,7 @@ brackets). A Foxglove client runs in its own process (tests/_foxglove_client.py)
   to the server, and foxglove-sdk's server threads (from /proc), against the command's CPU
   without a live view (simulate + write the MCAP) [streaming adds <= 5 % CPU, read as top
   reads it: percentage points of one core; the share of the command's CPU is printed
-  beside it: this command is cheap, and on 127.0.0.1 part of the client's TCP receive runs
-  on the server's CPU time]. Also the whole
+  beside it: this command is cheap]. Also the whole
   process's CPU of the three runs (unpaced, paced sending nothing, paced streaming to a reading
   client), medians of 3 runs each with their spread: on 2 shared cores the spread of the same
   run is larger than what streaming adds, which is why the figure is measured per part; how

@@ -121,7 +121,7 @@ def _number_lists(cmd, args: list[str]) -> list[str]:
                      getattr(p, "opts", None) for o in p.opts}
         elif a in nargs and i + 1 < len(args) and ("," in args[i + 1] or
                                                     " " in args[i + 1].strip()):
-            words = [x for x in re.split(r"\s*,\s*|\s+", args[i + 1].strip())]
+            words = re.split(r"\s*,\s*|\s+", args[i + 1].strip())
             if len(words) != nargs[a]:
                 raise ClickException(f"Invalid value for '{a}': give {nargs[a]} numbers, "
                                      f"space- or comma-separated; got {len(words)} in "
@@ -230,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         why = exc.strerror or exc
         if exc.filename is None and exc.errno in (errno.ENOSPC, errno.EFBIG):
             # no file named: stdout (a table to `> /dev/full`); files are named by their writers
-            line = f"stdout: cannot be written ({why}); nothing complete was written there"
+            line = _stdout_full(why)
         else:
             where = exc.filename if exc.filename is not None else "a file or device"
             line = f"{where}: {why}; check the path, its permissions and the free space"
@@ -263,12 +263,14 @@ def _flush_stdout(code: int) -> int:
         _common.release_reports(False)
     except OSError as exc:
         if code == 0:
-            from ._common import err_console
-
-            err_console.print(f"error: stdout: cannot be written ({exc.strerror}); nothing "
-                              "complete was written there", highlight=False, soft_wrap=True)
+            _common.err_console.print(f"error: {_stdout_full(exc.strerror)}", highlight=False,
+                                      soft_wrap=True)
             return 2
     return code
+
+
+def _stdout_full(why) -> str:
+    return f"stdout: cannot be written ({why}); nothing complete was written there"
 
 
 def _sigterm_as_interrupt() -> None:

@@ -11,13 +11,13 @@ from ._common import LIVE_VIEW, LIVE_WAIT, SERIAL_HELP, check_outputs, console_f
 CAMERAS = ("realsense",)
 
 
-def _ros_name(text: str, nested: bool, allow_empty: bool = False) -> bool:
-    """A ROS 2 name token (``camera``), or with ``nested`` tokens joined by / (``robot1/cam``):
-    letters, digits and _, no token starting with a digit, no empty token."""
+def _ros_name(text: str, nested: bool) -> bool:
+    """A ROS 2 name token (``camera``), or with ``nested`` tokens joined by / (``robot1/cam``,
+    or empty: no namespace): letters, digits and _, no token starting with a digit."""
     import re
 
     if text == "":
-        return allow_empty
+        return nested
     token = r"[A-Za-z_][A-Za-z0-9_]*"
     return re.fullmatch(f"{token}(?:/{token})*" if nested else token, text) is not None
 
@@ -60,7 +60,7 @@ def record(
         raise typer.BadParameter("camera recordings are MCAP: use a .mcap file or '-'",
                                  param_hint="-o")
     for option, value, nested in (("--namespace", namespace, True), ("--name", name, False)):
-        if not _ros_name(value, nested, allow_empty=nested):
+        if not _ros_name(value, nested):
             raise typer.BadParameter(
                 f"{value!r} is not a ROS 2 name: letters, digits and _, not starting with a "
                 "digit" + (", in parts separated by / (or empty)" if nested else ""),

@@ -106,9 +106,10 @@ def _H(d: dict, where: str) -> np.ndarray:
     return H_from_eta(config_pose({k: d[k] for k in ("xyz", "rpy_deg") if k in d}, where))
 
 
-def _check_scene(d: dict, src: str, given=frozenset()) -> None:
-    """Every number of a user's scene in its range (FileFormatError naming ``src`` and key);
-    ``given``: the keys the user's file sets."""
+def _check_scene(d: dict, src: str, given=frozenset()):
+    """Every number of a scene in its range (FileFormatError naming ``src`` and key), and its
+    arm model and Stewart geometry loaded: (arm, geom). ``given``: the keys the user's file
+    sets."""
     for block in ("mount", "brick", "deck_slot", "grasp", "control", "servo"):
         if not isinstance(d.get(block), dict):  # None: 'control:' with nothing under it
             raise FileFormatError(f"{src}: {block}: an empty block; give the keys to change "
@@ -132,8 +133,8 @@ def _check_scene(d: dict, src: str, given=frozenset()) -> None:
     config_number(s["delay_cycles"], f"{src}: servo.delay_cycles", 0, 100, integer=True)
     try:
         arm = load_arm(d.get("arm", "wx250s"))
-        if d.get("stewart", "default") != "default":
-            load_geometry(d["stewart"])
+        stewart = d.get("stewart", "default")
+        geom = load_geometry(None if stewart == "default" else stewart)
     except ShipliftError as exc:
         raise FileFormatError(f"{src}: {exc}") from None
     if d.get("start_q") is not None:
@@ -143,6 +144,7 @@ def _check_scene(d: dict, src: str, given=frozenset()) -> None:
                                   f"({arm.dof} angles [rad])")
         config_vector(d["start_q"], f"{src}: start_q (the arm's {arm.dof} joints [rad])",
                       arm.dof)
+    return arm, geom
 
 
 def load_rig(path=None) -> ShipRig:
@@ -151,18 +153,18 @@ def load_rig(path=None) -> ShipRig:
 
     d = parse_yaml(resources.files("shiplift_cli.calib").joinpath("ship.yaml").read_text(),
                    "calib/ship.yaml")
-    src = "calib/ship.yaml"
+    src, given = "calib/ship.yaml", frozenset()
     if path is not None:
         src = str(path)
         over = read_override(path, "scene")
         d = merge_config(d, over, src)
-        _check_scene(d, src, given=set(over))
+        given = frozenset(over)
+    arm, geom = _check_scene(d, src, given)
     try:
         g, c, s = d["grasp"], d["control"], d["servo"]
-        stewart = d.get("stewart", "default")
         rig = ShipRig(
-            arm=load_arm(d.get("arm", "wx250s")),
-            geom=load_geometry(None if stewart == "default" else stewart),
+            arm=arm,
+            geom=geom,
             H_t_0=_H(d["mount"], f"{src}: mount"),
             H_n_brick=_H(d["brick"], f"{src}: brick"),
             H_t_slot=_H(d["deck_slot"], f"{src}: deck_slot"),
@@ -181,8 +183,6 @@ def load_rig(path=None) -> ShipRig:
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise FileFormatError(f"{src}: malformed scene ({type(exc).__name__}: {exc}); compare "
                               "with the shipped calib/ship.yaml") from exc
-    if not (rig.rate > 0 and rig.kp >= 0 and 0 <= rig.twist_filter < 1):
-        raise FileFormatError(f"{src}: control needs rate > 0, kp >= 0, 0 <= twist_filter < 1")
     return rig
 
 

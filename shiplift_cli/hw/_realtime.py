@@ -2,12 +2,13 @@
 cycles.
 
 Why: in a process that has loaded the project and its data, one full (generation 2) collection
-of Python's cyclic GC took 30-163 ms (13 of them, measured with gc.callbacks in the process of
-the WidowX twin test, tests/test_demo_hw.py), more than the 100 Hz loops' 100 ms lag limit; the
-loop then stops the devices for a pause that is not the robot's. :func:`gc.freeze` moves every
-object that exists when the loop starts out of the collector's reach, so what it scans during
-the loop is what the loop allocates, which is short-lived. It costs nothing to enter (no collection first: a
-collection between two runs would itself starve the arm's bus watchdog).
+of Python's cyclic GC took 30-163 ms (9 to 13 of them per run in three runs of the WidowX twin
+test, tests/test_demo_hw.py, timed with gc.callbacks), more than the 100 Hz loops' 100 ms lag
+limit; the loop then stops the devices for a pause that is not the robot's. :func:`gc.freeze`
+moves every object that exists when the loop starts out of the collector's reach, so what it
+scans during the loop is what the loop allocates, which is short-lived. It costs nothing to
+enter (no collection first: a collection between two runs would itself starve the arm's bus
+watchdog).
 """
 
 from __future__ import annotations

@@ -618,8 +618,9 @@ def fk_step(geom: StewartGeometry, q, eta_prev, options: LMOptions | None = None
 def _predict(last, prev):
     """The next pose of a smooth series from its last two: last + (last - prev), angles
     wrapped (robust method). At 100 Hz this starts Newton micrometres from the root rather
-    than a cycle's motion away, so one step reaches polish * eps where 41 % of the samples
-    took two (wave case; benchmarks/stewart.py)."""
+    than a cycle's motion away, so one step reaches polish * eps: warm samples of the wave case
+    (benchmarks/stewart.py's) took 1.41 iterations on average from the last solution alone,
+    1.00 from this."""
     d = last - prev
     d[..., 3:] = _wrap(d[..., 3:])
     g = last + d
